@@ -1,0 +1,8 @@
+# core: the library. Pure C++20, standard library only: no sockets, no SQLite, no threads of its own.
+add_library(fleetd_core
+  src/world.cpp
+  src/mission.cpp
+  src/plan.cpp
+)
+target_include_directories(fleetd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(fleetd_core PRIVATE fleetd_warnings)

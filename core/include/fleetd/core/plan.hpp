@@ -1,0 +1,71 @@
+// A plan: timed actions per robot at the coarse (stem) and fine (leaf) level, the robot groups,
+// and the statistics the paper's Table 5 reports.
+#pragma once
+
+#include <fleetd/core/mission.hpp>
+#include <fleetd/core/types.hpp>
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace fleetd::core {
+
+enum class ActionType {
+  // fine level (leaf places)
+  goto_place, pick_up, drop_off, charge, surveil, meet, guide, visit,
+  // coarse level (stem places)
+  move, move_same, take, give,
+  // mission-complete marker (the paper's delivery_complete; 1 ms)
+  complete,
+};
+[[nodiscard]] std::string_view to_string(ActionType t);
+[[nodiscard]] bool is_move(ActionType t);
+
+struct Action {
+  RobotId robot;
+  ActionType type = ActionType::goto_place;
+  PlaceId from;      // moves: where from; others: invalid
+  PlaceId place;     // moves: where to; others: where it happens
+  ObjectId object;   // pick_up/drop_off/charge/take/give; invalid otherwise
+  Millis start = 0;
+  Millis duration = 0;
+  std::int32_t mission = -1;  // index into the request's missions, -1 for pure moves
+  [[nodiscard]] Millis end() const { return start + duration; }
+  bool operator==(const Action&) const = default;
+};
+
+struct StageTimes {
+  double goals_ms = 0, allocation_ms = 0, coarse_ms = 0, grouping_ms = 0, fine_ms = 0, merge_ms = 0,
+         total_ms = 0;
+};
+
+struct PlanStats {
+  std::size_t places_coarse = 0;  // stem places in the coarse problem
+  std::size_t places_fine = 0;    // leaf places in the fine problems (sum over groups' sub-maps, distinct)
+  Millis makespan = 0;            // end of the last action
+  Millis total_duration = 0;      // sum over robots of the end of their last action
+  Millis lower_bound = 0;         // max over robots of the best time alone for its missions
+  StageTimes times;
+  std::size_t fine_expansions = 0;  // search effort, for benchmarks
+  std::size_t merge_rounds = 0;     // times groups had to be merged and re-planned
+};
+
+enum class PlanStatus {
+  complete,   // every mission planned
+  partial,    // some missions failed (see failures), the rest are planned
+  failed,     // nothing could be planned
+};
+[[nodiscard]] std::string_view to_string(PlanStatus s);
+
+struct Plan {
+  PlanStatus status = PlanStatus::complete;
+  std::vector<Action> coarse;   // stem-level actions, sorted by (start, robot)
+  std::vector<Action> actions;  // leaf-level actions, sorted by (start, robot)
+  std::vector<std::vector<RobotId>> groups;
+  std::vector<std::int32_t> assignment;  // mission index -> robot index, -1 if failed
+  std::vector<MissionFailure> failures;
+  PlanStats stats;
+};
+
+}  // namespace fleetd::core

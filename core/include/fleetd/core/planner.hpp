@@ -1,0 +1,72 @@
+// The planning API, split as OMPL splits it: the request (world, missions, options), a planner with one
+// `solve` call, and a status for the expected outcomes. Two implementations: the paper's hierarchical
+// planner (coarse over stems, group, fine per group in parallel) and the flat baseline (one fine plan over
+// every leaf with every robot).
+#pragma once
+
+#include <fleetd/core/mission.hpp>
+#include <fleetd/core/plan.hpp>
+#include <fleetd/core/world.hpp>
+
+#include <functional>
+#include <memory>
+#include <string_view>
+#include <vector>
+
+namespace fleetd::core {
+
+/// Runs a batch of independent jobs and returns when all are done. core owns no threads: the server
+/// hands in its worker pool, tests and the CLI the inline executor.
+class Executor {
+ public:
+  virtual ~Executor() = default;
+  virtual void run_all(std::vector<std::function<void()>>& jobs) = 0;
+};
+
+class InlineExecutor final : public Executor {
+ public:
+  void run_all(std::vector<std::function<void()>>& jobs) override {
+    for (auto& j : jobs) j();
+  }
+};
+
+/// An action of an earlier plan that is fixed (running, or belonging to a group that is not re-planned).
+/// Re-planning treats these as reservations the new plan must respect.
+struct Commitment {
+  std::vector<Action> actions;  // fine actions of robots that are not re-planned, on the new timeline
+};
+
+struct PlanOptions {
+  std::uint64_t seed = 1;
+  Millis epsilon = 1;              // separation between dependent actions (PDDL2.1's epsilon, as in the paper)
+  std::size_t max_expansions = 2'000'000;  // per fine search, a guard against pathological inputs
+  Millis deadline_ms = 10'000;     // wall-clock budget for the whole solve
+  bool emit_complete_markers = true;  // the paper's delivery_complete lines
+};
+
+struct PlanRequest {
+  const World* world = nullptr;
+  std::vector<MissionSpec> missions;
+  /// Robots to plan (empty = every available robot). Others are parked where they are, or follow `fixed`.
+  std::vector<RobotId> robots;
+  /// Actions that must stay as they are (other groups' plans when one group is re-planned).
+  std::vector<Action> fixed;
+  PlanOptions options;
+};
+
+class Planner {
+ public:
+  virtual ~Planner() = default;
+  Planner() = default;
+  Planner(const Planner&) = delete;
+  Planner& operator=(const Planner&) = delete;
+  [[nodiscard]] virtual std::string_view name() const = 0;
+  /// Never returns an invalid plan: missions that cannot be planned are listed in Plan::failures.
+  [[nodiscard]] virtual Plan solve(const PlanRequest& request, Executor& executor) = 0;
+};
+
+[[nodiscard]] std::unique_ptr<Planner> make_hierarchical_planner();
+[[nodiscard]] std::unique_ptr<Planner> make_flat_planner();
+[[nodiscard]] std::unique_ptr<Planner> make_planner(std::string_view name);  // "hierarchical" | "flat"
+
+}  // namespace fleetd::core
