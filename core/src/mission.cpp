@@ -12,13 +12,14 @@ std::string_view to_string(MissionType t) {
     case MissionType::surveillance: return "surveillance";
     case MissionType::patrol: return "patrol";
     case MissionType::charging: return "charging";
+    case MissionType::go_to: return "goto";
   }
   return "delivery";
 }
 
 std::optional<MissionType> mission_type_from_string(std::string_view s) {
   for (auto t : {MissionType::delivery, MissionType::guidance, MissionType::surveillance, MissionType::patrol,
-                 MissionType::charging})
+                 MissionType::charging, MissionType::go_to})
     if (to_string(t) == s) return t;
   return std::nullopt;
 }
@@ -116,6 +117,10 @@ Task make_task(const World& w, const MissionSpec& m, std::size_t index,
       for (std::size_t i = 0; i < m.places.size(); ++i)
         round.push_back({spots_for(w, "places[" + std::to_string(i) + "]", m.places[i]), StepAction::visit, 0});
       for (int k = 0; k < m.rounds; ++k) t.steps.insert(t.steps.end(), round.begin(), round.end());
+      break;
+    }
+    case MissionType::go_to: {
+      t.steps.push_back({spots_for(w, "place", m.place), StepAction::visit, 0});
       break;
     }
     case MissionType::charging: {

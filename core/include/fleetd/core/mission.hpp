@@ -12,7 +12,7 @@
 
 namespace fleetd::core {
 
-enum class MissionType { delivery, guidance, surveillance, patrol, charging };
+enum class MissionType { delivery, guidance, surveillance, patrol, charging, go_to };
 [[nodiscard]] std::string_view to_string(MissionType t);
 [[nodiscard]] std::optional<MissionType> mission_type_from_string(std::string_view s);
 
@@ -27,7 +27,7 @@ struct MissionSpec {
   // guidance: meet the person at `from`, lead to `to`
   std::string from;
   std::string to;
-  // surveillance: stay at `place` for duration_ms; charging: charge for duration_ms
+  // surveillance: stay at `place` for duration_ms; charging: charge for duration_ms; go_to ("goto"): park at `place`
   std::string place;
   Millis duration_ms = 0;
   // patrol: visit `places` in order, `rounds` times
