@@ -3,6 +3,7 @@ add_library(fleetd_core
   src/world.cpp
   src/mission.cpp
   src/plan.cpp
+  src/validator.cpp
 )
 target_include_directories(fleetd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_core PRIVATE fleetd_warnings)
