@@ -3,6 +3,7 @@ add_library(fleetd_core
   src/world.cpp
   src/mission.cpp
   src/plan.cpp
+  src/generators.cpp
   src/validator.cpp
 )
 target_include_directories(fleetd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
