@@ -1,0 +1,74 @@
+// The storage interface the server codes against. SQLite (sqlite_store.hpp) is the embedded default; a
+// PostgreSQL backend for sites running several fleetd instances implements the same class without any change
+// to core or to callers (docs/storage.md, "Adding a backend").
+//
+// Contract shared by every backend:
+// - Each method is atomic: it either applies completely or throws and changes nothing.
+// - Invalid input (a duplicate id, a reference to an unknown place, a status outside kMissionStatuses) throws
+//   an exception whose type the backend documents (SqliteStore: storage::Error with is_constraint()).
+// - Targeted updates return false when the row they name does not exist, and change nothing then.
+// - The store does not validate worlds against the planning rules (that is core::World's job, done by the
+//   caller before saving); its own constraints are the last line of defence, not the first.
+#pragma once
+
+#include <fleetd/core/world.hpp>
+#include <fleetd/storage/records.hpp>
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace fleetd::storage {
+
+/// Thread-safety: every implementation may be called from several threads at once.
+class Store {
+ public:
+  Store() = default;
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+  virtual ~Store() = default;
+
+  // ---- world
+  /// Replaces the stored world with `world` in one transaction: on failure the previous world stays intact.
+  virtual void save_world(const core::WorldSpec& world) = 0;
+  /// The stored world exactly as saved (order of every list, doubles bit for bit), or none if never saved.
+  [[nodiscard]] virtual std::optional<core::WorldSpec> load_world() = 0;
+  virtual bool set_robot_state(std::string_view robot, std::string_view place, core::RobotStatus status) = 0;
+  /// Matches the connection in either direction (connections are traversable both ways).
+  virtual bool set_connection_blocked(std::string_view from, std::string_view to, bool blocked) = 0;
+  virtual bool set_place_blocked(std::string_view place, bool blocked) = 0;
+  /// Exactly one of `place` (lying there) and `used_by` (a robot holds it) is non-empty.
+  virtual bool set_object_location(std::string_view object, std::string_view place, std::string_view used_by) = 0;
+
+  // ---- missions
+  /// All or nothing, in one transaction. When it returns, the missions are durable (see Durability).
+  virtual void insert_missions(const std::vector<MissionRecord>& missions) = 0;
+  /// Sets status, reason and updated_at (the store's clock). No transition rules are enforced here.
+  virtual bool update_mission_status(std::string_view id, std::string_view status, std::string_view reason) = 0;
+  [[nodiscard]] virtual std::optional<MissionRecord> get_mission(std::string_view id) = 0;
+  [[nodiscard]] virtual MissionPage list_missions(const MissionFilter& filter, std::int64_t limit,
+                                                  std::int64_t offset) = 0;
+  /// Every mission in one of `statuses`, oldest first (e.g. the queued and planning ones at start-up).
+  [[nodiscard]] virtual std::vector<MissionRecord> missions_with_status(const std::vector<std::string>& statuses) = 0;
+
+  // ---- plans
+  /// Stores the plan and its actions, and marks the previous current plan superseded by it, in one
+  /// transaction. Sets created_at from the store's clock if the record's is 0. Returns the new id.
+  virtual std::int64_t save_plan(const PlanRecord& plan) = 0;
+  /// The newest plan that nothing supersedes.
+  [[nodiscard]] virtual std::optional<PlanRecord> current_plan() = 0;
+  [[nodiscard]] virtual std::optional<PlanRecord> get_plan(std::int64_t id) = 0;
+  [[nodiscard]] virtual PlanPage list_plans(std::int64_t limit, std::int64_t offset) = 0;
+  /// The execution state of leaf action `seq` of plan `plan_id`.
+  virtual bool update_action_state(std::int64_t plan_id, std::int64_t seq, std::string_view state) = 0;
+
+  // ---- events
+  /// Appends to the log (payload must be JSON); returns its seq, greater than every earlier one.
+  virtual std::int64_t append_event(std::string_view kind, std::string_view json_payload) = 0;
+  /// Events with seq > `after`, in seq order, at most `limit`.
+  [[nodiscard]] virtual std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) = 0;
+};
+
+}  // namespace fleetd::storage

@@ -1,0 +1,186 @@
+#include "codec.hpp"
+
+#include <fleetd/storage/sqlite.hpp>
+
+#include <nlohmann/json.hpp>
+
+namespace fleetd::storage::codec {
+
+using nlohmann::json;
+
+namespace {
+
+// A column that does not parse means the database was edited by hand or by a broken build: say which.
+json parse(std::string_view text, std::string_view what) {
+  try {
+    return json::parse(text);
+  } catch (const json::exception& e) {
+    throw Error(0, "stored " + std::string(what) + " is not valid JSON: " + e.what());
+  }
+}
+
+template <class F>
+auto read(std::string_view what, F&& f) {
+  try {
+    return f();
+  } catch (const json::exception& e) {
+    throw Error(0, "stored " + std::string(what) + " has an unexpected shape: " + e.what());
+  }
+}
+
+}  // namespace
+
+std::string mission_to_json(const core::MissionSpec& m) {
+  // Every field, always: the column is the source of truth for the spec, and exact round trips are tested.
+  json j{{"id", m.id},
+         {"type", std::string(core::to_string(m.type))},
+         {"robot", m.robot},
+         {"priority", m.priority},
+         {"object", m.object},
+         {"target", m.target},
+         {"from", m.from},
+         {"to", m.to},
+         {"place", m.place},
+         {"duration_ms", m.duration_ms},
+         {"places", m.places},
+         {"rounds", m.rounds}};
+  return j.dump();
+}
+
+core::MissionSpec mission_from_json(std::string_view text) {
+  const json j = parse(text, "mission spec");
+  return read("mission spec", [&] {
+    core::MissionSpec m;
+    m.id = j.at("id").get<std::string>();
+    const auto type = j.at("type").get<std::string>();
+    auto t = core::mission_type_from_string(type);
+    if (!t) throw Error(0, "stored mission " + m.id + " has unknown type '" + type + "'");
+    m.type = *t;
+    m.robot = j.value("robot", "");
+    m.priority = j.value("priority", 0);
+    m.object = j.value("object", "");
+    m.target = j.value("target", "");
+    m.from = j.value("from", "");
+    m.to = j.value("to", "");
+    m.place = j.value("place", "");
+    m.duration_ms = j.value("duration_ms", core::Millis{0});
+    m.places = j.value("places", std::vector<std::string>{});
+    m.rounds = j.value("rounds", 1);
+    return m;
+  });
+}
+
+std::string strings_to_json(const std::vector<std::string>& v) { return json(v).dump(); }
+std::vector<std::string> strings_from_json(std::string_view text) {
+  const json j = parse(text, "list of names");
+  return read("list of names", [&] { return j.get<std::vector<std::string>>(); });
+}
+
+std::string groups_to_json(const std::vector<std::vector<std::string>>& groups) { return json(groups).dump(); }
+std::vector<std::vector<std::string>> groups_from_json(std::string_view text) {
+  const json j = parse(text, "robot groups");
+  return read("robot groups", [&] { return j.get<std::vector<std::vector<std::string>>>(); });
+}
+
+std::string stats_to_json(const core::PlanStats& s) {
+  // nlohmann writes doubles in the shortest form that reads back to the same bits.
+  json j{{"places_coarse", s.places_coarse},
+         {"places_fine", s.places_fine},
+         {"makespan_ms", s.makespan},
+         {"total_duration_ms", s.total_duration},
+         {"lower_bound_ms", s.lower_bound},
+         {"fine_expansions", s.fine_expansions},
+         {"merge_rounds", s.merge_rounds},
+         {"times_ms",
+          {{"goals", s.times.goals_ms},
+           {"allocation", s.times.allocation_ms},
+           {"coarse", s.times.coarse_ms},
+           {"grouping", s.times.grouping_ms},
+           {"fine", s.times.fine_ms},
+           {"merge", s.times.merge_ms},
+           {"total", s.times.total_ms}}}};
+  return j.dump();
+}
+
+core::PlanStats stats_from_json(std::string_view text) {
+  const json j = parse(text, "plan stats");
+  return read("plan stats", [&] {
+    core::PlanStats s;
+    s.places_coarse = j.value("places_coarse", std::size_t{0});
+    s.places_fine = j.value("places_fine", std::size_t{0});
+    s.makespan = j.value("makespan_ms", core::Millis{0});
+    s.total_duration = j.value("total_duration_ms", core::Millis{0});
+    s.lower_bound = j.value("lower_bound_ms", core::Millis{0});
+    s.fine_expansions = j.value("fine_expansions", std::size_t{0});
+    s.merge_rounds = j.value("merge_rounds", std::size_t{0});
+    if (auto it = j.find("times_ms"); it != j.end()) {
+      const json& t = *it;
+      s.times.goals_ms = t.value("goals", 0.0);
+      s.times.allocation_ms = t.value("allocation", 0.0);
+      s.times.coarse_ms = t.value("coarse", 0.0);
+      s.times.grouping_ms = t.value("grouping", 0.0);
+      s.times.fine_ms = t.value("fine", 0.0);
+      s.times.merge_ms = t.value("merge", 0.0);
+      s.times.total_ms = t.value("total", 0.0);
+    }
+    return s;
+  });
+}
+
+std::string failures_to_json(const std::vector<core::MissionFailure>& f) {
+  json j = json::array();
+  for (const auto& x : f) j.push_back({{"mission", x.mission}, {"reason", x.reason}});
+  return j.dump();
+}
+
+std::vector<core::MissionFailure> failures_from_json(std::string_view text) {
+  const json j = parse(text, "plan failures");
+  return read("plan failures", [&] {
+    std::vector<core::MissionFailure> out;
+    for (const auto& x : j) out.push_back({x.at("mission").get<std::string>(), x.at("reason").get<std::string>()});
+    return out;
+  });
+}
+
+std::string actions_to_json(const std::vector<ActionRecord>& actions) {
+  json j = json::array();
+  for (const auto& a : actions)
+    j.push_back({{"seq", a.seq},
+                 {"robot", a.robot},
+                 {"type", std::string(core::to_string(a.type))},
+                 {"from", a.from_place},
+                 {"place", a.place},
+                 {"object", a.object},
+                 {"start_ms", a.start_ms},
+                 {"duration_ms", a.duration_ms},
+                 {"mission", a.mission},
+                 {"state", a.state}});
+  return j.dump();
+}
+
+std::vector<ActionRecord> actions_from_json(std::string_view text) {
+  const json j = parse(text, "coarse actions");
+  return read("coarse actions", [&] {
+    std::vector<ActionRecord> out;
+    for (const auto& x : j) {
+      ActionRecord a;
+      a.seq = x.at("seq").get<std::int64_t>();
+      a.robot = x.at("robot").get<std::string>();
+      const auto type = x.at("type").get<std::string>();
+      auto t = action_type_from_string(type);
+      if (!t) throw Error(0, "stored coarse action has unknown type '" + type + "'");
+      a.type = *t;
+      a.from_place = x.value("from", "");
+      a.place = x.value("place", "");
+      a.object = x.value("object", "");
+      a.start_ms = x.at("start_ms").get<core::Millis>();
+      a.duration_ms = x.at("duration_ms").get<core::Millis>();
+      a.mission = x.value("mission", "");
+      a.state = x.value("state", "pending");
+      out.push_back(std::move(a));
+    }
+    return out;
+  });
+}
+
+}  // namespace fleetd::storage::codec

@@ -1,0 +1,172 @@
+#include <fleetd/storage/schema.hpp>
+
+#include <array>
+#include <string>
+
+namespace fleetd::storage {
+
+namespace {
+
+// Conventions: names are the keys (the world is name-based, and records must stay meaningful after the world
+// changes); "" in a spec is NULL here so optional references can be foreign keys; `pos` keeps the order of
+// the spec's vectors so a load returns exactly what was saved; JSON columns are checked with json_valid.
+// Missions, plans and events refer to robots/places by name without foreign keys: a world import must not
+// cascade into history.
+constexpr std::string_view kV1 = R"sql(
+CREATE TABLE world_meta (
+  id   INTEGER PRIMARY KEY CHECK (id = 1),
+  name TEXT NOT NULL
+);
+
+CREATE TABLE places (
+  name           TEXT PRIMARY KEY,
+  pos            INTEGER NOT NULL UNIQUE,
+  type           TEXT NOT NULL,
+  x              REAL NOT NULL,
+  y              REAL NOT NULL,
+  inside         TEXT REFERENCES places(name),
+  requires_class TEXT,
+  blocked        INTEGER NOT NULL DEFAULT 0 CHECK (blocked IN (0, 1)),
+  CHECK (inside IS NULL OR inside <> name)
+);
+CREATE INDEX places_inside ON places(inside);
+
+CREATE TABLE connections (
+  from_place TEXT NOT NULL REFERENCES places(name),
+  to_place   TEXT NOT NULL REFERENCES places(name),
+  pos        INTEGER NOT NULL UNIQUE,
+  distance   REAL NOT NULL CHECK (distance > 0),
+  blocked    INTEGER NOT NULL DEFAULT 0 CHECK (blocked IN (0, 1)),
+  PRIMARY KEY (from_place, to_place),
+  CHECK (from_place <> to_place)
+);
+CREATE INDEX connections_to ON connections(to_place);
+
+CREATE TABLE robots (
+  name           TEXT PRIMARY KEY,
+  pos            INTEGER NOT NULL UNIQUE,
+  speed          REAL NOT NULL CHECK (speed > 0),
+  can_go_through TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(can_go_through) AND json_type(can_go_through) = 'array'),
+  can_use        TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(can_use) AND json_type(can_use) = 'array'),
+  pick_up_ms     INTEGER NOT NULL CHECK (pick_up_ms >= 0),
+  drop_off_ms    INTEGER NOT NULL CHECK (drop_off_ms >= 0),
+  take_ms        INTEGER NOT NULL CHECK (take_ms >= 0),
+  give_ms        INTEGER NOT NULL CHECK (give_ms >= 0),
+  meet_ms        INTEGER NOT NULL CHECK (meet_ms >= 0),
+  place          TEXT NOT NULL REFERENCES places(name),
+  status         TEXT NOT NULL CHECK (status IN ('idle', 'busy', 'paused', 'out_of_service', 'lost'))
+);
+CREATE INDEX robots_place ON robots(place);
+
+CREATE TABLE objects (
+  name      TEXT PRIMARY KEY,
+  pos       INTEGER NOT NULL UNIQUE,
+  class     TEXT NOT NULL,
+  place     TEXT REFERENCES places(name),
+  used_by   TEXT REFERENCES robots(name),
+  used_from TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(used_from) AND json_type(used_from) = 'array'),
+  CHECK ((place IS NULL) <> (used_by IS NULL))
+);
+CREATE INDEX objects_place ON objects(place);
+CREATE INDEX objects_used_by ON objects(used_by);
+
+CREATE TABLE missions (
+  id         TEXT PRIMARY KEY,
+  type       TEXT NOT NULL CHECK (type IN ('delivery', 'guidance', 'surveillance', 'patrol', 'charging', 'goto')),
+  spec       TEXT NOT NULL CHECK (json_valid(spec)),
+  robot      TEXT,
+  priority   INTEGER NOT NULL DEFAULT 0,
+  status     TEXT NOT NULL CHECK (status IN ('queued', 'planning', 'planned', 'executing', 'completed', 'failed',
+                                             'cancelled')),
+  reason     TEXT NOT NULL DEFAULT '',
+  created_at INTEGER NOT NULL,
+  updated_at INTEGER NOT NULL
+);
+CREATE INDEX missions_created ON missions(created_at);
+CREATE INDEX missions_status ON missions(status, created_at);
+CREATE INDEX missions_robot ON missions(robot, created_at);
+CREATE INDEX missions_type ON missions(type, created_at);
+)sql";
+
+// Plans keep their whole history: a new plan marks the previous current one superseded_by it. The leaf-level
+// actions (what the dispatcher releases) are rows with an execution state; the coarse actions, robot groups,
+// mission assignment, failures and statistics are JSON, read and written whole.
+constexpr std::string_view kV2 = R"sql(
+CREATE TABLE plans (
+  id            INTEGER PRIMARY KEY,
+  created_at    INTEGER NOT NULL,
+  status        TEXT NOT NULL CHECK (status IN ('complete', 'partial', 'failed')),
+  stats         TEXT NOT NULL CHECK (json_valid(stats)),
+  robot_groups  TEXT NOT NULL CHECK (json_valid(robot_groups)),
+  missions      TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(missions)),
+  assignment    TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(assignment)),
+  failures      TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(failures)),
+  coarse        TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(coarse)),
+  pddl          TEXT,
+  superseded_by INTEGER REFERENCES plans(id),
+  CHECK (superseded_by IS NULL OR superseded_by > id)
+);
+CREATE INDEX plans_current ON plans(id) WHERE superseded_by IS NULL;
+CREATE INDEX plans_superseded_by ON plans(superseded_by);
+
+CREATE TABLE plan_actions (
+  plan_id     INTEGER NOT NULL REFERENCES plans(id),
+  seq         INTEGER NOT NULL CHECK (seq >= 0),
+  robot       TEXT NOT NULL,
+  type        TEXT NOT NULL CHECK (type IN ('goto_place', 'pick_up', 'drop_off', 'charge', 'surveil', 'meet', 'guide',
+                                            'visit', 'move', 'move_same', 'take', 'give', 'complete')),
+  from_place  TEXT,
+  place       TEXT,
+  object      TEXT,
+  start_ms    INTEGER NOT NULL CHECK (start_ms >= 0),
+  duration_ms INTEGER NOT NULL CHECK (duration_ms >= 0),
+  mission     TEXT,
+  state       TEXT NOT NULL DEFAULT 'pending'
+              CHECK (state IN ('pending', 'released', 'started', 'completed', 'failed', 'cancelled')),
+  PRIMARY KEY (plan_id, seq)
+) WITHOUT ROWID;
+CREATE INDEX plan_actions_robot ON plan_actions(plan_id, robot, seq);
+CREATE INDEX plan_actions_state ON plan_actions(plan_id, state);
+
+CREATE TABLE events (
+  seq     INTEGER PRIMARY KEY AUTOINCREMENT,
+  at      INTEGER NOT NULL,
+  kind    TEXT NOT NULL,
+  payload TEXT NOT NULL CHECK (json_valid(payload))
+);
+)sql";
+
+constexpr std::array<std::string_view, 2> kMigrations{kV1, kV2};
+
+int read_version(Database& db) {
+  auto st = db.prepare("PRAGMA user_version");
+  return st.step() ? static_cast<int>(st.int64(0)) : 0;
+}
+
+}  // namespace
+
+std::span<const std::string_view> migrations() { return kMigrations; }
+int latest_schema_version() { return static_cast<int>(kMigrations.size()); }
+int schema_version(Database& db) { return read_version(db); }
+
+int migrate(Database& db, int target) {
+  if (target < 0 || target > latest_schema_version())
+    throw Error(0, "migrate: no schema version " + std::to_string(target) + " (latest is " +
+                       std::to_string(latest_schema_version()) + ")");
+  int applied = 0;
+  for (;;) {
+    Transaction tx(db);
+    // Read under the write lock: a second process opening the same file waits here, then sees our work.
+    const int version = read_version(db);
+    if (version > latest_schema_version())
+      throw Error(0, "database " + db.path() + " has schema version " + std::to_string(version) +
+                         ", newer than this fleetd (" + std::to_string(latest_schema_version()) + ")");
+    if (version >= target) return applied;
+    db.exec(kMigrations[static_cast<std::size_t>(version)]);
+    db.exec("PRAGMA user_version = " + std::to_string(version + 1));
+    tx.commit();
+    ++applied;
+  }
+}
+
+}  // namespace fleetd::storage

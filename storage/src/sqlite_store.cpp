@@ -1,0 +1,457 @@
+#include <fleetd/storage/sqlite_store.hpp>
+
+#include <fleetd/storage/schema.hpp>
+
+#include "codec.hpp"
+
+#include <chrono>
+#include <mutex>
+
+namespace fleetd::storage {
+
+namespace {
+
+// Re-throws a SQLite error with the element it was about, so "FOREIGN KEY constraint failed" says where.
+template <class F>
+void with_context(const std::string& context, F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    throw Error(e.extended_code(), context + ": " + e.what());
+  }
+}
+
+std::int64_t system_now_ms() {
+  using namespace std::chrono;
+  return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+constexpr std::string_view kMissionColumns = "spec, status, reason, created_at, updated_at";
+
+MissionRecord read_mission(const Statement& st) {
+  MissionRecord m;
+  m.spec = codec::mission_from_json(st.text(0));
+  m.status = st.text(1);
+  m.reason = st.text(2);
+  m.created_at_ms = st.int64(3);
+  m.updated_at_ms = st.int64(4);
+  return m;
+}
+
+core::PlanStatus read_plan_status(const std::string& s) {
+  if (auto st = plan_status_from_string(s)) return *st;
+  throw Error(0, "stored plan has unknown status '" + s + "'");
+}
+
+class SqliteStore final : public Store {
+ public:
+  SqliteStore(const std::string& path, StoreOptions options)
+      : db_(path, options.database), now_(options.now_ms ? std::move(options.now_ms) : system_now_ms) {
+    migrate(db_);
+  }
+
+  // ------------------------------------------------------------------ world
+
+  void save_world(const core::WorldSpec& w) override {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    // Children before parents; leaves' `inside` is cleared first so deleting places never trips the self-FK.
+    db_.exec(
+        "DELETE FROM objects; DELETE FROM robots; DELETE FROM connections; UPDATE places SET inside = NULL;"
+        "DELETE FROM places; DELETE FROM world_meta;");
+    db_.prepare("INSERT INTO world_meta (id, name) VALUES (1, ?)").bind(1, w.name).run();
+
+    // Places in two passes so a leaf may precede its stem in the spec: rows first, then `inside`.
+    auto ins_place = db_.prepare(
+        "INSERT INTO places (name, pos, type, x, y, requires_class, blocked) VALUES (?, ?, ?, ?, ?, ?, ?)");
+    for (std::size_t i = 0; i < w.places.size(); ++i) {
+      const auto& p = w.places[i];
+      with_context("save_world: place '" + p.name + "'", [&] {
+        ins_place.reset();
+        ins_place.bind(1, p.name).bind(2, i).bind(3, p.type).bind(4, p.position.x).bind(5, p.position.y);
+        ins_place.bind_text_or_null(6, p.requires_class).bind(7, p.blocked);
+        ins_place.run();
+      });
+    }
+    auto set_inside = db_.prepare("UPDATE places SET inside = ? WHERE name = ?");
+    for (const auto& p : w.places) {
+      if (p.inside.empty()) continue;
+      with_context("save_world: place '" + p.name + "' inside '" + p.inside + "'", [&] {
+        set_inside.reset();
+        set_inside.bind(1, p.inside).bind(2, p.name).run();
+      });
+    }
+
+    auto ins_conn =
+        db_.prepare("INSERT INTO connections (from_place, to_place, pos, distance, blocked) VALUES (?, ?, ?, ?, ?)");
+    for (std::size_t i = 0; i < w.connections.size(); ++i) {
+      const auto& c = w.connections[i];
+      with_context("save_world: connection " + c.from + "-" + c.to, [&] {
+        ins_conn.reset();
+        ins_conn.bind(1, c.from).bind(2, c.to).bind(3, i).bind(4, c.distance).bind(5, c.blocked).run();
+      });
+    }
+
+    auto ins_robot = db_.prepare(
+        "INSERT INTO robots (name, pos, speed, can_go_through, can_use, pick_up_ms, drop_off_ms, take_ms, give_ms,"
+        " meet_ms, place, status) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    for (std::size_t i = 0; i < w.robots.size(); ++i) {
+      const auto& r = w.robots[i];
+      with_context("save_world: robot '" + r.name + "'", [&] {
+        ins_robot.reset();
+        ins_robot.bind(1, r.name).bind(2, i).bind(3, r.speed);
+        ins_robot.bind(4, codec::strings_to_json(r.can_go_through)).bind(5, codec::strings_to_json(r.can_use));
+        ins_robot.bind(6, r.times.pick_up).bind(7, r.times.drop_off).bind(8, r.times.take);
+        ins_robot.bind(9, r.times.give).bind(10, r.times.meet);
+        ins_robot.bind(11, r.place).bind(12, core::to_string(r.status));
+        ins_robot.run();
+      });
+    }
+
+    auto ins_object =
+        db_.prepare("INSERT INTO objects (name, pos, class, place, used_by, used_from) VALUES (?, ?, ?, ?, ?, ?)");
+    for (std::size_t i = 0; i < w.objects.size(); ++i) {
+      const auto& o = w.objects[i];
+      with_context("save_world: object '" + o.name + "'", [&] {
+        ins_object.reset();
+        ins_object.bind(1, o.name).bind(2, i).bind(3, o.cls);
+        ins_object.bind_text_or_null(4, o.place).bind_text_or_null(5, o.used_by);
+        ins_object.bind(6, codec::strings_to_json(o.used_from));
+        ins_object.run();
+      });
+    }
+    tx.commit();
+  }
+
+  std::optional<core::WorldSpec> load_world() override {
+    std::lock_guard lock(mu_);
+    Transaction snapshot(db_, TransactionMode::deferred);
+    core::WorldSpec w;
+    {
+      auto st = db_.prepare("SELECT name FROM world_meta WHERE id = 1");
+      if (!st.step()) return std::nullopt;
+      w.name = st.text(0);
+    }
+    {
+      auto st = db_.prepare("SELECT name, type, x, y, inside, requires_class, blocked FROM places ORDER BY pos");
+      while (st.step())
+        w.places.push_back({st.text(0), st.text(1), {st.real(2), st.real(3)}, st.text(4), st.text(5), st.int64(6) != 0});
+    }
+    {
+      auto st = db_.prepare("SELECT from_place, to_place, distance, blocked FROM connections ORDER BY pos");
+      while (st.step()) w.connections.push_back({st.text(0), st.text(1), st.real(2), st.int64(3) != 0});
+    }
+    {
+      auto st = db_.prepare(
+          "SELECT name, speed, can_go_through, can_use, pick_up_ms, drop_off_ms, take_ms, give_ms, meet_ms, place,"
+          " status FROM robots ORDER BY pos");
+      while (st.step()) {
+        core::RobotSpec r;
+        r.name = st.text(0);
+        r.speed = st.real(1);
+        r.can_go_through = codec::strings_from_json(st.text(2));
+        r.can_use = codec::strings_from_json(st.text(3));
+        r.times = {st.int64(4), st.int64(5), st.int64(6), st.int64(7), st.int64(8)};
+        r.place = st.text(9);
+        const auto status = st.text(10);
+        auto s = core::robot_status_from_string(status);
+        if (!s) throw Error(0, "stored robot " + r.name + " has unknown status '" + status + "'");
+        r.status = *s;
+        w.robots.push_back(std::move(r));
+      }
+    }
+    {
+      auto st = db_.prepare("SELECT name, class, place, used_by, used_from FROM objects ORDER BY pos");
+      while (st.step())
+        w.objects.push_back({st.text(0), st.text(1), st.text(2), st.text(3), codec::strings_from_json(st.text(4))});
+    }
+    snapshot.commit();
+    return w;
+  }
+
+  bool set_robot_state(std::string_view robot, std::string_view place, core::RobotStatus status) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("UPDATE robots SET place = ?, status = ? WHERE name = ?");
+    st.bind(1, place).bind(2, core::to_string(status)).bind(3, robot);
+    return run_in_context("set_robot_state " + std::string(robot), st) > 0;
+  }
+
+  bool set_connection_blocked(std::string_view from, std::string_view to, bool blocked) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare(
+        "UPDATE connections SET blocked = :blocked"
+        " WHERE (from_place = :a AND to_place = :b) OR (from_place = :b AND to_place = :a)");
+    st.bind(":blocked", blocked).bind(":a", from).bind(":b", to);
+    return st.run() > 0;
+  }
+
+  bool set_place_blocked(std::string_view place, bool blocked) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("UPDATE places SET blocked = ? WHERE name = ?");
+    st.bind(1, blocked).bind(2, place);
+    return st.run() > 0;
+  }
+
+  bool set_object_location(std::string_view object, std::string_view place, std::string_view used_by) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("UPDATE objects SET place = ?, used_by = ? WHERE name = ?");
+    st.bind_text_or_null(1, place).bind_text_or_null(2, used_by).bind(3, object);
+    return run_in_context("set_object_location " + std::string(object), st) > 0;
+  }
+
+  // ------------------------------------------------------------------ missions
+
+  void insert_missions(const std::vector<MissionRecord>& missions) override {
+    std::lock_guard lock(mu_);
+    const auto now = now_();
+    Transaction tx(db_);
+    auto st = db_.prepare(
+        "INSERT INTO missions (id, type, spec, robot, priority, status, reason, created_at, updated_at)"
+        " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    for (const auto& m : missions) {
+      with_context("insert_missions: mission '" + m.spec.id + "'", [&] {
+        const auto created = m.created_at_ms != 0 ? m.created_at_ms : now;
+        st.reset();
+        st.bind(1, m.spec.id).bind(2, core::to_string(m.spec.type)).bind(3, codec::mission_to_json(m.spec));
+        st.bind_text_or_null(4, m.spec.robot).bind(5, m.spec.priority).bind(6, m.status).bind(7, m.reason);
+        st.bind(8, created).bind(9, m.updated_at_ms != 0 ? m.updated_at_ms : created);
+        st.run();
+      });
+    }
+    tx.commit();
+  }
+
+  bool update_mission_status(std::string_view id, std::string_view status, std::string_view reason) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
+    st.bind(1, status).bind(2, reason).bind(3, now_()).bind(4, id);
+    return run_in_context("update_mission_status " + std::string(id), st) > 0;
+  }
+
+  std::optional<MissionRecord> get_mission(std::string_view id) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE id = ?");
+    st.bind(1, id);
+    if (!st.step()) return std::nullopt;
+    return read_mission(st);
+  }
+
+  MissionPage list_missions(const MissionFilter& filter, std::int64_t limit, std::int64_t offset) override {
+    std::lock_guard lock(mu_);
+    // Only the set filters go into the WHERE clause, so each query can use its index.
+    std::string where = " WHERE 1 = 1";
+    if (filter.status) where += " AND status = :status";
+    if (filter.robot) where += " AND robot = :robot";
+    if (filter.type) where += " AND type = :type";
+    auto bind_filter = [&](Statement& st) {
+      if (filter.status) st.bind(":status", *filter.status);
+      if (filter.robot) st.bind(":robot", *filter.robot);
+      if (filter.type) st.bind(":type", core::to_string(*filter.type));
+    };
+    Transaction snapshot(db_, TransactionMode::deferred);  // the count and the page see the same rows
+    MissionPage page;
+    {
+      auto st = db_.prepare("SELECT COUNT(*) FROM missions" + where);
+      bind_filter(st);
+      if (st.step()) page.total = st.int64(0);
+    }
+    {
+      auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions" + where +
+                            " ORDER BY created_at, rowid LIMIT :limit OFFSET :offset");
+      bind_filter(st);
+      st.bind(":limit", limit).bind(":offset", offset < 0 ? 0 : offset);
+      while (st.step()) page.missions.push_back(read_mission(st));
+    }
+    snapshot.commit();
+    return page;
+  }
+
+  std::vector<MissionRecord> missions_with_status(const std::vector<std::string>& statuses) override {
+    std::lock_guard lock(mu_);
+    std::vector<MissionRecord> out;
+    if (statuses.empty()) return out;
+    std::string in;
+    for (std::size_t i = 0; i < statuses.size(); ++i) in += i == 0 ? "?" : ", ?";
+    auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE status IN (" + in +
+                          ") ORDER BY created_at, rowid");
+    for (std::size_t i = 0; i < statuses.size(); ++i) st.bind(static_cast<int>(i + 1), statuses[i]);
+    while (st.step()) out.push_back(read_mission(st));
+    return out;
+  }
+
+  // ------------------------------------------------------------------ plans
+
+  std::int64_t save_plan(const PlanRecord& plan) override {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    auto ins = db_.prepare(
+        "INSERT INTO plans (created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl)"
+        " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    auto coarse = plan.coarse;
+    for (std::size_t i = 0; i < coarse.size(); ++i) coarse[i].seq = static_cast<std::int64_t>(i);
+    ins.bind(1, plan.created_at_ms != 0 ? plan.created_at_ms : now_()).bind(2, core::to_string(plan.status));
+    ins.bind(3, codec::stats_to_json(plan.stats)).bind(4, codec::groups_to_json(plan.groups));
+    ins.bind(5, codec::strings_to_json(plan.missions)).bind(6, codec::strings_to_json(plan.assignment));
+    ins.bind(7, codec::failures_to_json(plan.failures)).bind(8, codec::actions_to_json(coarse));
+    ins.bind(9, plan.pddl);
+    ins.run();
+    const auto id = db_.last_insert_rowid();
+
+    auto supersede = db_.prepare("UPDATE plans SET superseded_by = :id WHERE superseded_by IS NULL AND id <> :id");
+    supersede.bind(":id", id).run();
+
+    auto act = db_.prepare(
+        "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, object, start_ms, duration_ms,"
+        " mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    for (std::size_t i = 0; i < plan.actions.size(); ++i) {
+      const auto& a = plan.actions[i];
+      with_context("save_plan: action " + std::to_string(i) + " (" + a.robot + " " +
+                       std::string(core::to_string(a.type)) + ")",
+                   [&] {
+                     act.reset();
+                     act.bind(1, id).bind(2, i).bind(3, a.robot).bind(4, core::to_string(a.type));
+                     act.bind_text_or_null(5, a.from_place).bind_text_or_null(6, a.place);
+                     act.bind_text_or_null(7, a.object).bind(8, a.start_ms).bind(9, a.duration_ms);
+                     act.bind_text_or_null(10, a.mission).bind(11, a.state);
+                     act.run();
+                   });
+    }
+    tx.commit();
+    return id;
+  }
+
+  std::optional<PlanRecord> current_plan() override {
+    std::lock_guard lock(mu_);
+    Transaction snapshot(db_, TransactionMode::deferred);
+    auto st = db_.prepare("SELECT id FROM plans WHERE superseded_by IS NULL ORDER BY id DESC LIMIT 1");
+    if (!st.step()) return std::nullopt;
+    auto plan = read_plan(st.int64(0));
+    snapshot.commit();
+    return plan;
+  }
+
+  std::optional<PlanRecord> get_plan(std::int64_t id) override {
+    std::lock_guard lock(mu_);
+    Transaction snapshot(db_, TransactionMode::deferred);
+    auto plan = read_plan(id);
+    snapshot.commit();
+    return plan;
+  }
+
+  PlanPage list_plans(std::int64_t limit, std::int64_t offset) override {
+    std::lock_guard lock(mu_);
+    Transaction snapshot(db_, TransactionMode::deferred);
+    PlanPage page;
+    {
+      auto st = db_.prepare("SELECT COUNT(*) FROM plans");
+      if (st.step()) page.total = st.int64(0);
+    }
+    auto st = db_.prepare(
+        "SELECT p.id, p.created_at, p.status, p.stats, p.superseded_by,"
+        " (SELECT COUNT(*) FROM plan_actions a WHERE a.plan_id = p.id)"
+        " FROM plans p ORDER BY p.id DESC LIMIT ? OFFSET ?");
+    st.bind(1, limit).bind(2, offset < 0 ? 0 : offset);
+    while (st.step()) {
+      PlanSummary s;
+      s.id = st.int64(0);
+      s.created_at_ms = st.int64(1);
+      s.status = read_plan_status(st.text(2));
+      s.stats = codec::stats_from_json(st.text(3));
+      s.superseded_by = st.optional_int64(4);
+      s.action_count = static_cast<std::size_t>(st.int64(5));
+      page.plans.push_back(std::move(s));
+    }
+    snapshot.commit();
+    return page;
+  }
+
+  bool update_action_state(std::int64_t plan_id, std::int64_t seq, std::string_view state) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("UPDATE plan_actions SET state = ? WHERE plan_id = ? AND seq = ?");
+    st.bind(1, state).bind(2, plan_id).bind(3, seq);
+    return run_in_context("update_action_state plan " + std::to_string(plan_id) + " action " + std::to_string(seq),
+                          st) > 0;
+  }
+
+  // ------------------------------------------------------------------ events
+
+  std::int64_t append_event(std::string_view kind, std::string_view json_payload) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("INSERT INTO events (at, kind, payload) VALUES (?, ?, ?)");
+    st.bind(1, now_()).bind(2, kind).bind(3, json_payload);
+    run_in_context("append_event " + std::string(kind), st);
+    return db_.last_insert_rowid();
+  }
+
+  std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) override {
+    std::lock_guard lock(mu_);
+    auto st = db_.prepare("SELECT seq, at, kind, payload FROM events WHERE seq > ? ORDER BY seq LIMIT ?");
+    st.bind(1, after).bind(2, limit);
+    std::vector<EventRecord> out;
+    while (st.step()) out.push_back({st.int64(0), st.int64(1), st.text(2), st.text(3)});
+    return out;
+  }
+
+ private:
+  static std::int64_t run_in_context(const std::string& context, Statement& st) {
+    std::int64_t changed = 0;
+    with_context(context, [&] { changed = st.run(); });
+    return changed;
+  }
+
+  // Caller holds mu_ and a snapshot.
+  std::optional<PlanRecord> read_plan(std::int64_t id) {
+    auto st = db_.prepare(
+        "SELECT id, created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl,"
+        " superseded_by FROM plans WHERE id = ?");
+    st.bind(1, id);
+    if (!st.step()) return std::nullopt;
+    PlanRecord p;
+    p.id = st.int64(0);
+    p.created_at_ms = st.int64(1);
+    p.status = read_plan_status(st.text(2));
+    p.stats = codec::stats_from_json(st.text(3));
+    p.groups = codec::groups_from_json(st.text(4));
+    p.missions = codec::strings_from_json(st.text(5));
+    p.assignment = codec::strings_from_json(st.text(6));
+    p.failures = codec::failures_from_json(st.text(7));
+    p.coarse = codec::actions_from_json(st.text(8));
+    p.pddl = st.optional_text(9);
+    p.superseded_by = st.optional_int64(10);
+
+    auto acts = db_.prepare(
+        "SELECT seq, robot, type, from_place, place, object, start_ms, duration_ms, mission, state"
+        " FROM plan_actions WHERE plan_id = ? ORDER BY seq");
+    acts.bind(1, id);
+    while (acts.step()) {
+      ActionRecord a;
+      a.seq = acts.int64(0);
+      a.robot = acts.text(1);
+      const auto type = acts.text(2);
+      auto t = action_type_from_string(type);
+      if (!t) throw Error(0, "stored action has unknown type '" + type + "'");
+      a.type = *t;
+      a.from_place = acts.text(3);
+      a.place = acts.text(4);
+      a.object = acts.text(5);
+      a.start_ms = acts.int64(6);
+      a.duration_ms = acts.int64(7);
+      a.mission = acts.text(8);
+      a.state = acts.text(9);
+      p.actions.push_back(std::move(a));
+    }
+    return p;
+  }
+
+  std::mutex mu_;  // one connection, one user at a time (Database is not to be shared unguarded)
+  Database db_;
+  std::function<std::int64_t()> now_;
+};
+
+}  // namespace
+
+std::unique_ptr<Store> open_sqlite_store(const std::string& path, StoreOptions options) {
+  return std::make_unique<SqliteStore>(path, std::move(options));
+}
+
+}  // namespace fleetd::storage
