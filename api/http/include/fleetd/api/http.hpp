@@ -1,0 +1,71 @@
+// Plain HTTP request/response values and the JSON error shape of the REST API
+// (`{"error":{"code","message","field"}}`). No Beast here: handlers and tests see only these types.
+#pragma once
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <map>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace fleetd::api {
+
+enum class Method { get, head, post, put, patch, del, options, other };
+[[nodiscard]] std::string_view to_string(Method m);
+[[nodiscard]] Method method_from_string(std::string_view s);
+
+struct Request {
+  Method method = Method::get;
+  std::string target;                              // as received: path and query
+  std::string path;                                // percent-decoded path, no query
+  std::map<std::string, std::string> query;        // decoded query parameters
+  std::string content_type;                        // media type only, lower case, parameters stripped
+  std::string body;
+  std::map<std::string, std::string> params;       // path parameters, filled in by the router
+  [[nodiscard]] const std::string& param(const std::string& name) const;
+  [[nodiscard]] std::optional<std::string> query_value(const std::string& name) const;
+};
+
+struct Response {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+};
+
+[[nodiscard]] Response json_response(int status, const nlohmann::json& body);
+[[nodiscard]] Response text_response(int status, std::string body, std::string content_type = "text/plain; charset=utf-8");
+[[nodiscard]] Response error_response(int status, std::string_view code, std::string_view message,
+                                      std::string_view field = {});
+
+/// Thrown by handlers for an expected 4xx/5xx outcome; the router turns it into the JSON error body.
+class ApiError : public std::runtime_error {
+ public:
+  ApiError(int status, std::string code, const std::string& message, std::string field = {})
+      : std::runtime_error(message), status_(status), code_(std::move(code)), field_(std::move(field)) {}
+  [[nodiscard]] int status() const { return status_; }
+  [[nodiscard]] const std::string& code() const { return code_; }
+  [[nodiscard]] const std::string& field() const { return field_; }
+  [[nodiscard]] Response response() const { return error_response(status_, code_, what(), field_); }
+
+ private:
+  int status_;
+  std::string code_;
+  std::string field_;
+};
+
+/// Parses the request body as JSON or throws ApiError 400 `bad_json` with the byte offset.
+[[nodiscard]] nlohmann::json parse_json_body(const Request& req);
+
+/// Splits "a=1&b=x%20y" into decoded pairs; "+" is a space. Malformed escapes are kept verbatim.
+[[nodiscard]] std::map<std::string, std::string> parse_query(std::string_view query);
+[[nodiscard]] std::string percent_decode(std::string_view s);
+
+/// The status line's reason phrase for the codes fleetd uses.
+[[nodiscard]] std::string_view reason_phrase(int status);
+
+}  // namespace fleetd::api

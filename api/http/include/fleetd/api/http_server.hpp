@@ -1,0 +1,53 @@
+// The HTTP/1.1 + WebSocket server (Boost.Beast over Asio, after Beast's advanced server example): a listener,
+// one HTTP session per connection and one WebSocket session per upgrade, each on its own strand, with a
+// body limit, read timeouts, a message size limit and a bounded write queue. Beast stays inside the .cpp.
+#pragma once
+
+#include <fleetd/api/http.hpp>
+#include <fleetd/api/router.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace fleetd::api {
+
+struct ServerOptions {
+  std::string address = "127.0.0.1";
+  std::uint16_t port = 0;                          // 0: an ephemeral port (read it back with port())
+  std::size_t threads = 1;                         // I/O threads
+  std::size_t body_limit = 1 << 20;                // bytes; larger bodies get 413
+  std::chrono::milliseconds read_timeout{30'000};  // a request (headers and body) must arrive within this
+  std::size_t ws_message_limit = 64 * 1024;        // bytes per WebSocket message
+  std::size_t ws_queue_limit = 4096;               // frames queued for one client before it is dropped
+  std::chrono::milliseconds shutdown_grace{3'000}; // time for close handshakes at stop()
+};
+
+/// Called after every HTTP response: the request, the matched route pattern, status and handling time.
+using RequestObserver = std::function<void(const Request&, const std::string& route, int status, double seconds)>;
+
+class HttpServer {
+ public:
+  HttpServer(ServerOptions options, const Router& router, RequestObserver observer = {});
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  /// Binds, listens and starts the I/O threads. Throws std::system_error when the address cannot be bound.
+  void start();
+  /// Stops accepting, sends WebSocket close frames (1001 going away), closes HTTP connections, waits up to
+  /// shutdown_grace for the handshakes, then joins the threads. Idempotent.
+  void stop();
+
+  [[nodiscard]] std::uint16_t port() const;
+  [[nodiscard]] std::size_t connection_count() const;
+
+  struct Impl;  // public only so that the sessions in the .cpp can name it
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace fleetd::api

@@ -1,0 +1,83 @@
+// The route table of the REST API: method + path pattern ("/api/v1/missions/{id}") -> handler, with the
+// documentation the OpenAPI document is generated from (so the two cannot drift apart). Dispatch gives
+// 404 for an unknown path, 405 with Allow for a known path and a wrong method, 415 for a body that is not
+// JSON, and turns exceptions into JSON errors (500 never carries the exception's text).
+#pragma once
+
+#include <fleetd/api/http.hpp>
+#include <fleetd/api/websocket.hpp>
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace fleetd::api {
+
+struct QueryParam {
+  std::string name;
+  std::string description;
+  std::string type = "string";  // OpenAPI schema type
+};
+
+struct RouteInfo {
+  Method method = Method::get;
+  std::string pattern;            // "/api/v1/missions/{id}"
+  std::string summary;
+  std::string tag;
+  bool json_body = false;         // expects a JSON request body
+  std::vector<int> statuses = {200};  // documented responses (errors common to all routes are added)
+  std::vector<QueryParam> query;
+  bool websocket = false;         // an upgrade route (GET only)
+  std::string produces = "application/json";
+};
+
+using Handler = std::function<Response(const Request&)>;
+/// WebSocket route: `check` may refuse the upgrade with a response (e.g. 404 unknown robot); `open` is
+/// called once the handshake is done and returns the session callbacks.
+using WsCheck = std::function<std::optional<Response>(const Request&)>;
+using WsOpen = std::function<WsHandlers(const Request&, std::shared_ptr<WsConnection>)>;
+
+class Router {
+ public:
+  Router& add(RouteInfo info, Handler handler);
+  Router& add_websocket(RouteInfo info, WsCheck check, WsOpen open);
+
+  struct Result {
+    Response response;
+    std::string route;  // the matched pattern, "unmatched" otherwise (a bounded label for metrics)
+  };
+  /// Fills req.params and runs the handler. Never throws.
+  [[nodiscard]] Result dispatch(Request& req) const;
+
+  struct WsMatch {
+    const WsCheck* check = nullptr;
+    const WsOpen* open = nullptr;
+    std::string route;
+  };
+  /// The WebSocket route for req.path (filling req.params), if any.
+  [[nodiscard]] std::optional<WsMatch> match_websocket(Request& req) const;
+
+  [[nodiscard]] std::vector<RouteInfo> routes() const;
+
+  /// Called with the exception text of a 500 (the response itself says only "internal error").
+  void on_internal_error(std::function<void(const Request&, std::string_view)> f) { internal_error_ = std::move(f); }
+
+  /// Matches `path` against `pattern`; returns the captured parameters.
+  [[nodiscard]] static std::optional<std::map<std::string, std::string>> match(std::string_view pattern,
+                                                                               std::string_view path);
+
+ private:
+  struct Entry {
+    RouteInfo info;
+    Handler handler;
+    WsCheck check;
+    WsOpen open;
+  };
+  std::vector<Entry> entries_;
+  std::function<void(const Request&, std::string_view)> internal_error_;
+};
+
+}  // namespace fleetd::api

@@ -1,0 +1,420 @@
+// Beast server: listener -> http_session (keep-alive loop) -> websocket_session on upgrade. Callback style
+// with do_x/on_x pairs, every session on its own strand, as in Beast's example/advanced/server.
+#include <fleetd/api/http_server.hpp>
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <unordered_map>
+
+namespace fleetd::api {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+using beast::error_code;
+
+namespace {
+
+/// A live connection the server can ask to end at shutdown.
+class Session {
+ public:
+  virtual ~Session() = default;
+  virtual void shutdown() = 0;     // polite: close frame / finish the response in flight
+  virtual void force_close() = 0;  // the grace time is over: close the socket
+};
+
+std::string lower(std::string_view s) {
+  std::string out(s);
+  for (auto& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+Request to_request(const http::request<http::string_body>& req) {
+  Request r;
+  r.method = method_from_string(std::string_view(req.method_string().data(), req.method_string().size()));
+  r.target = std::string(req.target());
+  auto q = r.target.find('?');
+  r.path = percent_decode(std::string_view(r.target).substr(0, q));
+  if (q != std::string::npos) r.query = parse_query(std::string_view(r.target).substr(q + 1));
+  auto ct = req[http::field::content_type];
+  std::string_view media(ct.data(), ct.size());
+  media = media.substr(0, media.find(';'));
+  while (!media.empty() && media.back() == ' ') media.remove_suffix(1);
+  r.content_type = lower(media);
+  r.body = req.body();
+  return r;
+}
+
+http::response<http::string_body> to_beast(const Response& res, unsigned version, bool keep_alive) {
+  http::response<http::string_body> out{static_cast<http::status>(res.status), version};
+  out.set(http::field::server, "fleetd");
+  out.set(http::field::content_type, res.content_type);
+  for (const auto& [k, v] : res.headers) out.set(k, v);
+  out.keep_alive(keep_alive);
+  out.body() = res.body;
+  out.prepare_payload();
+  return out;
+}
+
+}  // namespace
+
+struct HttpServer::Impl {
+  ServerOptions opt;
+  const Router& router;
+  RequestObserver observer;
+  // declared before the io_context: sessions destroyed with its handlers still leave() the registry
+  mutable std::mutex mu;
+  std::condition_variable cv;
+  std::unordered_map<std::uint64_t, std::weak_ptr<Session>> sessions;
+  net::io_context ioc;
+  tcp::acceptor acceptor{net::make_strand(ioc)};
+  std::vector<std::thread> threads;
+  std::optional<net::executor_work_guard<net::io_context::executor_type>> work;
+  std::atomic<bool> stopping{false};
+  std::atomic<std::uint64_t> next_id{1};
+
+  Impl(ServerOptions o, const Router& r, RequestObserver obs)
+      : opt(std::move(o)), router(r), observer(std::move(obs)), ioc(static_cast<int>(std::max<std::size_t>(1, opt.threads))) {}
+
+  std::uint64_t enrol(const std::shared_ptr<Session>& s) {
+    auto id = next_id++;
+    std::lock_guard lk(mu);
+    sessions.emplace(id, s);
+    return id;
+  }
+  void leave(std::uint64_t id) {
+    std::lock_guard lk(mu);
+    sessions.erase(id);
+    cv.notify_all();
+  }
+
+  void do_accept();
+  void on_accept(error_code ec, tcp::socket socket);
+};
+
+namespace {
+
+// ---------------------------------------------------------------- WebSocket session
+class WsSession final : public Session, public WsConnection, public std::enable_shared_from_this<WsSession> {
+ public:
+  WsSession(tcp::socket&& socket, HttpServer::Impl* srv, const WsOpen& open, Request req)
+      : ws_(std::move(socket)), srv_(srv), open_(open), req_(std::move(req)) {
+    remote_ = endpoint_text();
+  }
+
+  void run(http::request<http::string_body> upgrade) {
+    ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+    ws_.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& res) { res.set(http::field::server, "fleetd"); }));
+    ws_.read_message_max(srv_->opt.ws_message_limit);
+    upgrade_ = std::move(upgrade);
+    ws_.async_accept(upgrade_, beast::bind_front_handler(&WsSession::on_accept, shared_from_this()));
+  }
+
+  bool send(std::string text) override {
+    if (finished_.load() || close_requested_.load()) return false;
+    if (queued_.fetch_add(1) >= srv_->opt.ws_queue_limit) {
+      queued_.fetch_sub(1);
+      close(1008, "write queue full");
+      return false;
+    }
+    net::post(ws_.get_executor(), [self = shared_from_this(), t = std::move(text)]() mutable {
+      self->queue_.push_back(std::move(t));
+      if (!self->writing_ && !self->closing_) self->do_write();
+    });
+    return true;
+  }
+
+  void close(std::uint16_t code, std::string reason) override {
+    if (close_requested_.exchange(true)) return;
+    net::post(ws_.get_executor(), [self = shared_from_this(), code, r = std::move(reason)]() mutable {
+      self->close_reason_ = websocket::close_reason(static_cast<websocket::close_code>(code), r);
+      if (!self->writing_) self->do_close();
+    });
+  }
+
+  void shutdown() override { close(1001, "server shutting down"); }
+  void force_close() override {
+    net::post(ws_.get_executor(), [self = shared_from_this()] {
+      error_code ec;
+      beast::get_lowest_layer(self->ws_).socket().close(ec);
+    });
+  }
+  [[nodiscard]] std::uint64_t id() const override { return id_; }
+  [[nodiscard]] std::string remote() const override { return remote_; }
+
+ private:
+  std::string endpoint_text() {
+    error_code ec;
+    auto ep = beast::get_lowest_layer(ws_).socket().remote_endpoint(ec);
+    if (ec) return "?";
+    return ep.address().to_string() + ":" + std::to_string(ep.port());
+  }
+
+  void on_accept(error_code ec) {
+    if (ec) return;
+    id_ = srv_->enrol(shared_from_this());
+    if (srv_->stopping) {
+      handlers_ = {};
+      opened_ = true;
+      close(1001, "server shutting down");
+      do_read();
+      return;
+    }
+    handlers_ = open_(req_, shared_from_this());
+    opened_ = true;
+    do_read();
+  }
+
+  void do_read() { ws_.async_read(buffer_, beast::bind_front_handler(&WsSession::on_read, shared_from_this())); }
+
+  void on_read(error_code ec, std::size_t) {
+    if (ec) return finish();
+    std::string text = beast::buffers_to_string(buffer_.data());
+    buffer_.consume(buffer_.size());
+    if (handlers_.on_message && !closing_) handlers_.on_message(text);
+    do_read();
+  }
+
+  void do_write() {
+    writing_ = true;
+    ws_.text(true);
+    ws_.async_write(net::buffer(queue_.front()), beast::bind_front_handler(&WsSession::on_write, shared_from_this()));
+  }
+
+  void on_write(error_code ec, std::size_t) {
+    queue_.pop_front();
+    queued_.fetch_sub(1);
+    writing_ = false;
+    if (ec) return;  // the read side sees the error too and finishes the session
+    if (close_reason_ && !closing_) return do_close();
+    if (!queue_.empty() && !closing_) do_write();
+  }
+
+  void do_close() {
+    if (closing_) return;
+    closing_ = true;
+    ws_.async_close(*close_reason_, [self = shared_from_this()](error_code) {
+      // the pending read completes with websocket::error::closed once the peer answers (or the timeout)
+    });
+  }
+
+  void finish() {
+    if (finished_.exchange(true)) return;
+    if (opened_) {
+      if (handlers_.on_close) handlers_.on_close();
+      srv_->leave(id_);
+    }
+    handlers_ = {};
+  }
+
+  websocket::stream<beast::tcp_stream> ws_;
+  beast::flat_buffer buffer_;
+  HttpServer::Impl* srv_;
+  const WsOpen& open_;
+  Request req_;
+  http::request<http::string_body> upgrade_;
+  WsHandlers handlers_;
+  std::deque<std::string> queue_;
+  std::atomic<std::size_t> queued_{0};
+  std::atomic<bool> close_requested_{false}, finished_{false};
+  std::optional<websocket::close_reason> close_reason_;
+  bool writing_ = false, closing_ = false, opened_ = false;
+  std::uint64_t id_ = 0;
+  std::string remote_;
+};
+
+// ---------------------------------------------------------------- HTTP session
+class HttpSession final : public Session, public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv) : stream_(std::move(socket)), srv_(srv) {}
+
+  void run() {
+    id_ = srv_->enrol(shared_from_this());
+    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::do_read, shared_from_this()));
+  }
+
+  void shutdown() override {
+    net::post(stream_.get_executor(), [self = shared_from_this()] {
+      if (self->writing_) {
+        self->close_after_write_ = true;
+        return;
+      }
+      error_code ec;
+      self->stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+      self->stream_.close();
+    });
+  }
+
+  void force_close() override {
+    net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
+  }
+
+  ~HttpSession() override { srv_->leave(id_); }
+
+ private:
+  void do_read() {
+    if (srv_->stopping) return close_send();
+    parser_.emplace();
+    parser_->body_limit(srv_->opt.body_limit);
+    parser_->header_limit(16 * 1024);
+    stream_.expires_after(srv_->opt.read_timeout);
+    http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::on_read, shared_from_this()));
+  }
+
+  void on_read(error_code ec, std::size_t) {
+    if (ec == http::error::end_of_stream) return close_send();
+    if (ec == http::error::body_limit)
+      return reply(error_response(413, "payload_too_large",
+                                  "the body exceeds the limit of " + std::to_string(srv_->opt.body_limit) + " bytes"),
+                   11, false, {}, "unmatched");
+    if (ec == beast::error::timeout || ec == net::error::operation_aborted || ec == net::error::connection_reset ||
+        ec == net::error::eof)
+      return;
+    if (ec) return reply(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()), 11, false, {}, "unmatched");
+
+    auto started = std::chrono::steady_clock::now();
+    auto req = parser_->release();
+    if (websocket::is_upgrade(req)) return upgrade(std::move(req));
+
+    Request r = to_request(req);
+    auto result = srv_->router.dispatch(r);
+    double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    if (srv_->observer) srv_->observer(r, result.route, result.response.status, secs);
+    reply(result.response, req.version(), req.keep_alive() && !srv_->stopping, {}, result.route);
+  }
+
+  void upgrade(http::request<http::string_body> req) {
+    Request r = to_request(req);
+    auto m = srv_->router.match_websocket(r);
+    if (!m) return reply(error_response(404, "not_found", "no WebSocket route for " + r.path), req.version(), false, {}, "unmatched");
+    if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false, {}, m->route);
+    if (auto refused = (*m->check)(r)) return reply(*refused, req.version(), false, {}, m->route);
+    stream_.expires_never();
+    auto ws = std::make_shared<WsSession>(stream_.release_socket(), srv_, *m->open, std::move(r));
+    ws->run(std::move(req));
+  }
+
+  void reply(const Response& res, unsigned version, bool keep_alive, const char*, const std::string&) {
+    response_ = std::make_shared<http::response<http::string_body>>(to_beast(res, version, keep_alive));
+    writing_ = true;
+    stream_.expires_after(srv_->opt.read_timeout);
+    http::async_write(stream_, *response_, beast::bind_front_handler(&HttpSession::on_write, shared_from_this()));
+  }
+
+  void on_write(error_code ec, std::size_t) {
+    writing_ = false;
+    bool keep = response_->keep_alive();
+    response_.reset();
+    if (ec) return;
+    if (!keep || close_after_write_) return close_send();
+    do_read();
+  }
+
+  void close_send() {
+    error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+  }
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_{8192};
+  HttpServer::Impl* srv_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  std::shared_ptr<http::response<http::string_body>> response_;
+  bool writing_ = false, close_after_write_ = false;
+  std::uint64_t id_ = 0;
+};
+
+}  // namespace
+
+void HttpServer::Impl::do_accept() {
+  acceptor.async_accept(net::make_strand(ioc), beast::bind_front_handler(&Impl::on_accept, this));
+}
+
+void HttpServer::Impl::on_accept(error_code ec, tcp::socket socket) {
+  if (stopping || !acceptor.is_open()) return;
+  if (!ec) std::make_shared<HttpSession>(std::move(socket), this)->run();
+  do_accept();
+}
+
+HttpServer::HttpServer(ServerOptions options, const Router& router, RequestObserver observer)
+    : impl_(std::make_unique<Impl>(std::move(options), router, std::move(observer))) {}
+
+HttpServer::~HttpServer() { stop(); }
+
+void HttpServer::start() {
+  auto& im = *impl_;
+  auto address = net::ip::make_address(im.opt.address);
+  tcp::endpoint ep{address, im.opt.port};
+  im.acceptor.open(ep.protocol());
+  im.acceptor.set_option(net::socket_base::reuse_address(true));
+  im.acceptor.bind(ep);
+  im.acceptor.listen(net::socket_base::max_listen_connections);
+  im.work.emplace(im.ioc.get_executor());
+  im.do_accept();
+  for (std::size_t i = 0; i < std::max<std::size_t>(1, im.opt.threads); ++i)
+    im.threads.emplace_back([&im] { im.ioc.run(); });
+}
+
+std::uint16_t HttpServer::port() const {
+  error_code ec;
+  auto ep = impl_->acceptor.local_endpoint(ec);
+  return ec ? 0 : ep.port();
+}
+
+std::size_t HttpServer::connection_count() const {
+  std::lock_guard lk(impl_->mu);
+  return impl_->sessions.size();
+}
+
+void HttpServer::stop() {
+  auto& im = *impl_;
+  if (im.stopping.exchange(true)) return;
+  if (im.threads.empty()) return;
+  net::post(im.acceptor.get_executor(), [&im] {
+    error_code ec;
+    im.acceptor.close(ec);
+  });
+  std::vector<std::shared_ptr<Session>> live;
+  {
+    std::lock_guard lk(im.mu);
+    for (auto& [id, w] : im.sessions)
+      if (auto s = w.lock()) live.push_back(std::move(s));
+  }
+  for (auto& s : live) s->shutdown();
+  live.clear();
+  auto drained = [&](std::chrono::milliseconds within) {
+    std::unique_lock lk(im.mu);
+    return im.cv.wait_for(lk, within, [&] { return im.sessions.empty(); });
+  };
+  if (!drained(im.opt.shutdown_grace)) {
+    {
+      std::lock_guard lk(im.mu);
+      for (auto& [id, w] : im.sessions)
+        if (auto s = w.lock()) live.push_back(std::move(s));
+    }
+    for (auto& s : live) s->force_close();
+    live.clear();
+    drained(std::chrono::milliseconds(500));
+  }
+  im.work.reset();
+  im.ioc.stop();
+  for (auto& t : im.threads)
+    if (t.joinable()) t.join();
+  im.threads.clear();
+}
+
+}  // namespace fleetd::api
