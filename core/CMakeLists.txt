@@ -3,8 +3,11 @@ add_library(fleetd_core
   src/world.cpp
   src/mission.cpp
   src/plan.cpp
-  src/generators.cpp
+  src/planning/fine.cpp
+  src/planning/pipeline.cpp
+  src/paper_cases.cpp
   src/validator.cpp
+  src/generators.cpp
 )
 target_include_directories(fleetd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_core PRIVATE fleetd_warnings)

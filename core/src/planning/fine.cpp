@@ -1,0 +1,483 @@
+#include "fine.hpp"
+
+#include <algorithm>
+#include <limits>
+#include <queue>
+#include <unordered_map>
+
+namespace fleetd::core::planning {
+
+namespace {
+constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
+}
+
+FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : places(leaves) {
+  local.assign(w.place_count(), -1);
+  for (std::uint32_t i = 0; i < places.size(); ++i) local[places[i].v] = static_cast<std::int32_t>(i);
+  edge_begin.reserve(places.size() + 1);
+  for (auto p : places) {
+    edge_begin.push_back(static_cast<std::uint32_t>(edge_to.size()));
+    for (const auto& nb : w.neighbours(p)) {
+      auto l = local[nb.place.v];
+      if (l < 0) continue;
+      edge_to.push_back(static_cast<std::uint32_t>(l));
+      edge_distance.push_back(nb.distance);
+    }
+  }
+  edge_begin.push_back(static_cast<std::uint32_t>(edge_to.size()));
+}
+
+void insert_sorted(std::vector<Interval>& v, Interval i) {
+  auto it = std::upper_bound(v.begin(), v.end(), i, [](const Interval& a, const Interval& b) { return a.from < b.from; });
+  v.insert(it, i);
+}
+
+void reserve(Reservations& r, const RobotPath& p, std::int32_t who) {
+  for (auto [place, iv] : p.occupancy) insert_sorted(r.place[place], {iv.from, iv.to, who});
+  for (auto [obj, iv] : p.uses) insert_sorted(r.object[obj], {iv.from, iv.to, who});
+}
+
+namespace {
+
+struct Safe {
+  Millis from, to;
+};
+
+/// Free intervals of each place for one robot: the complement of the merged busy intervals.
+class SafeIntervals {
+ public:
+  SafeIntervals(const Reservations& base, const Reservations* extra, std::size_t n)
+      : base_(base), extra_(extra), cache_(n), done_(n, 0) {}
+
+  const std::vector<Safe>& at(std::uint32_t q) {
+    if (!done_[q]) {
+      build(q);
+      done_[q] = 1;
+    }
+    return cache_[q];
+  }
+
+ private:
+  void build(std::uint32_t q) {
+    busy_.clear();
+    busy_.insert(busy_.end(), base_.place[q].begin(), base_.place[q].end());
+    if (extra_ && q < extra_->place.size()) busy_.insert(busy_.end(), extra_->place[q].begin(), extra_->place[q].end());
+    if (extra_) std::sort(busy_.begin(), busy_.end(), [](const Interval& a, const Interval& b) { return a.from < b.from; });
+    auto& out = cache_[q];
+    Millis t = 0;
+    for (const auto& b : busy_) {
+      if (b.from > t) out.push_back({t, b.from});
+      t = std::max(t, b.to);
+    }
+    if (t < kForever) out.push_back({t, kForever});
+  }
+
+  const Reservations& base_;
+  const Reservations* extra_;
+  std::vector<std::vector<Safe>> cache_;
+  std::vector<char> done_;
+  std::vector<Interval> busy_;
+};
+
+/// Earliest t >= from such that [t, t + len) misses every interval of the object's use lists.
+Millis earliest_free(Millis from, Millis len, const std::vector<Interval>& a, const std::vector<Interval>* b) {
+  Millis t = from;
+  bool moved = true;
+  while (moved) {
+    moved = false;
+    for (const auto* list : {&a, b}) {
+      if (!list) continue;
+      for (const auto& iv : *list) {
+        if (iv.to <= t) continue;
+        if (iv.from >= t + len) break;
+        t = iv.to;
+        moved = true;
+      }
+    }
+  }
+  return t;
+}
+
+struct Node {
+  std::uint32_t place;
+  std::uint32_t interval;
+  std::uint32_t stage;
+  std::int32_t parent;
+  Millis g;        // when the robot may start its next action here
+  Millis t;        // move: departure; act: action start; start: t0
+  std::uint32_t spot;  // act: index of the spot in the stage
+  enum Kind : std::uint8_t { start, move, act } kind;
+};
+
+struct OpenEntry {
+  Millis f, g;
+  std::int32_t node;
+  bool operator<(const OpenEntry& o) const {  // max-heap inverted: smallest f, then largest g, then oldest
+    if (f != o.f) return f > o.f;
+    if (g != o.g) return g < o.g;
+    return node > o.node;
+  }
+};
+
+}  // namespace
+
+std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Job& job, const Reservations& base,
+                                    const Reservations* extra, const SearchLimits& limits,
+                                    std::size_t& expansions) {
+  const auto n = static_cast<std::uint32_t>(g.size());
+  const auto K = static_cast<std::uint32_t>(job.stages.size());
+  const Millis eps = limits.epsilon;
+  const double speed = w.robot(job.robot).speed;
+  if (g.local[job.start.v] < 0) return std::nullopt;
+  const auto start = static_cast<std::uint32_t>(g.local[job.start.v]);
+
+  std::vector<char> enter(n);
+  for (std::uint32_t i = 0; i < n; ++i) enter[i] = w.can_go_through(job.robot, g.places[i]) ? 1 : 0;
+  std::vector<Millis> edge_ms(g.edge_to.size());
+  for (std::size_t e = 0; e < edge_ms.size(); ++e) edge_ms[e] = travel_ms(g.edge_distance[e], speed);
+
+  auto marker = [&](const Stage& s) { return s.completes_mission ? eps + 1 : 0; };
+
+  // Heuristic: exact time alone to finish every remaining stage, by backward multi-source Dijkstra.
+  std::vector<std::vector<Millis>> h(K + 1, std::vector<Millis>(n, 0));
+  using QE = std::pair<Millis, std::uint32_t>;
+  for (std::int32_t k = static_cast<std::int32_t>(K) - 1; k >= 0; --k) {
+    auto& hk = h[static_cast<std::size_t>(k)];
+    std::fill(hk.begin(), hk.end(), kInf);
+    std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+    const auto& st = job.stages[static_cast<std::size_t>(k)];
+    for (const auto& sp : st.spots) {
+      auto l = g.local[sp.place.v];
+      if (l < 0 || !enter[static_cast<std::uint32_t>(l)]) continue;
+      auto next = h[static_cast<std::size_t>(k) + 1][static_cast<std::uint32_t>(l)];
+      if (next >= kInf) continue;
+      Millis v = st.duration + marker(st) + eps + next;
+      if (v < hk[static_cast<std::uint32_t>(l)]) {
+        hk[static_cast<std::uint32_t>(l)] = v;
+        pq.push({v, static_cast<std::uint32_t>(l)});
+      }
+    }
+    while (!pq.empty()) {
+      auto [d, u] = pq.top();
+      pq.pop();
+      if (d != hk[u]) continue;
+      for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e) {
+        auto v = g.edge_to[e];
+        // moving v -> u: the robot must be able to be in v (and u, already checked)
+        if (!enter[v]) continue;
+        Millis nd = d + edge_ms[e] + eps;
+        if (nd < hk[v]) {
+          hk[v] = nd;
+          pq.push({nd, v});
+        }
+      }
+    }
+  }
+  if (h[0][start] >= kInf) return std::nullopt;
+
+  // a goto as the last stage: the robot parks where it was sent, not wherever it is free to stay
+  std::vector<char> park_ok;
+  if (K > 0 && job.stages.back().park_here) {
+    park_ok.assign(n, 0);
+    for (const auto& sp : job.stages.back().spots)
+      if (g.local[sp.place.v] >= 0) park_ok[static_cast<std::uint32_t>(g.local[sp.place.v])] = 1;
+  }
+  auto parks_ok = [&](std::uint32_t p) { return park_ok.empty() || park_ok[p]; };
+
+  SafeIntervals safe(base, extra, n);
+  const auto& s0 = safe.at(start);
+  std::uint32_t i0 = 0;
+  while (i0 < s0.size() && !(s0[i0].from <= job.t0 && job.t0 < s0[i0].to)) ++i0;
+  if (i0 == s0.size()) return std::nullopt;  // someone else holds the start place now
+
+  std::vector<Node> nodes;
+  nodes.reserve(1024);
+  std::unordered_map<std::uint64_t, Millis> best;
+  best.reserve(1024);
+  auto key = [&](std::uint32_t p, std::uint32_t iv, std::uint32_t k) {
+    return (static_cast<std::uint64_t>(k) * n + p) << 24 | iv;
+  };
+  std::priority_queue<OpenEntry> open;
+  auto push = [&](Node nd) {
+    auto k = key(nd.place, nd.interval, nd.stage);
+    auto it = best.find(k);
+    if (it != best.end() && it->second <= nd.g) return;
+    best[k] = nd.g;
+    Millis hv = h[nd.stage][nd.place];
+    if (hv >= kInf) return;
+    nodes.push_back(nd);
+    open.push({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
+  };
+  push({start, i0, 0, -1, job.t0, job.t0, 0, Node::start});
+
+  std::int32_t goal = -1;
+  std::size_t local_expansions = 0;
+  while (!open.empty()) {
+    auto top = open.top();
+    open.pop();
+    const Node cur = nodes[static_cast<std::size_t>(top.node)];
+    if (best[key(cur.place, cur.interval, cur.stage)] < cur.g) continue;
+    if (++local_expansions > limits.max_expansions) break;
+    const auto& si = safe.at(cur.place);
+    const Millis end_here = si[cur.interval].to;
+    if (cur.stage == K) {
+      if (end_here >= kForever && parks_ok(cur.place)) {
+        goal = top.node;
+        break;
+      }
+    } else {
+      // do the stage's action here, if this place is one of its spots
+      const auto& st = job.stages[cur.stage];
+      for (std::uint32_t s = 0; s < st.spots.size(); ++s) {
+        if (st.spots[s].place != g.places[cur.place]) continue;
+        Millis t = cur.g;
+        if (st.exclusive_object && st.spots[s].object.valid()) {
+          auto o = st.spots[s].object.v;
+          t = earliest_free(cur.g, st.duration + eps, base.object[o],
+                            extra && o < extra->object.size() ? &extra->object[o] : nullptr);
+        }
+        Millis done = t + st.duration + marker(st) + eps;
+        if (done > end_here) continue;
+        push({cur.place, cur.interval, cur.stage + 1, top.node, done, t, s, Node::act});
+      }
+    }
+    // move to a neighbour
+    for (auto e = g.edge_begin[cur.place]; e < g.edge_begin[cur.place + 1]; ++e) {
+      auto q = g.edge_to[e];
+      if (!enter[q]) continue;
+      const Millis d = edge_ms[e];
+      const Millis latest = end_here - d - eps;  // must have left this place before its next occupant
+      if (cur.g > latest) continue;
+      const auto& sq = safe.at(q);
+      for (std::uint32_t j = 0; j < sq.size(); ++j) {
+        if (sq[j].to <= cur.g) continue;
+        Millis t = std::max(cur.g, sq[j].from);
+        if (t > latest) break;
+        if (t + d + eps > sq[j].to) continue;
+        push({q, j, cur.stage, top.node, t + d + eps, t, 0, Node::move});
+      }
+    }
+  }
+  expansions += local_expansions;
+  if (goal < 0) return std::nullopt;
+
+  // Reconstruct: actions, the places occupied and when, the objects used.
+  std::vector<std::int32_t> chain;
+  for (auto i = goal; i >= 0; i = nodes[static_cast<std::size_t>(i)].parent) chain.push_back(i);
+  std::reverse(chain.begin(), chain.end());
+  RobotPath path;
+  path.alone = K == 0 ? 0 : job.t0 + h[0][start] - eps;  // h counts an epsilon after the last action
+  std::uint32_t place = start;
+  Millis entered = job.t0;
+  for (std::size_t c = 1; c < chain.size(); ++c) {
+    const Node& nd = nodes[static_cast<std::size_t>(chain[c])];
+    const Node& pr = nodes[static_cast<std::size_t>(chain[c - 1])];
+    if (nd.kind == Node::move) {
+      const Millis d = nd.g - eps - nd.t;
+      Action a;
+      a.robot = job.robot;
+      a.type = ActionType::goto_place;
+      a.from = g.places[pr.place];
+      a.place = g.places[nd.place];
+      a.start = nd.t;
+      a.duration = d;
+      path.actions.push_back(a);
+      path.occupancy.push_back({place, {entered, nd.t + d + eps, -1}});
+      place = nd.place;
+      entered = nd.t;
+    } else if (nd.kind == Node::act) {
+      const auto& st = job.stages[pr.stage];
+      const auto& sp = st.spots[nd.spot];
+      Action a;
+      a.robot = job.robot;
+      a.type = st.action;
+      a.place = sp.place;
+      a.object = sp.object;
+      a.start = nd.t;
+      a.duration = st.duration;
+      a.mission = st.mission;
+      path.actions.push_back(a);
+      if (st.exclusive_object && sp.object.valid())
+        path.uses.push_back({sp.object.v, {nd.t, nd.t + st.duration + eps, -1}});
+      if (st.completes_mission) {
+        Action m = a;
+        m.type = ActionType::complete;
+        m.start = nd.t + st.duration + eps;
+        m.duration = 1;
+        path.actions.push_back(m);
+      }
+    }
+  }
+  path.occupancy.push_back({place, {entered, kForever, -1}});
+  path.finish = path.actions.empty() ? job.t0 : path.actions.back().end();
+  return path;
+}
+
+namespace {
+
+struct Conflict {
+  bool found = false;
+  bool on_object = false;
+  std::uint32_t index = 0;  // place (local) or object
+  std::int32_t a = -1, b = -1;  // job indices
+  Interval ia, ib;
+  Millis when = kInf;
+};
+
+/// The earliest overlap of two different robots' intervals on one place or one exclusive object.
+Conflict first_conflict(const std::vector<RobotPath>& paths, std::size_t places, std::size_t objects) {
+  Conflict best;
+  auto scan = [&](std::vector<std::vector<Interval>>& lists, bool obj) {
+    for (std::uint32_t i = 0; i < lists.size(); ++i) {
+      auto& v = lists[i];
+      if (v.size() < 2) continue;
+      std::sort(v.begin(), v.end(), [](const Interval& x, const Interval& y) {
+        return x.from != y.from ? x.from < y.from : x.who < y.who;
+      });
+      Interval reach = v[0];
+      for (std::size_t k = 1; k < v.size(); ++k) {
+        if (v[k].from < reach.to && v[k].who != reach.who) {
+          Millis when = v[k].from;
+          if (when < best.when) best = {true, obj, i, reach.who, v[k].who, reach, v[k], when};
+          break;
+        }
+        if (v[k].to > reach.to) reach = v[k];
+      }
+    }
+  };
+  std::vector<std::vector<Interval>> pl(places), ob(objects);
+  for (std::size_t r = 0; r < paths.size(); ++r) {
+    for (auto [p, iv] : paths[r].occupancy) pl[p].push_back({iv.from, iv.to, static_cast<std::int32_t>(r)});
+    for (auto [o, iv] : paths[r].uses) ob[o].push_back({iv.from, iv.to, static_cast<std::int32_t>(r)});
+  }
+  scan(pl, false);
+  scan(ob, true);
+  return best;
+}
+
+Millis cost_of(const std::vector<RobotPath>& paths) {
+  Millis c = 0;
+  for (const auto& p : paths) c += p.finish;
+  return c;
+}
+
+struct Constraint {
+  std::int32_t robot;
+  bool on_object;
+  std::uint32_t index;
+  Interval iv;
+};
+
+struct CtNode {
+  std::vector<Constraint> constraints;
+  std::vector<RobotPath> paths;
+  Millis cost = 0;
+};
+
+Reservations constraints_for(std::int32_t robot, const std::vector<Constraint>& cs, std::size_t places,
+                             std::size_t objects) {
+  Reservations r;
+  r.reset(places, objects);
+  for (const auto& c : cs)
+    if (c.robot == robot) insert_sorted(c.on_object ? r.object[c.index] : r.place[c.index], c.iv);
+  return r;
+}
+
+}  // namespace
+
+GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job>& jobs, const Reservations& fixed,
+                       const SearchLimits& limits) {
+  GroupResult out;
+  const auto m = jobs.size();
+  if (m == 0) {
+    out.ok = true;
+    return out;
+  }
+  // Each robot alone first: who cannot reach its goals at all fails the group with a precise reason.
+  std::vector<RobotPath> alone(m);
+  for (std::size_t i = 0; i < m; ++i) {
+    auto p = plan_robot(w, g, jobs[i], fixed, nullptr, limits, out.expansions);
+    if (!p) {
+      out.reason = "robot " + w.robot(jobs[i].robot).name + " has no route to its goals in the sub-map";
+      return out;
+    }
+    alone[i] = std::move(*p);
+  }
+
+  // Prioritised planning: robots with the longest work first, idle robots last; a robot that fails moves
+  // to the front and the round starts again (priority repair), a bounded number of times.
+  std::vector<std::size_t> order(m);
+  for (std::size_t i = 0; i < m; ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    bool ia = jobs[a].stages.empty(), ib = jobs[b].stages.empty();
+    if (ia != ib) return !ia;
+    return alone[a].finish > alone[b].finish;
+  });
+  const std::size_t attempts = 2 * m + 2;
+  for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
+    Reservations res = fixed;
+    std::vector<RobotPath> paths(m);
+    bool ok = true;
+    for (std::size_t k = 0; k < m; ++k) {
+      auto i = order[k];
+      auto p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
+      if (!p) {
+        ok = false;
+        if (k == 0) attempt = attempts;  // first in line and still failing: give CBS the problem
+        std::rotate(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k),
+                    order.begin() + static_cast<std::ptrdiff_t>(k) + 1);
+        break;
+      }
+      reserve(res, *p, static_cast<std::int32_t>(i));
+      paths[i] = std::move(*p);
+    }
+    if (ok) {
+      out.ok = true;
+      out.paths = std::move(paths);
+      return out;
+    }
+  }
+
+  // CBS over the group, SIPP as the low level, best-first by total finish time.
+  const auto P = g.size(), O = w.object_count();
+  std::vector<CtNode> tree;
+  auto cmp = [&](std::size_t a, std::size_t b) {
+    if (tree[a].cost != tree[b].cost) return tree[a].cost > tree[b].cost;
+    return a > b;
+  };
+  std::priority_queue<std::size_t, std::vector<std::size_t>, decltype(cmp)> open(cmp);
+  tree.push_back({{}, alone, cost_of(alone)});
+  open.push(0);
+  const std::size_t max_nodes = 4000;
+  while (!open.empty() && tree.size() < max_nodes) {
+    auto id = open.top();
+    open.pop();
+    auto conflict = first_conflict(tree[id].paths, P, O);
+    if (!conflict.found) {
+      out.ok = true;
+      out.paths = tree[id].paths;
+      return out;
+    }
+    for (int side = 0; side < 2; ++side) {
+      auto robot = side == 0 ? conflict.a : conflict.b;
+      auto other = side == 0 ? conflict.ib : conflict.ia;
+      CtNode child;
+      child.constraints = tree[id].constraints;
+      child.constraints.push_back({robot, conflict.on_object, conflict.index, {other.from, other.to, -1}});
+      auto extra = constraints_for(robot, child.constraints, P, O);
+      auto p = plan_robot(w, g, jobs[static_cast<std::size_t>(robot)], fixed, &extra, limits, out.expansions);
+      if (!p) continue;
+      child.paths = tree[id].paths;
+      child.paths[static_cast<std::size_t>(robot)] = std::move(*p);
+      child.cost = cost_of(child.paths);
+      tree.push_back(std::move(child));
+      open.push(tree.size() - 1);
+    }
+  }
+  out.reason = "no conflict-free plan for robots";
+  for (const auto& j : jobs) out.reason += " " + w.robot(j.robot).name;
+  out.reason += " within the search limits";
+  return out;
+}
+
+}  // namespace fleetd::core::planning

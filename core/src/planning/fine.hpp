@@ -1,0 +1,103 @@
+// Fine planning over leaf places: safe-interval path planning (SIPP, Phillips & Likhachev 2011) for one
+// robot through a sequence of stages, with the occupancy semantics of DESIGN.md; prioritised planning over
+// a group with priority repair, and conflict-based search (CBS, Sharon et al. 2015) with SIPP as its low
+// level as the complete-in-practice fallback. Internal to core.
+#pragma once
+
+#include <fleetd/core/mission.hpp>
+#include <fleetd/core/plan.hpp>
+#include <fleetd/core/planner.hpp>
+#include <fleetd/core/world.hpp>
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace fleetd::core::planning {
+
+/// A half-open time interval [from, to) in ms; `who` is the robot (or -1 for fixed reservations).
+struct Interval {
+  Millis from = 0;
+  Millis to = 0;
+  std::int32_t who = -1;
+};
+
+/// The leaves of a sub-map with local indices and a compact adjacency, built once per fine problem.
+struct FineGraph {
+  std::vector<PlaceId> places;                  // local -> world
+  std::vector<std::int32_t> local;              // world -> local (-1 outside the sub-map)
+  std::vector<std::uint32_t> edge_begin;        // CSR offsets, size n+1
+  std::vector<std::uint32_t> edge_to;           // local target
+  std::vector<double> edge_distance;            // metres
+  FineGraph(const World& w, const std::vector<PlaceId>& leaves);
+  [[nodiscard]] std::size_t size() const { return places.size(); }
+};
+
+/// One stage of a robot's job: reach one of `spots`, then do `action` there for `duration`.
+struct Stage {
+  std::vector<Spot> spots;
+  ActionType action = ActionType::visit;
+  Millis duration = 0;
+  std::int32_t mission = -1;
+  bool exclusive_object = false;  // the object (a charger) is used by one robot at a time
+  bool completes_mission = false; // emit the mission-complete marker after it
+  bool park_here = false;         // a goto: when it is the last stage, the robot parks at one of the spots
+};
+
+/// What one robot must do in a fine problem.
+struct Job {
+  RobotId robot;
+  PlaceId start;
+  Millis t0 = 0;
+  std::vector<Stage> stages;  // the robot parks afterwards wherever it can stay for ever
+};
+
+/// Occupancy of places (by local index) and exclusive use of objects, as sorted interval lists.
+struct Reservations {
+  std::vector<std::vector<Interval>> place;   // by local place
+  std::vector<std::vector<Interval>> object;  // by world object index
+  void reset(std::size_t places, std::size_t objects) {
+    place.assign(places, {});
+    object.assign(objects, {});
+  }
+};
+void insert_sorted(std::vector<Interval>& v, Interval i);
+
+/// A robot's planned route: its actions and the intervals it occupies.
+struct RobotPath {
+  std::vector<Action> actions;
+  std::vector<std::pair<std::uint32_t, Interval>> occupancy;  // (local place, interval incl. epsilon)
+  std::vector<std::pair<std::uint32_t, Interval>> uses;       // (object index, interval)
+  Millis finish = 0;       // end of its last action
+  Millis alone = 0;        // its best time alone in this sub-map (the heuristic at the start)
+};
+
+struct SearchLimits {
+  Millis epsilon = 1;
+  std::size_t max_expansions = 200'000;
+};
+
+/// SIPP for one robot. `base` are the reservations of everyone else; `extra` (may be null) are CBS
+/// constraints that apply to this robot only. Returns nothing when no route exists within the limits.
+[[nodiscard]] std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Job& job,
+                                                  const Reservations& base, const Reservations* extra,
+                                                  const SearchLimits& limits, std::size_t& expansions);
+
+/// A group's fine problem and its solution.
+struct GroupResult {
+  bool ok = false;
+  std::vector<RobotPath> paths;  // same order as jobs
+  std::string reason;
+  std::size_t expansions = 0;
+};
+
+/// Plans every job of a group conflict-free against `fixed`: prioritised planning with priority repair,
+/// then CBS. Deterministic for given inputs.
+[[nodiscard]] GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job>& jobs,
+                                     const Reservations& fixed, const SearchLimits& limits);
+
+/// Adds a path's occupancy and object use to reservations (local place indices of `g`).
+void reserve(Reservations& r, const RobotPath& p, std::int32_t who);
+
+}  // namespace fleetd::core::planning

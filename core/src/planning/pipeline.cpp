@@ -1,0 +1,939 @@
+// The planning pipeline of the seed paper (Section 3.2.1): goal generation, allocation, coarse planning
+// over stem places with every robot, grouping of the robots whose coarse plans meet (move_same), fine
+// planning per group over the leaves of its stems in parallel, then merging and validating. The flat
+// baseline (the paper's "previous method") skips the coarse level and plans one group over every leaf.
+#include "fine.hpp"
+
+#include <fleetd/core/planner.hpp>
+#include <fleetd/core/validator.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <queue>
+#include <set>
+#include <unordered_map>
+
+namespace fleetd::core {
+
+namespace {
+
+using planning::FineGraph;
+using planning::GroupResult;
+using planning::Interval;
+using planning::Job;
+using planning::Reservations;
+using planning::RobotPath;
+using planning::Stage;
+constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct UnionFind {
+  std::vector<std::uint32_t> parent;
+  explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  std::uint32_t find(std::uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(std::uint32_t a, std::uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+// ------------------------------------------------------------------------------------------------
+// Distances for allocation: robots with the same canGoThrough row share a class; per class either exact
+// leaf distances from the places that matter (small sites) or straight-line estimates with connected
+// components for reachability (large sites).
+class DistanceOracle {
+ public:
+  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& sources) : w_(w) {
+    for (auto r : robots) {
+      std::vector<char> row(w.place_count());
+      for (std::uint32_t p = 0; p < w.place_count(); ++p) row[p] = w.can_go_through(r, PlaceId{p}) ? 1 : 0;
+      auto it = std::find(rows_.begin(), rows_.end(), row);
+      if (it == rows_.end()) {
+        rows_.push_back(std::move(row));
+        it = rows_.end() - 1;
+      }
+      class_of_[r.v] = static_cast<std::uint32_t>(it - rows_.begin());
+    }
+    exact_ = sources.size() * w.place_count() * rows_.size() <= 6'000'000;
+    comp_.resize(rows_.size());
+    for (std::size_t c = 0; c < rows_.size(); ++c) {
+      UnionFind uf(w.place_count());
+      for (auto p : w.leaves())
+        if (rows_[c][p.v])
+          for (const auto& nb : w.neighbours(p))
+            if (rows_[c][nb.place.v]) uf.unite(p.v, nb.place.v);
+      comp_[c].resize(w.place_count());
+      for (std::uint32_t p = 0; p < w.place_count(); ++p) comp_[c][p] = uf.find(p);
+    }
+    if (exact_) {
+      dist_.resize(rows_.size());
+      for (std::size_t c = 0; c < rows_.size(); ++c)
+        for (auto s : sources)
+          if (!dist_[c].count(s.v)) dist_[c][s.v] = dijkstra(c, s);
+    }
+  }
+
+  /// Metres from a to b for robot r, or infinity when b cannot be reached.
+  [[nodiscard]] double metres(RobotId r, PlaceId a, PlaceId b) const {
+    auto c = class_of_.at(r.v);
+    if (!rows_[c][a.v] || !rows_[c][b.v] || comp_[c][a.v] != comp_[c][b.v]) return INFINITY;
+    if (exact_) {
+      auto it = dist_[c].find(a.v);
+      if (it != dist_[c].end()) return it->second[b.v];
+      it = dist_[c].find(b.v);
+      if (it != dist_[c].end()) return it->second[a.v];
+    }
+    const auto& pa = w_.place(a).position;
+    const auto& pb = w_.place(b).position;
+    return std::hypot(pa.x - pb.x, pa.y - pb.y);
+  }
+
+ private:
+  std::vector<double> dijkstra(std::size_t c, PlaceId s) const {
+    std::vector<double> d(w_.place_count(), INFINITY);
+    using QE = std::pair<double, std::uint32_t>;
+    std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+    d[s.v] = 0;
+    pq.push({0, s.v});
+    while (!pq.empty()) {
+      auto [du, u] = pq.top();
+      pq.pop();
+      if (du != d[u]) continue;
+      for (const auto& nb : w_.neighbours(PlaceId{u})) {
+        if (!rows_[c][nb.place.v]) continue;
+        double nd = du + nb.distance;
+        if (nd < d[nb.place.v]) {
+          d[nb.place.v] = nd;
+          pq.push({nd, nb.place.v});
+        }
+      }
+    }
+    return d;
+  }
+
+  const World& w_;
+  std::vector<std::vector<char>> rows_;
+  std::unordered_map<std::uint32_t, std::uint32_t> class_of_;
+  std::vector<std::vector<std::uint32_t>> comp_;
+  std::vector<std::unordered_map<std::uint32_t, std::vector<double>>> dist_;
+  bool exact_ = false;
+};
+
+/// A task's steps for one robot, with the robot's own action times filled in.
+std::vector<Stage> stages_for(const World& w, RobotId r, const Task& t, const std::vector<MissionSpec>& missions,
+                              const PlanOptions& opt) {
+  std::vector<Stage> out;
+  const bool go_to = missions[t.mission].type == MissionType::go_to;
+  const auto& times = w.robot(r).times;
+  for (std::size_t i = 0; i < t.steps.size(); ++i) {
+    const auto& s = t.steps[i];
+    Stage st;
+    for (const auto& sp : s.spots)
+      if (w.can_go_through(r, sp.place) && (!sp.object.valid() || w.can_use(r, sp.object))) st.spots.push_back(sp);
+    st.mission = static_cast<std::int32_t>(t.mission);
+    st.completes_mission = opt.emit_complete_markers && i + 1 == t.steps.size();
+    st.park_here = go_to;
+    switch (s.action) {
+      case StepAction::pick_up: st.action = ActionType::pick_up; st.duration = times.pick_up; break;
+      case StepAction::drop_off: st.action = ActionType::drop_off; st.duration = times.drop_off; break;
+      case StepAction::charge:
+        st.action = ActionType::charge;
+        st.duration = s.duration;
+        st.exclusive_object = true;
+        break;
+      case StepAction::surveil: st.action = ActionType::surveil; st.duration = s.duration; break;
+      case StepAction::meet: st.action = ActionType::meet; st.duration = times.meet; break;
+      case StepAction::guide: st.action = ActionType::guide; st.duration = s.duration; break;
+      case StepAction::visit:
+      case StepAction::none: st.action = ActionType::visit; st.duration = s.duration; break;
+    }
+    out.push_back(std::move(st));
+  }
+  return out;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Allocation: which robot does which task, in which order. Objective: smallest makespan, then smallest
+// total duration, on single-robot time estimates. Exhaustive for small requests, greedy otherwise.
+struct Allocation {
+  std::vector<std::vector<std::size_t>> sequence;  // per robot (index into `robots`): task indices in order
+  std::vector<MissionFailure> failures;
+};
+
+class Allocator {
+ public:
+  Allocator(const World& w, const std::vector<Task>& tasks, const std::vector<RobotId>& robots,
+            const std::vector<MissionSpec>& missions, const PlanOptions& opt)
+      : w_(w), tasks_(tasks), robots_(robots), missions_(missions), opt_(opt),
+        oracle_(w, robots, sources(w, tasks, robots)) {
+    for (const auto& t : tasks_) is_goto_.push_back(missions_[t.mission].type == MissionType::go_to);
+  }
+
+  Allocation run(const std::vector<MissionSpec>& missions) {
+    Allocation a;
+    a.sequence.assign(robots_.size(), {});
+    // which robots can take each task at all (capable and able to reach every step)
+    capable_.assign(tasks_.size(), {});
+    std::vector<std::size_t> open;
+    for (std::size_t t = 0; t < tasks_.size(); ++t) {
+      for (std::size_t r = 0; r < robots_.size(); ++r) {
+        if (std::find(tasks_[t].capable.begin(), tasks_[t].capable.end(), robots_[r]) == tasks_[t].capable.end())
+          continue;
+        auto [place, time] = run_task(r, w_.robot_place(robots_[r]), 0, t);
+        (void)place;
+        if (time < kInf) capable_[t].push_back(r);
+      }
+      if (capable_[t].empty()) {
+        a.failures.push_back({missions[tasks_[t].mission].id, unreachable_reason(t)});
+      } else {
+        open.push_back(t);
+      }
+    }
+    double combos = 1;
+    for (std::size_t i = 1; i <= open.size(); ++i) combos *= static_cast<double>(i) * static_cast<double>(robots_.size());
+    if (combos <= 60'000) exhaustive(open, a);
+    if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); }))
+      greedy(open, missions, a);
+    std::vector<char> assigned(tasks_.size(), 0);
+    for (const auto& s : a.sequence)
+      for (auto t : s) assigned[t] = 1;
+    for (auto t : open)
+      if (!assigned[t])
+        a.failures.push_back({missions[tasks_[t].mission].id,
+                              "every robot that could do it is already sent to a place by a goto mission"});
+    return a;
+  }
+
+  /// Time for robot r (index) at `place`, free from `time`, to do task t alone: its end place and time.
+  std::pair<PlaceId, Millis> run_task(std::size_t r, PlaceId place, Millis time, std::size_t t) const {
+    auto rid = robots_[r];
+    const double speed = w_.robot(rid).speed;
+    for (const auto& st : stages_for(w_, rid, tasks_[t], missions_, opt_)) {
+      double best = INFINITY;
+      PlaceId where;
+      for (const auto& sp : st.spots) {
+        double m = oracle_.metres(rid, place, sp.place);
+        if (m < best) {
+          best = m;
+          where = sp.place;
+        }
+      }
+      if (!std::isfinite(best)) return {place, kInf};
+      time += travel_ms(best, speed) + st.duration + (st.completes_mission ? 2 : 0);
+      place = where;
+    }
+    return {place, time};
+  }
+
+ private:
+  static std::vector<PlaceId> sources(const World& w, const std::vector<Task>& tasks, const std::vector<RobotId>& robots) {
+    std::vector<PlaceId> s;
+    for (auto r : robots) s.push_back(w.robot_place(r));
+    for (const auto& t : tasks)
+      for (const auto& st : t.steps)
+        for (const auto& sp : st.spots) s.push_back(sp.place);
+    std::sort(s.begin(), s.end());
+    s.erase(std::unique(s.begin(), s.end()), s.end());
+    return s;
+  }
+
+  std::string unreachable_reason(std::size_t t) const {
+    const auto& task = tasks_[t];
+    for (const auto& st : task.steps) {
+      bool any = false;
+      for (auto r : task.capable)
+        for (const auto& sp : st.spots)
+          if (std::isfinite(oracle_.metres(r, w_.robot_place(r), sp.place))) any = true;
+      if (!any)
+        return "no available robot can reach " + w_.place(st.spots.front().place).name +
+               " (disconnected, blocked, or not allowed to go through)";
+    }
+    return "no available robot can reach every place of the mission in turn";
+  }
+
+  void exhaustive(const std::vector<std::size_t>& open, Allocation& a) {
+    struct RobotState {
+      PlaceId place;
+      Millis time;
+    };
+    std::vector<RobotState> st(robots_.size());
+    for (std::size_t r = 0; r < robots_.size(); ++r) st[r] = {w_.robot_place(robots_[r]), 0};
+    std::vector<char> used(tasks_.size(), 0);
+    std::vector<std::vector<std::size_t>> seq(robots_.size()), best_seq;
+    Millis best_make = kInf, best_total = kInf;
+    std::size_t left = open.size();
+    auto recurse = [&](auto&& self) -> void {
+      Millis make = 0, total = 0;
+      for (const auto& s : st) {
+        make = std::max(make, s.time);
+        total += s.time;
+      }
+      if (make > best_make || (make == best_make && total >= best_total)) return;
+      if (left == 0) {
+        best_make = make;
+        best_total = total;
+        best_seq = seq;
+        return;
+      }
+      for (auto t : open) {
+        if (used[t]) continue;
+        for (auto r : capable_[t]) {
+          if (!seq[r].empty() && is_goto_[seq[r].back()]) continue;  // a goto ends a robot's sequence
+          auto saved = st[r];
+          auto [p, time] = run_task(r, st[r].place, st[r].time, t);
+          if (time >= kInf) continue;
+          st[r] = {p, time};
+          used[t] = 1;
+          --left;
+          seq[r].push_back(t);
+          self(self);
+          seq[r].pop_back();
+          ++left;
+          used[t] = 0;
+          st[r] = saved;
+        }
+      }
+    };
+    recurse(recurse);
+    if (!best_seq.empty()) a.sequence = best_seq;
+  }
+
+  void greedy(std::vector<std::size_t> open, const std::vector<MissionSpec>& missions, Allocation& a) {
+    std::stable_sort(open.begin(), open.end(), [&](std::size_t x, std::size_t y) {
+      const auto px = missions[tasks_[x].mission].priority, py = missions[tasks_[y].mission].priority;
+      if (px != py) return px > py;
+      return is_goto_[x] < is_goto_[y];
+    });
+    std::vector<PlaceId> place(robots_.size());
+    std::vector<Millis> time(robots_.size(), 0);
+    for (std::size_t r = 0; r < robots_.size(); ++r) place[r] = w_.robot_place(robots_[r]);
+    for (auto t : open) {
+      std::size_t best_r = capable_[t].front();
+      Millis best_end = kInf;
+      PlaceId best_place;
+      for (auto r : capable_[t]) {
+        if (time[r] >= best_end) continue;
+        if (!a.sequence[r].empty() && is_goto_[a.sequence[r].back()]) continue;  // a goto ends a sequence
+        auto [p, end] = run_task(r, place[r], time[r], t);
+        if (end < best_end) {
+          best_end = end;
+          best_r = r;
+          best_place = p;
+        }
+      }
+      if (best_end >= kInf) continue;
+      a.sequence[best_r].push_back(t);
+      place[best_r] = best_place;
+      time[best_r] = best_end;
+    }
+  }
+
+  const World& w_;
+  const std::vector<Task>& tasks_;
+  const std::vector<RobotId>& robots_;
+  const std::vector<MissionSpec>& missions_;
+  const PlanOptions& opt_;
+  DistanceOracle oracle_;
+  std::vector<char> is_goto_;
+  std::vector<std::vector<std::size_t>> capable_;
+};
+
+// ------------------------------------------------------------------------------------------------
+// Coarse planning over stem places: each robot's route through stems (A* on the stem graph), timed,
+// with exclusive objects (chargers) reserved in robot order so that the choice between waiting for a
+// near charger and driving to a free far one is made here already.
+struct StemVisit {
+  PlaceId stem;
+  Millis from, to;  // [enter start, leave end); to = kForever for the last stem
+};
+
+struct CoarseRoute {
+  std::vector<Action> actions;
+  std::vector<StemVisit> visits;
+};
+
+class CoarsePlanner {
+ public:
+  explicit CoarsePlanner(const World& w) : w_(w) {}
+
+  CoarseRoute route(RobotId r, const std::vector<Stage>& stages,
+                    std::unordered_map<std::uint32_t, std::vector<Interval>>& object_use) {
+    CoarseRoute out;
+    const auto& rs = w_.robot(r);
+    PlaceId stem = w_.stem_of(w_.robot_place(r));
+    Millis t = 0, entered = 0;
+    for (const auto& st : stages) {
+      // choose the spot that completes first: travel + waiting for an exclusive object
+      Millis best_done = kInf, best_start = 0;
+      std::vector<PlaceId> best_path;
+      const Spot* best_spot = nullptr;
+      for (const auto& sp : st.spots) {
+        auto path = stem_path(r, stem, w_.stem_of(sp.place));
+        if (path.empty()) continue;
+        Millis arrive = t;
+        for (std::size_t i = 1; i < path.size(); ++i) arrive += leg(r, path[i - 1], path[i]);
+        Millis start = arrive;
+        if (st.exclusive_object && sp.object.valid()) {
+          for (const auto& iv : object_use[sp.object.v])
+            if (iv.to > start && iv.from < start + st.duration) start = iv.to;
+        }
+        Millis done = start + st.duration;
+        if (done < best_done) {
+          best_done = done;
+          best_start = start;
+          best_path = std::move(path);
+          best_spot = &sp;
+        }
+      }
+      if (!best_spot) continue;  // unreachable at the coarse level: the fine level reports it
+      for (std::size_t i = 1; i < best_path.size(); ++i) {
+        Millis d = leg(r, best_path[i - 1], best_path[i]);
+        Action a;
+        a.robot = r;
+        a.type = ActionType::move;
+        a.from = best_path[i - 1];
+        a.place = best_path[i];
+        a.start = t;
+        a.duration = d;
+        out.actions.push_back(a);
+        out.visits.push_back({best_path[i - 1], entered, t + d});
+        entered = t;
+        t += d;
+      }
+      stem = best_path.back();
+      if (st.action == ActionType::pick_up || st.action == ActionType::drop_off || st.action == ActionType::charge) {
+        Action a;
+        a.robot = r;
+        a.type = st.action == ActionType::drop_off ? ActionType::give : ActionType::take;
+        a.place = stem;
+        a.object = best_spot->object;
+        a.start = best_start;
+        a.duration = st.action == ActionType::pick_up ? (rs.times.take > 0 ? rs.times.take : st.duration)
+                     : st.action == ActionType::drop_off ? (rs.times.give > 0 ? rs.times.give : st.duration)
+                                                          : st.duration;
+        a.mission = st.mission;
+        out.actions.push_back(a);
+        if (st.action == ActionType::charge) {
+          Action g = a;
+          g.type = ActionType::give;
+          g.start = a.end();
+          g.duration = 0;
+          out.actions.push_back(g);
+        }
+      }
+      if (st.exclusive_object && best_spot->object.valid())
+        object_use[best_spot->object.v].push_back({best_start, best_done, static_cast<std::int32_t>(r.v)});
+      t = best_done;
+    }
+    out.visits.push_back({stem, entered, kForever});
+    return out;
+  }
+
+ private:
+  Millis leg(RobotId r, PlaceId a, PlaceId b) const {
+    for (const auto& nb : w_.stem_neighbours(a))
+      if (nb.place == b) return travel_ms(nb.distance, w_.robot(r).speed);
+    return 0;
+  }
+
+  bool stem_enterable(RobotId r, PlaceId stem) {
+    auto key = (static_cast<std::uint64_t>(r.v) << 32) | stem.v;
+    auto it = enter_cache_.find(key);
+    if (it != enter_cache_.end()) return it->second;
+    bool ok = false;
+    for (auto l : w_.leaves_in(stem))
+      if (w_.can_go_through(r, l)) ok = true;
+    enter_cache_[key] = ok;
+    return ok;
+  }
+
+  /// A* over stems with the straight line between stem centres as the heuristic.
+  std::vector<PlaceId> stem_path(RobotId r, PlaceId from, PlaceId to) {
+    if (from == to) return {from};
+    auto centre = [&](PlaceId s) {
+      const auto& ls = w_.leaves_in(s);
+      if (ls.empty()) return w_.place(s).position;
+      Position c{};
+      for (auto l : ls) {
+        c.x += w_.place(l).position.x;
+        c.y += w_.place(l).position.y;
+      }
+      c.x /= static_cast<double>(ls.size());
+      c.y /= static_cast<double>(ls.size());
+      return c;
+    };
+    const Position goal = centre(to);
+    auto hfun = [&](PlaceId s) {
+      auto c = centre(s);
+      return std::hypot(c.x - goal.x, c.y - goal.y);
+    };
+    std::unordered_map<std::uint32_t, double> g;
+    std::unordered_map<std::uint32_t, std::uint32_t> parent;
+    using QE = std::tuple<double, double, std::uint32_t>;
+    std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+    g[from.v] = 0;
+    pq.push({hfun(from), 0, from.v});
+    while (!pq.empty()) {
+      auto [f, gu, u] = pq.top();
+      pq.pop();
+      if (gu != g[u]) continue;
+      if (u == to.v) break;
+      for (const auto& nb : w_.stem_neighbours(PlaceId{u})) {
+        if (!stem_enterable(r, nb.place)) continue;
+        double nd = gu + nb.distance;
+        auto it = g.find(nb.place.v);
+        if (it == g.end() || nd < it->second - 1e-9) {
+          g[nb.place.v] = nd;
+          parent[nb.place.v] = u;
+          pq.push({nd + hfun(nb.place), nd, nb.place.v});
+        }
+      }
+    }
+    if (!g.count(to.v)) return {};
+    std::vector<PlaceId> path{to};
+    while (path.back() != from) path.push_back(PlaceId{parent[path.back().v]});
+    std::reverse(path.begin(), path.end());
+    return path;
+  }
+
+  const World& w_;
+  std::unordered_map<std::uint64_t, bool> enter_cache_;
+};
+
+// ------------------------------------------------------------------------------------------------
+// Occupancy of robots outside the plan (fixed actions of kept groups, parked robots) in world places.
+struct WorldReservations {
+  std::vector<std::pair<std::uint32_t, Interval>> place;  // (world place, interval)
+  std::vector<std::pair<std::uint32_t, Interval>> object;
+};
+
+void occupancy_of(const World& w, RobotId r, const std::vector<Action>& acts, Millis eps, WorldReservations& out) {
+  PlaceId where = w.robot_place(r);
+  for (const auto& a : acts)
+    if (is_move(a.type)) {
+      where = a.from;
+      break;
+    }
+  Millis entered = 0;
+  for (const auto& a : acts) {
+    if (a.type == ActionType::goto_place) {
+      out.place.push_back({where.v, {entered, a.end() + eps, static_cast<std::int32_t>(r.v)}});
+      where = a.place;
+      entered = a.start;
+    } else if (a.type == ActionType::charge && a.object.valid()) {
+      out.object.push_back({a.object.v, {a.start, a.end() + eps, static_cast<std::int32_t>(r.v)}});
+    }
+  }
+  out.place.push_back({where.v, {entered, kForever, static_cast<std::int32_t>(r.v)}});
+}
+
+Reservations localise(const World& w, const FineGraph& g, const WorldReservations& wr) {
+  Reservations r;
+  r.reset(g.size(), w.object_count());
+  for (const auto& [p, iv] : wr.place)
+    if (g.local[p] >= 0) planning::insert_sorted(r.place[static_cast<std::uint32_t>(g.local[p])], iv);
+  for (const auto& [o, iv] : wr.object) planning::insert_sorted(r.object[o], iv);
+  return r;
+}
+
+// ------------------------------------------------------------------------------------------------
+struct GroupWork {
+  std::vector<std::size_t> members;  // indices into the planned robots
+  std::vector<PlaceId> stems;
+  GroupResult result;
+  bool failed_recorded = false;
+};
+
+class Pipeline {
+ public:
+  Pipeline(const PlanRequest& req, Executor& ex, bool hierarchical)
+      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical) {
+    limits_.epsilon = req.options.epsilon;
+    limits_.max_expansions = req.options.max_expansions;
+  }
+
+  Plan run() {
+    const auto t_start = std::chrono::steady_clock::now();
+    Plan plan;
+    plan.assignment.assign(req_.missions.size(), -1);
+
+    // 1. goal generation
+    auto t0 = std::chrono::steady_clock::now();
+    auto dec = decompose(w_, req_.missions);
+    plan.failures = dec.failures;
+    choose_robots();
+    for (auto& t : dec.tasks) {  // only robots being planned may take tasks
+      std::vector<RobotId> keep;
+      for (auto r : t.capable)
+        if (std::find(robots_.begin(), robots_.end(), r) != robots_.end()) keep.push_back(r);
+      t.capable = std::move(keep);
+    }
+    std::vector<Task> tasks;
+    for (auto& t : dec.tasks) {
+      if (t.capable.empty()) {
+        plan.failures.push_back({req_.missions[t.mission].id, "no robot being planned can do it"});
+      } else {
+        tasks.push_back(std::move(t));
+      }
+    }
+    plan.stats.times.goals_ms = ms_since(t0);
+
+    // 2. allocation
+    t0 = std::chrono::steady_clock::now();
+    // goto tasks last, so that a robot sent somewhere stays there
+    std::stable_sort(tasks.begin(), tasks.end(), [&](const Task& a, const Task& b) {
+      return (req_.missions[a.mission].type == MissionType::go_to) < (req_.missions[b.mission].type == MissionType::go_to);
+    });
+    Allocator alloc(w_, tasks, robots_, req_.missions, req_.options);
+    auto allocation = alloc.run(req_.missions);
+    plan.failures.insert(plan.failures.end(), allocation.failures.begin(), allocation.failures.end());
+    jobs_.resize(robots_.size());
+    for (std::size_t r = 0; r < robots_.size(); ++r) {
+      jobs_[r].robot = robots_[r];
+      jobs_[r].start = w_.robot_place(robots_[r]);
+      for (auto t : allocation.sequence[r]) {
+        auto st = stages_for(w_, robots_[r], tasks[t], req_.missions, req_.options);
+        jobs_[r].stages.insert(jobs_[r].stages.end(), st.begin(), st.end());
+        plan.assignment[tasks[t].mission] = static_cast<std::int32_t>(robots_[r].v);
+        missions_of_[r].push_back(tasks[t].mission);
+      }
+    }
+    plan.stats.times.allocation_ms = ms_since(t0);
+
+    // fixed reservations: robots outside the plan
+    build_fixed();
+
+    // 3-4. coarse plan and grouping
+    std::vector<GroupWork> groups;
+    if (hierarchical_) {
+      t0 = std::chrono::steady_clock::now();
+      auto routes = coarse(plan);
+      plan.stats.times.coarse_ms = ms_since(t0);
+      t0 = std::chrono::steady_clock::now();
+      groups = group(routes);
+      plan.stats.times.grouping_ms = ms_since(t0);
+      plan.stats.places_coarse = w_.stems().size();
+    } else {
+      GroupWork all;
+      for (std::size_t r = 0; r < robots_.size(); ++r) all.members.push_back(r);
+      all.stems = w_.stems();
+      groups.push_back(std::move(all));
+    }
+
+    // 5-6. fine plans per group in parallel, merged until no two groups conflict
+    t0 = std::chrono::steady_clock::now();
+    fine(groups, plan);
+    plan.stats.times.fine_ms = ms_since(t0);
+
+    // assemble
+    t0 = std::chrono::steady_clock::now();
+    std::set<std::uint32_t> leaves_used;
+    for (auto& gw : groups) {
+      std::vector<RobotId> ids;
+      for (auto m : gw.members) ids.push_back(robots_[m]);
+      std::sort(ids.begin(), ids.end());
+      plan.groups.push_back(ids);
+      for (auto l : w_.submap(gw.stems)) leaves_used.insert(l.v);
+      if (!gw.result.ok) continue;
+      for (std::size_t k = 0; k < gw.members.size(); ++k) {
+        const auto& p = gw.result.paths[k];
+        plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
+        plan.stats.lower_bound = std::max(plan.stats.lower_bound, p.alone);
+        if (!p.actions.empty()) {
+          plan.stats.makespan = std::max(plan.stats.makespan, p.finish);
+          plan.stats.total_duration += p.finish;
+        }
+      }
+      plan.stats.fine_expansions += gw.result.expansions;
+    }
+    std::sort(plan.groups.begin(), plan.groups.end());
+    plan.stats.places_fine = leaves_used.size();
+    auto by_time = [](const Action& a, const Action& b) {
+      if (a.start != b.start) return a.start < b.start;
+      return a.robot < b.robot;
+    };
+    std::stable_sort(plan.actions.begin(), plan.actions.end(), by_time);
+    std::stable_sort(plan.coarse.begin(), plan.coarse.end(), by_time);
+
+    // the last gate: the independent validator
+    auto verdict = validate(w_, req_.missions, plan, req_.fixed);
+    if (!verdict.ok()) {
+      const auto& v = *verdict.violation;
+      Plan bad;
+      bad.status = PlanStatus::failed;
+      bad.assignment.assign(req_.missions.size(), -1);
+      for (const auto& m : req_.missions)
+        bad.failures.push_back({m.id, "internal error: the planned result failed validation (" + v.rule + ": " +
+                                          v.message + "); nothing was planned"});
+      bad.stats = plan.stats;
+      plan = std::move(bad);
+    }
+    plan.stats.times.merge_ms = ms_since(t0);
+    std::size_t planned = 0;
+    for (auto a : plan.assignment) planned += a >= 0 ? 1 : 0;
+    plan.status = plan.failures.empty() ? PlanStatus::complete : planned > 0 ? PlanStatus::partial : PlanStatus::failed;
+    if (req_.missions.empty()) plan.status = PlanStatus::complete;
+    plan.stats.times.total_ms = ms_since(t_start);
+    return plan;
+  }
+
+ private:
+  void choose_robots() {
+    if (!req_.robots.empty()) {
+      for (auto r : req_.robots)
+        if (r.valid() && r.v < w_.robot_count() && w_.robot_available(r)) robots_.push_back(r);
+    } else {
+      std::set<std::uint32_t> fixed;
+      for (const auto& a : req_.fixed) fixed.insert(a.robot.v);
+      for (std::uint32_t r = 0; r < w_.robot_count(); ++r)
+        if (w_.robot_available(RobotId{r}) && !fixed.count(r)) robots_.push_back(RobotId{r});
+    }
+    std::sort(robots_.begin(), robots_.end());
+    robots_.erase(std::unique(robots_.begin(), robots_.end()), robots_.end());
+    missions_of_.assign(robots_.size(), {});
+  }
+
+  void build_fixed() {
+    std::map<std::uint32_t, std::vector<Action>> by_robot;
+    for (const auto& a : req_.fixed) by_robot[a.robot.v].push_back(a);
+    for (std::uint32_t r = 0; r < w_.robot_count(); ++r) {
+      if (std::binary_search(robots_.begin(), robots_.end(), RobotId{r})) continue;
+      auto& acts = by_robot[r];
+      std::stable_sort(acts.begin(), acts.end(), [](const Action& a, const Action& b) { return a.start < b.start; });
+      occupancy_of(w_, RobotId{r}, acts, req_.options.epsilon, fixed_);
+    }
+  }
+
+  std::vector<CoarseRoute> coarse(Plan& plan) {
+    CoarsePlanner cp(w_);
+    std::unordered_map<std::uint32_t, std::vector<Interval>> object_use;
+    for (const auto& [o, iv] : fixed_.object) object_use[o].push_back(iv);
+    std::vector<CoarseRoute> routes(robots_.size());
+    for (std::size_t r = 0; r < robots_.size(); ++r) routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+    // label moves into a stem another robot is in at the time as move_same
+    std::unordered_map<std::uint32_t, std::vector<std::pair<std::size_t, StemVisit>>> by_stem;
+    for (std::size_t r = 0; r < routes.size(); ++r)
+      for (const auto& v : routes[r].visits) by_stem[v.stem.v].push_back({r, v});
+    for (std::size_t r = 0; r < routes.size(); ++r) {
+      for (auto& a : routes[r].actions) {
+        if (a.type != ActionType::move) continue;
+        for (const auto& [other, v] : by_stem[a.place.v])
+          if (other != r && v.from <= a.start && a.start < v.to) a.type = ActionType::move_same;
+        plan.coarse.push_back(a);
+      }
+      for (const auto& a : routes[r].actions)
+        if (a.type != ActionType::move && a.type != ActionType::move_same) plan.coarse.push_back(a);
+    }
+    return routes;
+  }
+
+  std::vector<GroupWork> group(const std::vector<CoarseRoute>& routes) {
+    UnionFind uf(robots_.size());
+    std::unordered_map<std::uint32_t, std::vector<std::pair<StemVisit, std::size_t>>> by_stem;
+    for (std::size_t r = 0; r < routes.size(); ++r)
+      for (const auto& v : routes[r].visits) by_stem[v.stem.v].push_back({v, r});
+    for (auto& [stem, vs] : by_stem) {
+      std::sort(vs.begin(), vs.end(), [](const auto& a, const auto& b) { return a.first.from < b.first.from; });
+      Millis reach = -1;
+      std::size_t owner = 0;
+      for (const auto& [v, r] : vs) {
+        if (v.from < reach) uf.unite(static_cast<std::uint32_t>(owner), static_cast<std::uint32_t>(r));
+        if (v.to > reach) {
+          reach = v.to;
+          owner = r;
+        }
+      }
+    }
+    std::map<std::uint32_t, GroupWork> g;
+    for (std::size_t r = 0; r < robots_.size(); ++r) {
+      auto& gw = g[uf.find(static_cast<std::uint32_t>(r))];
+      gw.members.push_back(r);
+      for (const auto& v : routes[r].visits) gw.stems.push_back(v.stem);
+    }
+    std::vector<GroupWork> out;
+    for (auto& [root, gw] : g) {
+      std::sort(gw.stems.begin(), gw.stems.end());
+      gw.stems.erase(std::unique(gw.stems.begin(), gw.stems.end()), gw.stems.end());
+      out.push_back(std::move(gw));
+    }
+    return out;
+  }
+
+  /// Stems next to any of `stems`: a ring more room when a group cannot be solved inside its own stems.
+  std::vector<PlaceId> widen(const std::vector<PlaceId>& stems) const {
+    std::vector<PlaceId> out = stems;
+    for (auto s : stems)
+      for (const auto& nb : w_.stem_neighbours(s)) out.push_back(nb.place);
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  }
+
+  void solve_group(GroupWork& gw) {
+    std::vector<Job> jobs;
+    for (auto m : gw.members) jobs.push_back(jobs_[m]);
+    for (int ring = 0;; ++ring) {
+      FineGraph g(w_, w_.submap(gw.stems));
+      auto fixed = localise(w_, g, fixed_);
+      for (const auto& [p, iv] : failed_parked_.place)
+        if (g.local[p] >= 0) planning::insert_sorted(fixed.place[static_cast<std::uint32_t>(g.local[p])], iv);
+      gw.result = planning::plan_group(w_, g, jobs, fixed, limits_);
+      if (gw.result.ok) {
+        // paths hold local place indices; translate occupancy to world places for the merge check
+        for (auto& p : gw.result.paths)
+          for (auto& [place, iv] : p.occupancy) place = g.places[place].v;
+        return;
+      }
+      if (!hierarchical_ || ring >= 2 || gw.stems.size() == w_.stems().size()) return;
+      gw.stems = ring == 1 ? w_.stems() : widen(gw.stems);
+    }
+  }
+
+  void fine(std::vector<GroupWork>& groups, Plan& plan) {
+    std::vector<char> dirty(groups.size(), 1);
+    for (std::size_t round = 0;; ++round) {
+      std::vector<std::function<void()>> work;
+      for (std::size_t i = 0; i < groups.size(); ++i)
+        if (dirty[i]) work.emplace_back([this, &groups, i] { solve_group(groups[i]); });
+      ex_.run_all(work);
+      plan.stats.merge_rounds = round;
+
+      // groups that could not be planned: their robots stay where they are; their missions fail
+      bool new_failures = false;
+      for (auto& gw : groups) {
+        if (gw.result.ok || gw.failed_recorded) continue;
+        gw.failed_recorded = true;
+        new_failures = true;
+        for (auto m : gw.members) {
+          WorldReservations parked;
+          occupancy_of(w_, robots_[m], {}, req_.options.epsilon, parked);
+          failed_parked_.place.insert(failed_parked_.place.end(), parked.place.begin(), parked.place.end());
+          for (auto mi : missions_of_[m]) {
+            plan.failures.push_back({req_.missions[mi].id, gw.result.reason});
+            plan.assignment[mi] = -1;
+          }
+        }
+      }
+
+      // merge: groups whose fine plans meet become one group and are planned again
+      UnionFind uf(groups.size());
+      std::unordered_map<std::uint32_t, std::vector<std::pair<Interval, std::size_t>>> by_place;
+      for (std::size_t i = 0; i < groups.size(); ++i) {
+        if (!groups[i].result.ok) continue;
+        for (const auto& p : groups[i].result.paths)
+          for (const auto& [place, iv] : p.occupancy) by_place[place].push_back({iv, i});
+      }
+      for (const auto& [o, iv] : failed_parked_.place) by_place[o].push_back({iv, groups.size()});
+      bool conflict = false;
+      std::vector<char> touches_failed(groups.size(), 0);
+      for (auto& [place, vs] : by_place) {
+        std::sort(vs.begin(), vs.end(), [](const auto& a, const auto& b) { return a.first.from < b.first.from; });
+        for (std::size_t a = 0; a < vs.size(); ++a)
+          for (std::size_t b = a + 1; b < vs.size() && vs[b].first.from < vs[a].first.to; ++b) {
+            if (vs[a].second == vs[b].second) continue;
+            conflict = true;
+            if (vs[a].second == groups.size()) touches_failed[vs[b].second] = 1;
+            else if (vs[b].second == groups.size()) touches_failed[vs[a].second] = 1;
+            else uf.unite(static_cast<std::uint32_t>(vs[a].second), static_cast<std::uint32_t>(vs[b].second));
+          }
+      }
+      // chargers shared across groups
+      std::unordered_map<std::uint32_t, std::vector<std::pair<Interval, std::size_t>>> by_object;
+      for (std::size_t i = 0; i < groups.size(); ++i)
+        if (groups[i].result.ok)
+          for (const auto& p : groups[i].result.paths)
+            for (const auto& [o, iv] : p.uses) by_object[o].push_back({iv, i});
+      for (auto& [o, vs] : by_object)
+        for (std::size_t a = 0; a < vs.size(); ++a)
+          for (std::size_t b = a + 1; b < vs.size(); ++b)
+            if (vs[a].second != vs[b].second && vs[a].first.from < vs[b].first.to &&
+                vs[b].first.from < vs[a].first.to) {
+              conflict = true;
+              uf.unite(static_cast<std::uint32_t>(vs[a].second), static_cast<std::uint32_t>(vs[b].second));
+            }
+      if (!conflict && !new_failures) return;
+      if (!conflict) {
+        // a failed group parks its robots: every other group is planned again around them
+        std::fill(dirty.begin(), dirty.end(), 0);
+        for (std::size_t i = 0; i < groups.size(); ++i) dirty[i] = groups[i].result.ok ? 1 : 0;
+        if (round > groups.size() + 4) return;
+        continue;
+      }
+      std::map<std::uint32_t, GroupWork> merged;
+      std::map<std::uint32_t, std::size_t> sizes;
+      for (std::size_t i = 0; i < groups.size(); ++i) ++sizes[uf.find(static_cast<std::uint32_t>(i))];
+      std::vector<GroupWork> next;
+      std::vector<char> next_dirty;
+      for (std::size_t i = 0; i < groups.size(); ++i) {
+        auto root = uf.find(static_cast<std::uint32_t>(i));
+        if (sizes[root] == 1) {
+          next.push_back(std::move(groups[i]));
+          next_dirty.push_back(touches_failed[i] && next.back().result.ok);
+          continue;
+        }
+        auto& m = merged[root];
+        m.members.insert(m.members.end(), groups[i].members.begin(), groups[i].members.end());
+        m.stems.insert(m.stems.end(), groups[i].stems.begin(), groups[i].stems.end());
+      }
+      for (auto& [root, m] : merged) {
+        std::sort(m.members.begin(), m.members.end());
+        std::sort(m.stems.begin(), m.stems.end());
+        m.stems.erase(std::unique(m.stems.begin(), m.stems.end()), m.stems.end());
+        next.push_back(std::move(m));
+        next_dirty.push_back(1);
+      }
+      groups = std::move(next);
+      dirty = std::move(next_dirty);
+      if (round > 4 * robots_.size() + 8) return;  // cannot happen: groups only merge
+    }
+  }
+
+  const PlanRequest& req_;
+  const World& w_;
+  Executor& ex_;
+  bool hierarchical_;
+  planning::SearchLimits limits_;
+  std::vector<RobotId> robots_;
+  std::vector<Job> jobs_;
+  std::vector<std::vector<std::size_t>> missions_of_;
+  WorldReservations fixed_;
+  WorldReservations failed_parked_;
+};
+
+class HierarchicalPlanner final : public Planner {
+ public:
+  [[nodiscard]] std::string_view name() const override { return "hierarchical"; }
+  Plan solve(const PlanRequest& request, Executor& executor) override {
+    return Pipeline(request, executor, true).run();
+  }
+};
+
+class FlatPlanner final : public Planner {
+ public:
+  [[nodiscard]] std::string_view name() const override { return "flat"; }
+  Plan solve(const PlanRequest& request, Executor& executor) override {
+    return Pipeline(request, executor, false).run();
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Planner> make_hierarchical_planner() { return std::make_unique<HierarchicalPlanner>(); }
+std::unique_ptr<Planner> make_flat_planner() { return std::make_unique<FlatPlanner>(); }
+std::unique_ptr<Planner> make_planner(std::string_view name) {
+  if (name == "hierarchical") return make_hierarchical_planner();
+  if (name == "flat") return make_flat_planner();
+  return nullptr;
+}
+
+}  // namespace fleetd::core

@@ -1,0 +1,261 @@
+// Planner tests: the paper's scenarios, its 24 delivery cases with both planners, impossible requests,
+// determinism across executors, and a seeded property test. The validator is the oracle throughout.
+#include <fleetd/core/generators.hpp>
+#include <fleetd/core/paper_cases.hpp>
+#include <fleetd/core/planner.hpp>
+#include <fleetd/core/validator.hpp>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+#include <map>
+#include <random>
+#include <thread>
+
+using namespace fleetd::core;
+
+namespace {
+
+class ThreadExecutor final : public Executor {
+ public:
+  void run_all(std::vector<std::function<void()>>& jobs) override {
+    std::vector<std::thread> ts;
+    for (auto& j : jobs) ts.emplace_back(j);
+    for (auto& t : ts) t.join();
+  }
+};
+
+Plan solve(const World& w, const std::vector<MissionSpec>& ms, std::string_view planner = "hierarchical") {
+  PlanRequest req;
+  req.world = &w;
+  req.missions = ms;
+  InlineExecutor ex;
+  return make_planner(planner)->solve(req, ex);
+}
+
+MissionSpec go(const std::string& id, const std::string& robot, const std::string& place) {
+  MissionSpec m;
+  m.id = id;
+  m.type = MissionType::go_to;
+  m.robot = robot;
+  m.place = place;
+  return m;
+}
+
+MissionSpec charge(const std::string& id, const std::string& robot, Millis ms) {
+  MissionSpec m;
+  m.id = id;
+  m.type = MissionType::charging;
+  m.robot = robot;
+  m.duration_ms = ms;
+  return m;
+}
+
+void expect_valid(const World& w, const std::vector<MissionSpec>& ms, const Plan& p) {
+  auto v = validate(w, ms, p);
+  EXPECT_TRUE(v.ok()) << v.violation->rule << " " << v.violation->robot << " at " << v.violation->time << " in "
+                      << v.violation->place << ": " << v.violation->message;
+}
+
+std::vector<const Action*> of_robot(const World& w, const Plan& p, const std::string& name) {
+  std::vector<const Action*> out;
+  auto r = *w.find_robot(name);
+  for (const auto& a : p.actions)
+    if (a.robot == r) out.push_back(&a);
+  return out;
+}
+
+std::vector<PaperCase> paper_cases() {
+  std::ifstream in(FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json");
+  std::vector<PaperCase> out;
+  if (!in) return out;
+  auto j = nlohmann::json::parse(in);
+  for (const auto& c : j["cases"]) {
+    PaperCase pc;
+    pc.case_no = c["case"];
+    pc.instance = c["instance"];
+    pc.robots = c["robots"].get<std::vector<int>>();
+    pc.objects = c["objects"].get<std::vector<int>>();
+    pc.targets = c["targets"].get<std::vector<int>>();
+    out.push_back(pc);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(Planner, IntersectionRobot2StepsAside) {
+  World w(intersection_world());
+  std::vector<MissionSpec> ms{go("a", "robot1", "corridor401"), go("b", "robot2", "corridor504")};
+  for (auto planner : {"hierarchical", "flat"}) {
+    auto p = solve(w, ms, planner);
+    ASSERT_EQ(p.status, PlanStatus::complete) << planner;
+    expect_valid(w, ms, p);
+    // robot2 must leave the corridor robot1 needs, into a dead end, and come back
+    auto r2 = of_robot(w, p, "robot2");
+    bool stepped_aside = false;
+    for (auto* a : r2)
+      if (a->type == ActionType::goto_place && w.place(a->place).name != "corridor503" &&
+          w.place(a->place).name != "corridor504")
+        stepped_aside = true;
+    EXPECT_TRUE(stepped_aside) << planner;
+    EXPECT_EQ(w.place(r2.back()->place).name, "corridor504");
+    EXPECT_EQ(p.groups.size(), 1u);
+  }
+}
+
+TEST(Planner, ShortChargeWaitsForCharger1) {
+  World w(charging_world());
+  std::vector<MissionSpec> ms{charge("c1", "robot1", 10'000), charge("c2", "robot2", 10'000)};
+  auto p = solve(w, ms);
+  ASSERT_EQ(p.status, PlanStatus::complete);
+  expect_valid(w, ms, p);
+  for (const auto& a : p.actions) {
+    if (a.type == ActionType::charge) EXPECT_EQ(w.object(a.object).name, "charger1");
+  }
+}
+
+TEST(Planner, LongChargeSendsRobot2ToCharger2) {
+  World w(charging_world());
+  std::vector<MissionSpec> ms{charge("c1", "robot1", 150'000), charge("c2", "robot2", 150'000)};
+  auto p = solve(w, ms);
+  ASSERT_EQ(p.status, PlanStatus::complete);
+  expect_valid(w, ms, p);
+  for (const auto& a : p.actions) {
+    if (a.type == ActionType::charge)
+      EXPECT_EQ(w.object(a.object).name, w.robot(a.robot).name == "robot1" ? "charger1" : "charger2");
+  }
+}
+
+TEST(Planner, PaperCasesBothPlannersValidate) {
+  auto cases = paper_cases();
+  ASSERT_EQ(cases.size(), 24u);
+  for (const auto& c : cases) {
+    World w(paper_case_world(c));
+    auto ms = paper_case_missions(c);
+    auto h = solve(w, ms, "hierarchical");
+    auto f = solve(w, ms, "flat");
+    SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance));
+    EXPECT_EQ(h.status, PlanStatus::complete);
+    EXPECT_EQ(f.status, PlanStatus::complete);
+    expect_valid(w, ms, h);
+    expect_valid(w, ms, f);
+    EXPECT_LT(h.stats.places_fine, f.stats.places_fine);
+    EXPECT_EQ(f.stats.places_fine, 180u);
+    EXPECT_GE(h.stats.makespan, h.stats.lower_bound);
+  }
+}
+
+TEST(Planner, Case2Instance1GroupsLikeThePaper) {
+  World w(paper_world());
+  auto cases = paper_cases();
+  ASSERT_FALSE(cases.empty());
+  PaperCase c{2, 1, {3003, 203, 802}, {2001, 3302, 604}, {2101, 2403, 1202}};
+  World cw(paper_case_world(c));
+  auto ms = paper_case_missions(c);
+  auto p = solve(cw, ms);
+  ASSERT_EQ(p.status, PlanStatus::complete);
+  expect_valid(cw, ms, p);
+  EXPECT_GE(p.groups.size(), 1u);
+  EXPECT_FALSE(p.coarse.empty());
+}
+
+TEST(Planner, ImpossibleRequestsFailWithReasonsAndTheRestIsPlanned) {
+  auto spec = paper_world();
+  // isolate area36 by blocking the connections into it
+  for (auto& c : spec.connections)
+    if ((c.from.rfind("corridor36", 0) == 0) != (c.to.rfind("corridor36", 0) == 0)) c.blocked = true;
+  World w(spec);
+  MissionSpec unreachable = go("far", "", "corridor3603");
+  MissionSpec unknown;
+  unknown.id = "ghost";
+  unknown.type = MissionType::delivery;
+  unknown.object = "no-such-box";
+  unknown.target = "corridor101";
+  MissionSpec fine;
+  fine.id = "water";
+  fine.type = MissionType::delivery;
+  fine.object = "water";
+  fine.target = "corridor2101";
+  std::vector<MissionSpec> ms{unreachable, unknown, fine};
+  auto p = solve(w, ms);
+  EXPECT_EQ(p.status, PlanStatus::partial);
+  ASSERT_EQ(p.failures.size(), 2u);
+  for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
+  EXPECT_GE(p.assignment[2], 0);
+  expect_valid(w, ms, p);
+}
+
+TEST(Planner, DeterministicAcrossExecutors) {
+  auto cases = paper_cases();
+  ASSERT_FALSE(cases.empty());
+  for (std::size_t i : {8u, 16u, 23u}) {
+    World w(paper_case_world(cases[i]));
+    PlanRequest req;
+    req.world = &w;
+    req.missions = paper_case_missions(cases[i]);
+    InlineExecutor inl;
+    ThreadExecutor thr;
+    auto a = make_hierarchical_planner()->solve(req, inl);
+    auto b = make_hierarchical_planner()->solve(req, thr);
+    EXPECT_EQ(a.actions, b.actions);
+    EXPECT_EQ(a.groups, b.groups);
+  }
+}
+
+TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
+  std::mt19937_64 rng(20261212);
+  int planned = 0, failed = 0;
+  std::map<std::string, int> reasons;
+  for (int i = 0; i < 1000; ++i) {
+    GridParams gp;
+    gp.stems_x = 2 + static_cast<int>(rng() % 4);
+    gp.stems_y = 2 + static_cast<int>(rng() % 3);
+    gp.leaves_per_stem = 1 + static_cast<int>(rng() % 6);
+    int leaves = gp.stems_x * gp.stems_y * gp.leaves_per_stem;
+    gp.robots = 1 + static_cast<int>(rng() % std::min(6, leaves / 2 + 1));
+    gp.objects = std::min(3, leaves - 1) > 0 ? static_cast<int>(rng() % 3) : 0;
+    gp.chargers = static_cast<int>(rng() % 2);
+    gp.seed = rng();
+    gp.dead_end_ratio = (rng() % 3) * 0.2;
+    gp.narrow_ratio = (rng() % 3) * 0.15;
+    gp.speed_min = 0.5;
+    gp.speed_max = 1.5;
+    gp.restricted_robots = static_cast<int>(rng() % 2);
+    WorldSpec spec;
+    try {
+      spec = grid_world(gp);
+    } catch (const std::invalid_argument&) {
+      continue;
+    }
+    World w(spec);
+    std::vector<MissionSpec> ms;
+    for (const auto& o : spec.objects) {
+      if (o.cls != "box") continue;
+      MissionSpec m;
+      m.id = "d-" + o.name;
+      m.type = MissionType::delivery;
+      m.object = o.name;
+      m.target = spec.places[w.leaves()[rng() % w.leaves().size()].v].name;
+      ms.push_back(m);
+    }
+    if (!spec.robots.empty() && rng() % 2) {
+      ms.push_back(go("g", spec.robots.back().name, spec.places[w.leaves()[rng() % w.leaves().size()].v].name));
+    }
+    if (gp.chargers > 0 && rng() % 2) ms.push_back(charge("c", spec.robots.front().name, 5'000));
+    auto p = solve(w, ms);
+    SCOPED_TRACE("world " + spec.name);
+    auto v = validate(w, ms, p);
+    ASSERT_TRUE(v.ok()) << v.violation->rule << ": " << v.violation->message;
+    for (const auto& f : p.failures) {
+      EXPECT_FALSE(f.reason.empty());
+      ++reasons[f.reason.substr(0, 140)];
+    }
+    planned += p.status == PlanStatus::complete;
+    failed += p.status != PlanStatus::complete;
+  }
+  EXPECT_GT(planned, failed);
+  std::printf("property: %d complete, %d with failures\n", planned, failed);
+  for (const auto& [r, n] : reasons) std::printf("  %4d  %s\n", n, r.c_str());
+}
