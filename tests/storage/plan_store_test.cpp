@@ -1,0 +1,247 @@
+// Plans: saved whole with their actions, the previous current plan superseded, history, action states,
+// and the conversion between core::Plan (indices) and PlanRecord (names).
+#include <fleetd/storage/sqlite_store.hpp>
+
+#include "storage/test_support.hpp"
+
+#include <gtest/gtest.h>
+
+namespace fleetd::storage {
+namespace {
+
+ActionRecord action(std::string robot, core::ActionType type, std::string from, std::string place,
+                    core::Millis start, core::Millis duration, std::string mission = "", std::string object = "") {
+  ActionRecord a;
+  a.robot = std::move(robot);
+  a.type = type;
+  a.from_place = std::move(from);
+  a.place = std::move(place);
+  a.object = std::move(object);
+  a.start_ms = start;
+  a.duration_ms = duration;
+  a.mission = std::move(mission);
+  return a;
+}
+
+PlanRecord sample_plan(core::Millis offset = 0) {
+  using core::ActionType;
+  PlanRecord p;
+  p.created_at_ms = 1'700'000'000'000 + offset;
+  p.status = core::PlanStatus::partial;
+  p.actions = {
+      action("robot1", ActionType::goto_place, "corridor101", "corridor102", offset, 3340),
+      action("robot1", ActionType::pick_up, "", "corridor102", offset + 3340, 12345, "d1", "box1"),
+      action("robot1", ActionType::complete, "", "corridor102", offset + 15685, 1, "d1"),
+  };
+  for (std::size_t i = 0; i < p.actions.size(); ++i) p.actions[i].seq = static_cast<std::int64_t>(i);
+  p.coarse = {action("robot1", ActionType::take, "", "corridor1", offset, 0, "d1", "box1")};
+  p.groups = {{"robot1"}, {"robot2", "robot3"}};
+  p.missions = {"d1", "d2"};
+  p.assignment = {"robot1", ""};
+  p.failures = {{"d2", "robot2 is out of service"}};
+  p.stats.places_coarse = 2;
+  p.stats.places_fine = 7;
+  p.stats.makespan = 15686;
+  p.stats.total_duration = 15686;
+  p.stats.lower_bound = 15000;
+  p.stats.times = {0.1, 0.2, 1.0 / 3.0, 4e-7, 12.5, 0.0, 17.25};
+  p.stats.fine_expansions = 12345678901;
+  p.stats.merge_rounds = 1;
+  p.pddl = "(define (problem p))";
+  return p;
+}
+
+void expect_same_content(const PlanRecord& got, const PlanRecord& want) {
+  EXPECT_EQ(got.created_at_ms, want.created_at_ms);
+  EXPECT_EQ(got.status, want.status);
+  EXPECT_EQ(got.actions, want.actions);
+  EXPECT_EQ(got.coarse, want.coarse);
+  EXPECT_EQ(got.groups, want.groups);
+  EXPECT_EQ(got.missions, want.missions);
+  EXPECT_EQ(got.assignment, want.assignment);
+  EXPECT_EQ(got.failures, want.failures);
+  EXPECT_EQ(got.pddl, want.pddl);
+  const auto &a = got.stats, &b = want.stats;
+  EXPECT_EQ(a.places_coarse, b.places_coarse);
+  EXPECT_EQ(a.places_fine, b.places_fine);
+  EXPECT_EQ(a.makespan, b.makespan);
+  EXPECT_EQ(a.total_duration, b.total_duration);
+  EXPECT_EQ(a.lower_bound, b.lower_bound);
+  EXPECT_EQ(a.fine_expansions, b.fine_expansions);
+  EXPECT_EQ(a.merge_rounds, b.merge_rounds);
+  EXPECT_EQ(a.times.goals_ms, b.times.goals_ms);
+  EXPECT_EQ(a.times.allocation_ms, b.times.allocation_ms);
+  EXPECT_EQ(a.times.coarse_ms, b.times.coarse_ms);  // 1/3, bit for bit through JSON
+  EXPECT_EQ(a.times.grouping_ms, b.times.grouping_ms);
+  EXPECT_EQ(a.times.fine_ms, b.times.fine_ms);
+  EXPECT_EQ(a.times.merge_ms, b.times.merge_ms);
+  EXPECT_EQ(a.times.total_ms, b.times.total_ms);
+}
+
+class PlanStoreTest : public ::testing::Test {
+ protected:
+  std::int64_t clock_ms = 42;
+  std::unique_ptr<Store> store = open_sqlite_store(":memory:", {{}, [this] { return clock_ms; }});
+};
+
+TEST_F(PlanStoreTest, NoPlanYet) {
+  EXPECT_EQ(store->current_plan(), std::nullopt);
+  EXPECT_EQ(store->get_plan(1), std::nullopt);
+  EXPECT_EQ(store->list_plans(10, 0).total, 0);
+}
+
+TEST_F(PlanStoreTest, SaveAndLoadExactly) {
+  const auto p = sample_plan();
+  const auto id = store->save_plan(p);
+  EXPECT_GT(id, 0);
+  auto got = store->get_plan(id);
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->id, id);
+  EXPECT_EQ(got->superseded_by, std::nullopt);
+  expect_same_content(*got, p);
+  auto cur = store->current_plan();
+  ASSERT_TRUE(cur);
+  EXPECT_EQ(cur->id, id);
+}
+
+TEST_F(PlanStoreTest, EmptyPlanWithoutPddlAndWithClockTime) {
+  PlanRecord p;
+  p.status = core::PlanStatus::failed;
+  const auto id = store->save_plan(p);
+  auto got = store->get_plan(id);
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->created_at_ms, 42);
+  EXPECT_EQ(got->pddl, std::nullopt);
+  EXPECT_TRUE(got->actions.empty());
+  EXPECT_TRUE(got->groups.empty());
+  EXPECT_EQ(got->status, core::PlanStatus::failed);
+}
+
+TEST_F(PlanStoreTest, NewPlanSupersedesTheCurrentOneAndKeepsHistory) {
+  const auto a = store->save_plan(sample_plan(0));
+  const auto b = store->save_plan(sample_plan(100));
+  const auto c = store->save_plan(sample_plan(200));
+  EXPECT_LT(a, b);
+  EXPECT_LT(b, c);
+  EXPECT_EQ(store->current_plan()->id, c);
+  EXPECT_EQ(store->get_plan(a)->superseded_by, b);
+  EXPECT_EQ(store->get_plan(b)->superseded_by, c);
+  EXPECT_EQ(store->get_plan(c)->superseded_by, std::nullopt);
+  // Old plans keep their own actions.
+  expect_same_content(*store->get_plan(a), sample_plan(0));
+
+  auto page = store->list_plans(2, 0);
+  EXPECT_EQ(page.total, 3);
+  ASSERT_EQ(page.plans.size(), 2u);
+  EXPECT_EQ(page.plans[0].id, c);  // newest first
+  EXPECT_EQ(page.plans[1].id, b);
+  EXPECT_EQ(page.plans[1].superseded_by, c);
+  EXPECT_EQ(page.plans[0].action_count, 3u);
+  EXPECT_EQ(page.plans[0].status, core::PlanStatus::partial);
+  EXPECT_EQ(page.plans[0].stats.makespan, 15686);
+  auto rest = store->list_plans(2, 2);
+  ASSERT_EQ(rest.plans.size(), 1u);
+  EXPECT_EQ(rest.plans[0].id, a);
+}
+
+TEST_F(PlanStoreTest, FailedSaveChangesNothing) {
+  const auto a = store->save_plan(sample_plan(0));
+  auto bad = sample_plan(100);
+  bad.actions[2].state = "exploded";  // CHECK violation on the last row, after the plan row and supersede
+  EXPECT_THROW(store->save_plan(bad), Error);
+  EXPECT_EQ(store->current_plan()->id, a);
+  EXPECT_EQ(store->get_plan(a)->superseded_by, std::nullopt);
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+  auto negative = sample_plan(100);
+  negative.actions[0].duration_ms = -1;
+  EXPECT_THROW(store->save_plan(negative), Error);
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+}
+
+TEST_F(PlanStoreTest, ActionStateUpdates) {
+  const auto a = store->save_plan(sample_plan(0));
+  const auto b = store->save_plan(sample_plan(100));
+  EXPECT_TRUE(store->update_action_state(b, 0, "released"));
+  EXPECT_TRUE(store->update_action_state(b, 0, "started"));
+  EXPECT_TRUE(store->update_action_state(b, 1, "failed"));
+  EXPECT_FALSE(store->update_action_state(b, 3, "completed"));  // no such action
+  EXPECT_FALSE(store->update_action_state(999, 0, "completed"));
+  EXPECT_THROW(store->update_action_state(b, 2, "done-ish"), Error);
+  auto got = store->get_plan(b);
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->actions[0].state, "started");
+  EXPECT_EQ(got->actions[1].state, "failed");
+  EXPECT_EQ(got->actions[2].state, "pending");
+  // The other plan's actions are untouched.
+  const auto other = store->get_plan(a);  // held: a range-for over a temporary's member would dangle
+  ASSERT_TRUE(other);
+  for (const auto& act : other->actions) EXPECT_EQ(act.state, "pending");
+}
+
+// ---- core::Plan <-> PlanRecord
+
+TEST(PlanRecordConversion, RoundTripsThroughNamesAndTheStore) {
+  const core::World world(testing::small_world());
+  const auto r1 = *world.find_robot("robot1");
+  const auto r2 = *world.find_robot("robot2");
+  const auto p101 = *world.find_place("corridor101");
+  const auto p102 = *world.find_place("corridor102");
+  const auto c1 = *world.find_place("corridor1");
+  const auto box1 = *world.find_object("box1");
+
+  std::vector<core::MissionSpec> missions(2);
+  missions[0].id = "d1";
+  missions[1].id = "g1";
+  missions[1].type = core::MissionType::guidance;
+
+  core::Plan plan;
+  plan.status = core::PlanStatus::partial;
+  plan.actions = {
+      {r1, core::ActionType::goto_place, p101, p102, {}, 0, 10'020, -1},
+      {r1, core::ActionType::pick_up, {}, p102, box1, 10'020, 12'345, 0},
+  };
+  plan.coarse = {{r1, core::ActionType::take, {}, c1, box1, 0, 0, 0}};
+  plan.groups = {{r1}, {r2}};
+  plan.assignment = {static_cast<std::int32_t>(r1.v), -1};
+  plan.failures = {{"g1", "robot2 is out of service"}};
+  plan.stats.makespan = 22'365;
+
+  auto rec = to_record(world, plan, missions);
+  EXPECT_EQ(rec.actions[0].robot, "robot1");
+  EXPECT_EQ(rec.actions[0].from_place, "corridor101");
+  EXPECT_EQ(rec.actions[0].mission, "");
+  EXPECT_EQ(rec.actions[1].object, "box1");
+  EXPECT_EQ(rec.actions[1].mission, "d1");
+  EXPECT_EQ(rec.actions[1].seq, 1);
+  EXPECT_EQ(rec.groups, (std::vector<std::vector<std::string>>{{"robot1"}, {"robot2"}}));
+  EXPECT_EQ(rec.assignment, (std::vector<std::string>{"robot1", ""}));
+
+  auto store = open_sqlite_store(":memory:");
+  auto loaded = store->get_plan(store->save_plan(rec));
+  ASSERT_TRUE(loaded);
+  auto back = to_plan(world, *loaded, missions);
+  EXPECT_EQ(back.status, plan.status);
+  EXPECT_EQ(back.actions, plan.actions);
+  EXPECT_EQ(back.coarse, plan.coarse);
+  EXPECT_EQ(back.groups, plan.groups);
+  EXPECT_EQ(back.assignment, plan.assignment);
+  EXPECT_EQ(back.failures, plan.failures);
+  EXPECT_EQ(back.stats.makespan, plan.stats.makespan);
+}
+
+TEST(PlanRecordConversion, UnknownNamesAreReported) {
+  const core::World world(testing::small_world());
+  PlanRecord rec;
+  rec.actions = {action("robot9", core::ActionType::goto_place, "corridor101", "corridor102", 0, 1)};
+  try {
+    (void)to_plan(world, rec, {});
+    FAIL();
+  } catch (const RecordError& e) {
+    EXPECT_NE(std::string(e.what()).find("robot9"), std::string::npos);
+  }
+  rec.actions = {action("robot1", core::ActionType::pick_up, "", "corridor102", 0, 1, "d7", "box1")};
+  EXPECT_THROW((void)to_plan(world, rec, {}), RecordError);  // mission not in the request
+}
+
+}  // namespace
+}  // namespace fleetd::storage

@@ -1,0 +1,154 @@
+// The event log, persistence of everything across close/reopen of a file, and use from several threads.
+#include <fleetd/storage/sqlite_store.hpp>
+
+#include "storage/test_support.hpp"
+
+#include <gtest/gtest.h>
+
+#include <set>
+#include <thread>
+
+namespace fleetd::storage {
+namespace {
+
+TEST(Events, AppendAndReadInOrder) {
+  std::int64_t now = 7;
+  auto store = open_sqlite_store(":memory:", {{}, [&] { return now++; }});
+  const auto a = store->append_event("mission.created", R"({"id":"m1"})");
+  const auto b = store->append_event("plan.stored", R"({"plan":1,"nested":{"x":[1,2.5]}})");
+  const auto c = store->append_event("robot.moved", R"({"robot":"robot1"})");
+  EXPECT_LT(a, b);
+  EXPECT_LT(b, c);
+  auto all = store->events_since(0, 100);
+  ASSERT_EQ(all.size(), 3u);
+  EXPECT_EQ(all[0], (EventRecord{a, 7, "mission.created", R"({"id":"m1"})"}));
+  EXPECT_EQ(all[1].payload, R"({"plan":1,"nested":{"x":[1,2.5]}})");
+  EXPECT_EQ(all[2].at_ms, 9);
+  auto after_a = store->events_since(a, 100);
+  ASSERT_EQ(after_a.size(), 2u);
+  EXPECT_EQ(after_a[0].seq, b);
+  auto limited = store->events_since(0, 2);
+  ASSERT_EQ(limited.size(), 2u);
+  EXPECT_EQ(limited[1].seq, b);
+  EXPECT_TRUE(store->events_since(c, 100).empty());
+}
+
+TEST(Events, PayloadMustBeJson) {
+  auto store = open_sqlite_store(":memory:");
+  EXPECT_THROW(store->append_event("bad", "{not json"), Error);
+  EXPECT_TRUE(store->events_since(0, 10).empty());
+}
+
+TEST(Persistence, EverythingSurvivesCloseAndReopen) {
+  testing::TempDbPath path;
+  const auto world = testing::small_world();
+  MissionRecord m;
+  m.spec.id = "d1";
+  m.spec.object = "box1";
+  m.spec.target = "corridor201";
+  m.created_at_ms = m.updated_at_ms = 123;
+  PlanRecord plan;
+  plan.created_at_ms = 456;
+  plan.groups = {{"robot1"}};
+  ActionRecord act;
+  act.robot = "robot1";
+  act.place = "corridor102";
+  act.from_place = "corridor101";
+  act.duration_ms = 10'020;
+  plan.actions = {act};
+  std::int64_t plan_id = 0, event_seq = 0;
+  {
+    auto store = open_sqlite_store(path.str());
+    store->save_world(world);
+    store->insert_missions({m});
+    plan_id = store->save_plan(plan);
+    store->update_action_state(plan_id, 0, "completed");
+    event_seq = store->append_event("test", "[1]");
+    store->set_connection_blocked("corridor101", "corridor102", true);
+  }
+  auto store = open_sqlite_store(path.str());
+  auto expected = world;
+  expected.connections[0].blocked = true;
+  EXPECT_EQ(store->load_world(), expected);
+  EXPECT_EQ(store->get_mission("d1"), m);
+  auto p = store->current_plan();
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->id, plan_id);
+  ASSERT_EQ(p->actions.size(), 1u);
+  EXPECT_EQ(p->actions[0].state, "completed");
+  EXPECT_EQ(p->groups, plan.groups);
+  auto ev = store->events_since(0, 10);
+  ASSERT_EQ(ev.size(), 1u);
+  EXPECT_EQ(ev[0].seq, event_seq);
+  // AUTOINCREMENT: a new event gets a larger seq than any before, across restarts.
+  EXPECT_GT(store->append_event("after", "{}"), event_seq);
+}
+
+TEST(Persistence, ProcessCrashDurabilityReopensToo) {
+  testing::TempDbPath path;
+  StoreOptions opts;
+  opts.database.durability = Durability::process_crash;
+  {
+    auto store = open_sqlite_store(path.str(), opts);
+    store->save_world(testing::small_world());
+  }
+  EXPECT_EQ(open_sqlite_store(path.str(), opts)->load_world(), testing::small_world());
+}
+
+constexpr int kPerThread = 100;
+
+MissionRecord numbered(int thread, int i) {
+  MissionRecord m;
+  m.spec.id = "t" + std::to_string(thread) + "-" + std::to_string(i);
+  m.spec.type = core::MissionType::go_to;
+  m.spec.place = "corridor101";
+  return m;
+}
+
+// Two threads hammer one store: every batch and event must land exactly once, with unique seqs.
+TEST(Concurrency, OneStoreTwoThreads) {
+  auto store = open_sqlite_store(":memory:");
+  store->save_world(testing::small_world());
+  std::vector<std::vector<std::int64_t>> seqs(2);
+  auto work = [&](int t) {
+    for (int i = 0; i < kPerThread; ++i) {
+      store->insert_missions({numbered(t, i)});
+      seqs[static_cast<std::size_t>(t)].push_back(store->append_event("tick", "{}"));
+      (void)store->list_missions({}, 5, 0);
+      (void)store->load_world();
+    }
+  };
+  std::thread a(work, 0), b(work, 1);
+  a.join();
+  b.join();
+  EXPECT_EQ(store->list_missions({}, 1, 0).total, 2 * kPerThread);
+  std::set<std::int64_t> unique;
+  for (const auto& v : seqs) {
+    EXPECT_TRUE(std::is_sorted(v.begin(), v.end()));  // each thread sees its own events in order
+    unique.insert(v.begin(), v.end());
+  }
+  EXPECT_EQ(unique.size(), static_cast<std::size_t>(2 * kPerThread));
+  EXPECT_EQ(store->events_since(0, 1000).size(), static_cast<std::size_t>(2 * kPerThread));
+}
+
+// Two connections (two stores) on one file from two threads: WAL + busy_timeout + BEGIN IMMEDIATE.
+TEST(Concurrency, TwoConnectionsOnOneFile) {
+  testing::TempDbPath path;
+  StoreOptions opts;
+  opts.database.durability = Durability::process_crash;  // keep the test fast; locking is what is tested
+  auto s0 = open_sqlite_store(path.str(), opts);
+  auto s1 = open_sqlite_store(path.str(), opts);
+  Store* stores[2] = {s0.get(), s1.get()};
+  auto work = [&](int t) {
+    for (int i = 0; i < kPerThread; i += 4)
+      stores[t]->insert_missions({numbered(t, i), numbered(t, i + 1), numbered(t, i + 2), numbered(t, i + 3)});
+  };
+  std::thread a(work, 0), b(work, 1);
+  a.join();
+  b.join();
+  EXPECT_EQ(s0->list_missions({}, 1, 0).total, 2 * kPerThread);
+  EXPECT_EQ(s1->list_missions({}, 1, 0).total, 2 * kPerThread);
+}
+
+}  // namespace
+}  // namespace fleetd::storage
