@@ -7,6 +7,7 @@
 // - Invalid input (a duplicate id, a reference to an unknown place, a status outside kMissionStatuses) throws
 //   an exception whose type the backend documents (SqliteStore: storage::Error with is_constraint()).
 // - Targeted updates return false when the row they name does not exist, and change nothing then.
+// - Listings take `limit` (< 0: no limit) and `offset` (< 0 is treated as 0) and report the total count.
 // - The store does not validate worlds against the planning rules (that is core::World's job, done by the
 //   caller before saving); its own constraints are the last line of defence, not the first.
 #pragma once
