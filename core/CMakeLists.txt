@@ -7,6 +7,7 @@ add_library(fleetd_core
   src/planning/pipeline.cpp
   src/paper_cases.cpp
   src/validator.cpp
+  src/pddl.cpp
   src/generators.cpp
 )
 target_include_directories(fleetd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,0 +1,590 @@
+// PDDL text: the paper's plan lines both ways (exact to the millisecond), parse errors that name the line,
+// and PDDL2.1 files that are balanced, declare what they use, and cover the sub-map they are for.
+#include <fleetd/core/generators.hpp>
+#include <fleetd/core/pddl.hpp>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace fleetd::core {
+namespace {
+
+// ---------------------------------------------------------------- a tiny s-expression reader for the checks
+
+struct Sx {
+  std::string atom;  // empty for a list
+  std::vector<Sx> items;
+  [[nodiscard]] bool list() const { return atom.empty(); }
+  [[nodiscard]] const std::string& head() const {
+    static const std::string none;
+    return items.empty() || !items.front().list() ? (items.empty() ? none : items.front().atom) : none;
+  }
+};
+
+/// Parses PDDL text (';' comments) into one list of top-level forms; fails the test on unbalanced parens.
+Sx read_sx(const std::string& text) {
+  Sx root;
+  std::vector<Sx*> stack{&root};
+  std::string tok;
+  auto flush = [&] {
+    if (!tok.empty()) stack.back()->items.push_back({tok, {}});
+    tok.clear();
+  };
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    char c = text[i];
+    if (c == ';') {
+      flush();
+      while (i < text.size() && text[i] != '\n') ++i;
+    } else if (c == '(') {
+      flush();
+      stack.back()->items.push_back({});
+      stack.push_back(&stack.back()->items.back());
+    } else if (c == ')') {
+      flush();
+      EXPECT_GT(stack.size(), 1u) << "unbalanced ')' at offset " << i;
+      if (stack.size() > 1) stack.pop_back();
+    } else if (std::isspace(static_cast<unsigned char>(c))) {
+      flush();
+    } else {
+      tok += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    }
+  }
+  flush();
+  EXPECT_EQ(stack.size(), 1u) << "unbalanced '(': " << stack.size() - 1 << " left open";
+  return root;
+}
+
+/// Does an atom occur anywhere outside comments (e.g. `forall`, which POPF does not take)?
+bool uses_atom(const Sx& s, const std::string& atom) {
+  if (!s.list()) return s.atom == atom;
+  return std::any_of(s.items.begin(), s.items.end(), [&](const Sx& i) { return uses_atom(i, atom); });
+}
+
+const Sx* section(const Sx& define, const std::string& key) {
+  for (const auto& it : define.items)
+    if (it.list() && it.head() == key) return &it;
+  return nullptr;
+}
+
+struct Domain {
+  std::set<std::string> actions, predicates, functions;
+};
+
+Domain read_domain(const std::string& text) {
+  Sx root = read_sx(text);
+  EXPECT_EQ(root.items.size(), 1u);
+  Domain d;
+  if (root.items.empty()) return d;
+  const Sx& def = root.items.front();
+  EXPECT_EQ(def.head(), "define");
+  for (const auto& it : def.items) {
+    if (!it.list()) continue;
+    if (it.head() == ":durative-action" || it.head() == ":action") d.actions.insert(it.items.at(1).atom);
+    if (it.head() == ":predicates")
+      for (std::size_t k = 1; k < it.items.size(); ++k) d.predicates.insert(it.items[k].head());
+    if (it.head() == ":functions")
+      for (std::size_t k = 1; k < it.items.size(); ++k)
+        if (it.items[k].list()) d.functions.insert(it.items[k].head());
+  }
+  return d;
+}
+
+struct Problem {
+  std::map<std::string, std::string> objects;  // name -> type
+  std::vector<Sx> init;
+  std::vector<Sx> goals;
+  std::size_t count(const std::string& type) const {
+    return static_cast<std::size_t>(
+        std::count_if(objects.begin(), objects.end(), [&](const auto& kv) { return kv.second == type; }));
+  }
+  bool has_goal(const std::string& g) const {
+    return std::any_of(goals.begin(), goals.end(), [&](const Sx& s) { return render(s) == g; });
+  }
+  bool has_init(const std::string& f) const {
+    return std::any_of(init.begin(), init.end(), [&](const Sx& s) { return render(s) == f; });
+  }
+  static std::string render(const Sx& s) {
+    if (!s.list()) return s.atom;
+    std::string out = "(";
+    for (std::size_t i = 0; i < s.items.size(); ++i) out += (i ? " " : "") + render(s.items[i]);
+    return out + ")";
+  }
+};
+
+/// Reads a problem and checks that every atom in :init and :goal is declared, and that every fact or fluent
+/// names a predicate or function of `domain`.
+Problem read_problem(const std::string& text, const Domain& domain) {
+  Sx root = read_sx(text);
+  Problem p;
+  EXPECT_EQ(root.items.size(), 1u);
+  if (root.items.empty()) return p;
+  const Sx& def = root.items.front();
+  if (const Sx* objs = section(def, ":objects")) {
+    std::vector<std::string> pending;
+    for (std::size_t k = 1; k < objs->items.size(); ++k) {
+      const auto& a = objs->items[k].atom;
+      if (a == "-") {
+        const auto& type = objs->items.at(++k).atom;
+        for (const auto& n : pending) EXPECT_TRUE(p.objects.emplace(n, type).second) << n << " declared twice";
+        pending.clear();
+      } else {
+        pending.push_back(a);
+      }
+    }
+    EXPECT_TRUE(pending.empty()) << "objects without a type";
+  }
+  auto check_atom = [&](const Sx& fact) {
+    const Sx* f = &fact;
+    if (f->head() == "=") {
+      EXPECT_EQ(f->items.size(), 3u);
+      f = &f->items.at(1);
+      EXPECT_TRUE(domain.functions.count(f->head())) << "unknown function " << Problem::render(*f);
+    } else {
+      EXPECT_TRUE(domain.predicates.count(f->head())) << "unknown predicate " << Problem::render(*f);
+    }
+    for (std::size_t k = 1; k < f->items.size(); ++k)
+      EXPECT_TRUE(p.objects.count(f->items[k].atom)) << "undeclared " << f->items[k].atom << " in "
+                                                     << Problem::render(fact);
+  };
+  if (const Sx* init = section(def, ":init"))
+    for (std::size_t k = 1; k < init->items.size(); ++k) {
+      p.init.push_back(init->items[k]);
+      check_atom(init->items[k]);
+    }
+  if (const Sx* goal = section(def, ":goal")) {
+    const Sx& g = goal->items.at(1);
+    EXPECT_EQ(g.head(), "and");
+    for (std::size_t k = 1; k < g.items.size(); ++k) {
+      p.goals.push_back(g.items[k]);
+      check_atom(g.items[k]);
+    }
+  }
+  return p;
+}
+
+// ---------------------------------------------------------------- a small world with the paper's names
+
+// area12: corridor1202 - corridor1203 ; area18: corridor1802 - corridor1803 - corridor1805 (line)
+// area20: corridor2001 (water), area21: corridor2101 ; area3: corridor305 (charger1), corridor304
+// area6: corridor604 (coffee), and an elevator leaf lift1 in area6 that needs class "elevator".
+WorldSpec small_world() {
+  WorldSpec s;
+  s.name = "small";
+  auto stem = [&](const std::string& n) { s.places.push_back({n, "area", {0, 0}, "", "", false}); };
+  auto leaf = [&](const std::string& n, const std::string& in) {
+    s.places.push_back({n, "corridor", {0, 0}, in, "", false});
+  };
+  for (auto n : {"area3", "area6", "area12", "area18", "area20", "area21"}) stem(n);
+  leaf("corridor304", "area3");
+  leaf("corridor305", "area3");
+  leaf("corridor604", "area6");
+  s.places.push_back({"lift1", "elevator", {0, 0}, "area6", "elevator", false});
+  leaf("corridor1202", "area12");
+  leaf("corridor1203", "area12");
+  leaf("corridor1802", "area18");
+  leaf("corridor1803", "area18");
+  leaf("corridor1805", "area18");
+  leaf("corridor2001", "area20");
+  leaf("corridor2101", "area21");
+  auto con = [&](const char* a, const char* b) { s.connections.push_back({a, b, 3.34, false}); };
+  con("corridor304", "corridor305");
+  con("corridor305", "corridor604");
+  con("corridor604", "lift1");
+  con("corridor604", "corridor1202");
+  con("corridor1202", "corridor1203");
+  con("corridor1203", "corridor1802");
+  con("corridor1802", "corridor1803");
+  con("corridor1803", "corridor1805");
+  con("corridor1805", "corridor2001");
+  con("corridor2001", "corridor2101");
+  s.robots.push_back({"robot1", 1.0, {}, {"box", "charger", "elevator"}, {}, "corridor1802", RobotStatus::idle});
+  s.robots.push_back({"robot2", 1.0, {}, {"box"}, {}, "corridor304", RobotStatus::idle});
+  s.robots.push_back({"robot3", 1.0, {}, {"box"}, {}, "corridor2001", RobotStatus::idle});
+  s.objects.push_back({"water", "box", "corridor2001", "", {}});
+  s.objects.push_back({"coffee", "box", "corridor604", "", {}});
+  s.objects.push_back({"charger1", "charger", "corridor305", "", {"corridor305", "corridor304"}});
+  return s;
+}
+
+class PddlTest : public ::testing::Test {
+ protected:
+  PddlTest() : w(small_world()) {}
+  PlaceId P(const char* n) const { return *w.find_place(n); }
+  RobotId R(const char* n) const { return *w.find_robot(n); }
+  ObjectId O(const char* n) const { return *w.find_object(n); }
+  Action make(ActionType t, const char* r, const char* from, const char* place, const char* object, Millis start,
+              Millis dur, std::int32_t mission = -1) const {
+    Action a;
+    if (r) a.robot = R(r);
+    a.type = t;
+    if (from) a.from = P(from);
+    if (place) a.place = P(place);
+    if (object) a.object = O(object);
+    a.start = start;
+    a.duration = dur;
+    a.mission = mission;
+    return a;
+  }
+  World w;
+};
+
+MissionSpec delivery(std::string id, std::string object, std::string target) {
+  MissionSpec m;
+  m.id = std::move(id);
+  m.object = std::move(object);
+  m.target = std::move(target);
+  return m;
+}
+
+// ---------------------------------------------------------------- plan text
+
+TEST_F(PddlTest, WritesThePapersLineFormat) {
+  std::vector<Action> plan = {
+      make(ActionType::pick_up, "robot3", nullptr, "corridor2001", "water", 10'023, 10'000, 0),
+      make(ActionType::goto_place, "robot1", "corridor1802", "corridor1803", nullptr, 0, 3'340),
+      make(ActionType::complete, "robot3", nullptr, "corridor2101", "water", 106'866, 1, 0),
+      make(ActionType::drop_off, "robot1", nullptr, "corridor1202", "coffee", 53'432, 10'000),
+      make(ActionType::charge, "robot1", nullptr, "corridor305", "charger1", 70'000, 20'000),
+  };
+  EXPECT_EQ(plan_to_text(w, plan),
+            "0.000: (goto_place robot1 corridor1802 corridor1803) [3.340]\n"
+            "10.023: (pick_up robot3 corridor2001 water) [10.000]\n"
+            "53.432: (drop_off robot1 corridor1202 coffee) [10.000]\n"
+            "70.000: (charge robot1 corridor305 charger1) [20.000]\n"
+            "106.866: (delivery_complete corridor2101 water) [0.001]\n");
+}
+
+TEST_F(PddlTest, WritesEveryOtherActionName) {
+  std::vector<Action> plan = {
+      make(ActionType::surveil, "robot1", nullptr, "corridor1803", nullptr, 0, 60'000),
+      make(ActionType::meet, "robot2", nullptr, "corridor304", nullptr, 0, 5'000),
+      make(ActionType::guide, "robot2", nullptr, "corridor305", nullptr, 8'340, 1'000),
+      make(ActionType::visit, "robot3", nullptr, "corridor2001", nullptr, 1, 0),
+      make(ActionType::complete, "robot3", nullptr, "corridor2001", nullptr, 2, 1),
+      make(ActionType::move, "robot1", "area18", "area12", nullptr, 100'000, 10'020),
+      make(ActionType::move_same, "robot2", "area3", "area6", nullptr, 100'000, 10'020),
+      make(ActionType::take, "robot3", nullptr, "area20", "water", 100'000, 0),
+      make(ActionType::give, "robot3", nullptr, "area21", "water", 110'020, 0),
+  };
+  EXPECT_EQ(plan_to_text(w, plan),
+            "0.000: (surveil robot1 corridor1803) [60.000]\n"
+            "0.000: (meet robot2 corridor304) [5.000]\n"
+            "0.001: (visit robot3 corridor2001) [0.000]\n"
+            "0.002: (mission_complete robot3 corridor2001) [0.001]\n"
+            "8.340: (guide robot2 corridor305) [1.000]\n"
+            "100.000: (move robot1 area18 area12) [10.020]\n"
+            "100.000: (move_same robot2 area3 area6) [10.020]\n"
+            "100.000: (take robot3 water area20) [0.000]\n"
+            "110.020: (give robot3 water area21) [0.000]\n");
+}
+
+TEST_F(PddlTest, SortsByStartThenRobotThenOriginalOrder) {
+  std::vector<Action> plan = {
+      make(ActionType::visit, "robot2", nullptr, "corridor304", nullptr, 5, 1),
+      make(ActionType::visit, "robot1", nullptr, "corridor1802", nullptr, 5, 1),
+      make(ActionType::surveil, "robot1", nullptr, "corridor1802", nullptr, 5, 1),
+      make(ActionType::visit, "robot3", nullptr, "corridor2001", nullptr, 0, 1),
+  };
+  EXPECT_EQ(plan_to_text(w, plan),
+            "0.000: (visit robot3 corridor2001) [0.001]\n"
+            "0.005: (visit robot1 corridor1802) [0.001]\n"
+            "0.005: (surveil robot1 corridor1802) [0.001]\n"
+            "0.005: (visit robot2 corridor304) [0.001]\n");
+}
+
+TEST_F(PddlTest, TextRoundTripsExactlyToTheMillisecond) {
+  std::vector<MissionSpec> missions = {delivery("d-water", "water", "corridor2101"),
+                                       delivery("d-coffee", "coffee", "corridor1202")};
+  MissionSpec c;
+  c.id = "c";
+  c.type = MissionType::charging;
+  c.robot = "robot2";
+  c.duration_ms = 20'000;
+  missions.push_back(c);
+  std::vector<Action> plan = {
+      make(ActionType::goto_place, "robot1", "corridor1802", "corridor1803", nullptr, 0, 3'340),
+      make(ActionType::goto_place, "robot2", "corridor304", "corridor305", nullptr, 0, 3'340),
+      make(ActionType::pick_up, "robot3", nullptr, "corridor2001", "water", 1, 10'000, 0),
+      make(ActionType::goto_place, "robot3", "corridor2001", "corridor2101", nullptr, 10'001, 3'339),
+      make(ActionType::drop_off, "robot3", nullptr, "corridor2101", "water", 13'340, 9'999, 0),
+      make(ActionType::charge, "robot2", nullptr, "corridor305", "charger1", 3'341, 20'000, 2),
+      make(ActionType::complete, "robot3", nullptr, "corridor2101", "water", 23'339, 1, 0),
+      make(ActionType::move, "robot1", "area18", "area12", nullptr, 123'456'789, 10'020),
+      make(ActionType::take, "robot1", nullptr, "area6", "coffee", 123'466'809, 7, 1),
+  };
+  const auto text = plan_to_text(w, plan);
+  const auto back = plan_from_text(w, missions, text);
+  auto sorted = plan;
+  std::stable_sort(sorted.begin(), sorted.end(), [](const Action& a, const Action& b) {
+    return std::tie(a.start, a.robot.v) < std::tie(b.start, b.robot.v);
+  });
+  ASSERT_EQ(back.size(), sorted.size());
+  for (std::size_t i = 0; i < back.size(); ++i) EXPECT_EQ(back[i], sorted[i]) << "line " << i + 1 << ": " << text;
+  EXPECT_EQ(plan_to_text(w, back), text);
+}
+
+TEST_F(PddlTest, ParsesThePapersListing9) {
+  const std::string listing9 =
+      "\n"
+      "0.000: (goto_place robot1 corridor1802 corridor1803) [3.340]\n"
+      "3.341: (goto_place robot1 corridor1803 corridor1805) [3.340]\n"
+      "; ... the paper elides the middle of the plan\n"
+      "40.092: (pick_up robot1 corridor604 coffee) [10.000]\n"
+      "53.432: (drop_off robot1 corridor1202 coffee) [10.000]\n"
+      "63.433: (delivery_complete corridor1202 coffee) [0.001]\n";
+  std::vector<MissionSpec> missions = {delivery("water", "water", "corridor2101"),
+                                       delivery("coffee", "coffee", "corridor1202")};
+  const auto a = plan_from_text(w, missions, listing9);
+  ASSERT_EQ(a.size(), 5u);
+  EXPECT_EQ(a[1].start, 3'341);
+  EXPECT_EQ(a[1].duration, 3'340);
+  EXPECT_EQ(a[1].from, P("corridor1803"));
+  EXPECT_EQ(a[1].place, P("corridor1805"));
+  EXPECT_EQ(a[1].mission, -1);
+  EXPECT_EQ(a[2].type, ActionType::pick_up);
+  EXPECT_EQ(a[2].object, O("coffee"));
+  EXPECT_EQ(a[2].mission, 1);
+  EXPECT_EQ(a[4].type, ActionType::complete);
+  EXPECT_EQ(a[4].start, 63'433);
+  EXPECT_EQ(a[4].duration, 1);
+  EXPECT_EQ(a[4].robot, R("robot1")) << "the delivery_complete line's robot is the one that dropped it off";
+  EXPECT_EQ(a[4].mission, 1);
+}
+
+TEST_F(PddlTest, ParsesPlannerOutputCaseInsensitivelyAndMapsDomainHelpers) {
+  const std::string popf =
+      "; Plan found with metric 20.010\n"
+      "0.000: (GOTO_PLACE ROBOT1 CORRIDOR1802 CORRIDOR1803)  [3.340]  ; comment after\n"
+      "   \n"
+      "0.000: (goto_place_with_elevator robot2 corridor604 lift1) [3.340]\n"
+      "3.341: (pick_up_beside robot2 corridor304 charger1) [10.000]\n"
+      "13.342: (delivered_in water corridor2101 area21) [0.001]\n"
+      "13.5: (visit robot3 corridor2001) [0.1]\n";
+  const auto a = plan_from_text(w, {}, popf);
+  ASSERT_EQ(a.size(), 4u);  // the delivered_in helper line is skipped
+  EXPECT_EQ(a[0].robot, R("robot1"));
+  EXPECT_EQ(a[0].place, P("corridor1803"));
+  EXPECT_EQ(a[1].type, ActionType::goto_place);
+  EXPECT_EQ(a[1].place, P("lift1"));
+  EXPECT_EQ(a[2].type, ActionType::pick_up);
+  EXPECT_EQ(a[3].start, 13'500);
+  EXPECT_EQ(a[3].duration, 100);
+}
+
+TEST_F(PddlTest, RecoversMissionIndicesForEveryKindOfMission) {
+  MissionSpec s{"s", MissionType::surveillance, "", 0, "", "", "", "", "area18", 60'000, {}, 1};
+  MissionSpec g{"g", MissionType::guidance, "", 0, "", "", "corridor304", "corridor305", "", 0, {}, 1};
+  MissionSpec p{"p", MissionType::patrol, "robot3", 0, "", "", "", "", "", 0, {"corridor2001", "corridor2101"}, 1};
+  MissionSpec go{"go", MissionType::go_to, "robot1", 0, "", "", "", "", "corridor1805", 0, {}, 1};
+  MissionSpec c{"c", MissionType::charging, "robot2", 0, "", "", "", "", "", 20'000, {}, 1};
+  std::vector<MissionSpec> missions = {s, g, p, go, c};
+  const auto a = plan_from_text(w, missions,
+                                "0.000: (surveil robot1 corridor1803) [60.000]\n"
+                                "0.000: (meet robot2 corridor304) [5.000]\n"
+                                "5.000: (goto_place robot2 corridor304 corridor305) [3.340]\n"
+                                "8.340: (guide robot2 corridor305) [1.000]\n"
+                                "9.340: (charge robot2 corridor305 charger1) [20.000]\n"
+                                "0.000: (visit robot3 corridor2101) [0.001]\n"
+                                "60.000: (visit robot1 corridor1805) [0.001]\n"
+                                "60.001: (mission_complete robot1 corridor1805) [0.001]\n");
+  ASSERT_EQ(a.size(), 8u);
+  EXPECT_EQ(a[0].mission, 0);  // surveil inside area18
+  EXPECT_EQ(a[1].mission, 1);  // meet at guidance.from
+  EXPECT_EQ(a[2].mission, -1);
+  EXPECT_EQ(a[3].mission, 1);  // guide at guidance.to
+  EXPECT_EQ(a[4].mission, 4);  // charging for robot2
+  EXPECT_EQ(a[5].mission, 2);  // patrol place of robot3
+  EXPECT_EQ(a[6].mission, 3);  // goto robot1
+  EXPECT_EQ(a[7].mission, 3);  // the marker follows the robot's mission
+}
+
+struct BadLine {
+  std::string text;
+  std::size_t line;
+  std::string says;
+};
+
+TEST_F(PddlTest, ParseErrorsNameTheLine) {
+  const std::string ok = "0.000: (goto_place robot1 corridor1802 corridor1803) [3.340]\n";
+  const std::vector<BadLine> cases = {
+      {ok + "\n3.340: (teleport robot1 corridor1803 corridor1805) [3.340]\n", 3, "unknown action 'teleport'"},
+      {ok + "3.340: (goto_place robot9 corridor1803 corridor1805) [3.340]\n", 2, "unknown robot 'robot9'"},
+      {ok + "; c\n3.340: (goto_place robot1 corridor1803 corridor9) [3.340]\n", 3, "unknown place 'corridor9'"},
+      {"1.000: (pick_up robot3 corridor2001 tea) [10.000]\n", 1, "unknown object 'tea'"},
+      {ok + "3.3.4: (goto_place robot1 corridor1803 corridor1805) [3.340]\n", 2, "bad start time '3.3.4'"},
+      {ok + "-1.000: (goto_place robot1 corridor1803 corridor1805) [3.340]\n", 2, "bad start time"},
+      {ok + "3.340: (goto_place robot1 corridor1803 corridor1805) [3.3401]\n", 2, "bad duration '3.3401'"},
+      {ok + "3.340: (goto_place robot1 corridor1803 corridor1805) [abc]\n", 2, "bad duration 'abc'"},
+      {ok + "3.340: goto_place robot1 corridor1803 corridor1805) [3.340]\n", 2, "missing '('"},
+      {ok + "3.340: (goto_place robot1 corridor1803 corridor1805 [3.340]\n", 2, "missing ')'"},
+      {ok + "3.340: (goto_place robot1 corridor1803 corridor1805)\n", 2, "missing '[duration]'"},
+      {ok + "3.340: (goto_place robot1 corridor1803 corridor1805) [3.340\n", 2, "missing ']'"},
+      {ok + "(goto_place robot1 corridor1803 corridor1805) [3.340]\n", 2, "expected 'start:"},
+      {ok + "3.340: (goto_place robot1 corridor1803) [3.340]\n", 2, "takes 3 arguments, got 2"},
+      {ok + "3.340: (goto_place robot1 corridor1803 corridor1805) [3.340] extra\n", 2, "unexpected text"},
+  };
+  for (const auto& c : cases) {
+    try {
+      (void)plan_from_text(w, {}, c.text);
+      ADD_FAILURE() << "no error for: " << c.text;
+    } catch (const PlanParseError& e) {
+      EXPECT_EQ(e.line(), c.line) << e.what();
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what() << " lacks " << c.says;
+      EXPECT_EQ(std::string(e.what()).rfind("line " + std::to_string(c.line) + ": ", 0), 0u) << e.what();
+    }
+  }
+}
+
+TEST_F(PddlTest, AnEmptyOrCommentOnlyTextIsAnEmptyPlan) {
+  EXPECT_TRUE(plan_from_text(w, {}, "").empty());
+  EXPECT_TRUE(plan_from_text(w, {}, "\n; nothing\n   \n").empty());
+}
+
+TEST_F(PddlTest, WritingAnActionWithoutItsPlaceIsMisuse) {
+  Action a;
+  a.robot = R("robot1");
+  a.type = ActionType::visit;
+  EXPECT_THROW((void)plan_to_text(w, {a}), std::invalid_argument);
+}
+
+// ---------------------------------------------------------------- PDDL files
+
+TEST_F(PddlTest, CoarseProblemIsOverStemsWithTheListingsActions) {
+  std::vector<MissionSpec> missions = {delivery("d1", "water", "corridor2101"), delivery("d2", "coffee", "area12")};
+  const auto pp = coarse_pddl(w, missions);
+  EXPECT_EQ(pp.name, "coarse");
+  const auto dom = read_domain(pp.domain);
+  for (auto a : {"move", "move_same", "take", "give", "delivery_complete"}) EXPECT_TRUE(dom.actions.count(a)) << a;
+  EXPECT_FALSE(dom.actions.count("goto_place"));
+  EXPECT_FALSE(uses_atom(read_sx(pp.domain), "forall"));
+  const auto prob = read_problem(pp.problem, dom);
+  EXPECT_EQ(prob.count("place"), w.stems().size());
+  EXPECT_EQ(prob.count("robot"), 3u);
+  EXPECT_EQ(prob.count("item"), 3u);
+  EXPECT_TRUE(prob.has_goal("(delivered water area21)"));
+  EXPECT_TRUE(prob.has_goal("(delivered coffee area12)"));
+  EXPECT_TRUE(prob.has_init("(located_at robot1 area18)"));
+  EXPECT_TRUE(prob.has_init("(inside_of water area20)"));
+  EXPECT_TRUE(prob.has_init("(connected area18 area12)"));
+  EXPECT_TRUE(prob.has_init("(connected area12 area18)"));
+  EXPECT_TRUE(prob.has_init("(= (occupants area3) 1)"));
+  EXPECT_TRUE(prob.has_init("(= (occupants area12) 0)"));
+}
+
+TEST_F(PddlTest, FineProblemPerGroupCoversItsSubMapOnly) {
+  std::vector<MissionSpec> missions = {delivery("d1", "water", "corridor2101"),
+                                       delivery("d2", "coffee", "corridor1202")};
+  Plan plan;
+  plan.groups = {{R("robot3")}, {R("robot1"), R("robot2")}};
+  plan.assignment = {2, 0};
+  auto mv = [&](const char* r, const char* a, const char* b, std::int32_t m) {
+    return make(ActionType::move, r, a, b, nullptr, 0, 10'020, m);
+  };
+  plan.coarse = {mv("robot3", "area20", "area21", 0), mv("robot1", "area18", "area12", 1),
+                 mv("robot1", "area12", "area6", 1), mv("robot2", "area3", "area6", -1)};
+  const auto fine = fine_pddl(w, missions, plan);
+  ASSERT_EQ(fine.size(), 2u);
+  EXPECT_EQ(fine[0].name, "fine-group-1");
+  EXPECT_EQ(fine[1].name, "fine-group-2");
+
+  const auto d0 = read_domain(fine[0].domain);
+  for (auto a : {"goto_place", "pick_up", "drop_off", "charge", "delivery_complete"})
+    EXPECT_TRUE(d0.actions.count(a)) << a;
+  for (auto banned : {"forall", "imply", "not_occupied", "is_different", "or", "exists"})
+    EXPECT_FALSE(uses_atom(read_sx(fine[0].domain), banned)) << banned;
+  EXPECT_TRUE(uses_atom(read_sx(fine[0].domain), "free"));
+
+  const auto g1 = read_problem(fine[0].problem, d0);
+  EXPECT_EQ(g1.count("place"), w.submap({P("area20"), P("area21")}).size());
+  EXPECT_EQ(g1.count("robot"), 1u);
+  EXPECT_TRUE(g1.has_goal("(delivered water corridor2101)"));
+  EXPECT_FALSE(g1.has_goal("(delivered coffee corridor1202)"));
+  EXPECT_TRUE(g1.has_init("(inside_of water corridor2001)"));
+  EXPECT_TRUE(g1.has_init("(free corridor2101)"));
+  EXPECT_FALSE(g1.has_init("(free corridor2001)")) << "robot3 stands there";
+  EXPECT_TRUE(g1.has_init("(= (distance corridor2001 corridor2101) 3.340)"));
+  EXPECT_TRUE(g1.has_init("(= (distance corridor2101 corridor2001) 3.340)"));
+
+  // group 2 uses area18, area12, area6 and area3: the lift needs an elevator, so its domain has the derived move
+  const auto d1 = read_domain(fine[1].domain);
+  EXPECT_TRUE(d1.actions.count("goto_place_with_elevator"));
+  const auto g2 = read_problem(fine[1].problem, d1);
+  const auto sub = w.submap({P("area18"), P("area12"), P("area6"), P("area3")});
+  EXPECT_EQ(g2.count("place"), sub.size());
+  EXPECT_EQ(g2.count("robot"), 2u);
+  EXPECT_TRUE(g2.has_goal("(delivered coffee corridor1202)"));
+  EXPECT_TRUE(g2.has_init("(requires_elevator lift1)"));
+  EXPECT_TRUE(g2.has_init("(can_use_elevator robot1)"));
+  EXPECT_TRUE(g2.has_init("(can_enter robot1 lift1)"));
+  EXPECT_FALSE(g2.has_init("(can_go_through robot1 lift1)")) << "plain goto_place must not enter the lift";
+  EXPECT_FALSE(g2.has_init("(can_use_elevator robot2)"));
+  EXPECT_TRUE(g2.has_init("(at_home charger1)"));
+  EXPECT_TRUE(g2.has_init("(used_from charger1 corridor304)"));
+  EXPECT_TRUE(g2.has_init("(can_use robot1 charger1)"));
+  EXPECT_FALSE(g2.has_init("(portable charger1)"));
+  EXPECT_FALSE(g2.has_init("(free corridor304)"));
+  EXPECT_TRUE(g2.has_init("(free corridor305)"));
+}
+
+TEST_F(PddlTest, BlockedConnectionsAreLeftOutOfTheProblem) {
+  auto spec = small_world();
+  for (auto& c : spec.connections)
+    if (c.from == "corridor2001" && c.to == "corridor2101") c.blocked = true;
+  World bw(spec);
+  const auto pp = flat_pddl(bw, {});
+  const auto prob = read_problem(pp.problem, read_domain(pp.domain));
+  EXPECT_FALSE(prob.has_init("(connected corridor2001 corridor2101)"));
+  EXPECT_TRUE(prob.has_init("(connected corridor1805 corridor2001)"));
+}
+
+TEST_F(PddlTest, GoalsForEveryMissionTypeAndStemTargets) {
+  MissionSpec s{"s", MissionType::surveillance, "", 0, "", "", "", "", "area18", 60'000, {}, 1};
+  MissionSpec g{"g", MissionType::guidance, "", 0, "", "", "corridor304", "corridor305", "", 0, {}, 1};
+  MissionSpec p{"p", MissionType::patrol, "robot3", 0, "", "", "", "", "", 0, {"corridor2001", "corridor2101"}, 2};
+  MissionSpec go{"go", MissionType::go_to, "robot1", 0, "", "", "", "", "corridor1805", 0, {}, 1};
+  MissionSpec c{"c", MissionType::charging, "robot1", 0, "", "", "", "", "", 20'000, {}, 1};
+  MissionSpec d = delivery("d", "water", "area21");
+  const auto pp = flat_pddl(w, {s, g, p, go, c, d});
+  EXPECT_EQ(pp.name, "flat");
+  const auto dom = read_domain(pp.domain);
+  const auto prob = read_problem(pp.problem, dom);
+  EXPECT_EQ(prob.count("place"), w.leaves().size());
+  EXPECT_EQ(prob.count("robot"), 3u);
+  for (auto goal : {"(surveilled area18)", "(met corridor304)", "(guided corridor305)", "(visited corridor2001)",
+                    "(visited corridor2101)", "(located_at robot1 corridor1805)", "(charged robot1)",
+                    "(delivered water area21)"})
+    EXPECT_TRUE(prob.has_goal(goal)) << goal << "\n" << pp.problem;
+  EXPECT_TRUE(prob.has_init("(part_of corridor1803 area18)"));
+  EXPECT_TRUE(prob.has_init("(part_of corridor2101 area21)"));
+  EXPECT_TRUE(prob.has_init("(= (surveil-time corridor1803) 60.000)"));
+  EXPECT_TRUE(prob.has_init("(= (charge-time robot1) 20.000)"));
+  EXPECT_EQ(prob.count("area"), 2u);
+  for (auto a : {"surveil", "meet", "guide", "visit", "delivered_in", "surveilled_in", "located_in"})
+    EXPECT_TRUE(dom.actions.count(a)) << a;
+}
+
+TEST(PddlPaper, FlatAndCoarseProblemsOfThePaperWorldHaveItsPlaceCounts) {
+  World w(paper_world());
+  std::vector<MissionSpec> missions = {delivery("water", "water", "corridor2101"),
+                                       delivery("drink", "drink", "corridor2403"),
+                                       delivery("coffee", "coffee", "corridor1202")};
+  const auto flat = flat_pddl(w, missions);
+  const auto fd = read_domain(flat.domain);
+  const auto fp = read_problem(flat.problem, fd);
+  EXPECT_EQ(fp.count("place"), 180u);
+  EXPECT_TRUE(fp.has_goal("(delivered coffee corridor1202)"));
+  const auto coarse = coarse_pddl(w, missions);
+  const auto cp = read_problem(coarse.problem, read_domain(coarse.domain));
+  EXPECT_EQ(cp.count("place"), 36u);
+  EXPECT_TRUE(cp.has_goal("(delivered water area21)"));
+  EXPECT_TRUE(cp.has_goal("(delivered drink area24)"));
+}
+
+}  // namespace
+}  // namespace fleetd::core
