@@ -323,7 +323,12 @@ core::World checked_world(core::WorldSpec spec) {
   try {
     return core::World(spec);
   } catch (const core::WorldError& e) {
-    throw JsonError(locate(spec, e), e.rule(), e.what(), e.element());
+    // core's message ends in " [rule]" already; JsonError adds its own
+    std::string message = e.what();
+    const std::string suffix = " [" + e.rule() + "]";
+    if (message.size() >= suffix.size() && message.compare(message.size() - suffix.size(), suffix.size(), suffix) == 0)
+      message.resize(message.size() - suffix.size());
+    throw JsonError(locate(spec, e), e.rule(), message, e.element());
   }
 }
 
