@@ -20,3 +20,12 @@ else()
   message(STATUS "fleetctl: core has no planner/validator/pddl sources yet; building the world subcommands only")
 endif()
 target_link_libraries(fleetctl PRIVATE fleetd_json fleetd_core CLI11::CLI11 fleetd_warnings)
+
+# End to end: commands and exit codes. The top level's include(CTest) comes after this folder, so enable
+# testing here for add_test to register.
+if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
+  enable_testing()
+  add_test(NAME fleetctl_e2e
+    COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetctl/fleetctl_test.sh $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR}
+            $<$<BOOL:${FLEETCTL_PLANNING}>:planning>)
+endif()
