@@ -2,6 +2,8 @@
 // and PDDL2.1 files that are balanced, declare what they use, and cover the sub-map they are for.
 #include <fleetd/core/generators.hpp>
 #include <fleetd/core/pddl.hpp>
+#include <fleetd/core/planner.hpp>
+#include <fleetd/core/validator.hpp>
 
 #include <gtest/gtest.h>
 
@@ -584,6 +586,53 @@ TEST(PddlPaper, FlatAndCoarseProblemsOfThePaperWorldHaveItsPlaceCounts) {
   EXPECT_EQ(cp.count("place"), 36u);
   EXPECT_TRUE(cp.has_goal("(delivered water area21)"));
   EXPECT_TRUE(cp.has_goal("(delivered drink area24)"));
+}
+
+// The paper's Case 2 instance 1 planned by the hierarchical planner: its text reads back to the same
+// timetable (every field but the mission tags of moves), which the validator still accepts, and it gives
+// one fine problem per group, each over exactly that group's sub-map.
+TEST(PddlPaper, APlannedDeliveryRoundTripsThroughTextAndStillValidates) {
+  World w(paper_world());
+  std::vector<MissionSpec> missions = {delivery("water", "water", "corridor2101"),
+                                       delivery("drink", "drink", "corridor2403"),
+                                       delivery("coffee", "coffee", "corridor1202")};
+  PlanRequest request;
+  request.world = &w;
+  request.missions = missions;
+  InlineExecutor inline_executor;
+  Plan plan = make_planner("hierarchical")->solve(request, inline_executor);
+  ASSERT_EQ(plan.status, PlanStatus::complete);
+  ASSERT_FALSE(plan.actions.empty());
+
+  const auto text = plan_to_text(w, plan.actions);
+  Plan back = plan;
+  back.actions = plan_from_text(w, missions, text);
+  ASSERT_EQ(back.actions.size(), plan.actions.size());
+  EXPECT_EQ(plan_to_text(w, back.actions), text);
+  for (std::size_t i = 0; i < back.actions.size(); ++i) {
+    auto a = back.actions[i], b = plan.actions[i];
+    if (a.type == ActionType::goto_place) a.mission = b.mission = -1;
+    EXPECT_EQ(a, b) << "action " << i;
+  }
+  const auto verdict = validate(w, missions, back);
+  EXPECT_TRUE(verdict.ok()) << verdict.violation->rule << ": " << verdict.violation->message;
+
+  const auto fine = fine_pddl(w, missions, plan);
+  ASSERT_EQ(fine.size(), plan.groups.size());
+  std::size_t goals = 0;
+  for (std::size_t g = 0; g < fine.size(); ++g) {
+    const auto prob = read_problem(fine[g].problem, read_domain(fine[g].domain));
+    EXPECT_EQ(prob.count("robot"), plan.groups[g].size());
+    std::set<PlaceId> stems;
+    for (auto r : plan.groups[g]) stems.insert(w.stem_of(w.robot_place(r)));
+    for (const auto& a : plan.coarse)
+      if (std::find(plan.groups[g].begin(), plan.groups[g].end(), a.robot) != plan.groups[g].end())
+        for (auto p : {a.from, a.place})
+          if (p.valid()) stems.insert(w.stem_of(p));
+    EXPECT_EQ(prob.count("place"), w.submap({stems.begin(), stems.end()}).size()) << fine[g].name;
+    goals += prob.goals.size();
+  }
+  EXPECT_EQ(goals, missions.size()) << "each delivery is the goal of exactly one group";
 }
 
 }  // namespace
