@@ -271,10 +271,11 @@ std::string num(double v) {
 std::string dur(Millis ms) { return secs(std::max<Millis>(ms, 1)); }
 
 /// Object classes that places require (elevator, door, ...), each giving a goto_place_with_<class> action.
+/// World names, not PDDL identifiers: callers write them through ident().
 std::vector<std::string> required_classes(const World& w, const std::vector<PlaceId>& places) {
   std::set<std::string> s;
   for (auto p : places)
-    if (!w.place(p).requires_class.empty()) s.insert(ident(w.place(p).requires_class));
+    if (!w.place(p).requires_class.empty()) s.insert(w.place(p).requires_class);
   return {s.begin(), s.end()};
 }
 
@@ -296,7 +297,9 @@ bool portable(const World& w, ObjectId o) {
   return true;
 }
 
-std::string fine_domain(const std::vector<std::string>& classes) {
+std::string fine_domain(const std::vector<std::string>& world_classes) {
+  std::vector<std::string> classes;
+  for (const auto& c : world_classes) classes.push_back(ident(c));
   std::string d = R"((define (domain fleetd-fine)
   ;; fleetd's fine level (paper Listings 6-7): leaf places, one robot per place, one robot per object.
   (:requirements :strips :typing :durative-actions :fluents)
@@ -705,8 +708,8 @@ std::string leaf_problem(const World& w, const std::vector<MissionSpec>& mission
           (missions[i].robot.empty() || missions[i].robot == rs.name))
         charge = std::max(charge, missions[i].duration_ms);
     pt.init.push_back("(= (charge-time " + R(r) + ") " + dur(charge) + ")");
-    for (auto cls : classes)
-      if (w.can_use_class(r, cls)) pt.init.push_back("(can_use_" + cls + " " + R(r) + ")");
+    for (const auto& cls : classes)
+      if (w.can_use_class(r, cls)) pt.init.push_back("(can_use_" + ident(cls) + " " + R(r) + ")");
   }
   for (auto p : places)
     if (!occupied[p.v]) pt.init.push_back("(free " + P(p) + ")");

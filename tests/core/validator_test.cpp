@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -562,6 +563,83 @@ TEST(ValidatorPaper, Figure12PlanWithoutOccupancyIsRejected) {
   EXPECT_EQ(res.violation->robot, "robot2");  // both enter at 0; the tie goes to the later-listed robot
   EXPECT_EQ(res.violation->time, 0);
   EXPECT_EQ(res.violation->place, "corridor503");
+}
+
+// ---------------------------------------------------------------- property: the sweep against brute force
+
+// Random timetables of legal moves (connected, exact travel time, no overlap per robot) on a 4 x 4 grid of
+// leaves with 4 robots: the only rule they can break is occupancy. The validator's verdict and time must
+// equal the earliest overlap found by comparing every pair of stays.
+TEST(ValidatorProperty, OccupancyVerdictMatchesBruteForceOnRandomPlans) {
+  constexpr int kSide = 4, kRobots = 4;
+  WorldSpec s;
+  s.name = "grid";
+  s.places.push_back({"g", "area", {0, 0}, "", "", false});
+  auto name = [](int x, int y) { return "c" + std::to_string(x) + std::to_string(y); };
+  for (int y = 0; y < kSide; ++y)
+    for (int x = 0; x < kSide; ++x) s.places.push_back({name(x, y), "corridor", {0, 0}, "g", "", false});
+  for (int y = 0; y < kSide; ++y)
+    for (int x = 0; x < kSide; ++x) {
+      if (x + 1 < kSide) s.connections.push_back({name(x, y), name(x + 1, y), 1.0, false});
+      if (y + 1 < kSide) s.connections.push_back({name(x, y), name(x, y + 1), 1.0, false});
+    }
+  for (int r = 0; r < kRobots; ++r)
+    s.robots.push_back({"r" + std::to_string(r), 1.0, {}, {}, {}, name(r, r), RobotStatus::idle});
+  World w(std::move(s));
+
+  std::mt19937_64 rng(42);
+  int conflicts = 0, valid = 0;
+  for (int trial = 0; trial < 2'000; ++trial) {
+    struct Stay {
+      std::uint32_t place, robot;
+      Millis from, to;
+    };
+    std::vector<Stay> stays;
+    Plan plan;
+    for (std::uint32_t r = 0; r < kRobots; ++r) {
+      PlaceId at = w.robot_place(RobotId{r});
+      Millis t = static_cast<Millis>(rng() % 3'000), since = 0;
+      const int moves = static_cast<int>(rng() % 6);
+      for (int k = 0; k < moves; ++k) {
+        const auto& nbs = w.neighbours(at);
+        const auto& nb = nbs[rng() % nbs.size()];
+        Action a;
+        a.robot = RobotId{r};
+        a.from = at;
+        a.place = nb.place;
+        a.start = t;
+        a.duration = 1'000 + static_cast<Millis>(rng() % 2) * 500;  // at least the travel time
+        plan.actions.push_back(a);
+        stays.push_back({at.v, r, since, a.end()});
+        since = a.start;
+        at = nb.place;
+        t = a.end() + static_cast<Millis>(rng() % 3) * 500;
+      }
+      stays.push_back({at.v, r, since, kForever});
+    }
+    std::shuffle(plan.actions.begin(), plan.actions.end(), rng);
+    Millis first = kForever;
+    for (std::size_t i = 0; i < stays.size(); ++i)
+      for (std::size_t j = i + 1; j < stays.size(); ++j) {
+        const auto &a = stays[i], &b = stays[j];
+        if (a.place != b.place || a.robot == b.robot) continue;
+        const Millis lo = std::max(a.from, b.from), hi = std::min(a.to, b.to);
+        if (lo < hi) first = std::min(first, lo);
+      }
+    const auto res = validate(w, {}, plan);
+    if (first == kForever) {
+      ++valid;
+      EXPECT_TRUE(res.ok()) << "trial " << trial << ": " << res.violation->rule << ": " << res.violation->message;
+    } else {
+      ++conflicts;
+      ASSERT_FALSE(res.ok()) << "trial " << trial << " has an overlap at " << first;
+      EXPECT_EQ(res.violation->rule, "occupancy") << "trial " << trial << ": " << res.violation->message;
+      EXPECT_EQ(res.violation->time, first) << "trial " << trial << ": " << res.violation->message;
+    }
+  }
+  // both outcomes are well represented, so the comparison means something
+  EXPECT_GT(conflicts, 200);
+  EXPECT_GT(valid, 200);
 }
 
 // ---------------------------------------------------------------- scale
