@@ -138,6 +138,11 @@ TEST(MissionJsonRules, MalformedJson) {
   }
 }
 
+TEST(MissionJsonRules, DuplicateKey) {
+  expect_error(R"({"missions": [{"type": "goto", "place": "x"}, [], {"type": "goto", "place": "y", "place": "z"}]})",
+               "missions[2].place", "duplicate_key");
+}
+
 TEST(MissionJsonRules, DocumentOfTheWrongShape) {
   expect_error("42", "", "wrong_type");
   expect_error(R"({"missions": 3})", "missions", "wrong_type");

@@ -147,6 +147,29 @@ TEST(WorldJsonFormat, TruncatedAndEmptyDocuments) {
   }
 }
 
+TEST(WorldJsonFormat, DuplicateKeyIsRejectedWithItsPath) {
+  // a JSON object cannot hold it, so write the text by hand: the second "distance" would silently win
+  const std::string text = R"({"places": [
+      {"name": "A", "type": "area"}, {"name": "a1", "type": "corridor", "inside": "A"},
+      {"name": "a2", "type": "corridor", "inside": "A"}],
+    "connections": [{"from": "a1", "to": "a2", "distance": 3}, {"from": "a2", "to": "a1", "distance": 3, "distance": 4}]})";
+  try {
+    (void)world_from_json(text);
+    ADD_FAILURE();
+  } catch (const JsonError& e) {
+    EXPECT_EQ(e.code, "duplicate_key");
+    EXPECT_EQ(e.field, "connections[1].distance");
+  }
+  const std::string nested = R"({"places": [{"name": "A", "type": "area", "position": {"x": 1, "y": 2, "x": 3}}]})";
+  try {
+    (void)world_from_json(nested);
+    ADD_FAILURE();
+  } catch (const JsonError& e) {
+    EXPECT_EQ(e.code, "duplicate_key");
+    EXPECT_EQ(e.field, "places[0].position.x");
+  }
+}
+
 TEST(WorldJsonFormat, WrongTypes) {
   auto d = small();
   d["places"][0]["name"] = 7;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <set>
 
 namespace fleetd::json::detail {
 
@@ -9,9 +11,58 @@ void fail(const std::string& field, const char* code, const std::string& message
   throw JsonError(field, code, message);
 }
 
+namespace {
+
+/// Tracks where the parser is, so that a key given twice in one object is reported with its path: a repeated
+/// "distance" would otherwise silently replace the first one.
+class DuplicateKeys {
+ public:
+  bool operator()(int /*depth*/, json::parse_event_t event, json& parsed) {
+    using E = json::parse_event_t;
+    switch (event) {
+      case E::object_start: stack_.push_back({true, {}, 0, {}}); break;
+      case E::array_start: stack_.push_back({false, {}, 0, {}}); break;
+      case E::key: {
+        auto& f = stack_.back();
+        f.key = parsed.get<std::string>();
+        if (!f.keys.insert(f.key).second)
+          fail(path(), code::duplicate_key, "the key '" + f.key + "' appears twice in one object");
+        break;
+      }
+      case E::object_end:
+      case E::array_end:
+        stack_.pop_back();
+        element_done();
+        break;
+      case E::value: element_done(); break;
+    }
+    return true;
+  }
+
+ private:
+  struct Frame {
+    bool object;
+    std::string key;    // object: the current key
+    std::size_t index;  // array: the current element
+    std::set<std::string> keys;
+  };
+  void element_done() {
+    if (!stack_.empty() && !stack_.back().object) ++stack_.back().index;
+  }
+  std::string path() const {
+    std::string p;
+    for (const auto& f : stack_) p = f.object ? join(p, f.key) : index(p, f.index);
+    return p;
+  }
+  std::vector<Frame> stack_;
+};
+
+}  // namespace
+
 json parse(std::string_view text) {
   try {
-    return json::parse(text.begin(), text.end());
+    DuplicateKeys keys;
+    return json::parse(text.begin(), text.end(), std::ref(keys));
   } catch (const json::parse_error& e) {
     // nlohmann counts the byte it stopped at from 1; report a 0-based offset and a 1-based line
     const std::size_t offset = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());

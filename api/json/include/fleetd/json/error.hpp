@@ -12,6 +12,7 @@ namespace fleetd::json {
 /// (duplicate_id, bad_distance, place_occupied, ...).
 namespace code {
 inline constexpr const char* malformed_json = "malformed_json";    // not JSON at all; see byte_offset/line
+inline constexpr const char* duplicate_key = "duplicate_key";      // one key twice in one JSON object
 inline constexpr const char* wrong_type = "wrong_type";            // e.g. a string where a number belongs
 inline constexpr const char* missing_field = "missing_field";      // a required field is absent
 inline constexpr const char* unknown_field = "unknown_field";      // a field the format does not have
