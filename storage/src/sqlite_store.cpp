@@ -228,6 +228,13 @@ class SqliteStore final : public Store {
     return run_in_context("update_mission_status " + std::string(id), st) > 0;
   }
 
+  void update_mission_statuses(const std::vector<MissionStatusUpdate>& updates) override {
+    std::lock_guard lock(mu_);
+    Transaction tx(db_);
+    apply_status_updates(updates);
+    tx.commit();
+  }
+
   std::optional<MissionRecord> get_mission(std::string_view id) override {
     std::lock_guard lock(mu_);
     auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE id = ?");
@@ -281,7 +288,8 @@ class SqliteStore final : public Store {
 
   // ------------------------------------------------------------------ plans
 
-  std::int64_t save_plan(const PlanRecord& plan) override {
+  using Store::save_plan;
+  std::int64_t save_plan(const PlanRecord& plan, const std::vector<MissionStatusUpdate>& mission_updates) override {
     std::lock_guard lock(mu_);
     Transaction tx(db_);
     auto ins = db_.prepare(
@@ -316,6 +324,7 @@ class SqliteStore final : public Store {
                      act.run();
                    });
     }
+    apply_status_updates(mission_updates);
     tx.commit();
     return id;
   }
@@ -397,6 +406,19 @@ class SqliteStore final : public Store {
     std::int64_t changed = 0;
     with_context(context, [&] { changed = st.run(); });
     return changed;
+  }
+
+  // Caller holds mu_ and a write transaction.
+  void apply_status_updates(const std::vector<MissionStatusUpdate>& updates) {
+    if (updates.empty()) return;
+    const auto now = now_();
+    auto st = db_.prepare("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
+    for (const auto& u : updates) {
+      st.reset();
+      st.bind(1, u.status).bind(2, u.reason).bind(3, now).bind(4, u.id);
+      if (run_in_context("mission status update " + u.id, st) == 0)
+        throw Error(0, "mission status update: no mission '" + u.id + "'");
+    }
   }
 
   // Caller holds mu_ and a snapshot.

@@ -178,6 +178,41 @@ TEST_F(PlanStoreTest, ActionStateUpdates) {
   for (const auto& act : other->actions) EXPECT_EQ(act.state, "pending");
 }
 
+TEST_F(PlanStoreTest, SaveAppliesMissionStatusUpdatesInTheSameTransaction) {
+  MissionRecord d1, d2;
+  d1.spec.id = "d1";
+  d2.spec.id = "d2";
+  d1.status = d2.status = "planning";
+  store->insert_missions({d1, d2});
+  clock_ms = 77;
+  const auto id = store->save_plan(sample_plan(), {{"d1", "planned", ""}, {"d2", "failed", "robot2 is out of service"}});
+  EXPECT_EQ(store->current_plan()->id, id);
+  EXPECT_EQ(store->get_mission("d1")->status, "planned");
+  auto m2 = store->get_mission("d2");
+  ASSERT_TRUE(m2);
+  EXPECT_EQ(m2->status, "failed");
+  EXPECT_EQ(m2->reason, "robot2 is out of service");
+  EXPECT_EQ(m2->updated_at_ms, 77);
+
+  // An update that cannot apply takes the plan down with it, and the first update too.
+  EXPECT_THROW(store->save_plan(sample_plan(5), {{"d1", "executing", ""}, {"ghost", "planned", ""}}), Error);
+  EXPECT_THROW(store->save_plan(sample_plan(5), {{"d1", "executing", ""}, {"d2", "weird", ""}}), Error);
+  EXPECT_EQ(store->current_plan()->id, id);
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+  EXPECT_EQ(store->get_mission("d1")->status, "planned");
+}
+
+TEST_F(PlanStoreTest, BatchStatusUpdatesAreAllOrNothing) {
+  MissionRecord a, b;
+  a.spec.id = "a";
+  b.spec.id = "b";
+  store->insert_missions({a, b});
+  store->update_mission_statuses({{"a", "planning", ""}, {"b", "planning", ""}});
+  EXPECT_EQ(store->get_mission("b")->status, "planning");
+  EXPECT_THROW(store->update_mission_statuses({{"a", "planned", ""}, {"zzz", "planned", ""}}), Error);
+  EXPECT_EQ(store->get_mission("a")->status, "planning");
+}
+
 // ---- core::Plan <-> PlanRecord
 
 TEST(PlanRecordConversion, RoundTripsThroughNamesAndTheStore) {

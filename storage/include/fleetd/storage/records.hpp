@@ -36,6 +36,13 @@ struct MissionRecord {
 };
 
 /// Every field is optional; set fields are ANDed. `robot` matches the mission's required robot (spec.robot).
+/// A status change applied together with other writes (see Store::save_plan).
+struct MissionStatusUpdate {
+  std::string id;
+  std::string status;
+  std::string reason;
+};
+
 struct MissionFilter {
   std::optional<std::string> status;
   std::optional<std::string> robot;

@@ -112,7 +112,7 @@ class Statement {
   Statement& bind(int index, T value) { return bind_int64(index, static_cast<std::int64_t>(value)); }
   Statement& bind(int index, double value);
   Statement& bind(int index, std::string_view text);
-  Statement& bind(int index, const char* text) { return bind(index, std::string_view(text)); }
+  Statement& bind(int index, const char* text) { return text ? bind(index, std::string_view(text)) : bind(index, nullptr); }
   Statement& bind(int index, std::nullptr_t);
   template <class T>
   Statement& bind(int index, const std::optional<T>& value) {

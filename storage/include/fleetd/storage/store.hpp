@@ -48,6 +48,8 @@ class Store {
   virtual void insert_missions(const std::vector<MissionRecord>& missions) = 0;
   /// Sets status, reason and updated_at (the store's clock). No transition rules are enforced here.
   virtual bool update_mission_status(std::string_view id, std::string_view status, std::string_view reason) = 0;
+  /// Several status changes, all or nothing: an unknown id or a bad status throws and changes none.
+  virtual void update_mission_statuses(const std::vector<MissionStatusUpdate>& updates) = 0;
   [[nodiscard]] virtual std::optional<MissionRecord> get_mission(std::string_view id) = 0;
   [[nodiscard]] virtual MissionPage list_missions(const MissionFilter& filter, std::int64_t limit,
                                                   std::int64_t offset) = 0;
@@ -55,9 +57,13 @@ class Store {
   [[nodiscard]] virtual std::vector<MissionRecord> missions_with_status(const std::vector<std::string>& statuses) = 0;
 
   // ---- plans
-  /// Stores the plan and its actions, and marks the previous current plan superseded by it, in one
-  /// transaction. Sets created_at from the store's clock if the record's is 0. Returns the new id.
-  virtual std::int64_t save_plan(const PlanRecord& plan) = 0;
+  /// Stores the plan and its actions, marks the previous current plan superseded by it, and applies
+  /// `mission_updates` (typically: the planned missions -> "planned", the failed ones -> "failed" with the
+  /// reason), all in one transaction, so a crash never leaves a plan whose missions still look unplanned.
+  /// An update naming an unknown mission throws and nothing is stored. Sets created_at from the store's clock
+  /// if the record's is 0. Returns the new id.
+  virtual std::int64_t save_plan(const PlanRecord& plan, const std::vector<MissionStatusUpdate>& mission_updates) = 0;
+  std::int64_t save_plan(const PlanRecord& plan) { return save_plan(plan, {}); }
   /// The newest plan that nothing supersedes.
   [[nodiscard]] virtual std::optional<PlanRecord> current_plan() = 0;
   [[nodiscard]] virtual std::optional<PlanRecord> get_plan(std::int64_t id) = 0;
