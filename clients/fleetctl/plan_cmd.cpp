@@ -8,6 +8,7 @@
 #include <fleetd/json/plan_json.hpp>
 #include <fleetd/json/world_json.hpp>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -48,6 +49,13 @@ core::Plan solve(const core::World& world, const std::vector<core::MissionSpec>&
   core::InlineExecutor executor;
   auto planner = core::make_planner(in.planner);
   return planner->solve(request, executor);
+}
+
+/// Milliseconds as seconds with three decimals, the plan text's form.
+std::string seconds(core::Millis ms) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3f", static_cast<double>(ms) / 1000.0);
+  return buf;
 }
 
 void print_failures(const core::Plan& plan) {
@@ -100,7 +108,7 @@ int validate(const Inputs& in, const std::string& plan_file) {
     std::cout << "invalid\n"
               << "  rule:    " << v.rule << "\n"
               << "  robot:   " << v.robot << "\n"
-              << "  time:    " << v.time / 1000 << "." << std::to_string(1000 + v.time % 1000).substr(1) << " s\n"
+              << "  time:    " << seconds(v.time) << " s\n"
               << "  place:   " << v.place << "\n"
               << "  message: " << v.message << "\n";
     return invalid_plan;
