@@ -1,6 +1,7 @@
 #include "fine.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <queue>
 #include <unordered_map>
@@ -9,6 +10,8 @@ namespace fleetd::core::planning {
 
 namespace {
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
+constexpr std::size_t kCbsMaxRobots = 16;
+constexpr std::int32_t kStartHold = -1000;  // who-tags of start holds: kStartHold - job index
 }
 
 FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : places(leaves) {
@@ -25,6 +28,13 @@ FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : place
     }
   }
   edge_begin.push_back(static_cast<std::uint32_t>(edge_to.size()));
+  for (std::uint32_t u = 0; u < places.size(); ++u)
+    for (auto e = edge_begin[u]; e < edge_begin[u + 1]; ++e) {
+      const auto& a = w.place(places[u]).position;
+      const auto& b = w.place(places[edge_to[e]]).position;
+      double line = std::hypot(a.x - b.x, a.y - b.y);
+      if (line > 0) straight_line_scale = std::min(straight_line_scale, edge_distance[e] / line);
+    }
 }
 
 void insert_sorted(std::vector<Interval>& v, Interval i) {
@@ -138,42 +148,82 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
 
   auto marker = [&](const Stage& s) { return s.completes_mission ? eps + 1 : 0; };
 
-  // Heuristic: exact time alone to finish every remaining stage, by backward multi-source Dijkstra.
-  std::vector<std::vector<Millis>> h(K + 1, std::vector<Millis>(n, 0));
-  using QE = std::pair<Millis, std::uint32_t>;
-  for (std::int32_t k = static_cast<std::int32_t>(K) - 1; k >= 0; --k) {
-    auto& hk = h[static_cast<std::size_t>(k)];
-    std::fill(hk.begin(), hk.end(), kInf);
-    std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
-    const auto& st = job.stages[static_cast<std::size_t>(k)];
-    for (const auto& sp : st.spots) {
-      auto l = g.local[sp.place.v];
-      if (l < 0 || !enter[static_cast<std::uint32_t>(l)]) continue;
-      auto next = h[static_cast<std::size_t>(k) + 1][static_cast<std::uint32_t>(l)];
-      if (next >= kInf) continue;
-      Millis v = st.duration + marker(st) + eps + next;
-      if (v < hk[static_cast<std::uint32_t>(l)]) {
-        hk[static_cast<std::uint32_t>(l)] = v;
-        pq.push({v, static_cast<std::uint32_t>(l)});
+  // Heuristic: the time alone to finish every remaining stage. Exact (backward multi-source Dijkstra per
+  // stage) on small sub-maps; on large ones a straight-line bound, computed per place on demand.
+  const bool exact = n <= limits.exact_heuristic_leaves;
+  std::vector<std::vector<Millis>> h;
+  std::vector<std::vector<Millis>> rest;  // straight-line mode: cost from each spot of stage k to the end
+  std::vector<Millis> hcache;
+  auto line_ms = [&](PlaceId a, PlaceId b) {
+    const auto& pa = w.place(a).position;
+    const auto& pb = w.place(b).position;
+    return static_cast<Millis>(std::hypot(pa.x - pb.x, pa.y - pb.y) * g.straight_line_scale / speed * 1000.0);
+  };
+  if (exact) {
+    h.assign(K + 1, std::vector<Millis>(n, 0));
+    using QE = std::pair<Millis, std::uint32_t>;
+    for (std::int32_t k = static_cast<std::int32_t>(K) - 1; k >= 0; --k) {
+      auto& hk = h[static_cast<std::size_t>(k)];
+      std::fill(hk.begin(), hk.end(), kInf);
+      std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+      const auto& st = job.stages[static_cast<std::size_t>(k)];
+      for (const auto& sp : st.spots) {
+        auto l = g.local[sp.place.v];
+        if (l < 0 || !enter[static_cast<std::uint32_t>(l)]) continue;
+        auto next = h[static_cast<std::size_t>(k) + 1][static_cast<std::uint32_t>(l)];
+        if (next >= kInf) continue;
+        Millis v = st.duration + marker(st) + eps + next;
+        if (v < hk[static_cast<std::uint32_t>(l)]) {
+          hk[static_cast<std::uint32_t>(l)] = v;
+          pq.push({v, static_cast<std::uint32_t>(l)});
+        }
       }
-    }
-    while (!pq.empty()) {
-      auto [d, u] = pq.top();
-      pq.pop();
-      if (d != hk[u]) continue;
-      for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e) {
-        auto v = g.edge_to[e];
-        // moving v -> u: the robot must be able to be in v (and u, already checked)
-        if (!enter[v]) continue;
-        Millis nd = d + edge_ms[e] + eps;
-        if (nd < hk[v]) {
-          hk[v] = nd;
-          pq.push({nd, v});
+      while (!pq.empty()) {
+        auto [d, u] = pq.top();
+        pq.pop();
+        if (d != hk[u]) continue;
+        for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e) {
+          auto v = g.edge_to[e];
+          if (!enter[v]) continue;  // moving v -> u: the robot must be able to be in v
+          Millis nd = d + edge_ms[e] + eps;
+          if (nd < hk[v]) {
+            hk[v] = nd;
+            pq.push({nd, v});
+          }
         }
       }
     }
+  } else {
+    rest.assign(K, {});
+    for (std::int32_t k = static_cast<std::int32_t>(K) - 1; k >= 0; --k) {
+      const auto& st = job.stages[static_cast<std::size_t>(k)];
+      for (const auto& sp : st.spots) {
+        Millis next = 0;
+        if (static_cast<std::uint32_t>(k) + 1 < K) {
+          next = kInf;
+          const auto& ns = job.stages[static_cast<std::size_t>(k) + 1];
+          for (std::size_t j = 0; j < ns.spots.size(); ++j)
+            next = std::min(next, line_ms(sp.place, ns.spots[j].place) + rest[static_cast<std::size_t>(k) + 1][j]);
+        }
+        rest[static_cast<std::size_t>(k)].push_back(st.duration + marker(st) + eps + next);
+      }
+    }
+    hcache.assign(static_cast<std::size_t>(K + 1) * n, -1);
   }
-  if (h[0][start] >= kInf) return std::nullopt;
+  auto hval = [&](std::uint32_t k, std::uint32_t p) -> Millis {
+    if (exact) return h[k][p];
+    if (k == K) return 0;
+    auto& c = hcache[static_cast<std::size_t>(k) * n + p];
+    if (c < 0) {
+      Millis best = kInf;
+      const auto& st = job.stages[k];
+      for (std::size_t j = 0; j < st.spots.size(); ++j)
+        best = std::min(best, line_ms(g.places[p], st.spots[j].place) + rest[k][j]);
+      c = best;
+    }
+    return c;
+  };
+  if (hval(0, start) >= kInf) return std::nullopt;
 
   // a goto as the last stage: the robot parks where it was sent, not wherever it is free to stay
   std::vector<char> park_ok;
@@ -203,7 +253,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     auto it = best.find(k);
     if (it != best.end() && it->second <= nd.g) return;
     best[k] = nd.g;
-    Millis hv = h[nd.stage][nd.place];
+    Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
     nodes.push_back(nd);
     open.push({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
@@ -266,7 +316,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   for (auto i = goal; i >= 0; i = nodes[static_cast<std::size_t>(i)].parent) chain.push_back(i);
   std::reverse(chain.begin(), chain.end());
   RobotPath path;
-  path.alone = K == 0 ? 0 : job.t0 + h[0][start] - eps;  // h counts an epsilon after the last action
+  path.alone = K == 0 ? 0 : job.t0 + hval(0, start) - eps;  // h counts an epsilon after the last action
   std::uint32_t place = start;
   Millis entered = job.t0;
   for (std::size_t c = 1; c < chain.size(); ++c) {
@@ -385,25 +435,14 @@ Reservations constraints_for(std::int32_t robot, const std::vector<Constraint>& 
 
 }  // namespace
 
-GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job>& jobs, const Reservations& fixed,
-                       const SearchLimits& limits) {
+GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job>& jobs,
+                       const std::vector<Millis>& estimate, const Reservations& fixed, const SearchLimits& limits) {
   GroupResult out;
   const auto m = jobs.size();
   if (m == 0) {
     out.ok = true;
     return out;
   }
-  // Each robot alone first: who cannot reach its goals at all fails the group with a precise reason.
-  std::vector<RobotPath> alone(m);
-  for (std::size_t i = 0; i < m; ++i) {
-    auto p = plan_robot(w, g, jobs[i], fixed, nullptr, limits, out.expansions);
-    if (!p) {
-      out.reason = "robot " + w.robot(jobs[i].robot).name + " has no route to its goals in the sub-map";
-      return out;
-    }
-    alone[i] = std::move(*p);
-  }
-
   // Prioritised planning: robots with the longest work first, idle robots last; a robot that fails moves
   // to the front and the round starts again (priority repair), a bounded number of times.
   std::vector<std::size_t> order(m);
@@ -411,19 +450,43 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
     bool ia = jobs[a].stages.empty(), ib = jobs[b].stages.empty();
     if (ia != ib) return !ia;
-    return alone[a].finish > alone[b].finish;
+    if (estimate.size() == m) return estimate[a] > estimate[b];
+    return false;
   });
-  const std::size_t attempts = 2 * m + 2;
+  // With hold_starts every robot not yet planned keeps where it stands (for ever), so that earlier robots
+  // route around later ones instead of through them; a robot's own start is freed when it is planned.
+  // More robust, but it trades passing for detours, so it is tried after plain prioritised planning.
+  auto prioritised = [&](bool hold_starts) -> bool {
+  const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 3;
+  std::vector<char> failed_first(m, 0);
   for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
     Reservations res = fixed;
+    if (hold_starts)
+      for (std::size_t i = 0; i < m; ++i) {
+        auto l = g.local[jobs[i].start.v];
+        if (l >= 0) insert_sorted(res.place[static_cast<std::uint32_t>(l)], {jobs[i].t0, kForever, kStartHold - static_cast<std::int32_t>(i)});
+      }
     std::vector<RobotPath> paths(m);
     bool ok = true;
     for (std::size_t k = 0; k < m; ++k) {
       auto i = order[k];
+      if (hold_starts) {
+        auto l = g.local[jobs[i].start.v];
+        if (l >= 0) {
+          auto& v = res.place[static_cast<std::uint32_t>(l)];
+          v.erase(std::remove_if(v.begin(), v.end(), [&](const Interval& iv) {
+                    return iv.who == kStartHold - static_cast<std::int32_t>(i);
+                  }),
+                  v.end());
+        }
+      }
       auto p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
       if (!p) {
         ok = false;
-        if (k == 0) attempt = attempts;  // first in line and still failing: give CBS the problem
+        if (k == 0 && !hold_starts) {
+          // first in line and still failing: alone against the fixed reservations there is no route
+          if (failed_first[i]++) attempt = attempts;
+        }
         std::rotate(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k),
                     order.begin() + static_cast<std::ptrdiff_t>(k) + 1);
         break;
@@ -434,8 +497,28 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     if (ok) {
       out.ok = true;
       out.paths = std::move(paths);
+      return true;
+    }
+  }
+  return false;
+  };
+  if (prioritised(false)) return out;
+  if (m > kCbsMaxRobots && prioritised(true)) return out;
+
+  // Each robot alone: who cannot reach its goals at all fails the group with a precise reason.
+  std::vector<RobotPath> alone(m);
+  for (std::size_t i = 0; i < m; ++i) {
+    auto p = plan_robot(w, g, jobs[i], fixed, nullptr, limits, out.expansions);
+    if (!p) {
+      out.reason = "robot " + w.robot(jobs[i].robot).name + " has no route to its goals in the sub-map";
       return out;
     }
+    alone[i] = std::move(*p);
+  }
+  if (m > kCbsMaxRobots) {
+    out.reason = "no conflict-free plan found by prioritised planning for a group of " + std::to_string(m) +
+                 " robots (conflict-based search is used up to " + std::to_string(kCbsMaxRobots) + ")";
+    return out;
   }
 
   // CBS over the group, SIPP as the low level, best-first by total finish time.
@@ -474,6 +557,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       open.push(tree.size() - 1);
     }
   }
+  if (prioritised(true)) return out;
   out.reason = "no conflict-free plan for robots";
   for (const auto& j : jobs) out.reason += " " + w.robot(j.robot).name;
   out.reason += " within the search limits";

@@ -30,6 +30,7 @@ struct FineGraph {
   std::vector<std::uint32_t> edge_begin;        // CSR offsets, size n+1
   std::vector<std::uint32_t> edge_to;           // local target
   std::vector<double> edge_distance;            // metres
+  double straight_line_scale = 1.0;             // min over edges of distance / straight line (<= 1)
   FineGraph(const World& w, const std::vector<PlaceId>& leaves);
   [[nodiscard]] std::size_t size() const { return places.size(); }
 };
@@ -76,6 +77,9 @@ struct RobotPath {
 struct SearchLimits {
   Millis epsilon = 1;
   std::size_t max_expansions = 200'000;
+  /// Sub-maps up to this many leaves get the exact heuristic (a backward Dijkstra per stage); larger ones
+  /// a straight-line bound computed on demand, which keeps 1,000-robot plans from paying O(leaves) each.
+  std::size_t exact_heuristic_leaves = 3000;
 };
 
 /// SIPP for one robot. `base` are the reservations of everyone else; `extra` (may be null) are CBS
@@ -94,8 +98,10 @@ struct GroupResult {
 
 /// Plans every job of a group conflict-free against `fixed`: prioritised planning with priority repair,
 /// then CBS. Deterministic for given inputs.
+/// `estimate` (one per job, may be empty) orders the robots: the longest work is planned first.
 [[nodiscard]] GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job>& jobs,
-                                     const Reservations& fixed, const SearchLimits& limits);
+                                     const std::vector<Millis>& estimate, const Reservations& fixed,
+                                     const SearchLimits& limits);
 
 /// Adds a path's occupancy and object use to reservations (local place indices of `g`).
 void reserve(Reservations& r, const RobotPath& p, std::int32_t who);

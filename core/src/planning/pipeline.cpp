@@ -28,6 +28,7 @@ using planning::Reservations;
 using planning::RobotPath;
 using planning::Stage;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
+constexpr std::size_t kParallelEffort = 4096;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -64,7 +65,7 @@ class DistanceOracle {
       }
       class_of_[r.v] = static_cast<std::uint32_t>(it - rows_.begin());
     }
-    exact_ = sources.size() * w.place_count() * rows_.size() <= 6'000'000;
+    exact_ = sources.size() * w.place_count() * rows_.size() <= 1'500'000;
     comp_.resize(rows_.size());
     for (std::size_t c = 0; c < rows_.size(); ++c) {
       UnionFind uf(w.place_count());
@@ -216,12 +217,16 @@ class Allocator {
 
   /// Time for robot r (index) at `place`, free from `time`, to do task t alone: its end place and time.
   std::pair<PlaceId, Millis> run_task(std::size_t r, PlaceId place, Millis time, std::size_t t) const {
+    // the same arithmetic as stages_for(), without building the stages: this runs tasks x robots times
     auto rid = robots_[r];
-    const double speed = w_.robot(rid).speed;
-    for (const auto& st : stages_for(w_, rid, tasks_[t], missions_, opt_)) {
+    const auto& rs = w_.robot(rid);
+    const auto& steps = tasks_[t].steps;
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      const auto& st = steps[i];
       double best = INFINITY;
       PlaceId where;
       for (const auto& sp : st.spots) {
+        if (!w_.can_go_through(rid, sp.place) || (sp.object.valid() && !w_.can_use(rid, sp.object))) continue;
         double m = oracle_.metres(rid, place, sp.place);
         if (m < best) {
           best = m;
@@ -229,7 +234,11 @@ class Allocator {
         }
       }
       if (!std::isfinite(best)) return {place, kInf};
-      time += travel_ms(best, speed) + st.duration + (st.completes_mission ? 2 : 0);
+      Millis dur = st.action == StepAction::pick_up    ? rs.times.pick_up
+                   : st.action == StepAction::drop_off ? rs.times.drop_off
+                   : st.action == StepAction::meet     ? rs.times.meet
+                                                       : st.duration;
+      time += travel_ms(best, rs.speed) + dur + (i + 1 == steps.size() && opt_.emit_complete_markers ? 2 : 0);
       place = where;
     }
     return {place, time};
@@ -364,13 +373,27 @@ struct CoarseRoute {
 
 class CoarsePlanner {
  public:
-  explicit CoarsePlanner(const World& w) : w_(w) {}
+  explicit CoarsePlanner(const World& w) : w_(w), g_(w.place_count()), parent_(w.place_count()),
+                                           stamp_(w.place_count(), 0) {
+    // straight-line distance is a lower bound only where no connection is shorter than it
+    for (const auto& c : w.connections()) {
+      auto a = w.find_place(c.from), b = w.find_place(c.to);
+      if (!a || !b) continue;
+      const auto& pa = w.place(*a).position;
+      const auto& pb = w.place(*b).position;
+      double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
+      if (e > 0) h_scale_ = std::min(h_scale_, c.distance / e);
+    }
+  }
 
+  /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
+  /// robot's best leaf route alone (A*), so coarse times match what the fine level can achieve.
   CoarseRoute route(RobotId r, const std::vector<Stage>& stages,
                     std::unordered_map<std::uint32_t, std::vector<Interval>>& object_use) {
     CoarseRoute out;
     const auto& rs = w_.robot(r);
-    PlaceId stem = w_.stem_of(w_.robot_place(r));
+    PlaceId here = w_.robot_place(r);
+    PlaceId stem = w_.stem_of(here);
     Millis t = 0, entered = 0;
     for (const auto& st : stages) {
       // choose the spot that completes first: travel + waiting for an exclusive object
@@ -378,7 +401,7 @@ class CoarsePlanner {
       std::vector<PlaceId> best_path;
       const Spot* best_spot = nullptr;
       for (const auto& sp : st.spots) {
-        auto path = stem_path(r, stem, w_.stem_of(sp.place));
+        auto path = leaf_path(r, here, sp.place);
         if (path.empty()) continue;
         Millis arrive = t;
         for (std::size_t i = 1; i < path.size(); ++i) arrive += leg(r, path[i - 1], path[i]);
@@ -395,22 +418,26 @@ class CoarsePlanner {
           best_spot = &sp;
         }
       }
-      if (!best_spot) continue;  // unreachable at the coarse level: the fine level reports it
+      if (!best_spot) continue;  // unreachable: the fine level reports it
       for (std::size_t i = 1; i < best_path.size(); ++i) {
         Millis d = leg(r, best_path[i - 1], best_path[i]);
-        Action a;
-        a.robot = r;
-        a.type = ActionType::move;
-        a.from = best_path[i - 1];
-        a.place = best_path[i];
-        a.start = t;
-        a.duration = d;
-        out.actions.push_back(a);
-        out.visits.push_back({best_path[i - 1], entered, t + d});
-        entered = t;
+        auto next = w_.stem_of(best_path[i]);
+        if (next != stem) {
+          Action a;
+          a.robot = r;
+          a.type = ActionType::move;
+          a.from = stem;
+          a.place = next;
+          a.start = t;
+          a.duration = d;
+          out.actions.push_back(a);
+          out.visits.push_back({stem, entered, t + d});
+          entered = t;
+          stem = next;
+        }
         t += d;
       }
-      stem = best_path.back();
+      here = best_path.back();
       if (st.action == ActionType::pick_up || st.action == ActionType::drop_off || st.action == ActionType::charge) {
         Action a;
         a.robot = r;
@@ -441,73 +468,63 @@ class CoarsePlanner {
 
  private:
   Millis leg(RobotId r, PlaceId a, PlaceId b) const {
-    for (const auto& nb : w_.stem_neighbours(a))
-      if (nb.place == b) return travel_ms(nb.distance, w_.robot(r).speed);
-    return 0;
+    auto d = w_.distance(a, b);
+    return d ? travel_ms(*d, w_.robot(r).speed) : 0;
   }
 
-  bool stem_enterable(RobotId r, PlaceId stem) {
-    auto key = (static_cast<std::uint64_t>(r.v) << 32) | stem.v;
-    auto it = enter_cache_.find(key);
-    if (it != enter_cache_.end()) return it->second;
-    bool ok = false;
-    for (auto l : w_.leaves_in(stem))
-      if (w_.can_go_through(r, l)) ok = true;
-    enter_cache_[key] = ok;
-    return ok;
-  }
-
-  /// A* over stems with the straight line between stem centres as the heuristic.
-  std::vector<PlaceId> stem_path(RobotId r, PlaceId from, PlaceId to) {
+  /// A* over leaves for one robot alone, straight-line heuristic; reuses its buffers across calls.
+  std::vector<PlaceId> leaf_path(RobotId r, PlaceId from, PlaceId to) {
     if (from == to) return {from};
-    auto centre = [&](PlaceId s) {
-      const auto& ls = w_.leaves_in(s);
-      if (ls.empty()) return w_.place(s).position;
-      Position c{};
-      for (auto l : ls) {
-        c.x += w_.place(l).position.x;
-        c.y += w_.place(l).position.y;
-      }
-      c.x /= static_cast<double>(ls.size());
-      c.y /= static_cast<double>(ls.size());
-      return c;
+    ++generation_;
+    const auto& goal = w_.place(to).position;
+    auto hfun = [&](PlaceId p) {
+      const auto& q = w_.place(p).position;
+      return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale_;
     };
-    const Position goal = centre(to);
-    auto hfun = [&](PlaceId s) {
-      auto c = centre(s);
-      return std::hypot(c.x - goal.x, c.y - goal.y);
-    };
-    std::unordered_map<std::uint32_t, double> g;
-    std::unordered_map<std::uint32_t, std::uint32_t> parent;
     using QE = std::tuple<double, double, std::uint32_t>;
     std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
-    g[from.v] = 0;
+    auto touch = [&](std::uint32_t v) {
+      if (stamp_[v] != generation_) {
+        stamp_[v] = generation_;
+        g_[v] = INFINITY;
+      }
+    };
+    touch(from.v);
+    g_[from.v] = 0;
     pq.push({hfun(from), 0, from.v});
+    bool found = false;
     while (!pq.empty()) {
       auto [f, gu, u] = pq.top();
       pq.pop();
-      if (gu != g[u]) continue;
-      if (u == to.v) break;
-      for (const auto& nb : w_.stem_neighbours(PlaceId{u})) {
-        if (!stem_enterable(r, nb.place)) continue;
+      if (gu != g_[u]) continue;
+      if (u == to.v) {
+        found = true;
+        break;
+      }
+      for (const auto& nb : w_.neighbours(PlaceId{u})) {
+        if (!w_.can_go_through(r, nb.place)) continue;
+        touch(nb.place.v);
         double nd = gu + nb.distance;
-        auto it = g.find(nb.place.v);
-        if (it == g.end() || nd < it->second - 1e-9) {
-          g[nb.place.v] = nd;
-          parent[nb.place.v] = u;
+        if (nd < g_[nb.place.v]) {
+          g_[nb.place.v] = nd;
+          parent_[nb.place.v] = u;
           pq.push({nd + hfun(nb.place), nd, nb.place.v});
         }
       }
     }
-    if (!g.count(to.v)) return {};
+    if (!found) return {};
     std::vector<PlaceId> path{to};
-    while (path.back() != from) path.push_back(PlaceId{parent[path.back().v]});
+    while (path.back() != from) path.push_back(PlaceId{parent_[path.back().v]});
     std::reverse(path.begin(), path.end());
     return path;
   }
 
   const World& w_;
-  std::unordered_map<std::uint64_t, bool> enter_cache_;
+  double h_scale_ = 1.0;
+  std::vector<double> g_;
+  std::vector<std::uint32_t> parent_;
+  std::vector<std::uint32_t> stamp_;
+  std::uint32_t generation_ = 0;
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -719,7 +736,11 @@ class Pipeline {
     std::unordered_map<std::uint32_t, std::vector<Interval>> object_use;
     for (const auto& [o, iv] : fixed_.object) object_use[o].push_back(iv);
     std::vector<CoarseRoute> routes(robots_.size());
-    for (std::size_t r = 0; r < robots_.size(); ++r) routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+    estimate_.assign(robots_.size(), 0);
+    for (std::size_t r = 0; r < robots_.size(); ++r) {
+      routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+      for (const auto& a : routes[r].actions) estimate_[r] = std::max(estimate_[r], a.end());
+    }
     // label moves into a stem another robot is in at the time as move_same
     std::unordered_map<std::uint32_t, std::vector<std::pair<std::size_t, StemVisit>>> by_stem;
     for (std::size_t r = 0; r < routes.size(); ++r)
@@ -787,7 +808,10 @@ class Pipeline {
       auto fixed = localise(w_, g, fixed_);
       for (const auto& [p, iv] : failed_parked_.place)
         if (g.local[p] >= 0) planning::insert_sorted(fixed.place[static_cast<std::uint32_t>(g.local[p])], iv);
-      gw.result = planning::plan_group(w_, g, jobs, fixed, limits_);
+      std::vector<Millis> estimate;
+      if (!estimate_.empty())
+        for (auto m : gw.members) estimate.push_back(estimate_[m]);
+      gw.result = planning::plan_group(w_, g, jobs, estimate, fixed, limits_);
       if (gw.result.ok) {
         // paths hold local place indices; translate occupancy to world places for the merge check
         for (auto& p : gw.result.paths)
@@ -803,9 +827,18 @@ class Pipeline {
     std::vector<char> dirty(groups.size(), 1);
     for (std::size_t round = 0;; ++round) {
       std::vector<std::function<void()>> work;
+      std::size_t effort = 0;  // leaves x robots: a rough size of the fine searches to run
       for (std::size_t i = 0; i < groups.size(); ++i)
-        if (dirty[i]) work.emplace_back([this, &groups, i] { solve_group(groups[i]); });
-      ex_.run_all(work);
+        if (dirty[i]) {
+          work.emplace_back([this, &groups, i] { solve_group(groups[i]); });
+          effort += w_.submap(groups[i].stems).size() * groups[i].members.size();
+        }
+      // Handing sub-millisecond searches to other threads costs more than it saves on a loaded machine.
+      if (work.size() > 1 && effort >= kParallelEffort) {
+        ex_.run_all(work);
+      } else {
+        for (auto& job : work) job();
+      }
       plan.stats.merge_rounds = round;
 
       // groups that could not be planned: their robots stay where they are; their missions fail
@@ -905,6 +938,7 @@ class Pipeline {
   planning::SearchLimits limits_;
   std::vector<RobotId> robots_;
   std::vector<Job> jobs_;
+  std::vector<Millis> estimate_;  // per robot: its route time alone (coarse), to order prioritised planning
   std::vector<std::vector<std::size_t>> missions_of_;
   WorldReservations fixed_;
   WorldReservations failed_parked_;

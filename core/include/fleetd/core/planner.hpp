@@ -39,7 +39,7 @@ struct Commitment {
 struct PlanOptions {
   std::uint64_t seed = 1;
   Millis epsilon = 1;              // separation between dependent actions (PDDL2.1's epsilon, as in the paper)
-  std::size_t max_expansions = 2'000'000;  // per fine search, a guard against pathological inputs
+  std::size_t max_expansions = 200'000;  // per robot search, a guard against pathological inputs
   Millis deadline_ms = 10'000;     // wall-clock budget for the whole solve
   bool emit_complete_markers = true;  // the paper's delivery_complete lines
 };

@@ -1,0 +1,270 @@
+// fleet-bench: planner benchmarks, each run side by side with the baseline it is compared to.
+//   table5  the paper's 24 delivery cases: hierarchical vs the flat baseline vs the paper's POPF figures
+//   scale   grid worlds from 6 x 6 to 50 x 50 stems, 2 to 1,000 robots with as many deliveries
+// A table by default, JSON with --json. Times are medians over --repeat runs (the machine is shared).
+#include <fleetd/core/generators.hpp>
+#include <fleetd/core/paper_cases.hpp>
+#include <fleetd/core/planner.hpp>
+#include <fleetd/core/validator.hpp>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <thread>
+
+using namespace fleetd::core;
+using nlohmann::json;
+
+namespace {
+
+class PoolExecutor final : public Executor {
+ public:
+  explicit PoolExecutor(unsigned threads) : threads_(std::max(1u, threads)) {}
+  void run_all(std::vector<std::function<void()>>& jobs) override {
+    if (threads_ == 1 || jobs.size() < 2) {
+      for (auto& j : jobs) j();
+      return;
+    }
+    std::atomic<std::size_t> next{0};
+    auto worker = [&] {
+      for (std::size_t i; (i = next.fetch_add(1)) < jobs.size();) jobs[i]();
+    };
+    std::vector<std::thread> ts;
+    for (unsigned t = 1; t < threads_; ++t) ts.emplace_back(worker);
+    worker();
+    for (auto& t : ts) t.join();
+  }
+
+ private:
+  unsigned threads_;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  auto n = v.size();
+  return n % 2 ? v[n / 2] : (v[n / 2 - 1] + v[n / 2]) / 2;
+}
+
+struct Measured {
+  Plan plan;
+  double total_ms = 0, coarse_ms = 0, fine_ms = 0;
+  bool valid = false;
+};
+
+Measured measure(const World& w, const std::vector<MissionSpec>& ms, std::string_view planner, int repeat,
+                 Executor& ex) {
+  PlanRequest req;
+  req.world = &w;
+  req.missions = ms;
+  std::vector<double> total, coarse, fine;
+  Measured m;
+  for (int i = 0; i < repeat; ++i) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto p = make_planner(planner)->solve(req, ex);
+    total.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    coarse.push_back(p.stats.times.coarse_ms);
+    fine.push_back(p.stats.times.fine_ms);
+    if (i == 0) m.plan = std::move(p);
+  }
+  m.total_ms = median(total);
+  m.coarse_ms = median(coarse);
+  m.fine_ms = median(fine);
+  m.valid = validate(w, ms, m.plan).ok() && m.plan.status == PlanStatus::complete;
+  return m;
+}
+
+json row_of(const Measured& m) {
+  return {{"total_ms", m.total_ms},
+          {"coarse_ms", m.coarse_ms},
+          {"fine_ms", m.fine_ms},
+          {"places_coarse", m.plan.stats.places_coarse},
+          {"places_fine", m.plan.stats.places_fine},
+          {"groups", m.plan.groups.size()},
+          {"makespan_s", static_cast<double>(m.plan.stats.makespan) / 1000.0},
+          {"lower_bound_s", static_cast<double>(m.plan.stats.lower_bound) / 1000.0},
+          {"valid", m.valid}};
+}
+
+std::vector<std::pair<PaperCase, json>> load_cases(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  auto j = json::parse(in);
+  std::vector<std::pair<PaperCase, json>> out;
+  for (const auto& c : j.at("cases")) {
+    PaperCase pc;
+    pc.case_no = c.at("case");
+    pc.instance = c.at("instance");
+    pc.robots = c.at("robots").get<std::vector<int>>();
+    pc.objects = c.at("objects").get<std::vector<int>>();
+    pc.targets = c.at("targets").get<std::vector<int>>();
+    out.emplace_back(pc, c.value("paper_table5", json::object()));
+  }
+  return out;
+}
+
+int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_json) {
+  PoolExecutor ex(threads);
+  json rows = json::array();
+  if (!as_json)
+    std::printf("%-5s %6s | %8s %8s %8s %6s %6s %4s %9s %9s | %9s %6s %9s | %7s | %8s %8s | %s\n", "case", "robots",
+                "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "lower_bd", "f_total", "f_pl",
+                "f_mkspan", "ratio", "paper_h", "paper_f", "valid");
+  std::vector<double> ratios, h_totals, quality;
+  for (const auto& [c, paper] : load_cases(cases_path)) {
+    World w(paper_case_world(c));
+    auto ms = paper_case_missions(c);
+    auto h = measure(w, ms, "hierarchical", repeat, ex);
+    auto f = measure(w, ms, "flat", repeat, ex);
+    double ratio = h.total_ms > 0 ? f.total_ms / h.total_ms : 0;
+    ratios.push_back(ratio);
+    h_totals.push_back(h.total_ms);
+    if (h.plan.stats.lower_bound > 0)
+      quality.push_back(static_cast<double>(h.plan.stats.makespan) / static_cast<double>(h.plan.stats.lower_bound));
+    json row = {{"case", c.case_no},           {"instance", c.instance},
+                {"robots", c.robots.size()},   {"hierarchical", row_of(h)},
+                {"flat", row_of(f)},           {"flat_over_hierarchical", ratio},
+                {"paper", paper}};
+    rows.push_back(row);
+    if (!as_json) {
+      auto pd = [&](const char* k) { return paper.contains(k) && !paper[k].is_null() ? paper[k].get<double>() : -1.0; };
+      std::printf("%d.%-3d %6zu | %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f | %9.3f %6zu %9.3f | %6.1fx | %8.2f %8s | %s\n",
+                  c.case_no, c.instance, c.robots.size(), h.total_ms, h.coarse_ms, h.fine_ms,
+                  h.plan.stats.places_coarse, h.plan.stats.places_fine, h.plan.groups.size(),
+                  static_cast<double>(h.plan.stats.makespan) / 1000.0,
+                  static_cast<double>(h.plan.stats.lower_bound) / 1000.0, f.total_ms, f.plan.stats.places_fine,
+                  static_cast<double>(f.plan.stats.makespan) / 1000.0, ratio, pd("seconds_total"),
+                  pd("seconds_previous") < 0 ? ">180" : std::to_string(pd("seconds_previous")).substr(0, 6).c_str(),
+                  h.valid && f.valid ? "yes" : "NO");
+    }
+  }
+  if (as_json) {
+    std::cout << rows.dump(1) << "\n";
+  } else {
+    std::printf("\nhierarchical total: median %.3f ms, max %.3f ms over %zu cases (median of %d runs each, %u threads)\n",
+                median(h_totals), *std::max_element(h_totals.begin(), h_totals.end()), h_totals.size(), repeat,
+                threads);
+    std::printf("flat / hierarchical time: median %.2fx; makespan / lower bound: median %.3f, max %.3f\n",
+                median(ratios), median(quality), *std::max_element(quality.begin(), quality.end()));
+  }
+  return 0;
+}
+
+long peak_rss_kib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss;
+}
+
+int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robots) {
+  PoolExecutor ex(threads);
+  struct Size {
+    int side, robots;
+  };
+  std::vector<Size> sizes{{6, 2}, {6, 10}, {10, 20}, {20, 100}, {30, 300}, {50, 500}, {50, 1000}};
+  json rows = json::array();
+  if (!as_json)
+    std::printf("%-7s %6s %7s | %9s %8s %8s %8s %8s | %9s %9s %6s | %6s %8s | %s\n", "stems", "robots", "leaves",
+                "total_ms", "alloc", "coarse", "group", "fine", "makespan", "lower_bd", "ratio", "groups", "rss_MiB",
+                "valid");
+  for (auto [side, robots] : sizes) {
+    if (side > max_side || robots > max_robots) continue;
+    GridParams gp;
+    gp.stems_x = gp.stems_y = side;
+    gp.leaves_per_stem = 5;
+    gp.robots = robots;
+    gp.objects = robots;
+    gp.chargers = 2;
+    gp.seed = 7;
+    gp.dead_end_ratio = 0.1;
+    World w(grid_world(gp));
+    std::vector<MissionSpec> ms;
+    std::mt19937_64 rng(11);
+    for (const auto& o : w.spec().objects) {
+      if (o.cls != "box") continue;
+      MissionSpec m;
+      m.id = "d-" + o.name;
+      m.type = MissionType::delivery;
+      m.object = o.name;
+      m.target = w.place(w.leaves()[rng() % w.leaves().size()]).name;
+      ms.push_back(m);
+    }
+    PlanRequest req;
+    req.world = &w;
+    req.missions = ms;
+    std::vector<double> total;
+    Plan plan;
+    for (int i = 0; i < repeat; ++i) {
+      auto t0 = std::chrono::steady_clock::now();
+      auto p = make_hierarchical_planner()->solve(req, ex);
+      total.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      if (i == 0) plan = std::move(p);
+    }
+    auto t0 = std::chrono::steady_clock::now();
+    bool valid = validate(w, ms, plan).ok();
+    double validate_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    std::size_t failed = plan.failures.size();
+    const auto& st = plan.stats;
+    double ratio = st.lower_bound ? static_cast<double>(st.makespan) / static_cast<double>(st.lower_bound) : 0;
+    double rss = static_cast<double>(peak_rss_kib()) / 1024.0;
+    json row = {{"stems", side * side}, {"side", side}, {"robots", robots}, {"leaves", w.leaves().size()},
+                {"missions", ms.size()}, {"failed_missions", failed}, {"total_ms", median(total)},
+                {"allocation_ms", st.times.allocation_ms}, {"coarse_ms", st.times.coarse_ms},
+                {"grouping_ms", st.times.grouping_ms}, {"fine_ms", st.times.fine_ms}, {"merge_ms", st.times.merge_ms},
+                {"validate_ms", validate_ms}, {"groups", plan.groups.size()}, {"merge_rounds", st.merge_rounds},
+                {"makespan_s", static_cast<double>(st.makespan) / 1000.0},
+                {"lower_bound_s", static_cast<double>(st.lower_bound) / 1000.0}, {"makespan_over_lower_bound", ratio},
+                {"peak_rss_mib", rss}, {"valid", valid},
+                {"first_failure", plan.failures.empty() ? "" : plan.failures.front().reason}};
+    rows.push_back(row);
+    if (!as_json)
+      std::printf("%3dx%-3d %6d %7zu | %9.2f %8.2f %8.2f %8.2f %8.2f | %9.1f %9.1f %6.3f | %6zu %8.1f | %s%s\n", side,
+                  side, robots, w.leaves().size(), median(total), st.times.allocation_ms, st.times.coarse_ms,
+                  st.times.grouping_ms, st.times.fine_ms, static_cast<double>(st.makespan) / 1000.0,
+                  static_cast<double>(st.lower_bound) / 1000.0, ratio, plan.groups.size(), rss,
+                  valid ? "yes" : "NO", failed ? (" (" + std::to_string(failed) + " missions failed)").c_str() : "");
+    if (!as_json && failed) std::printf("        first failure: %s\n", plan.failures.front().reason.c_str());
+    std::fflush(stdout);
+  }
+  if (as_json) std::cout << rows.dump(1) << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"fleet-bench: fleetd's planner benchmarks, side by side with their baselines"};
+  app.require_subcommand(1);
+  bool as_json = false;
+  int repeat = 15;
+  unsigned threads = std::max(1u, std::thread::hardware_concurrency());
+  std::string cases = FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json";
+  auto* t5 = app.add_subcommand("table5", "the paper's 24 delivery cases: hierarchical vs flat vs the paper (Table 5)");
+  t5->add_option("--cases", cases, "table4_cases.json");
+  int max_side = 50, max_robots = 1000;
+  auto* sc = app.add_subcommand("scale", "grid worlds 6x6..50x50 stems, 2..1000 robots with as many deliveries");
+  sc->add_option("--max-side", max_side, "largest grid side to run");
+  sc->add_option("--max-robots", max_robots, "largest robot count to run");
+  for (auto* s : {t5, sc}) {
+    s->add_flag("--json", as_json, "print JSON instead of a table");
+    s->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
+    s->add_option("--threads", threads, "worker threads for the fine plans")->check(CLI::Range(1, 64));
+  }
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (t5->parsed()) return table5(cases, repeat, threads, as_json);
+    if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fleet-bench: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}
