@@ -95,6 +95,33 @@ TEST_F(PaperWorld, LeafNeighbours) {
   EXPECT_EQ(travel_ms(kPaperArm, 1.0), 3340);  // Listing 8's goto_place
 }
 
+TEST_F(PaperWorld, NeighbourEntriesPointAtTheirConnection) {
+  std::size_t directed = 0;
+  for (std::uint32_t i = 0; i < w.place_count(); ++i) {
+    const PlaceId p{i};
+    const auto& nbs = w.neighbours(p);
+    EXPECT_TRUE(std::is_sorted(nbs.begin(), nbs.end(),
+                               [](const Neighbour& a, const Neighbour& b) { return a.place < b.place; }));
+    for (const auto& nb : nbs) {
+      ASSERT_LT(nb.connection, w.connections().size());
+      const auto& c = w.connections()[nb.connection];
+      const auto ends = std::minmax(c.from, c.to);
+      EXPECT_EQ(ends, std::minmax(w.place(p).name, w.place(nb.place).name));
+      EXPECT_EQ(nb.distance, c.distance);
+      EXPECT_EQ(w.distance(nb.place, p), nb.distance);  // symmetric
+      ++directed;
+    }
+    if (w.is_stem(p)) {
+      EXPECT_TRUE(nbs.empty());  // stems connect through their leaves only
+    }
+  }
+  EXPECT_EQ(directed, 2 * w.connections().size());
+  EXPECT_EQ(w.place(place("corridor3405")).name, "corridor3405");
+  EXPECT_EQ(w.robot(*w.find_robot("robot2")).place, "corridor203");
+  EXPECT_EQ(w.object(*w.find_object("drink")).cls, "box");
+  EXPECT_EQ(w.spec(), paper_world());
+}
+
 TEST_F(PaperWorld, DeadEndsAreTheBorderArms) {
   std::set<std::string> dead;
   for (auto l : w.leaves())
