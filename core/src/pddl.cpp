@@ -318,7 +318,7 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     (not_used ?o - item)
     (free ?p - place)
     (part_of ?p - place ?s - area)
-    (delivered ?o - item ?p - place)
+    (delivery_complete ?o - item ?p - place)
     (surveilled ?p - place)
     (visited ?p - place)
     (met ?p - place)
@@ -460,19 +460,20 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :condition (over all (located_at ?r ?p))
     :effect (at end (visited ?p)))
 
-  ;; Listing 1, the paper's delivery_complete marker line
+  ;; Listing 1: the goal predicate (delivery_complete ?o ?p); the action of that name is the paper's
+  ;; plan line (delivery_complete <place> <object>) [0.001]
   (:durative-action delivery_complete
     :parameters (?p - place ?o - item)
     :duration (= ?duration 0.001)
     :condition (at start (inside_of ?o ?p))
-    :effect (at end (delivered ?o ?p)))
+    :effect (at end (delivery_complete ?o ?p)))
 
   ;; goals on a stem place (an area): lift the leaf fact to the area it is part of
   (:durative-action delivered_in
     :parameters (?o - item ?p - place ?s - area)
     :duration (= ?duration 0.001)
-    :condition (and (at start (delivered ?o ?p)) (over all (part_of ?p ?s)))
-    :effect (at end (delivered ?o ?s)))
+    :condition (and (at start (delivery_complete ?o ?p)) (over all (part_of ?p ?s)))
+    :effect (at end (delivery_complete ?o ?s)))
   (:durative-action surveilled_in
     :parameters (?p - place ?s - area)
     :duration (= ?duration 0.001)
@@ -518,7 +519,7 @@ std::string coarse_domain() {
     (used_from ?o - item ?p - place)
     (is_used_by ?o - item ?r - robot)
     (not_used ?o - item)
-    (delivered ?o - item ?p - place)
+    (delivery_complete ?o - item ?p - place)
     (visited ?p - place)
     (charged ?r - robot))
   (:functions
@@ -605,12 +606,12 @@ std::string coarse_domain() {
     :condition (over all (located_at ?r ?p))
     :effect (at end (visited ?p)))
 
-  ;; Listing 1
+  ;; Listing 1 (goal predicate (delivery_complete ?o ?p); the action is the paper's marker line)
   (:durative-action delivery_complete
     :parameters (?p - place ?o - item)
     :duration (= ?duration 0.001)
     :condition (at start (inside_of ?o ?p))
-    :effect (at end (delivered ?o ?p)))
+    :effect (at end (delivery_complete ?o ?p)))
 )
 )";
 }
@@ -783,7 +784,7 @@ std::string leaf_problem(const World& w, const std::vector<MissionSpec>& mission
           pt.notes.push_back("mission " + m.id + ": object " + m.object + " is not in this problem, goal left out");
           break;
         }
-        if (auto t = target(m.id, m.target)) pt.goals.push_back("(delivered " + O(*o) + " " + *t + ")");
+        if (auto t = target(m.id, m.target)) pt.goals.push_back("(delivery_complete " + O(*o) + " " + *t + ")");
         break;
       }
       case MissionType::go_to: {
@@ -1044,7 +1045,7 @@ PddlProblem coarse_pddl(const World& world, const std::vector<MissionSpec>& miss
     const auto& m = missions[i];
     switch (m.type) {
       case MissionType::delivery:
-        if (auto t = stem_named(m.target)) pt.goals.push_back("(delivered " + ident(m.object) + " " + *t + ")");
+        if (auto t = stem_named(m.target)) pt.goals.push_back("(delivery_complete " + ident(m.object) + " " + *t + ")");
         break;
       case MissionType::go_to: {
         auto r = mission_robot(world, m, i, {}, d.tasks);

@@ -469,8 +469,8 @@ TEST_F(PddlTest, CoarseProblemIsOverStemsWithTheListingsActions) {
   EXPECT_EQ(prob.count("place"), w.stems().size());
   EXPECT_EQ(prob.count("robot"), 3u);
   EXPECT_EQ(prob.count("item"), 3u);
-  EXPECT_TRUE(prob.has_goal("(delivered water area21)"));
-  EXPECT_TRUE(prob.has_goal("(delivered coffee area12)"));
+  EXPECT_TRUE(prob.has_goal("(delivery_complete water area21)"));
+  EXPECT_TRUE(prob.has_goal("(delivery_complete coffee area12)"));
   EXPECT_TRUE(prob.has_init("(located_at robot1 area18)"));
   EXPECT_TRUE(prob.has_init("(inside_of water area20)"));
   EXPECT_TRUE(prob.has_init("(connected area18 area12)"));
@@ -505,8 +505,8 @@ TEST_F(PddlTest, FineProblemPerGroupCoversItsSubMapOnly) {
   const auto g1 = read_problem(fine[0].problem, d0);
   EXPECT_EQ(g1.count("place"), w.submap({P("area20"), P("area21")}).size());
   EXPECT_EQ(g1.count("robot"), 1u);
-  EXPECT_TRUE(g1.has_goal("(delivered water corridor2101)"));
-  EXPECT_FALSE(g1.has_goal("(delivered coffee corridor1202)"));
+  EXPECT_TRUE(g1.has_goal("(delivery_complete water corridor2101)"));
+  EXPECT_FALSE(g1.has_goal("(delivery_complete coffee corridor1202)"));
   EXPECT_TRUE(g1.has_init("(inside_of water corridor2001)"));
   EXPECT_TRUE(g1.has_init("(free corridor2101)"));
   EXPECT_FALSE(g1.has_init("(free corridor2001)")) << "robot3 stands there";
@@ -520,7 +520,7 @@ TEST_F(PddlTest, FineProblemPerGroupCoversItsSubMapOnly) {
   const auto sub = w.submap({P("area18"), P("area12"), P("area6"), P("area3")});
   EXPECT_EQ(g2.count("place"), sub.size());
   EXPECT_EQ(g2.count("robot"), 2u);
-  EXPECT_TRUE(g2.has_goal("(delivered coffee corridor1202)"));
+  EXPECT_TRUE(g2.has_goal("(delivery_complete coffee corridor1202)"));
   EXPECT_TRUE(g2.has_init("(requires_elevator lift1)"));
   EXPECT_TRUE(g2.has_init("(can_use_elevator robot1)"));
   EXPECT_TRUE(g2.has_init("(can_enter robot1 lift1)"));
@@ -560,7 +560,7 @@ TEST_F(PddlTest, GoalsForEveryMissionTypeAndStemTargets) {
   EXPECT_EQ(prob.count("robot"), 3u);
   for (auto goal : {"(surveilled area18)", "(met corridor304)", "(guided corridor305)", "(visited corridor2001)",
                     "(visited corridor2101)", "(located_at robot1 corridor1805)", "(charged robot1)",
-                    "(delivered water area21)"})
+                    "(delivery_complete water area21)"})
     EXPECT_TRUE(prob.has_goal(goal)) << goal << "\n" << pp.problem;
   EXPECT_TRUE(prob.has_init("(part_of corridor1803 area18)"));
   EXPECT_TRUE(prob.has_init("(part_of corridor2101 area21)"));
@@ -580,12 +580,12 @@ TEST(PddlPaper, FlatAndCoarseProblemsOfThePaperWorldHaveItsPlaceCounts) {
   const auto fd = read_domain(flat.domain);
   const auto fp = read_problem(flat.problem, fd);
   EXPECT_EQ(fp.count("place"), 180u);
-  EXPECT_TRUE(fp.has_goal("(delivered coffee corridor1202)"));
+  EXPECT_TRUE(fp.has_goal("(delivery_complete coffee corridor1202)"));
   const auto coarse = coarse_pddl(w, missions);
   const auto cp = read_problem(coarse.problem, read_domain(coarse.domain));
   EXPECT_EQ(cp.count("place"), 36u);
-  EXPECT_TRUE(cp.has_goal("(delivered water area21)"));
-  EXPECT_TRUE(cp.has_goal("(delivered drink area24)"));
+  EXPECT_TRUE(cp.has_goal("(delivery_complete water area21)"));
+  EXPECT_TRUE(cp.has_goal("(delivery_complete drink area24)"));
 }
 
 // The paper's Case 2 instance 1 planned by the hierarchical planner: its text reads back to the same

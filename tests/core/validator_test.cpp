@@ -14,6 +14,13 @@ namespace {
 
 constexpr Millis kMove = 3'340;  // 3.34 m at 1 m/s, the paper's leaf-to-leaf move
 
+// Optimised builds must validate 100k actions well under a second; debug and sanitizer builds get slack.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || !defined(NDEBUG)
+constexpr long kScaleBudgetMs = 15'000;
+#else
+constexpr long kScaleBudgetMs = 1'000;
+#endif
+
 // Two stems and a line of leaves with side arms:
 //
 //        p4            q3 (room)   q4
@@ -673,7 +680,7 @@ TEST(ValidatorScale, HundredThousandActionsValidateInMilliseconds) {
   auto res = validate(w, {}, plan);
   auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_TRUE(res.ok()) << res.violation->rule << ": " << res.violation->message;
-  EXPECT_LT(ms, 1'000) << "validation took " << ms << " ms";
+  EXPECT_LT(ms, kScaleBudgetMs) << "validation took " << ms << " ms";
 
   // r1 leaves c100 one millisecond late at its 99th step: r0, right behind, enters c100 while it is there
   plan.actions[static_cast<std::size_t>(kSteps - 2) * kRobots + 1].duration += 1;
