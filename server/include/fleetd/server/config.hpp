@@ -1,0 +1,70 @@
+// fleetd's configuration: defaults, then the JSON config file, then FLEETD_* environment variables, then
+// command-line flags (each later source wins). Documented in docs/configuration.md.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace fleetd::server {
+
+struct Config {
+  // network
+  std::string listen_address = "127.0.0.1";
+  std::uint16_t port = 8080;
+  std::size_t io_threads = 1;
+  std::size_t body_limit = 1 << 20;             // bytes
+  std::int64_t read_timeout_ms = 30'000;
+  std::size_t ws_message_limit = 64 * 1024;     // bytes per WebSocket message
+  std::size_t ws_queue_limit = 4096;            // frames queued per client before it is dropped
+  // storage and world
+  std::string db_path = "fleetd.db";
+  std::string world_file;                       // imported when the database has no world yet
+  // planning
+  std::size_t worker_threads = 2;
+  std::string planner = "hierarchical";
+  std::int64_t planning_deadline_ms = 10'000;
+  std::int64_t batch_window_ms = 50;            // missions arriving within this window share a round
+  std::uint64_t seed = 1;
+  // robots
+  std::int64_t heartbeat_timeout_ms = 5'000;    // a robot silent for this long is marked lost
+  // logging
+  std::string log_level = "info";               // trace, debug, info, warn, error, critical, off
+  std::string log_format = "text";              // text | json
+};
+
+class ConfigError : public std::runtime_error {
+ public:
+  ConfigError(std::string key, const std::string& message)
+      : std::runtime_error(key + ": " + message), key_(std::move(key)) {}
+  [[nodiscard]] const std::string& key() const { return key_; }
+
+ private:
+  std::string key_;
+};
+
+/// Applies the fields of a JSON config document (unknown keys are an error: a typo must not pass silently).
+void apply_json(Config& config, const std::string& text);
+void apply_file(Config& config, const std::string& path);
+/// Applies FLEETD_LISTEN_ADDRESS, FLEETD_PORT, FLEETD_DB_PATH, ... read through `getenv`.
+void apply_env(Config& config, const std::function<const char*(const char*)>& getenv);
+/// Checks ranges and enumerations; throws ConfigError naming the key.
+void validate(const Config& config);
+
+/// The result of parsing the command line: a config, or an exit (help printed, or a usage error).
+struct CommandLine {
+  Config config;
+  std::optional<int> exit_code;  // set: exit with it (0 after --help)
+};
+/// `fleetd --config FILE --port N ...`: defaults < file < environment < flags.
+[[nodiscard]] CommandLine parse_command_line(int argc, char** argv,
+                                             const std::function<const char*(const char*)>& getenv);
+
+/// The environment variable names and the config keys they set, for the docs and --help.
+[[nodiscard]] std::vector<std::pair<std::string, std::string>> env_variables();
+
+}  // namespace fleetd::server

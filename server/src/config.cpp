@@ -1,0 +1,174 @@
+#include <fleetd/server/config.hpp>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <charconv>
+#include <fstream>
+#include <sstream>
+
+namespace fleetd::server {
+
+namespace {
+
+using nlohmann::json;
+
+/// One table drives the JSON keys, the environment variables and the flags, so they cannot disagree.
+struct Field {
+  const char* key;
+  const char* env;
+  const char* flag;
+  const char* help;
+  std::function<void(Config&, const std::string&)> set;   // from text (env, flags)
+  std::function<void(Config&, const json&)> set_json;
+};
+
+template <class T>
+T parse_int(const std::string& key, const std::string& text) {
+  T v{};
+  auto [p, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc{} || p != text.data() + text.size())
+    throw ConfigError(key, "expected an integer, got '" + text + "'");
+  return v;
+}
+
+template <class T>
+Field int_field(const char* key, const char* env, const char* flag, const char* help, T Config::*member) {
+  return {key, env, flag, help,
+          [=](Config& c, const std::string& t) { c.*member = parse_int<T>(key, t); },
+          [=](Config& c, const json& j) {
+            if (!j.is_number_integer()) throw ConfigError(key, "expected an integer");
+            if constexpr (std::is_unsigned_v<T>) {
+              if (j.get<std::int64_t>() < 0) throw ConfigError(key, "must not be negative");
+            }
+            auto v = j.get<std::int64_t>();
+            if (static_cast<std::int64_t>(static_cast<T>(v)) != v) throw ConfigError(key, "out of range");
+            c.*member = static_cast<T>(v);
+          }};
+}
+
+Field string_field(const char* key, const char* env, const char* flag, const char* help, std::string Config::*member) {
+  return {key, env, flag, help, [=](Config& c, const std::string& t) { c.*member = t; },
+          [=](Config& c, const json& j) {
+            if (!j.is_string()) throw ConfigError(key, "expected a string");
+            c.*member = j.get<std::string>();
+          }};
+}
+
+const std::vector<Field>& fields() {
+  static const std::vector<Field> f = {
+      string_field("listen_address", "FLEETD_LISTEN_ADDRESS", "--listen", "address to listen on", &Config::listen_address),
+      int_field("port", "FLEETD_PORT", "--port", "TCP port (0: ephemeral)", &Config::port),
+      int_field("io_threads", "FLEETD_IO_THREADS", "--io-threads", "network I/O threads", &Config::io_threads),
+      int_field("body_limit", "FLEETD_BODY_LIMIT", "--body-limit", "largest request body in bytes (413 above)", &Config::body_limit),
+      int_field("read_timeout_ms", "FLEETD_READ_TIMEOUT_MS", "--read-timeout-ms", "time for a request to arrive", &Config::read_timeout_ms),
+      int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit", "largest WebSocket message in bytes", &Config::ws_message_limit),
+      int_field("ws_queue_limit", "FLEETD_WS_QUEUE_LIMIT", "--ws-queue-limit", "frames queued per WebSocket client", &Config::ws_queue_limit),
+      string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
+      string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
+      int_field("worker_threads", "FLEETD_WORKER_THREADS", "--workers", "planning worker threads", &Config::worker_threads),
+      string_field("planner", "FLEETD_PLANNER", "--planner", "hierarchical | flat", &Config::planner),
+      int_field("planning_deadline_ms", "FLEETD_PLANNING_DEADLINE_MS", "--planning-deadline-ms", "wall-clock budget of one planning round", &Config::planning_deadline_ms),
+      int_field("batch_window_ms", "FLEETD_BATCH_WINDOW_MS", "--batch-window-ms", "missions arriving within this window are planned together", &Config::batch_window_ms),
+      int_field("seed", "FLEETD_SEED", "--seed", "planner seed", &Config::seed),
+      int_field("heartbeat_timeout_ms", "FLEETD_HEARTBEAT_TIMEOUT_MS", "--heartbeat-timeout-ms", "a silent robot is lost after this", &Config::heartbeat_timeout_ms),
+      string_field("log_level", "FLEETD_LOG_LEVEL", "--log-level", "trace|debug|info|warn|error|critical|off", &Config::log_level),
+      string_field("log_format", "FLEETD_LOG_FORMAT", "--log-format", "text | json", &Config::log_format),
+  };
+  return f;
+}
+
+}  // namespace
+
+void apply_json(Config& config, const std::string& text) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw ConfigError("(file)", std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object()) throw ConfigError("(file)", "the configuration is a JSON object");
+  for (const auto& [k, v] : j.items()) {
+    if (!k.empty() && k[0] == '$') continue;  // "$comment", "$schema"
+    auto it = std::find_if(fields().begin(), fields().end(), [&](const Field& f) { return k == f.key; });
+    if (it == fields().end()) throw ConfigError(k, "unknown configuration key");
+    it->set_json(config, v);
+  }
+}
+
+void apply_file(Config& config, const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError("config", "cannot read '" + path + "'");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  apply_json(config, ss.str());
+}
+
+void apply_env(Config& config, const std::function<const char*(const char*)>& getenv) {
+  for (const auto& f : fields())
+    if (const char* v = getenv(f.env)) {
+      try {
+        f.set(config, v);
+      } catch (const ConfigError& e) {
+        throw ConfigError(f.env, e.what());
+      }
+    }
+}
+
+void validate(const Config& c) {
+  if (c.listen_address.empty()) throw ConfigError("listen_address", "must not be empty");
+  if (c.io_threads < 1 || c.io_threads > 256) throw ConfigError("io_threads", "must be 1..256");
+  if (c.worker_threads < 1 || c.worker_threads > 256) throw ConfigError("worker_threads", "must be 1..256");
+  if (c.body_limit < 1024) throw ConfigError("body_limit", "must be at least 1024 bytes");
+  if (c.ws_message_limit < 1024) throw ConfigError("ws_message_limit", "must be at least 1024 bytes");
+  if (c.ws_queue_limit < 1) throw ConfigError("ws_queue_limit", "must be at least 1");
+  if (c.read_timeout_ms < 100) throw ConfigError("read_timeout_ms", "must be at least 100");
+  if (c.heartbeat_timeout_ms < 100) throw ConfigError("heartbeat_timeout_ms", "must be at least 100");
+  if (c.planning_deadline_ms < 1) throw ConfigError("planning_deadline_ms", "must be positive");
+  if (c.batch_window_ms < 0) throw ConfigError("batch_window_ms", "must not be negative");
+  if (c.db_path.empty()) throw ConfigError("db_path", "must not be empty");
+  if (c.planner != "hierarchical" && c.planner != "flat") throw ConfigError("planner", "must be hierarchical or flat");
+  if (c.log_format != "text" && c.log_format != "json") throw ConfigError("log_format", "must be text or json");
+  static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  if (std::none_of(std::begin(levels), std::end(levels), [&](const char* l) { return c.log_level == l; }))
+    throw ConfigError("log_level", "must be one of trace, debug, info, warn, error, critical, off");
+}
+
+CommandLine parse_command_line(int argc, char** argv, const std::function<const char*(const char*)>& getenv) {
+  CLI::App app{"fleetd: fleet management server for multi-robot systems"};
+  std::string config_file;
+  app.add_option("-c,--config", config_file, "JSON configuration file");
+  std::vector<std::pair<const Field*, std::string>> flags;
+  flags.reserve(fields().size());
+  for (const auto& f : fields()) {
+    flags.emplace_back(&f, std::string{});
+    app.add_option(f.flag, flags.back().second, std::string(f.help) + " [env " + f.env + "]");
+  }
+  CommandLine out;
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    out.exit_code = app.exit(e);
+    return out;
+  }
+  if (!config_file.empty()) apply_file(out.config, config_file);
+  apply_env(out.config, getenv);
+  for (const auto& [f, value] : flags)
+    if (app.count(f->flag) > 0) {
+      try {
+        f->set(out.config, value);
+      } catch (const ConfigError& e) {
+        throw ConfigError(f->flag, e.what());
+      }
+    }
+  validate(out.config);
+  return out;
+}
+
+std::vector<std::pair<std::string, std::string>> env_variables() {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& f : fields()) out.emplace_back(f.env, f.key);
+  return out;
+}
+
+}  // namespace fleetd::server

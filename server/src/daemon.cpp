@@ -1,0 +1,88 @@
+#include <fleetd/server/daemon.hpp>
+
+#include <fleetd/api/http_server.hpp>
+#include <fleetd/api/metrics.hpp>
+#include <fleetd/api/router.hpp>
+#include <fleetd/server/fleet.hpp>
+#include <fleetd/server/worker_pool.hpp>
+#include <fleetd/storage/sqlite_store.hpp>
+
+#include <spdlog/spdlog.h>
+
+namespace fleetd::server {
+
+struct Daemon::Impl {
+  Config cfg;
+  api::Metrics metrics;
+  std::unique_ptr<storage::Store> store;
+  std::unique_ptr<WorkerPool> pool;
+  std::unique_ptr<Fleet> fleet;
+  api::Router router;
+  std::unique_ptr<api::HttpServer> http;
+  bool running = false;
+};
+
+Daemon::Daemon(Config config) : impl_(std::make_unique<Impl>()) { impl_->cfg = std::move(config); }
+
+Daemon::~Daemon() { stop(); }
+
+void Daemon::start() {
+  auto& im = *impl_;
+  if (im.running) return;
+  validate(im.cfg);
+  im.store = storage::open_sqlite_store(im.cfg.db_path);
+  im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads);
+  im.fleet = std::make_unique<Fleet>(im.cfg, *im.store, *im.pool, im.metrics);
+  im.fleet->start();
+
+  im.metrics.describe("fleetd_http_requests_total", api::Metrics::Kind::counter, "HTTP requests by route, method and status");
+  im.metrics.describe("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram, "HTTP handling time by route");
+  add_routes(im.router, *im.fleet, im.metrics, im.cfg);
+  im.router.on_internal_error([](const api::Request& req, std::string_view what) {
+    spdlog::error("500 on {} {}: {}", api::to_string(req.method), req.path, what);
+  });
+
+  api::ServerOptions opt;
+  opt.address = im.cfg.listen_address;
+  opt.port = im.cfg.port;
+  opt.threads = im.cfg.io_threads;
+  opt.body_limit = im.cfg.body_limit;
+  opt.read_timeout = std::chrono::milliseconds(im.cfg.read_timeout_ms);
+  opt.ws_message_limit = im.cfg.ws_message_limit;
+  opt.ws_queue_limit = im.cfg.ws_queue_limit;
+  auto* metrics = &im.metrics;
+  im.http = std::make_unique<api::HttpServer>(opt, im.router, [metrics](const api::Request& req, const std::string& route,
+                                                                        int status, double seconds) {
+    metrics->add("fleetd_http_requests_total",
+                 {{"route", route}, {"method", std::string(api::to_string(req.method))}, {"status", std::to_string(status)}});
+    metrics->observe("fleetd_http_request_duration_seconds", {{"route", route}}, seconds);
+    spdlog::debug("{} {} -> {} ({:.2f} ms)", api::to_string(req.method), req.target, status, seconds * 1000);
+  });
+  im.http->start();
+  im.running = true;
+  spdlog::info("fleetd listening on {}:{} (db {}, {} planning workers)", im.cfg.listen_address, im.http->port(),
+               im.cfg.db_path, im.cfg.worker_threads);
+}
+
+void Daemon::stop() {
+  auto& im = *impl_;
+  if (!im.running) return;
+  im.running = false;
+  spdlog::info("fleetd stopping");
+  im.fleet->stop();   // no new rounds; robots and operators get close frames
+  im.http->stop();    // stop accepting, finish the close handshakes, join the I/O threads
+  im.pool->stop();    // runs what is queued, joins
+  im.http.reset();
+  im.fleet.reset();
+  im.pool.reset();
+  im.store.reset();   // every write was committed; closing checkpoints the WAL
+  spdlog::info("fleetd stopped");
+  spdlog::default_logger()->flush();
+}
+
+std::uint16_t Daemon::port() const { return impl_->http ? impl_->http->port() : 0; }
+Fleet& Daemon::fleet() { return *impl_->fleet; }
+const api::Router& Daemon::router() const { return impl_->router; }
+api::Metrics& Daemon::metrics() { return impl_->metrics; }
+
+}  // namespace fleetd::server

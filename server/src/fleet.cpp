@@ -1,0 +1,1312 @@
+#include <fleetd/server/fleet.hpp>
+
+#include <fleetd/api/robot_protocol.hpp>
+#include <fleetd/core/mission.hpp>
+#include <fleetd/core/pddl.hpp>
+#include <fleetd/core/planner.hpp>
+#include <fleetd/core/validator.hpp>
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/mission_json.hpp>
+#include <fleetd/json/world_json.hpp>
+#include <fleetd/server/dispatcher.hpp>
+#include <fleetd/server/worker_pool.hpp>
+#include <fleetd/storage/records.hpp>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <future>
+#include <map>
+#include <mutex>
+#include <random>
+#include <thread>
+#include <unordered_map>
+
+namespace fleetd::server {
+
+using api::ApiError;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+std::int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+bool is_terminal(const std::string& status) {
+  return status == "completed" || status == "failed" || status == "cancelled";
+}
+
+std::string random_id() {
+  static std::mutex mu;
+  static std::mt19937_64 gen{std::random_device{}()};
+  std::lock_guard lk(mu);
+  char buf[20];
+  std::snprintf(buf, sizeof buf, "m-%012llx", static_cast<unsigned long long>(gen() & 0xffffffffffffULL));
+  return buf;
+}
+
+/// "robots[0].speed" -> "speed": element bodies are parsed inside a wrapper document.
+std::string strip_wrapper(const std::string& field, const std::string& array) {
+  auto prefix = array + "[0]";
+  if (field.rfind(prefix, 0) != 0) return field;
+  auto rest = field.substr(prefix.size());
+  return rest.empty() ? std::string{} : rest.substr(1);
+}
+
+[[noreturn]] void throw_json_error(const fleetd::json::JsonError& e, int status, const std::string& array = {}) {
+  std::string field = array.empty() ? e.field : strip_wrapper(e.field, array);
+  throw ApiError(status, e.code, e.what(), field);
+}
+
+}  // namespace
+
+const std::vector<std::string>& Fleet::event_kinds() {
+  static const std::vector<std::string> k = {
+      "mission_status", "plan_created",   "replan",          "action_released", "action_started",
+      "action_completed", "action_failed", "action_cancelled", "robot_connection", "robot_position",
+      "robot_status",   "fleet_status",   "world_changed"};
+  return k;
+}
+
+std::set<std::string> Fleet::parse_kinds(const std::string& csv) {
+  std::set<std::string> out;
+  std::size_t i = 0;
+  while (i <= csv.size()) {
+    auto j = csv.find(',', i);
+    if (j == std::string::npos) j = csv.size();
+    auto k = csv.substr(i, j - i);
+    if (!k.empty()) {
+      if (std::find(event_kinds().begin(), event_kinds().end(), k) == event_kinds().end())
+        throw ApiError(400, "bad_value", "unknown event kind '" + k + "'", "kinds");
+      out.insert(k);
+    }
+    i = j + 1;
+  }
+  return out;
+}
+
+// ============================================================================ state
+struct RobotLive {
+  std::shared_ptr<api::WsConnection> conn;  // the session that said hello; null when disconnected
+  bool paused = false;
+  bool lost = false;
+  Clock::time_point last_seen = Clock::now();
+  std::optional<core::Position> position;
+};
+
+struct Operator {
+  std::shared_ptr<api::WsConnection> conn;
+  std::set<std::string> kinds;
+};
+
+/// What a mission of the current plan spans: its robot's actions from after the previous mission's end to
+/// its own last tagged action (all the robot's remaining actions if none is tagged).
+struct MissionSpan {
+  std::string id;
+  core::RobotId robot;
+  std::vector<std::size_t> actions;
+};
+
+struct Fleet::Impl {
+  Config cfg;
+  storage::Store& store;
+  WorkerPool& pool;
+  api::Metrics& metrics;
+
+  mutable std::mutex mu;
+  std::condition_variable cv;
+  bool stopping = false;
+  bool started = false;
+  std::thread planner_thread, monitor_thread;
+
+  core::WorldSpec spec;
+  std::map<std::string, RobotLive> live;  // by robot name
+  std::vector<storage::MissionRecord> queued;  // oldest first
+  std::set<std::string> round_missions;        // ids in the round being planned
+  std::set<std::string> cancelled_in_round;
+  bool plan_wanted = false;
+  bool planning = false;
+
+  // the current plan
+  std::int64_t plan_id = 0;
+  std::shared_ptr<const core::World> plan_world;
+  std::vector<core::MissionSpec> plan_missions;
+  std::vector<MissionSpan> spans;
+  std::map<std::string, std::string> mission_status;  // of the plan's missions (cache of the store)
+  Dispatcher dispatcher;
+  bool plan_open = false;       // the current plan still has actions to finish
+  std::string replan_reason;    // set: when the plan has drained, its unfinished missions are queued again
+  bool halted = false;          // fleet paused (emergency stop)
+
+  std::map<std::uint64_t, Operator> operators;
+  std::int64_t event_seq = 0;
+
+  Impl(const Config& c, storage::Store& s, WorkerPool& p, api::Metrics& m) : cfg(c), store(s), pool(p), metrics(m) {}
+
+  // ---------------------------------------------------------------- events
+  void publish(const std::string& kind, json data, bool durable = true) {
+    auto payload = data.dump(-1, ' ', false, json::error_handler_t::replace);
+    std::int64_t seq = durable ? store.append_event(kind, payload) : 0;
+    ++event_seq;
+    json ev = {{"type", "event"}, {"kind", kind}, {"seq", seq}, {"at_ms", now_ms()}, {"data", std::move(data)}};
+    std::string text;
+    for (auto it = operators.begin(); it != operators.end();) {
+      auto& op = it->second;
+      if (!op.kinds.empty() && !op.kinds.count(kind)) {
+        ++it;
+        continue;
+      }
+      if (text.empty()) text = ev.dump(-1, ' ', false, json::error_handler_t::replace);
+      if (!op.conn->send(text)) {
+        it = operators.erase(it);  // closing or too slow: the transport closes it
+        continue;
+      }
+      ++it;
+    }
+  }
+
+  void set_mission_status(const std::string& id, const std::string& status, const std::string& reason = {}) {
+    store.update_mission_status(id, status, reason);
+    mission_status[id] = status;
+    json d = {{"mission", id}, {"status", status}};
+    if (!reason.empty()) d["reason"] = reason;
+    publish("mission_status", d);
+    metrics.add("fleetd_missions_total", {{"status", status}});
+  }
+
+  // ---------------------------------------------------------------- robots
+  const core::RobotSpec* robot_spec(const std::string& name) const {
+    for (const auto& r : spec.robots)
+      if (r.name == name) return &r;
+    return nullptr;
+  }
+  core::RobotSpec* robot_spec_mut(const std::string& name) {
+    for (auto& r : spec.robots)
+      if (r.name == name) return &r;
+    return nullptr;
+  }
+
+  std::optional<core::RobotId> plan_robot(const std::string& name) const {
+    if (!plan_world) return std::nullopt;
+    return plan_world->find_robot(name);
+  }
+
+  std::string robot_status(const std::string& name) const {
+    const auto* r = robot_spec(name);
+    if (!r) return "unknown";
+    if (r->status == core::RobotStatus::out_of_service) return "out_of_service";
+    auto it = live.find(name);
+    if (it != live.end() && it->second.lost) return "lost";
+    if (it != live.end() && it->second.paused) return "paused";
+    if (auto id = plan_robot(name); id && plan_open && dispatcher.current(*id)) return "busy";
+    return "idle";
+  }
+
+  void update_ready(const std::string& name) {
+    auto id = plan_robot(name);
+    if (!id) return;
+    auto it = live.find(name);
+    bool ready = it != live.end() && it->second.conn && !it->second.paused && !it->second.lost;
+    dispatcher.set_ready(*id, ready);
+  }
+
+  void send_to_robot(const std::string& name, const std::string& text) {
+    auto it = live.find(name);
+    if (it != live.end() && it->second.conn) it->second.conn->send(text);
+  }
+
+  std::string action_id(std::size_t i) const { return std::to_string(plan_id) + "." + std::to_string(i); }
+
+  api::robot::ActionOut action_out(std::size_t i) const {
+    const auto& a = dispatcher.actions()[i];
+    const auto& w = *plan_world;
+    api::robot::ActionOut o;
+    o.id = action_id(i);
+    o.type = std::string(core::to_string(a.type));
+    if (a.from.valid()) o.from = w.place(a.from).name;
+    if (a.place.valid()) o.place = w.place(a.place).name;
+    if (a.object.valid()) o.object = w.object(a.object).name;
+    o.planned_start_ms = a.start;
+    o.duration_ms = a.duration;
+    if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < plan_missions.size()) o.mission = plan_missions[a.mission].id;
+    return o;
+  }
+
+  json action_event(std::size_t i) const {
+    auto j = api::robot::action_json(action_out(i));
+    j["robot"] = plan_world->robot(dispatcher.actions()[i].robot).name;
+    j["plan"] = plan_id;
+    return j;
+  }
+
+  void set_action_state(std::size_t i, ActionState s) { store.update_action_state(plan_id, static_cast<std::int64_t>(i), to_string(s)); }
+
+  /// Releases whatever the dependency graph allows and sends it.
+  void pump() {
+    if (!plan_open) return;
+    for (auto i : dispatcher.release()) {
+      set_action_state(i, ActionState::released);
+      const auto& robot = plan_world->robot(dispatcher.actions()[i].robot).name;
+      send_to_robot(robot, api::robot::action(action_out(i)));
+      publish("action_released", action_event(i));
+      metrics.add("fleetd_actions_total", {{"event", "released"}});
+    }
+  }
+
+  // ---------------------------------------------------------------- the current plan
+  void build_spans() {
+    spans.clear();
+    std::map<std::uint32_t, std::vector<std::size_t>> per_robot;
+    const auto& acts = dispatcher.actions();
+    std::vector<std::size_t> order(acts.size());
+    for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
+    for (auto i : order) per_robot[acts[i].robot.v].push_back(i);
+    for (std::size_t m = 0; m < plan_missions.size(); ++m) {
+      // the robot: the plan's assignment, else the robot of any tagged action
+      std::optional<core::RobotId> robot;
+      for (std::size_t i = 0; i < acts.size(); ++i)
+        if (acts[i].mission == static_cast<std::int32_t>(m)) robot = acts[i].robot;
+      if (!robot) continue;
+      spans.push_back({plan_missions[m].id, *robot, {}});
+    }
+    for (auto& [r, list] : per_robot) {
+      std::size_t from = 0;
+      // missions of this robot in the order their last tagged action appears
+      std::vector<std::pair<std::size_t, MissionSpan*>> ends;
+      for (auto& s : spans) {
+        if (s.robot.v != r) continue;
+        std::size_t last = 0;
+        bool any = false;
+        for (std::size_t k = 0; k < list.size(); ++k)
+          if (acts[list[k]].mission >= 0 && plan_missions[acts[list[k]].mission].id == s.id) last = k, any = true;
+        ends.emplace_back(any ? last : list.size() - 1, &s);
+      }
+      std::sort(ends.begin(), ends.end(), [](auto& a, auto& b) { return a.first < b.first; });
+      for (auto& [end, s] : ends) {
+        for (std::size_t k = from; k <= end && k < list.size(); ++k) s->actions.push_back(list[k]);
+        from = std::max(from, end + 1);
+      }
+    }
+  }
+
+  void track_missions() {
+    for (const auto& s : spans) {
+      auto st = mission_status[s.id];
+      if (is_terminal(st)) continue;
+      bool any_started = false, all_done = !s.actions.empty();
+      for (auto i : s.actions) {
+        auto a = dispatcher.state(i);
+        if (a == ActionState::started || a == ActionState::completed) any_started = true;
+        if (a != ActionState::completed) all_done = false;
+      }
+      if (all_done) {
+        set_mission_status(s.id, "completed");
+      } else if (any_started && st == "planned") {
+        set_mission_status(s.id, "executing");
+      }
+    }
+  }
+
+  /// Called after every change of the plan's state: closes a drained plan and asks for the next round.
+  void settle() {
+    if (!plan_open) return;
+    track_missions();
+    if (!dispatcher.finished()) return;
+    plan_open = false;
+    for (const auto& m : plan_missions) {
+      auto st = mission_status[m.id];
+      if (is_terminal(st)) continue;
+      bool has_work = std::any_of(spans.begin(), spans.end(), [&](auto& s) { return s.id == m.id && !s.actions.empty(); });
+      if (!replan_reason.empty()) {
+        requeue(m.id, "re-planned: " + replan_reason);
+      } else if (!has_work) {
+        set_mission_status(m.id, "completed");  // planned with nothing to do (the robot was there already)
+      } else {
+        set_mission_status(m.id, "failed", "the plan ended without completing it");
+      }
+    }
+    replan_reason.clear();
+    plan_wanted = true;
+    cv.notify_all();
+  }
+
+  void requeue(const std::string& id, const std::string& reason) {
+    set_mission_status(id, "queued", reason);
+    if (auto rec = store.get_mission(id)) queued.push_back(*rec);
+  }
+
+  /// Cancels what has not started; once started actions finish, the unfinished missions are planned again.
+  void replan(const std::string& reason) {
+    if (!plan_open) return;
+    replan_reason = reason;
+    for (auto i : dispatcher.cancel_unstarted()) {
+      const auto& robot = plan_world->robot(dispatcher.actions()[i].robot).name;
+      send_to_robot(robot, api::robot::cancel(action_id(i), "re-planning: " + reason));
+    }
+    for (std::size_t i = 0; i < dispatcher.actions().size(); ++i)
+      if (dispatcher.state(i) == ActionState::cancelled) set_action_state(i, ActionState::cancelled);
+    publish("replan", {{"plan", plan_id}, {"reason", reason}});
+    metrics.add("fleetd_replans_total");
+    settle();
+  }
+
+  void install_plan(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
+                    std::vector<core::Action> actions, std::vector<ActionState> states) {
+    plan_id = id;
+    plan_world = std::move(world);
+    plan_missions = std::move(missions);
+    mission_status.clear();
+    dispatcher.load(std::move(actions), std::move(states), plan_world->robot_count());
+    dispatcher.set_halted(halted);
+    plan_open = true;
+    build_spans();
+    for (const auto& r : spec.robots) update_ready(r.name);
+  }
+
+  // ---------------------------------------------------------------- world changes from execution
+  void apply_completion(std::size_t i) {
+    const auto& a = dispatcher.actions()[i];
+    const auto& w = *plan_world;
+    const auto& robot = w.robot(a.robot).name;
+    auto* r = robot_spec_mut(robot);
+    if (!r) return;
+    if (core::is_move(a.type) && a.place.valid()) {
+      r->place = w.place(a.place).name;
+      store.set_robot_state(robot, r->place, r->status);
+      json d = {{"robot", robot}, {"place", r->place}};
+      publish("robot_position", d, false);
+    }
+    if (a.object.valid() && (a.type == core::ActionType::pick_up || a.type == core::ActionType::drop_off)) {
+      const auto& name = w.object(a.object).name;
+      for (auto& o : spec.objects)
+        if (o.name == name) {
+          if (a.type == core::ActionType::pick_up) {
+            o.place.clear();
+            o.used_by = robot;
+          } else {
+            o.place = w.place(a.place).name;
+            o.used_by.clear();
+          }
+          store.set_object_location(o.name, o.place, o.used_by);
+        }
+    }
+  }
+
+  // ---------------------------------------------------------------- planning loop
+  struct Round {
+    std::shared_ptr<const core::World> world;
+    std::vector<core::MissionSpec> missions;
+  };
+
+  bool can_plan() const { return !plan_open && !halted && !queued.empty(); }
+
+  void planning_loop() {
+    std::unique_lock lk(mu);
+    while (!stopping) {
+      cv.wait(lk, [&] { return stopping || (plan_wanted && can_plan()); });
+      if (stopping) break;
+      // let a burst of submissions share the round
+      cv.wait_for(lk, std::chrono::milliseconds(cfg.batch_window_ms), [&] { return stopping; });
+      if (stopping) break;
+      plan_wanted = false;
+      if (!can_plan()) continue;
+      Round round;
+      try {
+        round = prepare_round();
+      } catch (const std::exception& e) {
+        spdlog::error("planning round not started: {}", e.what());
+        continue;
+      }
+      planning = true;
+      lk.unlock();
+      auto outcome = run_round(round);
+      lk.lock();
+      planning = false;
+      finish_round(round, std::move(outcome));
+      cv.notify_all();
+    }
+  }
+
+  Round prepare_round() {
+    auto planning_spec = spec;
+    for (auto& r : planning_spec.robots) {
+      auto it = live.find(r.name);
+      if (it != live.end() && it->second.lost && r.status != core::RobotStatus::out_of_service) r.status = core::RobotStatus::lost;
+      if (it != live.end() && it->second.paused && r.status != core::RobotStatus::out_of_service) r.status = core::RobotStatus::paused;
+    }
+    Round round;
+    round.world = std::make_shared<const core::World>(std::move(planning_spec));
+    std::stable_sort(queued.begin(), queued.end(), [](const auto& a, const auto& b) { return a.spec.priority > b.spec.priority; });
+    round_missions.clear();
+    cancelled_in_round.clear();
+    for (const auto& m : queued) {
+      round.missions.push_back(m.spec);
+      round_missions.insert(m.spec.id);
+    }
+    queued.clear();
+    for (const auto& m : round.missions) set_mission_status(m.id, "planning");
+    metrics.add("fleetd_planning_rounds_total", {{"outcome", "started"}});
+    return round;
+  }
+
+  struct Outcome {
+    std::optional<core::Plan> plan;
+    std::string error;       // planner threw, or the plan broke a rule
+    double seconds = 0;
+  };
+
+  Outcome run_round(const Round& round) {
+    auto started_at = Clock::now();
+    auto task = std::make_shared<std::packaged_task<Outcome()>>([this, &round] {
+      Outcome out;
+      try {
+        auto planner = core::make_planner(cfg.planner);
+        core::PlanRequest req;
+        req.world = round.world.get();
+        req.missions = round.missions;
+        req.options.seed = cfg.seed;
+        req.options.deadline_ms = cfg.planning_deadline_ms;
+        PoolExecutor exec(pool);
+        auto plan = planner->solve(req, exec);
+        auto check = core::validate(*round.world, round.missions, plan);
+        if (!check.ok()) {
+          const auto& v = *check.violation;
+          out.error = "the plan broke rule '" + v.rule + "' (" + v.message + ")";
+        } else {
+          out.plan = std::move(plan);
+        }
+      } catch (const std::exception& e) {
+        out.error = std::string("planner error: ") + e.what();
+      }
+      return out;
+    });
+    auto fut = task->get_future();
+    if (!pool.submit([task] { (*task)(); })) (*task)();  // the pool is stopping: plan on this thread
+    auto out = fut.get();
+    out.seconds = std::chrono::duration<double>(Clock::now() - started_at).count();
+    return out;
+  }
+
+  void finish_round(const Round& round, Outcome outcome) {
+    metrics.observe("fleetd_planning_seconds", {{"stage", "round"}}, outcome.seconds);
+    if (!cancelled_in_round.empty() || (stopping && outcome.plan)) {
+      // a mission of the round was cancelled meanwhile (or we are stopping): plan the rest again later
+      for (const auto& m : round.missions)
+        if (!cancelled_in_round.count(m.id)) requeue(m.id, stopping ? "fleetd stopped while planning" : "");
+      round_missions.clear();
+      cancelled_in_round.clear();
+      plan_wanted = true;
+      return;
+    }
+    round_missions.clear();
+    if (!outcome.plan) {
+      spdlog::error("planning round failed: {}", outcome.error);
+      metrics.add("fleetd_planning_rounds_total", {{"outcome", "error"}});
+      for (const auto& m : round.missions) set_mission_status(m.id, "failed", outcome.error);
+      return;
+    }
+    auto& plan = *outcome.plan;
+    const auto& t = plan.stats.times;
+    for (auto [stage, ms] : {std::pair{"goals", t.goals_ms}, {"allocation", t.allocation_ms}, {"coarse", t.coarse_ms},
+                             {"grouping", t.grouping_ms}, {"fine", t.fine_ms}, {"merge", t.merge_ms}, {"total", t.total_ms}})
+      metrics.observe("fleetd_planning_seconds", {{"stage", stage}}, ms / 1000.0);
+    auto record = storage::to_record(*round.world, plan, round.missions);
+    record.created_at_ms = now_ms();
+    auto id = store.save_plan(record);
+    metrics.add("fleetd_planning_rounds_total", {{"outcome", std::string(core::to_string(plan.status))}});
+    std::set<std::string> failed;
+    for (const auto& f : plan.failures) {
+      failed.insert(f.mission);
+      set_mission_status(f.mission, "failed", f.reason);
+    }
+    install_plan(id, round.world, round.missions, plan.actions, {});
+    for (const auto& m : round.missions) mission_status[m.id] = failed.count(m.id) ? "failed" : "planning";
+    for (const auto& m : round.missions)
+      if (!failed.count(m.id)) set_mission_status(m.id, "planned");
+    json summary = {{"plan", id}, {"status", core::to_string(plan.status)}, {"actions", plan.actions.size()},
+                    {"makespan_ms", plan.stats.makespan}, {"groups", plan.groups.size()}};
+    publish("plan_created", summary);
+    spdlog::info("plan {} ({}): {} missions, {} actions, makespan {} ms, planned in {:.1f} ms", id,
+                 core::to_string(plan.status), round.missions.size(), plan.actions.size(), plan.stats.makespan,
+                 outcome.seconds * 1000);
+    pump();
+    settle();
+  }
+
+  // ---------------------------------------------------------------- heartbeat monitor
+  void monitor_loop() {
+    std::unique_lock lk(mu);
+    const auto timeout = std::chrono::milliseconds(cfg.heartbeat_timeout_ms);
+    const auto tick = std::max(std::chrono::milliseconds(20), timeout / 5);
+    while (!stopping) {
+      cv.wait_for(lk, tick, [&] { return stopping; });
+      if (stopping) break;
+      auto now = Clock::now();
+      for (auto& [name, r] : live) {
+        if (r.lost || now - r.last_seen < timeout) continue;
+        r.lost = true;
+        update_ready(name);
+        spdlog::warn("robot {} lost: no heartbeat for {} ms", name, cfg.heartbeat_timeout_ms);
+        publish("robot_status", {{"robot", name}, {"status", "lost"}});
+      }
+    }
+  }
+
+  // ---------------------------------------------------------------- robot messages
+  void robot_message(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, std::string_view text) {
+    metrics.add("fleetd_robot_messages_total");
+    api::robot::Inbound msg;
+    try {
+      msg = api::robot::parse(text);
+    } catch (const api::robot::ProtocolError& e) {
+      conn->send(api::robot::error(e.code(), e.what(), e.field()));
+      return;
+    }
+    auto& r = live[name];
+    const bool active = r.conn == conn;
+    if (auto* h = std::get_if<api::robot::Hello>(&msg)) return hello(name, conn, *h);
+    if (!active) {
+      conn->send(api::robot::error("hello_first", "say hello before anything else"));
+      return;
+    }
+    r.last_seen = Clock::now();
+    if (r.lost) {
+      r.lost = false;
+      update_ready(name);
+      publish("robot_status", {{"robot", name}, {"status", robot_status(name)}});
+      pump();
+    }
+    if (auto* hb = std::get_if<api::robot::Heartbeat>(&msg)) {
+      if (hb->x && hb->y) r.position = core::Position{*hb->x, *hb->y};
+      json d = {{"robot", name}};
+      if (!hb->place.empty()) d["reported_place"] = hb->place;
+      if (const auto* rs = robot_spec(name)) d["place"] = rs->place;
+      if (r.position) d["position"] = {{"x", r.position->x}, {"y", r.position->y}};
+      publish("robot_position", d, false);
+      return;
+    }
+    std::string id;
+    std::visit([&](const auto& m) {
+      if constexpr (requires { m.action_id; }) id = m.action_id;
+    }, msg);
+    auto index = resolve_action(name, id, conn);
+    if (!index) return;
+    Dispatcher::Refusal refusal = Dispatcher::Refusal::none;
+    auto robot = *plan_robot(name);
+    if (std::holds_alternative<api::robot::ActionStarted>(msg)) {
+      refusal = dispatcher.started(robot, *index);
+      if (refusal == Dispatcher::Refusal::none) {
+        set_action_state(*index, ActionState::started);
+        publish("action_started", action_event(*index));
+      }
+    } else if (std::holds_alternative<api::robot::ActionCompleted>(msg)) {
+      refusal = dispatcher.completed(robot, *index);
+      if (refusal == Dispatcher::Refusal::none) {
+        set_action_state(*index, ActionState::completed);
+        apply_completion(*index);
+        publish("action_completed", action_event(*index));
+        metrics.add("fleetd_actions_total", {{"event", "completed"}});
+        pump();
+      }
+    } else if (auto* f = std::get_if<api::robot::ActionFailed>(&msg)) {
+      refusal = dispatcher.failed(robot, *index);
+      if (refusal == Dispatcher::Refusal::none) {
+        set_action_state(*index, ActionState::failed);
+        metrics.add("fleetd_actions_total", {{"event", "failed"}});
+        auto ev = action_event(*index);
+        ev["reason"] = api::robot::to_string(f->reason);
+        if (!f->message.empty()) ev["message"] = f->message;
+        publish("action_failed", ev);
+        action_failed(name, *index, *f);
+      }
+    }
+    if (refusal != Dispatcher::Refusal::none) {
+      static const char* codes[] = {"", "unknown_action", "not_your_action", "out_of_order"};
+      conn->send(api::robot::error(codes[static_cast<int>(refusal)],
+                                   "action " + id + " is " + std::string(to_string(dispatcher.state(*index))) +
+                                       "; the report is ignored",
+                                   "action_id"));
+      return;
+    }
+    settle();
+  }
+
+  std::optional<std::size_t> resolve_action(const std::string& name, const std::string& id,
+                                            const std::shared_ptr<api::WsConnection>& conn) {
+    auto dot = id.find('.');
+    std::int64_t p = -1;
+    std::size_t i = 0;
+    bool ok = dot != std::string::npos;
+    try {
+      if (ok) {
+        p = std::stoll(id.substr(0, dot));
+        i = std::stoul(id.substr(dot + 1));
+      }
+    } catch (const std::exception&) {
+      ok = false;
+    }
+    if (!ok || p != plan_id || !plan_world || i >= dispatcher.actions().size()) {
+      conn->send(api::robot::error("unknown_action", "no action '" + id + "' in the current plan", "action_id"));
+      return std::nullopt;
+    }
+    if (plan_world->robot(dispatcher.actions()[i].robot).name != name) {
+      conn->send(api::robot::error("not_your_action", "action '" + id + "' belongs to another robot", "action_id"));
+      return std::nullopt;
+    }
+    return i;
+  }
+
+  void action_failed(const std::string& robot, std::size_t index, const api::robot::ActionFailed& f) {
+    using api::robot::FailureReason;
+    const auto& a = dispatcher.actions()[index];
+    std::string why;
+    if (f.reason == FailureReason::blocked) {
+      if (!f.connection_from.empty()) {
+        for (auto& c : spec.connections)
+          if ((c.from == f.connection_from && c.to == f.connection_to) || (c.from == f.connection_to && c.to == f.connection_from))
+            c.blocked = true;
+        store.set_connection_blocked(f.connection_from, f.connection_to, true);
+        why = "connection " + f.connection_from + "-" + f.connection_to + " blocked";
+      } else {
+        for (auto& p : spec.places)
+          if (p.name == f.place) p.blocked = true;
+        store.set_place_blocked(f.place, true);
+        why = "place " + f.place + " blocked";
+      }
+      publish("world_changed", {{"reason", why}});
+    } else if (f.reason == FailureReason::breakdown) {
+      if (auto* r = robot_spec_mut(robot)) {
+        r->status = core::RobotStatus::out_of_service;
+        store.set_robot_state(robot, r->place, r->status);
+      }
+      publish("robot_status", {{"robot", robot}, {"status", "out_of_service"}});
+      why = "robot " + robot + " broke down";
+    } else {
+      why = "robot " + robot + " failed: " + f.message;
+      // the mission the action served fails for good; the rest is planned again
+      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < plan_missions.size())
+        set_mission_status(plan_missions[a.mission].id, "failed", f.message);
+    }
+    spdlog::warn("action {} failed: {}", action_id(index), why);
+    replan(why);
+  }
+
+  void hello(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const api::robot::Hello& h) {
+    if (h.robot != name) {
+      conn->send(api::robot::error("robot_mismatch", "this connection is for robot '" + name + "', not '" + h.robot + "'", "robot"));
+      return;
+    }
+    if (h.protocol != api::robot::kProtocolVersion) {
+      conn->send(api::robot::error("unsupported_protocol", "this server speaks protocol " +
+                                                               std::to_string(api::robot::kProtocolVersion), "protocol"));
+      return;
+    }
+    auto& r = live[name];
+    if (r.conn && r.conn != conn) r.conn->close(1008, "replaced by a new connection");
+    r.conn = conn;
+    r.last_seen = Clock::now();
+    bool was_lost = r.lost;
+    r.lost = false;
+    const auto* rs = robot_spec(name);
+    if (rs && !h.place.empty() && h.place != rs->place)
+      spdlog::warn("robot {} says it is in {}, fleetd has it in {}", name, h.place, rs->place);
+    std::vector<api::robot::ActionOut> in_flight;
+    if (auto id = plan_robot(name); id && plan_open)
+      for (auto i : dispatcher.in_flight(*id)) in_flight.push_back(action_out(i));
+    conn->send(api::robot::welcome(name, rs ? rs->place : "", robot_status(name), cfg.heartbeat_timeout_ms, in_flight,
+                                   r.paused || halted));
+    publish("robot_connection", {{"robot", name}, {"connected", true}, {"remote", conn->remote()}});
+    if (was_lost) publish("robot_status", {{"robot", name}, {"status", robot_status(name)}});
+    update_ready(name);
+    pump();
+  }
+
+  void robot_closed(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) {
+    auto it = live.find(name);
+    if (it == live.end() || it->second.conn != conn) return;
+    it->second.conn.reset();
+    update_ready(name);
+    publish("robot_connection", {{"robot", name}, {"connected", false}});
+  }
+
+  // ---------------------------------------------------------------- snapshots
+  json robot_json(const core::RobotSpec& r) const {
+    json j = {{"name", r.name}, {"place", r.place}, {"status", robot_status(r.name)}};
+    auto it = live.find(r.name);
+    bool connected = it != live.end() && it->second.conn;
+    j["connected"] = connected;
+    j["paused"] = it != live.end() && it->second.paused;
+    if (it != live.end() && it->second.position) j["position"] = {{"x", it->second.position->x}, {"y", it->second.position->y}};
+    j["current_action"] = nullptr;
+    if (auto id = plan_robot(r.name); id && plan_open)
+      if (auto cur = dispatcher.current(*id)) {
+        auto a = api::robot::action_json(action_out(*cur));
+        a["state"] = to_string(dispatcher.state(*cur));
+        j["current_action"] = a;
+      }
+    return j;
+  }
+
+  json snapshot() const {
+    json robots = json::array();
+    for (const auto& r : spec.robots) robots.push_back(robot_json(r));
+    json missions = json::array();
+    for (const auto& m : store.missions_with_status({"queued", "planning", "planned", "executing"}))
+      missions.push_back({{"id", m.spec.id}, {"type", core::to_string(m.spec.type)}, {"status", m.status}});
+    json plan = nullptr;
+    if (plan_id) plan = {{"id", plan_id}, {"open", plan_open}, {"actions", dispatcher.actions().size()}};
+    return {{"type", "snapshot"}, {"robots", robots}, {"missions", missions}, {"plan", plan}, {"paused", halted},
+            {"world", spec.name}};
+  }
+
+  void ensure_not_executing(const char* what) const {
+    if (plan_open || planning)
+      throw ApiError(409, "plan_executing",
+                     std::string("cannot ") + what + " while a plan is being planned or executed (pause and cancel first)");
+  }
+
+  void save_world(core::WorldSpec next) {
+    try {
+      (void)fleetd::json::checked_world(next);
+    } catch (const fleetd::json::JsonError& e) {
+      throw_json_error(e, 409);
+    }
+    store.save_world(next);
+    spec = std::move(next);
+    for (const auto& r : spec.robots) live.try_emplace(r.name);
+    for (auto it = live.begin(); it != live.end();)
+      it = robot_spec(it->first) ? std::next(it) : live.erase(it);
+    publish("world_changed", {{"name", spec.name}});
+    plan_wanted = true;
+    cv.notify_all();
+  }
+};
+
+// ============================================================================ Fleet
+Fleet::Fleet(const Config& config, storage::Store& store, WorkerPool& pool, api::Metrics& metrics)
+    : impl_(std::make_unique<Impl>(config, store, pool, metrics)) {
+  auto* im = impl_.get();
+  metrics.describe("fleetd_planning_seconds", api::Metrics::Kind::histogram, "Planning time by stage",
+                   {0.001, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30});
+  metrics.describe("fleetd_actions_total", api::Metrics::Kind::counter, "Actions released, completed, failed");
+  metrics.describe("fleetd_missions_total", api::Metrics::Kind::counter, "Mission status changes");
+  metrics.describe("fleetd_planning_rounds_total", api::Metrics::Kind::counter, "Planning rounds by outcome");
+  metrics.describe("fleetd_robot_messages_total", api::Metrics::Kind::counter, "Messages received from robots");
+  metrics.describe("fleetd_replans_total", api::Metrics::Kind::counter, "Whole-fleet re-plans");
+  metrics.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round", [im] {
+    std::lock_guard lk(im->mu);
+    return static_cast<double>(im->queued.size());
+  });
+  metrics.gauge_fn("fleetd_robots_connected", "Robots with an open session", [im] {
+    std::lock_guard lk(im->mu);
+    return static_cast<double>(std::count_if(im->live.begin(), im->live.end(), [](auto& r) { return r.second.conn != nullptr; }));
+  });
+  metrics.gauge_fn("fleetd_operators_connected", "Operator event streams", [im] {
+    std::lock_guard lk(im->mu);
+    return static_cast<double>(im->operators.size());
+  });
+}
+
+Fleet::~Fleet() { stop(); }
+
+void Fleet::start() {
+  auto& im = *impl_;
+  std::unique_lock lk(im.mu);
+  if (im.started) return;
+  auto stored = im.store.load_world();
+  if (!stored) {
+    if (im.cfg.world_file.empty()) {
+      spdlog::warn("the database has no world and no world_file is configured: starting with an empty world");
+      stored = core::WorldSpec{};
+    } else {
+      auto world = fleetd::json::load_world_file(im.cfg.world_file);
+      stored = world.spec();
+      im.store.save_world(*stored);
+      spdlog::info("imported world '{}' from {} ({} places, {} robots)", stored->name, im.cfg.world_file,
+                   stored->places.size(), stored->robots.size());
+    }
+  }
+  im.spec = *stored;
+  for (const auto& r : im.spec.robots) {
+    auto& l = im.live[r.name];
+    l.paused = r.status == core::RobotStatus::paused;
+    l.last_seen = Clock::now();
+  }
+
+  // resume the current plan if it has unfinished actions
+  if (auto rec = im.store.current_plan()) {
+    std::vector<core::MissionSpec> missions;
+    bool open = false;
+    for (const auto& a : rec->actions)
+      if (auto s = action_state_from_string(a.state); s && !is_final(*s)) open = true;
+    for (const auto& id : rec->missions)
+      if (auto m = im.store.get_mission(id)) missions.push_back(m->spec);
+    if (open && missions.size() == rec->missions.size()) {
+      try {
+        // the plan's own start state: robots where the plan had them is not known any more, so the World
+        // is today's; the dispatcher needs only the ids
+        auto world = std::make_shared<const core::World>(im.spec);
+        auto plan = storage::to_plan(*world, *rec, missions);
+        std::vector<ActionState> states;
+        for (const auto& a : rec->actions) states.push_back(action_state_from_string(a.state).value_or(ActionState::pending));
+        im.install_plan(rec->id, world, missions, plan.actions, states);
+        for (const auto& m : missions)
+          if (auto r = im.store.get_mission(m.id)) im.mission_status[m.id] = r->status;
+        spdlog::info("resumed plan {} ({} actions)", rec->id, plan.actions.size());
+        im.settle();
+      } catch (const std::exception& e) {
+        spdlog::error("cannot resume plan {}: {}; its missions are planned again", rec->id, e.what());
+        for (const auto& m : missions)
+          if (auto r = im.store.get_mission(m.id); r && !is_terminal(r->status)) im.requeue(m.id, "fleetd restarted");
+      }
+    }
+  }
+  // missions that were queued or being planned when fleetd stopped, and planned ones of a plan that is gone
+  for (auto& m : im.store.missions_with_status({"queued", "planning", "planned", "executing"})) {
+    if (im.mission_status.count(m.spec.id) && im.plan_open) continue;
+    if (std::any_of(im.queued.begin(), im.queued.end(), [&](auto& q) { return q.spec.id == m.spec.id; })) continue;
+    if (m.status != "queued") {
+      im.store.update_mission_status(m.spec.id, "queued", "fleetd restarted");
+      m.status = "queued";
+    }
+    im.queued.push_back(m);
+  }
+  im.plan_wanted = !im.queued.empty();
+  im.started = true;
+  im.stopping = false;
+  lk.unlock();
+  im.planner_thread = std::thread([&im] { im.planning_loop(); });
+  im.monitor_thread = std::thread([&im] { im.monitor_loop(); });
+}
+
+void Fleet::stop() {
+  auto& im = *impl_;
+  {
+    std::lock_guard lk(im.mu);
+    if (!im.started) return;
+    im.stopping = true;
+  }
+  im.cv.notify_all();
+  if (im.planner_thread.joinable()) im.planner_thread.join();
+  if (im.monitor_thread.joinable()) im.monitor_thread.join();
+  std::lock_guard lk(im.mu);
+  for (auto& [name, r] : im.live)
+    if (r.conn) {
+      r.conn->close(1001, "fleetd is shutting down");
+      r.conn.reset();
+    }
+  for (auto& [id, op] : im.operators) op.conn->close(1001, "fleetd is shutting down");
+  im.operators.clear();
+  im.started = false;
+}
+
+// ---- world
+json Fleet::world_json() const {
+  std::lock_guard lk(impl_->mu);
+  return fleetd::json::world_to_json_value(impl_->spec);
+}
+
+void Fleet::replace_world(core::WorldSpec spec) {
+  std::lock_guard lk(impl_->mu);
+  impl_->ensure_not_executing("replace the world");
+  try {
+    (void)fleetd::json::checked_world(spec);
+  } catch (const fleetd::json::JsonError& e) {
+    throw_json_error(e, 400);
+  }
+  impl_->save_world(std::move(spec));
+}
+
+namespace {
+
+/// The element kinds of the world, with their JSON array and how to find one by name.
+struct Kind {
+  std::string array;
+};
+
+Kind kind_of(const std::string& kind) {
+  if (kind == "places" || kind == "robots" || kind == "objects" || kind == "connections") return {kind};
+  throw ApiError(404, "not_found", "no element kind '" + kind + "'");
+}
+
+std::pair<std::string, std::string> split_connection(const std::string& name) {
+  auto slash = name.find('/');
+  if (slash == std::string::npos) throw ApiError(404, "not_found", "a connection is named from/to");
+  return {name.substr(0, slash), name.substr(slash + 1)};
+}
+
+/// Index of the element `name` in spec's `array`, or nullopt.
+std::optional<std::size_t> find_element(const core::WorldSpec& s, const std::string& array, const std::string& name) {
+  auto by_name = [&](const auto& v) -> std::optional<std::size_t> {
+    for (std::size_t i = 0; i < v.size(); ++i)
+      if (v[i].name == name) return i;
+    return std::nullopt;
+  };
+  if (array == "places") return by_name(s.places);
+  if (array == "robots") return by_name(s.robots);
+  if (array == "objects") return by_name(s.objects);
+  auto [from, to] = split_connection(name);
+  for (std::size_t i = 0; i < s.connections.size(); ++i) {
+    const auto& c = s.connections[i];
+    if ((c.from == from && c.to == to) || (c.from == to && c.to == from)) return i;
+  }
+  return std::nullopt;
+}
+
+json element_value(const core::WorldSpec& s, const std::string& array, std::size_t i) {
+  core::WorldSpec one;
+  if (array == "places") one.places.push_back(s.places[i]);
+  if (array == "robots") one.robots.push_back(s.robots[i]);
+  if (array == "objects") one.objects.push_back(s.objects[i]);
+  if (array == "connections") one.connections.push_back(s.connections[i]);
+  return fleetd::json::world_to_json_value(one)[array][0];
+}
+
+/// Parses one element body with the world format's own reader (strict fields, JSON paths).
+core::WorldSpec parse_element(const std::string& array, const json& body) {
+  if (!body.is_object()) throw ApiError(400, "wrong_type", "the body must be a JSON object");
+  json doc = {{"places", json::array()}};
+  doc[array] = json::array({body});
+  try {
+    return fleetd::json::world_spec_from_json(doc);
+  } catch (const fleetd::json::JsonError& e) {
+    throw_json_error(e, 400, array);
+  }
+}
+
+std::string element_name(const core::WorldSpec& one, const std::string& array) {
+  if (array == "places") return one.places[0].name;
+  if (array == "robots") return one.robots[0].name;
+  if (array == "objects") return one.objects[0].name;
+  return one.connections[0].from + "/" + one.connections[0].to;
+}
+
+}  // namespace
+
+json Fleet::element_json(const std::string& kind, const std::string& name) const {
+  auto k = kind_of(kind);
+  std::lock_guard lk(impl_->mu);
+  auto i = find_element(impl_->spec, k.array, name);
+  if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
+  return element_value(impl_->spec, k.array, *i);
+}
+
+json Fleet::elements_json(const std::string& kind) const {
+  auto k = kind_of(kind);
+  std::lock_guard lk(impl_->mu);
+  auto all = fleetd::json::world_to_json_value(impl_->spec);
+  return {{k.array, all.contains(k.array) ? all[k.array] : json::array()}};
+}
+
+json Fleet::add_element(const std::string& kind, const json& body) {
+  auto k = kind_of(kind);
+  auto one = parse_element(k.array, body);
+  std::lock_guard lk(impl_->mu);
+  impl_->ensure_not_executing("change the world");
+  auto name = element_name(one, k.array);
+  if (find_element(impl_->spec, k.array, name))
+    throw ApiError(409, "duplicate_id", "the " + kind + " element '" + name + "' exists already", "name");
+  auto next = impl_->spec;
+  if (k.array == "places") next.places.push_back(one.places[0]);
+  if (k.array == "robots") next.robots.push_back(one.robots[0]);
+  if (k.array == "objects") next.objects.push_back(one.objects[0]);
+  if (k.array == "connections") next.connections.push_back(one.connections[0]);
+  impl_->save_world(std::move(next));
+  return element_value(impl_->spec, k.array, *find_element(impl_->spec, k.array, name));
+}
+
+json Fleet::patch_element(const std::string& kind, const std::string& name, const json& patch) {
+  auto k = kind_of(kind);
+  if (!patch.is_object()) throw ApiError(400, "wrong_type", "a patch is a JSON object (RFC 7386 merge patch)");
+  std::lock_guard lk(impl_->mu);
+  impl_->ensure_not_executing("change the world");
+  auto i = find_element(impl_->spec, k.array, name);
+  if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
+  auto merged = element_value(impl_->spec, k.array, *i);
+  merged.merge_patch(patch);
+  auto one = parse_element(k.array, merged);
+  if (element_name(one, k.array) != element_name(parse_element(k.array, element_value(impl_->spec, k.array, *i)), k.array))
+    throw ApiError(400, "bad_value", "an element's name cannot be changed; remove it and add a new one", "name");
+  auto next = impl_->spec;
+  if (k.array == "places") next.places[*i] = one.places[0];
+  if (k.array == "robots") next.robots[*i] = one.robots[0];
+  if (k.array == "objects") next.objects[*i] = one.objects[0];
+  if (k.array == "connections") next.connections[*i] = one.connections[0];
+  impl_->save_world(std::move(next));
+  return element_value(impl_->spec, k.array, *i);
+}
+
+void Fleet::remove_element(const std::string& kind, const std::string& name) {
+  auto k = kind_of(kind);
+  std::lock_guard lk(impl_->mu);
+  impl_->ensure_not_executing("change the world");
+  auto i = find_element(impl_->spec, k.array, name);
+  if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
+  auto next = impl_->spec;
+  auto at = [&](auto& v) { v.erase(v.begin() + static_cast<std::ptrdiff_t>(*i)); };
+  if (k.array == "places") at(next.places);
+  if (k.array == "robots") at(next.robots);
+  if (k.array == "objects") at(next.objects);
+  if (k.array == "connections") at(next.connections);
+  impl_->save_world(std::move(next));  // 409 when something still refers to it
+}
+
+json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked) {
+  auto k = kind_of(kind);
+  if (k.array != "places" && k.array != "connections")
+    throw ApiError(404, "not_found", "only places and connections can be blocked");
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  auto i = find_element(im.spec, k.array, name);
+  if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
+  if (k.array == "places") {
+    im.spec.places[*i].blocked = blocked;
+    im.store.set_place_blocked(im.spec.places[*i].name, blocked);
+  } else {
+    auto& c = im.spec.connections[*i];
+    c.blocked = blocked;
+    im.store.set_connection_blocked(c.from, c.to, blocked);
+  }
+  std::string what = (k.array == "places" ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
+  im.publish("world_changed", {{"reason", what + " by an operator"}});
+  // the plan in execution may use it: plan again from where the robots are
+  if (blocked) im.replan(what);
+  im.plan_wanted = true;
+  im.cv.notify_all();
+  return element_value(im.spec, k.array, *i);
+}
+
+// ---- missions
+std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
+  // ids are the server's when the client gives none (the format's default m1, m2... would collide)
+  json doc = body;
+  auto give_ids = [](json& arr) {
+    if (!arr.is_array()) return;
+    for (auto& m : arr)
+      if (m.is_object() && !m.contains("id")) m["id"] = random_id();
+  };
+  if (doc.is_object() && doc.contains("missions")) {
+    give_ids(doc["missions"]);
+  } else if (doc.is_array()) {
+    give_ids(doc);
+  } else if (doc.is_object() && !doc.contains("id")) {
+    doc["id"] = random_id();
+  }
+  std::vector<core::MissionSpec> specs;
+  try {
+    specs = fleetd::json::missions_from_json(doc);
+  } catch (const fleetd::json::JsonError& e) {
+    throw ApiError(400, e.code, e.what(), e.field);
+  }
+  if (specs.empty()) throw ApiError(400, "bad_value", "no mission in the request", "missions");
+  const bool batch = !(doc.is_object() && !doc.contains("missions"));
+  auto path = [&](std::size_t i, const std::string& f) {
+    return batch ? "missions[" + std::to_string(i) + "]." + f : f;
+  };
+
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  // names that do not exist in the world are the client's mistake: refuse them now, field by field
+  {
+    core::World world(im.spec);
+    auto d = core::decompose(world, specs);
+    for (const auto& f : d.failures) {
+      if (f.reason.empty() || f.reason.front() != '\'') continue;  // availability, not input: planning decides
+      auto end = f.reason.find('\'', 1);
+      auto field = f.reason.substr(1, end - 1);
+      std::size_t i = 0;
+      while (i < specs.size() && specs[i].id != f.mission) ++i;
+      throw ApiError(400, "bad_reference", "mission '" + f.mission + "': " + f.reason, path(i, field));
+    }
+  }
+  for (std::size_t i = 0; i < specs.size(); ++i)
+    if (im.store.get_mission(specs[i].id))
+      throw ApiError(409, "duplicate_id", "a mission with id '" + specs[i].id + "' exists already", path(i, "id"));
+  std::vector<storage::MissionRecord> records;
+  auto now = now_ms();
+  for (auto& s : specs) {
+    storage::MissionRecord r;
+    r.spec = std::move(s);
+    r.created_at_ms = r.updated_at_ms = now;
+    records.push_back(std::move(r));
+  }
+  im.store.insert_missions(records);  // durable when this returns
+  for (const auto& r : records) {
+    im.queued.push_back(r);
+    im.publish("mission_status", {{"mission", r.spec.id}, {"status", "queued"}});
+  }
+  im.metrics.add("fleetd_missions_total", {{"status", "queued"}}, static_cast<double>(records.size()));
+  im.plan_wanted = true;
+  im.cv.notify_all();
+  return records;
+}
+
+json Fleet::mission_json(const storage::MissionRecord& m) const {
+  auto j = fleetd::json::mission_to_json_value(m.spec);
+  j["status"] = m.status;
+  if (!m.reason.empty()) j["reason"] = m.reason;
+  j["created_at_ms"] = m.created_at_ms;
+  j["updated_at_ms"] = m.updated_at_ms;
+  return j;
+}
+
+storage::MissionRecord Fleet::mission(const std::string& id) const {
+  auto m = impl_->store.get_mission(id);
+  if (!m) throw ApiError(404, "not_found", "no mission '" + id + "'");
+  return *m;
+}
+
+storage::MissionPage Fleet::missions(const storage::MissionFilter& f, std::int64_t limit, std::int64_t offset) const {
+  return impl_->store.list_missions(f, limit, offset);
+}
+
+storage::MissionRecord Fleet::cancel(const std::string& id) {
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  auto m = im.store.get_mission(id);
+  if (!m) throw ApiError(404, "not_found", "no mission '" + id + "'");
+  if (is_terminal(m->status)) throw ApiError(409, "mission_finished", "mission '" + id + "' is already " + m->status);
+  auto q = std::find_if(im.queued.begin(), im.queued.end(), [&](auto& r) { return r.spec.id == id; });
+  if (q != im.queued.end()) im.queued.erase(q);
+  if (im.round_missions.count(id)) im.cancelled_in_round.insert(id);
+  im.set_mission_status(id, "cancelled", "cancelled by an operator");
+  if (im.plan_open && im.mission_status.count(id)) im.replan("mission " + id + " cancelled");
+  return *im.store.get_mission(id);
+}
+
+// ---- plans
+storage::PlanRecord Fleet::plan(std::optional<std::int64_t> id) const {
+  auto p = id ? impl_->store.get_plan(*id) : impl_->store.current_plan();
+  if (!p) throw ApiError(404, "not_found", id ? "no plan " + std::to_string(*id) : std::string("no plan yet"));
+  return *p;
+}
+
+storage::PlanPage Fleet::plans(std::int64_t limit, std::int64_t offset) const {
+  return impl_->store.list_plans(limit, offset);
+}
+
+std::string Fleet::plan_text(const storage::PlanRecord& record) const {
+  std::vector<core::MissionSpec> missions;
+  for (const auto& id : record.missions)
+    if (auto m = impl_->store.get_mission(id)) missions.push_back(m->spec);
+  std::lock_guard lk(impl_->mu);
+  try {
+    core::World world(impl_->spec);
+    auto plan = storage::to_plan(world, record, missions);
+    return core::plan_to_text(world, plan.actions);
+  } catch (const std::exception& e) {
+    throw ApiError(409, "world_changed", std::string("the plan no longer matches the world: ") + e.what());
+  }
+}
+
+// ---- robots
+json Fleet::robots_json() const {
+  std::lock_guard lk(impl_->mu);
+  json out = json::array();
+  for (const auto& r : impl_->spec.robots) out.push_back(impl_->robot_json(r));
+  return {{"robots", out}, {"paused", impl_->halted}};
+}
+
+json Fleet::robot_json(const std::string& name) const {
+  std::lock_guard lk(impl_->mu);
+  const auto* r = impl_->robot_spec(name);
+  if (!r) throw ApiError(404, "not_found", "no robot '" + name + "'");
+  return impl_->robot_json(*r);
+}
+
+json Fleet::pause_robot(const std::string& name, bool paused) {
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  if (!im.robot_spec(name)) throw ApiError(404, "not_found", "no robot '" + name + "'");
+  auto& r = im.live[name];
+  if (r.paused != paused) {
+    r.paused = paused;
+    im.update_ready(name);
+    im.send_to_robot(name, paused ? api::robot::stop("paused by an operator") : api::robot::resume());
+    im.publish("robot_status", {{"robot", name}, {"status", im.robot_status(name)}});
+    if (!paused) im.pump();
+  }
+  return im.robot_json(*im.robot_spec(name));
+}
+
+json Fleet::pause_fleet(bool paused) {
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  if (im.halted != paused) {
+    im.halted = paused;
+    im.dispatcher.set_halted(paused);
+    for (const auto& r : im.spec.robots)
+      im.send_to_robot(r.name, paused ? api::robot::stop("emergency stop") : api::robot::resume());
+    im.publish("fleet_status", {{"paused", paused}});
+    spdlog::warn("fleet {}", paused ? "paused (emergency stop)" : "resumed");
+    if (!paused) {
+      im.pump();
+      im.plan_wanted = true;
+      im.cv.notify_all();
+    }
+  }
+  return {{"paused", im.halted}};
+}
+
+// ---- sessions
+std::optional<api::Response> Fleet::check_robot(const std::string& name) const {
+  std::lock_guard lk(impl_->mu);
+  if (!impl_->robot_spec(name)) return api::error_response(404, "not_found", "no robot '" + name + "'");
+  return std::nullopt;
+}
+
+api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::WsConnection> conn) {
+  auto* im = impl_.get();
+  api::WsHandlers h;
+  h.on_message = [im, name, conn](std::string_view text) {
+    std::lock_guard lk(im->mu);
+    if (im->stopping) return;
+    im->robot_message(name, conn, text);
+  };
+  h.on_close = [im, name, conn] {
+    std::lock_guard lk(im->mu);
+    im->robot_closed(name, conn);
+  };
+  return h;
+}
+
+api::WsHandlers Fleet::open_operator(std::set<std::string> kinds, std::shared_ptr<api::WsConnection> conn) {
+  auto* im = impl_.get();
+  {
+    std::lock_guard lk(im->mu);
+    auto snap = im->snapshot();
+    snap["kinds"] = kinds.empty() ? json(event_kinds()) : json(kinds);
+    conn->send(snap.dump(-1, ' ', false, json::error_handler_t::replace));
+    if (!im->stopping) im->operators[conn->id()] = Operator{conn, std::move(kinds)};
+  }
+  api::WsHandlers h;
+  h.on_message = [conn](std::string_view) {
+    conn->send(R"({"type":"error","code":"read_only","message":"the event stream takes no messages"})");
+  };
+  h.on_close = [im, id = conn->id()] {
+    std::lock_guard lk(im->mu);
+    im->operators.erase(id);
+  };
+  return h;
+}
+
+json Fleet::health() const {
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  return {{"status", "ok"}, {"world", im.spec.name}, {"queued", im.queued.size()}, {"planning", im.planning},
+          {"plan", im.plan_id ? json(im.plan_id) : json(nullptr)}, {"plan_open", im.plan_open}, {"paused", im.halted}};
+}
+
+bool Fleet::quiescent() const {
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  return !im.planning && !(im.plan_wanted && im.can_plan()) && !im.plan_open;
+}
+
+}  // namespace fleetd::server

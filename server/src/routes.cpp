@@ -1,0 +1,263 @@
+// The fleetd route table: every REST route with its documentation (the OpenAPI document is generated from
+// this table), and the two WebSocket routes.
+#include <fleetd/api/metrics.hpp>
+#include <fleetd/api/openapi.hpp>
+#include <fleetd/api/router.hpp>
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/world_json.hpp>
+#include <fleetd/server/daemon.hpp>
+#include <fleetd/server/fleet.hpp>
+#include <fleetd/storage/records.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <charconv>
+
+namespace fleetd::server {
+
+using api::ApiError;
+using api::Method;
+using api::Request;
+using api::Response;
+using api::RouteInfo;
+using nlohmann::json;
+
+namespace {
+
+std::int64_t int_param(const Request& req, const std::string& name, std::int64_t def, std::int64_t lo, std::int64_t hi) {
+  auto v = req.query_value(name);
+  if (!v) return def;
+  std::int64_t out = 0;
+  auto [p, ec] = std::from_chars(v->data(), v->data() + v->size(), out);
+  if (ec != std::errc{} || p != v->data() + v->size() || out < lo || out > hi)
+    throw ApiError(400, "bad_value", "'" + name + "' must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi), name);
+  return out;
+}
+
+json action_record_json(const storage::ActionRecord& a) {
+  json j = {{"seq", a.seq}, {"robot", a.robot}, {"type", core::to_string(a.type)}, {"start_ms", a.start_ms},
+            {"duration_ms", a.duration_ms}, {"state", a.state}};
+  if (!a.from_place.empty()) j["from"] = a.from_place;
+  if (!a.place.empty()) j["place"] = a.place;
+  if (!a.object.empty()) j["object"] = a.object;
+  if (!a.mission.empty()) j["mission"] = a.mission;
+  return j;
+}
+
+json stats_json(const core::PlanStats& s) {
+  const auto& t = s.times;
+  return {{"places_coarse", s.places_coarse}, {"places_fine", s.places_fine}, {"makespan_ms", s.makespan},
+          {"total_duration_ms", s.total_duration}, {"lower_bound_ms", s.lower_bound},
+          {"fine_expansions", s.fine_expansions}, {"merge_rounds", s.merge_rounds},
+          {"times_ms", {{"goals", t.goals_ms}, {"allocation", t.allocation_ms}, {"coarse", t.coarse_ms},
+                        {"grouping", t.grouping_ms}, {"fine", t.fine_ms}, {"merge", t.merge_ms}, {"total", t.total_ms}}}};
+}
+
+json plan_json(const storage::PlanRecord& p) {
+  json robots = json::object();
+  for (const auto& a : p.actions) robots[a.robot].push_back(action_record_json(a));
+  json coarse = json::array();
+  for (const auto& a : p.coarse) coarse.push_back(action_record_json(a));
+  json missions = json::array();
+  for (std::size_t i = 0; i < p.missions.size(); ++i)
+    missions.push_back({{"id", p.missions[i]}, {"robot", i < p.assignment.size() && !p.assignment[i].empty() ? json(p.assignment[i]) : json(nullptr)}});
+  json failures = json::array();
+  for (const auto& f : p.failures) failures.push_back({{"mission", f.mission}, {"reason", f.reason}});
+  json j = {{"id", p.id}, {"created_at_ms", p.created_at_ms}, {"status", core::to_string(p.status)},
+            {"groups", p.groups}, {"missions", missions}, {"failures", failures}, {"robots", robots},
+            {"coarse", coarse}, {"stats", stats_json(p.stats)}, {"action_count", p.actions.size()}};
+  j["superseded_by"] = p.superseded_by ? json(*p.superseded_by) : json(nullptr);
+  return j;
+}
+
+json plan_summary_json(const storage::PlanSummary& p) {
+  json j = {{"id", p.id}, {"created_at_ms", p.created_at_ms}, {"status", core::to_string(p.status)},
+            {"action_count", p.action_count}, {"stats", stats_json(p.stats)}};
+  j["superseded_by"] = p.superseded_by ? json(*p.superseded_by) : json(nullptr);
+  return j;
+}
+
+Response plan_response(Fleet& fleet, const Request& req, const storage::PlanRecord& p) {
+  auto format = req.query_value("format").value_or("json");
+  if (format == "pddl") return api::text_response(200, fleet.plan_text(p));
+  if (format != "json") throw ApiError(400, "bad_value", "'format' is json or pddl", "format");
+  return api::json_response(200, plan_json(p));
+}
+
+std::int64_t plan_id(const Request& req) {
+  const auto& s = req.param("id");
+  std::int64_t id = 0;
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), id);
+  if (ec != std::errc{} || p != s.data() + s.size()) throw ApiError(404, "not_found", "no plan '" + s + "'");
+  return id;
+}
+
+RouteInfo info(Method m, std::string pattern, std::string summary, std::string tag, std::vector<int> statuses = {200},
+               bool body = false, std::vector<api::QueryParam> query = {}) {
+  RouteInfo r;
+  r.method = m;
+  r.pattern = std::move(pattern);
+  r.summary = std::move(summary);
+  r.tag = std::move(tag);
+  r.statuses = std::move(statuses);
+  r.json_body = body;
+  r.query = std::move(query);
+  return r;
+}
+
+}  // namespace
+
+void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics, const Config& config) {
+  auto ok = [](const json& j) { return api::json_response(200, j); };
+  const std::string v1 = "/api/v1";
+
+  // ---- operations
+  router.add(info(Method::get, "/healthz", "Liveness and a short status", "operations"),
+             [&fleet, ok](const Request&) { return ok(fleet.health()); });
+  {
+    auto r = info(Method::get, "/metrics", "Prometheus metrics (text exposition format)", "operations");
+    r.produces = "text/plain";
+    router.add(r, [&metrics](const Request&) {
+      return api::text_response(200, metrics.render(), "text/plain; version=0.0.4; charset=utf-8");
+    });
+  }
+  router.add(info(Method::get, "/openapi.json", "This API as an OpenAPI 3 document", "operations"),
+             [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.0.0")); });
+
+  // ---- world
+  router.add(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"),
+             [&fleet, ok](const Request&) { return ok(fleet.world_json()); });
+  router.add(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true),
+             [&fleet, ok](const Request& req) {
+               core::WorldSpec spec;
+               try {
+                 spec = fleetd::json::world_from_json(req.body);
+               } catch (const fleetd::json::JsonError& e) {
+                 throw ApiError(400, e.code, e.what(), e.field);
+               }
+               fleet.replace_world(std::move(spec));
+               return ok(fleet.world_json());
+             });
+  for (std::string kind : {"places", "connections", "robots", "objects"}) {
+    const std::string base = v1 + "/world/" + kind;
+    const std::string item = kind == "connections" ? base + "/{from}/{to}" : base + "/{name}";
+    auto name_of = [kind](const Request& req) {
+      return kind == "connections" ? req.param("from") + "/" + req.param("to") : req.param("name");
+    };
+    router.add(info(Method::get, base, "List the world's " + kind, "world"),
+               [&fleet, ok, kind](const Request&) { return ok(fleet.elements_json(kind)); });
+    router.add(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true),
+               [&fleet, kind](const Request& req) { return api::json_response(201, fleet.add_element(kind, api::parse_json_body(req))); });
+    router.add(info(Method::get, item, "One of the world's " + kind, "world"),
+               [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.element_json(kind, name_of(req))); });
+    router.add(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world", {200, 409}, true),
+               [&fleet, ok, kind, name_of](const Request& req) {
+                 return ok(fleet.patch_element(kind, name_of(req), api::parse_json_body(req)));
+               });
+    router.add(info(Method::del, item, "Remove one of the world's " + kind, "world", {204, 409}),
+               [&fleet, kind, name_of](const Request& req) {
+                 fleet.remove_element(kind, name_of(req));
+                 return api::text_response(204, "", "application/json");
+               });
+    if (kind == "places" || kind == "connections") {
+      router.add(info(Method::post, item + "/block", "Block it (closed for planning; re-plans the fleet)", "world"),
+                 [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), true)); });
+      router.add(info(Method::post, item + "/unblock", "Unblock it", "world"),
+                 [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
+    }
+  }
+
+  // ---- missions
+  router.add(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
+                  {201, 409}, true),
+             [&fleet](const Request& req) {
+               auto records = fleet.submit(api::parse_json_body(req));
+               json out = json::array();
+               for (const auto& r : records) out.push_back(fleet.mission_json(r));
+               return api::json_response(201, {{"missions", out}});
+             });
+  router.add(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
+                  {{"status", "queued|planning|planned|executing|completed|failed|cancelled"},
+                   {"robot", "the robot the mission names"},
+                   {"type", "delivery|guidance|surveillance|patrol|charging|goto"},
+                   {"limit", "page size, 1..1000 (100)", "integer"},
+                   {"offset", "missions to skip (0)", "integer"}}),
+             [&fleet, ok](const Request& req) {
+               storage::MissionFilter f;
+               if (auto s = req.query_value("status")) {
+                 if (!storage::is_mission_status(*s)) throw ApiError(400, "bad_value", "unknown status '" + *s + "'", "status");
+                 f.status = *s;
+               }
+               if (auto r = req.query_value("robot")) f.robot = *r;
+               if (auto t = req.query_value("type")) {
+                 f.type = core::mission_type_from_string(*t);
+                 if (!f.type) throw ApiError(400, "bad_value", "unknown mission type '" + *t + "'", "type");
+               }
+               auto limit = int_param(req, "limit", 100, 1, 1000);
+               auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
+               auto page = fleet.missions(f, limit, offset);
+               json out = json::array();
+               for (const auto& m : page.missions) out.push_back(fleet.mission_json(m));
+               return ok({{"missions", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
+             });
+  router.add(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"),
+             [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.mission(req.param("id")))); });
+  router.add(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
+                  "missions", {200, 409}),
+             [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.cancel(req.param("id")))); });
+
+  // ---- plans
+  const std::vector<api::QueryParam> fmt = {{"format", "json (default) or pddl (the plan text)"}};
+  router.add(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt),
+             [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(std::nullopt)); });
+  router.add(info(Method::get, v1 + "/plans", "Plan history, newest first", "plans", {200}, false,
+                  {{"limit", "page size, 1..1000 (50)", "integer"}, {"offset", "plans to skip (0)", "integer"}}),
+             [&fleet, ok](const Request& req) {
+               auto limit = int_param(req, "limit", 50, 1, 1000);
+               auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
+               auto page = fleet.plans(limit, offset);
+               json out = json::array();
+               for (const auto& p : page.plans) out.push_back(plan_summary_json(p));
+               return ok({{"plans", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
+             });
+  router.add(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
+                  {200, 409}, false, fmt),
+             [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(plan_id(req))); });
+
+  // ---- robots (runtime) and the fleet
+  router.add(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"),
+             [&fleet, ok](const Request&) { return ok(fleet.robots_json()); });
+  router.add(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"),
+             [&fleet, ok](const Request& req) { return ok(fleet.robot_json(req.param("id"))); });
+  router.add(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
+             [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });
+  router.add(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"),
+             [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), false)); });
+  router.add(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released", "robots"),
+             [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(true)); });
+  router.add(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"),
+             [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(false)); });
+
+  // ---- WebSockets
+  router.add_websocket(info(Method::get, "/ws/robots/{robot_id}", "Robot session (docs/robot-protocol.md)", "websocket", {101, 404}),
+                       [&fleet](const Request& req) { return fleet.check_robot(req.param("robot_id")); },
+                       [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
+                         return fleet.open_robot(req.param("robot_id"), std::move(c));
+                       });
+  router.add_websocket(info(Method::get, "/ws/events", "Operator event stream: a snapshot, then events", "websocket",
+                            {101, 400}, false, {{"kinds", "comma-separated event kinds (default: all)"}}),
+                       [](const Request& req) -> std::optional<Response> {
+                         try {
+                           (void)Fleet::parse_kinds(req.query_value("kinds").value_or(""));
+                         } catch (const ApiError& e) {
+                           return e.response();
+                         }
+                         return std::nullopt;
+                       },
+                       [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
+                         return fleet.open_operator(Fleet::parse_kinds(req.query_value("kinds").value_or("")), std::move(c));
+                       });
+  (void)config;
+}
+
+}  // namespace fleetd::server
