@@ -572,6 +572,73 @@ TEST(ValidatorPaper, Figure12PlanWithoutOccupancyIsRejected) {
   EXPECT_EQ(res.violation->place, "corridor503");
 }
 
+// ---------------------------------------------------------------- the paper's charging (Figures 14–15)
+
+// area2, area3 and area9 of the paper world: robot1 at corridor203, robot2 at corridor904, charger1 in
+// area3 used from corridor305 and corridor304 (one robot at a time).
+WorldSpec charging_piece() {
+  WorldSpec s;
+  s.name = "charging";
+  for (int a : {2, 3, 9}) s.places.push_back({"area" + std::to_string(a), "area", {0, 0}, "", "", false});
+  for (int a : {2, 3, 9})
+    for (int l = 1; l <= 5; ++l)
+      s.places.push_back({"corridor" + std::to_string(a) + "0" + std::to_string(l), "corridor", {0, 0},
+                          "area" + std::to_string(a), "", false});
+  for (int a : {2, 3, 9})
+    for (int arm : {1, 2, 4, 5}) {
+      auto c = "corridor" + std::to_string(a) + "0";
+      s.connections.push_back({c + std::to_string(arm), c + "3", 3.34, false});
+    }
+  s.connections.push_back({"corridor201", "corridor305", 3.34, false});  // area2 east arm - area3 west arm
+  s.connections.push_back({"corridor304", "corridor902", 3.34, false});  // area3 south arm - area9 north arm
+  s.robots.push_back({"robot1", 1.0, {}, {"charger"}, {}, "corridor203", RobotStatus::idle});
+  s.robots.push_back({"robot2", 1.0, {}, {"charger"}, {}, "corridor904", RobotStatus::idle});
+  s.objects.push_back({"charger1", "charger", "area3", "", {"corridor305", "corridor304"}});
+  return s;
+}
+
+TEST(ValidatorPaper, Figure14BothRobotsAtCharger1AtOnceIsObjectInUse) {
+  World w(charging_piece());
+  std::vector<MissionSpec> missions = {timed("c1", MissionType::charging, "robot1", "", 20'000),
+                                       timed("c2", MissionType::charging, "robot2", "", 20'000)};
+  auto g = [&](const char* r, const char* a, const char* b, Millis t) {
+    Action x;
+    x.robot = *w.find_robot(r);
+    x.from = *w.find_place(a);
+    x.place = *w.find_place(b);
+    x.start = t;
+    x.duration = kMove;
+    return x;
+  };
+  auto charge = [&](const char* r, const char* p, Millis t) {
+    Action x;
+    x.robot = *w.find_robot(r);
+    x.type = ActionType::charge;
+    x.place = *w.find_place(p);
+    x.object = *w.find_object("charger1");
+    x.start = t;
+    x.duration = 20'000;
+    x.mission = x.robot.v == 0 ? 0 : 1;
+    return x;
+  };
+  Plan plan;
+  plan.actions = {g("robot1", "corridor203", "corridor201", 0),      g("robot2", "corridor904", "corridor903", 0),
+                  g("robot1", "corridor201", "corridor305", 3'341),  g("robot2", "corridor903", "corridor902", 3'341),
+                  charge("robot1", "corridor305", 6'682),            g("robot2", "corridor902", "corridor304", 6'682),
+                  charge("robot2", "corridor304", 10'023)};
+  auto res = validate(w, missions, plan);
+  ASSERT_FALSE(res.ok());
+  EXPECT_EQ(res.violation->rule, "object_in_use");
+  EXPECT_EQ(res.violation->robot, "robot2");
+  EXPECT_EQ(res.violation->time, 10'023);
+  EXPECT_EQ(res.violation->place, "corridor304");
+
+  // Figure 15a: robot2 waits at corridor304 until robot1 is done with charger1
+  plan.actions.back().start = 26'682;
+  res = validate(w, missions, plan);
+  EXPECT_TRUE(res.ok()) << res.violation->rule << ": " << res.violation->message;
+}
+
 // ---------------------------------------------------------------- property: the sweep against brute force
 
 // Random timetables of legal moves (connected, exact travel time, no overlap per robot) on a 4 x 4 grid of
