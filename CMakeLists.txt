@@ -42,6 +42,8 @@ find_package(Boost 1.81 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(GTest REQUIRED)
 
+include(CTest)
+
 add_subdirectory(core)
 add_subdirectory(storage)
 add_subdirectory(api)
@@ -49,7 +51,6 @@ add_subdirectory(server)
 add_subdirectory(clients)
 add_subdirectory(bench)
 
-include(CTest)
 if(BUILD_TESTING)
   add_subdirectory(tests)
 endif()

@@ -132,8 +132,8 @@ struct OpenEntry {
 }  // namespace
 
 std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Job& job, const Reservations& base,
-                                    const Reservations* extra, const SearchLimits& limits,
-                                    std::size_t& expansions) {
+                                    const Reservations* extra, const SearchLimits& limits, std::size_t& expansions,
+                                    const ParkingAdvice* parking) {
   const auto n = static_cast<std::uint32_t>(g.size());
   const auto K = static_cast<std::uint32_t>(job.stages.size());
   const Millis eps = limits.epsilon;
@@ -231,6 +231,12 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     park_ok.assign(n, 0);
     for (const auto& sp : job.stages.back().spots)
       if (g.local[sp.place.v] >= 0) park_ok[static_cast<std::uint32_t>(g.local[sp.place.v])] = 1;
+  }
+  // otherwise, with advice: not on a place another robot's route crosses
+  if (park_ok.empty() && parking && parking->transit) {
+    park_ok.assign(n, 1);
+    for (std::uint32_t p = 0; p < n; ++p)
+      if ((*parking->transit)[p] > parking->own[p]) park_ok[p] = 0;
   }
   auto parks_ok = [&](std::uint32_t p) { return park_ok.empty() || park_ok[p]; };
 
@@ -447,9 +453,28 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   // to the front and the round starts again (priority repair), a bounded number of times.
   std::vector<std::size_t> order(m);
   for (std::size_t i = 0; i < m; ++i) order[i] = i;
+  // Where the robots' routes alone go: parking there for ever would block a robot planned later, and a
+  // robot standing on other robots' routes is planned early so that it leaves before they come.
+  std::vector<std::uint32_t> transit;
+  for (const auto& j : jobs)
+    for (auto pl : j.route) {
+      if (transit.empty()) transit.assign(g.size(), 0);
+      if (g.local[pl.v] >= 0) ++transit[static_cast<std::uint32_t>(g.local[pl.v])];
+    }
+  auto crossed = [&](std::size_t i) -> std::uint32_t {
+    if (transit.empty()) return 0;
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return 0;
+    std::uint32_t own = 0;
+    for (auto pl : jobs[i].route) own += pl == jobs[i].start ? 1 : 0;
+    return transit[static_cast<std::uint32_t>(l)] - std::min(own, transit[static_cast<std::uint32_t>(l)]);
+  };
+  std::vector<std::uint32_t> cross(m);
+  for (std::size_t i = 0; i < m; ++i) cross[i] = crossed(i);
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
     bool ia = jobs[a].stages.empty(), ib = jobs[b].stages.empty();
     if (ia != ib) return !ia;
+    if ((cross[a] > 0) != (cross[b] > 0)) return cross[a] > 0;
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
@@ -461,16 +486,23 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   std::vector<char> failed_first(m, 0);
   for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
     Reservations res = fixed;
-    if (hold_starts)
-      for (std::size_t i = 0; i < m; ++i) {
-        auto l = g.local[jobs[i].start.v];
-        if (l >= 0) insert_sorted(res.place[static_cast<std::uint32_t>(l)], {jobs[i].t0, kForever, kStartHold - static_cast<std::int32_t>(i)});
-      }
+    // Every robot not yet planned holds its start at least until its quickest move out can end (no valid
+    // plan has it gone sooner); with hold_starts, for ever.
+    for (std::size_t i = 0; i < m; ++i) {
+      auto l = g.local[jobs[i].start.v];
+      if (l < 0) continue;
+      const auto u = static_cast<std::uint32_t>(l);
+      Millis quickest = kForever;
+      for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
+        quickest = std::min(quickest, travel_ms(g.edge_distance[e], w.robot(jobs[i].robot).speed) + limits.epsilon);
+      Millis until = hold_starts || quickest >= kForever ? kForever : jobs[i].t0 + quickest;
+      insert_sorted(res.place[u], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
+    }
     std::vector<RobotPath> paths(m);
     bool ok = true;
     for (std::size_t k = 0; k < m; ++k) {
       auto i = order[k];
-      if (hold_starts) {
+      {
         auto l = g.local[jobs[i].start.v];
         if (l >= 0) {
           auto& v = res.place[static_cast<std::uint32_t>(l)];
@@ -480,7 +512,14 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
                   v.end());
         }
       }
-      auto p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
+      std::optional<RobotPath> p;
+      if (!hold_starts && !transit.empty()) {
+        ParkingAdvice advice{&transit, std::vector<std::uint32_t>(g.size(), 0)};
+        for (auto pl : jobs[i].route)
+          if (g.local[pl.v] >= 0) ++advice.own[static_cast<std::uint32_t>(g.local[pl.v])];
+        p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions, &advice);
+      }
+      if (!p) p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
       if (!p) {
         ok = false;
         if (k == 0 && !hold_starts) {

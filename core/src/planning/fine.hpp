@@ -52,6 +52,13 @@ struct Job {
   PlaceId start;
   Millis t0 = 0;
   std::vector<Stage> stages;  // the robot parks afterwards wherever it can stay for ever
+  std::vector<PlaceId> route; // its best route alone (from the coarse level), to keep others from parking on it
+};
+
+/// Places that other robots of the group must cross: a robot should not park on them for ever.
+struct ParkingAdvice {
+  const std::vector<std::uint32_t>* transit = nullptr;  // per local place: how many routes cross it
+  std::vector<std::uint32_t> own;                       // per local place: how often this robot's route does
 };
 
 /// Occupancy of places (by local index) and exclusive use of objects, as sorted interval lists.
@@ -86,7 +93,8 @@ struct SearchLimits {
 /// constraints that apply to this robot only. Returns nothing when no route exists within the limits.
 [[nodiscard]] std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Job& job,
                                                   const Reservations& base, const Reservations* extra,
-                                                  const SearchLimits& limits, std::size_t& expansions);
+                                                  const SearchLimits& limits, std::size_t& expansions,
+                                                  const ParkingAdvice* parking = nullptr);
 
 /// A group's fine problem and its solution.
 struct GroupResult {

@@ -65,7 +65,7 @@ class DistanceOracle {
       }
       class_of_[r.v] = static_cast<std::uint32_t>(it - rows_.begin());
     }
-    exact_ = sources.size() * w.place_count() * rows_.size() <= 1'500'000;
+    exact_ = sources.size() * w.place_count() * rows_.size() <= 400'000;
     comp_.resize(rows_.size());
     for (std::size_t c = 0; c < rows_.size(); ++c) {
       UnionFind uf(w.place_count());
@@ -369,6 +369,7 @@ struct StemVisit {
 struct CoarseRoute {
   std::vector<Action> actions;
   std::vector<StemVisit> visits;
+  std::vector<PlaceId> leaves;  // the leaf route alone, start to end
 };
 
 class CoarsePlanner {
@@ -419,6 +420,8 @@ class CoarsePlanner {
         }
       }
       if (!best_spot) continue;  // unreachable: the fine level reports it
+      if (out.leaves.empty()) out.leaves.push_back(here);
+      out.leaves.insert(out.leaves.end(), best_path.begin() + 1, best_path.end());
       for (std::size_t i = 1; i < best_path.size(); ++i) {
         Millis d = leg(r, best_path[i - 1], best_path[i]);
         auto next = w_.stem_of(best_path[i]);
@@ -739,6 +742,7 @@ class Pipeline {
     estimate_.assign(robots_.size(), 0);
     for (std::size_t r = 0; r < robots_.size(); ++r) {
       routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+      jobs_[r].route = routes[r].leaves;
       for (const auto& a : routes[r].actions) estimate_[r] = std::max(estimate_[r], a.end());
     }
     // label moves into a stem another robot is in at the time as move_same
