@@ -11,6 +11,7 @@
 #include <condition_variable>
 #include <deque>
 #include <future>
+#include <optional>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -122,6 +123,8 @@ struct WsClient::Impl : std::enable_shared_from_this<WsClient::Impl> {
   int close_code = 0;
   std::deque<std::string> outbox;
   bool writing = false;
+  // keeps the I/O thread alive after the peer has closed, so send()/close() posted later still run
+  std::optional<net::executor_work_guard<net::io_context::executor_type>> work;
 
   void do_read() {
     ws.async_read(buffer, [self = shared_from_this()](beast::error_code ec, std::size_t) {
@@ -170,6 +173,7 @@ WsClient::WsClient(const std::string& host, std::uint16_t port, const std::strin
   tcp_layer.expires_never();
   im.ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
   im.ioc.restart();
+  im.work.emplace(im.ioc.get_executor());
   im.do_read();
   im.thread = std::thread([self = impl_] { self->ioc.run(); });
 }
@@ -186,6 +190,7 @@ WsClient::~WsClient() {
   net::post(im.ws.get_executor(), [self = impl_] {
     beast::error_code ec;
     beast::get_lowest_layer(self->ws).socket().close(ec);
+    self->work.reset();
   });
   if (im.thread.joinable()) im.thread.join();
 }
