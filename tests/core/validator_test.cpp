@@ -14,13 +14,6 @@ namespace {
 
 constexpr Millis kMove = 3'340;  // 3.34 m at 1 m/s, the paper's leaf-to-leaf move
 
-// Optimised builds must validate 100k actions well under a second; debug and sanitizer builds get slack.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || !defined(NDEBUG)
-constexpr long kScaleBudgetMs = 15'000;
-#else
-constexpr long kScaleBudgetMs = 1'000;
-#endif
-
 // Two stems and a line of leaves with side arms:
 //
 //        p4            q3 (room)   q4
@@ -720,7 +713,8 @@ TEST(ValidatorProperty, OccupancyVerdictMatchesBruteForceOnRandomPlans) {
 
 // 1,000 robots in a convoy round a ring of 2,000 leaves, 100 moves each: 100,000 actions. Each robot enters
 // the place ahead the instant the robot in front has left it, so every occupancy interval touches the next.
-TEST(ValidatorScale, HundredThousandActionsValidateInMilliseconds) {
+// Its speed is measured by fleet-bench (validate_ms), never asserted here: CI machines are shared and noisy.
+TEST(ValidatorScale, HundredThousandActionsValidate) {
   constexpr int kRobots = 1'000, kPlaces = 2 * kRobots, kSteps = 100;
   WorldSpec s;
   s.name = "ring";
@@ -743,11 +737,8 @@ TEST(ValidatorScale, HundredThousandActionsValidateInMilliseconds) {
       a.duration = kMove;
       plan.actions.push_back(a);
     }
-  auto t0 = std::chrono::steady_clock::now();
   auto res = validate(w, {}, plan);
-  auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_TRUE(res.ok()) << res.violation->rule << ": " << res.violation->message;
-  EXPECT_LT(ms, kScaleBudgetMs) << "validation took " << ms << " ms";
 
   // r1 leaves c100 one millisecond late at its 99th step: r0, right behind, enters c100 while it is there
   plan.actions[static_cast<std::size_t>(kSteps - 2) * kRobots + 1].duration += 1;

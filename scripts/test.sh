@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs, builds and runs every test: the release build with warnings as errors, AddressSanitizer +
+# UndefinedBehaviorSanitizer over the whole suite, ThreadSanitizer over the concurrent parts, and a run of
+# each benchmark (figures printed, never asserted).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+scripts/install-deps.sh
+export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
+start=$(date +%s)
+
+echo "== release build (warnings are errors)"
+scripts/build.sh build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_WERROR=ON
+ctest --test-dir build --output-on-failure -j 2 --timeout 600
+
+echo "== AddressSanitizer + UndefinedBehaviorSanitizer"
+scripts/build.sh build-asan -DCMAKE_BUILD_TYPE=Debug -DFLEETD_SANITIZE=ON
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build-asan --output-on-failure -j 2 --timeout 900
+
+echo "== ThreadSanitizer (the parts with threads: planner executors, storage, server)"
+scripts/build.sh build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_TSAN=ON
+TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Server|Dispatch|Http|WebSocket|Robot|Events|Pool'
+
+echo "== benchmarks (smoke run; figures only)"
+build/bench/fleet-bench table5 --repeat 3 | tail -3
+build/bench/fleet-bench scale --repeat 1 --max-side 20
+
+echo "== all tests passed in $(( $(date +%s) - start )) s"
