@@ -1,0 +1,201 @@
+// Unit tests of the server's parts that need no daemon: configuration precedence and checks, the router's
+// matching and error mapping, the worker pool's executor, and the metrics text.
+#include <fleetd/api/http.hpp>
+#include <fleetd/api/metrics.hpp>
+#include <fleetd/api/router.hpp>
+#include <fleetd/server/config.hpp>
+#include <fleetd/server/worker_pool.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <future>
+#include <map>
+#include <set>
+#include <thread>
+
+namespace fleetd::server {
+namespace {
+
+using nlohmann::json;
+
+TEST(Config, FileThenEnvironmentThenFlags) {
+  std::map<std::string, std::string> env = {{"FLEETD_PORT", "9000"}, {"FLEETD_LOG_FORMAT", "json"}};
+  auto getenv = [&](const char* n) -> const char* {
+    auto it = env.find(n);
+    return it == env.end() ? nullptr : it->second.c_str();
+  };
+  Config c;
+  apply_json(c, R"({"port": 8000, "db_path": "/tmp/x.db", "worker_threads": 4, "$comment": "ignored"})");
+  EXPECT_EQ(c.port, 8000);
+  EXPECT_EQ(c.worker_threads, 4u);
+  apply_env(c, getenv);
+  EXPECT_EQ(c.port, 9000);
+  EXPECT_EQ(c.log_format, "json");
+  EXPECT_EQ(c.db_path, "/tmp/x.db");
+
+  const char* argv[] = {"fleetd", "--port", "9100", "--workers", "3", "--log-level", "debug"};
+  auto cl = parse_command_line(7, const_cast<char**>(argv), getenv);
+  ASSERT_FALSE(cl.exit_code);
+  EXPECT_EQ(cl.config.port, 9100);  // flags beat the environment
+  EXPECT_EQ(cl.config.worker_threads, 3u);
+  EXPECT_EQ(cl.config.log_level, "debug");
+  EXPECT_EQ(cl.config.log_format, "json");
+}
+
+TEST(Config, RejectsTyposBadTypesAndRanges) {
+  Config c;
+  EXPECT_THROW(apply_json(c, R"({"prot": 1})"), ConfigError);
+  EXPECT_THROW(apply_json(c, R"({"port": "eighty"})"), ConfigError);
+  EXPECT_THROW(apply_json(c, R"({"port": 70000})"), ConfigError);
+  EXPECT_THROW(apply_json(c, "{oops"), ConfigError);
+  try {
+    apply_env(c, [](const char* n) -> const char* { return std::string(n) == "FLEETD_WORKER_THREADS" ? "many" : nullptr; });
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "FLEETD_WORKER_THREADS");
+  }
+  Config bad;
+  bad.log_format = "xml";
+  EXPECT_THROW(validate(bad), ConfigError);
+  bad = Config{};
+  bad.worker_threads = 0;
+  EXPECT_THROW(validate(bad), ConfigError);
+  EXPECT_NO_THROW(validate(Config{}));
+  // the example configuration shipped with fleetd is valid
+  Config example;
+  EXPECT_NO_THROW(apply_file(example, std::string(FLEETD_SOURCE_DIR) + "/config/fleetd.example.json"));
+  EXPECT_NO_THROW(validate(example));
+}
+
+api::Request request(api::Method m, const std::string& path, std::string body = {}, std::string ct = "application/json") {
+  api::Request r;
+  r.method = m;
+  r.path = path;
+  r.target = path;
+  r.body = std::move(body);
+  r.content_type = std::move(ct);
+  return r;
+}
+
+TEST(Router, MatchesMostSpecificAndMapsErrors) {
+  api::Router router;
+  std::string internal;
+  router.on_internal_error([&](const api::Request&, std::string_view what) { internal = what; });
+  api::RouteInfo info;
+  info.pattern = "/plans/{id}";
+  router.add(info, [](const api::Request& r) { return api::text_response(200, "id " + r.param("id")); });
+  info.pattern = "/plans/current";
+  router.add(info, [](const api::Request&) { return api::text_response(200, "current"); });
+  info.pattern = "/boom";
+  router.add(info, [](const api::Request&) -> api::Response { throw std::runtime_error("secret detail"); });
+  info.method = api::Method::post;
+  info.json_body = true;
+  info.pattern = "/things";
+  router.add(info, [](const api::Request& r) {
+    auto j = api::parse_json_body(r);
+    if (!j.contains("name")) throw api::ApiError(400, "missing_field", "name is required", "name");
+    return api::json_response(201, j);
+  });
+
+  auto r = request(api::Method::get, "/plans/current");
+  EXPECT_EQ(router.dispatch(r).response.body, "current");
+  r = request(api::Method::get, "/plans/7");
+  auto res = router.dispatch(r);
+  EXPECT_EQ(res.response.body, "id 7");
+  EXPECT_EQ(res.route, "/plans/{id}");
+
+  r = request(api::Method::get, "/nothing");
+  res = router.dispatch(r);
+  EXPECT_EQ(res.response.status, 404);
+  EXPECT_EQ(res.route, "unmatched");
+
+  r = request(api::Method::del, "/things");
+  res = router.dispatch(r);
+  EXPECT_EQ(res.response.status, 405);
+  ASSERT_EQ(res.response.headers.size(), 1u);
+  EXPECT_EQ(res.response.headers[0].second, "POST");
+
+  r = request(api::Method::post, "/things", R"({"name":"x"})", "text/plain");
+  EXPECT_EQ(router.dispatch(r).response.status, 415);
+  r = request(api::Method::post, "/things", R"({"nam":"x"})");
+  res = router.dispatch(r);
+  EXPECT_EQ(res.response.status, 400);
+  EXPECT_EQ(json::parse(res.response.body)["error"]["field"], "name");
+  r = request(api::Method::post, "/things", R"({"name":)");
+  EXPECT_EQ(json::parse(router.dispatch(r).response.body)["error"]["code"], "bad_json");
+
+  r = request(api::Method::get, "/boom");
+  res = router.dispatch(r);
+  EXPECT_EQ(res.response.status, 500);
+  EXPECT_EQ(res.response.body.find("secret"), std::string::npos) << "a 500 never leaks the exception";
+  EXPECT_EQ(internal, "secret detail") << "but it is logged";
+}
+
+TEST(Http, QueryAndPercentDecoding) {
+  auto q = api::parse_query("kinds=a%2Cb&x=1+2&empty=&bad=%zz");
+  EXPECT_EQ(q["kinds"], "a,b");
+  EXPECT_EQ(q["x"], "1 2");
+  EXPECT_EQ(q["empty"], "");
+  EXPECT_EQ(q["bad"], "%zz");
+}
+
+TEST(WorkerPool, RunsEveryJobInParallelAndNestsWithoutDeadlock) {
+  WorkerPool pool(2);
+  PoolExecutor exec(pool);
+  std::atomic<int> sum{0};
+  std::set<std::thread::id> threads;
+  std::mutex mu;
+  std::vector<std::function<void()>> jobs;
+  for (int i = 1; i <= 100; ++i)
+    jobs.push_back([&, i] {
+      sum += i;
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+      std::lock_guard lk(mu);
+      threads.insert(std::this_thread::get_id());
+    });
+  exec.run_all(jobs);
+  EXPECT_EQ(sum, 5050);
+  EXPECT_GE(threads.size(), 2u) << "the pool helped";
+
+  // a job that fans out again (a planning round running its groups' fine plans), on a pool of one
+  WorkerPool one(1);
+  PoolExecutor e1(one);
+  std::atomic<int> inner{0};
+  std::vector<std::function<void()>> outer = {[&] {
+    std::vector<std::function<void()>> sub(8, [&] { ++inner; });
+    e1.run_all(sub);
+  }};
+  std::promise<void> done;
+  one.submit([&] {
+    e1.run_all(outer);
+    done.set_value();
+  });
+  ASSERT_EQ(done.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  EXPECT_EQ(inner, 8);
+
+  std::vector<std::function<void()>> failing = {[] {}, [] { throw std::runtime_error("job failed"); }, [] {}};
+  EXPECT_THROW(exec.run_all(failing), std::runtime_error);
+}
+
+TEST(Metrics, RendersPrometheusText) {
+  api::Metrics m;
+  m.describe("req_total", api::Metrics::Kind::counter, "Requests");
+  m.add("req_total", {{"route", "/a\"b"}});
+  m.add("req_total", {{"route", "/a\"b"}}, 2);
+  m.observe("lat_seconds", {{"route", "/x"}}, 0.003);
+  m.gauge_fn("depth", "Queue depth", [] { return 7.0; });
+  auto text = m.render();
+  EXPECT_NE(text.find("# TYPE req_total counter"), std::string::npos);
+  EXPECT_NE(text.find("req_total{route=\"/a\\\"b\"} 3"), std::string::npos) << text;
+  EXPECT_NE(text.find("lat_seconds_bucket{route=\"/x\",le=\"0.0025\"} 0"), std::string::npos) << text;
+  EXPECT_NE(text.find("lat_seconds_bucket{route=\"/x\",le=\"0.005\"} 1"), std::string::npos) << text;
+  EXPECT_NE(text.find("lat_seconds_count{route=\"/x\"} 1"), std::string::npos);
+  EXPECT_NE(text.find("depth 7"), std::string::npos);
+  EXPECT_EQ(m.value("req_total", {{"route", "/a\"b"}}), 3);
+}
+
+}  // namespace
+}  // namespace fleetd::server
