@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The main job, on an existing build: fleetd on the embedded SQLite default with the paper's 6 x 6 world,
+# fleetsim driving the paper's three robots (20x faster than real time), and Case 2 instance 1's delivery
+# submitted; progress is printed until every mission is completed. fleetd then keeps running (Ctrl-C stops
+# it) so that the robots, missions and plan can be looked at:
+#   build/clients/fleetctl --server http://127.0.0.1:8080 mission list | plan show | robots | events
+# FLEETD_DEMO_EXIT=1 stops everything once the missions are completed (used by the tests).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+port=${FLEETD_PORT:-8080}
+url="http://127.0.0.1:$port"
+state=${FLEETD_DEMO_DIR:-$root/var/demo}
+mkdir -p "$state"
+rm -f "$state"/fleetd.db*
+fleetd=build/server/fleetd
+fleetctl=build/clients/fleetctl
+fleetsim=build/clients/fleetsim
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+trap cleanup EXIT INT TERM
+
+"$fleetd" --listen 127.0.0.1 --port "$port" --db "$state/fleetd.db" --world config/worlds/paper-6x6.json \
+  --log-level info >"$state/fleetd.log" 2>&1 &
+pids+=($!)
+for _ in $(seq 100); do curl -fs "$url/healthz" >/dev/null 2>&1 && break; sleep 0.1; done
+curl -fs "$url/healthz" >/dev/null || { echo "fleetd did not start; see $state/fleetd.log"; cat "$state/fleetd.log"; exit 1; }
+echo "fleetd is up at $url (log: $state/fleetd.log)"
+
+"$fleetsim" --server "$url" --speedup 20 >"$state/fleetsim.log" 2>&1 &
+pids+=($!)
+sleep 1
+echo "submitting Case 2 instance 1 (water, drink, coffee)"
+"$fleetctl" --server "$url" mission submit config/missions/case2-1.json
+"$fleetctl" --server "$url" mission watch
+"$fleetctl" --server "$url" plan show || true
+if [[ "${FLEETD_DEMO_EXIT:-0}" == 1 ]]; then exit 0; fi
+echo "every mission is completed; fleetd keeps running at $url (Ctrl-C stops it)"
+wait "${pids[0]}"
