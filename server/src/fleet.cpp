@@ -550,6 +550,11 @@ struct Fleet::Impl {
       auto now = Clock::now();
       for (auto& [name, r] : live) {
         if (r.lost || now - r.last_seen < timeout) continue;
+        // a robot is lost when it went silent on an open session, or went away with work in flight;
+        // one that is merely offline with nothing to do is not
+        auto id = plan_robot(name);
+        bool has_work = id && plan_open && dispatcher.current(*id).has_value();
+        if (!r.conn && !has_work) continue;
         r.lost = true;
         update_ready(name);
         spdlog::warn("robot {} lost: no heartbeat for {} ms", name, cfg.heartbeat_timeout_ms);
@@ -731,6 +736,7 @@ struct Fleet::Impl {
     auto it = live.find(name);
     if (it == live.end() || it->second.conn != conn) return;
     it->second.conn.reset();
+    it->second.last_seen = Clock::now();
     update_ready(name);
     publish("robot_connection", {{"robot", name}, {"connected", false}});
   }

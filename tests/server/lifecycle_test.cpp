@@ -1,0 +1,183 @@
+// Integration tests of the parts of a robot's life that go wrong: lost heartbeats, a blocked path that makes
+// fleetd re-plan, a cancelled mission, and the fleetd binary's clean stop on SIGTERM.
+#include "server/harness.hpp"
+
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <cstdio>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+extern char** environ;
+
+namespace fleetd::test {
+namespace {
+
+const std::string kIntersection = source_path("config/worlds/intersection.json");
+
+std::string status_of(api::HttpClient& c, const std::string& id) {
+  auto r = c.get("/api/v1/missions/" + id);
+  return r.status == 200 ? body(r)["status"].get<std::string>() : "http " + std::to_string(r.status);
+}
+
+TEST(Lifecycle, SilentRobotIsLostAndComesBackWithAHeartbeat) {
+  TempDir dir;
+  auto cfg = test_config(dir.file("f.db"), kIntersection);
+  cfg.heartbeat_timeout_ms = 200;
+  TestDaemon d(cfg);
+  auto events = d.ws("/ws/events?kinds=robot_status,robot_connection");
+  ASSERT_TRUE(next_of(*events, "snapshot"));
+  auto c = d.client();
+  auto r1 = d.ws("/ws/robots/robot1");
+  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
+  ASSERT_TRUE(next_of(*r1, "welcome"));
+  auto connected = next_of(*events, "event");
+  ASSERT_TRUE(connected);
+  EXPECT_EQ((*connected)["kind"], "robot_connection");
+  auto lost = next_of(*events, "event", 3s);
+  ASSERT_TRUE(lost);
+  EXPECT_EQ((*lost)["kind"], "robot_status");
+  EXPECT_EQ((*lost)["data"]["status"], "lost");
+  EXPECT_EQ(body(c.get("/api/v1/robots/robot1"))["status"], "lost");
+  r1->send(R"({"type":"heartbeat","place":"corridor504","position":{"x":1.5,"y":2.5}})");
+  auto back = next_of(*events, "event", 3s);
+  ASSERT_TRUE(back);
+  EXPECT_EQ((*back)["data"]["status"], "idle");
+  auto robot = body(c.get("/api/v1/robots/robot1"));
+  EXPECT_EQ(robot["position"]["x"], 1.5);
+  EXPECT_EQ(robot["connected"], true);
+}
+
+TEST(Lifecycle, BlockedPathIsMarkedAndTheMissionIsReplannedAroundIt) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  auto events = d.ws("/ws/events?kinds=replan,world_changed");
+  ASSERT_TRUE(next_of(*events, "snapshot"));
+  auto c = d.client();
+  auto r1 = d.ws("/ws/robots/robot1");
+  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
+  ASSERT_TRUE(next_of(*r1, "welcome"));
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  auto a = next_of(*r1, "action");
+  ASSERT_TRUE(a);
+  ASSERT_EQ((*a)["action"], "goto_place");
+  auto from = (*a)["args"]["from"].get<std::string>(), to = (*a)["args"]["to"].get<std::string>();
+  auto first_plan = body(c.get("/api/v1/plans/current"))["id"].get<int>();
+  r1->send(json{{"type", "action_started"}, {"action_id", (*a)["id"]}}.dump());
+  r1->send(json{{"type", "action_failed"}, {"action_id", (*a)["id"]}, {"reason", "blocked"},
+                {"connection", {{"from", from}, {"to", to}}}}
+               .dump());
+  auto changed = next_of(*events, "event");
+  ASSERT_TRUE(changed);
+  EXPECT_EQ((*changed)["kind"], "world_changed");
+  auto replan = next_of(*events, "event");
+  ASSERT_TRUE(replan);
+  EXPECT_EQ((*replan)["kind"], "replan");
+  EXPECT_EQ(body(c.get("/api/v1/world/connections/" + from + "/" + to))["blocked"], true);
+  // a new plan that avoids the blocked connection, and the robot completes it
+  bool used_blocked = false;
+  for (int i = 0; i < 100 && status_of(c, "m") != "completed"; ++i) {
+    auto next = next_of(*r1, "action", 200ms);
+    if (!next) continue;
+    auto f = (*next)["args"].value("from", ""), t = (*next)["args"].value("to", "");
+    if ((f == from && t == to) || (f == to && t == from)) used_blocked = true;
+    r1->send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
+    r1->send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
+  }
+  EXPECT_EQ(status_of(c, "m"), "completed");
+  EXPECT_FALSE(used_blocked);
+  EXPECT_GT(body(c.get("/api/v1/plans/current"))["id"].get<int>(), first_plan);
+  EXPECT_EQ(body(c.get("/api/v1/plans"))["total"], 2);
+}
+
+TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  auto c = d.client();
+  auto r1 = d.ws("/ws/robots/robot1");
+  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
+  ASSERT_TRUE(next_of(*r1, "welcome"));
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  auto a = next_of(*r1, "action");
+  ASSERT_TRUE(a);
+  auto cancelled = c.post("/api/v1/missions/m/cancel");
+  ASSERT_EQ(cancelled.status, 200) << cancelled.body;
+  EXPECT_EQ(body(cancelled)["status"], "cancelled");
+  auto told = next_of(*r1, "cancel");
+  ASSERT_TRUE(told);
+  EXPECT_EQ((*told)["action_id"], (*a)["id"]);
+  EXPECT_TRUE(wait_until([&] { return body(c.get("/healthz"))["plan_open"] == false; }));
+  EXPECT_EQ(status_of(c, "m"), "cancelled");
+  auto page = body(c.get("/api/v1/missions?status=cancelled&type=goto"));
+  EXPECT_EQ(page["total"], 1);
+  EXPECT_EQ(body(c.get("/api/v1/missions?status=queued"))["total"], 0);
+}
+
+TEST(Lifecycle, BinaryStopsCleanlyOnSigterm) {
+  const std::string bin = std::string(FLEETD_BINARY_DIR) + "/server/fleetd";
+  if (access(bin.c_str(), X_OK) != 0) GTEST_SKIP() << "fleetd is not built";
+  TempDir dir;
+  int err[2];
+  ASSERT_EQ(pipe(err), 0);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, err[1], 2);
+  posix_spawn_file_actions_addclose(&fa, err[0]);
+  std::string db = "FLEETD_DB_PATH=" + dir.file("bin.db");
+  std::vector<std::string> env_s = {db, "FLEETD_PORT=0", "FLEETD_WORLD_FILE=" + kIntersection, "FLEETD_LOG_FORMAT=json"};
+  std::vector<char*> envp;
+  for (auto& e : env_s) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  std::vector<std::string> args_s = {bin, "--listen", "127.0.0.1"};
+  std::vector<char*> argv;
+  for (auto& a : args_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  ASSERT_EQ(posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), envp.data()), 0);
+  close(err[1]);
+  FILE* log = fdopen(err[0], "r");
+  // the JSON log line that names the port
+  int port = 0;
+  char line[4096];
+  for (int i = 0; i < 20 && port == 0 && fgets(line, sizeof line, log); ++i) {
+    auto j = json::parse(line, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << "log lines are JSON: " << line;
+    auto msg = j.value("msg", "");
+    if (auto p = msg.find("listening on 127.0.0.1:"); p != std::string::npos) port = std::stoi(msg.substr(p + 23));
+  }
+  ASSERT_GT(port, 0);
+  {
+    api::HttpClient c("127.0.0.1", static_cast<std::uint16_t>(port));
+    EXPECT_EQ(c.get("/healthz").status, 200);
+    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"durable","type":"goto","robot":"robot1","place":"corridor503"})").status, 201);
+  }
+  auto ws = std::make_unique<api::WsClient>("127.0.0.1", static_cast<std::uint16_t>(port), "/ws/events");
+  ASSERT_TRUE(next_of(*ws, "snapshot"));
+  kill(pid, SIGTERM);
+  int status = 0;
+  bool exited = false;
+  for (int i = 0; i < 500 && !exited; ++i) {
+    exited = waitpid(pid, &status, WNOHANG) == pid;
+    if (!exited) std::this_thread::sleep_for(10ms);
+  }
+  if (!exited) {
+    kill(pid, SIGKILL);
+    waitpid(pid, &status, 0);
+  }
+  ASSERT_TRUE(exited) << "fleetd did not stop within 5 s";
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_TRUE(wait_until([&] { return ws->closed(); }, 2s));
+  EXPECT_EQ(ws->close_code(), 1001) << "operators get a going-away close frame";
+  fclose(log);
+  posix_spawn_file_actions_destroy(&fa);
+  // the mission answered 201 is in the database
+  auto cfg = test_config(dir.file("bin.db"), kIntersection);
+  TestDaemon d(cfg);
+  auto c = d.client();
+  EXPECT_NE(status_of(c, "durable"), "http 404");
+}
+
+}  // namespace
+}  // namespace fleetd::test
