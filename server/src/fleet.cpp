@@ -345,12 +345,16 @@ struct Fleet::Impl {
   void replan(const std::string& reason) {
     if (!plan_open) return;
     replan_reason = reason;
+    const auto before = dispatcher.states();
     for (auto i : dispatcher.cancel_unstarted()) {
       const auto& robot = plan_world->robot(dispatcher.actions()[i].robot).name;
       send_to_robot(robot, api::robot::cancel(action_id(i), "re-planning: " + reason));
     }
     for (std::size_t i = 0; i < dispatcher.actions().size(); ++i)
-      if (dispatcher.state(i) == ActionState::cancelled) set_action_state(i, ActionState::cancelled);
+      if (dispatcher.state(i) == ActionState::cancelled && before[i] != ActionState::cancelled) {
+        set_action_state(i, ActionState::cancelled);
+        publish("action_cancelled", action_event(i));
+      }
     publish("replan", {{"plan", plan_id}, {"reason", reason}});
     metrics.add("fleetd_replans_total");
     settle();
@@ -1233,6 +1237,11 @@ json Fleet::pause_robot(const std::string& name, bool paused) {
   auto& r = im.live[name];
   if (r.paused != paused) {
     r.paused = paused;
+    // durable: a paused robot stays paused across a restart, and planning leaves it out
+    if (auto* rs = im.robot_spec_mut(name); rs && rs->status != core::RobotStatus::out_of_service) {
+      rs->status = paused ? core::RobotStatus::paused : core::RobotStatus::idle;
+      im.store.set_robot_state(name, rs->place, rs->status);
+    }
     im.update_ready(name);
     im.send_to_robot(name, paused ? api::robot::stop("paused by an operator") : api::robot::resume());
     im.publish("robot_status", {{"robot", name}, {"status", im.robot_status(name)}});
