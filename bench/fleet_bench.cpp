@@ -164,7 +164,7 @@ long peak_rss_kib() {
   return u.ru_maxrss;
 }
 
-int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robots) {
+int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robots, int min_robots) {
   PoolExecutor ex(threads);
   struct Size {
     int side, robots;
@@ -176,7 +176,7 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
                 "total_ms", "alloc", "coarse", "group", "fine", "makespan", "lower_bd", "ratio", "groups", "rss_MiB",
                 "valid");
   for (auto [side, robots] : sizes) {
-    if (side > max_side || robots > max_robots) continue;
+    if (side > max_side || robots > max_robots || robots < min_robots) continue;
     GridParams gp;
     gp.stems_x = gp.stems_y = side;
     gp.leaves_per_stem = 5;
@@ -249,10 +249,11 @@ int main(int argc, char** argv) {
   std::string cases = FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json";
   auto* t5 = app.add_subcommand("table5", "the paper's 24 delivery cases: hierarchical vs flat vs the paper (Table 5)");
   t5->add_option("--cases", cases, "table4_cases.json");
-  int max_side = 50, max_robots = 1000;
+  int max_side = 50, max_robots = 1000, min_robots = 0;
   auto* sc = app.add_subcommand("scale", "grid worlds 6x6..50x50 stems, 2..1000 robots with as many deliveries");
   sc->add_option("--max-side", max_side, "largest grid side to run");
   sc->add_option("--max-robots", max_robots, "largest robot count to run");
+  sc->add_option("--min-robots", min_robots, "smallest robot count to run");
   for (auto* s : {t5, sc}) {
     s->add_flag("--json", as_json, "print JSON instead of a table");
     s->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
@@ -261,7 +262,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
-    if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots);
+    if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fleet-bench: %s\n", e.what());
     return 2;

@@ -53,16 +53,25 @@ struct Safe {
   Millis from, to;
 };
 
-/// Free intervals of each place for one robot: the complement of the merged busy intervals.
+/// Free intervals of each place for one robot: the complement of the merged busy intervals. The cache is
+/// thread-local and stamped, so a search pays only for the places it touches.
 class SafeIntervals {
  public:
-  SafeIntervals(const Reservations& base, const Reservations* extra, std::size_t n)
-      : base_(base), extra_(extra), cache_(n), done_(n, 0) {}
+  SafeIntervals(const Reservations& base, const Reservations* extra, std::size_t n) : base_(base), extra_(extra) {
+    if (cache_.size() < n) {
+      cache_.resize(n);
+      stamp_.resize(n, 0);
+    }
+    if (++gen_ == 0) {
+      std::fill(stamp_.begin(), stamp_.end(), 0);
+      gen_ = 1;
+    }
+  }
 
   const std::vector<Safe>& at(std::uint32_t q) {
-    if (!done_[q]) {
+    if (stamp_[q] != gen_) {
       build(q);
-      done_[q] = 1;
+      stamp_[q] = gen_;
     }
     return cache_[q];
   }
@@ -74,6 +83,7 @@ class SafeIntervals {
     if (extra_ && q < extra_->place.size()) busy_.insert(busy_.end(), extra_->place[q].begin(), extra_->place[q].end());
     if (extra_) std::sort(busy_.begin(), busy_.end(), [](const Interval& a, const Interval& b) { return a.from < b.from; });
     auto& out = cache_[q];
+    out.clear();
     Millis t = 0;
     for (const auto& b : busy_) {
       if (b.from > t) out.push_back({t, b.from});
@@ -84,10 +94,15 @@ class SafeIntervals {
 
   const Reservations& base_;
   const Reservations* extra_;
-  std::vector<std::vector<Safe>> cache_;
-  std::vector<char> done_;
-  std::vector<Interval> busy_;
+  static thread_local std::vector<std::vector<Safe>> cache_;
+  static thread_local std::vector<std::uint32_t> stamp_;
+  static thread_local std::uint32_t gen_;
+  static thread_local std::vector<Interval> busy_;
 };
+thread_local std::vector<std::vector<Safe>> SafeIntervals::cache_;
+thread_local std::vector<std::uint32_t> SafeIntervals::stamp_;
+thread_local std::uint32_t SafeIntervals::gen_ = 0;
+thread_local std::vector<Interval> SafeIntervals::busy_;
 
 /// Earliest t >= from such that [t, t + len) misses every interval of the object's use lists.
 Millis earliest_free(Millis from, Millis len, const std::vector<Interval>& a, const std::vector<Interval>* b) {
@@ -141,10 +156,9 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   if (g.local[job.start.v] < 0) return std::nullopt;
   const auto start = static_cast<std::uint32_t>(g.local[job.start.v]);
 
-  std::vector<char> enter(n);
-  for (std::uint32_t i = 0; i < n; ++i) enter[i] = w.can_go_through(job.robot, g.places[i]) ? 1 : 0;
-  std::vector<Millis> edge_ms(g.edge_to.size());
-  for (std::size_t e = 0; e < edge_ms.size(); ++e) edge_ms[e] = travel_ms(g.edge_distance[e], speed);
+  // computed on demand: on large sub-maps a per-call table of every place would cost more than the search
+  auto enter = [&](std::uint32_t i) { return w.can_go_through(job.robot, g.places[i]); };
+  auto edge_ms = [&](std::size_t e) { return travel_ms(g.edge_distance[e], speed); };
 
   auto marker = [&](const Stage& s) { return s.completes_mission ? eps + 1 : 0; };
 
@@ -153,7 +167,9 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   const bool exact = n <= limits.exact_heuristic_leaves;
   std::vector<std::vector<Millis>> h;
   std::vector<std::vector<Millis>> rest;  // straight-line mode: cost from each spot of stage k to the end
-  std::vector<Millis> hcache;
+  thread_local std::vector<Millis> hcache;
+  thread_local std::vector<std::uint32_t> hstamp;
+  thread_local std::uint32_t hgen = 0;
   auto line_ms = [&](PlaceId a, PlaceId b) {
     const auto& pa = w.place(a).position;
     const auto& pb = w.place(b).position;
@@ -169,7 +185,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       const auto& st = job.stages[static_cast<std::size_t>(k)];
       for (const auto& sp : st.spots) {
         auto l = g.local[sp.place.v];
-        if (l < 0 || !enter[static_cast<std::uint32_t>(l)]) continue;
+        if (l < 0 || !enter(static_cast<std::uint32_t>(l))) continue;
         auto next = h[static_cast<std::size_t>(k) + 1][static_cast<std::uint32_t>(l)];
         if (next >= kInf) continue;
         Millis v = st.duration + marker(st) + eps + next;
@@ -184,8 +200,8 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
         if (d != hk[u]) continue;
         for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e) {
           auto v = g.edge_to[e];
-          if (!enter[v]) continue;  // moving v -> u: the robot must be able to be in v
-          Millis nd = d + edge_ms[e] + eps;
+          if (!enter(v)) continue;  // moving v -> u: the robot must be able to be in v
+          Millis nd = d + edge_ms(e) + eps;
           if (nd < hk[v]) {
             hk[v] = nd;
             pq.push({nd, v});
@@ -208,13 +224,23 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
         rest[static_cast<std::size_t>(k)].push_back(st.duration + marker(st) + eps + next);
       }
     }
-    hcache.assign(static_cast<std::size_t>(K + 1) * n, -1);
+    const auto cells = static_cast<std::size_t>(K + 1) * n;
+    if (hcache.size() < cells) {
+      hcache.resize(cells);
+      hstamp.resize(cells, 0);
+    }
+    if (++hgen == 0) {  // wrapped: forget every stamp
+      std::fill(hstamp.begin(), hstamp.end(), 0);
+      hgen = 1;
+    }
   }
   auto hval = [&](std::uint32_t k, std::uint32_t p) -> Millis {
     if (exact) return h[k][p];
     if (k == K) return 0;
-    auto& c = hcache[static_cast<std::size_t>(k) * n + p];
-    if (c < 0) {
+    const auto cell = static_cast<std::size_t>(k) * n + p;
+    auto& c = hcache[cell];
+    if (hstamp[cell] != hgen) {
+      hstamp[cell] = hgen;
       Millis best = kInf;
       const auto& st = job.stages[k];
       for (std::size_t j = 0; j < st.spots.size(); ++j)
@@ -226,19 +252,17 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   if (hval(0, start) >= kInf) return std::nullopt;
 
   // a goto as the last stage: the robot parks where it was sent, not wherever it is free to stay
-  std::vector<char> park_ok;
-  if (K > 0 && job.stages.back().park_here) {
-    park_ok.assign(n, 0);
-    for (const auto& sp : job.stages.back().spots)
-      if (g.local[sp.place.v] >= 0) park_ok[static_cast<std::uint32_t>(g.local[sp.place.v])] = 1;
-  }
-  // otherwise, with advice: not on a place another robot's route crosses
-  if (park_ok.empty() && parking && parking->transit) {
-    park_ok.assign(n, 1);
-    for (std::uint32_t p = 0; p < n; ++p)
-      if ((*parking->transit)[p] > parking->own[p]) park_ok[p] = 0;
-  }
-  auto parks_ok = [&](std::uint32_t p) { return park_ok.empty() || park_ok[p]; };
+  const bool park_at_spot = K > 0 && job.stages.back().park_here;
+  auto parks_ok = [&](std::uint32_t p) {
+    if (park_at_spot) {
+      for (const auto& sp : job.stages.back().spots)
+        if (sp.place == g.places[p]) return true;
+      return false;
+    }
+    // otherwise, with advice: not on a place another robot's route crosses
+    if (parking && parking->transit) return (*parking->transit)[p] <= parking->own_count(p);
+    return true;
+  };
 
   SafeIntervals safe(base, extra, n);
   const auto& s0 = safe.at(start);
@@ -300,8 +324,8 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     // move to a neighbour
     for (auto e = g.edge_begin[cur.place]; e < g.edge_begin[cur.place + 1]; ++e) {
       auto q = g.edge_to[e];
-      if (!enter[q]) continue;
-      const Millis d = edge_ms[e];
+      if (!enter(q)) continue;
+      const Millis d = edge_ms(e);
       const Millis latest = end_here - d - eps;  // must have left this place before its next occupant
       if (cur.g > latest) continue;
       const auto& sq = safe.at(q);
@@ -478,13 +502,12 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
-  // With hold_starts every robot not yet planned keeps where it stands (for ever), so that earlier robots
-  // route around later ones instead of through them; a robot's own start is freed when it is planned.
-  // More robust, but it trades passing for detours, so it is tried after plain prioritised planning.
-  auto prioritised = [&](bool hold_starts) -> bool {
-  const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 3;
-  std::vector<char> failed_first(m, 0);
-  for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
+  // One prioritised round in `order`. With hold_starts every robot not yet planned keeps where it stands
+  // for ever, so earlier robots route around later ones instead of through them (more robust, but it
+  // trades passing for detours, so it comes after plain rounds). With drop, a robot that finds no route
+  // gives up its missions and is planned as an idle robot (it still has to get out of the way), so that
+  // one hard robot does not fail a large group. Returns the position that failed, or m on success.
+  auto round = [&](bool hold_starts, bool drop, std::vector<RobotPath>& paths) -> std::size_t {
     Reservations res = fixed;
     // Every robot not yet planned holds its start at least until its quickest move out can end (no valid
     // plan has it gone sooner); with hold_starts, for ever.
@@ -498,51 +521,81 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       Millis until = hold_starts || quickest >= kForever ? kForever : jobs[i].t0 + quickest;
       insert_sorted(res.place[u], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
     }
-    std::vector<RobotPath> paths(m);
-    bool ok = true;
+    paths.assign(m, {});
+    out.dropped.assign(m, 0);
     for (std::size_t k = 0; k < m; ++k) {
       auto i = order[k];
-      {
-        auto l = g.local[jobs[i].start.v];
-        if (l >= 0) {
-          auto& v = res.place[static_cast<std::uint32_t>(l)];
-          v.erase(std::remove_if(v.begin(), v.end(), [&](const Interval& iv) {
-                    return iv.who == kStartHold - static_cast<std::int32_t>(i);
-                  }),
-                  v.end());
-        }
+      if (limits.expired()) return k;
+      if (auto l = g.local[jobs[i].start.v]; l >= 0) {
+        auto& v = res.place[static_cast<std::uint32_t>(l)];
+        v.erase(std::remove_if(v.begin(), v.end(),
+                               [&](const Interval& iv) { return iv.who == kStartHold - static_cast<std::int32_t>(i); }),
+                v.end());
       }
       std::optional<RobotPath> p;
       if (!hold_starts && !transit.empty()) {
-        ParkingAdvice advice{&transit, std::vector<std::uint32_t>(g.size(), 0)};
+        ParkingAdvice advice{&transit, {}};
         for (auto pl : jobs[i].route)
-          if (g.local[pl.v] >= 0) ++advice.own[static_cast<std::uint32_t>(g.local[pl.v])];
+          if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
+        std::sort(advice.own.begin(), advice.own.end());
         p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions, &advice);
       }
       if (!p) p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
-      if (!p) {
-        ok = false;
-        if (k == 0 && !hold_starts) {
-          // first in line and still failing: alone against the fixed reservations there is no route
-          if (failed_first[i]++) attempt = attempts;
-        }
-        std::rotate(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k),
-                    order.begin() + static_cast<std::ptrdiff_t>(k) + 1);
-        break;
+      if (!p && drop && !jobs[i].stages.empty()) {
+        Job idle = jobs[i];
+        idle.stages.clear();
+        p = plan_robot(w, g, idle, res, nullptr, limits, out.expansions);
+        if (p) out.dropped[i] = 1;
       }
+      if (!p) return k;
       reserve(res, *p, static_cast<std::int32_t>(i));
       paths[i] = std::move(*p);
     }
-    if (ok) {
-      out.ok = true;
-      out.paths = std::move(paths);
-      return true;
+    return m;
+  };
+  // Rounds with priority repair: the robot that failed moves to the front, a bounded number of times.
+  auto prioritised = [&](bool hold_starts) -> bool {
+    const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 3;
+    std::vector<char> failed_first(m, 0);
+    std::vector<RobotPath> paths;
+    for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
+      auto k = round(hold_starts, false, paths);
+      if (k == m) {
+        out.ok = true;
+        out.paths = std::move(paths);
+        return true;
+      }
+      if (limits.expired()) return false;
+      // first in line and still failing: alone against the fixed reservations there is no route
+      if (k == 0 && failed_first[order[0]]++) break;
+      std::rotate(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k),
+                  order.begin() + static_cast<std::ptrdiff_t>(k) + 1);
     }
-  }
-  return false;
+    return false;
+  };
+  auto with_drops = [&]() -> bool {
+    if (limits.expired()) return false;
+    std::vector<RobotPath> paths;
+    if (round(false, true, paths) != m) return false;
+    out.ok = true;
+    out.paths = std::move(paths);
+    std::size_t n_dropped = 0;
+    for (auto d : out.dropped) n_dropped += d;
+    out.reason = std::to_string(n_dropped) + " of " + std::to_string(m) +
+                 " robots found no conflict-free route among the others' plans";
+    return true;
+  };
+  auto deadline_reason = [&] {
+    out.reason = "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) +
+                 " robots";
+    return out;
   };
   if (prioritised(false)) return out;
-  if (m > kCbsMaxRobots && prioritised(true)) return out;
+  if (limits.expired()) return deadline_reason();
+  if (m > kCbsMaxRobots) {
+    if (prioritised(true) || with_drops()) return out;
+    if (limits.expired()) return deadline_reason();
+  }
 
   // Each robot alone: who cannot reach its goals at all fails the group with a precise reason.
   std::vector<RobotPath> alone(m);
@@ -571,7 +624,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   tree.push_back({{}, alone, cost_of(alone)});
   open.push(0);
   const std::size_t max_nodes = 4000;
-  while (!open.empty() && tree.size() < max_nodes) {
+  while (!open.empty() && tree.size() < max_nodes && !limits.expired()) {
     auto id = open.top();
     open.pop();
     auto conflict = first_conflict(tree[id].paths, P, O);
@@ -596,7 +649,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       open.push(tree.size() - 1);
     }
   }
-  if (prioritised(true)) return out;
+  if (prioritised(true) || with_drops()) return out;
   out.reason = "no conflict-free plan for robots";
   for (const auto& j : jobs) out.reason += " " + w.robot(j.robot).name;
   out.reason += " within the search limits";

@@ -9,6 +9,8 @@
 #include <fleetd/core/planner.hpp>
 #include <fleetd/core/world.hpp>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -58,7 +60,11 @@ struct Job {
 /// Places that other robots of the group must cross: a robot should not park on them for ever.
 struct ParkingAdvice {
   const std::vector<std::uint32_t>* transit = nullptr;  // per local place: how many routes cross it
-  std::vector<std::uint32_t> own;                       // per local place: how often this robot's route does
+  std::vector<std::uint32_t> own;                       // this robot's route (local places), sorted
+  [[nodiscard]] std::uint32_t own_count(std::uint32_t p) const {
+    auto [a, b] = std::equal_range(own.begin(), own.end(), p);
+    return static_cast<std::uint32_t>(b - a);
+  }
 };
 
 /// Occupancy of places (by local index) and exclusive use of objects, as sorted interval lists.
@@ -87,6 +93,9 @@ struct SearchLimits {
   /// Sub-maps up to this many leaves get the exact heuristic (a backward Dijkstra per stage); larger ones
   /// a straight-line bound computed on demand, which keeps 1,000-robot plans from paying O(leaves) each.
   std::size_t exact_heuristic_leaves = 3000;
+  /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
+  [[nodiscard]] bool expired() const { return std::chrono::steady_clock::now() > deadline; }
 };
 
 /// SIPP for one robot. `base` are the reservations of everyone else; `extra` (may be null) are CBS
@@ -100,6 +109,7 @@ struct SearchLimits {
 struct GroupResult {
   bool ok = false;
   std::vector<RobotPath> paths;  // same order as jobs
+  std::vector<char> dropped;     // per job: it gave up its missions (planned idle) to let the group plan
   std::string reason;
   std::size_t expansions = 0;
 };

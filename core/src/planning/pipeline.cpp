@@ -580,6 +580,8 @@ class Pipeline {
       : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical) {
     limits_.epsilon = req.options.epsilon;
     limits_.max_expansions = req.options.max_expansions;
+    if (req.options.deadline_ms > 0)
+      limits_.deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(req.options.deadline_ms);
   }
 
   Plan run() {
@@ -667,6 +669,14 @@ class Pipeline {
       if (!gw.result.ok) continue;
       for (std::size_t k = 0; k < gw.members.size(); ++k) {
         const auto& p = gw.result.paths[k];
+        if (k < gw.result.dropped.size() && gw.result.dropped[k])
+          for (auto mi : missions_of_[gw.members[k]]) {
+            plan.failures.push_back({req_.missions[mi].id, "robot " + w_.robot(robots_[gw.members[k]]).name +
+                                                               " found no conflict-free route among the other "
+                                                               "robots' plans; its missions were given up (" +
+                                                               gw.result.reason + ")"});
+            plan.assignment[mi] = -1;
+          }
         plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
         plan.stats.lower_bound = std::max(plan.stats.lower_bound, p.alone);
         if (!p.actions.empty()) {
