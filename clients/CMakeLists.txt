@@ -1,4 +1,5 @@
-# clients: fleetctl (the command line; worlds, missions, plans through the JSON wire format, no server internals).
+# clients: fleetctl (the command line; worlds, missions, plans through the JSON wire format, no server internals)
+# and fleetsim (simulated robot agents over the robot WebSocket). Both speak only the wire protocol.
 #
 # The plan/validate/pddl subcommands need core's planners, validator and PDDL text; while any of those sources is
 # missing from fleetd_core, fleetctl builds with the world subcommands only (and says so in --help).
@@ -20,6 +21,22 @@ else()
   message(STATUS "fleetctl: core has no planner/validator/pddl sources yet; building the world subcommands only")
 endif()
 target_link_libraries(fleetctl PRIVATE fleetd_json fleetd_core CLI11::CLI11 fleetd_warnings)
+target_include_directories(fleetctl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# The server commands (--server) use fleetd_api's small blocking HTTP/WebSocket clients.
+if(TARGET fleetd_api AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fleetctl/server_cmd.cpp)
+  target_sources(fleetctl PRIVATE fleetctl/server_cmd.cpp)
+  target_compile_definitions(fleetctl PRIVATE FLEETCTL_SERVER=1)
+  target_link_libraries(fleetctl PRIVATE fleetd_api nlohmann_json::nlohmann_json)
+else()
+  message(STATUS "fleetctl: no fleetd_api (FLEETD_SKIP_HTTP?); building without the server commands")
+endif()
+
+# fleetsim: one io_context, a strand and a few coroutines per robot; Beast only in sim.cpp.
+add_executable(fleetsim fleetsim/main.cpp fleetsim/options.cpp fleetsim/occupancy.cpp fleetsim/sim.cpp)
+target_include_directories(fleetsim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fleetsim PRIVATE fleetd_json fleetd_core nlohmann_json::nlohmann_json Boost::headers CLI11::CLI11
+                                       Threads::Threads fleetd_warnings)
+target_compile_definitions(fleetsim PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_BEAST_USE_STD_STRING_VIEW)
 
 # End to end: commands and exit codes. The top level's include(CTest) comes after this folder, so enable
 # testing here for add_test to register.

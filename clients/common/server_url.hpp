@@ -1,0 +1,56 @@
+// The address of a running fleetd as the clients take it: `http://HOST:PORT` (scheme and port optional,
+// default port 8080), from a flag or the FLEETD_URL environment variable. Header-only, no Beast.
+#pragma once
+
+#include <charconv>
+#include <cstdint>
+#include <cstdlib>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+namespace fleetd::clients {
+
+inline constexpr const char* kDefaultServer = "http://127.0.0.1:8080";
+
+struct ServerUrl {
+  std::string text;  // as given, for messages
+  std::string host;
+  std::uint16_t port = 8080;
+};
+
+/// Parses "http://127.0.0.1:8080", "127.0.0.1:8080" or "localhost"; throws std::invalid_argument.
+inline ServerUrl parse_server_url(const std::string& text) {
+  ServerUrl u;
+  u.text = text;
+  std::string rest = text;
+  if (rest.rfind("http://", 0) == 0) {
+    rest = rest.substr(7);
+  } else if (rest.find("://") != std::string::npos) {
+    throw std::invalid_argument("'" + text + "': only http:// is supported");
+  }
+  while (!rest.empty() && rest.back() == '/') rest.pop_back();
+  if (rest.find('/') != std::string::npos) throw std::invalid_argument("'" + text + "': give the server root, without a path");
+  auto colon = rest.rfind(':');
+  if (colon != std::string::npos) {
+    auto p = rest.substr(colon + 1);
+    unsigned v = 0;
+    auto [end, ec] = std::from_chars(p.data(), p.data() + p.size(), v);
+    if (p.empty() || ec != std::errc{} || end != p.data() + p.size() || v == 0 || v > 65535)
+      throw std::invalid_argument("'" + text + "': the port must be 1..65535");
+    u.port = static_cast<std::uint16_t>(v);
+    rest = rest.substr(0, colon);
+  }
+  if (rest.empty()) throw std::invalid_argument("'" + text + "': no host");
+  u.host = rest;
+  return u;
+}
+
+/// The flag if given, else $FLEETD_URL, else the default.
+inline std::string server_from_env(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  if (const char* e = std::getenv("FLEETD_URL"); e && *e) return e;
+  return kDefaultServer;
+}
+
+}  // namespace fleetd::clients
