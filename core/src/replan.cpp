@@ -1,0 +1,780 @@
+// The re-planning policy (seed paper Section 3.2.2, Figure 8): classify, choose the scope, re-plan from the
+// current state with the planner, merge with the kept groups, validate. docs/replanning.md has the rules.
+//
+// Timelines. The old plan's t = 0 is when it was made; `now` is on that timeline. The new plan's t = 0 is
+// `now`. Actions running at `now` keep their times (negative starts) and are reported apart, because a
+// plan's actions may not start before its t = 0. The planner plans every robot from its t = 0, so the
+// re-planned robots are planned on a frame that starts at the epoch T = the end of the last of their running
+// actions; kept robots enter that frame as fixed reservations (an action that crosses T is cut at T).
+#include <fleetd/core/replan.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <numeric>
+#include <set>
+#include <stdexcept>
+
+namespace fleetd::core {
+
+std::string_view to_string(ReportKind k) {
+  switch (k) {
+    case ReportKind::blocked_connection: return "blocked_connection";
+    case ReportKind::blocked_place: return "blocked_place";
+    case ReportKind::breakdown: return "breakdown";
+    case ReportKind::lost: return "lost";
+    case ReportKind::operator_request: return "operator_request";
+  }
+  return "blocked_connection";
+}
+
+std::optional<ReportKind> report_kind_from_string(std::string_view s) {
+  for (auto k : {ReportKind::blocked_connection, ReportKind::blocked_place, ReportKind::breakdown, ReportKind::lost,
+                 ReportKind::operator_request})
+    if (to_string(k) == s) return k;
+  return std::nullopt;
+}
+
+std::string_view to_string(Trouble t) {
+  switch (t) {
+    case Trouble::blocked: return "blocked";
+    case Trouble::breakdown: return "breakdown";
+    case Trouble::requested: return "requested";
+  }
+  return "blocked";
+}
+
+std::string_view to_string(ReplanScope s) { return s == ReplanScope::group ? "group" : "fleet"; }
+
+std::string_view to_string(WorldChange::Kind k) {
+  switch (k) {
+    case WorldChange::Kind::block_connection: return "block_connection";
+    case WorldChange::Kind::block_place: return "block_place";
+    case WorldChange::Kind::robot_out_of_service: return "robot_out_of_service";
+    case WorldChange::Kind::robot_lost: return "robot_lost";
+    case WorldChange::Kind::object_left: return "object_left";
+  }
+  return "block_connection";
+}
+
+std::string_view to_string(ReplanStatus s) {
+  switch (s) {
+    case ReplanStatus::replanned: return "replanned";
+    case ReplanStatus::rejected: return "rejected";
+    case ReplanStatus::failed: return "failed";
+  }
+  return "rejected";
+}
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Speed given to kept robots in the planning frame: they are obstacles with known timelines there, and an
+/// action cut at the epoch must not look too fast to the planner's validator. Their own plan is not changed.
+constexpr double kObstacleSpeed = 1e9;
+
+/// Each robot's fine actions (indices into plan.actions) in start order.
+std::vector<std::vector<std::uint32_t>> actions_by_robot(const World& w, const Plan& plan) {
+  std::vector<std::vector<std::uint32_t>> out(w.robot_count());
+  for (std::uint32_t i = 0; i < plan.actions.size(); ++i) {
+    const auto r = plan.actions[i].robot;
+    if (r.valid() && r.v < w.robot_count()) out[r.v].push_back(i);
+  }
+  for (auto& list : out)
+    std::stable_sort(list.begin(), list.end(),
+                     [&](std::uint32_t a, std::uint32_t b) { return plan.actions[a].start < plan.actions[b].start; });
+  return out;
+}
+
+/// The effect of a finished action on the plain world: where the robot is, where objects are.
+void apply(WorldSpec& s, const World& w, const Action& a) {
+  auto& rs = s.robots[a.robot.v];
+  switch (a.type) {
+    case ActionType::goto_place: rs.place = w.place(a.place).name; break;
+    case ActionType::pick_up: {
+      auto& o = s.objects[a.object.v];
+      o.place.clear();
+      o.used_by = rs.name;
+      o.used_from.clear();
+      break;
+    }
+    case ActionType::drop_off: {
+      auto& o = s.objects[a.object.v];
+      o.place = w.place(a.place).name;
+      o.used_by.clear();
+      o.used_from.clear();
+      break;
+    }
+    default: break;
+  }
+}
+
+/// The opposite of apply() for one action (used to rebuild the world before running actions).
+void unapply(WorldSpec& s, const World& w, const Action& a) {
+  auto& rs = s.robots[a.robot.v];
+  switch (a.type) {
+    case ActionType::goto_place: rs.place = w.place(a.from).name; break;
+    case ActionType::pick_up: {
+      auto& o = s.objects[a.object.v];
+      o.place = w.place(a.place).name;
+      o.used_by.clear();
+      o.used_from.clear();
+      break;
+    }
+    case ActionType::drop_off: {
+      auto& o = s.objects[a.object.v];
+      o.place.clear();
+      o.used_by = rs.name;
+      o.used_from.clear();
+      break;
+    }
+    default: break;
+  }
+}
+
+bool by_start_then_robot(const Action& a, const Action& b) {
+  if (a.start != b.start) return a.start < b.start;
+  return a.robot < b.robot;
+}
+
+/// A rejected outcome: nothing changes.
+ReplanOutcome rejected(std::string why) {
+  ReplanOutcome o;
+  o.status = ReplanStatus::rejected;
+  o.reason = std::move(why);
+  return o;
+}
+
+class Replanner {
+ public:
+  Replanner(const ReplanInput& in, Planner& planner, const ReplanOptions& opt, Executor& ex)
+      : in_(in), w_(*in.world), plan_(*in.plan), missions_(*in.missions), planner_(planner), opt_(opt), ex_(ex),
+        now_(in.state.now) {}
+
+  ReplanOutcome run() {
+    const auto t_start = std::chrono::steady_clock::now();
+    if (auto why = read_state()) return finish(rejected(*why), t_start);
+    if (auto why = read_reports()) return finish(rejected(*why), t_start);
+    build_state_at_now();
+    if (!state_error_.empty()) return finish(rejected(state_error_), t_start);
+
+    const bool fleet = opt_.always_fleet || trouble_ != Trouble::blocked;
+    auto out = attempt(fleet ? ReplanScope::fleet : ReplanScope::group);
+    if (out.scope == ReplanScope::group && opt_.escalate && !escalate_why_.empty()) {
+      const std::string why = escalate_why_;
+      out = attempt(ReplanScope::fleet);
+      out.escalated = true;
+      out.reason = "group re-plan widened to the fleet: " + why + "; " + out.reason;
+    }
+    return finish(std::move(out), t_start);
+  }
+
+ private:
+  ReplanOutcome finish(ReplanOutcome o, std::chrono::steady_clock::time_point t_start) {
+    o.times.total_ms = ms_since(t_start);
+    return o;
+  }
+
+  // ---- inputs
+  std::optional<std::string> read_state() {
+    by_robot_ = actions_by_robot(w_, plan_);
+    const auto n = w_.robot_count();
+    completed_.assign(n, 0);
+    running_.assign(n, -1);
+    started_.assign(n, std::nullopt);
+    reported_place_.assign(n, {});
+    for (const auto& p : in_.state.robots) {
+      auto r = w_.find_robot(p.robot);
+      if (!r) return "the execution state names unknown robot '" + p.robot + "'";
+      const auto& list = by_robot_[r->v];
+      if (p.completed + (p.in_progress ? 1 : 0) > list.size())
+        return "robot " + p.robot + " has " + std::to_string(list.size()) + " actions in the plan, but the state says " +
+               std::to_string(p.completed) + " are completed" + (p.in_progress ? " and one more is running" : "");
+      completed_[r->v] = p.completed;
+      if (p.in_progress) running_[r->v] = static_cast<std::int64_t>(list[p.completed]);
+      started_[r->v] = p.started;
+      reported_place_[r->v] = p.place;
+    }
+    return std::nullopt;
+  }
+
+  std::optional<std::string> read_reports() {
+    if (in_.reports.empty()) return "no failure report";
+    broken_.assign(w_.robot_count(), 0);
+    bool any_breakdown = false, any_request = false;
+    for (const auto& rep : in_.reports) {
+      std::optional<RobotId> r;
+      if (!rep.robot.empty() || rep.kind != ReportKind::operator_request) {
+        r = w_.find_robot(rep.robot);
+        if (!r) return "a " + std::string(to_string(rep.kind)) + " report names unknown robot '" + rep.robot + "'";
+        troubled_.insert(r->v);
+      }
+      switch (rep.kind) {
+        case ReportKind::blocked_connection: {
+          auto a = w_.find_place(rep.from), b = w_.find_place(rep.to);
+          if (!a || !b) return "robot " + rep.robot + " reports a blocked connection between unknown places";
+          std::optional<std::size_t> found;
+          for (std::size_t c = 0; c < w_.connections().size(); ++c) {
+            const auto& cs = w_.connections()[c];
+            if ((cs.from == rep.from && cs.to == rep.to) || (cs.from == rep.to && cs.to == rep.from)) found = c;
+          }
+          if (!found) return "robot " + rep.robot + " reports " + rep.from + "-" + rep.to + " blocked, which is no connection";
+          blocked_connections_.push_back({*found, rep.expires_in});
+          blocked_pairs_.insert(key(*a, *b));
+          break;
+        }
+        case ReportKind::blocked_place: {
+          auto p = w_.find_place(rep.place);
+          if (!p) return "robot " + rep.robot + " reports unknown place '" + rep.place + "' blocked";
+          blocked_places_.push_back({p->v, rep.expires_in});
+          blocked_place_set_.insert(p->v);
+          break;
+        }
+        case ReportKind::breakdown:
+        case ReportKind::lost: {
+          any_breakdown = true;
+          broken_[r->v] = rep.kind == ReportKind::lost ? 2 : std::max<char>(broken_[r->v], 1);
+          if (!rep.place.empty()) {
+            auto p = w_.find_place(rep.place);
+            if (!p) return "robot " + rep.robot + " reports that it stopped in unknown place '" + rep.place + "'";
+            stop_place_[r->v] = *p;
+          }
+          break;
+        }
+        case ReportKind::operator_request: any_request = true; break;
+      }
+    }
+    trouble_ = any_breakdown ? Trouble::breakdown : any_request ? Trouble::requested : Trouble::blocked;
+    return std::nullopt;
+  }
+
+  static std::uint64_t key(PlaceId a, PlaceId b) {
+    auto [lo, hi] = std::minmax(a.v, b.v);
+    return (static_cast<std::uint64_t>(lo) << 32) | hi;
+  }
+
+  /// Does this move use a blocked connection or place?
+  [[nodiscard]] bool crosses_block(const Action& a) const {
+    if (a.type != ActionType::goto_place) return false;
+    return blocked_pairs_.count(key(a.from, a.place)) || blocked_place_set_.count(a.place.v) ||
+           blocked_place_set_.count(a.from.v);
+  }
+
+  // ---- the state at now
+  void build_state_at_now() {
+    const auto n = w_.robot_count();
+    abandoned_.assign(n, -1);
+    // a reporter's running move through what it reports blocked never really happened; a broken robot's
+    // running action is abandoned
+    for (std::uint32_t r = 0; r < n; ++r) {
+      if (running_[r] < 0) continue;
+      const auto& a = plan_.actions[static_cast<std::size_t>(running_[r])];
+      if (broken_[r]) abandoned_[r] = running_[r];
+      if (broken_[r] || (troubled_.count(r) && crosses_block(a))) running_[r] = -1;
+    }
+    spec_now_ = w_.spec();
+    for (std::uint32_t r = 0; r < n; ++r)
+      for (std::size_t k = 0; k < completed_[r]; ++k) apply(spec_now_, w_, plan_.actions[by_robot_[r][k]]);
+    // a broken robot stopped where it was, or where its running move was taking it
+    for (const auto& [r, p] : stop_place_) {
+      const auto& here = spec_now_.robots[r].place;
+      const auto dest = abandoned_[r] >= 0 && plan_.actions[static_cast<std::size_t>(abandoned_[r])].type ==
+                                                  ActionType::goto_place
+                            ? plan_.actions[static_cast<std::size_t>(abandoned_[r])].place
+                            : PlaceId{};
+      if (w_.place(p).name != here && p != dest) {
+        state_error_ = "robot " + w_.robot(RobotId{r}).name + " reports that it stopped in " + w_.place(p).name +
+                       ", but by the state it is in " + here;
+        return;
+      }
+    }
+    // the robot's own word on where it is must fit the plan
+    for (std::uint32_t r = 0; r < n; ++r) {
+      const auto& said = reported_place_[r];
+      if (said.empty()) continue;
+      std::string dest = running_[r] >= 0 && plan_.actions[static_cast<std::size_t>(running_[r])].type ==
+                                                 ActionType::goto_place
+                             ? w_.place(plan_.actions[static_cast<std::size_t>(running_[r])].place).name
+                             : std::string();
+      if (said != spec_now_.robots[r].place && said != dest) {
+        state_error_ = "robot " + w_.robot(RobotId{r}).name + " says it is in " + said + ", but by the state it is in " +
+                       spec_now_.robots[r].place;
+        return;
+      }
+    }
+    // running actions on the new timeline
+    for (std::uint32_t r = 0; r < n; ++r) {
+      if (running_[r] < 0) continue;
+      Action a = plan_.actions[static_cast<std::size_t>(running_[r])];
+      Millis s = started_[r].value_or(a.start) - now_;
+      if (s + a.duration <= 0) s = 1 - a.duration;  // overdue: it ends any moment now
+      a.start = s;
+      running_new_.push_back(a);
+    }
+    // missions: completed (every action but the marker done), settled (the rest is running), or open
+    mission_state_.assign(missions_.size(), 0);  // 0 open, 1 settled, 2 completed
+    std::vector<std::vector<std::uint32_t>> of_mission(missions_.size());
+    for (std::uint32_t i = 0; i < plan_.actions.size(); ++i) {
+      const auto m = plan_.actions[i].mission;
+      if (m >= 0 && static_cast<std::size_t>(m) < missions_.size()) of_mission[m].push_back(i);
+    }
+    std::vector<std::int64_t> rank(plan_.actions.size(), 0);  // position in its robot's list
+    for (const auto& list : by_robot_)
+      for (std::size_t k = 0; k < list.size(); ++k) rank[list[k]] = static_cast<std::int64_t>(k);
+    for (std::size_t m = 0; m < missions_.size(); ++m) {
+      if (m >= plan_.assignment.size() || plan_.assignment[m] < 0) continue;
+      bool done = true, settled = true;
+      for (auto i : of_mission[m]) {
+        const auto& a = plan_.actions[i];
+        if (a.type == ActionType::complete) continue;
+        const auto r = a.robot.v;
+        const bool is_done = static_cast<std::size_t>(rank[i]) < completed_[r];
+        const bool is_running = running_[r] == static_cast<std::int64_t>(i);
+        done = done && is_done;
+        settled = settled && (is_done || is_running);
+      }
+      mission_state_[m] = done ? 2 : settled ? 1 : 0;
+    }
+    remaining_index_.assign(missions_.size(), -1);
+    for (std::size_t m = 0; m < missions_.size(); ++m) {
+      if (mission_state_[m] == 2) {
+        completed_ids_.push_back(missions_[m].id);
+      } else {
+        remaining_index_[m] = static_cast<std::int32_t>(remaining_.size());
+        remaining_.push_back(missions_[m]);
+      }
+    }
+    apply_changes();
+    spec_start_ = spec_now_;
+    for (const auto& a : running_new_) apply(spec_start_, w_, a);
+  }
+
+  /// Blocks, broken robots, and what they leave behind, on the state at now.
+  void apply_changes() {
+    for (const auto& [c, expiry] : blocked_connections_) {
+      auto& cs = spec_now_.connections[c];
+      cs.blocked = true;
+      WorldChange ch;
+      ch.kind = WorldChange::Kind::block_connection;
+      ch.from = cs.from;
+      ch.to = cs.to;
+      ch.expires_in = expiry;
+      changes_.push_back(ch);
+    }
+    for (const auto& [p, expiry] : blocked_places_) {
+      spec_now_.places[p].blocked = true;
+      WorldChange ch;
+      ch.kind = WorldChange::Kind::block_place;
+      ch.place = spec_now_.places[p].name;
+      ch.expires_in = expiry;
+      changes_.push_back(ch);
+    }
+    for (std::uint32_t r = 0; r < w_.robot_count(); ++r) {
+      if (!broken_[r]) continue;
+      auto& rs = spec_now_.robots[r];
+      if (auto it = stop_place_.find(r); it != stop_place_.end()) rs.place = w_.place(it->second).name;
+      rs.status = broken_[r] == 2 ? RobotStatus::lost : RobotStatus::out_of_service;
+      WorldChange ch;
+      ch.kind = broken_[r] == 2 ? WorldChange::Kind::robot_lost : WorldChange::Kind::robot_out_of_service;
+      ch.robot = rs.name;
+      ch.place = rs.place;
+      changes_.push_back(ch);
+      // what it carries stays where it stopped, and so does an object it was about to pick up there
+      for (auto& o : spec_now_.objects) {
+        const bool carried = o.used_by == rs.name;
+        const bool at_it = o.place == rs.place && o.used_from.empty();
+        if (!carried && !at_it) continue;
+        o.used_by.clear();
+        o.place = rs.place;
+        o.used_from = opt_.fetch_from_neighbours ? fetch_places(rs.place) : std::vector<std::string>{};
+        left_by_.emplace(o.name, rs.name);
+        WorldChange oc;
+        oc.kind = WorldChange::Kind::object_left;
+        oc.object = o.name;
+        oc.robot = rs.name;
+        oc.place = rs.place;
+        changes_.push_back(oc);
+      }
+    }
+  }
+
+  /// Leaf places next to `place` through connections that are not blocked.
+  std::vector<std::string> fetch_places(const std::string& place) const {
+    std::vector<std::string> out;
+    auto leaf = [&](const std::string& name) {
+      auto p = w_.find_place(name);
+      return p && !spec_now_.places[p->v].inside.empty() && !spec_now_.places[p->v].blocked;
+    };
+    for (const auto& c : spec_now_.connections) {
+      if (c.blocked) continue;
+      if (c.from == place && leaf(c.to)) out.push_back(c.to);
+      if (c.to == place && leaf(c.from)) out.push_back(c.from);
+    }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  }
+
+  // ---- one re-plan at a given scope
+  std::vector<char> scope_robots(ReplanScope scope) const {
+    std::vector<char> in(w_.robot_count(), 0);
+    if (scope == ReplanScope::fleet) {
+      for (std::uint32_t r = 0; r < w_.robot_count(); ++r) in[r] = broken_[r] ? 0 : 1;
+      return in;
+    }
+    auto add_group_of = [&](std::uint32_t r) {
+      in[r] = 1;
+      for (const auto& g : plan_.groups)
+        if (std::find(g.begin(), g.end(), RobotId{r}) != g.end())
+          for (auto m : g) in[m.v] = 1;
+    };
+    for (auto r : troubled_) add_group_of(r);
+    // a kept robot whose remaining route uses the blocked element must be re-planned too, with its group
+    for (std::uint32_t r = 0; r < w_.robot_count(); ++r) {
+      if (in[r]) continue;
+      const auto& list = by_robot_[r];
+      for (std::size_t k = completed_[r] + (running_[r] >= 0 ? 1 : 0); k < list.size(); ++k)
+        if (crosses_block(plan_.actions[list[k]])) {
+          add_group_of(r);
+          break;
+        }
+    }
+    return in;
+  }
+
+  ReplanOutcome attempt(ReplanScope scope) {
+    const auto t0 = std::chrono::steady_clock::now();
+    escalate_why_.clear();
+    ReplanOutcome out;
+    out.trouble = trouble_;
+    out.scope = scope;
+    out.changes = changes_;
+    out.completed_missions = completed_ids_;
+    out.world = spec_start_;
+    out.missions = remaining_;
+    for (auto r : troubled_) out.troubled_robots.push_back(w_.robot(RobotId{r}).name);
+
+    const auto n = w_.robot_count();
+    const auto in = scope_robots(scope);
+    std::vector<char> planned(n, 0);
+    for (std::uint32_t r = 0; r < n; ++r) {
+      const auto& st = spec_now_.robots[r].status;
+      planned[r] = in[r] && (st == RobotStatus::idle || st == RobotStatus::busy);
+      if (planned[r]) out.replanned_robots.push_back(w_.robot(RobotId{r}).name);
+    }
+
+    // missions of the scope: open ones whose robot is re-planned (every open one for the fleet)
+    std::vector<std::size_t> scope_missions;  // original indices
+    for (std::size_t m = 0; m < missions_.size(); ++m) {
+      if (mission_state_[m] != 0) continue;
+      const auto a = m < plan_.assignment.size() ? plan_.assignment[m] : -1;
+      if (scope == ReplanScope::fleet ? true : a >= 0 && in[static_cast<std::uint32_t>(a)]) scope_missions.push_back(m);
+    }
+
+    // kept robots' remaining actions on the new timeline, delayed alike when one of them runs late
+    Millis lag = 0;
+    for (std::uint32_t r = 0; r < n; ++r) {
+      if (in[r] || broken_[r]) continue;
+      const auto& list = by_robot_[r];
+      std::size_t next = completed_[r];
+      if (running_[r] >= 0) {
+        const auto& a = plan_.actions[static_cast<std::size_t>(running_[r])];
+        const auto it = std::find_if(running_new_.begin(), running_new_.end(), [&](const Action& x) { return x.robot.v == r; });
+        lag = std::max(lag, it->end() - (a.end() - now_));
+        ++next;
+      } else if (next < list.size()) {
+        lag = std::max(lag, now_ - plan_.actions[list[next]].start);
+      }
+    }
+    std::vector<Action> kept;
+    for (std::uint32_t r = 0; r < n; ++r) {
+      if (in[r] || broken_[r]) continue;
+      const auto& list = by_robot_[r];
+      for (std::size_t k = completed_[r] + (running_[r] >= 0 ? 1 : 0); k < list.size(); ++k) {
+        Action a = plan_.actions[list[k]];
+        if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size() &&
+            remaining_index_[a.mission] < 0)
+          continue;  // the marker of a completed mission
+        a.start = a.start - now_ + lag;
+        a.mission = a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size() ? remaining_index_[a.mission] : -1;
+        kept.push_back(a);
+      }
+    }
+
+    // the epoch: re-planned robots start when the last of their running actions ends
+    Millis epoch = 0;
+    for (const auto& a : running_new_)
+      if (in[a.robot.v]) epoch = std::max(epoch, a.end());
+    out.epoch = epoch;
+
+    // the planning frame: the world at the epoch, kept robots as fixed reservations (cut at the epoch)
+    WorldSpec frame = spec_now_;
+    std::vector<Action> fixed;
+    for (const auto& a : running_new_) {
+      if (in[a.robot.v] || a.end() <= epoch) {
+        apply(frame, w_, a);
+      } else {
+        Action c = a;
+        c.start = 0;
+        c.duration = a.end() - epoch;
+        c.mission = -1;
+        fixed.push_back(c);
+      }
+    }
+    for (const auto& a : kept) {
+      if (a.end() <= epoch) {
+        apply(frame, w_, a);
+      } else {
+        Action c = a;
+        c.start = std::max<Millis>(0, a.start - epoch);
+        c.duration = a.end() - epoch - c.start;
+        c.mission = -1;
+        fixed.push_back(c);
+      }
+    }
+    for (std::uint32_t r = 0; r < n; ++r)
+      if (!in[r] && !broken_[r]) frame.robots[r].speed = kObstacleSpeed;
+
+    PlanRequest req;
+    std::optional<World> frame_world;
+    try {
+      frame_world.emplace(frame);
+    } catch (const WorldError& e) {
+      out.status = ReplanStatus::failed;
+      out.reason = "the state at the epoch is not a valid world (" + e.element() + ": " + e.rule() + ")";
+      return out;
+    }
+    req.world = &*frame_world;
+    for (auto m : scope_missions) req.missions.push_back(missions_[m]);
+    for (std::uint32_t r = 0; r < n; ++r)
+      if (planned[r]) req.robots.push_back(RobotId{r});
+    req.fixed = std::move(fixed);
+    req.options = opt_.plan;
+    out.times.state_ms = ms_since(t0);
+
+    // plan (with no robot to plan, every scope mission fails; the planner would take every robot instead)
+    auto t1 = std::chrono::steady_clock::now();
+    Plan sub;
+    if (!req.robots.empty()) {
+      sub = planner_.solve(req, ex_);
+    } else if (!req.missions.empty()) {
+      sub.status = PlanStatus::failed;
+      sub.assignment.assign(req.missions.size(), -1);
+      for (const auto& m : req.missions) sub.failures.push_back({m.id, "no robot is left to do it"});
+    }
+    out.times.planner_ms = ms_since(t1);
+    const auto& st = sub.stats.times;
+    out.times.coarse_ms = st.goals_ms + st.allocation_ms + st.coarse_ms + st.grouping_ms;
+    out.times.fine_ms = st.fine_ms + st.merge_ms;
+
+    // merge
+    auto t2 = std::chrono::steady_clock::now();
+    Plan& p = out.plan;
+    p.assignment.assign(remaining_.size(), -1);
+    for (std::size_t m = 0; m < missions_.size(); ++m)
+      if (remaining_index_[m] >= 0 && m < plan_.assignment.size())
+        p.assignment[static_cast<std::size_t>(remaining_index_[m])] = plan_.assignment[m];
+    for (auto m : scope_missions) p.assignment[static_cast<std::size_t>(remaining_index_[m])] = -1;
+    p.actions = kept;
+    for (auto a : sub.actions) {
+      a.start += epoch;
+      if (a.mission >= 0) a.mission = remaining_index_[scope_missions[static_cast<std::size_t>(a.mission)]];
+      p.actions.push_back(a);
+    }
+    for (std::size_t i = 0; i < sub.assignment.size() && i < scope_missions.size(); ++i)
+      p.assignment[static_cast<std::size_t>(remaining_index_[scope_missions[i]])] = sub.assignment[i];
+    for (const auto& a : plan_.coarse) {
+      if (in[a.robot.v] || broken_[a.robot.v] || a.start < now_) continue;
+      Action c = a;
+      c.start = c.start - now_ + lag;
+      c.mission = c.mission >= 0 && static_cast<std::size_t>(c.mission) < missions_.size() ? remaining_index_[c.mission] : -1;
+      p.coarse.push_back(c);
+    }
+    for (auto a : sub.coarse) {
+      a.start += epoch;
+      if (a.mission >= 0) a.mission = remaining_index_[scope_missions[static_cast<std::size_t>(a.mission)]];
+      p.coarse.push_back(a);
+    }
+    std::stable_sort(p.actions.begin(), p.actions.end(), by_start_then_robot);
+    std::stable_sort(p.coarse.begin(), p.coarse.end(), by_start_then_robot);
+    if (scope == ReplanScope::group)
+      for (const auto& g : plan_.groups)
+        if (!g.empty() && !in[g.front().v]) p.groups.push_back(g);
+    for (const auto& g : sub.groups) p.groups.push_back(g);
+    std::sort(p.groups.begin(), p.groups.end());
+
+    // failures: the new ones, with the reason a left object could not be fetched; a group keeps older ones
+    std::set<std::string> failed_before;
+    for (const auto& f : plan_.failures) failed_before.insert(f.mission);
+    for (auto f : sub.failures) {
+      for (const auto& m : req.missions)
+        if (m.id == f.mission && m.type == MissionType::delivery && left_by_.count(m.object))
+          f.reason = "object '" + m.object + "' was left by robot " + left_by_.at(m.object) + " in " +
+                     spec_now_.objects[w_.find_object(m.object)->v].place + ": " + f.reason;
+      if (!failed_before.count(f.mission)) escalate_why_ = "mission '" + f.mission + "' cannot be done by the group";
+      p.failures.push_back(f);
+    }
+    if (scope == ReplanScope::group)
+      for (const auto& f : plan_.failures) {
+        auto it = std::find_if(remaining_.begin(), remaining_.end(), [&](const MissionSpec& m) { return m.id == f.mission; });
+        if (it != remaining_.end()) p.failures.push_back(f);
+      }
+    p.stats = sub.stats;
+    p.stats.makespan = 0;
+    p.stats.total_duration = 0;
+    std::map<std::uint32_t, Millis> finish;
+    for (const auto& a : p.actions) {
+      p.stats.makespan = std::max(p.stats.makespan, a.end());
+      finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
+    }
+    for (const auto& [r, t] : finish) p.stats.total_duration += t;
+    std::size_t planned_missions = 0;
+    for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
+    p.status = p.failures.empty() ? PlanStatus::complete : planned_missions > 0 ? PlanStatus::partial : PlanStatus::failed;
+
+    for (auto a : running_new_) {
+      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) a.mission = remaining_index_[a.mission];
+      out.running.push_back(a);
+    }
+    std::stable_sort(out.running.begin(), out.running.end(), by_start_then_robot);
+
+    // the oracle: the merged plan with the running actions, from the world before they end
+    out.check = validate_with_running(World(out.world), out.missions, p, out.running);
+    out.times.merge_ms = ms_since(t2);
+    if (!out.check.ok()) {
+      const auto& v = *out.check.violation;
+      if (escalate_why_.empty()) escalate_why_ = "the merged plan breaks " + v.rule + " (" + v.message + ")";
+      out.status = ReplanStatus::failed;
+      out.reason = "the merged plan does not validate: " + v.rule + ": " + v.message;
+      return out;
+    }
+    out.status = ReplanStatus::replanned;
+    out.reason = scope == ReplanScope::group
+                     ? "blocked path: only the group of the robots in trouble is re-planned; the other groups keep their plans"
+                     : trouble_ == Trouble::breakdown ? "breakdown: every remaining robot and mission is re-planned"
+                                                      : "the whole fleet is re-planned";
+    return out;
+  }
+
+  const ReplanInput& in_;
+  const World& w_;
+  const Plan& plan_;
+  const std::vector<MissionSpec>& missions_;
+  Planner& planner_;
+  const ReplanOptions& opt_;
+  Executor& ex_;
+  Millis now_;
+
+  std::vector<std::vector<std::uint32_t>> by_robot_;
+  std::vector<std::size_t> completed_;
+  std::vector<std::int64_t> running_;  // index into plan.actions, -1 none
+  std::vector<std::int64_t> abandoned_;  // a broken robot's running action, -1 none
+  std::vector<std::optional<Millis>> started_;
+  std::vector<std::string> reported_place_;
+
+  Trouble trouble_ = Trouble::blocked;
+  std::set<std::uint32_t> troubled_;
+  std::vector<char> broken_;  // 1 out of service, 2 lost
+  std::map<std::uint32_t, PlaceId> stop_place_;
+  std::vector<std::pair<std::size_t, std::optional<Millis>>> blocked_connections_;
+  std::vector<std::pair<std::uint32_t, std::optional<Millis>>> blocked_places_;
+  std::set<std::uint64_t> blocked_pairs_;
+  std::set<std::uint32_t> blocked_place_set_;
+
+  WorldSpec spec_now_, spec_start_;
+  std::string state_error_;
+  std::vector<Action> running_new_;
+  std::vector<char> mission_state_;
+  std::vector<std::int32_t> remaining_index_;
+  std::vector<MissionSpec> remaining_;
+  std::vector<std::string> completed_ids_;
+  std::vector<WorldChange> changes_;
+  std::map<std::string, std::string> left_by_;  // object -> robot that left it
+  std::string escalate_why_;
+};
+
+}  // namespace
+
+ExecutionState nominal_state(const World& world, const Plan& plan, Millis now) {
+  ExecutionState s;
+  s.now = now;
+  auto by_robot = actions_by_robot(world, plan);
+  for (std::uint32_t r = 0; r < world.robot_count(); ++r) {
+    RobotProgress p;
+    p.robot = world.robot(RobotId{r}).name;
+    const auto& list = by_robot[r];
+    while (p.completed < list.size() && plan.actions[list[p.completed]].end() <= now) ++p.completed;
+    p.in_progress = p.completed < list.size() && plan.actions[list[p.completed]].start <= now;
+    s.robots.push_back(std::move(p));
+  }
+  return s;
+}
+
+ValidationResult validate_with_running(const World& start, const std::vector<MissionSpec>& missions, const Plan& plan,
+                                       const std::vector<Action>& running) {
+  WorldSpec before = start.spec();
+  Millis origin = 0;
+  for (const auto& a : running) {
+    if (!a.robot.valid() || a.robot.v >= start.robot_count()) continue;
+    unapply(before, start, a);
+    origin = std::min(origin, a.start);
+  }
+  std::optional<World> w;
+  try {
+    w.emplace(before);
+  } catch (const WorldError& e) {
+    ValidationResult r;
+    r.violation = Violation{"bad_state", "", 0, "",
+                            "the world before the running actions is not valid (" + e.element() + ": " + e.what() + ")"};
+    return r;
+  }
+  Plan shifted = plan;
+  shifted.actions.clear();
+  for (auto a : running) {
+    a.start -= origin;
+    shifted.actions.push_back(a);
+  }
+  for (auto a : plan.actions) {
+    a.start -= origin;
+    shifted.actions.push_back(a);
+  }
+  auto r = validate(*w, missions, shifted);
+  if (r.violation) r.violation->time += origin;
+  return r;
+}
+
+ReplanEvent to_event(const ReplanOutcome& o) {
+  ReplanEvent e;
+  e.status = std::string(to_string(o.status));
+  e.trouble = std::string(to_string(o.trouble));
+  e.scope = std::string(to_string(o.scope));
+  e.reason = o.reason;
+  e.escalated = o.escalated;
+  e.valid = o.status == ReplanStatus::replanned && o.check.ok();
+  e.troubled_robots = o.troubled_robots;
+  e.replanned_robots = o.replanned_robots;
+  for (const auto& f : o.plan.failures) e.failed_missions.push_back(f.mission);
+  e.completed_missions = o.completed_missions;
+  for (const auto& c : o.changes)
+    e.changes.push_back({std::string(to_string(c.kind)), c.from, c.to, c.place, c.robot, c.object, c.expires_in});
+  e.epoch = o.epoch;
+  e.makespan = o.plan.stats.makespan;
+  e.times = o.times;
+  return e;
+}
+
+ReplanPolicy::ReplanPolicy(std::unique_ptr<Planner> planner, ReplanOptions options)
+    : planner_(std::move(planner)), options_(std::move(options)) {
+  if (!planner_) throw std::invalid_argument("ReplanPolicy needs a planner");
+}
+
+ReplanOutcome ReplanPolicy::replan(const ReplanInput& input, Executor& executor) {
+  if (!input.world || !input.plan || !input.missions)
+    throw std::invalid_argument("ReplanInput needs a world, a plan and its missions");
+  return Replanner(input, *planner_, options_, executor).run();
+}
+
+}  // namespace fleetd::core
