@@ -1,7 +1,10 @@
 // fleet-bench: planner benchmarks, each run side by side with the baseline it is compared to.
 //   table5  the paper's 24 delivery cases: hierarchical vs the flat baseline vs the paper's POPF figures
 //   scale   grid worlds from 6 x 6 to 50 x 50 stems, 2 to 1,000 robots with as many deliveries
+//   replan  the paper's Table 6: re-planning after a blocked path or a breakdown (replan_bench.cpp)
 // A table by default, JSON with --json. Times are medians over --repeat runs (the machine is shared).
+#include "replan_bench.hpp"
+
 #include <fleetd/core/generators.hpp>
 #include <fleetd/core/paper_cases.hpp>
 #include <fleetd/core/planner.hpp>
@@ -254,6 +257,11 @@ int main(int argc, char** argv) {
   sc->add_option("--max-side", max_side, "largest grid side to run");
   sc->add_option("--max-robots", max_robots, "largest robot count to run");
   sc->add_option("--min-robots", min_robots, "smallest robot count to run");
+  double replan_at = 0.3;
+  auto* rp = app.add_subcommand("replan", "the paper's Table 6: each robot blocked / broken down mid-delivery (re-planning)");
+  rp->add_option("--at", replan_at, "when the trouble happens, as a fraction of the makespan")->check(CLI::Range(0.0, 1.0));
+  rp->add_flag("--json", as_json, "print JSON instead of a table");
+  rp->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
   for (auto* s : {t5, sc}) {
     s->add_flag("--json", as_json, "print JSON instead of a table");
     s->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
@@ -262,6 +270,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
+    if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);
     if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fleet-bench: %s\n", e.what());

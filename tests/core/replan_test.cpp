@@ -206,7 +206,9 @@ TEST_P(BlockedEachRobot, OnlyItsGroupIsReplannedAndTheDetourValidates) {
   EXPECT_EQ(out.world.connections, at_now.spec().connections);
   // the re-planned robots start no earlier than the epoch
   for (const auto& a : out.plan.actions) {
-    if (std::find(group.begin(), group.end(), a.robot) != group.end()) EXPECT_GE(a.start, out.epoch);
+    if (std::find(group.begin(), group.end(), a.robot) != group.end()) {
+      EXPECT_GE(a.start, out.epoch);
+    }
   }
 }
 
@@ -292,10 +294,11 @@ TEST_P(BreakdownEachRobot, TheFleetIsReplannedWithoutTheBrokenRobot) {
   WorldSpec oracle = d.world_at(now);
   const auto& a = actions_of(d.plan, r);
   auto running = std::find_if(a.begin(), a.end(), [&](const Action& x) { return x.start <= now && now < x.end(); });
-  if (running != a.end() && running->type == ActionType::goto_place)
+  if (running != a.end() && running->type == ActionType::goto_place) {
     EXPECT_EQ(out.world.robots[r.v].place, d.world.place(running->from).name) << "it stopped before arriving";
-  else
+  } else {
     EXPECT_EQ(out.world.robots[r.v].place, oracle.robots[r.v].place);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Robots, BreakdownEachRobot, ::testing::Values(0, 1, 2));
