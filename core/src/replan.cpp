@@ -135,6 +135,10 @@ void unapply(WorldSpec& s, const World& w, const Action& a) {
   }
 }
 
+/// validate_with_running() on a plain world; `names` is any World with the same places, robots and objects.
+ValidationResult validate_running(const WorldSpec& start, const World& names, const std::vector<MissionSpec>& missions,
+                                  const Plan& plan, const std::vector<Action>& running);
+
 bool by_start_then_robot(const Action& a, const Action& b) {
   if (a.start != b.start) return a.start < b.start;
   return a.robot < b.robot;
@@ -642,7 +646,7 @@ class Replanner {
     std::stable_sort(out.running.begin(), out.running.end(), by_start_then_robot);
 
     // the oracle: the merged plan with the running actions, from the world before they end
-    out.check = validate_with_running(World(out.world), out.missions, p, out.running);
+    out.check = validate_running(out.world, w_, out.missions, p, out.running);
     out.times.merge_ms = ms_since(t2);
     if (!out.check.ok()) {
       const auto& v = *out.check.violation;
@@ -715,11 +719,18 @@ ExecutionState nominal_state(const World& world, const Plan& plan, Millis now) {
 
 ValidationResult validate_with_running(const World& start, const std::vector<MissionSpec>& missions, const Plan& plan,
                                        const std::vector<Action>& running) {
-  WorldSpec before = start.spec();
+  return validate_running(start.spec(), start, missions, plan, running);
+}
+
+namespace {
+
+ValidationResult validate_running(const WorldSpec& start, const World& names, const std::vector<MissionSpec>& missions,
+                                  const Plan& plan, const std::vector<Action>& running) {
+  WorldSpec before = start;
   Millis origin = 0;
   for (const auto& a : running) {
-    if (!a.robot.valid() || a.robot.v >= start.robot_count()) continue;
-    unapply(before, start, a);
+    if (!a.robot.valid() || a.robot.v >= before.robots.size()) continue;
+    unapply(before, names, a);
     origin = std::min(origin, a.start);
   }
   std::optional<World> w;
@@ -745,6 +756,8 @@ ValidationResult validate_with_running(const World& start, const std::vector<Mis
   if (r.violation) r.violation->time += origin;
   return r;
 }
+
+}  // namespace
 
 ReplanEvent to_event(const ReplanOutcome& o) {
   ReplanEvent e;
