@@ -530,3 +530,96 @@ TEST(Replan, TheEventNamesWhatHappened) {
   EXPECT_EQ(report_kind_from_string("lost"), ReportKind::lost);
   EXPECT_FALSE(report_kind_from_string("bogus"));
 }
+
+TEST(Replan, AKeptRobotWhoseRouteUsesTheBlockedConnectionIsReplannedToo) {
+  Delivery d;
+  const Millis now = d.at_fraction(0.3);
+  // a connection robot2 still has to pass, reported by robot1
+  auto later = d.next_move(d.robot(1), now + 10'000);
+  ASSERT_TRUE(later);
+  ASSERT_NE(d.group_of(d.robot(0)), d.group_of(d.robot(1)));
+  auto out = d.replan(now, {blocked_connection(d.world, d.robot(0), *later)});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_EQ(out.scope, ReplanScope::group);
+  std::set<std::string> want;
+  for (int i : {0, 1})
+    for (auto r : d.group_of(d.robot(i))) want.insert(d.name(r));
+  EXPECT_EQ(std::set<std::string>(out.replanned_robots.begin(), out.replanned_robots.end()), want);
+  EXPECT_FALSE(uses_connection(out.plan, later->from, later->place));
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+}
+
+TEST(Replan, AGroupThatCannotDoItsMissionIsWidenedToTheFleet) {
+  Delivery d;
+  const Millis now = d.at_fraction(0.3);
+  // block the drink's target: no robot can deliver it, whatever the scope
+  FailureReport rep;
+  rep.kind = ReportKind::blocked_place;
+  rep.robot = "robot1";
+  rep.place = "corridor2403";
+  auto out = d.replan(now, {rep});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(out.escalated);
+  EXPECT_EQ(out.scope, ReplanScope::fleet);
+  EXPECT_NE(out.reason.find("widened"), std::string::npos) << out.reason;
+  EXPECT_TRUE(failed(out.plan, "deliver-drink"));
+  EXPECT_EQ(out.plan.status, PlanStatus::partial);
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+
+  ReplanOptions stay;
+  stay.escalate = false;
+  auto group = d.replan(now, {rep}, stay);
+  ASSERT_EQ(group.status, ReplanStatus::replanned) << group.reason;
+  EXPECT_FALSE(group.escalated);
+  EXPECT_EQ(group.scope, ReplanScope::group);
+  EXPECT_TRUE(failed(group.plan, "deliver-drink"));
+  EXPECT_TRUE(group.check.ok());
+}
+
+TEST(Replan, AKeptRobotRunningLateDelaysTheKeptPlansAlike) {
+  Delivery d;
+  const Millis now = d.at_fraction(0.3);
+  auto move = d.next_move(d.robot(0), now);
+  ASSERT_TRUE(move);
+  ReplanPolicy policy(make_hierarchical_planner());
+  ReplanInput in;
+  in.world = &d.world;
+  in.plan = &d.plan;
+  in.missions = &d.missions;
+  in.state = nominal_state(d.world, d.plan, now);
+  // a running robot of another group is late by half a second
+  const auto group = d.group_of(d.robot(0));
+  RobotId kept;
+  for (std::uint32_t k = 0; k < d.world.robot_count(); ++k)
+    if (std::find(group.begin(), group.end(), RobotId{k}) == group.end() && in.state.robots[k].in_progress) {
+      kept = RobotId{k};
+      break;
+    }
+  ASSERT_TRUE(kept.valid()) << "no robot of another group is running at 30 %";
+  auto& p = in.state.robots[kept.v];
+  const auto own = actions_of(d.plan, kept);
+  p.started = own[p.completed].start + 500;
+  in.reports = {blocked_connection(d.world, d.robot(0), *move)};
+  InlineExecutor ex;
+  auto out = policy.replan(in, ex);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  auto shifted = remaining_of(d.plan, kept, now);
+  for (auto& a : shifted) a.start += 500;
+  EXPECT_TRUE(same_steps(actions_of(out.plan, kept), shifted));
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+}
+
+TEST(Replan, AMoveThroughTheConnectionItsRobotReportsBlockedNeverHappened) {
+  Delivery d;
+  const RobotId r = d.robot(0);
+  const auto own = actions_of(d.plan, r);
+  const Action move = own[3];
+  ASSERT_EQ(move.type, ActionType::goto_place);
+  const Millis now = move.start + move.duration / 2;  // the state says the move runs; the robot says it cannot
+  auto out = d.replan(now, {blocked_connection(d.world, r, move)});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(std::none_of(out.running.begin(), out.running.end(), [&](const Action& a) { return a.robot == r; }));
+  EXPECT_EQ(out.world.robots[r.v].place, d.world.place(move.from).name);
+  EXPECT_FALSE(uses_connection(out.plan, move.from, move.place));
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+}
