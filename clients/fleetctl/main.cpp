@@ -28,16 +28,27 @@ int main(int argc, char** argv) {
       "  plan --world W.json --missions M.json [--planner hierarchical|flat] [--json] [--seed N]\n"
       "  validate --world W.json --missions M.json --plan P.txt|P.json\n"
       "  pddl --world W.json --missions M.json --out DIR [--planner hierarchical|flat]\n"
-      "Exit codes: 0 ok, 1 internal error, 2 input error (flags, files), 3 cannot plan (partial or failed),\n"
-      "4 invalid plan. World and mission formats: docs/world-format.md, docs/mission-format.md.",
+      "Against a running fleetd (--server URL, or $FLEETD_URL, default http://127.0.0.1:8080):\n"
+      "  world export [--out F] | world import F\n"
+      "  mission submit FILE | mission submit --type delivery --object water --target corridor2101 [--robot R]\n"
+      "  mission list [--status S --robot R --type T] | mission show ID | mission cancel ID | mission watch\n"
+      "  plan show [--pddl] [ID] | robots [ID] | block|unblock connection A B | block|unblock place P\n"
+      "  replan | events [--kinds a,b]\n"
+      "Exit codes: 0 ok, 1 internal error (or fleetd answered 5xx), 2 input error (flags, files, or fleetd\n"
+      "answered 4xx), 3 cannot plan (partial or failed; mission watch: some mission failed), 4 invalid plan,\n"
+      "5 cannot reach fleetd, 6 timed out. Formats: docs/world-format.md, docs/mission-format.md; docs/fleetctl.md.",
       "fleetctl"};
   app.require_subcommand(1);
+  app.fallthrough();  // --server may come after the subcommand
   auto result = std::make_shared<fleetctl::Result>();
   fleetctl::add_world_commands(app, result);
 #ifdef FLEETCTL_PLANNING
   fleetctl::add_plan_commands(app, result);
 #else
   app.footer("This build has no planner: plan, validate and pddl are unavailable (see clients/CMakeLists.txt).");
+#endif
+#ifdef FLEETCTL_SERVER
+  fleetctl::add_server_commands(app, result);
 #endif
   try {
     app.parse(argc, argv);

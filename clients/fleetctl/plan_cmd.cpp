@@ -29,9 +29,9 @@ struct Inputs {
   core::Millis deadline_ms = 10'000;
 };
 
-void add_input_options(CLI::App* cmd, Inputs& in, bool with_planner) {
-  cmd->add_option("--world", in.world, "world JSON file (docs/world-format.md)")->required();
-  cmd->add_option("--missions", in.missions, "missions JSON file (docs/mission-format.md)")->required();
+void add_input_options(CLI::App* cmd, Inputs& in, bool with_planner, bool required = true) {
+  cmd->add_option("--world", in.world, "world JSON file (docs/world-format.md)")->required(required);
+  cmd->add_option("--missions", in.missions, "missions JSON file (docs/mission-format.md)")->required(required);
   if (!with_planner) return;
   cmd->add_option("--planner", in.planner, "hierarchical (the paper's method) or flat (the baseline)")
       ->capture_default_str()
@@ -166,9 +166,15 @@ void add_plan_commands(CLI::App& app, std::shared_ptr<Result> result) {
         "plan",
         "Plan the missions on the world; print the plan in the paper's text form (or JSON). Failures go to stderr. "
         "Exit 0 complete, 3 partial or failed, 2 bad input");
-    add_input_options(cmd, *in, true);
+    // not required: `plan show` (a server command, server_cmd.cpp) is a subcommand of this one
+    add_input_options(cmd, *in, true, false);
     cmd->add_flag("--json", *as_json, "print the plan as JSON (actions, coarse, groups, failures, stats)");
-    cmd->callback([in, as_json, result] { result->code = plan(*in, *as_json); });
+    cmd->callback([cmd, in, as_json, result] {
+      if (!cmd->get_subcommands().empty()) return;
+      if (in->world.empty()) throw CLI::RequiredError("--world");
+      if (in->missions.empty()) throw CLI::RequiredError("--missions");
+      result->code = plan(*in, *as_json);
+    });
   }
   {
     auto in = std::make_shared<Inputs>();
