@@ -45,4 +45,11 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
   add_test(NAME fleetctl_e2e
     COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetctl/fleetctl_test.sh $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR}
             $<$<BOOL:${FLEETCTL_PLANNING}>:planning>)
+  # The whole loop on loopback: the real fleetd (when this tree builds it), fleetsim's robots, fleetctl.
+  if(TARGET fleetd AND TARGET fleetd_api)
+    add_test(NAME fleetsim_e2e
+      COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetsim/fleetsim_test.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
+              $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
+    set_tests_properties(fleetsim_e2e PROPERTIES TIMEOUT 900)
+  endif()
 endif()

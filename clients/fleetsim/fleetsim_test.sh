@@ -1,0 +1,151 @@
+#!/bin/sh
+# End to end on loopback: the real fleetd, fleetsim's robots and fleetctl. Every run is bounded in time.
+# Usage: fleetsim_test.sh FLEETD FLEETSIM FLEETCTL SOURCE_DIR
+set -u
+FLEETD=$1
+SIM=$2
+CTL=$3
+SRC=$4
+T=$(mktemp -d)
+FPID=
+fails=0
+cleanup() {
+  if [ -n "$FPID" ]; then kill "$FPID" 2>/dev/null; wait "$FPID" 2>/dev/null; fi
+  rm -rf "$T"
+}
+trap cleanup EXIT
+trap 'exit 1' INT TERM
+
+say() { echo "$@"; }
+fail() { say "FAIL: $1"; fails=$((fails + 1)); }
+expect() {  # expect CODE DESCRIPTION -- command...
+  want=$1; what=$2; shift 3
+  timeout 120 "$@" >"$T/out" 2>"$T/err"
+  got=$?
+  if [ "$got" != "$want" ]; then
+    fail "$what: exit $got, expected $want"; tail -20 "$T/out"; tail -20 "$T/err"
+  else
+    say "ok: $what"
+  fi
+}
+contains() {  # contains FILE TEXT DESCRIPTION
+  if grep -q -- "$2" "$1"; then say "ok: $3"; else fail "$3: '$2' not in output"; tail -20 "$1"; fi
+}
+lacks() {  # lacks FILE TEXT DESCRIPTION
+  if grep -q -- "$2" "$1"; then fail "$3: '$2' in output"; grep -- "$2" "$1" | head; else say "ok: $3"; fi
+}
+
+# start_fleetd NAME WORLD: a fresh fleetd on 127.0.0.1, an ephemeral port, its own database
+start_fleetd() {
+  stop_fleetd
+  mkdir -p "$T/$1"
+  "$FLEETD" --listen 127.0.0.1 --port 0 --db "$T/$1/fleetd.db" --world "$2" --log-level info \
+    --heartbeat-timeout-ms 5000 >"$T/$1/fleetd.log" 2>&1 &
+  FPID=$!
+  PORT=
+  i=0
+  while [ $i -lt 100 ]; do
+    PORT=$(sed -n 's/.*listening on 127\.0\.0\.1:\([0-9][0-9]*\).*/\1/p' "$T/$1/fleetd.log" | head -n 1)
+    [ -n "$PORT" ] && break
+    kill -0 "$FPID" 2>/dev/null || break
+    sleep 0.1
+    i=$((i + 1))
+  done
+  if [ -z "$PORT" ]; then
+    say "FAIL: fleetd did not start"; cat "$T/$1/fleetd.log"; exit 1
+  fi
+  URL=http://127.0.0.1:$PORT
+  export FLEETD_URL=$URL
+  say "fleetd ($1) on $URL"
+}
+stop_fleetd() {
+  if [ -n "$FPID" ]; then
+    kill "$FPID" 2>/dev/null
+    i=0
+    while kill -0 "$FPID" 2>/dev/null && [ $i -lt 100 ]; do sleep 0.1; i=$((i + 1)); done
+    kill -9 "$FPID" 2>/dev/null
+    wait "$FPID" 2>/dev/null
+    FPID=
+  fi
+}
+# sim_ok DESCRIPTION fleetsim-args...: completes every mission, with no two robots in one place
+sim_ok() {
+  what=$1; shift
+  expect 0 "$what" -- "$SIM" --until-complete --timeout 60 --timeline "$T/timeline.jsonl" "$@"
+  cat "$T/out" "$T/err" >"$T/all"
+  lacks "$T/all" "SAFETY VIOLATION" "$what: no safety violation"
+  contains "$T/err" "no two robots were in one place" "$what: fleetsim's occupancy check ran"
+  contains "$T/err" "missions completed" "$what: every mission completed"
+}
+
+PAPER=$SRC/config/worlds/paper-6x6.json
+CASE=$SRC/config/missions/case2-1.json
+
+# ---- no fleetd
+expect 0 "fleetsim --help" -- "$SIM" --help
+contains "$T/out" "SAFETY VIOLATION" "help explains the safety check"
+expect 2 "fleetsim bad flag" -- "$SIM" --block robot1
+expect 5 "fleetctl: fleetd unreachable" -- "$CTL" --server http://127.0.0.1:1 mission list
+contains "$T/err" "cannot reach fleetd at http://127.0.0.1:1: connection refused" "unreachable message"
+expect 5 "fleetctl: unreachable via FLEETD_URL" -- env FLEETD_URL=http://127.0.0.1:1 "$CTL" robots
+expect 5 "fleetsim: fleetd unreachable" -- "$SIM" --server http://127.0.0.1:1 --timeout 10
+contains "$T/err" "cannot reach fleetd at http://127.0.0.1:1: connection refused" "fleetsim unreachable message"
+expect 2 "fleetctl: bad --server" -- "$CTL" --server ftp://x mission list
+
+# ---- Case 2 instance 1 on the paper's world
+start_fleetd case2 "$PAPER"
+expect 0 "robots" -- "$CTL" robots
+contains "$T/out" "robot3" "robots lists the world's robots"
+expect 2 "mission show unknown (404)" -- "$CTL" mission show nope
+contains "$T/err" "not_found" "server error code printed"
+expect 2 "submit an unknown object (400)" -- "$CTL" mission submit --type delivery --object tea --target corridor2101
+contains "$T/err" "field: object" "server error field printed"
+expect 2 "fleetsim: robot fleetd lacks" -- "$SIM" --robots robot9 --timeout 10
+expect 0 "world export" -- "$CTL" world export --out "$T/exported.json"
+expect 0 "exported world checks" -- "$CTL" world check "$T/exported.json"
+expect 0 "submit case 2-1" -- "$CTL" mission submit "$CASE"
+contains "$T/out" "deliver-water queued" "submit prints ids and status"
+sim_ok "case 2-1 completes" --speedup 50
+expect 0 "mission list --status completed" -- "$CTL" mission list --status completed
+contains "$T/out" "3 mission(s)" "three missions completed"
+expect 0 "plan show" -- "$CTL" plan show
+contains "$T/out" "pick_up" "plan table has pick-ups"
+expect 0 "plan show --pddl" -- "$CTL" plan show --pddl
+contains "$T/out" "(goto_place robot1" "plan text"
+expect 0 "mission watch (all done)" -- "$CTL" mission watch --timeout 10
+contains "$T/out" "3 of 3 mission(s) completed" "watch summary"
+expect 0 "events (snapshot)" -- "$CTL" events --timeout 1
+contains "$T/out" "snapshot: world paper-6x6" "event stream snapshot"
+expect 2 "events with a bad kind (400)" -- "$CTL" events --kinds nonsense --timeout 1
+
+# ---- the same with robot1's path blocked at 30%, robot3 late and noisy speeds
+start_fleetd blocked "$PAPER"
+expect 0 "submit case 2-1 (blocked run)" -- "$CTL" mission submit "$CASE"
+sim_ok "case 2-1 with robot1 blocked completes by a detour" --speedup 50 --block robot1@30% --delay robot3=4 --noise 0.2 --seed 3
+contains "$T/out" " blocked " "fleetsim reported the block"
+grep -q '"event":"blocked"' "$T/timeline.jsonl" && say "ok: timeline has the block" || fail "timeline lacks the block"
+
+# ---- one robot broken down at 40%: the others take over
+start_fleetd breakdown "$PAPER"
+expect 0 "submit case 2-1 (breakdown run)" -- "$CTL" mission submit "$CASE"
+sim_ok "case 2-1 with robot2 broken down completes" --speedup 50 --break robot2@40%
+contains "$T/out" "breakdown" "fleetsim reported the breakdown"
+
+# ---- the intersection scenario
+start_fleetd intersection "$SRC/config/worlds/intersection.json"
+expect 0 "submit the intersection missions" -- "$CTL" mission submit "$SRC/config/missions/intersection.json"
+sim_ok "intersection completes" --speedup 20
+start_fleetd intersection-late "$SRC/config/worlds/intersection.json"
+expect 0 "submit the intersection missions (robot1 late)" -- "$CTL" mission submit "$SRC/config/missions/intersection.json"
+sim_ok "intersection with robot1 late completes" --speedup 20 --delay robot1=5
+
+# ---- the charging scenarios
+for c in short long; do
+  start_fleetd "charging-$c" "$SRC/config/worlds/charging.json"
+  expect 0 "submit charging-$c" -- "$CTL" mission submit "$SRC/config/missions/charging-$c.json"
+  sim_ok "charging-$c completes" --speedup 50
+done
+
+stop_fleetd
+[ "$fails" = 0 ] && echo "all fleetsim end-to-end checks passed" || echo "$fails fleetsim end-to-end check(s) failed"
+[ "$fails" = 0 ]
