@@ -45,7 +45,7 @@ start_fleetd() {
   PORT=
   i=0
   while [ $i -lt 100 ]; do
-    PORT=$(sed -n 's/.*listening on 127\.0\.0\.1:\([0-9][0-9]*\).*/\1/p' "$T/$1/fleetd.log" | head -n 1)
+    PORT=$(sed -n 's/.*listening on 127\.0\.0\.1:\([0-9][0-9]*\).*/\1/p' "$T/$1/fleetd.log" 2>/dev/null | head -n 1)
     [ -n "$PORT" ] && break
     kill -0 "$FPID" 2>/dev/null || break
     sleep 0.1
@@ -130,6 +130,16 @@ start_fleetd breakdown "$PAPER"
 expect 0 "submit case 2-1 (breakdown run)" -- "$CTL" mission submit "$CASE"
 sim_ok "case 2-1 with robot2 broken down completes" --speedup 50 --break robot2@40%
 contains "$T/out" "breakdown" "fleetsim reported the breakdown"
+
+# ---- fleetsim's own check catches what fleetd cannot see: robot3 parked on robot1's way (fleetsim's world
+# file has it there, fleetd's has it elsewhere; robot3 is not simulated, so it stays put)
+start_fleetd violation "$PAPER"
+expect 0 "submit case 2-1 (violation run)" -- "$CTL" mission submit "$CASE"
+sed 's/"place":"corridor802","status"/"place":"corridor2901","status"/' "$PAPER" >"$T/shifted.json"
+expect 4 "a robot driven into a parked one is a safety violation (exit 4)" -- \
+  "$SIM" --speedup 50 --robots robot1,robot2 --world "$T/shifted.json" --timeout 5
+contains "$T/out" "SAFETY VIOLATION" "violation printed"
+contains "$T/out" "robot1 moves into corridor2901" "violation names the robot and place"
 
 # ---- the intersection scenario
 start_fleetd intersection "$SRC/config/worlds/intersection.json"
