@@ -935,13 +935,9 @@ void Fleet::replace_world(core::WorldSpec spec) {
 
 namespace {
 
-/// The element kinds of the world, with their JSON array and how to find one by name.
-struct Kind {
-  std::string array;
-};
-
-Kind kind_of(const std::string& kind) {
-  if (kind == "places" || kind == "robots" || kind == "objects" || kind == "connections") return {kind};
+/// A world element kind is the name of its array in the world format: places, robots, objects, connections.
+const std::string& kind_of(const std::string& kind) {
+  if (kind == "places" || kind == "robots" || kind == "objects" || kind == "connections") return kind;
   throw ApiError(404, "not_found", "no element kind '" + kind + "'");
 }
 
@@ -1000,82 +996,82 @@ std::string element_name(const core::WorldSpec& one, const std::string& array) {
 }  // namespace
 
 json Fleet::element_json(const std::string& kind, const std::string& name) const {
-  auto k = kind_of(kind);
+  const auto& array = kind_of(kind);
   std::lock_guard lk(impl_->mu);
-  auto i = find_element(impl_->spec, k.array, name);
+  auto i = find_element(impl_->spec, array, name);
   if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
-  return element_value(impl_->spec, k.array, *i);
+  return element_value(impl_->spec, array, *i);
 }
 
 json Fleet::elements_json(const std::string& kind) const {
-  auto k = kind_of(kind);
+  const auto& array = kind_of(kind);
   std::lock_guard lk(impl_->mu);
   auto all = fleetd::json::world_to_json_value(impl_->spec);
-  return {{k.array, all.contains(k.array) ? all[k.array] : json::array()}};
+  return {{array, all.contains(array) ? all[array] : json::array()}};
 }
 
 json Fleet::add_element(const std::string& kind, const json& body) {
-  auto k = kind_of(kind);
-  auto one = parse_element(k.array, body);
+  const auto& array = kind_of(kind);
+  auto one = parse_element(array, body);
   std::lock_guard lk(impl_->mu);
   impl_->ensure_not_executing("change the world");
-  auto name = element_name(one, k.array);
-  if (find_element(impl_->spec, k.array, name))
+  auto name = element_name(one, array);
+  if (find_element(impl_->spec, array, name))
     throw ApiError(409, "duplicate_id", "the " + kind + " element '" + name + "' exists already", "name");
   auto next = impl_->spec;
-  if (k.array == "places") next.places.push_back(one.places[0]);
-  if (k.array == "robots") next.robots.push_back(one.robots[0]);
-  if (k.array == "objects") next.objects.push_back(one.objects[0]);
-  if (k.array == "connections") next.connections.push_back(one.connections[0]);
+  if (array == "places") next.places.push_back(one.places[0]);
+  if (array == "robots") next.robots.push_back(one.robots[0]);
+  if (array == "objects") next.objects.push_back(one.objects[0]);
+  if (array == "connections") next.connections.push_back(one.connections[0]);
   impl_->save_world(std::move(next));
-  return element_value(impl_->spec, k.array, *find_element(impl_->spec, k.array, name));
+  return element_value(impl_->spec, array, *find_element(impl_->spec, array, name));
 }
 
 json Fleet::patch_element(const std::string& kind, const std::string& name, const json& patch) {
-  auto k = kind_of(kind);
+  const auto& array = kind_of(kind);
   if (!patch.is_object()) throw ApiError(400, "wrong_type", "a patch is a JSON object (RFC 7386 merge patch)");
   std::lock_guard lk(impl_->mu);
   impl_->ensure_not_executing("change the world");
-  auto i = find_element(impl_->spec, k.array, name);
+  auto i = find_element(impl_->spec, array, name);
   if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
-  auto merged = element_value(impl_->spec, k.array, *i);
+  auto merged = element_value(impl_->spec, array, *i);
   merged.merge_patch(patch);
-  auto one = parse_element(k.array, merged);
-  if (element_name(one, k.array) != element_name(parse_element(k.array, element_value(impl_->spec, k.array, *i)), k.array))
+  auto one = parse_element(array, merged);
+  if (element_name(one, array) != element_name(parse_element(array, element_value(impl_->spec, array, *i)), array))
     throw ApiError(400, "bad_value", "an element's name cannot be changed; remove it and add a new one", "name");
   auto next = impl_->spec;
-  if (k.array == "places") next.places[*i] = one.places[0];
-  if (k.array == "robots") next.robots[*i] = one.robots[0];
-  if (k.array == "objects") next.objects[*i] = one.objects[0];
-  if (k.array == "connections") next.connections[*i] = one.connections[0];
+  if (array == "places") next.places[*i] = one.places[0];
+  if (array == "robots") next.robots[*i] = one.robots[0];
+  if (array == "objects") next.objects[*i] = one.objects[0];
+  if (array == "connections") next.connections[*i] = one.connections[0];
   impl_->save_world(std::move(next));
-  return element_value(impl_->spec, k.array, *i);
+  return element_value(impl_->spec, array, *i);
 }
 
 void Fleet::remove_element(const std::string& kind, const std::string& name) {
-  auto k = kind_of(kind);
+  const auto& array = kind_of(kind);
   std::lock_guard lk(impl_->mu);
   impl_->ensure_not_executing("change the world");
-  auto i = find_element(impl_->spec, k.array, name);
+  auto i = find_element(impl_->spec, array, name);
   if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
   auto next = impl_->spec;
   auto at = [&](auto& v) { v.erase(v.begin() + static_cast<std::ptrdiff_t>(*i)); };
-  if (k.array == "places") at(next.places);
-  if (k.array == "robots") at(next.robots);
-  if (k.array == "objects") at(next.objects);
-  if (k.array == "connections") at(next.connections);
+  if (array == "places") at(next.places);
+  if (array == "robots") at(next.robots);
+  if (array == "objects") at(next.objects);
+  if (array == "connections") at(next.connections);
   impl_->save_world(std::move(next));  // 409 when something still refers to it
 }
 
 json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked) {
-  auto k = kind_of(kind);
-  if (k.array != "places" && k.array != "connections")
+  const auto& array = kind_of(kind);
+  if (array != "places" && array != "connections")
     throw ApiError(404, "not_found", "only places and connections can be blocked");
   std::lock_guard lk(impl_->mu);
   auto& im = *impl_;
-  auto i = find_element(im.spec, k.array, name);
+  auto i = find_element(im.spec, array, name);
   if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
-  if (k.array == "places") {
+  if (array == "places") {
     im.spec.places[*i].blocked = blocked;
     im.store.set_place_blocked(im.spec.places[*i].name, blocked);
   } else {
@@ -1083,13 +1079,13 @@ json Fleet::set_blocked(const std::string& kind, const std::string& name, bool b
     c.blocked = blocked;
     im.store.set_connection_blocked(c.from, c.to, blocked);
   }
-  std::string what = (k.array == "places" ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
+  std::string what = (array == "places" ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
   im.publish("world_changed", {{"reason", what + " by an operator"}});
   // the plan in execution may use it: plan again from where the robots are
   if (blocked) im.replan(what);
   im.plan_wanted = true;
   im.cv.notify_all();
-  return element_value(im.spec, k.array, *i);
+  return element_value(im.spec, array, *i);
 }
 
 // ---- missions

@@ -115,68 +115,108 @@ TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {
   EXPECT_EQ(body(c.get("/api/v1/missions?status=queued"))["total"], 0);
 }
 
-TEST(Lifecycle, BinaryStopsCleanlyOnSigterm) {
-  const std::string bin = std::string(FLEETD_BINARY_DIR) + "/server/fleetd";
-  if (access(bin.c_str(), X_OK) != 0) GTEST_SKIP() << "fleetd is not built";
-  TempDir dir;
-  int err[2];
-  ASSERT_EQ(pipe(err), 0);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_adddup2(&fa, err[1], 2);
-  posix_spawn_file_actions_addclose(&fa, err[0]);
-  std::string db = "FLEETD_DB_PATH=" + dir.file("bin.db");
-  std::vector<std::string> env_s = {db, "FLEETD_PORT=0", "FLEETD_WORLD_FILE=" + kIntersection, "FLEETD_LOG_FORMAT=json"};
-  std::vector<char*> envp;
-  for (auto& e : env_s) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  std::vector<std::string> args_s = {bin, "--listen", "127.0.0.1"};
-  std::vector<char*> argv;
-  for (auto& a : args_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
+/// The fleetd binary on an ephemeral port, its JSON log read from a pipe until it names the port.
+struct Binary {
   pid_t pid = 0;
-  ASSERT_EQ(posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), envp.data()), 0);
-  close(err[1]);
-  FILE* log = fdopen(err[0], "r");
-  // the JSON log line that names the port
   int port = 0;
-  char line[4096];
-  for (int i = 0; i < 20 && port == 0 && fgets(line, sizeof line, log); ++i) {
-    auto j = json::parse(line, nullptr, false);
-    ASSERT_FALSE(j.is_discarded()) << "log lines are JSON: " << line;
-    auto msg = j.value("msg", "");
-    if (auto p = msg.find("listening on 127.0.0.1:"); p != std::string::npos) port = std::stoi(msg.substr(p + 23));
+  FILE* log = nullptr;
+
+  Binary(const std::string& db, std::vector<std::string> env) {
+    const std::string bin = std::string(FLEETD_BINARY_DIR) + "/server/fleetd";
+    int err[2];
+    if (pipe(err) != 0) return;
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, err[1], 2);
+    posix_spawn_file_actions_addclose(&fa, err[0]);
+    env.push_back("FLEETD_DB_PATH=" + db);
+    env.push_back("FLEETD_PORT=0");
+    env.push_back("FLEETD_LOG_FORMAT=json");
+    std::vector<char*> envp;
+    for (auto& e : env) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    std::vector<std::string> args_s = {bin, "--listen", "127.0.0.1"};
+    std::vector<char*> argv;
+    for (auto& a : args_s) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    int rc = posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), envp.data());
+    posix_spawn_file_actions_destroy(&fa);
+    close(err[1]);
+    log = fdopen(err[0], "r");
+    if (rc != 0) {
+      pid = 0;
+      return;
+    }
+    char line[4096];
+    for (int i = 0; i < 20 && port == 0 && fgets(line, sizeof line, log); ++i) {
+      auto j = json::parse(line, nullptr, false);
+      if (j.is_discarded()) {
+        ADD_FAILURE() << "a log line that is not JSON: " << line;
+        continue;
+      }
+      auto msg = j.value("msg", "");
+      if (auto p = msg.find("listening on 127.0.0.1:"); p != std::string::npos) port = std::stoi(msg.substr(p + 23));
+    }
   }
-  ASSERT_GT(port, 0);
-  {
-    api::HttpClient c("127.0.0.1", static_cast<std::uint16_t>(port));
-    EXPECT_EQ(c.get("/healthz").status, 200);
-    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"durable","type":"goto","robot":"robot1","place":"corridor503"})").status, 201);
-  }
-  auto ws = std::make_unique<api::WsClient>("127.0.0.1", static_cast<std::uint16_t>(port), "/ws/events");
-  ASSERT_TRUE(next_of(*ws, "snapshot"));
-  kill(pid, SIGTERM);
-  int status = 0;
-  bool exited = false;
-  for (int i = 0; i < 500 && !exited; ++i) {
-    exited = waitpid(pid, &status, WNOHANG) == pid;
-    if (!exited) std::this_thread::sleep_for(10ms);
-  }
-  if (!exited) {
+  /// Sends `sig` and waits up to 5 s; returns the wait status, or -1 if it had to be killed.
+  int stop(int sig) {
+    kill(pid, sig);
+    int status = 0;
+    for (int i = 0; i < 500; ++i) {
+      if (waitpid(pid, &status, WNOHANG) == pid) return status;
+      std::this_thread::sleep_for(10ms);
+    }
     kill(pid, SIGKILL);
     waitpid(pid, &status, 0);
+    return -1;
   }
-  ASSERT_TRUE(exited) << "fleetd did not stop within 5 s";
+  ~Binary() {
+    if (log) fclose(log);
+  }
+};
+
+bool have_binary() { return access((std::string(FLEETD_BINARY_DIR) + "/server/fleetd").c_str(), X_OK) == 0; }
+
+TEST(Lifecycle, BinaryStopsCleanlyOnSigterm) {
+  if (!have_binary()) GTEST_SKIP() << "fleetd is not built";
+  TempDir dir;
+  Binary b(dir.file("bin.db"), {"FLEETD_WORLD_FILE=" + kIntersection});
+  ASSERT_GT(b.port, 0);
+  auto port = static_cast<std::uint16_t>(b.port);
+  {
+    api::HttpClient c("127.0.0.1", port);
+    EXPECT_EQ(c.get("/healthz").status, 200);
+  }
+  auto ws = std::make_unique<api::WsClient>("127.0.0.1", port, "/ws/events");
+  ASSERT_TRUE(next_of(*ws, "snapshot"));
+  int status = b.stop(SIGTERM);
+  ASSERT_NE(status, -1) << "fleetd did not stop within 5 s";
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
   EXPECT_TRUE(wait_until([&] { return ws->closed(); }, 2s));
   EXPECT_EQ(ws->close_code(), 1001) << "operators get a going-away close frame";
-  fclose(log);
-  posix_spawn_file_actions_destroy(&fa);
-  // the mission answered 201 is in the database
-  auto cfg = test_config(dir.file("bin.db"), kIntersection);
-  TestDaemon d(cfg);
+}
+
+// DESIGN.md invariant 2: a mission answered with 201 survives kill -9.
+TEST(Lifecycle, MissionsAnsweredWith201SurviveKill9) {
+  if (!have_binary()) GTEST_SKIP() << "fleetd is not built";
+  TempDir dir;
+  std::vector<std::string> ids;
+  {
+    Binary b(dir.file("bin.db"), {"FLEETD_WORLD_FILE=" + kIntersection});
+    ASSERT_GT(b.port, 0);
+    api::HttpClient c("127.0.0.1", static_cast<std::uint16_t>(b.port));
+    ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);  // keep them queued: nothing else writes
+    for (int i = 0; i < 20; ++i) {
+      auto r = c.post("/api/v1/missions", R"({"type":"goto","robot":"robot1","place":"corridor503"})");
+      ASSERT_EQ(r.status, 201);
+      ids.push_back(body(r)["missions"][0]["id"]);
+    }
+    EXPECT_NE(b.stop(SIGKILL), -1);
+  }
+  TestDaemon d(test_config(dir.file("bin.db"), kIntersection));
   auto c = d.client();
-  EXPECT_NE(status_of(c, "durable"), "http 404");
+  for (const auto& id : ids) EXPECT_EQ(c.get("/api/v1/missions/" + id).status, 200) << id;
+  EXPECT_EQ(body(c.get("/api/v1/missions"))["total"], 20);
 }
 
 }  // namespace

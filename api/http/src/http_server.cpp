@@ -128,6 +128,8 @@ class WsSession final : public Session, public WsConnection, public std::enable_
     if (finished_.load() || close_requested_.load()) return false;
     if (queued_.fetch_add(1) >= srv_->opt.ws_queue_limit) {
       queued_.fetch_sub(1);
+      // a client this far behind is dropped: what is queued is abandoned, not drained
+      abandon_ = true;
       close(1008, "write queue full");
       return false;
     }
@@ -199,9 +201,10 @@ class WsSession final : public Session, public WsConnection, public std::enable_
     queue_.pop_front();
     queued_.fetch_sub(1);
     writing_ = false;
-    if (ec) return;  // the read side sees the error too and finishes the session
-    if (close_reason_ && !closing_) return do_close();
-    if (!queue_.empty() && !closing_) do_write();
+    if (ec || closing_) return;  // on error the read side fails too and finishes the session
+    // a requested close goes out after the frames queued before it (cancel, stop), unless abandoned
+    if (!queue_.empty() && !abandon_) return do_write();
+    if (close_reason_) do_close();
   }
 
   void do_close() {
@@ -230,7 +233,7 @@ class WsSession final : public Session, public WsConnection, public std::enable_
   WsHandlers handlers_;
   std::deque<std::string> queue_;
   std::atomic<std::size_t> queued_{0};
-  std::atomic<bool> close_requested_{false}, finished_{false};
+  std::atomic<bool> close_requested_{false}, finished_{false}, abandon_{false};
   std::optional<websocket::close_reason> close_reason_;
   bool writing_ = false, closing_ = false, opened_ = false;
   std::uint64_t id_ = 0;
@@ -277,14 +280,22 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
 
   void on_read(error_code ec, std::size_t) {
     if (ec == http::error::end_of_stream) return close_send();
-    if (ec == http::error::body_limit)
+    if (ec == http::error::body_limit) {
+      // the header was read: count the refusal under its method like any other response
+      Request r;
+      const auto& h = parser_->get();
+      r.method = method_from_string(std::string_view(h.method_string().data(), h.method_string().size()));
+      r.target = std::string(h.target());
+      r.path = r.target.substr(0, r.target.find('?'));
+      if (srv_->observer) srv_->observer(r, "unmatched", 413, 0.0);
       return reply(error_response(413, "payload_too_large",
                                   "the body exceeds the limit of " + std::to_string(srv_->opt.body_limit) + " bytes"),
-                   11, false, {}, "unmatched");
+                   h.version(), false);
+    }
     if (ec == beast::error::timeout || ec == net::error::operation_aborted || ec == net::error::connection_reset ||
         ec == net::error::eof)
       return;
-    if (ec) return reply(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()), 11, false, {}, "unmatched");
+    if (ec) return reply(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()), 11, false);
 
     auto started = std::chrono::steady_clock::now();
     auto req = parser_->release();
@@ -294,21 +305,21 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     auto result = srv_->router.dispatch(r);
     double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
     if (srv_->observer) srv_->observer(r, result.route, result.response.status, secs);
-    reply(result.response, req.version(), req.keep_alive() && !srv_->stopping, {}, result.route);
+    reply(result.response, req.version(), req.keep_alive() && !srv_->stopping);
   }
 
   void upgrade(http::request<http::string_body> req) {
     Request r = to_request(req);
     auto m = srv_->router.match_websocket(r);
-    if (!m) return reply(error_response(404, "not_found", "no WebSocket route for " + r.path), req.version(), false, {}, "unmatched");
-    if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false, {}, m->route);
-    if (auto refused = (*m->check)(r)) return reply(*refused, req.version(), false, {}, m->route);
+    if (!m) return reply(error_response(404, "not_found", "no WebSocket route for " + r.path), req.version(), false);
+    if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
+    if (auto refused = (*m->check)(r)) return reply(*refused, req.version(), false);
     stream_.expires_never();
     auto ws = std::make_shared<WsSession>(stream_.release_socket(), srv_, *m->open, std::move(r));
     ws->run(std::move(req));
   }
 
-  void reply(const Response& res, unsigned version, bool keep_alive, const char*, const std::string&) {
+  void reply(const Response& res, unsigned version, bool keep_alive) {
     response_ = std::make_shared<http::response<http::string_body>>(to_beast(res, version, keep_alive));
     writing_ = true;
     stream_.expires_after(srv_->opt.read_timeout);
