@@ -67,6 +67,12 @@ std::string lower_first(std::string s) {
 
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
+std::string fmt3(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3f", s);
+  return b;
+}
+
 /// A transport failure talking to fleetd (refused, reset, timed out): exit code 5, not a bug.
 struct Unreachable : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -258,11 +264,7 @@ class Sim {
   net::io_context ioc_{1};
 
  private:
-  static std::string fmt_s(double s) {
-    char b[32];
-    std::snprintf(b, sizeof b, "%.3f", s);
-    return b;
-  }
+  static std::string fmt_s(double s) { return fmt3(s); }
   awaitable<void> start();
   awaitable<void> poll_missions();
 
@@ -570,7 +572,7 @@ awaitable<void> Robot::execute(ActionMsg a) {
   if (!delay_done_) {
     delay_done_ = true;
     if (delay_s_ > 0) {
-      sim_.event(name, "delay", &a, std::to_string(delay_s_) + " s");
+      sim_.event(name, "delay", &a, "starts " + fmt3(delay_s_) + " s late");
       if (!co_await run_for(std::chrono::microseconds(static_cast<std::int64_t>(delay_s_ * 1e6 / sim_.opt.speedup)))) co_return;
     }
   }
