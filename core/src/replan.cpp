@@ -552,6 +552,40 @@ class Replanner {
       return out;
     }
     req.world = &*frame_world;
+    // a mission with a step whose every place is taken for good by a robot that cannot move fails here:
+    // the planner would give it to a robot and lose that robot's other missions with it
+    std::vector<MissionFailure> hopeless;
+    {
+      std::map<std::uint32_t, std::string> parked;  // place -> robot that stays there for ever
+      for (std::uint32_t r = 0; r < n; ++r)
+        if (!frame_world->robot_available(RobotId{r}))
+          parked[frame_world->robot_place(RobotId{r}).v] = frame_world->robot(RobotId{r}).name;
+      std::vector<MissionSpec> candidates;
+      for (auto m : scope_missions) candidates.push_back(missions_[m]);
+      std::vector<char> drop(scope_missions.size(), 0);
+      if (!parked.empty())
+        for (const auto& t : decompose(*frame_world, candidates).tasks)
+          for (const auto& step : t.steps) {
+            std::set<std::string> who;
+            bool all = !step.spots.empty();
+            for (const auto& sp : step.spots) {
+              auto it = parked.find(sp.place.v);
+              if (it == parked.end()) all = false;
+              else who.insert(it->second);
+            }
+            if (!all) continue;
+            std::string names;
+            for (const auto& x : who) names += (names.empty() ? "" : ", ") + x;
+            hopeless.push_back({candidates[t.mission].id, "every place to " + std::string(to_string(step.action)) +
+                                                              " is taken by a robot that cannot move (" + names + ")"});
+            drop[t.mission] = 1;
+            break;
+          }
+      std::vector<std::size_t> keep;
+      for (std::size_t i = 0; i < scope_missions.size(); ++i)
+        if (!drop[i]) keep.push_back(scope_missions[i]);
+      scope_missions = std::move(keep);
+    }
     for (auto m : scope_missions) req.missions.push_back(missions_[m]);
     for (std::uint32_t r = 0; r < n; ++r)
       if (planned[r]) req.robots.push_back(RobotId{r});
@@ -582,6 +616,9 @@ class Replanner {
       if (remaining_index_[m] >= 0 && m < plan_.assignment.size())
         p.assignment[static_cast<std::size_t>(remaining_index_[m])] = plan_.assignment[m];
     for (auto m : scope_missions) p.assignment[static_cast<std::size_t>(remaining_index_[m])] = -1;
+    for (const auto& f : hopeless)
+      for (std::size_t i = 0; i < remaining_.size(); ++i)
+        if (remaining_[i].id == f.mission) p.assignment[i] = -1;
     p.actions = kept;
     for (auto a : sub.actions) {
       a.start += epoch;
@@ -613,12 +650,19 @@ class Replanner {
     // failures: the new ones, with the reason a left object could not be fetched; a group keeps older ones
     std::set<std::string> failed_before;
     for (const auto& f : plan_.failures) failed_before.insert(f.mission);
-    for (auto f : sub.failures) {
-      for (const auto& m : req.missions)
+    auto explain = [&](MissionFailure& f) {
+      for (const auto& m : remaining_)
         if (m.id == f.mission && m.type == MissionType::delivery && left_by_.count(m.object))
           f.reason = "object '" + m.object + "' was left by robot " + left_by_.at(m.object) + " in " +
                      spec_now_.objects[w_.find_object(m.object)->v].place + ": " + f.reason;
+    };
+    for (auto f : sub.failures) {
+      explain(f);
       if (!failed_before.count(f.mission)) escalate_why_ = "mission '" + f.mission + "' cannot be done by the group";
+      p.failures.push_back(f);
+    }
+    for (auto f : hopeless) {  // no wider scope helps with these
+      explain(f);
       p.failures.push_back(f);
     }
     if (scope == ReplanScope::group)

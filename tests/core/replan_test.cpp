@@ -623,3 +623,33 @@ TEST(Replan, AMoveThroughTheConnectionItsRobotReportsBlockedNeverHappened) {
   EXPECT_FALSE(uses_connection(out.plan, move.from, move.place));
   EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
 }
+
+TEST(Replan, EveryTroubleAtEveryTwentiethOfTheMissionValidates) {
+  Delivery d;
+  int replans = 0;
+  for (int step = 0; step <= 20; ++step) {
+    const Millis now = d.at_fraction(step / 20.0);
+    for (int i = 0; i < 3; ++i) {
+      const RobotId r = d.robot(i);
+      std::vector<std::vector<FailureReport>> cases{{breakdown(d.world, r)}};
+      if (auto m = d.next_move(r, now)) cases.push_back({blocked_connection(d.world, r, *m)});
+      for (const auto& reports : cases) {
+        auto out = d.replan(now, reports);
+        SCOPED_TRACE(std::string(to_string(reports[0].kind)) + " of " + d.name(r) + " at " + std::to_string(now));
+        ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+        EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+        auto v = validate(World(out.world), out.missions, out.plan);
+        EXPECT_TRUE(v.ok()) << v.violation->rule << ": " << v.violation->message;
+        // a mission fails only when its object was left by the broken robot, or the robot stands in its way
+        for (const auto& f : out.plan.failures)
+          EXPECT_TRUE(f.reason.find("left by robot") != std::string::npos ||
+                      f.reason.find("a robot that cannot move (" + d.name(r) + ")") != std::string::npos)
+              << f.mission << ": " << f.reason;
+        for (std::size_t m = 0; m < out.missions.size(); ++m)
+          EXPECT_EQ(out.plan.assignment[m] < 0, failed(out.plan, out.missions[m].id)) << out.missions[m].id;
+        ++replans;
+      }
+    }
+  }
+  EXPECT_GT(replans, 100);
+}
