@@ -22,6 +22,10 @@ option(FLEETD_WERROR "Treat warnings as errors" OFF)
 
 add_library(fleetd_warnings INTERFACE)
 target_compile_options(fleetd_warnings INTERFACE -Wall -Wextra -Wpedantic)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 reports false maybe-uninitialized positives inside nlohmann-json and Beast at -O2
+  target_compile_options(fleetd_warnings INTERFACE -Wno-maybe-uninitialized)
+endif()
 if(FLEETD_WERROR)
   target_compile_options(fleetd_warnings INTERFACE -Werror)
 endif()
