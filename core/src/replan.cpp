@@ -563,24 +563,49 @@ class Replanner {
       std::vector<MissionSpec> candidates;
       for (auto m : scope_missions) candidates.push_back(missions_[m]);
       std::vector<char> drop(scope_missions.size(), 0);
-      if (!parked.empty())
+      if (!parked.empty()) {
+        // the places a planned robot can still reach, with the parked robots as walls (abilities aside)
+        std::vector<char> reach(frame_world->place_count(), 0);
+        std::vector<PlaceId> todo;
+        for (std::uint32_t r = 0; r < n; ++r)
+          if (planned[r]) {
+            const auto p = frame_world->robot_place(RobotId{r});
+            if (!reach[p.v]) todo.push_back(p);
+            reach[p.v] = 1;
+          }
+        while (!todo.empty()) {
+          const auto p = todo.back();
+          todo.pop_back();
+          for (const auto& nb : frame_world->neighbours(p))
+            if (!reach[nb.place.v] && !parked.count(nb.place.v)) {
+              reach[nb.place.v] = 1;
+              todo.push_back(nb.place);
+            }
+        }
+        std::string all_parked;
+        for (const auto& [place, who] : parked) all_parked += (all_parked.empty() ? "" : ", ") + who;
         for (const auto& t : decompose(*frame_world, candidates).tasks)
           for (const auto& step : t.steps) {
             std::set<std::string> who;
-            bool all = !step.spots.empty();
+            bool taken = !step.spots.empty(), reachable = false;
             for (const auto& sp : step.spots) {
               auto it = parked.find(sp.place.v);
-              if (it == parked.end()) all = false;
+              if (it == parked.end()) taken = false;
               else who.insert(it->second);
+              reachable = reachable || reach[sp.place.v];
             }
-            if (!all) continue;
+            if (!taken && reachable) continue;
             std::string names;
             for (const auto& x : who) names += (names.empty() ? "" : ", ") + x;
-            hopeless.push_back({candidates[t.mission].id, "every place to " + std::string(to_string(step.action)) +
-                                                              " is taken by a robot that cannot move (" + names + ")"});
+            const std::string act(to_string(step.action));
+            hopeless.push_back({candidates[t.mission].id,
+                                taken ? "every place to " + act + " is taken by a robot that cannot move (" + names + ")"
+                                      : "no robot can reach a place to " + act +
+                                            " any more: robots that cannot move stand in the way (" + all_parked + ")"});
             drop[t.mission] = 1;
             break;
           }
+      }
       std::vector<std::size_t> keep;
       for (std::size_t i = 0; i < scope_missions.size(); ++i)
         if (!drop[i]) keep.push_back(scope_missions[i]);

@@ -6,8 +6,10 @@
 #include <fleetd/core/validator.hpp>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <fstream>
 #include <set>
 
 using namespace fleetd::core;
@@ -652,4 +654,52 @@ TEST(Replan, EveryTroubleAtEveryTwentiethOfTheMissionValidates) {
     }
   }
   EXPECT_GT(replans, 100);
+}
+
+TEST(Replan, EveryPaperCaseSurvivesEveryTroubleOfEveryRobot) {
+  std::ifstream f(FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json");
+  if (!f) GTEST_SKIP() << "table4_cases.json is not next to the source tree";
+  auto j = nlohmann::json::parse(f);
+  InlineExecutor ex;
+  int replans = 0;
+  for (const auto& c : j.at("cases")) {
+    PaperCase pc{c.at("case"), c.at("instance"), c.at("robots").get<std::vector<int>>(),
+                 c.at("objects").get<std::vector<int>>(), c.at("targets").get<std::vector<int>>()};
+    World w(paper_case_world(pc));
+    auto ms = paper_case_missions(pc);
+    PlanRequest req;
+    req.world = &w;
+    req.missions = ms;
+    auto plan = make_hierarchical_planner()->solve(req, ex);
+    ASSERT_EQ(plan.status, PlanStatus::complete);
+    for (double at : {0.25, 0.5, 0.75}) {
+      const Millis now = static_cast<Millis>(static_cast<double>(plan.stats.makespan) * at);
+      for (std::uint32_t r = 0; r < w.robot_count(); ++r) {
+        std::vector<FailureReport> reports{breakdown(w, RobotId{r})};
+        for (const auto& a : plan.actions)
+          if (a.robot.v == r && a.type == ActionType::goto_place && a.start >= now) {
+            reports.push_back(blocked_connection(w, RobotId{r}, a));
+            break;
+          }
+        for (const auto& rep : reports) {
+          ReplanPolicy policy(make_hierarchical_planner());
+          ReplanInput in{&w, &plan, &ms, nominal_state(w, plan, now), {rep}};
+          auto out = policy.replan(in, ex);
+          SCOPED_TRACE("case " + std::to_string(pc.case_no) + "." + std::to_string(pc.instance) + ", " +
+                       std::string(to_string(rep.kind)) + " of " + rep.robot + " at " + std::to_string(now));
+          ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+          EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+          for (const auto& fl : out.plan.failures) {
+            const bool explained = rep.kind == ReportKind::breakdown
+                                       ? fl.reason.find("left by robot " + rep.robot) != std::string::npos ||
+                                             fl.reason.find("cannot move") != std::string::npos
+                                       : fl.reason.find("no available robot can reach") != std::string::npos;
+            EXPECT_TRUE(explained) << fl.mission << ": " << fl.reason;
+          }
+          ++replans;
+        }
+      }
+    }
+  }
+  EXPECT_GT(replans, 300);
 }
