@@ -555,7 +555,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   };
   // Rounds with priority repair: the robot that failed moves to the front, a bounded number of times.
   auto prioritised = [&](bool hold_starts) -> bool {
-    const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 3;
+    const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 2;
     std::vector<char> failed_first(m, 0);
     std::vector<RobotPath> paths;
     for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
@@ -573,10 +573,12 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     }
     return false;
   };
-  auto with_drops = [&]() -> bool {
-    if (limits.expired()) return false;
+  // With starts held, a robot whose goals are out of reach can always stay where it is: this round is the
+  // one that (nearly) never fails.
+  auto with_drops = [&](bool hold_starts) -> bool {
+    if (limits.expired() || !limits.allow_drops) return false;
     std::vector<RobotPath> paths;
-    if (round(false, true, paths) != m) return false;
+    if (round(hold_starts, true, paths) != m) return false;
     out.ok = true;
     out.paths = std::move(paths);
     std::size_t n_dropped = 0;
@@ -593,7 +595,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   if (prioritised(false)) return out;
   if (limits.expired()) return deadline_reason();
   if (m > kCbsMaxRobots) {
-    if (prioritised(true) || with_drops()) return out;
+    if (with_drops(false) || with_drops(true)) return out;
     if (limits.expired()) return deadline_reason();
   }
 
@@ -649,7 +651,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       open.push(tree.size() - 1);
     }
   }
-  if (prioritised(true) || with_drops()) return out;
+  if (prioritised(true) || with_drops(false) || with_drops(true)) return out;
   out.reason = "no conflict-free plan for robots";
   for (const auto& j : jobs) out.reason += " " + w.robot(j.robot).name;
   out.reason += " within the search limits";

@@ -93,6 +93,8 @@ struct SearchLimits {
   /// Sub-maps up to this many leaves get the exact heuristic (a backward Dijkstra per stage); larger ones
   /// a straight-line bound computed on demand, which keeps 1,000-robot plans from paying O(leaves) each.
   std::size_t exact_heuristic_leaves = 3000;
+  /// May a robot give up its missions so that the rest of the group plans (the last resort)?
+  bool allow_drops = true;
   /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   [[nodiscard]] bool expired() const { return std::chrono::steady_clock::now() > deadline; }

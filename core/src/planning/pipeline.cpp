@@ -825,7 +825,10 @@ class Pipeline {
       std::vector<Millis> estimate;
       if (!estimate_.empty())
         for (auto m : gw.members) estimate.push_back(estimate_[m]);
-      gw.result = planning::plan_group(w_, g, jobs, estimate, fixed, limits_);
+      auto limits = limits_;
+      // giving up missions is for the widest map only: first try more room
+      limits.allow_drops = !hierarchical_ || ring >= 2 || gw.stems.size() == w_.stems().size();
+      gw.result = planning::plan_group(w_, g, jobs, estimate, fixed, limits);
       if (gw.result.ok) {
         // paths hold local place indices; translate occupancy to world places for the merge check
         for (auto& p : gw.result.paths)
