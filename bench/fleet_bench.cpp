@@ -223,6 +223,7 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
                 {"allocation_ms", st.times.allocation_ms}, {"coarse_ms", st.times.coarse_ms},
                 {"grouping_ms", st.times.grouping_ms}, {"fine_ms", st.times.fine_ms}, {"merge_ms", st.times.merge_ms},
                 {"validate_ms", validate_ms}, {"groups", plan.groups.size()}, {"merge_rounds", st.merge_rounds},
+                {"fine_expansions", st.fine_expansions},
                 {"makespan_s", static_cast<double>(st.makespan) / 1000.0},
                 {"lower_bound_s", static_cast<double>(st.lower_bound) / 1000.0}, {"makespan_over_lower_bound", ratio},
                 {"peak_rss_mib", rss}, {"valid", valid},

@@ -234,9 +234,85 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       hgen = 1;
     }
   }
+  // Large sub-maps: exact distances inside a corridor (the stems of the robot's coarse route and their
+  // neighbours), the straight-line bound outside it. Inside the corridor the value can overestimate when
+  // the best way leaves it, which costs optimality only in that rare case, never validity.
+  thread_local std::vector<std::uint32_t> corr_stamp, corr_index;
+  thread_local std::uint32_t corr_gen = 0;
+  std::vector<std::vector<Millis>> hc;  // per stage, per corridor node
+  std::vector<std::uint32_t> corridor;  // local places
+  if (!exact && !job.route.empty()) {
+    if (corr_stamp.size() < n) {
+      corr_stamp.resize(n, 0);
+      corr_index.resize(n, 0);
+    }
+    if (++corr_gen == 0) {
+      std::fill(corr_stamp.begin(), corr_stamp.end(), 0);
+      corr_gen = 1;
+    }
+    std::vector<PlaceId> stems;
+    for (auto pl : job.route) stems.push_back(w.stem_of(pl));
+    std::sort(stems.begin(), stems.end());
+    stems.erase(std::unique(stems.begin(), stems.end()), stems.end());
+    auto ring = stems;
+    for (auto st : stems)
+      for (const auto& nb : w.stem_neighbours(st)) ring.push_back(nb.place);
+    std::sort(ring.begin(), ring.end());
+    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
+    for (auto st : ring)
+      for (auto leaf : w.leaves_in(st)) {
+        auto l = g.local[leaf.v];
+        if (l < 0 || !enter(static_cast<std::uint32_t>(l))) continue;
+        corr_stamp[static_cast<std::uint32_t>(l)] = corr_gen;
+        corr_index[static_cast<std::uint32_t>(l)] = static_cast<std::uint32_t>(corridor.size());
+        corridor.push_back(static_cast<std::uint32_t>(l));
+      }
+    const auto cn = corridor.size();
+    hc.assign(K + 1, std::vector<Millis>(cn, 0));
+    using QE = std::pair<Millis, std::uint32_t>;
+    for (std::int32_t k = static_cast<std::int32_t>(K) - 1; k >= 0; --k) {
+      auto& hk = hc[static_cast<std::size_t>(k)];
+      std::fill(hk.begin(), hk.end(), kInf);
+      std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+      const auto& st = job.stages[static_cast<std::size_t>(k)];
+      for (std::size_t j = 0; j < st.spots.size(); ++j) {
+        auto l = g.local[st.spots[j].place.v];
+        if (l < 0 || corr_stamp[static_cast<std::uint32_t>(l)] != corr_gen) continue;
+        auto ci = corr_index[static_cast<std::uint32_t>(l)];
+        Millis next = hc[static_cast<std::size_t>(k) + 1][ci];
+        if (static_cast<std::uint32_t>(k) + 1 == K) next = 0;
+        if (next >= kInf) continue;
+        Millis v = st.duration + marker(st) + eps + next;
+        if (v < hk[ci]) {
+          hk[ci] = v;
+          pq.push({v, ci});
+        }
+      }
+      while (!pq.empty()) {
+        auto [d, ci] = pq.top();
+        pq.pop();
+        if (d != hk[ci]) continue;
+        auto u = corridor[ci];
+        for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e) {
+          auto v = g.edge_to[e];
+          if (corr_stamp[v] != corr_gen) continue;
+          auto cv = corr_index[v];
+          Millis nd = d + edge_ms(e) + eps;
+          if (nd < hk[cv]) {
+            hk[cv] = nd;
+            pq.push({nd, cv});
+          }
+        }
+      }
+    }
+  }
   auto hval = [&](std::uint32_t k, std::uint32_t p) -> Millis {
     if (exact) return h[k][p];
     if (k == K) return 0;
+    if (!hc.empty() && corr_stamp[p] == corr_gen) {
+      auto v = hc[k][corr_index[p]];
+      if (v < kInf) return v;
+    }
     const auto cell = static_cast<std::size_t>(k) * n + p;
     auto& c = hcache[cell];
     if (hstamp[cell] != hgen) {
