@@ -45,6 +45,13 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
   add_test(NAME fleetctl_e2e
     COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetctl/fleetctl_test.sh $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR}
             $<$<BOOL:${FLEETCTL_PLANNING}>:planning>)
+  # fleetsim's tracker, failure flags and scenario file, without a network (tests/clients/)
+  add_executable(clients_fleetsim_unit_test ${PROJECT_SOURCE_DIR}/tests/clients/fleetsim_unit_test.cpp
+                 fleetsim/options.cpp fleetsim/occupancy.cpp)
+  target_include_directories(clients_fleetsim_unit_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(clients_fleetsim_unit_test PRIVATE nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main
+                                                           fleetd_warnings)
+  add_test(NAME clients_fleetsim_unit COMMAND clients_fleetsim_unit_test)
   # The whole loop on loopback: the real fleetd (when this tree builds it), fleetsim's robots, fleetctl.
   if(TARGET fleetd AND TARGET fleetd_api)
     add_test(NAME fleetsim_e2e

@@ -40,7 +40,7 @@ start_fleetd() {
   stop_fleetd
   mkdir -p "$T/$1"
   "$FLEETD" --listen 127.0.0.1 --port 0 --db "$T/$1/fleetd.db" --world "$2" --log-level info \
-    --heartbeat-timeout-ms 5000 >"$T/$1/fleetd.log" 2>&1 &
+    --heartbeat-timeout-ms "${3:-5000}" >"$T/$1/fleetd.log" 2>&1 &
   FPID=$!
   PORT=
   i=0
@@ -155,6 +155,19 @@ for c in short long; do
   expect 0 "submit charging-$c" -- "$CTL" mission submit "$SRC/config/missions/charging-$c.json"
   sim_ok "charging-$c completes" --speedup 50
 done
+
+# ---- a lost robot (its fleetsim killed) is treated as a breakdown after the heartbeat timeout, and the
+# others complete every mission. Needs fleetd to re-plan on a lost robot: FLEETSIM_TEST_LOST=1 turns it on.
+if [ "${FLEETSIM_TEST_LOST:-0}" = 1 ]; then
+  start_fleetd lost "$PAPER" 1000
+  expect 0 "submit case 2-1 (lost robot run)" -- "$CTL" mission submit "$CASE"
+  timeout -s KILL 2 "$SIM" -q --speedup 20 --robots robot2 >"$T/lost-robot2.out" 2>&1 &
+  LPID=$!
+  sim_ok "case 2-1 with robot2's fleetsim killed completes" --speedup 20 --robots robot1,robot3
+  wait "$LPID" 2>/dev/null
+else
+  say "skipped: lost robot (set FLEETSIM_TEST_LOST=1 once fleetd re-plans on a lost robot)"
+fi
 
 stop_fleetd
 [ "$fails" = 0 ] && echo "all fleetsim end-to-end checks passed" || echo "$fails fleetsim end-to-end check(s) failed"
