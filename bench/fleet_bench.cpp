@@ -2,8 +2,13 @@
 //   table5  the paper's 24 delivery cases: hierarchical vs the flat baseline vs the paper's POPF figures
 //   scale   grid worlds from 6 x 6 to 50 x 50 stems, 2 to 1,000 robots with as many deliveries
 //   replan  the paper's Table 6: re-planning after a blocked path or a breakdown (replan_bench.cpp)
+//   http    fleetd's mission submissions vs a minimal Beast server answering the same bytes (server_bench.cpp)
+//   robots  N robot WebSockets sending heartbeats and reports: reply latency, fleetd's RSS (server_bench.cpp)
 // A table by default, JSON with --json. Times are medians over --repeat runs (the machine is shared).
 #include "replan_bench.hpp"
+#ifdef FLEETD_SERVER_BENCH
+#include "server_bench.hpp"
+#endif
 
 #include <fleetd/core/generators.hpp>
 #include <fleetd/core/paper_cases.hpp>
@@ -268,8 +273,14 @@ int main(int argc, char** argv) {
     s->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
     s->add_option("--threads", threads, "worker threads for the fine plans")->check(CLI::Range(1, 64));
   }
+#ifdef FLEETD_SERVER_BENCH
+  auto server_bench = fleetd::bench::add_server_benches(app);
+#endif
   CLI11_PARSE(app, argc, argv);
   try {
+#ifdef FLEETD_SERVER_BENCH
+    if (auto rc = server_bench()) return *rc;
+#endif
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
     if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);
     if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots);

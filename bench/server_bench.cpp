@@ -1,0 +1,918 @@
+// fleet-bench http / robots (see server_bench.hpp). Three roles, each its own process:
+//   orchestrator (`http`, `robots`): starts fleetd and the helpers, checks durability, prints the table
+//   load (`_http-load`, `_robots-load`): one io_context, C++20 coroutines, one strand per connection
+//   ceiling (`_http-serve`): a minimal Beast server that answers every request with the bytes fleetd answered
+// Every loop is bounded by a count and a deadline; every socket op has a timeout; only 127.0.0.1 is used.
+#include "server_bench.hpp"
+
+#include <fleetd/api/http_client.hpp>
+
+#include <boost/asio/as_tuple.hpp>
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/detached.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/use_awaitable.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <sqlite3.h>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace fleetd::bench {
+namespace {
+
+namespace net = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+namespace fs = std::filesystem;
+using tcp = net::ip::tcp;
+using net::awaitable;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+
+constexpr auto tuple_awaitable = net::as_tuple(net::use_awaitable);
+constexpr auto kIoTimeout = 10s;  // any one socket operation of the load
+
+#ifdef FLEETD_BINARY
+constexpr const char* kDefaultFleetd = FLEETD_BINARY;
+#else
+constexpr const char* kDefaultFleetd = "fleetd";
+#endif
+#ifdef FLEETCTL_BINARY
+constexpr const char* kDefaultFleetctl = FLEETCTL_BINARY;
+#else
+constexpr const char* kDefaultFleetctl = "fleetctl";
+#endif
+
+// ------------------------------------------------------------------------------------------ small helpers
+
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+/// p50/p90/p99/max of latencies in milliseconds (nearest rank).
+json latency_summary(std::vector<double> v) {
+  if (v.empty()) return {{"count", 0}, {"p50_ms", 0}, {"p90_ms", 0}, {"p99_ms", 0}, {"max_ms", 0}};
+  std::sort(v.begin(), v.end());
+  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))]; };
+  return {{"count", v.size()}, {"p50_ms", at(0.50)}, {"p90_ms", at(0.90)}, {"p99_ms", at(0.99)}, {"max_ms", v.back()}};
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
+
+std::string loadavg() {
+  auto s = read_text("/proc/loadavg");
+  auto sp = s.find(' ', s.find(' ', s.find(' ') + 1) + 1);
+  return s.substr(0, sp);
+}
+
+/// A field of /proc/PID/status in KiB (VmHWM: peak resident set, VmRSS: now), -1 if unreadable.
+long proc_status_kib(pid_t pid, const std::string& field) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(field + ":", 0) == 0) return std::strtol(line.c_str() + field.size() + 1, nullptr, 10);
+  return -1;
+}
+
+/// 1,000 robots need 1,000 sockets in the load and in fleetd: raise the soft limit to the hard one (inherited).
+void raise_fd_limit() {
+  rlimit r{};
+  if (getrlimit(RLIMIT_NOFILE, &r) == 0 && r.rlim_cur < r.rlim_max) {
+    r.rlim_cur = r.rlim_max;
+    setrlimit(RLIMIT_NOFILE, &r);
+  }
+}
+
+/// A temporary directory, removed with everything in it unless kept (--keep, to read fleetd's log).
+class TempDir {
+ public:
+  explicit TempDir(bool keep) : keep_(keep) {
+    std::string tmpl = (fs::temp_directory_path() / "fleet-bench-XXXXXX").string();
+    if (!mkdtemp(tmpl.data())) throw std::runtime_error("mkdtemp failed");
+    path_ = tmpl;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    if (keep_) std::fprintf(stderr, "fleet-bench: kept %s\n", path_.c_str());
+    else fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  [[nodiscard]] const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+  bool keep_;
+};
+
+/// A child process: stderr (and stdout unless piped) go to `log`. Killed and reaped on destruction.
+class Child {
+ public:
+  Child(const std::vector<std::string>& argv, const fs::path& log, bool pipe_stdout) {
+    int fds[2] = {-1, -1};
+    if (pipe_stdout && pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error("pipe failed");
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (pipe_stdout) posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
+    else posix_spawn_file_actions_adddup2(&fa, 2, 1);
+    std::vector<char*> args;
+    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    int rc = posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (pipe_stdout) {
+      close(fds[1]);
+      out_ = fds[0];
+    }
+    if (rc != 0) {
+      pid_ = -1;
+      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
+    }
+  }
+  ~Child() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+    if (out_ >= 0) close(out_);
+  }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+
+  [[nodiscard]] pid_t pid() const { return pid_; }
+  void signal(int sig) const {
+    if (pid_ > 0) kill(pid_, sig);
+  }
+  /// The exit status (WEXITSTATUS, or 128 + signal) once it has ended within `timeout`, else nullopt.
+  std::optional<int> wait_for(std::chrono::milliseconds timeout) {
+    auto deadline = Clock::now() + timeout;
+    while (pid_ > 0) {
+      int st = 0;
+      pid_t r = waitpid(pid_, &st, WNOHANG);
+      if (r == pid_) {
+        pid_ = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      if (Clock::now() >= deadline) return std::nullopt;
+      std::this_thread::sleep_for(10ms);
+    }
+    return std::nullopt;
+  }
+  /// SIGTERM, then SIGKILL after `grace`. Returns the exit status (137 when it had to be killed).
+  int stop(std::chrono::milliseconds grace) {
+    signal(SIGTERM);
+    if (auto rc = wait_for(grace)) return *rc;
+    signal(SIGKILL);
+    return wait_for(5s).value_or(137);
+  }
+  /// Reads stdout up to a newline (or EOF) within `timeout`.
+  std::string read_line(std::chrono::milliseconds timeout) { return read_until(timeout, true); }
+  /// Reads stdout to EOF within `timeout`.
+  std::string read_all(std::chrono::milliseconds timeout) { return read_until(timeout, false); }
+
+ private:
+  std::string read_until(std::chrono::milliseconds timeout, bool line) {
+    std::string out;
+    auto deadline = Clock::now() + timeout;
+    char buf[4096];
+    while (out_ >= 0 && !(line && out.find('\n') != std::string::npos)) {
+      auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+      if (left <= 0) break;
+      pollfd p{out_, POLLIN, 0};
+      if (poll(&p, 1, static_cast<int>(left)) <= 0) continue;
+      auto n = read(out_, buf, line ? 1 : sizeof buf);  // a byte at a time for a line: never read past it
+      if (n <= 0) break;
+      out.append(buf, static_cast<std::size_t>(n));
+    }
+    return out;
+  }
+  pid_t pid_ = -1;
+  int out_ = -1;
+};
+
+// ------------------------------------------------------------------------------------------ fleetd child
+
+std::string tail_of(const fs::path& log, std::size_t n = 1500) {
+  auto s = read_text(log);
+  return s.size() > n ? s.substr(s.size() - n) : s;
+}
+
+struct Fleetd {
+  std::unique_ptr<Child> proc;
+  std::uint16_t port = 0;
+  fs::path log;
+};
+
+/// Starts fleetd on 127.0.0.1, port 0; reads the port from its "fleetd listening on ADDR:PORT" log line and
+/// waits for GET /healthz to answer 200.
+Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::string& world, const fs::path& log,
+                    unsigned io_threads) {
+  if (!fs::exists(binary)) throw std::runtime_error("no fleetd at " + binary + " (build it, or pass --fleetd)");
+  std::vector<std::string> argv{binary, "--listen", "127.0.0.1", "--port", "0", "--db", db.string(),
+                                "--io-threads", std::to_string(io_threads), "--log-level", "info"};
+  if (!world.empty()) argv.insert(argv.end(), {"--world", world});
+  Fleetd f;
+  f.log = log;
+  std::size_t skip = fs::exists(log) ? fs::file_size(log) : 0;  // a restart appends to the same log
+  f.proc = std::make_unique<Child>(argv, log, false);
+  const std::string mark = "fleetd listening on ";
+  auto deadline = Clock::now() + 60s;
+  while (!f.port) {
+    if (auto rc = f.proc->wait_for(20ms)) throw std::runtime_error("fleetd exited with " + std::to_string(*rc) + ":\n" + tail_of(log));
+    if (Clock::now() > deadline) throw std::runtime_error("fleetd did not report its port in 60 s:\n" + tail_of(log));
+    auto text = read_text(log).substr(skip);
+    if (auto at = text.find(mark); at != std::string::npos) {
+      auto end = text.find_first_of(" \n", at + mark.size());
+      auto addr = text.substr(at + mark.size(), end - at - mark.size());
+      f.port = static_cast<std::uint16_t>(std::stoi(addr.substr(addr.rfind(':') + 1)));
+    }
+  }
+  for (;;) {
+    try {
+      api::HttpClient c("127.0.0.1", f.port, 2s);
+      if (c.get("/healthz").status == 200) return f;
+    } catch (const std::exception&) {
+    }
+    if (Clock::now() > deadline) throw std::runtime_error("fleetd /healthz did not answer 200:\n" + tail_of(log));
+    std::this_thread::sleep_for(50ms);
+  }
+}
+
+/// A counter or gauge from /metrics (summed over its labels), -1 if absent.
+double metric(std::uint16_t port, const std::string& name) {
+  api::HttpClient c("127.0.0.1", port, 5s);
+  std::istringstream in(c.get("/metrics").body);
+  double sum = -1;
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(name, 0) == 0 && line.size() > name.size() && (line[name.size()] == ' ' || line[name.size()] == '{'))
+      sum = std::max(sum, 0.0) + std::strtod(line.c_str() + line.rfind(' ') + 1, nullptr);
+  return sum;
+}
+
+/// Rows of the missions table, opened read-only after fleetd has stopped.
+long long stored_missions(const fs::path& db) {
+  sqlite3* h = nullptr;
+  long long n = -1;
+  if (sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    sqlite3_stmt* st = nullptr;
+    if (sqlite3_prepare_v2(h, "SELECT count(*) FROM missions", -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
+      n = sqlite3_column_int64(st, 0);
+    sqlite3_finalize(st);
+  }
+  sqlite3_close(h);
+  return n;
+}
+
+/// Runs a helper (this executable with a hidden subcommand) and parses the JSON it prints.
+json run_helper(const std::vector<std::string>& args, const fs::path& log, std::chrono::milliseconds timeout) {
+  std::vector<std::string> argv{self_exe()};
+  argv.insert(argv.end(), args.begin(), args.end());
+  Child c(argv, log, true);
+  auto out = c.read_all(timeout);
+  auto rc = c.wait_for(5s);
+  if (!rc) rc = c.stop(1s);
+  if (*rc != 0 || out.empty()) throw std::runtime_error(args[0] + " failed (" + std::to_string(*rc) + "):\n" + tail_of(log));
+  return json::parse(out);
+}
+
+// ------------------------------------------------------------------------------------------ _http-load
+
+struct HttpConnStats {
+  std::vector<double> latency_ms;
+  std::map<int, long> status;
+  long errors = 0;
+  std::string first_error;
+};
+
+struct HttpLoad {
+  tcp::endpoint ep;
+  std::vector<std::string> bodies;
+  std::atomic<long> next{0};
+  long max_requests = 0;
+  Clock::time_point deadline;
+};
+
+awaitable<void> http_connection(HttpLoad& load, HttpConnStats& st) {
+  beast::tcp_stream s(co_await net::this_coro::executor);
+  s.expires_after(kIoTimeout);
+  if (auto [ec] = co_await s.async_connect(load.ep, tuple_awaitable); ec) {
+    ++st.errors;
+    st.first_error = "connect: " + ec.message();
+    co_return;
+  }
+  beast::flat_buffer buf;
+  http::request<http::string_body> req{http::verb::post, "/api/v1/missions", 11};
+  req.set(http::field::host, "127.0.0.1");
+  req.set(http::field::content_type, "application/json");
+  req.keep_alive(true);
+  for (;;) {
+    long n = load.next.fetch_add(1);
+    if (n >= load.max_requests || Clock::now() >= load.deadline) break;
+    req.body() = load.bodies[static_cast<std::size_t>(n) % load.bodies.size()];
+    req.prepare_payload();
+    auto t0 = Clock::now();
+    s.expires_after(kIoTimeout);
+    auto [wec, wn] = co_await http::async_write(s, req, tuple_awaitable);
+    http::response_parser<http::string_body> p;
+    p.body_limit(1 << 20);
+    beast::error_code rec = wec;
+    if (!wec) std::tie(rec, std::ignore) = co_await http::async_read(s, buf, p, tuple_awaitable);
+    if (rec) {
+      ++st.errors;
+      if (st.first_error.empty()) st.first_error = rec.message();
+      break;
+    }
+    st.latency_ms.push_back(ms_since(t0));
+    ++st.status[p.get().result_int()];
+    if (!p.get().keep_alive()) break;
+  }
+  beast::error_code ignored;
+  s.socket().shutdown(tcp::socket::shutdown_both, ignored);
+}
+
+int http_load_main(std::uint16_t port, int connections, double duration_s, long max_requests, unsigned threads,
+                   const std::string& bodies_file) {
+  HttpLoad load;
+  load.ep = tcp::endpoint(net::ip::make_address("127.0.0.1"), port);
+  std::ifstream in(bodies_file);
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) load.bodies.push_back(line);
+  if (load.bodies.empty()) throw std::runtime_error("no request bodies in " + bodies_file);
+  load.max_requests = max_requests;
+  net::io_context ioc(static_cast<int>(threads));
+  std::vector<HttpConnStats> stats(static_cast<std::size_t>(connections));
+  auto t0 = Clock::now();
+  load.deadline = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(duration_s));
+  for (auto& st : stats) net::co_spawn(net::make_strand(ioc), http_connection(load, st), net::detached);
+  std::vector<std::thread> ts;
+  for (unsigned i = 1; i < threads; ++i) ts.emplace_back([&] { ioc.run(); });
+  ioc.run();
+  for (auto& t : ts) t.join();
+  double elapsed = ms_since(t0) / 1000.0;
+  std::vector<double> all;
+  std::map<int, long> status;
+  long errors = 0;
+  std::string first_error;
+  for (auto& st : stats) {
+    all.insert(all.end(), st.latency_ms.begin(), st.latency_ms.end());
+    for (auto [k, v] : st.status) status[k] += v;
+    errors += st.errors;
+    if (first_error.empty()) first_error = st.first_error;
+  }
+  json sj = json::object();
+  for (auto [k, v] : status) sj[std::to_string(k)] = v;
+  json out = {{"connections", connections}, {"requests", all.size()}, {"status", sj}, {"errors", errors},
+              {"first_error", first_error}, {"elapsed_s", elapsed},
+              {"requests_per_s", elapsed > 0 ? static_cast<double>(all.size()) / elapsed : 0},
+              {"latency", latency_summary(std::move(all))}};
+  std::cout << out.dump() << "\n";
+  return 0;
+}
+
+// ------------------------------------------------------------------------------------------ _http-serve
+
+awaitable<void> ceiling_session(tcp::socket sock, const http::response<http::string_body>& answer) {
+  beast::tcp_stream s(std::move(sock));
+  beast::flat_buffer buf;
+  for (int served = 0; served < 10'000'000; ++served) {
+    s.expires_after(30s);
+    http::request_parser<http::string_body> p;
+    p.body_limit(1 << 20);
+    if (auto [ec, n] = co_await http::async_read(s, buf, p, tuple_awaitable); ec) break;
+    auto res = answer;  // fleetd builds a response per request too
+    res.keep_alive(p.get().keep_alive());
+    if (auto [ec, n] = co_await http::async_write(s, res, tuple_awaitable); ec || !res.keep_alive()) break;
+  }
+  beast::error_code ignored;
+  s.socket().shutdown(tcp::socket::shutdown_send, ignored);
+}
+
+awaitable<void> ceiling_listener(tcp::acceptor& acc, net::io_context& ioc, const http::response<http::string_body>& answer) {
+  for (;;) {
+    auto [ec, sock] = co_await acc.async_accept(net::make_strand(ioc), tuple_awaitable);
+    if (ec == net::error::operation_aborted) co_return;
+    if (ec) continue;
+    auto ex = sock.get_executor();
+    net::co_spawn(ex, ceiling_session(std::move(sock), answer), net::detached);
+  }
+}
+
+/// Serves `response_file` ({status, headers, body}: what fleetd answered) to every request until SIGTERM or
+/// `max_s`. Prints its port on the first line of stdout.
+int http_serve_main(const std::string& response_file, unsigned threads, double max_s) {
+  auto j = json::parse(read_text(response_file));
+  http::response<http::string_body> answer{static_cast<http::status>(j.at("status").get<int>()), 11};
+  for (const auto& [k, v] : j.at("headers").items())
+    if (k != "content-length" && k != "connection") answer.set(k, v.get<std::string>());
+  answer.body() = j.at("body").get<std::string>();
+  answer.prepare_payload();
+  net::io_context ioc(static_cast<int>(threads));
+  tcp::acceptor acc(ioc, tcp::endpoint(net::ip::make_address("127.0.0.1"), 0));
+  net::signal_set sigs(ioc, SIGTERM, SIGINT);
+  sigs.async_wait([&](auto, int) { ioc.stop(); });
+  net::steady_timer limit(ioc, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(max_s)));
+  limit.async_wait([&](auto) { ioc.stop(); });
+  net::co_spawn(ioc, ceiling_listener(acc, ioc, answer), net::detached);
+  std::cout << acc.local_endpoint().port() << std::endl;
+  std::vector<std::thread> ts;
+  for (unsigned i = 1; i < threads; ++i) ts.emplace_back([&] { ioc.run(); });
+  ioc.run();
+  for (auto& t : ts) t.join();
+  return 0;
+}
+
+// ------------------------------------------------------------------------------------------ http
+
+struct HttpOptions {
+  std::string fleetd = kDefaultFleetd;
+  std::string world = FLEETD_SOURCE_DIR "/config/worlds/paper-6x6.json";
+  int connections = 8;
+  double duration_s = 5;
+  long max_requests = 200'000;
+  unsigned io_threads = 1;
+  unsigned load_threads = 1;
+  bool with_planning = false;
+  bool keep = false;
+  bool as_json = false;
+};
+
+/// Goto missions spread over the world's robots and corridors, one JSON per line, without ids (fleetd
+/// gives each its own, so the same bodies can be sent again and again).
+std::vector<std::string> mission_bodies(const json& world) {
+  std::vector<std::string> robots, places;
+  for (const auto& r : world.at("robots")) robots.push_back(r.at("name").get<std::string>());
+  for (const auto& p : world.at("places"))
+    if (p.value("type", "") == "corridor" && p.contains("inside")) places.push_back(p.at("name").get<std::string>());
+  if (robots.empty() || places.empty()) throw std::runtime_error("the world has no robots or corridors");
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < 64; ++i)
+    out.push_back(json{{"type", "goto"}, {"robot", robots[i % robots.size()]}, {"place", places[(i * 7) % places.size()]}}.dump());
+  return out;
+}
+
+void print_http_row(const char* name, const json& r) {
+  const auto& l = r.at("latency");
+  long created = r.at("status").value("201", 0L);
+  std::printf("%-14s %5d %9ld %8ld %7ld %10.0f %8.3f %8.3f %8.3f %8.3f\n", name, r.at("connections").get<int>(),
+              r.at("requests").get<long>(), created, r.at("errors").get<long>(), r.at("requests_per_s").get<double>(),
+              l.at("p50_ms").get<double>(), l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(),
+              l.at("max_ms").get<double>());
+}
+
+int http_bench(const HttpOptions& o) {
+  raise_fd_limit();
+  TempDir tmp(o.keep);
+  const auto db = tmp.path() / "fleetd.db";
+  const auto log = tmp.path() / "fleetd.log";
+  json result = {{"bench", "http"}, {"loadavg_before", loadavg()}, {"nproc", std::thread::hardware_concurrency()},
+                 {"connections", o.connections}, {"duration_s", o.duration_s}, {"max_requests", o.max_requests},
+                 {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}, {"planning", o.with_planning}};
+
+  auto fd = start_fleetd(o.fleetd, db, o.world, log, o.io_threads);
+  long warmup_created = 0;
+  json answer;
+  {
+    api::HttpClient c("127.0.0.1", fd.port, 10s);
+    // paused, the submissions are committed but not planned: the bench measures the API and the store
+    if (!o.with_planning && c.post("/api/v1/fleet/pause").status / 100 != 2) throw std::runtime_error("fleet pause refused");
+    auto bodies = mission_bodies(json::parse(read_text(o.world)));
+    std::ofstream(tmp.path() / "bodies.jsonl") << [&] {
+      std::string s;
+      for (const auto& b : bodies) s += b + "\n";
+      return s;
+    }();
+    auto r = c.post("/api/v1/missions", bodies[0]);
+    if (r.status != 201) throw std::runtime_error("warm-up submission got " + std::to_string(r.status) + ": " + r.body);
+    warmup_created = 1;
+    answer = {{"status", r.status}, {"headers", r.headers}, {"body", r.body}};
+    std::ofstream(tmp.path() / "answer.json") << answer.dump();
+  }
+  auto load_args = [&](std::uint16_t port) {
+    return std::vector<std::string>{"_http-load", "--port", std::to_string(port), "--connections",
+                                    std::to_string(o.connections), "--duration", std::to_string(o.duration_s),
+                                    "--max-requests", std::to_string(o.max_requests), "--threads",
+                                    std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string()};
+  };
+  const auto helper_timeout = std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 60'000);
+  auto fleetd_run = run_helper(load_args(fd.port), tmp.path() / "load.log", helper_timeout);
+  result["fleetd_peak_rss_mib"] = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmHWM")) / 1024.0;
+
+  json ceiling_run;
+  {
+    Child ceiling({self_exe(), "_http-serve", "--answer", (tmp.path() / "answer.json").string(), "--threads",
+                   std::to_string(o.io_threads), "--max-seconds", std::to_string(o.duration_s + 120)},
+                  tmp.path() / "ceiling.log", true);
+    auto port_line = ceiling.read_line(10s);
+    if (port_line.empty()) throw std::runtime_error("the ceiling server did not start:\n" + tail_of(tmp.path() / "ceiling.log"));
+    ceiling_run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
+    ceiling.stop(5s);
+  }
+
+  // durability: every 201 must be a row once fleetd has stopped
+  int rc = fd.proc->stop(30s);
+  long created = fleetd_run.at("status").value("201", 0L) + warmup_created;
+  long long stored = stored_missions(db);
+  double f_rps = fleetd_run.at("requests_per_s"), c_rps = ceiling_run.at("requests_per_s");
+  result["fleetd"] = fleetd_run;
+  result["ceiling"] = ceiling_run;
+  result["ratio"] = c_rps > 0 ? f_rps / c_rps : 0;
+  result["answer_bytes"] = answer.at("body").get<std::string>().size();
+  result["fleetd_exit_code"] = rc;
+  result["created_201"] = created;
+  result["stored_missions"] = stored;
+  result["durable"] = stored >= created;
+  result["loadavg_after"] = loadavg();
+  if (o.as_json) {
+    std::cout << result.dump(1) << "\n";
+  } else {
+    std::printf("POST /api/v1/missions, keep-alive, %d connections, %.1f s (at most %ld requests), fleet %s\n",
+                o.connections, o.duration_s, o.max_requests, o.with_planning ? "planning" : "paused (no planning)");
+    std::printf("%-14s %5s %9s %8s %7s %10s %8s %8s %8s %8s\n", "server", "conns", "requests", "201", "errors",
+                "req/s", "p50_ms", "p90_ms", "p99_ms", "max_ms");
+    print_http_row("fleetd", fleetd_run);
+    print_http_row("beast ceiling", ceiling_run);
+    std::printf("\nfleetd / ceiling: %.3f (target >= 0.5: %s)\n", result["ratio"].get<double>(),
+                result["ratio"].get<double>() >= 0.5 ? "met" : "NOT met");
+    std::printf("durable: %lld missions stored after SIGTERM (exit %d) for %ld 201s incl. 1 warm-up: %s\n", stored, rc,
+                created, stored >= created ? "yes" : "NO");
+    std::printf("fleetd peak RSS %.1f MiB; %u io thread(s); load %u thread(s); loadavg %s -> %s (%u cpus)\n",
+                result["fleetd_peak_rss_mib"].get<double>(), o.io_threads, o.load_threads,
+                result["loadavg_before"].get<std::string>().c_str(), result["loadavg_after"].get<std::string>().c_str(),
+                std::thread::hardware_concurrency());
+    for (const auto* k : {"fleetd", "ceiling"})
+      if (auto e = result[k].value("first_error", ""); !e.empty()) std::printf("%s first error: %s\n", k, e.c_str());
+  }
+  return stored >= created && rc == 0 ? 0 : 1;
+}
+
+// ------------------------------------------------------------------------------------------ _robots-load
+
+struct RobotLoad {
+  std::uint16_t port = 0;
+  double rate = 10;
+  int report_every = 2;
+  std::atomic<int> welcomed{0}, failed{0}, finished{0};
+  std::atomic<bool> go{false};
+  Clock::time_point start, end;
+};
+
+struct Bot {
+  std::string name, place;
+  websocket::stream<beast::tcp_stream> ws;
+  std::deque<std::pair<std::uint64_t, Clock::time_point>> pending;  // reports sent, waiting for their error
+  std::vector<double> latency_ms;
+  long heartbeats = 0, reports = 0, replies = 0, unmatched = 0, other = 0;
+  bool reading = false;
+  std::string first_error;
+  Bot(net::any_io_executor ex, std::string n, std::string p) : name(std::move(n)), place(std::move(p)), ws(ex) {}
+};
+
+/// Reports carry action ids "bench.<seq>", which name no plan: fleetd answers each with an `unknown_action`
+/// error quoting the id, so the reply is matched to its report.
+awaitable<void> bot_reader(Bot& b) {
+  b.reading = true;
+  for (;;) {
+    beast::flat_buffer buf;
+    auto [ec, n] = co_await b.ws.async_read(buf, tuple_awaitable);
+    if (ec) break;
+    auto now = Clock::now();
+    auto text = beast::buffers_to_string(buf.data());
+    auto at = text.find("'bench.");
+    if (at == std::string::npos || text.find("\"error\"") == std::string::npos) {
+      ++b.other;
+      continue;
+    }
+    auto seq = std::strtoull(text.c_str() + at + 7, nullptr, 10);
+    while (!b.pending.empty() && b.pending.front().first < seq) {  // a reply that never came
+      b.pending.pop_front();
+      ++b.unmatched;
+    }
+    if (!b.pending.empty() && b.pending.front().first == seq) {
+      b.latency_ms.push_back(std::chrono::duration<double, std::milli>(now - b.pending.front().second).count());
+      b.pending.pop_front();
+      ++b.replies;
+    }
+  }
+  b.reading = false;
+}
+
+awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
+  struct Done {  // counts this robot as finished however the coroutine ends
+    RobotLoad& l;
+    ~Done() { ++l.finished; }
+  } done{load};
+  auto ex = co_await net::this_coro::executor;
+  auto fail = [&](const char* what, beast::error_code ec) {
+    b.first_error = std::string(what) + ": " + ec.message();
+    ++load.failed;
+  };
+  auto& sock = beast::get_lowest_layer(b.ws);
+  sock.expires_after(30s);
+  if (auto [ec] = co_await sock.async_connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), load.port), tuple_awaitable); ec)
+    co_return fail("connect", ec);
+  if (auto [ec] = co_await b.ws.async_handshake("127.0.0.1:" + std::to_string(load.port), "/ws/robots/" + b.name, tuple_awaitable); ec)
+    co_return fail("handshake", ec);
+  sock.expires_never();
+  b.ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
+  b.ws.read_message_max(4 << 20);
+  b.ws.text(true);
+  std::string hello = json{{"type", "hello"}, {"robot", b.name}, {"protocol", 1}, {"place", b.place}}.dump();
+  if (auto [ec, n] = co_await b.ws.async_write(net::buffer(hello), tuple_awaitable); ec) co_return fail("hello", ec);
+  {
+    beast::flat_buffer buf;
+    auto [ec, n] = co_await b.ws.async_read(buf, tuple_awaitable);
+    if (ec) co_return fail("welcome", ec);
+    if (beast::buffers_to_string(buf.data()).find("\"welcome\"") == std::string::npos) {
+      b.first_error = "no welcome: " + beast::buffers_to_string(buf.data()).substr(0, 200);
+      ++load.failed;
+      co_return;
+    }
+  }
+  ++load.welcomed;
+  net::co_spawn(ex, bot_reader(b), net::detached);
+  net::steady_timer timer(ex);
+  while (!load.go) {  // everyone starts together once every robot has its welcome
+    timer.expires_after(10ms);
+    co_await timer.async_wait(tuple_awaitable);
+  }
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / load.rate));
+  std::mt19937_64 rng(seed);
+  auto next = load.start + Clock::duration(static_cast<Clock::rep>(rng() % static_cast<std::uint64_t>(period.count())));
+  const std::string heartbeat = json{{"type", "heartbeat"}, {"place", b.place}}.dump();
+  std::uint64_t seq = 0;
+  for (long k = 0; k < 10'000'000 && next < load.end; ++k, next += period) {
+    timer.expires_at(next);
+    co_await timer.async_wait(tuple_awaitable);
+    std::string msg;
+    if (k % load.report_every == load.report_every - 1) {
+      msg = json{{"type", "action_completed"}, {"action_id", "bench." + std::to_string(++seq)}}.dump();
+      b.pending.emplace_back(seq, Clock::now());
+      ++b.reports;
+    } else {
+      msg = heartbeat;
+      ++b.heartbeats;
+    }
+    if (auto [ec, n] = co_await b.ws.async_write(net::buffer(msg), tuple_awaitable); ec) co_return fail("send", ec);
+  }
+  for (int i = 0; i < 300 && !b.pending.empty() && b.reading; ++i) {  // the last replies, at most 3 s
+    timer.expires_after(10ms);
+    co_await timer.async_wait(tuple_awaitable);
+  }
+  b.unmatched += static_cast<long>(b.pending.size());
+  b.pending.clear();
+  co_await b.ws.async_close(websocket::close_code::normal, tuple_awaitable);
+}
+
+int robots_load_main(std::uint16_t port, const std::string& world_file, int robots, double rate, double duration_s,
+                     int report_every, unsigned threads, double connect_s) {
+  auto world = json::parse(read_text(world_file));
+  RobotLoad load;
+  load.port = port;
+  load.rate = rate;
+  load.report_every = std::max(1, report_every);
+  net::io_context ioc(static_cast<int>(threads));
+  std::vector<std::unique_ptr<Bot>> bots;
+  for (const auto& r : world.at("robots")) {
+    if (static_cast<int>(bots.size()) >= robots) break;
+    bots.push_back(std::make_unique<Bot>(net::make_strand(ioc), r.at("name").get<std::string>(), r.value("place", "")));
+  }
+  auto t0 = Clock::now();
+  for (std::size_t i = 0; i < bots.size(); ++i)
+    net::co_spawn(bots[i]->ws.get_executor(), bot_run(*bots[i], load, 1000 + i), net::detached);
+  std::vector<std::thread> ts;
+  for (unsigned i = 0; i < threads; ++i) ts.emplace_back([&] { ioc.run(); });
+  const int n = static_cast<int>(bots.size());
+  auto connect_deadline = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(connect_s));
+  while (load.welcomed + load.failed < n && Clock::now() < connect_deadline) std::this_thread::sleep_for(10ms);
+  double connect_ms = ms_since(t0);
+  load.start = Clock::now() + 100ms;
+  load.end = load.start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(duration_s));
+  load.go = true;
+  auto hard_end = load.end + 10s;
+  while (load.finished < n && Clock::now() < hard_end) std::this_thread::sleep_for(10ms);
+  double elapsed = std::chrono::duration<double>(std::min(Clock::now(), load.end) - load.start).count();
+  ioc.stop();  // robots still connecting or draining after the hard end are abandoned
+  for (auto& t : ts) t.join();
+
+  std::vector<double> all;
+  long hb = 0, rep = 0, replies = 0, unmatched = 0, other = 0;
+  std::string first_error;
+  for (const auto& b : bots) {
+    all.insert(all.end(), b->latency_ms.begin(), b->latency_ms.end());
+    hb += b->heartbeats;
+    rep += b->reports;
+    replies += b->replies;
+    unmatched += b->unmatched;
+    other += b->other;
+    if (first_error.empty()) first_error = b->first_error;
+  }
+  double sent = static_cast<double>(hb + rep);
+  json out = {{"robots", n}, {"welcomed", load.welcomed.load()}, {"failed", load.failed.load()},
+              {"connect_ms", connect_ms}, {"rate_per_robot", rate}, {"elapsed_s", elapsed},
+              {"heartbeats", hb}, {"reports", rep}, {"replies", replies}, {"unanswered", unmatched},
+              {"other_messages", other}, {"sent_per_s", elapsed > 0 ? sent / elapsed : 0},
+              {"first_error", first_error}, {"latency", latency_summary(std::move(all))}};
+  std::cout << out.dump() << std::endl;
+  // robots abandoned at the hard end still have coroutine frames in `ioc` that refer to them: keep them alive
+  if (load.finished < n)
+    for (auto& b : bots) static_cast<void>(b.release());
+  return 0;
+}
+
+// ------------------------------------------------------------------------------------------ robots
+
+struct RobotsOptions {
+  std::string fleetd = kDefaultFleetd;
+  std::string fleetctl = kDefaultFleetctl;
+  int robots = 200;
+  double rate = 10;
+  double duration_s = 10;
+  int report_every = 2;
+  unsigned io_threads = 1;
+  unsigned load_threads = 2;
+  bool keep = false;
+  bool as_json = false;
+};
+
+int robots_bench(const RobotsOptions& o) {
+  raise_fd_limit();
+  TempDir tmp(o.keep);
+  const auto world = tmp.path() / "world.json";
+  json result = {{"bench", "robots"}, {"loadavg_before", loadavg()}, {"nproc", std::thread::hardware_concurrency()},
+                 {"robots", o.robots}, {"rate_per_robot", o.rate}, {"duration_s", o.duration_s},
+                 {"report_every", o.report_every}, {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}};
+  {
+    if (!fs::exists(o.fleetctl)) throw std::runtime_error("no fleetctl at " + o.fleetctl + " (build it, or pass --fleetctl)");
+    Child gen({o.fleetctl, "world", "generate", "grid", "--stems-x", "30", "--stems-y", "30", "--robots",
+               std::to_string(o.robots), "--seed", "7", "--out", world.string()},
+              tmp.path() / "fleetctl.log", false);
+    auto rc = gen.wait_for(60s);
+    if (rc.value_or(-1) != 0) throw std::runtime_error("fleetctl world generate failed:\n" + tail_of(tmp.path() / "fleetctl.log"));
+  }
+  auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world.string(), tmp.path() / "fleetd.log", o.io_threads);
+  double rss_idle = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmRSS")) / 1024.0;
+  double msgs_before = metric(fd.port, "fleetd_robot_messages_total");
+  auto t0 = Clock::now();
+  auto load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world.string(), "--robots",
+                          std::to_string(o.robots), "--rate", std::to_string(o.rate), "--duration",
+                          std::to_string(o.duration_s), "--report-every", std::to_string(o.report_every), "--threads",
+                          std::to_string(o.load_threads)},
+                         tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
+  double wall_s = ms_since(t0) / 1000.0;
+  double msgs_after = metric(fd.port, "fleetd_robot_messages_total");
+  double hwm = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmHWM")) / 1024.0;
+  int rc = fd.proc->stop(30s);
+  const auto& l = load.at("latency");
+  // fleetd's own counter covers hellos and the tail too; divided by the load's phase it is a close upper figure
+  double handled = msgs_after - msgs_before;
+  result["load"] = load;
+  result["fleetd_messages_counted"] = handled;
+  result["fleetd_rss_idle_mib"] = rss_idle;
+  result["fleetd_peak_rss_mib"] = hwm;
+  result["fleetd_exit_code"] = rc;
+  result["helper_wall_s"] = wall_s;
+  result["loadavg_after"] = loadavg();
+  bool p99_ok = l.at("p99_ms").get<double>() < 5.0, rss_ok = hwm < 256.0;
+  bool all_up = load.at("welcomed").get<int>() == o.robots;
+  result["targets_met"] = p99_ok && rss_ok && all_up;
+  if (o.as_json) {
+    std::cout << result.dump(1) << "\n";
+  } else {
+    std::printf("%d robots on /ws/robots/{id}, %.1f msg/s each (1 in %d an action report, the rest heartbeats), %.1f s\n",
+                o.robots, o.rate, o.report_every, o.duration_s);
+    std::printf("%7s %8s %9s %9s %9s %8s %9s | %8s %8s %8s %8s | %8s %8s\n", "robots", "welcomed", "connect_s", "sent",
+                "sent/s", "replies", "unanswrd", "p50_ms", "p90_ms", "p99_ms", "max_ms", "rss_MiB", "idle_MiB");
+    std::printf("%7d %8d %9.2f %9ld %9.0f %8ld %9ld | %8.3f %8.3f %8.3f %8.3f | %8.1f %8.1f\n", o.robots,
+                load.at("welcomed").get<int>(), load.at("connect_ms").get<double>() / 1000.0,
+                load.at("heartbeats").get<long>() + load.at("reports").get<long>(), load.at("sent_per_s").get<double>(),
+                load.at("replies").get<long>(), load.at("unanswered").get<long>(), l.at("p50_ms").get<double>(),
+                l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(), l.at("max_ms").get<double>(), hwm, rss_idle);
+    std::printf("\nfleetd counted %.0f robot messages during the run (fleetd_robot_messages_total)\n", handled);
+    std::printf("targets (1,000 robots x 10 msg/s: p99 < 5 ms, fleetd < 256 MiB): p99 %s, RSS %s, all connected %s\n",
+                p99_ok ? "met" : "NOT met", rss_ok ? "met" : "NOT met", all_up ? "yes" : "NO");
+    std::printf("fleetd %u io thread(s), exit %d; load %u thread(s); loadavg %s -> %s (%u cpus)\n", o.io_threads, rc,
+                o.load_threads, result["loadavg_before"].get<std::string>().c_str(),
+                result["loadavg_after"].get<std::string>().c_str(), std::thread::hardware_concurrency());
+    if (auto e = load.value("first_error", ""); !e.empty()) std::printf("first error: %s\n", e.c_str());
+  }
+  return all_up && rc == 0 ? 0 : 1;
+}
+
+}  // namespace
+
+std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
+  auto ho = std::make_shared<HttpOptions>();
+  auto* h = app.add_subcommand("http", "fleetd's mission submissions vs a minimal Beast server answering the same bytes");
+  h->add_option("--fleetd", ho->fleetd, "the fleetd binary")->capture_default_str();
+  h->add_option("--world", ho->world, "world file imported by fleetd")->capture_default_str();
+  h->add_option("-c,--connections", ho->connections, "keep-alive connections")->capture_default_str()->check(CLI::Range(1, 1000));
+  h->add_option("-d,--duration", ho->duration_s, "seconds of load per server")->capture_default_str()->check(CLI::Range(0.1, 600.0));
+  h->add_option("--max-requests", ho->max_requests, "requests per server at most")->capture_default_str()->check(CLI::Range(1L, 100'000'000L));
+  h->add_option("--io-threads", ho->io_threads, "fleetd's (and the ceiling's) I/O threads")->capture_default_str()->check(CLI::Range(1, 64));
+  h->add_option("--load-threads", ho->load_threads, "threads of the load process")->capture_default_str()->check(CLI::Range(1, 64));
+  h->add_flag("--with-planning", ho->with_planning, "leave the fleet running, so fleetd plans the missions as they come");
+  h->add_flag("--keep", ho->keep, "keep the temporary directory (fleetd's log and database)");
+  h->add_flag("--json", ho->as_json, "print JSON instead of a table");
+
+  auto ro = std::make_shared<RobotsOptions>();
+  auto* r = app.add_subcommand("robots", "N robot WebSockets with heartbeats and reports: reply latency, fleetd RSS");
+  r->add_option("--fleetd", ro->fleetd, "the fleetd binary")->capture_default_str();
+  r->add_option("--fleetctl", ro->fleetctl, "the fleetctl binary (generates the world)")->capture_default_str();
+  r->add_option("-n,--robots", ro->robots, "robot connections")->capture_default_str()->check(CLI::Range(1, 4000));
+  r->add_option("--rate", ro->rate, "messages per second per robot")->capture_default_str()->check(CLI::Range(0.1, 1000.0));
+  r->add_option("-d,--duration", ro->duration_s, "seconds of load")->capture_default_str()->check(CLI::Range(0.1, 600.0));
+  r->add_option("--report-every", ro->report_every, "every k-th message is an action report (timed), the rest heartbeats")
+      ->capture_default_str()->check(CLI::Range(1, 1000));
+  r->add_option("--io-threads", ro->io_threads, "fleetd's I/O threads")->capture_default_str()->check(CLI::Range(1, 64));
+  r->add_option("--load-threads", ro->load_threads, "threads of the load process's io_context")->capture_default_str()->check(CLI::Range(1, 64));
+  r->add_flag("--keep", ro->keep, "keep the temporary directory (fleetd's log and database)");
+  r->add_flag("--json", ro->as_json, "print JSON instead of a table");
+
+  // hidden helpers (group "" hides them from --help): the load and the ceiling, each in its own process
+  struct Hidden {
+    std::uint16_t port = 0;
+    int connections = 8, robots = 200, report_every = 2;
+    double duration_s = 5, rate = 10, max_s = 600, connect_s = 60;
+    long max_requests = 200'000;
+    unsigned threads = 1;
+    std::string bodies, answer, world;
+  };
+  auto hd = std::make_shared<Hidden>();
+  auto* hl = app.add_subcommand("_http-load", "")->group("");
+  hl->add_option("--port", hd->port)->required();
+  hl->add_option("--connections", hd->connections);
+  hl->add_option("--duration", hd->duration_s);
+  hl->add_option("--max-requests", hd->max_requests);
+  hl->add_option("--threads", hd->threads);
+  hl->add_option("--bodies", hd->bodies)->required();
+  auto* hs = app.add_subcommand("_http-serve", "")->group("");
+  hs->add_option("--answer", hd->answer)->required();
+  hs->add_option("--threads", hd->threads);
+  hs->add_option("--max-seconds", hd->max_s);
+  auto* rl = app.add_subcommand("_robots-load", "")->group("");
+  rl->add_option("--port", hd->port)->required();
+  rl->add_option("--world", hd->world)->required();
+  rl->add_option("--robots", hd->robots);
+  rl->add_option("--rate", hd->rate);
+  rl->add_option("--duration", hd->duration_s);
+  rl->add_option("--report-every", hd->report_every);
+  rl->add_option("--threads", hd->threads);
+  rl->add_option("--connect-seconds", hd->connect_s);
+
+  return [=]() -> std::optional<int> {
+    if (h->parsed()) return http_bench(*ho);
+    if (r->parsed()) return robots_bench(*ro);
+    if (hl->parsed())
+      return http_load_main(hd->port, hd->connections, hd->duration_s, hd->max_requests, std::max(1u, hd->threads), hd->bodies);
+    if (hs->parsed()) return http_serve_main(hd->answer, std::max(1u, hd->threads), hd->max_s);
+    if (rl->parsed())
+      return robots_load_main(hd->port, hd->world, hd->robots, hd->rate, hd->duration_s, hd->report_every,
+                              std::max(1u, hd->threads), hd->connect_s);
+    return std::nullopt;
+  };
+}
+
+}  // namespace fleetd::bench
