@@ -866,6 +866,9 @@ void Fleet::start() {
         std::vector<ActionState> states;
         for (const auto& a : rec->actions) states.push_back(action_state_from_string(a.state).value_or(ActionState::pending));
         im.install_plan(rec->id, world, missions, plan.actions, states);
+        // cancelled actions mean the plan was being replaced when fleetd stopped: finish that
+        if (std::find(states.begin(), states.end(), ActionState::cancelled) != states.end())
+          im.replan_reason = "fleetd restarted during a re-plan";
         for (const auto& m : missions)
           if (auto r = im.store.get_mission(m.id)) im.mission_status[m.id] = r->status;
         spdlog::info("resumed plan {} ({} actions)", rec->id, plan.actions.size());
@@ -887,6 +890,7 @@ void Fleet::start() {
     }
     im.queued.push_back(m);
   }
+  if (im.plan_open && !im.queued.empty() && im.replan_reason.empty()) im.replan("missions were queued at restart");
   im.plan_wanted = !im.queued.empty();
   im.started = true;
   im.stopping = false;
@@ -1148,6 +1152,9 @@ std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
     im.publish("mission_status", {{"mission", r.spec.id}, {"status", "queued"}});
   }
   im.metrics.add("fleetd_missions_total", {{"status", "queued"}}, static_cast<double>(records.size()));
+  // new missions are planned together with what the fleet is doing: running actions finish, the rest of
+  // the current plan is planned again with them (rather than waiting behind a long plan)
+  if (im.plan_open && im.replan_reason.empty()) im.replan("new missions submitted");
   im.plan_wanted = true;
   im.cv.notify_all();
   return records;

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <spawn.h>
@@ -113,6 +114,36 @@ TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {
   auto page = body(c.get("/api/v1/missions?status=cancelled&type=goto"));
   EXPECT_EQ(page["total"], 1);
   EXPECT_EQ(body(c.get("/api/v1/missions?status=queued"))["total"], 0);
+}
+
+TEST(Lifecycle, MissionsSubmittedDuringExecutionArePlannedWithoutWaitingForThePlanToEnd) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  auto events = d.ws("/ws/events?kinds=mission_status,replan");
+  ASSERT_TRUE(next_of(*events, "snapshot"));
+  ScriptedRobot r1(d, "robot1", 60ms), r2(d, "robot2", 60ms);
+  ASSERT_TRUE(wait_until([&] { return r1.welcomed() && r2.welcomed(); }));
+  auto c = d.client();
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"a","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  ASSERT_TRUE(wait_until([&] { return status_of(c, "a") == "executing"; }));
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"b","type":"goto","robot":"robot2","place":"corridor501"})").status, 201);
+  std::vector<std::string> order;  // "a:completed", "b:planned", "replan", ...
+  auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline &&
+         !(std::count(order.begin(), order.end(), "a:completed") && std::count(order.begin(), order.end(), "b:completed"))) {
+    auto m = events->receive(500ms);
+    if (!m) continue;
+    auto j = json::parse(*m);
+    if (j["kind"] == "replan") order.push_back("replan");
+    if (j["kind"] == "mission_status") order.push_back(j["data"]["mission"].get<std::string>() + ":" + j["data"]["status"].get<std::string>());
+  }
+  auto at = [&](const std::string& e) { return std::find(order.begin(), order.end(), e) - order.begin(); };
+  ASSERT_LT(at("a:completed"), static_cast<long>(order.size()));
+  ASSERT_LT(at("b:completed"), static_cast<long>(order.size()));
+  EXPECT_LT(at("replan"), at("b:planned"));
+  EXPECT_LT(at("b:planned"), at("a:completed")) << "b was planned while a was still under way";
+  EXPECT_EQ(body(c.get("/api/v1/robots/robot1"))["place"], "corridor401");
+  EXPECT_EQ(body(c.get("/api/v1/robots/robot2"))["place"], "corridor501");
 }
 
 /// The fleetd binary on an ephemeral port, its JSON log read from a pipe until it names the port.

@@ -3,9 +3,9 @@
 // worker pool, every plan validated before it is stored), the dispatcher over the current plan, the robot
 // sessions and the operator event stream. Every change is written to the Store before it is announced.
 //
-// Rounds are sequential: a new round starts when the current plan has nothing left in flight, and plans all
-// queued missions together from the robots' current places. A failure or a cancellation re-plans the whole
-// fleet: unstarted actions are cancelled, started ones finish, and the unfinished missions are queued again.
+// One plan is dispatched at a time. New missions, a failure, a cancellation or a blocked path re-plan the
+// whole fleet: unstarted actions are cancelled, started ones finish, then the unfinished missions of the plan
+// are queued again and planned in one round with the new ones, from where the robots are.
 #pragma once
 
 #include <fleetd/api/http.hpp>
