@@ -107,7 +107,7 @@ RouteInfo info(Method m, std::string pattern, std::string summary, std::string t
 
 }  // namespace
 
-void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics, const Config& config) {
+void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   auto ok = [](const json& j) { return api::json_response(200, j); };
   const std::string v1 = "/api/v1";
 
@@ -257,7 +257,6 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics, const 
                        [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
                          return fleet.open_operator(Fleet::parse_kinds(req.query_value("kinds").value_or("")), std::move(c));
                        });
-  (void)config;
 }
 
 }  // namespace fleetd::server

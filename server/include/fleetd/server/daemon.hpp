@@ -41,6 +41,6 @@ class Daemon {
 };
 
 /// The REST and WebSocket routes of fleetd over a Fleet (exposed for the OpenAPI test).
-void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics, const Config& config);
+void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics);
 
 }  // namespace fleetd::server
