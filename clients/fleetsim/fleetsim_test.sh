@@ -35,11 +35,11 @@ lacks() {  # lacks FILE TEXT DESCRIPTION
   if grep -q -- "$2" "$1"; then fail "$3: '$2' in output"; grep -- "$2" "$1" | head; else say "ok: $3"; fi
 }
 
-# start_fleetd NAME WORLD: a fresh fleetd on 127.0.0.1, an ephemeral port, its own database
+# start_fleetd NAME WORLD [HEARTBEAT_MS [PORT]]: a fresh fleetd on 127.0.0.1, an ephemeral port, its own database
 start_fleetd() {
   stop_fleetd
   mkdir -p "$T/$1"
-  "$FLEETD" --listen 127.0.0.1 --port 0 --db "$T/$1/fleetd.db" --world "$2" --log-level info \
+  "$FLEETD" --listen 127.0.0.1 --port "${4:-0}" --db "$T/$1/fleetd.db" --world "$2" --log-level info \
     --heartbeat-timeout-ms "${3:-5000}" >"$T/$1/fleetd.log" 2>&1 &
   FPID=$!
   PORT=
@@ -140,6 +140,21 @@ expect 4 "a robot driven into a parked one is a safety violation (exit 4)" -- \
   "$SIM" --speedup 50 --robots robot1,robot2 --world "$T/shifted.json" --timeout 5
 contains "$T/out" "SAFETY VIOLATION" "violation printed"
 contains "$T/out" "robot1 moves into corridor2901" "violation names the robot and place"
+
+# ---- fleetd restarted mid-mission on the same port and database: the robots reconnect, get their state
+# back, and the missions complete
+start_fleetd restart "$PAPER"
+expect 0 "submit case 2-1 (restart run)" -- "$CTL" mission submit "$CASE"
+timeout 90 "$SIM" -q --speedup 10 --until-complete --timeout 60 >"$T/restart.out" 2>"$T/restart.err" &
+SPID=$!
+sleep 3
+start_fleetd restart "$PAPER" 5000 "$PORT"
+wait "$SPID"
+rc=$?
+[ "$rc" = 0 ] && say "ok: case 2-1 completes across a fleetd restart" || { fail "restart run: fleetsim exit $rc"; tail -20 "$T/restart.err"; }
+cat "$T/restart.out" "$T/restart.err" >"$T/all"
+lacks "$T/all" "SAFETY VIOLATION" "restart run: no safety violation"
+contains "$T/restart.err" "reconnecting" "restart run: the robots reconnected"
 
 # ---- the intersection scenario
 start_fleetd intersection "$SRC/config/worlds/intersection.json"

@@ -55,6 +55,7 @@ constexpr auto tuple_awaitable = net::as_tuple(net::use_awaitable);
 constexpr std::size_t kOutboxLimit = 1024;       // messages waiting for the socket, per robot
 constexpr std::size_t kQueueLimit = 100'000;     // released actions waiting to run, per robot
 constexpr std::size_t kMessageLimit = 4 << 20;   // largest message fleetd may send
+constexpr std::size_t kFinalKept = 4096;         // finished actions' reports kept for a resend, per robot
 constexpr auto kHttpTimeout = 5s;
 constexpr auto kConnectTimeout = 5s;
 
@@ -200,6 +201,7 @@ class Robot {
   void handle(const std::string& text);
   void enqueue(const ActionMsg& a);
   void send(json j);
+  void send_final(const std::string& action_id, json j);
   void changed_now() { changed_.cancel(); }
 
   Sim& sim_;
@@ -213,8 +215,12 @@ class Robot {
   std::deque<std::string> outbox_;
   std::deque<ActionMsg> queue_;
   std::set<std::string> known_;
+  // the last reports of finished actions, kept to send again when a welcome still lists one as in flight
+  // (fleetd restarted before it stored the report); the newest kFinalKept only
+  std::map<std::string, std::string> final_reports_;
+  std::deque<std::string> final_order_;
   std::optional<std::string> current_;
-  bool paused_ = false, broken_ = false, stopping_ = false;
+  bool paused_ = false, broken_ = false, stopping_ = false, replaced_ = false;
   std::chrono::milliseconds heartbeat_every_{1000};
   net::steady_timer changed_, writer_wake_, action_timer_, heartbeat_timer_, backoff_timer_;
 };
@@ -363,6 +369,10 @@ awaitable<void> Robot::run() {
     writer_wake_.cancel();
     heartbeat_timer_.cancel();
     if (stopping_) break;
+    if (replaced_) {
+      sim_.note(name + ": another session took this robot over; fleetsim stops simulating it");
+      break;
+    }
     sim_.note(name + ": connection to fleetd lost; reconnecting");
     backoff_timer_.expires_after(backoff);
     co_await backoff_timer_.async_wait(tuple_awaitable);
@@ -378,9 +388,13 @@ awaitable<void> Robot::reader(std::shared_ptr<Conn> c) {
     if (ec) {
       if (!stopping_ && ec != websocket::error::closed && ec != net::error::operation_aborted)
         sim_.note(name + ": read: " + lower_first(ec.message()));
-      if (ec == websocket::error::closed && !stopping_)
-        sim_.note(name + ": fleetd closed the session (" + std::to_string(c->ws.reason().code) + " " +
-                  std::string(c->ws.reason().reason.c_str()) + ")");
+      if (ec == websocket::error::closed && !stopping_) {
+        const std::string why(c->ws.reason().reason.c_str());
+        sim_.note(name + ": fleetd closed the session (" + std::to_string(c->ws.reason().code) + " " + why + ")");
+        // another client took over this robot: reconnecting would only take it back and forth
+        if (c->ws.reason().code == websocket::close_code::policy_error && why.find("replaced") != std::string::npos)
+          replaced_ = true;
+      }
       co_return;
     }
     auto text = beast::buffers_to_string(buffer.data());
@@ -440,6 +454,16 @@ void Robot::send(json j) {
   writer_wake_.cancel();
 }
 
+void Robot::send_final(const std::string& action_id, json j) {
+  auto text = dump(j);
+  if (final_reports_.emplace(action_id, text).second) final_order_.push_back(action_id);
+  while (final_order_.size() > kFinalKept) {
+    final_reports_.erase(final_order_.front());
+    final_order_.pop_front();
+  }
+  send(std::move(j));
+}
+
 void Robot::handle(const std::string& text) {
   json j;
   try {
@@ -456,8 +480,17 @@ void Robot::handle(const std::string& text) {
     paused_ = j.value("paused", false);
     auto place = j.value("place", std::string{});
     if (!place.empty() && place != place_) sim_.note(name + ": fleetd has it in " + place + ", it is in " + place_);
-    for (const auto& a : j.value("actions", json::array()))
-      if (auto m = parse_action(a)) enqueue(*m);
+    for (const auto& a : j.value("actions", json::array())) {
+      auto m = parse_action(a);
+      if (!m) continue;
+      if (auto done = final_reports_.find(m->id); done != final_reports_.end()) {
+        // finished here, but fleetd still has it in flight: its report was lost (fleetd restarted)
+        sim_.note(name + ": fleetd still has " + m->id + " in flight; reporting its end again");
+        send(json::parse(done->second));
+        continue;
+      }
+      enqueue(*m);
+    }
     changed_now();
   } else if (type == "action") {
     if (auto m = parse_action(j)) enqueue(*m);
@@ -607,7 +640,7 @@ awaitable<void> Robot::execute(ActionMsg a) {
                                                           (*blocked)["connection"]["to"].get<std::string>();
       msg["message"] = what + " blocked (fleetsim" + (because.empty() ? std::string{} : ": " + because) + ")";
       sim_.event(name, "blocked", &a, what);
-      send(msg);
+      send_final(a.id, msg);
       ++failed;
       co_return;
     }
@@ -659,8 +692,8 @@ awaitable<void> Robot::execute(ActionMsg a) {
     }
     broken_ = true;
     sim_.event(name, "breakdown", &a, break_source);
-    send({{"type", "action_failed"}, {"action_id", a.id}, {"reason", "breakdown"},
-          {"message", "simulated breakdown (fleetsim: " + break_source + ")"}});
+    send_final(a.id, {{"type", "action_failed"}, {"action_id", a.id}, {"reason", "breakdown"},
+                      {"message", "simulated breakdown (fleetsim: " + break_source + ")"}});
     ++failed;
     co_return;
   }
@@ -670,7 +703,7 @@ awaitable<void> Robot::execute(ActionMsg a) {
     place_ = a.to;
   }
   sim_.event(name, "end", &a);
-  send({{"type", "action_completed"}, {"action_id", a.id}});
+  send_final(a.id, {{"type", "action_completed"}, {"action_id", a.id}});
   ++completed;
 }
 
