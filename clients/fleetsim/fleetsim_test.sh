@@ -131,6 +131,14 @@ expect 0 "submit case 2-1 (breakdown run)" -- "$CTL" mission submit "$CASE"
 sim_ok "case 2-1 with robot2 broken down completes" --speedup 50 --break robot2@40%
 contains "$T/out" "breakdown" "fleetsim reported the breakdown"
 
+# ---- the same failures from scenario files (a connection blocked at a sim time; a breakdown), 4 threads
+for sc in case2-1-corridor-blocked case2-1-robot2-breakdown; do
+  start_fleetd "$sc" "$PAPER"
+  expect 0 "submit case 2-1 ($sc)" -- "$CTL" mission submit "$CASE"
+  sim_ok "scenario $sc completes" --scenario "$SRC/clients/fleetsim/scenarios/$sc.json" --threads 4
+done
+contains "$T/out" "breakdown" "the scenario's breakdown happened"
+
 # ---- fleetsim's own check catches what fleetd cannot see: robot3 parked on robot1's way (fleetsim's world
 # file has it there, fleetd's has it elsewhere; robot3 is not simulated, so it stays put)
 start_fleetd violation "$PAPER"
