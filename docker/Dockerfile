@@ -11,7 +11,7 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF
 FROM debian:bookworm-slim
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libsqlite3-0 libspdlog1.10 libfmt9 curl && rm -rf /var/lib/apt/lists/*
-COPY --from=build /build/server/fleetd /build/clients/fleetctl/fleetctl /build/clients/fleetsim/fleetsim /usr/local/bin/
+COPY --from=build /build/server/fleetd /build/clients/fleetctl /build/clients/fleetsim /usr/local/bin/
 COPY config /etc/fleetd
 RUN useradd --system --home /var/lib/fleetd fleetd && mkdir -p /var/lib/fleetd && chown fleetd /var/lib/fleetd
 USER fleetd

@@ -13,9 +13,10 @@ url="http://127.0.0.1:$port"
 state=${FLEETD_DEMO_DIR:-$root/var/demo}
 mkdir -p "$state"
 rm -f "$state"/fleetd.db*
-fleetd=build/server/fleetd
-fleetctl=build/clients/fleetctl
-fleetsim=build/clients/fleetsim
+bin=${FLEETD_BUILD_DIR:-build}
+fleetd=$bin/server/fleetd
+fleetctl=$bin/clients/fleetctl
+fleetsim=$bin/clients/fleetsim
 pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap cleanup EXIT INT TERM
