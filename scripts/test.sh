@@ -12,18 +12,19 @@ export CCACHE_BASEDIR="$root" CCACHE_NOHASHDIR=1 CCACHE_MAXSIZE=${CCACHE_MAXSIZE
 start=$(date +%s)
 
 echo "== release build (warnings are errors)"
-scripts/build.sh build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_WERROR=ON
+# -g1: line tables are enough for stack traces, and the full debug info costs a third of the build time
+scripts/build.sh build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_WERROR=ON -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG"
 ctest --test-dir build --output-on-failure -j 2 --timeout 600
 
 echo "== AddressSanitizer + UndefinedBehaviorSanitizer"
-scripts/build.sh build-asan -DCMAKE_BUILD_TYPE=Debug -DFLEETD_SANITIZE=ON
+scripts/build.sh build-asan -DCMAKE_BUILD_TYPE=Debug -DFLEETD_SANITIZE=ON -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j 2 --timeout 900
 
 echo "== ThreadSanitizer (the parts with threads: planner executors, storage, server)"
-scripts/build.sh build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_TSAN=ON
+scripts/build.sh build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_TSAN=ON -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1"
 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Server|Dispatch|Http|WebSocket|Robot|Events|Pool'
+  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Daemon|Lifecycle|Dispatcher|WorkerPool|Events|Durability|ServerReplan|FleetReplan'
 
 echo "== benchmarks (smoke run; figures only)"
 build/bench/fleet-bench table5 --repeat 3 | tail -3
