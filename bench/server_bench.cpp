@@ -115,6 +115,28 @@ long proc_status_kib(pid_t pid, const std::string& field) {
   return -1;
 }
 
+/// CPU seconds (user + system) a process has used so far, from /proc/PID/stat; -1 if unreadable.
+double proc_cpu_s(pid_t pid) {
+  auto s = read_text("/proc/" + std::to_string(pid) + "/stat");
+  auto rp = s.rfind(')');
+  if (rp == std::string::npos) return -1;
+  std::istringstream in(s.substr(rp + 2));
+  std::string f;
+  double utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && in >> f; ++i) {  // fields 14 and 15: utime, stime in clock ticks
+    if (i == 14) utime = std::stod(f);
+    if (i == 15) stime = std::stod(f);
+  }
+  return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+double self_cpu_s() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  auto s = [](timeval t) { return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_usec) / 1e6; };
+  return s(u.ru_utime) + s(u.ru_stime);
+}
+
 /// 1,000 robots need 1,000 sockets in the load and in fleetd: raise the soft limit to the hard one (inherited).
 void raise_fd_limit() {
   rlimit r{};
@@ -404,7 +426,7 @@ int http_load_main(std::uint16_t port, int connections, double duration_s, long 
   }
   json sj = json::object();
   for (auto [k, v] : status) sj[std::to_string(k)] = v;
-  json out = {{"connections", connections}, {"requests", all.size()}, {"status", sj}, {"errors", errors},
+  json out = {{"load_cpu_s", self_cpu_s()}, {"connections", connections}, {"requests", all.size()}, {"status", sj}, {"errors", errors},
               {"first_error", first_error}, {"elapsed_s", elapsed},
               {"requests_per_s", elapsed > 0 ? static_cast<double>(all.size()) / elapsed : 0},
               {"latency", latency_summary(std::move(all))}};
@@ -471,7 +493,7 @@ struct HttpOptions {
   std::string world = FLEETD_SOURCE_DIR "/config/worlds/paper-6x6.json";
   int connections = 8;
   double duration_s = 5;
-  long max_requests = 200'000;
+  long max_requests = 1'000'000;
   unsigned io_threads = 1;
   unsigned load_threads = 1;
   bool with_planning = false;
@@ -537,7 +559,9 @@ int http_bench(const HttpOptions& o) {
                                     std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string()};
   };
   const auto helper_timeout = std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 60'000);
+  double cpu0 = proc_cpu_s(fd.proc->pid());
   auto fleetd_run = run_helper(load_args(fd.port), tmp.path() / "load.log", helper_timeout);
+  result["fleetd_cpu_s"] = proc_cpu_s(fd.proc->pid()) - cpu0;
   result["fleetd_peak_rss_mib"] = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmHWM")) / 1024.0;
 
   json ceiling_run;
@@ -578,6 +602,11 @@ int http_bench(const HttpOptions& o) {
                 result["ratio"].get<double>() >= 0.5 ? "met" : "NOT met");
     std::printf("durable: %lld missions stored after SIGTERM (exit %d) for %ld 201s incl. 1 warm-up: %s\n", stored, rc,
                 created, stored >= created ? "yes" : "NO");
+    std::printf("fleetd used %.2f s of CPU under its load (%.0f us per request); the load process %.2f s (fleetd run) and %.2f s (ceiling run)\n",
+                result["fleetd_cpu_s"].get<double>(),
+                fleetd_run.at("requests").get<double>() > 0
+                    ? 1e6 * result["fleetd_cpu_s"].get<double>() / fleetd_run.at("requests").get<double>() : 0.0,
+                fleetd_run.at("load_cpu_s").get<double>(), ceiling_run.at("load_cpu_s").get<double>());
     std::printf("fleetd peak RSS %.1f MiB; %u io thread(s); load %u thread(s); loadavg %s -> %s (%u cpus)\n",
                 result["fleetd_peak_rss_mib"].get<double>(), o.io_threads, o.load_threads,
                 result["loadavg_before"].get<std::string>().c_str(), result["loadavg_after"].get<std::string>().c_str(),
@@ -604,6 +633,8 @@ struct Bot {
   websocket::stream<beast::tcp_stream> ws;
   std::deque<std::pair<std::uint64_t, Clock::time_point>> pending;  // reports sent, waiting for their error
   std::vector<double> latency_ms;
+  std::vector<std::int64_t> slow_at;  // send time (10 ms windows since the start) of reports over 5 ms
+  Clock::time_point start;
   long heartbeats = 0, reports = 0, replies = 0, unmatched = 0, other = 0;
   bool reading = false;
   std::string first_error;
@@ -631,7 +662,9 @@ awaitable<void> bot_reader(Bot& b) {
       ++b.unmatched;
     }
     if (!b.pending.empty() && b.pending.front().first == seq) {
-      b.latency_ms.push_back(std::chrono::duration<double, std::milli>(now - b.pending.front().second).count());
+      double ms = std::chrono::duration<double, std::milli>(now - b.pending.front().second).count();
+      b.latency_ms.push_back(ms);
+      if (ms > 5.0) b.slow_at.push_back(std::chrono::duration_cast<std::chrono::milliseconds>(b.pending.front().second - b.start).count() / 10);
       b.pending.pop_front();
       ++b.replies;
     }
@@ -678,6 +711,7 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
     timer.expires_after(10ms);
     co_await timer.async_wait(tuple_awaitable);
   }
+  b.start = load.start;
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / load.rate));
   std::mt19937_64 rng(seed);
   auto next = load.start + Clock::duration(static_cast<Clock::rep>(rng() % static_cast<std::uint64_t>(period.count())));
@@ -688,7 +722,7 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
     co_await timer.async_wait(tuple_awaitable);
     std::string msg;
     if (k % load.report_every == load.report_every - 1) {
-      msg = json{{"type", "action_completed"}, {"action_id", "bench." + std::to_string(++seq)}}.dump();
+      msg = R"({"type":"action_completed","action_id":"bench.)" + std::to_string(++seq) + "\"}";  // no JSON library on the hot path
       b.pending.emplace_back(seq, Clock::now());
       ++b.reports;
     } else {
@@ -738,10 +772,12 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
   for (auto& t : ts) t.join();
 
   std::vector<double> all;
+  std::vector<std::int64_t> slow;
   long hb = 0, rep = 0, replies = 0, unmatched = 0, other = 0;
   std::string first_error;
   for (const auto& b : bots) {
     all.insert(all.end(), b->latency_ms.begin(), b->latency_ms.end());
+    slow.insert(slow.end(), b->slow_at.begin(), b->slow_at.end());
     hb += b->heartbeats;
     rep += b->reports;
     replies += b->replies;
@@ -750,10 +786,14 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
     if (first_error.empty()) first_error = b->first_error;
   }
   double sent = static_cast<double>(hb + rep);
+  const auto slow_reports = static_cast<long>(slow.size());
+  std::sort(slow.begin(), slow.end());
+  const auto slow_windows = static_cast<long>(std::unique(slow.begin(), slow.end()) - slow.begin());
   json out = {{"robots", n}, {"welcomed", load.welcomed.load()}, {"failed", load.failed.load()},
               {"connect_ms", connect_ms}, {"rate_per_robot", rate}, {"elapsed_s", elapsed},
               {"heartbeats", hb}, {"reports", rep}, {"replies", replies}, {"unanswered", unmatched},
               {"other_messages", other}, {"sent_per_s", elapsed > 0 ? sent / elapsed : 0},
+              {"load_cpu_s", self_cpu_s()}, {"slow_reports", slow_reports}, {"slow_windows", slow_windows},
               {"first_error", first_error}, {"latency", latency_summary(std::move(all))}};
   std::cout << out.dump() << std::endl;
   // robots abandoned at the hard end still have coroutine frames in `ioc` that refer to them: keep them alive
@@ -796,12 +836,14 @@ int robots_bench(const RobotsOptions& o) {
   double rss_idle = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmRSS")) / 1024.0;
   double msgs_before = metric(fd.port, "fleetd_robot_messages_total");
   auto t0 = Clock::now();
+  double cpu0 = proc_cpu_s(fd.proc->pid());
   auto load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world.string(), "--robots",
                           std::to_string(o.robots), "--rate", std::to_string(o.rate), "--duration",
                           std::to_string(o.duration_s), "--report-every", std::to_string(o.report_every), "--threads",
                           std::to_string(o.load_threads)},
                          tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
   double wall_s = ms_since(t0) / 1000.0;
+  double cpu_s = proc_cpu_s(fd.proc->pid()) - cpu0;
   double msgs_after = metric(fd.port, "fleetd_robot_messages_total");
   double hwm = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmHWM")) / 1024.0;
   int rc = fd.proc->stop(30s);
@@ -810,6 +852,7 @@ int robots_bench(const RobotsOptions& o) {
   double handled = msgs_after - msgs_before;
   result["load"] = load;
   result["fleetd_messages_counted"] = handled;
+  result["fleetd_cpu_s"] = cpu_s;
   result["fleetd_rss_idle_mib"] = rss_idle;
   result["fleetd_peak_rss_mib"] = hwm;
   result["fleetd_exit_code"] = rc;
@@ -830,7 +873,12 @@ int robots_bench(const RobotsOptions& o) {
                 load.at("heartbeats").get<long>() + load.at("reports").get<long>(), load.at("sent_per_s").get<double>(),
                 load.at("replies").get<long>(), load.at("unanswered").get<long>(), l.at("p50_ms").get<double>(),
                 l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(), l.at("max_ms").get<double>(), hwm, rss_idle);
-    std::printf("\nfleetd counted %.0f robot messages during the run (fleetd_robot_messages_total)\n", handled);
+    std::printf("\nfleetd counted %.0f robot messages (fleetd_robot_messages_total) and used %.2f s of CPU (%.1f us each)\n",
+                handled, cpu_s, handled > 0 ? 1e6 * cpu_s / handled : 0.0);
+    std::printf("the load process used %.2f s of CPU over %.1f s\n", load.at("load_cpu_s").get<double>(),
+                load.at("elapsed_s").get<double>());
+    std::printf("reports slower than 5 ms: %ld, in %ld distinct 10 ms windows of send time (few windows: stalls)\n",
+                load.at("slow_reports").get<long>(), load.at("slow_windows").get<long>());
     std::printf("targets (1,000 robots x 10 msg/s: p99 < 5 ms, fleetd < 256 MiB): p99 %s, RSS %s, all connected %s\n",
                 p99_ok ? "met" : "NOT met", rss_ok ? "met" : "NOT met", all_up ? "yes" : "NO");
     std::printf("fleetd %u io thread(s), exit %d; load %u thread(s); loadavg %s -> %s (%u cpus)\n", o.io_threads, rc,
@@ -876,7 +924,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     std::uint16_t port = 0;
     int connections = 8, robots = 200, report_every = 2;
     double duration_s = 5, rate = 10, max_s = 600, connect_s = 60;
-    long max_requests = 200'000;
+    long max_requests = 1'000'000;
     unsigned threads = 1;
     std::string bodies, answer, world;
   };
