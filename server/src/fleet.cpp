@@ -4,6 +4,7 @@
 #include <fleetd/core/mission.hpp>
 #include <fleetd/core/pddl.hpp>
 #include <fleetd/core/planner.hpp>
+#include <fleetd/core/replan.hpp>
 #include <fleetd/core/validator.hpp>
 #include <fleetd/json/error.hpp>
 #include <fleetd/json/mission_json.hpp>
@@ -138,7 +139,14 @@ struct Fleet::Impl {
   std::vector<core::MissionSpec> plan_missions;
   std::vector<MissionSpan> spans;
   std::map<std::string, std::string> mission_status;  // of the plan's missions (cache of the store)
+  core::Plan plan_core;                      // the plan the dispatcher runs (its actions are dispatcher.actions())
+  std::vector<std::string> ext_ids;          // per action: the id robots know it by (kept across a re-plan)
+  std::map<std::string, std::size_t> ext_index;
   Dispatcher dispatcher;
+  // failure reports waiting for the next policy re-plan (coalesced: one re-plan for a burst)
+  std::vector<core::FailureReport> pending_reports;
+  Clock::time_point reports_due;
+  std::unique_ptr<core::ReplanPolicy> policy;
   bool plan_open = false;       // the current plan still has actions to finish
   std::string replan_reason;    // set: when the plan has drained, its unfinished missions are queued again
   bool halted = false;          // fleet paused (emergency stop)
@@ -220,7 +228,9 @@ struct Fleet::Impl {
     if (it != live.end() && it->second.conn) it->second.conn->send(text);
   }
 
-  std::string action_id(std::size_t i) const { return std::to_string(plan_id) + "." + std::to_string(i); }
+  std::string action_id(std::size_t i) const {
+    return i < ext_ids.size() ? ext_ids[i] : std::to_string(plan_id) + "." + std::to_string(i);
+  }
 
   api::robot::ActionOut action_out(std::size_t i) const {
     const auto& a = dispatcher.actions()[i];
@@ -368,9 +378,323 @@ struct Fleet::Impl {
     mission_status.clear();
     dispatcher.load(std::move(actions), std::move(states), plan_world->robot_count());
     dispatcher.set_halted(halted);
+    ext_ids.clear();
+    ext_index.clear();
+    for (std::size_t i = 0; i < dispatcher.actions().size(); ++i) {
+      ext_ids.push_back(std::to_string(plan_id) + "." + std::to_string(i));
+      ext_index[ext_ids.back()] = i;
+    }
     plan_open = true;
     build_spans();
     for (const auto& r : spec.robots) update_ready(r.name);
+  }
+
+  // ---------------------------------------------------------------- re-planning on failure (core::ReplanPolicy)
+  /// The robot has an action of the current plan that is not final.
+  bool robot_has_work(core::RobotId r) const {
+    const auto& acts = dispatcher.actions();
+    for (std::size_t i = 0; i < acts.size(); ++i)
+      if (acts[i].robot == r && !is_final(dispatcher.state(i))) return true;
+    return false;
+  }
+
+  /// A lost robot that talks again is back in service (the plan it was left out of stays as it is).
+  void restore_if_lost(const std::string& name) {
+    if (auto* rs = robot_spec_mut(name); rs && rs->status == core::RobotStatus::lost) {
+      rs->status = live[name].paused ? core::RobotStatus::paused : core::RobotStatus::idle;
+      store.set_robot_state(name, rs->place, rs->status);
+    }
+  }
+
+  /// Queues a failure for the next policy re-plan. Without an open plan there is nothing to re-plan around:
+  /// the next planning round starts from the changed world. While a whole-fleet re-plan is draining the
+  /// plan, that re-plan takes the change in.
+  void report_trouble(core::FailureReport rep, const std::string& why) {
+    if (!plan_open) {
+      plan_wanted = true;
+      cv.notify_all();
+      return;
+    }
+    if (!replan_reason.empty()) {
+      abandon_troubled({rep});
+      settle();
+      return;
+    }
+    (void)why;
+    if (pending_reports.empty())
+      reports_due = Clock::now() + std::chrono::milliseconds(std::max<std::int64_t>(cfg.batch_window_ms, 25));
+    pending_reports.push_back(std::move(rep));
+    cv.notify_all();
+  }
+
+  /// Broken and lost robots will not end their actions: mark them failed so a draining plan can close.
+  void abandon_troubled(const std::vector<core::FailureReport>& reports) {
+    for (const auto& rep : reports) {
+      if (rep.kind != core::ReportKind::breakdown && rep.kind != core::ReportKind::lost) continue;
+      auto id = plan_robot(rep.robot);
+      if (!id) continue;
+      for (auto i : dispatcher.in_flight(*id))
+        if (dispatcher.failed(*id, i) == Dispatcher::Refusal::none) set_action_state(i, ActionState::failed);
+    }
+  }
+
+  /// The world before `a` happened (the opposite of its effect on robots and objects).
+  static void unapply(core::WorldSpec& s, const core::World& w, const core::Action& a) {
+    if (!a.robot.valid() || a.robot.v >= s.robots.size()) return;
+    auto& rs = s.robots[a.robot.v];
+    if (a.type == core::ActionType::goto_place && a.from.valid()) rs.place = w.place(a.from).name;
+    if (a.object.valid() && a.object.v < s.objects.size()) {
+      auto& o = s.objects[a.object.v];
+      if (a.type == core::ActionType::pick_up) {
+        o.place = w.place(a.place).name;
+        o.used_by.clear();
+        o.used_from.clear();
+      } else if (a.type == core::ActionType::drop_off) {
+        o.place.clear();
+        o.used_by = rs.name;
+        o.used_from.clear();
+      }
+    }
+  }
+
+  json replan_event_json(const core::ReplanOutcome& out) const {
+    auto e = core::to_event(out);
+    json changes = json::array();
+    for (const auto& c : e.changes) {
+      json j = {{"kind", c.kind}};
+      for (auto [k, v] : {std::pair{"from", &c.from}, {"to", &c.to}, {"place", &c.place}, {"robot", &c.robot}, {"object", &c.object}})
+        if (!v->empty()) j[k] = *v;
+      if (c.expires_in) j["expires_in_ms"] = *c.expires_in;
+      changes.push_back(j);
+    }
+    return {{"status", e.status}, {"trouble", e.trouble}, {"scope", e.scope}, {"reason", e.reason},
+            {"escalated", e.escalated}, {"valid", e.valid}, {"troubled_robots", e.troubled_robots},
+            {"replanned_robots", e.replanned_robots}, {"failed_missions", e.failed_missions},
+            {"completed_missions", e.completed_missions}, {"changes", changes}, {"epoch_ms", e.epoch},
+            {"makespan_ms", e.makespan},
+            {"times", {{"state_ms", e.times.state_ms}, {"coarse_ms", e.times.coarse_ms}, {"fine_ms", e.times.fine_ms},
+                       {"planner_ms", e.times.planner_ms}, {"merge_ms", e.times.merge_ms}, {"total_ms", e.times.total_ms}}}};
+  }
+
+  /// One re-plan for every report pending: the policy chooses the scope (the troubled group, or the fleet
+  /// for a breakdown or an operator's request) and plans from the dispatcher's state. Kept robots' remaining
+  /// actions continue; an action that is released or running when the re-plan happens keeps its id and
+  /// state, so its robot is neither told again nor cancelled. Runs under the lock (a re-plan takes about a
+  /// millisecond), so the state it plans from cannot move meanwhile.
+  void policy_replan() {
+    auto reports = std::move(pending_reports);
+    pending_reports.clear();
+    if (reports.empty()) return;
+    if (!plan_open || !plan_world) {
+      plan_wanted = true;
+      return;
+    }
+    if (!replan_reason.empty()) {  // a whole-fleet re-plan is draining the plan: it takes the changes in
+      abandon_troubled(reports);
+      settle();
+      return;
+    }
+    const auto& w = *plan_world;
+    const auto& acts = dispatcher.actions();
+    // per robot: its actions in start order (as the policy and the dependency graph order them)
+    const auto n = w.robot_count();
+    std::vector<std::vector<std::size_t>> by_robot(n);
+    {
+      std::vector<std::size_t> order(acts.size());
+      for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
+      for (auto i : order)
+        if (acts[i].robot.valid() && acts[i].robot.v < n) by_robot[acts[i].robot.v].push_back(i);
+    }
+    std::set<std::string> broken, blocked_reporters;
+    for (const auto& r : reports) {
+      if (r.kind == core::ReportKind::breakdown || r.kind == core::ReportKind::lost) broken.insert(r.robot);
+      if (r.kind == core::ReportKind::blocked_connection || r.kind == core::ReportKind::blocked_place)
+        blocked_reporters.insert(r.robot);
+    }
+    core::ReplanInput in;
+    in.world = plan_world.get();
+    in.plan = &plan_core;
+    in.missions = &plan_missions;
+    in.reports = reports;
+    std::vector<std::optional<std::size_t>> carried(n);  // the robot's in-flight action that keeps running
+    core::Millis now = 0;
+    for (std::uint32_t r = 0; r < n; ++r) {
+      const auto& list = by_robot[r];
+      const auto& name = w.robot(core::RobotId{r}).name;
+      core::RobotProgress p;
+      p.robot = name;
+      while (p.completed < list.size() && dispatcher.state(list[p.completed]) == ActionState::completed) ++p.completed;
+      if (p.completed < list.size()) {
+        const auto i = list[p.completed];
+        const auto st = dispatcher.state(i);
+        // released counts as running: the robot may be starting it, so it is kept rather than cancelled
+        if (st == ActionState::released || st == ActionState::started) {
+          p.in_progress = true;
+          if (!broken.count(name)) carried[r] = i;
+        } else if (st == ActionState::failed) {
+          // a blocked move never happened (the robot is planned from where it started); a broken robot's
+          // action is abandoned where it stopped
+          p.in_progress = !blocked_reporters.count(name) || broken.count(name);
+        }
+      }
+      for (std::size_t k = 0; k < p.completed; ++k) now = std::max(now, acts[list[k]].end());
+      if (p.in_progress) now = std::max(now, acts[list[p.completed]].start);
+      in.state.robots.push_back(p);
+    }
+    in.state.now = now;
+    if (!policy) {
+      core::ReplanOptions opt;
+      opt.plan.seed = cfg.seed;
+      opt.plan.deadline_ms = cfg.planning_deadline_ms;
+      policy = std::make_unique<core::ReplanPolicy>(core::make_planner(cfg.planner), opt);
+    }
+    core::InlineExecutor exec;  // the lock is held: the planner must not wait for pool threads
+    core::ReplanOutcome out;
+    std::string trouble;
+    for (const auto& r : reports)
+      trouble += (trouble.empty() ? "" : ", ") + std::string(core::to_string(r.kind)) + (r.robot.empty() ? "" : " " + r.robot);
+    try {
+      out = policy->replan(in, exec);
+    } catch (const std::exception& e) {
+      out.status = core::ReplanStatus::rejected;
+      out.reason = std::string("re-planning error: ") + e.what();
+    }
+    const auto fallback = [&](const std::string& why) {
+      spdlog::warn("policy re-plan of plan {} not used ({}): {}; the whole fleet is re-planned", plan_id,
+                   core::to_string(out.status), why);
+      abandon_troubled(reports);
+      replan(trouble + ": " + why);
+    };
+    if (out.status != core::ReplanStatus::replanned) return fallback(out.reason.empty() ? "no plan" : out.reason);
+
+    // the new plan on a timeline from the earliest running action (starts >= 0), and the world then
+    core::Millis base = 0;
+    for (const auto& a : out.running) base = std::min(base, a.start);
+    std::vector<core::Action> actions;
+    std::vector<ActionState> states;
+    std::vector<std::string> carried_ids;
+    std::vector<std::size_t> carried_old;
+    for (auto a : out.running) {
+      std::optional<std::size_t> old;
+      if (a.robot.valid() && a.robot.v < n) old = carried[a.robot.v];
+      if (!old) return fallback("running action of robot " + w.robot(a.robot).name + " not in flight");
+      a.start -= base;
+      actions.push_back(a);
+      states.push_back(dispatcher.state(*old));
+      carried_ids.push_back(action_id(*old));
+      carried_old.push_back(*old);
+    }
+    for (auto a : out.plan.actions) {
+      a.start -= base;
+      actions.push_back(a);
+      states.push_back(ActionState::pending);
+    }
+    core::Plan next = out.plan;
+    next.actions = actions;
+    for (auto& a : next.coarse) a.start -= base;
+    next.stats.makespan -= base;
+    auto start_spec = out.world;
+    for (auto it = out.running.rbegin(); it != out.running.rend(); ++it) unapply(start_spec, w, *it);
+    std::shared_ptr<const core::World> next_world;
+    storage::PlanRecord record;
+    try {
+      next_world = std::make_shared<const core::World>(start_spec);
+      record = storage::to_record(*next_world, next, out.missions);
+    } catch (const std::exception& e) {
+      return fallback(std::string("the merged plan cannot be stored: ") + e.what());
+    }
+    record.created_at_ms = now_ms();
+
+    // the world changes: blocks (already in the map), broken and lost robots, objects left behind
+    for (const auto& c : out.changes) {
+      using K = core::WorldChange::Kind;
+      if (c.kind == K::block_connection) {
+        for (auto& sc : spec.connections)
+          if ((sc.from == c.from && sc.to == c.to) || (sc.from == c.to && sc.to == c.from)) sc.blocked = true;
+        store.set_connection_blocked(c.from, c.to, true);
+      } else if (c.kind == K::block_place) {
+        for (auto& sp : spec.places)
+          if (sp.name == c.place) sp.blocked = true;
+        store.set_place_blocked(c.place, true);
+      } else if (c.kind == K::robot_out_of_service || c.kind == K::robot_lost) {
+        if (auto* rs = robot_spec_mut(c.robot)) {
+          rs->status = c.kind == K::robot_lost ? core::RobotStatus::lost : core::RobotStatus::out_of_service;
+          if (!c.place.empty()) rs->place = c.place;
+          store.set_robot_state(c.robot, rs->place, rs->status);
+        }
+      } else if (c.kind == K::object_left) {
+        for (auto& o : spec.objects)
+          if (o.name == c.object) {
+            o.place = c.place;
+            o.used_by.clear();
+            o.used_from.clear();
+            store.set_object_location(o.name, o.place, o.used_by);
+          }
+        publish("world_changed", {{"reason", "object " + c.object + " left by robot " + c.robot + " in " + c.place}});
+      }
+    }
+
+    // the old plan: what is not carried over is cancelled (robots told of released actions)
+    const auto old_id = plan_id;
+    std::set<std::size_t> kept(carried_old.begin(), carried_old.end());
+    for (std::size_t i = 0; i < acts.size(); ++i) {
+      const auto st = dispatcher.state(i);
+      if (is_final(st) || kept.count(i)) continue;
+      if (st == ActionState::released || st == ActionState::started) {
+        const auto& robot = w.robot(acts[i].robot).name;
+        if (!broken.count(robot)) send_to_robot(robot, api::robot::cancel(action_id(i), "re-planned: " + trouble));
+        publish("action_cancelled", action_event(i));
+      }
+      set_action_state(i, ActionState::cancelled);
+    }
+    std::map<std::string, std::string> before = mission_status;
+    const auto old_missions = plan_missions;
+
+    auto id = store.save_plan(record);
+    install_plan(id, next_world, out.missions, actions, states);
+    plan_core = std::move(next);
+    for (std::size_t k = 0; k < carried_ids.size(); ++k) {
+      ext_index.erase(ext_ids[k]);
+      ext_ids[k] = carried_ids[k];
+      ext_index[ext_ids[k]] = k;
+      set_action_state(k, states[k]);
+    }
+    // missions: done before the re-plan, failed by it, or going on
+    std::set<std::string> failed;
+    for (const auto& f : plan_core.failures) failed.insert(f.mission);
+    for (const auto& m : old_missions) {
+      if (std::any_of(out.missions.begin(), out.missions.end(), [&](auto& x) { return x.id == m.id; })) continue;
+      auto st = before.count(m.id) ? before[m.id] : std::string();
+      mission_status[m.id] = st;
+      if (!is_terminal(st)) set_mission_status(m.id, "completed");
+    }
+    for (std::size_t k = 0; k < out.missions.size(); ++k) {
+      const auto& m = out.missions[k];
+      auto rec = store.get_mission(m.id);
+      std::string st = rec ? rec->status : (before.count(m.id) ? before[m.id] : "planned");
+      mission_status[m.id] = st;
+      if (failed.count(m.id)) {
+        for (const auto& f : plan_core.failures)
+          if (f.mission == m.id && st != "failed") set_mission_status(m.id, "failed", f.reason);
+      } else if (st == "failed" || st == "queued" || st == "planning") {
+        set_mission_status(m.id, "planned", "re-planned: " + trouble);
+      }
+    }
+    auto ev = replan_event_json(out);
+    ev["plan"] = id;
+    ev["previous_plan"] = old_id;
+    ev["reports"] = trouble;
+    publish("replan", ev);
+    metrics.add("fleetd_replans_total", {{"scope", std::string(core::to_string(out.scope))}});
+    publish("plan_created", {{"plan", id}, {"status", core::to_string(plan_core.status)}, {"actions", actions.size()},
+                             {"makespan_ms", plan_core.stats.makespan}, {"groups", plan_core.groups.size()},
+                             {"replan", core::to_string(out.scope)}});
+    spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms", old_id, id,
+                 core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
+                 out.times.total_ms);
+    pump();
+    settle();
   }
 
   // ---------------------------------------------------------------- world changes from execution
@@ -413,8 +737,17 @@ struct Fleet::Impl {
   void planning_loop() {
     std::unique_lock lk(mu);
     while (!stopping) {
-      cv.wait(lk, [&] { return stopping || (plan_wanted && can_plan()); });
+      cv.wait(lk, [&] { return stopping || (plan_wanted && can_plan()) || !pending_reports.empty(); });
       if (stopping) break;
+      if (!pending_reports.empty()) {
+        // reports arriving within the window share one re-plan (so do those arriving while it runs: they
+        // wait for the lock and make the next one)
+        cv.wait_until(lk, reports_due, [&] { return stopping; });
+        if (stopping) break;
+        policy_replan();
+        cv.notify_all();
+        continue;
+      }
       // let a burst of submissions share the round
       cv.wait_for(lk, std::chrono::milliseconds(cfg.batch_window_ms), [&] { return stopping; });
       if (stopping) break;
@@ -530,6 +863,7 @@ struct Fleet::Impl {
       set_mission_status(f.mission, "failed", f.reason);
     }
     install_plan(id, round.world, round.missions, plan.actions, {});
+    plan_core = plan;
     for (const auto& m : round.missions) mission_status[m.id] = failed.count(m.id) ? "failed" : "planning";
     for (const auto& m : round.missions)
       if (!failed.count(m.id)) set_mission_status(m.id, "planned");
@@ -563,6 +897,17 @@ struct Fleet::Impl {
         update_ready(name);
         spdlog::warn("robot {} lost: no heartbeat for {} ms", name, cfg.heartbeat_timeout_ms);
         publish("robot_status", {{"robot", name}, {"status", "lost"}});
+        // with work left in the plan, it is a breakdown: the fleet is re-planned without it
+        if (id && plan_open && robot_has_work(*id)) {
+          if (auto* rs = robot_spec_mut(name); rs && rs->status != core::RobotStatus::out_of_service) {
+            rs->status = core::RobotStatus::lost;
+            store.set_robot_state(name, rs->place, rs->status);
+          }
+          core::FailureReport rep;
+          rep.kind = core::ReportKind::lost;
+          rep.robot = name;
+          report_trouble(std::move(rep), "robot " + name + " lost");
+        }
       }
     }
   }
@@ -587,6 +932,7 @@ struct Fleet::Impl {
     r.last_seen = Clock::now();
     if (r.lost) {
       r.lost = false;
+      restore_if_lost(name);
       update_ready(name);
       publish("robot_status", {{"robot", name}, {"status", robot_status(name)}});
       pump();
@@ -648,22 +994,12 @@ struct Fleet::Impl {
 
   std::optional<std::size_t> resolve_action(const std::string& name, const std::string& id,
                                             const std::shared_ptr<api::WsConnection>& conn) {
-    auto dot = id.find('.');
-    std::int64_t p = -1;
-    std::size_t i = 0;
-    bool ok = dot != std::string::npos;
-    try {
-      if (ok) {
-        p = std::stoll(id.substr(0, dot));
-        i = std::stoul(id.substr(dot + 1));
-      }
-    } catch (const std::exception&) {
-      ok = false;
-    }
-    if (!ok || p != plan_id || !plan_world || i >= dispatcher.actions().size()) {
+    auto it = ext_index.find(id);
+    if (it == ext_index.end() || !plan_world || it->second >= dispatcher.actions().size()) {
       conn->send(api::robot::error("unknown_action", "no action '" + id + "' in the current plan", "action_id"));
       return std::nullopt;
     }
+    const auto i = it->second;
     if (plan_world->robot(dispatcher.actions()[i].robot).name != name) {
       conn->send(api::robot::error("not_your_action", "action '" + id + "' belongs to another robot", "action_id"));
       return std::nullopt;
@@ -689,6 +1025,18 @@ struct Fleet::Impl {
         why = "place " + f.place + " blocked";
       }
       publish("world_changed", {{"reason", why}});
+      core::FailureReport rep;
+      rep.robot = robot;
+      if (!f.connection_from.empty()) {
+        rep.kind = core::ReportKind::blocked_connection;
+        rep.from = f.connection_from;
+        rep.to = f.connection_to;
+      } else {
+        rep.kind = core::ReportKind::blocked_place;
+        rep.place = f.place;
+      }
+      spdlog::warn("action {} failed: {}", action_id(index), why);
+      return report_trouble(std::move(rep), why);
     } else if (f.reason == FailureReason::breakdown) {
       if (auto* r = robot_spec_mut(robot)) {
         r->status = core::RobotStatus::out_of_service;
@@ -696,6 +1044,11 @@ struct Fleet::Impl {
       }
       publish("robot_status", {{"robot", robot}, {"status", "out_of_service"}});
       why = "robot " + robot + " broke down";
+      core::FailureReport rep;
+      rep.kind = core::ReportKind::breakdown;
+      rep.robot = robot;
+      spdlog::warn("action {} failed: {}", action_id(index), why);
+      return report_trouble(std::move(rep), why);
     } else {
       why = "robot " + robot + " failed: " + f.message;
       // the mission the action served fails for good; the rest is planned again
@@ -722,6 +1075,7 @@ struct Fleet::Impl {
     r.last_seen = Clock::now();
     bool was_lost = r.lost;
     r.lost = false;
+    restore_if_lost(name);
     const auto* rs = robot_spec(name);
     if (rs && !h.place.empty() && h.place != rs->place)
       spdlog::warn("robot {} says it is in {}, fleetd has it in {}", name, h.place, rs->place);
@@ -866,6 +1220,7 @@ void Fleet::start() {
         std::vector<ActionState> states;
         for (const auto& a : rec->actions) states.push_back(action_state_from_string(a.state).value_or(ActionState::pending));
         im.install_plan(rec->id, world, missions, plan.actions, states);
+        im.plan_core = plan;
         // cancelled actions mean the plan was being replaced when fleetd stopped: finish that
         if (std::find(states.begin(), states.end(), ActionState::cancelled) != states.end())
           im.replan_reason = "fleetd restarted during a re-plan";
@@ -1216,6 +1571,21 @@ std::string Fleet::plan_text(const storage::PlanRecord& record) const {
   } catch (const std::exception& e) {
     throw ApiError(409, "world_changed", std::string("the plan no longer matches the world: ") + e.what());
   }
+}
+
+json Fleet::request_replan() {
+  std::lock_guard lk(impl_->mu);
+  auto& im = *impl_;
+  if (!im.plan_open) {
+    // nothing in execution: queued missions are planned in the next round anyway
+    im.plan_wanted = true;
+    im.cv.notify_all();
+    return {{"requested", false}, {"reason", "no plan is executing"}, {"plan", im.plan_id ? json(im.plan_id) : json(nullptr)}};
+  }
+  core::FailureReport rep;
+  rep.kind = core::ReportKind::operator_request;
+  im.report_trouble(std::move(rep), "an operator asked for a re-plan");
+  return {{"requested", true}, {"scope", "fleet"}, {"plan", im.plan_id}};
 }
 
 // ---- robots

@@ -220,6 +220,10 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                for (const auto& p : page.plans) out.push_back(plan_summary_json(p));
                return ok({{"plans", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
              });
+  router.add(info(Method::post, v1 + "/plans/replan",
+                  "Re-plan the fleet from the current state (docs/replanning.md); 202, coalesced with failures", "plans",
+                  {202}),
+             [&fleet](const Request&) { return api::json_response(202, fleet.request_replan()); });
   router.add(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
                   {200, 409}, false, fmt),
              [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(plan_id(req))); });

@@ -3,9 +3,13 @@
 // worker pool, every plan validated before it is stored), the dispatcher over the current plan, the robot
 // sessions and the operator event stream. Every change is written to the Store before it is announced.
 //
-// One plan is dispatched at a time. New missions, a failure, a cancellation or a blocked path re-plan the
-// whole fleet: unstarted actions are cancelled, started ones finish, then the unfinished missions of the plan
-// are queued again and planned in one round with the new ones, from where the robots are.
+// One plan is dispatched at a time. A robot's failure is re-planned by core::ReplanPolicy from the current
+// state: a blocked path re-plans only the reporter's group (other groups keep their remaining actions), a
+// breakdown or a lost robot re-plans the fleet without it; reports arriving together make one re-plan, and
+// the merged plan replaces the current one without disturbing actions that are released or running
+// (docs/replanning.md, "In fleetd"). New missions, a cancellation, an operator's block, or a failure with
+// another reason re-plan the whole fleet by draining: unstarted actions are cancelled, started ones finish,
+// then the unfinished missions are queued again and planned in one round with the new ones.
 #pragma once
 
 #include <fleetd/api/http.hpp>
@@ -64,6 +68,9 @@ class Fleet {
   [[nodiscard]] storage::PlanRecord plan(std::optional<std::int64_t> id) const;  // none = current
   [[nodiscard]] storage::PlanPage plans(std::int64_t limit, std::int64_t offset) const;
   [[nodiscard]] std::string plan_text(const storage::PlanRecord& record) const;
+  /// An operator's fleet re-plan (core::ReplanPolicy, scope fleet) of the plan in execution; coalesced with
+  /// failure reports that arrive at the same time. Without an executing plan, nothing to re-plan.
+  nlohmann::json request_replan();
 
   // ---- robots (runtime)
   [[nodiscard]] nlohmann::json robots_json() const;
