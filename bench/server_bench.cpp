@@ -365,6 +365,7 @@ awaitable<void> http_connection(HttpLoad& load, HttpConnStats& st) {
     st.first_error = "connect: " + ec.message();
     co_return;
   }
+  s.socket().set_option(tcp::no_delay(true));
   beast::flat_buffer buf;
   http::request<http::string_body> req{http::verb::post, "/api/v1/missions", 11};
   req.set(http::field::host, "127.0.0.1");
@@ -623,6 +624,7 @@ struct RobotLoad {
   std::uint16_t port = 0;
   double rate = 10;
   int report_every = 2;
+  bool ping = true;
   std::atomic<int> welcomed{0}, failed{0}, finished{0};
   std::atomic<bool> go{false};
   Clock::time_point start, end;
@@ -633,6 +635,9 @@ struct Bot {
   websocket::stream<beast::tcp_stream> ws;
   std::deque<std::pair<std::uint64_t, Clock::time_point>> pending;  // reports sent, waiting for their error
   std::vector<double> latency_ms;
+  std::vector<double> pong_ms;                         // WebSocket ping -> pong: the transport alone
+  Clock::time_point ping_sent;
+  bool ping_out = false;
   std::vector<std::int64_t> slow_at;  // send time (10 ms windows since the start) of reports over 5 ms
   Clock::time_point start;
   long heartbeats = 0, reports = 0, replies = 0, unmatched = 0, other = 0;
@@ -686,12 +691,18 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
   sock.expires_after(30s);
   if (auto [ec] = co_await sock.async_connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), load.port), tuple_awaitable); ec)
     co_return fail("connect", ec);
+  sock.socket().set_option(tcp::no_delay(true));  // a small frame must not wait for the last one's ACK (Nagle)
   if (auto [ec] = co_await b.ws.async_handshake("127.0.0.1:" + std::to_string(load.port), "/ws/robots/" + b.name, tuple_awaitable); ec)
     co_return fail("handshake", ec);
   sock.expires_never();
   b.ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
   b.ws.read_message_max(4 << 20);
   b.ws.text(true);
+  b.ws.control_callback([&b](websocket::frame_type kind, std::string_view) {
+    if (kind != websocket::frame_type::pong || !b.ping_out) return;
+    b.pong_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - b.ping_sent).count());
+    b.ping_out = false;
+  });
   std::string hello = json{{"type", "hello"}, {"robot", b.name}, {"protocol", 1}, {"place", b.place}}.dump();
   if (auto [ec, n] = co_await b.ws.async_write(net::buffer(hello), tuple_awaitable); ec) co_return fail("hello", ec);
   {
@@ -730,6 +741,13 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
       ++b.heartbeats;
     }
     if (auto [ec, n] = co_await b.ws.async_write(net::buffer(msg), tuple_awaitable); ec) co_return fail("send", ec);
+    // beside each report a ping: fleetd's Beast layer answers it on the same socket and thread, without the
+    // fleet's handler, so pong times are the floor that the machine and the transport set
+    if (load.ping && !b.ping_out && msg != heartbeat) {
+      b.ping_out = true;
+      b.ping_sent = Clock::now();
+      if (auto [ec] = co_await b.ws.async_ping({}, tuple_awaitable); ec) co_return fail("ping", ec);
+    }
   }
   for (int i = 0; i < 300 && !b.pending.empty() && b.reading; ++i) {  // the last replies, at most 3 s
     timer.expires_after(10ms);
@@ -771,13 +789,14 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
   ioc.stop();  // robots still connecting or draining after the hard end are abandoned
   for (auto& t : ts) t.join();
 
-  std::vector<double> all;
+  std::vector<double> all, pongs;
   std::vector<std::int64_t> slow;
   long hb = 0, rep = 0, replies = 0, unmatched = 0, other = 0;
   std::string first_error;
   for (const auto& b : bots) {
     all.insert(all.end(), b->latency_ms.begin(), b->latency_ms.end());
     slow.insert(slow.end(), b->slow_at.begin(), b->slow_at.end());
+    pongs.insert(pongs.end(), b->pong_ms.begin(), b->pong_ms.end());
     hb += b->heartbeats;
     rep += b->reports;
     replies += b->replies;
@@ -794,7 +813,8 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
               {"heartbeats", hb}, {"reports", rep}, {"replies", replies}, {"unanswered", unmatched},
               {"other_messages", other}, {"sent_per_s", elapsed > 0 ? sent / elapsed : 0},
               {"load_cpu_s", self_cpu_s()}, {"slow_reports", slow_reports}, {"slow_windows", slow_windows},
-              {"first_error", first_error}, {"latency", latency_summary(std::move(all))}};
+              {"first_error", first_error}, {"latency", latency_summary(std::move(all))},
+              {"pong_latency", latency_summary(std::move(pongs))}};
   std::cout << out.dump() << std::endl;
   // robots abandoned at the hard end still have coroutine frames in `ioc` that refer to them: keep them alive
   if (load.finished < n)
@@ -873,6 +893,10 @@ int robots_bench(const RobotsOptions& o) {
                 load.at("heartbeats").get<long>() + load.at("reports").get<long>(), load.at("sent_per_s").get<double>(),
                 load.at("replies").get<long>(), load.at("unanswered").get<long>(), l.at("p50_ms").get<double>(),
                 l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(), l.at("max_ms").get<double>(), hwm, rss_idle);
+    const auto& pl = load.at("pong_latency");
+    std::printf("%7s %8s %9s %9s %9s %8ld %9s | %8.3f %8.3f %8.3f %8.3f |   (ping -> pong, the transport floor)\n", "", "", "",
+                "", "", pl.at("count").get<long>(), "", pl.at("p50_ms").get<double>(), pl.at("p90_ms").get<double>(),
+                pl.at("p99_ms").get<double>(), pl.at("max_ms").get<double>());
     std::printf("\nfleetd counted %.0f robot messages (fleetd_robot_messages_total) and used %.2f s of CPU (%.1f us each)\n",
                 handled, cpu_s, handled > 0 ? 1e6 * cpu_s / handled : 0.0);
     std::printf("the load process used %.2f s of CPU over %.1f s\n", load.at("load_cpu_s").get<double>(),
