@@ -365,8 +365,8 @@ struct Fleet::Impl {
         set_action_state(i, ActionState::cancelled);
         publish("action_cancelled", action_event(i));
       }
-    publish("replan", {{"plan", plan_id}, {"reason", reason}});
-    metrics.add("fleetd_replans_total");
+    publish("replan", {{"plan", plan_id}, {"reason", reason}, {"scope", "fleet"}, {"mode", "drain"}});
+    metrics.add("fleetd_replans_total", {{"scope", "drain"}});
     settle();
   }
 
@@ -422,7 +422,7 @@ struct Fleet::Impl {
     }
     (void)why;
     if (pending_reports.empty())
-      reports_due = Clock::now() + std::chrono::milliseconds(std::max<std::int64_t>(cfg.batch_window_ms, 25));
+      reports_due = Clock::now() + std::chrono::milliseconds(std::max<std::int64_t>(cfg.batch_window_ms, 50));
     pending_reports.push_back(std::move(rep));
     cv.notify_all();
   }
@@ -496,6 +496,10 @@ struct Fleet::Impl {
     }
     const auto& w = *plan_world;
     const auto& acts = dispatcher.actions();
+    if (plan_core.actions.size() != acts.size()) {
+      abandon_troubled(reports);
+      return replan("the plan in execution cannot be re-planned in part");
+    }
     // per robot: its actions in start order (as the policy and the dependency graph order them)
     const auto n = w.robot_count();
     std::vector<std::vector<std::size_t>> by_robot(n);
@@ -1162,7 +1166,7 @@ Fleet::Fleet(const Config& config, storage::Store& store, WorkerPool& pool, api:
   metrics.describe("fleetd_missions_total", api::Metrics::Kind::counter, "Mission status changes");
   metrics.describe("fleetd_planning_rounds_total", api::Metrics::Kind::counter, "Planning rounds by outcome");
   metrics.describe("fleetd_robot_messages_total", api::Metrics::Kind::counter, "Messages received from robots");
-  metrics.describe("fleetd_replans_total", api::Metrics::Kind::counter, "Whole-fleet re-plans");
+  metrics.describe("fleetd_replans_total", api::Metrics::Kind::counter, "Re-plans by scope (group, fleet: the policy; drain: the whole fleet after the plan drained)");
   metrics.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round", [im] {
     std::lock_guard lk(im->mu);
     return static_cast<double>(im->queued.size());

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -216,6 +218,10 @@ std::set<std::string> group_of(api::HttpClient& c, std::int64_t plan, const std:
   return {};
 }
 
+void show(const json& replan) {
+  if (std::getenv("FLEETD_TEST_LOG")) std::printf("replan event: %s\n", replan.dump().c_str());
+}
+
 std::set<std::string> as_set(const json& arr) {
   std::set<std::string> out;
   for (const auto& x : arr) out.insert(x.get<std::string>());
@@ -256,6 +262,7 @@ TEST(Replan, BlockedConnectionReplansOnlyTheReportersGroupAndTheMissionsComplete
   auto replans = events.of("replan");
   ASSERT_EQ(replans.size(), 1u);
   const auto& e = replans[0]["data"];
+  show(e);
   EXPECT_EQ(e["status"], "replanned");
   EXPECT_EQ(e["trouble"], "blocked");
   EXPECT_EQ(e["scope"], "group");
@@ -282,6 +289,7 @@ TEST(Replan, BlockedConnectionReplansOnlyTheReportersGroupAndTheMissionsComplete
 
 /// Waits for every mission to end; those the re-plan did not fail must be completed.
 void expect_doable_missions_complete(api::HttpClient& c, const json& replan) {
+  show(replan);
   ASSERT_TRUE(wait_until([&] { return all_terminal(c); }, 30s));
   auto failed = as_set(replan["failed_missions"]);
   for (const auto& [id, st] : statuses(c)) {
@@ -321,6 +329,67 @@ TEST(Replan, BreakdownReplansTheFleetAndEveryMissionTheOthersCanDoCompletes) {
   expect_no_duplicates(r3, "robot3");
 }
 
+TEST(Replan, ARobotBrokenDownWithItsLoadLeavesTheObjectWhereItStopped) {
+  Fixture f;
+  auto& d = *f.d;
+  EventLog events(d);
+  ASSERT_TRUE(events.ok());
+  // the first robot to pick up its object breaks down on its next move, the object still on board
+  std::string carrier;
+  std::mutex carrier_mu;
+  auto breaker = [&carrier, &carrier_mu](const std::string& name) -> Robot::Script {
+    auto mine = std::make_shared<bool>(false);
+    return [mine, name, &carrier, &carrier_mu](const json& a, int) {
+      const auto act = a.value("action", "");
+      std::lock_guard lk(carrier_mu);
+      if (act == "pick_up" && carrier.empty()) {
+        carrier = name;
+        *mine = true;
+        return Do::complete;
+      }
+      if (*mine && act == "goto_place") {
+        *mine = false;
+        return Do::fail_breakdown;
+      }
+      return Do::complete;
+    };
+  };
+  Robot r1(d, "robot1", breaker("robot1")), r2(d, "robot2", breaker("robot2")), r3(d, "robot3", breaker("robot3"));
+  ASSERT_TRUE(wait_until([&] { return r1.welcomed() && r2.welcomed() && r3.welcomed(); }));
+  auto c = d.client();
+  ASSERT_EQ(c.post("/api/v1/missions", read_file(kMissions)).status, 201);
+  ASSERT_TRUE(wait_until([&] { return !events.of("replan").empty(); }, 20s)) << "no replan event";
+  auto e = events.of("replan")[0]["data"];
+  std::string broken;
+  {
+    std::lock_guard lk(carrier_mu);
+    broken = carrier;
+  }
+  EXPECT_EQ(e["scope"], "fleet");
+  EXPECT_EQ(as_set(e["troubled_robots"]), std::set<std::string>{broken});
+  std::string object, place;
+  for (const auto& ch : e["changes"])
+    if (ch["kind"] == "object_left") {
+      object = ch.value("object", "");
+      place = ch.value("place", "");
+      EXPECT_EQ(ch.value("robot", ""), broken);
+    }
+  ASSERT_FALSE(object.empty()) << "no object_left change: " << e.dump();
+  expect_doable_missions_complete(c, e);
+  // recorded where it stopped; then fetched from there by another robot, or left there with its mission failed
+  auto obj = body(c.get("/api/v1/world/objects/" + object));
+  auto failed = as_set(e["failed_missions"]);
+  for (const auto& m : body(c.get("/api/v1/missions?limit=100"))["missions"]) {
+    if (m.value("object", "") != object) continue;
+    if (failed.count(m["id"].get<std::string>())) {
+      EXPECT_EQ(obj.value("place", ""), place);
+    } else {
+      EXPECT_EQ(obj.value("place", ""), m.value("target", "")) << "delivered by another robot";
+    }
+  }
+  EXPECT_EQ(body(c.get("/api/v1/robots/" + broken))["status"], "out_of_service");
+}
+
 TEST(Replan, LostRobotIsABreakdownAfterTheHeartbeatTimeout) {
   Fixture f(300);
   auto& d = *f.d;
@@ -352,9 +421,21 @@ TEST(Replan, TwoFailuresAtOnceMakeOneReplan) {
   auto& d = *f.d;
   EventLog events(d);
   ASSERT_TRUE(events.ok());
-  // robot1's first move is blocked and robot3 breaks down on its first move, at the same time
-  Robot r1(d, "robot1", at_move(0, Do::fail_blocked)), r2(d, "robot2", always_complete()),
-      r3(d, "robot3", at_move(0, Do::fail_breakdown));
+  // robot1's first move is blocked and robot3 breaks down on its first move, at the same time: each waits
+  // (bounded) until the other has its move too, then both report
+  auto both = std::make_shared<std::atomic<int>>(0);
+  auto together = [both](Robot::Script s) -> Robot::Script {
+    return [both, s](const json& a, int i) {
+      auto what = s(a, i);
+      if (what != Do::complete) {
+        ++*both;
+        (void)wait_until([&] { return both->load() >= 2; }, 5s);
+      }
+      return what;
+    };
+  };
+  Robot r1(d, "robot1", together(at_move(0, Do::fail_blocked))), r2(d, "robot2", always_complete()),
+      r3(d, "robot3", together(at_move(0, Do::fail_breakdown)));
   ASSERT_TRUE(wait_until([&] { return r1.welcomed() && r2.welcomed() && r3.welcomed(); }));
   auto c = d.client();
   ASSERT_EQ(c.post("/api/v1/missions", read_file(kMissions)).status, 201);
