@@ -25,6 +25,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/resource.h>
@@ -135,6 +136,19 @@ double self_cpu_s() {
   getrusage(RUSAGE_SELF, &u);
   auto s = [](timeval t) { return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_usec) / 1e6; };
   return s(u.ru_utime) + s(u.ru_stime);
+}
+
+/// Pins every thread of `pid` (0: this process; new threads inherit) to `cpu`; false if it could not.
+bool pin_to_cpu(pid_t pid, int cpu) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  if (pid == 0) return sched_setaffinity(0, sizeof set, &set) == 0;
+  bool ok = true;
+  std::error_code ec;
+  for (const auto& t : fs::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec))
+    ok = sched_setaffinity(static_cast<pid_t>(std::stol(t.path().filename().string())), sizeof set, &set) == 0 && ok;
+  return ok && !ec;
 }
 
 /// 1,000 robots need 1,000 sockets in the load and in fleetd: raise the soft limit to the hard one (inherited).
@@ -498,6 +512,7 @@ struct HttpOptions {
   unsigned io_threads = 1;
   unsigned load_threads = 1;
   bool with_planning = false;
+  bool pin = false;
   bool keep = false;
   bool as_json = false;
 };
@@ -535,6 +550,7 @@ int http_bench(const HttpOptions& o) {
                  {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}, {"planning", o.with_planning}};
 
   auto fd = start_fleetd(o.fleetd, db, o.world, log, o.io_threads);
+  if (o.pin && !pin_to_cpu(fd.proc->pid(), 0)) throw std::runtime_error("cannot pin fleetd to CPU 0");
   long warmup_created = 0;
   json answer;
   {
@@ -557,7 +573,8 @@ int http_bench(const HttpOptions& o) {
     return std::vector<std::string>{"_http-load", "--port", std::to_string(port), "--connections",
                                     std::to_string(o.connections), "--duration", std::to_string(o.duration_s),
                                     "--max-requests", std::to_string(o.max_requests), "--threads",
-                                    std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string()};
+                                    std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string(),
+                                    "--cpu", o.pin ? "1" : "-1"};
   };
   const auto helper_timeout = std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 60'000);
   double cpu0 = proc_cpu_s(fd.proc->pid());
@@ -571,6 +588,7 @@ int http_bench(const HttpOptions& o) {
                    std::to_string(o.io_threads), "--max-seconds", std::to_string(o.duration_s + 120)},
                   tmp.path() / "ceiling.log", true);
     auto port_line = ceiling.read_line(10s);
+    if (o.pin && !pin_to_cpu(ceiling.pid(), 0)) throw std::runtime_error("cannot pin the ceiling to CPU 0");
     if (port_line.empty()) throw std::runtime_error("the ceiling server did not start:\n" + tail_of(tmp.path() / "ceiling.log"));
     ceiling_run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
     ceiling.stop(5s);
@@ -833,6 +851,7 @@ struct RobotsOptions {
   int report_every = 2;
   unsigned io_threads = 1;
   unsigned load_threads = 2;
+  bool pin = false;
   bool keep = false;
   bool as_json = false;
 };
@@ -853,6 +872,7 @@ int robots_bench(const RobotsOptions& o) {
     if (rc.value_or(-1) != 0) throw std::runtime_error("fleetctl world generate failed:\n" + tail_of(tmp.path() / "fleetctl.log"));
   }
   auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world.string(), tmp.path() / "fleetd.log", o.io_threads);
+  if (o.pin && !pin_to_cpu(fd.proc->pid(), 0)) throw std::runtime_error("cannot pin fleetd to CPU 0");
   double rss_idle = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmRSS")) / 1024.0;
   double msgs_before = metric(fd.port, "fleetd_robot_messages_total");
   auto t0 = Clock::now();
@@ -860,7 +880,7 @@ int robots_bench(const RobotsOptions& o) {
   auto load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world.string(), "--robots",
                           std::to_string(o.robots), "--rate", std::to_string(o.rate), "--duration",
                           std::to_string(o.duration_s), "--report-every", std::to_string(o.report_every), "--threads",
-                          std::to_string(o.load_threads)},
+                          std::to_string(o.load_threads), "--cpu", o.pin ? "1" : "-1"},
                          tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
   double wall_s = ms_since(t0) / 1000.0;
   double cpu_s = proc_cpu_s(fd.proc->pid()) - cpu0;
@@ -926,6 +946,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   h->add_option("--io-threads", ho->io_threads, "fleetd's (and the ceiling's) I/O threads")->capture_default_str()->check(CLI::Range(1, 64));
   h->add_option("--load-threads", ho->load_threads, "threads of the load process")->capture_default_str()->check(CLI::Range(1, 64));
   h->add_flag("--with-planning", ho->with_planning, "leave the fleet running, so fleetd plans the missions as they come");
+  h->add_flag("--pin", ho->pin, "fleetd and the ceiling on CPU 0, the load on CPU 1");
   h->add_flag("--keep", ho->keep, "keep the temporary directory (fleetd's log and database)");
   h->add_flag("--json", ho->as_json, "print JSON instead of a table");
 
@@ -940,6 +961,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
       ->capture_default_str()->check(CLI::Range(1, 1000));
   r->add_option("--io-threads", ro->io_threads, "fleetd's I/O threads")->capture_default_str()->check(CLI::Range(1, 64));
   r->add_option("--load-threads", ro->load_threads, "threads of the load process's io_context")->capture_default_str()->check(CLI::Range(1, 64));
+  r->add_flag("--pin", ro->pin, "fleetd on CPU 0, the load on CPU 1");
   r->add_flag("--keep", ro->keep, "keep the temporary directory (fleetd's log and database)");
   r->add_flag("--json", ro->as_json, "print JSON instead of a table");
 
@@ -950,6 +972,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     double duration_s = 5, rate = 10, max_s = 600, connect_s = 60;
     long max_requests = 1'000'000;
     unsigned threads = 1;
+    int cpu = -1;
     std::string bodies, answer, world;
   };
   auto hd = std::make_shared<Hidden>();
@@ -960,6 +983,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   hl->add_option("--max-requests", hd->max_requests);
   hl->add_option("--threads", hd->threads);
   hl->add_option("--bodies", hd->bodies)->required();
+  hl->add_option("--cpu", hd->cpu);
   auto* hs = app.add_subcommand("_http-serve", "")->group("");
   hs->add_option("--answer", hd->answer)->required();
   hs->add_option("--threads", hd->threads);
@@ -973,8 +997,11 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   rl->add_option("--report-every", hd->report_every);
   rl->add_option("--threads", hd->threads);
   rl->add_option("--connect-seconds", hd->connect_s);
+  rl->add_option("--cpu", hd->cpu);
 
   return [=]() -> std::optional<int> {
+    if ((hl->parsed() || rl->parsed()) && hd->cpu >= 0 && !pin_to_cpu(0, hd->cpu))
+      throw std::runtime_error("cannot pin the load to CPU " + std::to_string(hd->cpu));
     if (h->parsed()) return http_bench(*ho);
     if (r->parsed()) return robots_bench(*ro);
     if (hl->parsed())
