@@ -112,7 +112,9 @@ TEST(Planner, ShortChargeWaitsForCharger1) {
   ASSERT_EQ(p.status, PlanStatus::complete);
   expect_valid(w, ms, p);
   for (const auto& a : p.actions) {
-    if (a.type == ActionType::charge) EXPECT_EQ(w.object(a.object).name, "charger1");
+    if (a.type == ActionType::charge) {
+      EXPECT_EQ(w.object(a.object).name, "charger1");
+    }
   }
 }
 
@@ -123,8 +125,9 @@ TEST(Planner, LongChargeSendsRobot2ToCharger2) {
   ASSERT_EQ(p.status, PlanStatus::complete);
   expect_valid(w, ms, p);
   for (const auto& a : p.actions) {
-    if (a.type == ActionType::charge)
+    if (a.type == ActionType::charge) {
       EXPECT_EQ(w.object(a.object).name, w.robot(a.robot).name == "robot1" ? "charger1" : "charger2");
+    }
   }
 }
 
