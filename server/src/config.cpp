@@ -65,6 +65,7 @@ const std::vector<Field>& fields() {
       int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit", "largest WebSocket message in bytes", &Config::ws_message_limit),
       int_field("ws_queue_limit", "FLEETD_WS_QUEUE_LIMIT", "--ws-queue-limit", "frames queued per WebSocket client", &Config::ws_queue_limit),
       string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
+      string_field("durability", "FLEETD_DURABILITY", "--durability", "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
       string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
       int_field("worker_threads", "FLEETD_WORKER_THREADS", "--workers", "planning worker threads", &Config::worker_threads),
       string_field("planner", "FLEETD_PLANNER", "--planner", "hierarchical | flat", &Config::planner),
@@ -127,6 +128,8 @@ void validate(const Config& c) {
   if (c.planning_deadline_ms < 1) throw ConfigError("planning_deadline_ms", "must be positive");
   if (c.batch_window_ms < 0) throw ConfigError("batch_window_ms", "must not be negative");
   if (c.db_path.empty()) throw ConfigError("db_path", "must not be empty");
+  if (c.durability != "process_crash" && c.durability != "power_loss")
+    throw ConfigError("durability", "must be process_crash or power_loss, got '" + c.durability + "'");
   if (c.planner != "hierarchical" && c.planner != "flat") throw ConfigError("planner", "must be hierarchical or flat");
   if (c.log_format != "text" && c.log_format != "json") throw ConfigError("log_format", "must be text or json");
   static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};

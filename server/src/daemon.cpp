@@ -30,7 +30,10 @@ void Daemon::start() {
   auto& im = *impl_;
   if (im.running) return;
   validate(im.cfg);
-  im.store = storage::open_sqlite_store(im.cfg.db_path);
+  storage::StoreOptions store_options;
+  store_options.database.durability = im.cfg.durability == "power_loss" ? storage::Durability::power_loss
+                                                                       : storage::Durability::process_crash;
+  im.store = storage::open_sqlite_store(im.cfg.db_path, store_options);
   im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads);
   im.fleet = std::make_unique<Fleet>(im.cfg, *im.store, *im.pool, im.metrics);
   im.fleet->start();

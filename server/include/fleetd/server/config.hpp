@@ -23,6 +23,9 @@ struct Config {
   std::size_t ws_queue_limit = 4096;            // frames queued per client before it is dropped
   // storage and world
   std::string db_path = "fleetd.db";
+  /// "process_crash": a 201 survives kill -9 (WAL, synchronous=NORMAL: no fsync per commit);
+  /// "power_loss": it also survives losing power (synchronous=FULL: an fsync per commit).
+  std::string durability = "process_crash";
   std::string world_file;                       // imported when the database has no world yet
   // planning
   std::size_t worker_threads = 2;
