@@ -379,7 +379,8 @@ TEST(Replan, ARobotBrokenDownWithItsLoadLeavesTheObjectWhereItStopped) {
   // recorded where it stopped; then fetched from there by another robot, or left there with its mission failed
   auto obj = body(c.get("/api/v1/world/objects/" + object));
   auto failed = as_set(e["failed_missions"]);
-  for (const auto& m : body(c.get("/api/v1/missions?limit=100"))["missions"]) {
+  const auto page = body(c.get("/api/v1/missions?limit=100"));
+  for (const auto& m : page["missions"]) {
     if (m.value("object", "") != object) continue;
     if (failed.count(m["id"].get<std::string>())) {
       EXPECT_EQ(obj.value("place", ""), place);
