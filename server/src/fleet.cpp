@@ -1483,7 +1483,11 @@ std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
   auto& im = *impl_;
   // names that do not exist in the world are the client's mistake: refuse them now, field by field
   {
-    core::World world(im.spec);
+    // Building a World costs more than the rest of a submission; the spec rarely changes between two
+    // submissions, so each thread keeps the last one it built (compared by value, which is cheap).
+    thread_local std::unique_ptr<core::World> cached;
+    if (!cached || !(cached->spec() == im.spec)) cached = std::make_unique<core::World>(im.spec);
+    const core::World& world = *cached;
     auto d = core::decompose(world, specs);
     for (const auto& f : d.failures) {
       if (f.reason.empty() || f.reason.front() != '\'') continue;  // availability, not input: planning decides
