@@ -255,7 +255,7 @@ int main(int argc, char** argv) {
   bool as_json = false;
   int repeat = 15;
   unsigned threads = std::max(1u, std::thread::hardware_concurrency());
-  std::string cases = FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json";
+  std::string cases = FLEETD_SOURCE_DIR "/config/paper/table4_cases.json";
   auto* t5 = app.add_subcommand("table5", "the paper's 24 delivery cases: hierarchical vs flat vs the paper (Table 5)");
   t5->add_option("--cases", cases, "table4_cases.json");
   int max_side = 50, max_robots = 1000, min_robots = 0;

@@ -67,9 +67,9 @@ std::vector<const Action*> of_robot(const World& w, const Plan& p, const std::st
 }
 
 std::vector<PaperCase> paper_cases() {
-  std::ifstream in(FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json");
+  std::ifstream in(FLEETD_SOURCE_DIR "/config/paper/table4_cases.json");
   std::vector<PaperCase> out;
-  if (!in) return out;
+  if (!in) throw std::runtime_error("config/paper/table4_cases.json is missing");
   auto j = nlohmann::json::parse(in);
   for (const auto& c : j["cases"]) {
     PaperCase pc;

@@ -657,8 +657,8 @@ TEST(Replan, EveryTroubleAtEveryTwentiethOfTheMissionValidates) {
 }
 
 TEST(Replan, EveryPaperCaseSurvivesEveryTroubleOfEveryRobot) {
-  std::ifstream f(FLEETD_SOURCE_DIR "/../shared/paper/table4_cases.json");
-  if (!f) GTEST_SKIP() << "table4_cases.json is not next to the source tree";
+  std::ifstream f(FLEETD_SOURCE_DIR "/config/paper/table4_cases.json");
+  ASSERT_TRUE(f) << "config/paper/table4_cases.json is missing";
   auto j = nlohmann::json::parse(f);
   InlineExecutor ex;
   int replans = 0;
