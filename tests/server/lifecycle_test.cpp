@@ -209,7 +209,7 @@ struct Binary {
 bool have_binary() { return access((std::string(FLEETD_BINARY_DIR) + "/server/fleetd").c_str(), X_OK) == 0; }
 
 TEST(Lifecycle, BinaryStopsCleanlyOnSigterm) {
-  if (!have_binary()) GTEST_SKIP() << "fleetd is not built";
+  ASSERT_TRUE(have_binary()) << "the fleetd binary is not built";
   TempDir dir;
   Binary b(dir.file("bin.db"), {"FLEETD_WORLD_FILE=" + kIntersection});
   ASSERT_GT(b.port, 0);
@@ -229,7 +229,7 @@ TEST(Lifecycle, BinaryStopsCleanlyOnSigterm) {
 
 // DESIGN.md invariant 2: a mission answered with 201 survives kill -9.
 TEST(Lifecycle, MissionsAnsweredWith201SurviveKill9) {
-  if (!have_binary()) GTEST_SKIP() << "fleetd is not built";
+  ASSERT_TRUE(have_binary()) << "the fleetd binary is not built";
   TempDir dir;
   std::vector<std::string> ids;
   {
