@@ -24,10 +24,14 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:ha
 echo "== ThreadSanitizer (the parts with threads: planner executors, storage, server)"
 scripts/build.sh build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_TSAN=ON -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1"
 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Daemon|Lifecycle|Dispatcher|WorkerPool|Events|Durability|ServerReplan|FleetReplan'
+  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Daemon|Lifecycle|Dispatcher|WorkerPool|Events|Durability|Replan'
 
 echo "== benchmarks (smoke run; figures only)"
 build/bench/fleet-bench table5 --repeat 3 | tail -3
 build/bench/fleet-bench scale --repeat 1 --max-side 20
+
+echo "== the main job (README's first command), bounded: fleetd + fleetsim + Case 2 delivery until completed"
+FLEETD_PORT=$(( 20000 + RANDOM % 20000 )) FLEETD_DEMO_EXIT=1 FLEETD_DEMO_DIR="$root/build/demo" \
+  timeout 180 scripts/run-demo.sh | tail -8
 
 echo "== all tests passed in $(( $(date +%s) - start )) s"
