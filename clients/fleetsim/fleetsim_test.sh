@@ -124,12 +124,19 @@ expect 0 "submit case 2-1 (blocked run)" -- "$CTL" mission submit "$CASE"
 sim_ok "case 2-1 with robot1 blocked completes by a detour" --speedup 50 --block robot1@30% --delay robot3=4 --noise 0.2 --seed 3
 contains "$T/out" " blocked " "fleetsim reported the block"
 grep -q '"event":"blocked"' "$T/timeline.jsonl" && say "ok: timeline has the block" || fail "timeline lacks the block"
+# the re-plan event (stored with every other event): a group re-plan of robot1's group only
+sqlite3 "$T/blocked/fleetd.db" "select payload from events where kind = 'replan'" >"$T/replan-events.txt" 2>&1
+grep -q '"scope":"group"' "$T/replan-events.txt" && say "ok: a group re-plan" || fail "no group re-plan event: $(head -c 400 "$T/replan-events.txt")"
+grep -q '"replanned_robots":\["robot1"\]' "$T/replan-events.txt" && say "ok: only robot1's group re-planned" \
+  || fail "the re-plan was not only robot1's group: $(head -c 400 "$T/replan-events.txt")"
 
 # ---- one robot broken down at 40%: the others take over
 start_fleetd breakdown "$PAPER"
 expect 0 "submit case 2-1 (breakdown run)" -- "$CTL" mission submit "$CASE"
 sim_ok "case 2-1 with robot2 broken down completes" --speedup 50 --break robot2@40%
 contains "$T/out" "breakdown" "fleetsim reported the breakdown"
+sqlite3 "$T/breakdown/fleetd.db" "select payload from events where kind = 'replan'" >"$T/replan-events.txt" 2>&1
+grep -q '"scope":"fleet"' "$T/replan-events.txt" && say "ok: a fleet re-plan" || fail "no fleet re-plan event: $(head -c 400 "$T/replan-events.txt")"
 
 # ---- the same failures from scenario files (a connection blocked at a sim time; a breakdown), 4 threads
 for sc in case2-1-corridor-blocked case2-1-robot2-breakdown; do
@@ -180,14 +187,17 @@ for c in short long; do
 done
 
 # ---- a lost robot (its fleetsim killed) is treated as a breakdown after the heartbeat timeout, and the
-# others complete every mission. Needs fleetd to re-plan on a lost robot: FLEETSIM_TEST_LOST=1 turns it on.
-if [ "${FLEETSIM_TEST_LOST:-0}" = 1 ]; then
+# others complete every mission (FLEETSIM_TEST_LOST=0 leaves it out).
+if [ "${FLEETSIM_TEST_LOST:-1}" = 1 ]; then
   start_fleetd lost "$PAPER" 1000
   expect 0 "submit case 2-1 (lost robot run)" -- "$CTL" mission submit "$CASE"
   timeout -s KILL 2 "$SIM" -q --speedup 20 --robots robot2 >"$T/lost-robot2.out" 2>&1 &
   LPID=$!
   sim_ok "case 2-1 with robot2's fleetsim killed completes" --speedup 20 --robots robot1,robot3
   wait "$LPID" 2>/dev/null
+  sqlite3 "$T/lost/fleetd.db" "select payload from events where kind = 'replan'" >"$T/replan-events.txt" 2>&1
+  grep -q '"scope":"fleet"' "$T/replan-events.txt" && grep -q 'robot2' "$T/replan-events.txt" \
+    && say "ok: the lost robot made a fleet re-plan" || fail "no fleet re-plan for the lost robot: $(head -c 400 "$T/replan-events.txt")"
 else
   say "skipped: lost robot (set FLEETSIM_TEST_LOST=1 once fleetd re-plans on a lost robot)"
 fi
