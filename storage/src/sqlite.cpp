@@ -62,6 +62,20 @@ Statement Database::prepare(std::string_view sql) {
   return Statement(stmt);
 }
 
+Statement Database::cached(std::string_view sql) {
+  auto it = cache_.find(std::string(sql));
+  if (it == cache_.end()) {
+    auto st = prepare(sql);
+    auto entry = std::make_unique<CacheEntry>();
+    entry->stmt.reset(st.stmt_.release());
+    it = cache_.emplace(std::string(sql), std::move(entry)).first;
+  }
+  auto& e = *it->second;
+  if (e.in_use) return prepare(sql);  // nested use of the same SQL
+  e.in_use = true;
+  return Statement(e.stmt.get(), detail::StatementFinalizer{&e.in_use});
+}
+
 std::int64_t Database::last_insert_rowid() const { return sqlite3_last_insert_rowid(db_.get()); }
 std::int64_t Database::changes() const { return sqlite3_changes64(db_.get()); }
 
@@ -72,7 +86,15 @@ std::string Database::journal_mode() {
 
 // ---------------------------------------------------------------- Statement
 
-void Statement::Finalizer::operator()(sqlite3_stmt* stmt) const noexcept { sqlite3_finalize(stmt); }
+void detail::StatementFinalizer::operator()(sqlite3_stmt* stmt) const noexcept {
+  if (in_use == nullptr) {
+    sqlite3_finalize(stmt);
+    return;
+  }
+  sqlite3_reset(stmt);
+  sqlite3_clear_bindings(stmt);
+  *in_use = false;
+}
 
 void Statement::fail(int rc, std::string_view what) const {
   throw_sqlite(sqlite3_db_handle(stmt_.get()), rc, std::string(what) + " '" + sql().substr(0, 80) + "'");
@@ -162,21 +184,37 @@ std::string Statement::sql() const {
 // ---------------------------------------------------------------- Transaction
 
 Transaction::Transaction(Database& db, TransactionMode mode) : db_(&db) {
-  db.exec(mode == TransactionMode::immediate ? "BEGIN IMMEDIATE" : "BEGIN DEFERRED");
+  nested_ = sqlite3_get_autocommit(db.handle()) == 0;
+  if (nested_) {
+    db.cached("SAVEPOINT fleetd_nested").run();
+    return;
+  }
+  db.cached(mode == TransactionMode::immediate ? "BEGIN IMMEDIATE" : "BEGIN DEFERRED").run();
 }
 
 Transaction::~Transaction() { rollback(); }
 
 void Transaction::commit() {
   if (db_ == nullptr) throw Error(SQLITE_MISUSE, "commit: the transaction is no longer active");
-  db_->exec("COMMIT");
+  db_->cached(nested_ ? "RELEASE fleetd_nested" : "COMMIT").run();
   db_ = nullptr;
+}
+
+void Transaction::rollback_open(Database& db) noexcept {
+  if (sqlite3_get_autocommit(db.handle()) == 0) sqlite3_exec(db.handle(), "ROLLBACK", nullptr, nullptr, nullptr);
 }
 
 void Transaction::rollback() noexcept {
   if (db_ == nullptr) return;
   // After some errors (SQLITE_FULL, IOERR) SQLite has already rolled back; then there is nothing to do.
-  if (sqlite3_get_autocommit(db_->handle()) == 0) sqlite3_exec(db_->handle(), "ROLLBACK", nullptr, nullptr, nullptr);
+  if (sqlite3_get_autocommit(db_->handle()) == 0) {
+    if (nested_) {
+      // the outer transaction goes on without this one's changes
+      sqlite3_exec(db_->handle(), "ROLLBACK TO fleetd_nested; RELEASE fleetd_nested", nullptr, nullptr, nullptr);
+    } else {
+      sqlite3_exec(db_->handle(), "ROLLBACK", nullptr, nullptr, nullptr);
+    }
+  }
   db_ = nullptr;
 }
 

@@ -54,15 +54,16 @@ class SqliteStore final : public Store {
 
   void save_world(const core::WorldSpec& w) override {
     std::lock_guard lock(mu_);
+    open_batch();
     Transaction tx(db_);
     // Children before parents; leaves' `inside` is cleared first so deleting places never trips the self-FK.
     db_.exec(
         "DELETE FROM objects; DELETE FROM robots; DELETE FROM connections; UPDATE places SET inside = NULL;"
         "DELETE FROM places; DELETE FROM world_meta;");
-    db_.prepare("INSERT INTO world_meta (id, name) VALUES (1, ?)").bind(1, w.name).run();
+    db_.cached("INSERT INTO world_meta (id, name) VALUES (1, ?)").bind(1, w.name).run();
 
     // Places in two passes so a leaf may precede its stem in the spec: rows first, then `inside`.
-    auto ins_place = db_.prepare(
+    auto ins_place = db_.cached(
         "INSERT INTO places (name, pos, type, x, y, requires_class, blocked) VALUES (?, ?, ?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < w.places.size(); ++i) {
       const auto& p = w.places[i];
@@ -73,7 +74,7 @@ class SqliteStore final : public Store {
         ins_place.run();
       });
     }
-    auto set_inside = db_.prepare("UPDATE places SET inside = ? WHERE name = ?");
+    auto set_inside = db_.cached("UPDATE places SET inside = ? WHERE name = ?");
     for (const auto& p : w.places) {
       if (p.inside.empty()) continue;
       with_context("save_world: place '" + p.name + "' inside '" + p.inside + "'", [&] {
@@ -83,7 +84,7 @@ class SqliteStore final : public Store {
     }
 
     auto ins_conn =
-        db_.prepare("INSERT INTO connections (from_place, to_place, pos, distance, blocked) VALUES (?, ?, ?, ?, ?)");
+        db_.cached("INSERT INTO connections (from_place, to_place, pos, distance, blocked) VALUES (?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < w.connections.size(); ++i) {
       const auto& c = w.connections[i];
       with_context("save_world: connection " + c.from + "-" + c.to, [&] {
@@ -92,7 +93,7 @@ class SqliteStore final : public Store {
       });
     }
 
-    auto ins_robot = db_.prepare(
+    auto ins_robot = db_.cached(
         "INSERT INTO robots (name, pos, speed, can_go_through, can_use, pick_up_ms, drop_off_ms, take_ms, give_ms,"
         " meet_ms, place, status) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < w.robots.size(); ++i) {
@@ -109,7 +110,7 @@ class SqliteStore final : public Store {
     }
 
     auto ins_object =
-        db_.prepare("INSERT INTO objects (name, pos, class, place, used_by, used_from) VALUES (?, ?, ?, ?, ?, ?)");
+        db_.cached("INSERT INTO objects (name, pos, class, place, used_by, used_from) VALUES (?, ?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < w.objects.size(); ++i) {
       const auto& o = w.objects[i];
       with_context("save_world: object '" + o.name + "'", [&] {
@@ -128,21 +129,21 @@ class SqliteStore final : public Store {
     Transaction snapshot(db_, TransactionMode::deferred);
     core::WorldSpec w;
     {
-      auto st = db_.prepare("SELECT name FROM world_meta WHERE id = 1");
+      auto st = db_.cached("SELECT name FROM world_meta WHERE id = 1");
       if (!st.step()) return std::nullopt;
       w.name = st.text(0);
     }
     {
-      auto st = db_.prepare("SELECT name, type, x, y, inside, requires_class, blocked FROM places ORDER BY pos");
+      auto st = db_.cached("SELECT name, type, x, y, inside, requires_class, blocked FROM places ORDER BY pos");
       while (st.step())
         w.places.push_back({st.text(0), st.text(1), {st.real(2), st.real(3)}, st.text(4), st.text(5), st.int64(6) != 0});
     }
     {
-      auto st = db_.prepare("SELECT from_place, to_place, distance, blocked FROM connections ORDER BY pos");
+      auto st = db_.cached("SELECT from_place, to_place, distance, blocked FROM connections ORDER BY pos");
       while (st.step()) w.connections.push_back({st.text(0), st.text(1), st.real(2), st.int64(3) != 0});
     }
     {
-      auto st = db_.prepare(
+      auto st = db_.cached(
           "SELECT name, speed, can_go_through, can_use, pick_up_ms, drop_off_ms, take_ms, give_ms, meet_ms, place,"
           " status FROM robots ORDER BY pos");
       while (st.step()) {
@@ -161,7 +162,7 @@ class SqliteStore final : public Store {
       }
     }
     {
-      auto st = db_.prepare("SELECT name, class, place, used_by, used_from FROM objects ORDER BY pos");
+      auto st = db_.cached("SELECT name, class, place, used_by, used_from FROM objects ORDER BY pos");
       while (st.step())
         w.objects.push_back({st.text(0), st.text(1), st.text(2), st.text(3), codec::strings_from_json(st.text(4))});
     }
@@ -171,14 +172,16 @@ class SqliteStore final : public Store {
 
   bool set_robot_state(std::string_view robot, std::string_view place, core::RobotStatus status) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("UPDATE robots SET place = ?, status = ? WHERE name = ?");
+    open_batch();
+    auto st = db_.cached("UPDATE robots SET place = ?, status = ? WHERE name = ?");
     st.bind(1, place).bind(2, core::to_string(status)).bind(3, robot);
     return run_in_context("set_robot_state " + std::string(robot), st) > 0;
   }
 
   bool set_connection_blocked(std::string_view from, std::string_view to, bool blocked) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare(
+    open_batch();
+    auto st = db_.cached(
         "UPDATE connections SET blocked = :blocked"
         " WHERE (from_place = :a AND to_place = :b) OR (from_place = :b AND to_place = :a)");
     st.bind(":blocked", blocked).bind(":a", from).bind(":b", to);
@@ -187,25 +190,30 @@ class SqliteStore final : public Store {
 
   bool set_place_blocked(std::string_view place, bool blocked) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("UPDATE places SET blocked = ? WHERE name = ?");
+    open_batch();
+    auto st = db_.cached("UPDATE places SET blocked = ? WHERE name = ?");
     st.bind(1, blocked).bind(2, place);
     return st.run() > 0;
   }
 
   bool set_object_location(std::string_view object, std::string_view place, std::string_view used_by) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("UPDATE objects SET place = ?, used_by = ? WHERE name = ?");
+    open_batch();
+    auto st = db_.cached("UPDATE objects SET place = ?, used_by = ? WHERE name = ?");
     st.bind_text_or_null(1, place).bind_text_or_null(2, used_by).bind(3, object);
     return run_in_context("set_object_location " + std::string(object), st) > 0;
   }
 
   // ------------------------------------------------------------------ missions
 
-  void insert_missions(const std::vector<MissionRecord>& missions) override {
+  using Store::insert_missions;
+  std::vector<std::int64_t> insert_missions(const std::vector<MissionRecord>& missions,
+                                            const std::vector<NewEvent>& events) override {
     std::lock_guard lock(mu_);
+    open_batch();
     const auto now = now_();
     Transaction tx(db_);
-    auto st = db_.prepare(
+    auto st = db_.cached(
         "INSERT INTO missions (id, type, spec, robot, priority, status, reason, created_at, updated_at)"
         " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (const auto& m : missions) {
@@ -218,18 +226,23 @@ class SqliteStore final : public Store {
         st.run();
       });
     }
+    std::vector<std::int64_t> seqs;
+    for (const auto& e : events) seqs.push_back(insert_event(e.kind, e.payload));
     tx.commit();
+    return seqs;
   }
 
   bool update_mission_status(std::string_view id, std::string_view status, std::string_view reason) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
+    open_batch();
+    auto st = db_.cached("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
     st.bind(1, status).bind(2, reason).bind(3, now_()).bind(4, id);
     return run_in_context("update_mission_status " + std::string(id), st) > 0;
   }
 
   void update_mission_statuses(const std::vector<MissionStatusUpdate>& updates) override {
     std::lock_guard lock(mu_);
+    open_batch();
     Transaction tx(db_);
     apply_status_updates(updates);
     tx.commit();
@@ -237,7 +250,7 @@ class SqliteStore final : public Store {
 
   std::optional<MissionRecord> get_mission(std::string_view id) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE id = ?");
+    auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE id = ?");
     st.bind(1, id);
     if (!st.step()) return std::nullopt;
     return read_mission(st);
@@ -258,12 +271,12 @@ class SqliteStore final : public Store {
     Transaction snapshot(db_, TransactionMode::deferred);  // the count and the page see the same rows
     MissionPage page;
     {
-      auto st = db_.prepare("SELECT COUNT(*) FROM missions" + where);
+      auto st = db_.cached("SELECT COUNT(*) FROM missions" + where);
       bind_filter(st);
       if (st.step()) page.total = st.int64(0);
     }
     {
-      auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions" + where +
+      auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions" + where +
                             " ORDER BY created_at, rowid LIMIT :limit OFFSET :offset");
       bind_filter(st);
       st.bind(":limit", limit).bind(":offset", offset < 0 ? 0 : offset);
@@ -279,7 +292,7 @@ class SqliteStore final : public Store {
     if (statuses.empty()) return out;
     std::string in;
     for (std::size_t i = 0; i < statuses.size(); ++i) in += i == 0 ? "?" : ", ?";
-    auto st = db_.prepare("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE status IN (" + in +
+    auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE status IN (" + in +
                           ") ORDER BY created_at, rowid");
     for (std::size_t i = 0; i < statuses.size(); ++i) st.bind(static_cast<int>(i + 1), statuses[i]);
     while (st.step()) out.push_back(read_mission(st));
@@ -291,8 +304,9 @@ class SqliteStore final : public Store {
   using Store::save_plan;
   std::int64_t save_plan(const PlanRecord& plan, const std::vector<MissionStatusUpdate>& mission_updates) override {
     std::lock_guard lock(mu_);
+    open_batch();
     Transaction tx(db_);
-    auto ins = db_.prepare(
+    auto ins = db_.cached(
         "INSERT INTO plans (created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl)"
         " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
     auto coarse = plan.coarse;
@@ -305,10 +319,10 @@ class SqliteStore final : public Store {
     ins.run();
     const auto id = db_.last_insert_rowid();
 
-    auto supersede = db_.prepare("UPDATE plans SET superseded_by = :id WHERE superseded_by IS NULL AND id <> :id");
+    auto supersede = db_.cached("UPDATE plans SET superseded_by = :id WHERE superseded_by IS NULL AND id <> :id");
     supersede.bind(":id", id).run();
 
-    auto act = db_.prepare(
+    auto act = db_.cached(
         "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, object, start_ms, duration_ms,"
         " mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < plan.actions.size(); ++i) {
@@ -332,7 +346,7 @@ class SqliteStore final : public Store {
   std::optional<PlanRecord> current_plan() override {
     std::lock_guard lock(mu_);
     Transaction snapshot(db_, TransactionMode::deferred);
-    auto st = db_.prepare("SELECT id FROM plans WHERE superseded_by IS NULL ORDER BY id DESC LIMIT 1");
+    auto st = db_.cached("SELECT id FROM plans WHERE superseded_by IS NULL ORDER BY id DESC LIMIT 1");
     if (!st.step()) return std::nullopt;
     auto plan = read_plan(st.int64(0));
     snapshot.commit();
@@ -352,10 +366,10 @@ class SqliteStore final : public Store {
     Transaction snapshot(db_, TransactionMode::deferred);
     PlanPage page;
     {
-      auto st = db_.prepare("SELECT COUNT(*) FROM plans");
+      auto st = db_.cached("SELECT COUNT(*) FROM plans");
       if (st.step()) page.total = st.int64(0);
     }
-    auto st = db_.prepare(
+    auto st = db_.cached(
         "SELECT p.id, p.created_at, p.status, p.stats, p.superseded_by,"
         " (SELECT COUNT(*) FROM plan_actions a WHERE a.plan_id = p.id)"
         " FROM plans p ORDER BY p.id DESC LIMIT ? OFFSET ?");
@@ -376,7 +390,8 @@ class SqliteStore final : public Store {
 
   bool update_action_state(std::int64_t plan_id, std::int64_t seq, std::string_view state) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("UPDATE plan_actions SET state = ? WHERE plan_id = ? AND seq = ?");
+    open_batch();
+    auto st = db_.cached("UPDATE plan_actions SET state = ? WHERE plan_id = ? AND seq = ?");
     st.bind(1, state).bind(2, plan_id).bind(3, seq);
     return run_in_context("update_action_state plan " + std::to_string(plan_id) + " action " + std::to_string(seq),
                           st) > 0;
@@ -386,15 +401,34 @@ class SqliteStore final : public Store {
 
   std::int64_t append_event(std::string_view kind, std::string_view json_payload) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("INSERT INTO events (at, kind, payload) VALUES (?, ?, ?)");
-    st.bind(1, now_()).bind(2, kind).bind(3, json_payload);
-    run_in_context("append_event " + std::string(kind), st);
-    return db_.last_insert_rowid();
+    open_batch();
+    return insert_event(kind, json_payload);
+  }
+
+  void begin_batch() override {
+    mu_.lock();
+    ++batch_depth_;  // the transaction begins with the batch's first write (a batch of reads costs nothing)
+  }
+
+  void commit_batch() override {
+    struct Unlock {
+      std::recursive_mutex& m;
+      ~Unlock() { m.unlock(); }
+    } unlock{mu_};
+    if (batch_depth_ == 0) throw Error(0, "commit_batch without begin_batch");
+    if (--batch_depth_ > 0 || !batch_open_) return;
+    batch_open_ = false;
+    try {
+      db_.cached("COMMIT").run();
+    } catch (...) {
+      Transaction::rollback_open(db_);
+      throw;
+    }
   }
 
   std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) override {
     std::lock_guard lock(mu_);
-    auto st = db_.prepare("SELECT seq, at, kind, payload FROM events WHERE seq > ? ORDER BY seq LIMIT ?");
+    auto st = db_.cached("SELECT seq, at, kind, payload FROM events WHERE seq > ? ORDER BY seq LIMIT ?");
     st.bind(1, after).bind(2, limit);
     std::vector<EventRecord> out;
     while (st.step()) out.push_back({st.int64(0), st.int64(1), st.text(2), st.text(3)});
@@ -402,6 +436,21 @@ class SqliteStore final : public Store {
   }
 
  private:
+  // Caller holds mu_ (and, inside a batch, has opened it).
+  std::int64_t insert_event(std::string_view kind, std::string_view json_payload) {
+    auto st = db_.cached("INSERT INTO events (at, kind, payload) VALUES (?, ?, ?)");
+    st.bind(1, now_()).bind(2, kind).bind(3, json_payload);
+    run_in_context("append_event " + std::string(kind), st);
+    return db_.last_insert_rowid();
+  }
+
+  // Caller holds mu_ and is about to write: inside a batch, its transaction must be open.
+  void open_batch() {
+    if (batch_depth_ == 0 || batch_open_) return;
+    db_.cached("BEGIN IMMEDIATE").run();
+    batch_open_ = true;
+  }
+
   static std::int64_t run_in_context(const std::string& context, Statement& st) {
     std::int64_t changed = 0;
     with_context(context, [&] { changed = st.run(); });
@@ -412,7 +461,7 @@ class SqliteStore final : public Store {
   void apply_status_updates(const std::vector<MissionStatusUpdate>& updates) {
     if (updates.empty()) return;
     const auto now = now_();
-    auto st = db_.prepare("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
+    auto st = db_.cached("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
     for (const auto& u : updates) {
       st.reset();
       st.bind(1, u.status).bind(2, u.reason).bind(3, now).bind(4, u.id);
@@ -423,7 +472,7 @@ class SqliteStore final : public Store {
 
   // Caller holds mu_ and a snapshot.
   std::optional<PlanRecord> read_plan(std::int64_t id) {
-    auto st = db_.prepare(
+    auto st = db_.cached(
         "SELECT id, created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl,"
         " superseded_by FROM plans WHERE id = ?");
     st.bind(1, id);
@@ -441,7 +490,7 @@ class SqliteStore final : public Store {
     p.pddl = st.optional_text(9);
     p.superseded_by = st.optional_int64(10);
 
-    auto acts = db_.prepare(
+    auto acts = db_.cached(
         "SELECT seq, robot, type, from_place, place, object, start_ms, duration_ms, mission, state"
         " FROM plan_actions WHERE plan_id = ? ORDER BY seq");
     acts.bind(1, id);
@@ -465,7 +514,11 @@ class SqliteStore final : public Store {
     return p;
   }
 
-  std::mutex mu_;  // one connection, one user at a time (Database is not to be shared unguarded)
+  // one connection, one user at a time (Database is not to be shared unguarded); recursive, because a batch
+  // holds it from begin_batch() to commit_batch() while the calls in between take it again
+  std::recursive_mutex mu_;
+  int batch_depth_ = 0;
+  bool batch_open_ = false;  // the batch's transaction has begun
   Database db_;
   std::function<std::int64_t()> now_;
 };

@@ -137,6 +137,66 @@ TEST_F(SqliteTest, MovedStatementKeepsWorking) {
   EXPECT_EQ(count(db, "t"), 1);
 }
 
+TEST_F(SqliteTest, CachedStatementComesBackResetAndNestingGetsItsOwn) {
+  db.exec("INSERT INTO t (id, name) VALUES (1, 'one'), (2, 'two')");
+  {
+    auto a = db.cached("SELECT name FROM t WHERE id >= ? ORDER BY id");
+    a.bind(1, 1);
+    ASSERT_TRUE(a.step());
+    EXPECT_EQ(a.text(0), "one");
+    // the same SQL while `a` is mid-way: a statement of its own, which does not disturb `a`
+    auto b = db.cached("SELECT name FROM t WHERE id >= ? ORDER BY id");
+    b.bind(1, 2);
+    ASSERT_TRUE(b.step());
+    EXPECT_EQ(b.text(0), "two");
+    ASSERT_TRUE(a.step());
+    EXPECT_EQ(a.text(0), "two");
+  }
+  // back from the cache: reset to the first row, bindings cleared (an unbound ? is NULL: no row)
+  auto c = db.cached("SELECT name FROM t WHERE id >= ? ORDER BY id");
+  EXPECT_FALSE(c.step());
+  c.reset();
+  c.bind(1, 1);
+  ASSERT_TRUE(c.step());
+  EXPECT_EQ(c.text(0), "one");
+  // an error leaves the cached statement usable
+  auto ins = db.cached("INSERT INTO t (id, name) VALUES (?, ?)");
+  ins.bind(1, 3).bind(2, "one");
+  EXPECT_THROW(ins.run(), Error);
+  ins.reset();
+  ins.bind(1, 3).bind(2, "three");
+  EXPECT_EQ(ins.run(), 1);
+}
+
+TEST_F(SqliteTest, TransactionInsideATransactionIsASavepoint) {
+  {
+    Transaction outer(db);
+    db.exec("INSERT INTO t (id) VALUES (1)");
+    {
+      Transaction inner(db);
+      EXPECT_TRUE(inner.nested());
+      db.exec("INSERT INTO t (id) VALUES (2)");
+    }  // rolled back: only its own row goes
+    {
+      Transaction inner(db);
+      db.exec("INSERT INTO t (id) VALUES (3)");
+      inner.commit();  // into the outer transaction
+    }
+    EXPECT_FALSE(outer.nested());
+    outer.commit();
+  }
+  auto st = db.prepare("SELECT group_concat(id) FROM (SELECT id FROM t ORDER BY id)");
+  ASSERT_TRUE(st.step());
+  EXPECT_EQ(st.text(0), "1,3");
+  {
+    Transaction outer(db);
+    Transaction inner(db);
+    db.exec("INSERT INTO t (id) VALUES (4)");
+    inner.commit();
+  }  // the outer one rolls back what the inner one released into it
+  EXPECT_EQ(count(db, "t"), 2);
+}
+
 TEST(SqliteFile, OpensInWalWithForeignKeys) {
   testing::TempDbPath path;
   Database db(path.str(), {Durability::process_crash, 1000});

@@ -150,5 +150,61 @@ TEST(Concurrency, TwoConnectionsOnOneFile) {
   EXPECT_EQ(s1->list_missions({}, 1, 0).total, 2 * kPerThread);
 }
 
+// A batch: the calls share one transaction, each stays atomic on its own, and nothing is visible to another
+// connection (or durable) until it commits. A batch that writes nothing takes no lock.
+TEST(Batch, CallsShareOneCommitAndEachStaysAtomic) {
+  testing::TempDbPath path;
+  StoreOptions opts;
+  opts.database.durability = Durability::process_crash;
+  auto writer = open_sqlite_store(path.str(), opts);
+  auto reader = open_sqlite_store(path.str(), opts);
+  writer->save_world(testing::small_world());
+  {
+    Store::Batch batch(*writer);
+    writer->insert_missions({numbered(0, 1)});
+    EXPECT_THROW(writer->insert_missions({numbered(0, 2), numbered(0, 1)}), Error);  // a duplicate: none of it
+    auto seqs = writer->insert_missions({numbered(0, 3), numbered(0, 4)},
+                                        {{"mission_status", R"({"mission":"t0-3"})"}, {"mission_status", R"({"mission":"t0-4"})"}});
+    ASSERT_EQ(seqs.size(), 2u);
+    EXPECT_LT(seqs[0], seqs[1]);
+    EXPECT_TRUE(writer->update_mission_status("t0-1", "planned", ""));
+    EXPECT_EQ(writer->list_missions({}, 10, 0).total, 3) << "the batch sees its own writes";
+    EXPECT_EQ(reader->list_missions({}, 10, 0).total, 0) << "another connection sees none before the commit";
+    EXPECT_TRUE(reader->events_since(0, 10).empty());
+    batch.commit();
+  }
+  EXPECT_EQ(reader->list_missions({}, 10, 0).total, 3);
+  EXPECT_FALSE(reader->get_mission("t0-2"));
+  EXPECT_EQ(reader->get_mission("t0-1")->status, "planned");
+  EXPECT_EQ(reader->events_since(0, 10).size(), 2u);
+  {
+    Store::Batch empty(*writer);  // reads only: no transaction, so the other connection may write meanwhile
+    (void)writer->get_mission("t0-1");
+    reader->insert_missions({numbered(1, 1)});
+    Store::Batch nested(*writer);  // batches nest
+    nested.commit();
+    empty.commit();
+  }
+  EXPECT_EQ(writer->list_missions({}, 10, 0).total, 4);
+  // missions and their events are one fact: a refused insert appends no event either
+  EXPECT_THROW(writer->insert_missions({numbered(1, 1)}, {{"mission_status", "{}"}}), Error);
+  EXPECT_EQ(reader->events_since(0, 10).size(), 2u);
+}
+
+// Leaving a batch by an exception still commits what succeeded, as the calls would have without a batch.
+TEST(Batch, AnExceptionLeavingTheScopeKeepsTheSuccessfulCalls) {
+  testing::TempDbPath path;
+  auto store = open_sqlite_store(path.str());
+  store->save_world(testing::small_world());
+  try {
+    Store::Batch batch(*store);
+    store->insert_missions({numbered(0, 1)});
+    throw std::runtime_error("the caller failed after the write");
+  } catch (const std::runtime_error&) {
+  }
+  auto again = open_sqlite_store(path.str());
+  EXPECT_TRUE(again->get_mission("t0-1"));
+}
+
 }  // namespace
 }  // namespace fleetd::storage

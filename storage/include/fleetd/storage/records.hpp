@@ -99,6 +99,12 @@ struct PlanPage {
   std::int64_t total = 0;
 };
 
+/// An event to append (its seq and time are the store's).
+struct NewEvent {
+  std::string kind;
+  std::string payload;  // JSON text
+};
+
 struct EventRecord {
   std::int64_t seq = 0;  // strictly increasing, never reused
   std::int64_t at_ms = 0;

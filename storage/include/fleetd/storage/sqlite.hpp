@@ -15,6 +15,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <utility>
 
 struct sqlite3;
@@ -59,6 +60,14 @@ struct DatabaseOptions {
 
 class Statement;
 
+namespace detail {
+/// Finalizes a statement, or, for one of a Database's cached statements, resets it and hands it back.
+struct StatementFinalizer {
+  bool* in_use = nullptr;  // set for a cached statement
+  void operator()(sqlite3_stmt* stmt) const noexcept;
+};
+}  // namespace detail
+
 /// One SQLite connection, opened in WAL mode with foreign_keys=ON, busy_timeout and the chosen synchronous
 /// level. Thread-safety: a Database (and every Statement prepared on it) is used by one thread at a time;
 /// callers either give each thread its own connection or serialize access (SqliteStore holds a mutex).
@@ -77,6 +86,12 @@ class Database {
   /// Runs one or more SQL statements that return no rows we need (DDL, PRAGMA writes).
   void exec(std::string_view sql);
   [[nodiscard]] Statement prepare(std::string_view sql);
+  /// The statement for `sql` from this connection's cache, prepared the first time it is asked for; it goes
+  /// back to the cache (reset, bindings cleared) when the Statement is destroyed. For the fixed SQL of hot
+  /// paths: parsing a statement costs more than running a one-row INSERT. A second use of the same SQL while
+  /// the first is still alive gets a private statement, so nesting is safe. The Statement must not outlive
+  /// its Database.
+  [[nodiscard]] Statement cached(std::string_view sql);
 
   [[nodiscard]] std::int64_t last_insert_rowid() const;
   /// Rows changed by the last INSERT/UPDATE/DELETE on this connection.
@@ -90,8 +105,14 @@ class Database {
   struct Closer {
     void operator()(sqlite3* db) const noexcept;
   };
+  struct CacheEntry {
+    std::unique_ptr<sqlite3_stmt, detail::StatementFinalizer> stmt;
+    bool in_use = false;
+  };
   std::unique_ptr<sqlite3, Closer> db_;
   std::string path_;
+  // after db_, so the statements are finalized before the connection closes; entries never move
+  std::unordered_map<std::string, std::unique_ptr<CacheEntry>> cache_;
 };
 
 /// A prepared statement. Parameters are numbered from 1 (SQLite's convention) or named (":id").
@@ -148,14 +169,13 @@ class Statement {
 
  private:
   friend class Database;
+  using Finalizer = detail::StatementFinalizer;
   explicit Statement(sqlite3_stmt* stmt) : stmt_(stmt) {}
+  Statement(sqlite3_stmt* stmt, Finalizer f) : stmt_(stmt, f) {}
   Statement& bind_int64(int index, std::int64_t value);
   [[nodiscard]] int index_of(const char* name) const;
   [[noreturn]] void fail(int rc, std::string_view what) const;
 
-  struct Finalizer {
-    void operator()(sqlite3_stmt* stmt) const noexcept;
-  };
   std::unique_ptr<sqlite3_stmt, Finalizer> stmt_;
 };
 
@@ -169,13 +189,17 @@ enum class TransactionMode {
 /// BEGIN IMMEDIATE (or deferred, for read snapshots) in the constructor, ROLLBACK in the destructor unless
 /// commit() succeeded. The destructor never throws. A failed commit() (e.g. a deferred constraint) throws
 /// and leaves the rollback to the destructor.
+/// Inside a transaction that is already open on the connection (a Store batch), it is a SAVEPOINT instead:
+/// commit() releases it into the outer transaction, which makes it durable when it commits; a rollback undoes
+/// only this one's changes.
 /// Thread-safety: as its Database. Moves allowed; a moved-from Transaction does nothing.
 class Transaction {
  public:
   explicit Transaction(Database& db, TransactionMode mode = TransactionMode::immediate);
   Transaction(const Transaction&) = delete;
   Transaction& operator=(const Transaction&) = delete;
-  Transaction(Transaction&& other) noexcept : db_(std::exchange(other.db_, nullptr)) {}
+  Transaction(Transaction&& other) noexcept
+      : db_(std::exchange(other.db_, nullptr)), nested_(other.nested_) {}
   Transaction& operator=(Transaction&&) = delete;
   ~Transaction();
 
@@ -183,9 +207,14 @@ class Transaction {
   /// Rolls back now (the destructor would do it anyway); never throws.
   void rollback() noexcept;
   [[nodiscard]] bool active() const { return db_ != nullptr; }
+  /// Rolls back the transaction open on `db`, if any (a batch whose COMMIT failed); never throws.
+  static void rollback_open(Database& db) noexcept;
+  /// It is a savepoint inside an outer transaction.
+  [[nodiscard]] bool nested() const { return nested_; }
 
  private:
   Database* db_;
+  bool nested_ = false;
 };
 
 }  // namespace fleetd::storage

@@ -19,6 +19,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace fleetd::storage {
@@ -45,7 +46,11 @@ class Store {
 
   // ---- missions
   /// All or nothing, in one transaction. When it returns, the missions are durable (see Durability).
-  virtual void insert_missions(const std::vector<MissionRecord>& missions) = 0;
+  void insert_missions(const std::vector<MissionRecord>& missions) { (void)insert_missions(missions, {}); }
+  /// The same, with events appended in the same transaction (a submission and its announcement are one
+  /// fact: both are stored or neither). Returns the events' seqs, in order.
+  virtual std::vector<std::int64_t> insert_missions(const std::vector<MissionRecord>& missions,
+                                                    const std::vector<NewEvent>& events) = 0;
   /// Sets status, reason and updated_at (the store's clock). No transition rules are enforced here.
   virtual bool update_mission_status(std::string_view id, std::string_view status, std::string_view reason) = 0;
   /// Several status changes, all or nothing: an unknown id or a bad status throws and changes none.
@@ -76,6 +81,41 @@ class Store {
   virtual std::int64_t append_event(std::string_view kind, std::string_view json_payload) = 0;
   /// Events with seq > `after`, in seq order, at most `limit`.
   [[nodiscard]] virtual std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) = 0;
+
+  // ---- group commit
+  /// From begin_batch() to the matching commit_batch(), the calls this thread makes share one transaction:
+  /// one commit (one WAL write, one fsync under power_loss) instead of one per call. Each call stays atomic
+  /// on its own (a call that throws changes nothing, the others keep their changes), but none is durable
+  /// before commit_batch() returns. Other threads' calls wait until then. Batches nest: only the outermost
+  /// commits. Prefer the Batch guard below.
+  virtual void begin_batch() = 0;
+  /// Commits the batch (the outermost one) and ends it; if the commit fails, the batch's changes are rolled
+  /// back, the batch ends, and the error is thrown.
+  virtual void commit_batch() = 0;
+
+  class Batch;
+};
+
+/// Scope guard for a batch: begins it, and commits it when the scope ends (also when an exception leaves
+/// it: the calls that succeeded keep their effect, as without a batch). Call commit() where a commit
+/// failure must be seen (before answering a client); the destructor can only log nothing and swallow it.
+class Store::Batch {
+ public:
+  explicit Batch(Store& s) : store_(&s) { s.begin_batch(); }
+  Batch(const Batch&) = delete;
+  Batch& operator=(const Batch&) = delete;
+  ~Batch() {
+    if (store_ == nullptr) return;
+    try {
+      store_->commit_batch();
+    } catch (...) {  // NOLINT(bugprone-empty-catch): a destructor must not throw; commit() reports failures
+    }
+  }
+  /// Durable when it returns (for the outermost batch); throws what commit_batch() throws.
+  void commit() { std::exchange(store_, nullptr)->commit_batch(); }
+
+ private:
+  Store* store_;
 };
 
 }  // namespace fleetd::storage
