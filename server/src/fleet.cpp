@@ -12,12 +12,14 @@
 #include <fleetd/server/dispatcher.hpp>
 #include <fleetd/server/worker_pool.hpp>
 #include <fleetd/storage/records.hpp>
+#include <fleetd/storage/sqlite.hpp>  // storage::Error
 
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
+#include <atomic>
 #include <future>
 #include <map>
 #include <mutex>
@@ -42,12 +44,17 @@ bool is_terminal(const std::string& status) {
   return status == "completed" || status == "failed" || status == "cancelled";
 }
 
+/// Server-chosen mission ids: "m-" + the time in ms (11 hex digits) + 5 random hex digits. Time first, so
+/// that ids sort in creation order and the primary-key index grows at its right edge: a batch of submissions
+/// then dirties one index page, not one page per mission (random keys would scatter them).
 std::string random_id() {
   static std::mutex mu;
   static std::mt19937_64 gen{std::random_device{}()};
+  const auto ms = static_cast<unsigned long long>(
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count());
   std::lock_guard lk(mu);
-  char buf[20];
-  std::snprintf(buf, sizeof buf, "m-%012llx", static_cast<unsigned long long>(gen() & 0xffffffffffffULL));
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "m-%011llx%05llx", ms & 0xfffffffffffULL, static_cast<unsigned long long>(gen() & 0xfffffULL));
   return buf;
 }
 
@@ -126,6 +133,13 @@ struct Fleet::Impl {
   std::thread planner_thread, monitor_thread;
 
   core::WorldSpec spec;
+  // which names the spec has: changes when the world is replaced or edited (not when robots move or places
+  // are blocked); unique across Fleet instances, so a per-thread cache can key on it alone
+  std::uint64_t names_generation = 0;
+  void names_changed() {
+    static std::atomic<std::uint64_t> counter{0};
+    names_generation = ++counter;
+  }
   std::map<std::string, RobotLive> live;  // by robot name
   std::vector<storage::MissionRecord> queued;  // oldest first
   std::set<std::string> round_missions;        // ids in the round being planned
@@ -158,9 +172,14 @@ struct Fleet::Impl {
 
   // ---------------------------------------------------------------- events
   void publish(const std::string& kind, json data, bool durable = true) {
-    auto payload = data.dump(-1, ' ', false, json::error_handler_t::replace);
-    std::int64_t seq = durable ? store.append_event(kind, payload) : 0;
+    std::int64_t seq = durable ? store.append_event(kind, data.dump(-1, ' ', false, json::error_handler_t::replace)) : 0;
+    broadcast(kind, std::move(data), seq);
+  }
+
+  /// Sends an event (already in the store under `seq`, or 0 for the transient kinds) to the operators.
+  void broadcast(const std::string& kind, json data, std::int64_t seq) {
     ++event_seq;
+    if (operators.empty()) return;
     json ev = {{"type", "event"}, {"kind", kind}, {"seq", seq}, {"at_ms", now_ms()}, {"data", std::move(data)}};
     std::string text;
     for (auto it = operators.begin(); it != operators.end();) {
@@ -185,6 +204,108 @@ struct Fleet::Impl {
     if (!reason.empty()) d["reason"] = reason;
     publish("mission_status", d);
     metrics.add("fleetd_missions_total", {{"status", status}});
+  }
+
+  // ---------------------------------------------------------------- group commit of submissions
+  // Validated submissions wait in commit_queue; a flush stores everything queued in one transaction and
+  // answers each (its 201, or the error that refused it) only after that commit. Over HTTP the flush is
+  // posted to the I/O threads behind the requests already read, so the submissions that arrive together
+  // share one WAL write instead of one each.
+  struct Submission {
+    std::vector<storage::MissionRecord> records;
+    Fleet::SubmitDone done;
+  };
+  std::mutex commit_mu;  // guards commit_queue only (taken after mu or alone, never before mu)
+  std::vector<Submission> commit_queue;
+  bool committing = false;             // under mu: submissions are taken (false before start, after stop)
+  std::set<std::string> pending_ids;   // under mu: ids queued for a flush (a second use is a 409)
+
+  void flush() {
+    std::vector<Submission> take;
+    {
+      std::lock_guard clk(commit_mu);
+      take.swap(commit_queue);
+    }
+    if (!take.empty()) commit(take);
+  }
+
+  void commit(std::vector<Submission>& take) {
+    const auto queued_event = [](const std::string& id) { return json{{"mission", id}, {"status", "queued"}}; };
+    std::vector<std::exception_ptr> errors(take.size());
+    std::vector<std::vector<std::int64_t>> seqs(take.size());
+    {
+      std::lock_guard lk(mu);
+      try {
+        storage::Store::Batch batch(store);
+        for (std::size_t i = 0; i < take.size(); ++i) {
+          std::vector<storage::NewEvent> events;
+          for (const auto& r : take[i].records)
+            events.push_back({"mission_status", queued_event(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace)});
+          try {
+            seqs[i] = store.insert_missions(take[i].records, events);  // all or nothing, on its own
+          } catch (const storage::Error& e) {
+            errors[i] = e.is_constraint() ? std::make_exception_ptr(ApiError(409, "conflict", e.what()))
+                                          : std::current_exception();
+          } catch (...) {
+            errors[i] = std::current_exception();
+          }
+        }
+        batch.commit();  // durable from here
+      } catch (...) {
+        // the commit failed: nothing of the batch is stored, and every submission in it says so
+        for (auto& e : errors)
+          if (!e) e = std::current_exception();
+      }
+      std::size_t stored = 0;
+      for (std::size_t i = 0; i < take.size(); ++i) {
+        for (const auto& r : take[i].records) pending_ids.erase(r.spec.id);
+        if (errors[i]) continue;
+        // operators hear of them once they are durable
+        for (std::size_t k = 0; k < take[i].records.size(); ++k) {
+          queued.push_back(take[i].records[k]);
+          broadcast("mission_status", queued_event(take[i].records[k].spec.id), seqs[i][k]);
+        }
+        stored += take[i].records.size();
+      }
+      if (stored > 0) {
+        metrics.add("fleetd_missions_total", {{"status", "queued"}}, static_cast<double>(stored));
+        // new missions are planned together with what the fleet is doing: running actions finish, the rest
+        // of the current plan is planned again with them (rather than waiting behind a long plan)
+        if (plan_open && replan_reason.empty()) replan("new missions submitted");
+        plan_wanted = true;
+        // wake the planner only when it can start a round (not while the fleet is paused, say)
+        if (can_plan()) cv.notify_all();
+      }
+    }
+    for (std::size_t i = 0; i < take.size(); ++i) {
+      if (errors[i]) {
+        spdlog::log(is_api_error(errors[i]) ? spdlog::level::info : spdlog::level::err,
+                    "mission submission not stored: {}", describe(errors[i]));
+        take[i].done({}, errors[i]);
+      } else {
+        take[i].done(std::move(take[i].records), nullptr);
+      }
+    }
+  }
+
+  static bool is_api_error(const std::exception_ptr& e) {
+    try {
+      std::rethrow_exception(e);
+    } catch (const ApiError&) {
+      return true;
+    } catch (...) {
+      return false;
+    }
+  }
+
+  static std::string describe(const std::exception_ptr& e) {
+    try {
+      std::rethrow_exception(e);
+    } catch (const std::exception& x) {
+      return x.what();
+    } catch (...) {
+      return "unknown error";
+    }
   }
 
   // ---------------------------------------------------------------- robots
@@ -1147,6 +1268,7 @@ struct Fleet::Impl {
     }
     store.save_world(next);
     spec = std::move(next);
+    names_changed();
     for (const auto& r : spec.robots) live.try_emplace(r.name);
     for (auto it = live.begin(); it != live.end();)
       it = robot_spec(it->first) ? std::next(it) : live.erase(it);
@@ -1201,6 +1323,7 @@ void Fleet::start() {
     }
   }
   im.spec = *stored;
+  im.names_changed();
   for (const auto& r : im.spec.robots) {
     auto& l = im.live[r.name];
     l.paused = r.status == core::RobotStatus::paused;
@@ -1254,6 +1377,7 @@ void Fleet::start() {
   im.started = true;
   im.stopping = false;
   lk.unlock();
+  im.committing = true;
   im.planner_thread = std::thread([&im] { im.planning_loop(); });
   im.monitor_thread = std::thread([&im] { im.monitor_loop(); });
 }
@@ -1264,7 +1388,9 @@ void Fleet::stop() {
     std::lock_guard lk(im.mu);
     if (!im.started) return;
     im.stopping = true;
+    im.committing = false;  // new submissions get 503
   }
+  im.flush();  // the queued ones are still stored and answered
   im.cv.notify_all();
   if (im.planner_thread.joinable()) im.planner_thread.join();
   if (im.monitor_thread.joinable()) im.monitor_thread.join();
@@ -1452,7 +1578,7 @@ json Fleet::set_blocked(const std::string& kind, const std::string& name, bool b
 }
 
 // ---- missions
-std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
+void Fleet::submit_async(const json& body, SubmitDone done, const std::function<void(std::function<void()>)>& later) {
   // ids are the server's when the client gives none (the format's default m1, m2... would collide)
   json doc = body;
   auto give_ids = [](json& arr) {
@@ -1479,14 +1605,19 @@ std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
     return batch ? "missions[" + std::to_string(i) + "]." + f : f;
   };
 
-  std::lock_guard lk(impl_->mu);
+  std::unique_lock lk(impl_->mu);
   auto& im = *impl_;
   // names that do not exist in the world are the client's mistake: refuse them now, field by field
   {
-    // Building a World costs more than the rest of a submission; the spec rarely changes between two
-    // submissions, so each thread keeps the last one it built (compared by value, which is cheap).
+    // Building a World costs more than the rest of a submission. Only names matter to this check (where the
+    // robots are and what is blocked is for planning to weigh), so each thread keeps the World it built
+    // until the world's names change.
     thread_local std::unique_ptr<core::World> cached;
-    if (!cached || !(cached->spec() == im.spec)) cached = std::make_unique<core::World>(im.spec);
+    thread_local std::uint64_t cached_generation = 0;
+    if (!cached || cached_generation != im.names_generation) {
+      cached = std::make_unique<core::World>(im.spec);
+      cached_generation = im.names_generation;
+    }
     const core::World& world = *cached;
     auto d = core::decompose(world, specs);
     for (const auto& f : d.failures) {
@@ -1498,29 +1629,51 @@ std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
       throw ApiError(400, "bad_reference", "mission '" + f.mission + "': " + f.reason, path(i, field));
     }
   }
-  for (std::size_t i = 0; i < specs.size(); ++i)
-    if (im.store.get_mission(specs[i].id))
+  if (!im.committing) throw ApiError(503, "shutting_down", "fleetd is shutting down");
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    bool twice = false;
+    for (std::size_t j = 0; j < i; ++j) twice = twice || specs[j].id == specs[i].id;
+    if (twice || im.pending_ids.count(specs[i].id) || im.store.get_mission(specs[i].id))
       throw ApiError(409, "duplicate_id", "a mission with id '" + specs[i].id + "' exists already", path(i, "id"));
-  std::vector<storage::MissionRecord> records;
+  }
+  Impl::Submission sub;
   auto now = now_ms();
   for (auto& s : specs) {
     storage::MissionRecord r;
     r.spec = std::move(s);
     r.created_at_ms = r.updated_at_ms = now;
-    records.push_back(std::move(r));
+    im.pending_ids.insert(r.spec.id);
+    sub.records.push_back(std::move(r));
   }
-  im.store.insert_missions(records);  // durable when this returns
-  for (const auto& r : records) {
-    im.queued.push_back(r);
-    im.publish("mission_status", {{"mission", r.spec.id}, {"status", "queued"}});
+  sub.done = std::move(done);
+  bool first = false;
+  {
+    std::lock_guard clk(im.commit_mu);
+    first = im.commit_queue.empty();
+    im.commit_queue.push_back(std::move(sub));
   }
-  im.metrics.add("fleetd_missions_total", {{"status", "queued"}}, static_cast<double>(records.size()));
-  // new missions are planned together with what the fleet is doing: running actions finish, the rest of
-  // the current plan is planned again with them (rather than waiting behind a long plan)
-  if (im.plan_open && im.replan_reason.empty()) im.replan("new missions submitted");
-  im.plan_wanted = true;
-  im.cv.notify_all();
-  return records;
+  lk.unlock();
+  // one flush per batch: the first submission schedules it, the rest join the queue before it runs
+  if (first) {
+    if (later) {
+      later([&im] { im.flush(); });
+    } else {
+      im.flush();
+    }
+  }
+}
+
+std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
+  std::promise<std::vector<storage::MissionRecord>> answer;
+  auto future = answer.get_future();
+  submit_async(body, [&answer](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
+    if (error) {
+      answer.set_exception(error);
+    } else {
+      answer.set_value(std::move(records));
+    }
+  });
+  return future.get();
 }
 
 json Fleet::mission_json(const storage::MissionRecord& m) const {
@@ -1663,10 +1816,12 @@ api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::
   h.on_message = [im, name, conn](std::string_view text) {
     std::lock_guard lk(im->mu);
     if (im->stopping) return;
+    storage::Store::Batch batch(im->store);  // a report's writes (action state, robot, event): one commit
     im->robot_message(name, conn, text);
   };
   h.on_close = [im, name, conn] {
     std::lock_guard lk(im->mu);
+    storage::Store::Batch batch(im->store);
     im->robot_closed(name, conn);
   };
   return h;

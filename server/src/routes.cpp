@@ -168,13 +168,17 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   }
 
   // ---- missions
-  router.add(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
+  router.add_async(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
                   {201, 409}, true),
-             [&fleet](const Request& req) {
-               auto records = fleet.submit(api::parse_json_body(req));
-               json out = json::array();
-               for (const auto& r : records) out.push_back(fleet.mission_json(r));
-               return api::json_response(201, {{"missions", out}});
+             // answered after the group commit that makes it durable (fleet.hpp, submit_async)
+             [&fleet](const Request& req, api::Respond respond) {
+               auto done = [&fleet, respond](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
+                 if (error) return respond(api::response_for(error));
+                 json out = json::array();
+                 for (const auto& r : records) out.push_back(fleet.mission_json(r));
+                 respond(api::json_response(201, {{"missions", out}}));
+               };
+               fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
              });
   router.add(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
                   {{"status", "queued|planning|planned|executing|completed|failed|cancelled"},

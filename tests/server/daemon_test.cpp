@@ -9,6 +9,8 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <thread>
+#include <vector>
 
 namespace fleetd::test {
 namespace {
@@ -232,6 +234,67 @@ TEST(Daemon, ErrorsAreJsonWithTheRightStatus) {
     EXPECT_NE(std::string(e.what()).find("404"), std::string::npos) << e.what();
   }
   EXPECT_THROW(d.ws("/ws/events?kinds=nonsense"), std::runtime_error);
+}
+
+// Submissions from several keep-alive connections at once share group commits: every 201 is true (stored,
+// durable across a restart), each id taken twice gets exactly one 201 and one 409, and nothing is lost.
+TEST(Daemon, ConcurrentSubmissionsShareCommitsAndEveryAnswerHolds) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kPaper));
+  {
+    auto c = d.client();
+    ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);  // keep them queued: this is about storing them
+  }
+  constexpr int kThreads = 4, kEach = 40;
+  std::mutex mu;
+  std::set<std::string> created;
+  std::map<std::string, int> created_count, conflicts;
+  std::atomic<int> other{0};
+  auto work = [&](int t) {
+    auto c = d.client();
+    for (int i = 0; i < kEach; ++i) {
+      // even i: an id of this thread's own; odd i: an id that the neighbouring thread submits too
+      const std::string id = i % 2 == 0 ? "own-" + std::to_string(t) + "-" + std::to_string(i)
+                                        : "shared-" + std::to_string(t / 2) + "-" + std::to_string(i);
+      auto r = c.post("/api/v1/missions", json{{"id", id}, {"type", "goto"}, {"place", "corridor401"}}.dump());
+      std::lock_guard lk(mu);
+      if (r.status == 201) {
+        EXPECT_EQ(body(r)["missions"][0]["id"], id);
+        EXPECT_EQ(body(r)["missions"][0]["status"], "queued");
+        created.insert(id);
+        ++created_count[id];
+      } else if (r.status == 409) {
+        ++conflicts[id];
+      } else {
+        ++other;
+        ADD_FAILURE() << r.status << " " << r.body;
+      }
+    }
+  };
+  std::vector<std::thread> ts;
+  for (int t = 0; t < kThreads; ++t) ts.emplace_back(work, t);
+  for (auto& t : ts) t.join();
+  EXPECT_EQ(other, 0);
+  for (const auto& [id, n] : created_count) EXPECT_EQ(n, 1) << id;
+  // kThreads * kEach / 2 own ids, and each shared id was tried by two threads: one 201 and one 409 each
+  EXPECT_EQ(created.size(), static_cast<std::size_t>(kThreads * kEach / 2 + kThreads * kEach / 4));
+  EXPECT_EQ(conflicts.size(), static_cast<std::size_t>(kThreads * kEach / 4));
+  for (const auto& [id, n] : conflicts) {
+    EXPECT_EQ(n, 1) << id;
+    EXPECT_TRUE(created.count(id)) << id << ": refused, yet nobody has it";
+  }
+  auto check = [&] {
+    auto c = d.client();
+    auto list = body(c.get("/api/v1/missions?limit=1000"));
+    EXPECT_EQ(list["total"], created.size());
+    std::set<std::string> stored;
+    for (const auto& m : list["missions"]) stored.insert(m["id"].get<std::string>());
+    EXPECT_EQ(stored, created);
+  };
+  check();
+  d.stop();  // what was answered 201 is in the database
+  d.start();
+  check();
 }
 
 TEST(Daemon, WorldElementsCanBeEditedAndBlocked) {

@@ -11,8 +11,12 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <future>
 #include <map>
+#include <mutex>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -20,6 +24,7 @@ namespace fleetd::server {
 namespace {
 
 using nlohmann::json;
+using namespace std::chrono_literals;
 
 TEST(Config, FileThenEnvironmentThenFlags) {
   std::map<std::string, std::string> env = {{"FLEETD_PORT", "9000"}, {"FLEETD_LOG_FORMAT", "json"}};
@@ -132,6 +137,52 @@ TEST(Router, MatchesMostSpecificAndMapsErrors) {
   EXPECT_EQ(res.response.status, 500);
   EXPECT_EQ(res.response.body.find("secret"), std::string::npos) << "a 500 never leaks the exception";
   EXPECT_EQ(internal, "secret detail") << "but it is logged";
+}
+
+// An asynchronous route answers later, from another thread; the router maps what it throws before answering,
+// ignores a second answer, and its blocking dispatch waits for the answer.
+TEST(Router, AsynchronousRoutesAnswerOnceFromAnyThread) {
+  api::Router router;
+  std::vector<std::thread> threads;
+  api::RouteInfo info;
+  info.method = api::Method::post;
+  info.json_body = true;
+  info.pattern = "/later/{n}";
+  router.add_async(info, [&threads](const api::Request& r, api::Respond respond) {
+    if (r.param("n") == "0") throw api::ApiError(400, "bad_value", "n must be positive", "n");
+    auto n = r.param("n");
+    threads.emplace_back([respond, n] {
+      respond(api::text_response(201, "later " + n));
+      respond(api::text_response(500, "a second answer"));  // ignored
+    });
+  });
+  std::mutex mu;
+  std::condition_variable cv;
+  std::optional<api::Router::Result> got;
+  auto r = request(api::Method::post, "/later/5", "{}");
+  router.dispatch_async(r, [&](api::Router::Result res) {
+    std::lock_guard lk(mu);
+    if (!got) got = std::move(res);
+    cv.notify_all();
+  });
+  {
+    std::unique_lock lk(mu);
+    ASSERT_TRUE(cv.wait_for(lk, 10s, [&] { return got.has_value(); }));
+  }
+  EXPECT_EQ(got->response.status, 201);
+  EXPECT_EQ(got->response.body, "later 5");
+  EXPECT_EQ(got->route, "/later/{n}");
+
+  auto r2 = request(api::Method::post, "/later/7", "{}");
+  auto res = router.dispatch(r2);  // waits for the other thread's answer
+  EXPECT_EQ(res.response.body, "later 7");
+  auto r3 = request(api::Method::post, "/later/0", "{}");
+  res = router.dispatch(r3);
+  EXPECT_EQ(res.response.status, 400);
+  EXPECT_EQ(json::parse(res.response.body)["error"]["field"], "n");
+  auto r4 = request(api::Method::post, "/later/1", "{}", "text/plain");
+  EXPECT_EQ(router.dispatch(r4).response.status, 415) << "the checks before the handler apply as for any route";
+  for (auto& t : threads) t.join();
 }
 
 TEST(Http, QueryAndPercentDecoding) {

@@ -4,6 +4,19 @@
 
 namespace fleetd::api {
 
+Response response_for(const std::exception_ptr& error) {
+  try {
+    std::rethrow_exception(error);
+  } catch (const ApiError& e) {
+    return e.response();
+  } catch (const nlohmann::json::exception& e) {
+    // a handler read a field with the wrong type: the client's fault, and the text names the type
+    return error_response(400, "bad_field", e.what());
+  } catch (...) {
+    return error_response(500, "internal", "internal error");
+  }
+}
+
 std::string_view to_string(Method m) {
   switch (m) {
     case Method::get: return "GET";

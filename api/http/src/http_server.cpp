@@ -252,7 +252,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
 
   void shutdown() override {
     net::post(stream_.get_executor(), [self = shared_from_this()] {
-      if (self->writing_) {
+      if (self->writing_ || self->awaiting_) {  // the answer in flight still goes out, then the socket closes
         self->close_after_write_ = true;
         return;
       }
@@ -301,11 +301,21 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     auto req = parser_->release();
     if (websocket::is_upgrade(req)) return upgrade(std::move(req));
 
-    Request r = to_request(req);
-    auto result = srv_->router.dispatch(r);
-    double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    if (srv_->observer) srv_->observer(r, result.route, result.response.status, secs);
-    reply(result.response, req.version(), req.keep_alive() && !srv_->stopping);
+    // the answer may come later from another thread (an asynchronous route): the session reads nothing
+    // more until it has written it
+    auto r = std::make_shared<Request>(to_request(req));
+    r->later = [srv = srv_](std::function<void()> f) { net::post(srv->ioc, std::move(f)); };
+    awaiting_ = true;
+    srv_->router.dispatch_async(*r, [self = shared_from_this(), r, started, version = req.version(),
+                                     keep = req.keep_alive()](Router::Result result) mutable {
+      // inline when already on the session's strand (a synchronous route), else queued to it
+      net::dispatch(self->stream_.get_executor(), [self, r, started, version, keep, res = std::move(result)] {
+        self->awaiting_ = false;
+        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+        if (self->srv_->observer) self->srv_->observer(*r, res.route, res.response.status, secs);
+        self->reply(res.response, version, keep && !self->srv_->stopping && !self->close_after_write_);
+      });
+    });
   }
 
   void upgrade(http::request<http::string_body> req) {
@@ -345,7 +355,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   HttpServer::Impl* srv_;
   std::optional<http::request_parser<http::string_body>> parser_;
   std::shared_ptr<http::response<http::string_body>> response_;
-  bool writing_ = false, close_after_write_ = false;
+  bool writing_ = false, awaiting_ = false, close_after_write_ = false;
   std::uint64_t id_ = 0;
 };
 

@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <atomic>
+#include <future>
 #include <set>
 
 namespace fleetd::api {
@@ -52,14 +54,19 @@ std::optional<std::map<std::string, std::string>> Router::match(std::string_view
 }
 
 Router& Router::add(RouteInfo info, Handler handler) {
-  entries_.push_back({std::move(info), std::move(handler), {}, {}});
+  entries_.push_back({std::move(info), std::move(handler), {}, {}, {}});
+  return *this;
+}
+
+Router& Router::add_async(RouteInfo info, AsyncHandler handler) {
+  entries_.push_back({std::move(info), {}, {}, {}, std::move(handler)});
   return *this;
 }
 
 Router& Router::add_websocket(RouteInfo info, WsCheck check, WsOpen open) {
   info.websocket = true;
   info.method = Method::get;
-  entries_.push_back({std::move(info), {}, std::move(check), std::move(open)});
+  entries_.push_back({std::move(info), {}, std::move(check), std::move(open), {}});
   return *this;
 }
 
@@ -80,7 +87,7 @@ std::optional<Router::WsMatch> Router::match_websocket(Request& req) const {
   return std::nullopt;
 }
 
-Router::Result Router::dispatch(Request& req) const {
+const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   // the most specific pattern wins ("/plans/current" over "/plans/{id}"), then the method is checked
   const std::string* best = nullptr;
   std::size_t best_literals = 0;
@@ -92,7 +99,10 @@ Router::Result Router::dispatch(Request& req) const {
       best_literals = lit;
     }
   }
-  if (!best) return {error_response(404, "not_found", "no route for " + req.path), "unmatched"};
+  if (!best) {
+    refused = {error_response(404, "not_found", "no route for " + req.path), "unmatched"};
+    return nullptr;
+  }
 
   const Entry* entry = nullptr;
   std::set<std::string> allow;
@@ -104,39 +114,88 @@ Router::Result Router::dispatch(Request& req) const {
   }
   if (!entry || (entry->info.websocket)) {
     if (entry && entry->info.websocket) {
-      return {error_response(426, "upgrade_required", "this route takes a WebSocket upgrade"), *best};
+      refused = {error_response(426, "upgrade_required", "this route takes a WebSocket upgrade"), *best};
+      return nullptr;
     }
     std::string allowed;
     for (const auto& a : allow) allowed += (allowed.empty() ? "" : ", ") + a;
     auto r = error_response(405, "method_not_allowed",
                             std::string(to_string(req.method)) + " is not allowed on " + *best + " (allowed: " + allowed + ")");
     r.headers.emplace_back("Allow", allowed);
-    return {std::move(r), *best};
+    refused = {std::move(r), *best};
+    return nullptr;
   }
   req.params = *match(entry->info.pattern, req.path);
 
-  if (entry->info.json_body && wants_body(req.method) && !req.body.empty() && req.content_type != "application/json")
-    return {error_response(415, "unsupported_media_type",
-                           "the body must be application/json, got '" +
-                               (req.content_type.empty() ? std::string("none") : req.content_type) + "'",
-                           "Content-Type"),
-            *best};
+  if (entry->info.json_body && wants_body(req.method) && !req.body.empty() && req.content_type != "application/json") {
+    refused = {error_response(415, "unsupported_media_type",
+                              "the body must be application/json, got '" +
+                                  (req.content_type.empty() ? std::string("none") : req.content_type) + "'",
+                              "Content-Type"),
+               *best};
+    return nullptr;
+  }
+  return entry;
+}
 
+Response Router::error_for(const Request& req, std::exception_ptr e) const {
+  if (internal_error_) {
+    try {
+      std::rethrow_exception(e);
+    } catch (const ApiError&) {
+    } catch (const nlohmann::json::exception&) {
+    } catch (const std::exception& x) {
+      internal_error_(req, x.what());
+    } catch (...) {
+      internal_error_(req, "unknown exception");
+    }
+  }
+  return response_for(e);
+}
+
+Router::Result Router::dispatch(Request& req) const {
+  Result refused;
+  const Entry* entry = resolve(req, refused);
+  if (!entry) return refused;
+  if (entry->async) {
+    std::promise<Result> answer;
+    auto future = answer.get_future();
+    dispatch_async(req, [&answer](Result r) { answer.set_value(std::move(r)); });
+    return future.get();
+  }
   try {
     auto r = entry->handler(req);
     if (req.method == Method::head) r.body.clear();
-    return {std::move(r), *best};
-  } catch (const ApiError& e) {
-    return {e.response(), *best};
-  } catch (const nlohmann::json::exception& e) {
-    // a handler read a field with the wrong type: the client's fault, and the text names the type
-    return {error_response(400, "bad_field", e.what()), *best};
-  } catch (const std::exception& e) {
-    if (internal_error_) internal_error_(req, e.what());
-    return {error_response(500, "internal", "internal error"), *best};
+    return {std::move(r), entry->info.pattern};
   } catch (...) {
-    if (internal_error_) internal_error_(req, "unknown exception");
-    return {error_response(500, "internal", "internal error"), *best};
+    return {error_for(req, std::current_exception()), entry->info.pattern};
+  }
+}
+
+void Router::dispatch_async(Request& req, std::function<void(Result)> done) const {
+  Result refused;
+  const Entry* entry = resolve(req, refused);
+  if (!entry) return done(std::move(refused));
+  if (!entry->async) return done(dispatch(req));
+  struct Once {
+    std::atomic<bool> answered{false};
+    std::function<void(Result)> done;
+    std::string route;
+    bool head = false;
+  };
+  auto once = std::make_shared<Once>();
+  once->done = std::move(done);
+  once->route = entry->info.pattern;
+  once->head = req.method == Method::head;
+  auto respond = [once](Response r) {
+    if (once->answered.exchange(true)) return;
+    if (once->head) r.body.clear();
+    once->done({std::move(r), once->route});
+  };
+  try {
+    entry->async(req, respond);
+  } catch (...) {
+    respond(error_for(req, std::current_exception()));
   }
 }
 

@@ -21,6 +21,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <exception>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <set>
@@ -57,7 +59,15 @@ class Fleet {
   nlohmann::json set_blocked(const std::string& kind, const std::string& name, bool blocked);
 
   // ---- missions
-  /// Validates, commits to the store, queues. Returns the stored records (ids, status queued).
+  /// Called once per submission with the stored records (ids, status queued), or with the error that
+  /// refused it (storage failed; nothing of it is stored).
+  using SubmitDone = std::function<void(std::vector<storage::MissionRecord>, std::exception_ptr)>;
+  /// Validates now (throws api::ApiError 400/409/503 before queueing anything), then hands the submission to
+  /// the group commit: `done` is called once it is durable in the store. With `later` (api::Request::later),
+  /// the commit runs there, shared with the submissions that arrive before it runs; without, at once.
+  void submit_async(const nlohmann::json& body, SubmitDone done,
+                    const std::function<void(std::function<void()>)>& later = {});
+  /// The same, waiting for the commit. Returns the stored records.
   std::vector<storage::MissionRecord> submit(const nlohmann::json& body);
   [[nodiscard]] nlohmann::json mission_json(const storage::MissionRecord& m) const;
   [[nodiscard]] storage::MissionRecord mission(const std::string& id) const;

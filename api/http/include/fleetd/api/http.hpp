@@ -4,6 +4,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include <exception>
+#include <functional>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -26,6 +28,9 @@ struct Request {
   std::string content_type;                        // media type only, lower case, parameters stripped
   std::string body;
   std::map<std::string, std::string> params;       // path parameters, filled in by the router
+  /// Runs a function on the server's I/O threads after the work already queued there (the other requests
+  /// read in the same turn), for handlers that coalesce work across requests; empty outside a server.
+  std::function<void(std::function<void()>)> later;
   [[nodiscard]] const std::string& param(const std::string& name) const;
   [[nodiscard]] std::optional<std::string> query_value(const std::string& name) const;
 };
@@ -57,6 +62,10 @@ class ApiError : public std::runtime_error {
   std::string code_;
   std::string field_;
 };
+
+/// The response for an exception a handler let out: an ApiError's own; 400 `bad_field` for a JSON type
+/// error (a field read with the wrong type); 500 `internal` for anything else (its text is not shown).
+[[nodiscard]] Response response_for(const std::exception_ptr& error);
 
 /// Parses the request body as JSON or throws ApiError 400 `bad_json` with the byte offset.
 [[nodiscard]] nlohmann::json parse_json_body(const Request& req);

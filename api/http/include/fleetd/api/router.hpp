@@ -7,6 +7,7 @@
 #include <fleetd/api/http.hpp>
 #include <fleetd/api/websocket.hpp>
 
+#include <exception>
 #include <functional>
 #include <map>
 #include <memory>
@@ -35,6 +36,12 @@ struct RouteInfo {
 };
 
 using Handler = std::function<Response(const Request&)>;
+/// Answers a request once, from any thread (see AsyncHandler).
+using Respond = std::function<void(Response)>;
+/// A handler that answers later: it must call `respond` exactly once (later calls are ignored), from any
+/// thread. An exception it throws before answering becomes the error response, as for a Handler. Used where
+/// the answer waits for something shared, such as the group commit of mission submissions.
+using AsyncHandler = std::function<void(const Request&, Respond respond)>;
 /// WebSocket route: `check` may refuse the upgrade with a response (e.g. 404 unknown robot); `open` is
 /// called once the handshake is done and returns the session callbacks.
 using WsCheck = std::function<std::optional<Response>(const Request&)>;
@@ -43,14 +50,19 @@ using WsOpen = std::function<WsHandlers(const Request&, std::shared_ptr<WsConnec
 class Router {
  public:
   Router& add(RouteInfo info, Handler handler);
+  Router& add_async(RouteInfo info, AsyncHandler handler);
   Router& add_websocket(RouteInfo info, WsCheck check, WsOpen open);
 
   struct Result {
     Response response;
     std::string route;  // the matched pattern, "unmatched" otherwise (a bounded label for metrics)
   };
-  /// Fills req.params and runs the handler. Never throws.
+  /// Fills req.params and runs the handler. Never throws. For an asynchronous route it waits for the answer,
+  /// which must then come from another thread.
   [[nodiscard]] Result dispatch(Request& req) const;
+  /// The same, without waiting: `done` gets the result exactly once, on this thread for a synchronous route,
+  /// on the answering thread for an asynchronous one. `req` must stay alive until then.
+  void dispatch_async(Request& req, std::function<void(Result)> done) const;
 
   struct WsMatch {
     const WsCheck* check = nullptr;
@@ -75,7 +87,11 @@ class Router {
     Handler handler;
     WsCheck check;
     WsOpen open;
+    AsyncHandler async;
   };
+  /// The entry for req (params filled in), or none with the error result in `refused`.
+  const Entry* resolve(Request& req, Result& refused) const;
+  [[nodiscard]] Response error_for(const Request& req, std::exception_ptr e) const;
   std::vector<Entry> entries_;
   std::function<void(const Request&, std::string_view)> internal_error_;
 };
