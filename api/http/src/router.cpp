@@ -53,21 +53,25 @@ std::optional<std::map<std::string, std::string>> Router::match(std::string_view
   return params;
 }
 
-Router& Router::add(RouteInfo info, Handler handler) {
-  entries_.push_back({std::move(info), std::move(handler), {}, {}, {}});
+Router& Router::add_entry(Entry e) {
+  for (auto seg : segments(e.info.pattern)) e.segments.emplace_back(seg);
+  e.literals = literal_count(e.info.pattern);
+  entries_.push_back(std::move(e));
   return *this;
 }
 
+Router& Router::add(RouteInfo info, Handler handler) {
+  return add_entry({std::move(info), std::move(handler), {}, {}, {}, {}, 0});
+}
+
 Router& Router::add_async(RouteInfo info, AsyncHandler handler) {
-  entries_.push_back({std::move(info), {}, {}, {}, std::move(handler)});
-  return *this;
+  return add_entry({std::move(info), {}, {}, {}, std::move(handler), {}, 0});
 }
 
 Router& Router::add_websocket(RouteInfo info, WsCheck check, WsOpen open) {
   info.websocket = true;
   info.method = Method::get;
-  entries_.push_back({std::move(info), {}, std::move(check), std::move(open), {}});
-  return *this;
+  return add_entry({std::move(info), {}, std::move(check), std::move(open), {}, {}, 0});
 }
 
 std::vector<RouteInfo> Router::routes() const {
@@ -89,14 +93,20 @@ std::optional<Router::WsMatch> Router::match_websocket(Request& req) const {
 
 const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   // the most specific pattern wins ("/plans/current" over "/plans/{id}"), then the method is checked
+  const auto path = segments(req.path);  // once; the patterns were split when added
+  auto matches = [&path](const Entry& e) {
+    if (e.segments.size() != path.size()) return false;
+    for (std::size_t i = 0; i < path.size(); ++i)
+      if (!is_param(e.segments[i]) && e.segments[i] != path[i]) return false;
+    return true;
+  };
   const std::string* best = nullptr;
   std::size_t best_literals = 0;
   for (const auto& e : entries_) {
-    if (!match(e.info.pattern, req.path)) continue;
-    auto lit = literal_count(e.info.pattern);
-    if (!best || lit > best_literals) {
+    if (!matches(e)) continue;
+    if (!best || e.literals > best_literals) {
       best = &e.info.pattern;
-      best_literals = lit;
+      best_literals = e.literals;
     }
   }
   if (!best) {

@@ -88,7 +88,10 @@ class Router {
     WsCheck check;
     WsOpen open;
     AsyncHandler async;
+    std::vector<std::string> segments;  // of the pattern, split once when the route is added
+    std::size_t literals = 0;           // segments that are not {parameters}
   };
+  Router& add_entry(Entry e);
   /// The entry for req (params filled in), or none with the error result in `refused`.
   const Entry* resolve(Request& req, Result& refused) const;
   [[nodiscard]] Response error_for(const Request& req, std::exception_ptr e) const;
