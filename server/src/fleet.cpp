@@ -1288,6 +1288,9 @@ Fleet::Fleet(const Config& config, storage::Store& store, WorkerPool& pool, api:
   metrics.describe("fleetd_missions_total", api::Metrics::Kind::counter, "Mission status changes");
   metrics.describe("fleetd_planning_rounds_total", api::Metrics::Kind::counter, "Planning rounds by outcome");
   metrics.describe("fleetd_robot_messages_total", api::Metrics::Kind::counter, "Messages received from robots");
+  metrics.describe("fleetd_robot_message_seconds", api::Metrics::Kind::histogram,
+                   "Handling time of a robot message, lock wait and store commit included",
+                   {25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 25e-3, 50e-3, 0.1, 0.25, 1});
   metrics.describe("fleetd_replans_total", api::Metrics::Kind::counter, "Re-plans by scope (group, fleet: the policy; drain: the whole fleet after the plan drained)");
   metrics.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round", [im] {
     std::lock_guard lk(im->mu);
@@ -1814,10 +1817,16 @@ api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::
   auto* im = impl_.get();
   api::WsHandlers h;
   h.on_message = [im, name, conn](std::string_view text) {
-    std::lock_guard lk(im->mu);
-    if (im->stopping) return;
-    storage::Store::Batch batch(im->store);  // a report's writes (action state, robot, event): one commit
-    im->robot_message(name, conn, text);
+    const auto started = Clock::now();
+    {
+      std::lock_guard lk(im->mu);
+      if (im->stopping) return;
+      storage::Store::Batch batch(im->store);  // a report's writes (action state, robot, event): one commit
+      im->robot_message(name, conn, text);
+    }
+    // from the frame read to its handling done (replies queued), lock wait and commit included
+    im->metrics.observe("fleetd_robot_message_seconds", {},
+                        std::chrono::duration<double>(Clock::now() - started).count());
   };
   h.on_close = [im, name, conn] {
     std::lock_guard lk(im->mu);
