@@ -47,6 +47,16 @@ void reserve(Reservations& r, const RobotPath& p, std::int32_t who) {
   for (auto [obj, iv] : p.uses) insert_sorted(r.object[obj], {iv.from, iv.to, who});
 }
 
+void unreserve(Reservations& r, const RobotPath& p, std::int32_t who) {
+  auto drop = [&](std::vector<Interval>& v, const Interval& iv) {
+    auto it = std::find_if(v.begin(), v.end(),
+                           [&](const Interval& x) { return x.who == who && x.from == iv.from && x.to == iv.to; });
+    if (it != v.end()) v.erase(it);
+  };
+  for (const auto& [place, iv] : p.occupancy) drop(r.place[place], iv);
+  for (const auto& [obj, iv] : p.uses) drop(r.object[obj], iv);
+}
+
 namespace {
 
 struct Safe {
@@ -361,12 +371,15 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     best[k] = nd.g;
     Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
+    if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * limits.large_map_weight);
     nodes.push_back(nd);
     open.push({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
   };
   push({start, i0, 0, -1, job.t0, job.t0, 0, Node::start});
 
   std::int32_t goal = -1;
+  std::int32_t fallback = -1;  // large sub-maps: the first place it could stay for ever against the advice
+  std::size_t since_fallback = 0;
   std::size_t local_expansions = 0;
   while (!open.empty()) {
     auto top = open.top();
@@ -377,8 +390,15 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     const auto& si = safe.at(cur.place);
     const Millis end_here = si[cur.interval].to;
     if (cur.stage == K) {
-      if (end_here >= kForever && parks_ok(cur.place)) {
-        goal = top.node;
+      if (end_here >= kForever) {
+        if (parks_ok(cur.place)) {
+          goal = top.node;
+          break;
+        }
+        if (!exact && !park_at_spot && fallback < 0) fallback = top.node;
+      }
+      if (fallback >= 0 && ++since_fallback > limits.large_map_park_budget) {
+        goal = fallback;
         break;
       }
     } else {
@@ -414,6 +434,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       }
     }
   }
+  if (goal < 0) goal = fallback;
   expansions += local_expansions;
   if (goal < 0) return std::nullopt;
 
@@ -578,6 +599,176 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
+  // Start holds: every robot not yet planned holds its start at least until its quickest move out can end
+  // (no valid plan has it gone sooner); with hold_starts, for ever.
+  std::vector<Millis> quickest(m, kForever);
+  for (std::size_t i = 0; i < m; ++i) {
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) continue;
+    const auto u = static_cast<std::uint32_t>(l);
+    for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
+      quickest[i] = std::min(quickest[i], travel_ms(g.edge_distance[e], w.robot(jobs[i].robot).speed) + limits.epsilon);
+  }
+  auto hold = [&](Reservations& res, std::size_t i, bool hold_starts) {
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return;
+    Millis until = hold_starts || quickest[i] >= kForever ? kForever : jobs[i].t0 + quickest[i];
+    insert_sorted(res.place[static_cast<std::uint32_t>(l)], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
+  };
+  auto unhold = [&](Reservations& res, std::size_t i) {
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return;
+    auto& v = res.place[static_cast<std::uint32_t>(l)];
+    v.erase(std::remove_if(v.begin(), v.end(),
+                           [&](const Interval& iv) { return iv.who == kStartHold - static_cast<std::int32_t>(i); }),
+            v.end());
+  };
+  // One robot against `res`: with parking advice first, then without; with drop, idle as the last resort.
+  auto plan_one = [&](std::size_t i, const Reservations& res, bool hold_starts, bool drop,
+                      const SearchLimits& lim) -> std::optional<RobotPath> {
+    std::optional<RobotPath> p;
+    out.dropped[i] = 0;
+    if (!hold_starts && !transit.empty()) {
+      ParkingAdvice advice{&transit, {}};
+      for (auto pl : jobs[i].route)
+        if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
+      std::sort(advice.own.begin(), advice.own.end());
+      p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions, &advice);
+    }
+    if (!p) p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions);
+    if (!p && drop && !jobs[i].stages.empty()) {
+      Job idle = jobs[i];
+      idle.stages.clear();
+      p = plan_robot(w, g, idle, res, nullptr, lim, out.expansions);
+      if (p) out.dropped[i] = 1;
+    }
+    return p;
+  };
+  // Local repair (large groups, where restarting a round costs a whole round): the robots already planned
+  // whose reservations box the failing robot in near its start early on, or who park for ever on its route,
+  // give up their paths; the failing robot is planned, then they are planned again after it, in their order.
+  // All of it against the same reservations, so the paths stay conflict-free whatever happens; if any of
+  // them finds no route, everything is put back as it was.
+  const bool local_repair = m > kCbsMaxRobots;
+  std::vector<std::int32_t> position(m, -1);  // in the current round, -1 while not planned
+  auto blockers = [&](std::size_t i, const Reservations& res, int level) {
+    std::vector<std::size_t> out_b;
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return out_b;
+    const int radius = level == 0 ? 2 : 3;
+    const Millis horizon = jobs[i].t0 + (quickest[i] >= kForever ? 0 : quickest[i] * (level == 0 ? 4 : 12));
+    std::vector<std::uint32_t> near{static_cast<std::uint32_t>(l)};
+    for (int r = 0, begin = 0; r < radius; ++r) {
+      const int end_r = static_cast<int>(near.size());
+      for (int a = begin; a < end_r; ++a) {
+        auto u = near[static_cast<std::size_t>(a)];
+        for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
+          if (std::find(near.begin(), near.end(), g.edge_to[e]) == near.end()) near.push_back(g.edge_to[e]);
+      }
+      begin = end_r;
+    }
+    auto add = [&](const Interval& iv) {
+      if (iv.who < 0 || static_cast<std::size_t>(iv.who) >= m || position[static_cast<std::size_t>(iv.who)] < 0) return;
+      out_b.push_back(static_cast<std::size_t>(iv.who));
+    };
+    for (auto q : near)
+      for (const auto& iv : res.place[q])
+        if (iv.from < horizon && iv.to > jobs[i].t0) add(iv);
+    if (level == 1)
+      for (auto pl : jobs[i].route)
+        if (auto q = g.local[pl.v]; q >= 0)
+          for (const auto& iv : res.place[static_cast<std::uint32_t>(q)])
+            if (iv.to >= kForever) add(iv);
+    std::sort(out_b.begin(), out_b.end(), [&](std::size_t a, std::size_t b) { return position[a] < position[b]; });
+    out_b.erase(std::unique(out_b.begin(), out_b.end()), out_b.end());
+    return out_b;
+  };
+  // Every change a repair makes to a planned robot, so that a failed attempt puts back exactly what was.
+  struct Saved {
+    std::size_t j;
+    RobotPath path;
+    char dropped;
+    std::int32_t pos;
+  };
+  std::vector<Saved> journal;
+  // A robot planned, or not (position < 0, then it holds its start unless it is the one being planned).
+  auto take_back = [&](Reservations& res, std::vector<RobotPath>& paths, std::size_t j, bool hold_starts) {
+    journal.push_back({j, paths[j], out.dropped[j], position[j]});
+    unreserve(res, paths[j], static_cast<std::int32_t>(j));
+    position[j] = -1;
+    hold(res, j, hold_starts);
+  };
+  auto roll_back = [&](Reservations& res, std::vector<RobotPath>& paths, std::size_t mark) {
+    while (journal.size() > mark) {
+      auto& s = journal.back();
+      if (position[s.j] >= 0) unreserve(res, paths[s.j], static_cast<std::int32_t>(s.j));
+      else unhold(res, s.j);
+      paths[s.j] = std::move(s.path);
+      out.dropped[s.j] = s.dropped;
+      position[s.j] = s.pos;
+      reserve(res, paths[s.j], static_cast<std::int32_t>(s.j));
+      journal.pop_back();
+    }
+  };
+  // Plans robot i (not planned, its start hold already lifted) at position `pos`, taking back and planning
+  // again the robots that block it, recursively up to `depth`. On success i is planned; on failure every
+  // robot is as before.
+  auto repair = [&](auto&& self, std::size_t i, std::int32_t pos, Reservations& res, std::vector<RobotPath>& paths,
+                    bool hold_starts, bool drop, int depth) -> bool {
+    auto lim = limits;
+    lim.max_expansions = std::min<std::size_t>(lim.max_expansions, 20'000);
+    auto place = [&](std::size_t j, std::int32_t at) -> bool {  // plan j directly, or by repair
+      if (auto p = plan_one(j, res, hold_starts, drop, lim)) {
+        reserve(res, *p, static_cast<std::int32_t>(j));
+        paths[j] = std::move(*p);
+        position[j] = at;
+        return true;
+      }
+      return depth > 0 && self(self, j, at, res, paths, hold_starts, drop, depth - 1);
+    };
+    // attempt 2 * level + blockers_first: near blockers, then also those parked on its route; the failing
+    // robot planned first, or the blockers first around its start held for ever and it after them
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      const int level = attempt / 2;
+      const bool blockers_first = attempt % 2 == 1;
+      if (limits.expired()) return false;
+      auto bs = blockers(i, res, level);
+      if (bs.empty() || bs.size() > 16) continue;
+      const auto mark = journal.size();
+      std::vector<std::int32_t> at;
+      for (auto j : bs) {
+        at.push_back(position[j]);
+        take_back(res, paths, j, hold_starts);
+      }
+      bool ok = true;
+      auto plan_blockers = [&] {
+        for (std::size_t b = 0; b < bs.size() && ok; ++b) {
+          unhold(res, bs[b]);
+          if (!place(bs[b], at[b])) {
+            hold(res, bs[b], hold_starts);  // roll_back expects an unplanned robot to hold its start
+            ok = false;
+          }
+        }
+      };
+      if (blockers_first) {
+        hold(res, i, true);
+        plan_blockers();
+        unhold(res, i);
+        if (ok) ok = place(i, pos);
+      } else {
+        ok = place(i, pos);
+        if (ok) plan_blockers();
+      }
+      if (ok) return true;
+      if (position[i] >= 0) {
+        unreserve(res, paths[i], static_cast<std::int32_t>(i));
+        position[i] = -1;
+      }
+      roll_back(res, paths, mark);
+      out.dropped[i] = 0;
+    }
+    return false;
+  };
   // One prioritised round in `order`. With hold_starts every robot not yet planned keeps where it stands
   // for ever, so earlier robots route around later ones instead of through them (more robust, but it
   // trades passing for detours, so it comes after plain rounds). With drop, a robot that finds no route
@@ -585,47 +776,28 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   // one hard robot does not fail a large group. Returns the position that failed, or m on success.
   auto round = [&](bool hold_starts, bool drop, std::vector<RobotPath>& paths) -> std::size_t {
     Reservations res = fixed;
-    // Every robot not yet planned holds its start at least until its quickest move out can end (no valid
-    // plan has it gone sooner); with hold_starts, for ever.
-    for (std::size_t i = 0; i < m; ++i) {
-      auto l = g.local[jobs[i].start.v];
-      if (l < 0) continue;
-      const auto u = static_cast<std::uint32_t>(l);
-      Millis quickest = kForever;
-      for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
-        quickest = std::min(quickest, travel_ms(g.edge_distance[e], w.robot(jobs[i].robot).speed) + limits.epsilon);
-      Millis until = hold_starts || quickest >= kForever ? kForever : jobs[i].t0 + quickest;
-      insert_sorted(res.place[u], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
-    }
+    // tags >= 0 name the group's robots from here on (the fixed ones may carry world robot ids)
+    for (auto& v : res.place)
+      for (auto& iv : v) iv.who = -1;
+    for (auto& v : res.object)
+      for (auto& iv : v) iv.who = -1;
+    for (std::size_t i = 0; i < m; ++i) hold(res, i, hold_starts);
     paths.assign(m, {});
     out.dropped.assign(m, 0);
+    std::fill(position.begin(), position.end(), -1);
     for (std::size_t k = 0; k < m; ++k) {
       auto i = order[k];
       if (limits.expired()) return k;
-      if (auto l = g.local[jobs[i].start.v]; l >= 0) {
-        auto& v = res.place[static_cast<std::uint32_t>(l)];
-        v.erase(std::remove_if(v.begin(), v.end(),
-                               [&](const Interval& iv) { return iv.who == kStartHold - static_cast<std::int32_t>(i); }),
-                v.end());
+      unhold(res, i);
+      if (auto p = plan_one(i, res, hold_starts, drop, limits)) {
+        reserve(res, *p, static_cast<std::int32_t>(i));
+        paths[i] = std::move(*p);
+        position[i] = static_cast<std::int32_t>(k);
+        continue;
       }
-      std::optional<RobotPath> p;
-      if (!hold_starts && !transit.empty()) {
-        ParkingAdvice advice{&transit, {}};
-        for (auto pl : jobs[i].route)
-          if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
-        std::sort(advice.own.begin(), advice.own.end());
-        p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions, &advice);
-      }
-      if (!p) p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
-      if (!p && drop && !jobs[i].stages.empty()) {
-        Job idle = jobs[i];
-        idle.stages.clear();
-        p = plan_robot(w, g, idle, res, nullptr, limits, out.expansions);
-        if (p) out.dropped[i] = 1;
-      }
-      if (!p) return k;
-      reserve(res, *p, static_cast<std::int32_t>(i));
-      paths[i] = std::move(*p);
+      journal.clear();
+      bool ok = local_repair && repair(repair, i, static_cast<std::int32_t>(k), res, paths, hold_starts, drop, 1);
+      if (!ok) return k;
     }
     return m;
   };

@@ -93,6 +93,14 @@ struct SearchLimits {
   /// Sub-maps up to this many leaves get the exact heuristic (a backward Dijkstra per stage); larger ones
   /// a straight-line bound computed on demand, which keeps 1,000-robot plans from paying O(leaves) each.
   std::size_t exact_heuristic_leaves = 3000;
+  /// On those large sub-maps the search is weighted A* (f = g + w h): a robot held up by others pushes on
+  /// toward its goal instead of flooding its corridor with every equally late alternative. Exact-heuristic
+  /// (small) sub-maps keep w = 1, so the paper's cases stay optimal per robot.
+  double large_map_weight = 2.0;
+  /// Large sub-maps: once a robot could stay for ever somewhere that other robots' routes cross, it looks
+  /// this many more expansions for a place nobody crosses, then parks at the first place it found. (Small
+  /// sub-maps search on until none is left, then plan again without the advice.)
+  std::size_t large_map_park_budget = 256;
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
   /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.
@@ -125,5 +133,7 @@ struct GroupResult {
 
 /// Adds a path's occupancy and object use to reservations (local place indices of `g`).
 void reserve(Reservations& r, const RobotPath& p, std::int32_t who);
+/// Takes back what reserve() added for `who`.
+void unreserve(Reservations& r, const RobotPath& p, std::int32_t who);
 
 }  // namespace fleetd::core::planning
