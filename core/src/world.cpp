@@ -185,6 +185,10 @@ World::World(WorldSpec spec) : spec_(std::move(spec)) {
     robot_place_[r] = PlaceId{it->second};
   }
 
+  open_to_all_.assign(n, 1);
+  for (const auto& row : can_enter_)
+    for (std::uint32_t p = 0; p < n; ++p) open_to_all_[p] = open_to_all_[p] && row[p];
+
   // ---- objects: inside a place, or used by a robot; used from leaf places
   use_places_.assign(spec_.objects.size(), {});
   for (std::uint32_t o = 0; o < spec_.objects.size(); ++o) {
@@ -209,6 +213,23 @@ World::World(WorldSpec spec) : spec_(std::move(spec)) {
         fail(el, "object_in_stem", "is inside stem place '" + os.place + "' and names no used_from leaves");
       use_places_[o].push_back(PlaceId{p});
     }
+  }
+
+  // ---- canUse, indexed
+  std::unordered_map<std::string, std::uint32_t> classes;
+  object_class_.resize(spec_.objects.size());
+  for (std::uint32_t o = 0; o < spec_.objects.size(); ++o)
+    object_class_[o] = classes.emplace(spec_.objects[o].cls, static_cast<std::uint32_t>(classes.size())).first->second;
+  can_use_class_.assign(spec_.robots.size(), std::vector<char>(classes.size(), 0));
+  can_use_named_.assign(spec_.robots.size(), {});
+  for (std::uint32_t r = 0; r < spec_.robots.size(); ++r)
+    for (const auto& u : spec_.robots[r].can_use) {
+      if (auto c = classes.find(u); c != classes.end()) can_use_class_[r][c->second] = 1;
+      if (auto o = object_index_.find(u); o != object_index_.end()) can_use_named_[r].push_back(o->second);
+    }
+  for (auto& v : can_use_named_) {
+    std::sort(v.begin(), v.end());
+    v.erase(std::unique(v.begin(), v.end()), v.end());
   }
 }
 
@@ -244,9 +265,9 @@ std::vector<PlaceId> World::submap(const std::vector<PlaceId>& stems) const {
 }
 
 bool World::can_use(RobotId r, ObjectId o) const {
-  const auto& cu = spec_.robots[r.v].can_use;
-  const auto& os = spec_.objects[o.v];
-  return std::find(cu.begin(), cu.end(), os.cls) != cu.end() || std::find(cu.begin(), cu.end(), os.name) != cu.end();
+  if (can_use_class_[r.v][object_class_[o.v]]) return true;
+  const auto& named = can_use_named_[r.v];
+  return std::binary_search(named.begin(), named.end(), o.v);
 }
 
 bool World::can_use_class(RobotId r, std::string_view cls) const {

@@ -54,7 +54,8 @@ struct UnionFind {
 // components for reachability (large sites).
 class DistanceOracle {
  public:
-  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& sources) : w_(w) {
+  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& sources)
+      : w_(w), class_of_(w.robot_count(), 0) {
     for (auto r : robots) {
       std::vector<char> row(w.place_count());
       for (std::uint32_t p = 0; p < w.place_count(); ++p) row[p] = w.can_go_through(r, PlaceId{p}) ? 1 : 0;
@@ -65,6 +66,13 @@ class DistanceOracle {
       }
       class_of_[r.v] = static_cast<std::uint32_t>(it - rows_.begin());
     }
+    for (std::uint32_t p = 0; p < w.place_count(); ++p)
+      for (const auto& nb : w.neighbours(PlaceId{p})) {
+        const auto& pa = w.place(PlaceId{p}).position;
+        const auto& pb = w.place(nb.place).position;
+        double line = std::hypot(pa.x - pb.x, pa.y - pb.y);
+        if (line > 0) line_scale_ = std::min(line_scale_, nb.distance / line);
+      }
     exact_ = sources.size() * w.place_count() * rows_.size() <= 400'000;
     comp_.resize(rows_.size());
     for (std::size_t c = 0; c < rows_.size(); ++c) {
@@ -84,9 +92,24 @@ class DistanceOracle {
     }
   }
 
+  /// Can robot r get from a to b at all? (metres() is finite exactly then.)
+  [[nodiscard]] bool reachable(RobotId r, PlaceId a, PlaceId b) const {
+    auto c = class_of_[r.v];
+    return rows_[c][a.v] && rows_[c][b.v] && comp_[c][a.v] == comp_[c][b.v];
+  }
+
+  /// A lower bound of metres(r, a, b) for any robot: the straight line, scaled by the smallest ratio of a
+  /// connection's length to the straight line between its ends (a path is never shorter than that).
+  [[nodiscard]] double metres_at_least(PlaceId a, PlaceId b) const {
+    const auto& pa = w_.place(a).position;
+    const auto& pb = w_.place(b).position;
+    const double dx = pa.x - pb.x, dy = pa.y - pb.y;
+    return std::sqrt(dx * dx + dy * dy) * line_scale_ * (1 - 1e-9);  // below hypot() by any rounding
+  }
+
   /// Metres from a to b for robot r, or infinity when b cannot be reached.
   [[nodiscard]] double metres(RobotId r, PlaceId a, PlaceId b) const {
-    auto c = class_of_.at(r.v);
+    auto c = class_of_[r.v];
     if (!rows_[c][a.v] || !rows_[c][b.v] || comp_[c][a.v] != comp_[c][b.v]) return INFINITY;
     if (exact_) {
       auto it = dist_[c].find(a.v);
@@ -124,10 +147,11 @@ class DistanceOracle {
 
   const World& w_;
   std::vector<std::vector<char>> rows_;
-  std::unordered_map<std::uint32_t, std::uint32_t> class_of_;
+  std::vector<std::uint32_t> class_of_;  // by robot id
   std::vector<std::vector<std::uint32_t>> comp_;
   std::vector<std::unordered_map<std::uint32_t, std::vector<double>>> dist_;
   bool exact_ = false;
+  double line_scale_ = 1.0;
 };
 
 /// A task's steps for one robot, with the robot's own action times filled in.
@@ -186,14 +210,11 @@ class Allocator {
     // which robots can take each task at all (capable and able to reach every step)
     capable_.assign(tasks_.size(), {});
     std::vector<std::size_t> open;
+    std::vector<std::size_t> mark(w_.robot_count(), 0);
     for (std::size_t t = 0; t < tasks_.size(); ++t) {
-      for (std::size_t r = 0; r < robots_.size(); ++r) {
-        if (std::find(tasks_[t].capable.begin(), tasks_[t].capable.end(), robots_[r]) == tasks_[t].capable.end())
-          continue;
-        auto [place, time] = run_task(r, w_.robot_place(robots_[r]), 0, t);
-        (void)place;
-        if (time < kInf) capable_[t].push_back(r);
-      }
+      for (auto r : tasks_[t].capable) mark[r.v] = t + 1;
+      for (std::size_t r = 0; r < robots_.size(); ++r)
+        if (mark[robots_[r].v] == t + 1 && can_reach(r, t)) capable_[t].push_back(r);
       if (capable_[t].empty()) {
         a.failures.push_back({missions[tasks_[t].mission].id, unreachable_reason(t)});
       } else {
@@ -213,6 +234,20 @@ class Allocator {
         a.failures.push_back({missions[tasks_[t].mission].id,
                               "every robot that could do it is already sent to a place by a goto mission"});
     return a;
+  }
+
+  /// Can robot r (index) from where it stands do every step of task t? (run_task() is finite exactly then:
+  /// every place it can reach is in the component of its start.)
+  bool can_reach(std::size_t r, std::size_t t) const {
+    auto rid = robots_[r];
+    const auto from = w_.robot_place(rid);
+    for (const auto& st : tasks_[t].steps)
+      if (std::none_of(st.spots.begin(), st.spots.end(), [&](const Spot& sp) {
+            // reachable() implies can_go_through (the robot's class row)
+            return oracle_.reachable(rid, from, sp.place) && (!sp.object.valid() || w_.can_use(rid, sp.object));
+          }))
+        return false;
+    return true;
   }
 
   /// Time for robot r (index) at `place`, free from `time`, to do task t alone: its end place and time.
@@ -326,17 +361,40 @@ class Allocator {
     std::vector<PlaceId> place(robots_.size());
     std::vector<Millis> time(robots_.size(), 0);
     for (std::size_t r = 0; r < robots_.size(); ++r) place[r] = w_.robot_place(robots_[r]);
+    // Each task goes to the robot that would finish it first (the first in capable order on a tie). The
+    // robots are tried in the order of a lower bound of that time, so that with many robots only the few
+    // near the task are timed: the choice is the same as timing every one of them.
+    using Cand = std::pair<Millis, std::size_t>;  // (lower bound, position in capable_[t])
+    std::vector<Cand> cands;
     for (auto t : open) {
       std::size_t best_r = capable_[t].front();
       Millis best_end = kInf;
+      std::size_t best_pos = 0;
       PlaceId best_place;
-      for (auto r : capable_[t]) {
-        if (time[r] >= best_end) continue;
+      cands.clear();
+      static const std::vector<Spot> kNone;
+      const auto& first = tasks_[t].steps.empty() ? kNone : tasks_[t].steps.front().spots;
+      for (std::size_t c = 0; c < capable_[t].size(); ++c) {
+        auto r = capable_[t][c];
         if (!a.sequence[r].empty() && is_goto_[a.sequence[r].back()]) continue;  // a goto ends a sequence
+        double metres = first.empty() ? 0.0 : INFINITY;
+        for (const auto& sp : first) metres = std::min(metres, oracle_.metres_at_least(place[r], sp.place));
+        // truncated, not rounded as travel_ms() does: still a lower bound
+        cands.push_back({time[r] + static_cast<Millis>(metres / w_.robot(robots_[r]).speed * 1000.0), c});
+      }
+      std::make_heap(cands.begin(), cands.end(), std::greater<>{});
+      while (!cands.empty()) {
+        std::pop_heap(cands.begin(), cands.end(), std::greater<>{});
+        auto [bound, c] = cands.back();
+        cands.pop_back();
+        if (bound > best_end) break;
+        if (bound == best_end && c > best_pos) continue;
+        auto r = capable_[t][c];
         auto [p, end] = run_task(r, place[r], time[r], t);
-        if (end < best_end) {
+        if (end < best_end || (end == best_end && end < kInf && c < best_pos)) {
           best_end = end;
           best_r = r;
+          best_pos = c;
           best_place = p;
         }
       }
@@ -594,10 +652,10 @@ class Pipeline {
     auto dec = decompose(w_, req_.missions);
     plan.failures = dec.failures;
     choose_robots();
-    for (auto& t : dec.tasks) {  // only robots being planned may take tasks
+    for (auto& t : dec.tasks) {  // only robots being planned may take tasks (robots_ is sorted)
       std::vector<RobotId> keep;
       for (auto r : t.capable)
-        if (std::find(robots_.begin(), robots_.end(), r) != robots_.end()) keep.push_back(r);
+        if (std::binary_search(robots_.begin(), robots_.end(), r)) keep.push_back(r);
       t.capable = std::move(keep);
     }
     std::vector<Task> tasks;

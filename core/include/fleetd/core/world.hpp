@@ -147,7 +147,9 @@ class World {
 
   // ---- robots' abilities
   /// canGoThrough: may robot r enter place p (by name or type, and the place's required object class)?
-  [[nodiscard]] bool can_go_through(RobotId r, PlaceId p) const { return can_enter_[r.v][p.v] != 0; }
+  [[nodiscard]] bool can_go_through(RobotId r, PlaceId p) const {
+    return open_to_all_[p.v] != 0 || can_enter_[r.v][p.v] != 0;
+  }
   /// canUse: may robot r use object o (by class or name)?
   [[nodiscard]] bool can_use(RobotId r, ObjectId o) const;
   /// canUse for a class of objects (places that require an elevator, a door, ...).
@@ -170,6 +172,12 @@ class World {
   std::vector<std::vector<PlaceId>> leaves_in_;
   std::vector<std::vector<Neighbour>> adjacency_, stem_adjacency_;
   std::vector<std::vector<char>> can_enter_;  // [robot][place]
+  std::vector<char> open_to_all_;             // [place]: every robot may enter (one row, stays in cache)
+  // canUse without string compares (allocation asks it robots x tasks times): object -> its class index,
+  // [robot][class index], and per robot the objects its canUse names, sorted
+  std::vector<std::uint32_t> object_class_;
+  std::vector<std::vector<char>> can_use_class_;
+  std::vector<std::vector<std::uint32_t>> can_use_named_;
   std::vector<PlaceId> robot_place_;
   std::vector<std::vector<PlaceId>> use_places_;
 };
