@@ -8,6 +8,7 @@
 #include <fleetd/core/validator.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -443,6 +444,7 @@ class CoarsePlanner {
       double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
       if (e > 0) h_scale_ = std::min(h_scale_, c.distance / e);
     }
+    if (w.place_count() > kLandmarkPlaces) build_landmarks();
   }
 
   /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
@@ -538,9 +540,20 @@ class CoarsePlanner {
     if (from == to) return {from};
     ++generation_;
     const auto& goal = w_.place(to).position;
+    std::array<double, kLandmarks> to_goal{};
+    for (std::size_t l = 0; l < landmarks_; ++l) to_goal[l] = landmark_[to.v * kLandmarks + l];
     auto hfun = [&](PlaceId p) {
-      const auto& q = w_.place(p).position;
-      return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale_;
+      if (landmarks_ == 0) {
+        const auto& q = w_.place(p).position;
+        return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale_;
+      }
+      // ALT (Goldberg & Harrelson 2005): |d(L, goal) - d(L, p)| <= d(p, goal) on the whole graph, and a
+      // robot's own graph is a part of it, so this is admissible and consistent for every robot
+      double h = 0;
+      const double* at = &landmark_[p.v * kLandmarks];
+      for (std::size_t l = 0; l < landmarks_; ++l)
+        if (std::isfinite(at[l]) && std::isfinite(to_goal[l])) h = std::max(h, std::abs(to_goal[l] - at[l]));
+      return h;
     };
     using QE = std::tuple<double, double, std::uint32_t>;
     std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
@@ -580,8 +593,60 @@ class CoarsePlanner {
     return path;
   }
 
+  /// Large worlds: the straight line is a poor bound on grids (A* opens the whole rectangle between start
+  /// and goal), so distances from a few landmarks at the corners and edge midpoints of the map are
+  /// computed once (one Dijkstra each) for the ALT bound.
+  void build_landmarks() {
+    const auto& leaves = w_.leaves();
+    if (leaves.empty()) return;
+    double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+    for (auto l : leaves) {
+      const auto& q = w_.place(l).position;
+      x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+    }
+    const double xm = (x0 + x1) / 2, ym = (y0 + y1) / 2;
+    const std::array<std::array<double, 2>, kLandmarks> targets{
+        {{x0, y0}, {x1, y1}, {x1, y0}, {x0, y1}, {xm, y0}, {xm, y1}, {x0, ym}, {x1, ym}}};
+    std::vector<PlaceId> picked;
+    for (const auto& t : targets) {
+      PlaceId best = leaves.front();
+      double bd = INFINITY;
+      for (auto l : leaves) {
+        const auto& q = w_.place(l).position;
+        double d = (q.x - t[0]) * (q.x - t[0]) + (q.y - t[1]) * (q.y - t[1]);
+        if (d < bd) bd = d, best = l;
+      }
+      if (std::find(picked.begin(), picked.end(), best) == picked.end()) picked.push_back(best);
+    }
+    landmarks_ = picked.size();
+    landmark_.assign(w_.place_count() * kLandmarks, INFINITY);
+    using QE = std::pair<double, std::uint32_t>;
+    std::vector<double> d;
+    for (std::size_t l = 0; l < landmarks_; ++l) {
+      d.assign(w_.place_count(), INFINITY);
+      std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+      d[picked[l].v] = 0;
+      pq.push({0, picked[l].v});
+      while (!pq.empty()) {
+        auto [du, u] = pq.top();
+        pq.pop();
+        if (du != d[u]) continue;
+        for (const auto& nb : w_.neighbours(PlaceId{u}))
+          if (du + nb.distance < d[nb.place.v]) {
+            d[nb.place.v] = du + nb.distance;
+            pq.push({d[nb.place.v], nb.place.v});
+          }
+      }
+      for (std::size_t p = 0; p < d.size(); ++p) landmark_[p * kLandmarks + l] = d[p];
+    }
+  }
+
+  static constexpr std::size_t kLandmarks = 8;
+  static constexpr std::size_t kLandmarkPlaces = 3000;
   const World& w_;
   double h_scale_ = 1.0;
+  std::size_t landmarks_ = 0;
+  std::vector<double> landmark_;  // [place * kLandmarks + landmark]: metres, infinity when unreachable
   std::vector<double> g_;
   std::vector<std::uint32_t> parent_;
   std::vector<std::uint32_t> stamp_;
