@@ -133,6 +133,67 @@ Millis earliest_free(Millis from, Millis len, const std::vector<Interval>& a, co
   return t;
 }
 
+/// The best arrival per search state, open addressing with linear probing; thread-local and stamped, so
+/// that a search neither allocates per state nor clears a table it barely used.
+class BestTable {
+ public:
+  void reset() {
+    if (keys_.empty()) grow(1u << 12);
+    if (++gen_ == 0) {
+      std::fill(stamp_.begin(), stamp_.end(), 0);
+      gen_ = 1;
+    }
+    count_ = 0;
+  }
+  /// The slot of `key`; *fresh tells whether it was not there (then its value is to be set).
+  Millis& at(std::uint64_t key, bool* fresh) {
+    if (2 * (count_ + 1) > keys_.size()) grow(keys_.size() * 2);
+    auto i = slot(key);
+    *fresh = stamp_[i] != gen_;
+    if (*fresh) {
+      stamp_[i] = gen_;
+      keys_[i] = key;
+      ++count_;
+    }
+    return values_[i];
+  }
+  [[nodiscard]] Millis get(std::uint64_t key) {
+    auto i = slot(key);
+    return stamp_[i] == gen_ ? values_[i] : kInf;
+  }
+
+ private:
+  std::size_t slot(std::uint64_t key) const {
+    auto i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 20) & (keys_.size() - 1);
+    while (stamp_[i] == gen_ && keys_[i] != key) i = (i + 1) & (keys_.size() - 1);
+    return i;
+  }
+  void grow(std::size_t size) {
+    std::vector<std::uint64_t> keys(size);
+    std::vector<Millis> values(size);
+    std::vector<std::uint32_t> stamp(size, 0);
+    std::swap(keys, keys_);
+    std::swap(values, values_);
+    std::swap(stamp, stamp_);
+    const auto old_gen = gen_;
+    gen_ = 1;
+    count_ = 0;
+    for (std::size_t j = 0; j < keys.size(); ++j)
+      if (old_gen != 0 && stamp[j] == old_gen) {
+        auto i = slot(keys[j]);
+        stamp_[i] = gen_;
+        keys_[i] = keys[j];
+        values_[i] = values[j];
+        ++count_;
+      }
+  }
+  std::vector<std::uint64_t> keys_;
+  std::vector<Millis> values_;
+  std::vector<std::uint32_t> stamp_;
+  std::uint32_t gen_ = 0;
+  std::size_t count_ = 0;
+};
+
 struct Node {
   std::uint32_t place;
   std::uint32_t interval;
@@ -356,24 +417,27 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   while (i0 < s0.size() && !(s0[i0].from <= job.t0 && job.t0 < s0[i0].to)) ++i0;
   if (i0 == s0.size()) return std::nullopt;  // someone else holds the start place now
 
-  std::vector<Node> nodes;
-  nodes.reserve(1024);
-  std::unordered_map<std::uint64_t, Millis> best;
-  best.reserve(1024);
+  thread_local std::vector<Node> nodes;
+  nodes.clear();
+  thread_local BestTable best;
+  best.reset();
   auto key = [&](std::uint32_t p, std::uint32_t iv, std::uint32_t k) {
     return (static_cast<std::uint64_t>(k) * n + p) << 24 | iv;
   };
-  std::priority_queue<OpenEntry> open;
+  thread_local std::vector<OpenEntry> open;  // a heap (std::push_heap / pop_heap, OpenEntry's order)
+  open.clear();
   auto push = [&](Node nd) {
     auto k = key(nd.place, nd.interval, nd.stage);
-    auto it = best.find(k);
-    if (it != best.end() && it->second <= nd.g) return;
-    best[k] = nd.g;
+    bool fresh = false;
+    auto& b = best.at(k, &fresh);
+    if (!fresh && b <= nd.g) return;
+    b = nd.g;
     Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
     if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * limits.large_map_weight);
     nodes.push_back(nd);
-    open.push({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
+    open.push_back({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
+    std::push_heap(open.begin(), open.end());
   };
   push({start, i0, 0, -1, job.t0, job.t0, 0, Node::start});
 
@@ -382,10 +446,11 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   std::size_t since_fallback = 0;
   std::size_t local_expansions = 0;
   while (!open.empty()) {
-    auto top = open.top();
-    open.pop();
+    std::pop_heap(open.begin(), open.end());
+    auto top = open.back();
+    open.pop_back();
     const Node cur = nodes[static_cast<std::size_t>(top.node)];
-    if (best[key(cur.place, cur.interval, cur.stage)] < cur.g) continue;
+    if (best.get(key(cur.place, cur.interval, cur.stage)) < cur.g) continue;
     if (++local_expansions > limits.max_expansions) break;
     const auto& si = safe.at(cur.place);
     const Millis end_here = si[cur.interval].to;
