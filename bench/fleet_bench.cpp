@@ -172,7 +172,7 @@ long peak_rss_kib() {
   return u.ru_maxrss;
 }
 
-int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robots, int min_robots) {
+int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robots, int min_robots, unsigned seed) {
   PoolExecutor ex(threads);
   struct Size {
     int side, robots;
@@ -191,11 +191,11 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
     gp.robots = robots;
     gp.objects = robots;
     gp.chargers = 2;
-    gp.seed = 7;
+    gp.seed = seed;
     gp.dead_end_ratio = 0.1;
     World w(grid_world(gp));
     std::vector<MissionSpec> ms;
-    std::mt19937_64 rng(11);
+    std::mt19937_64 rng(seed + 4);  // the missions' targets (seed 7: the figures in docs/benchmarks.md)
     for (const auto& o : w.spec().objects) {
       if (o.cls != "box") continue;
       MissionSpec m;
@@ -263,6 +263,8 @@ int main(int argc, char** argv) {
   sc->add_option("--max-side", max_side, "largest grid side to run");
   sc->add_option("--max-robots", max_robots, "largest robot count to run");
   sc->add_option("--min-robots", min_robots, "smallest robot count to run");
+  unsigned scale_seed = 7;
+  sc->add_option("--seed", scale_seed, "seed of the grid worlds and their deliveries");
   double replan_at = 0.3;
   auto* rp = app.add_subcommand("replan", "the paper's Table 6: each robot blocked / broken down mid-delivery (re-planning)");
   rp->add_option("--at", replan_at, "when the trouble happens, as a fraction of the makespan")->check(CLI::Range(0.0, 1.0));
@@ -283,7 +285,7 @@ int main(int argc, char** argv) {
 #endif
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
     if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);
-    if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots);
+    if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots, scale_seed);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fleet-bench: %s\n", e.what());
     return 2;

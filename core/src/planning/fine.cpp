@@ -88,14 +88,18 @@ class SafeIntervals {
 
  private:
   void build(std::uint32_t q) {
-    busy_.clear();
-    busy_.insert(busy_.end(), base_.place[q].begin(), base_.place[q].end());
-    if (extra_ && q < extra_->place.size()) busy_.insert(busy_.end(), extra_->place[q].begin(), extra_->place[q].end());
-    if (extra_) std::sort(busy_.begin(), busy_.end(), [](const Interval& a, const Interval& b) { return a.from < b.from; });
+    const std::vector<Interval>* busy = &base_.place[q];  // sorted by from
+    if (extra_ && q < extra_->place.size() && !extra_->place[q].empty()) {
+      busy_.clear();
+      busy_.insert(busy_.end(), base_.place[q].begin(), base_.place[q].end());
+      busy_.insert(busy_.end(), extra_->place[q].begin(), extra_->place[q].end());
+      std::sort(busy_.begin(), busy_.end(), [](const Interval& a, const Interval& b) { return a.from < b.from; });
+      busy = &busy_;
+    }
     auto& out = cache_[q];
     out.clear();
     Millis t = 0;
-    for (const auto& b : busy_) {
+    for (const auto& b : *busy) {
       if (b.from > t) out.push_back({t, b.from});
       t = std::max(t, b.to);
     }
@@ -664,6 +668,9 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
+  const bool large = g.size() > limits.exact_heuristic_leaves;
+  SearchLimits round_limits = limits;
+  if (large) round_limits.max_expansions = std::min(limits.max_expansions, limits.large_map_expansions);
   // Start holds: every robot not yet planned holds its start at least until its quickest move out can end
   // (no valid plan has it gone sooner); with hold_starts, for ever.
   std::vector<Millis> quickest(m, kForever);
@@ -693,14 +700,17 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
                       const SearchLimits& lim) -> std::optional<RobotPath> {
     std::optional<RobotPath> p;
     out.dropped[i] = 0;
+    bool advised = false;
     if (!hold_starts && !transit.empty()) {
       ParkingAdvice advice{&transit, {}};
       for (auto pl : jobs[i].route)
         if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
       std::sort(advice.own.begin(), advice.own.end());
       p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions, &advice);
+      advised = true;
     }
-    if (!p) p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions);
+    // on large sub-maps the advised search already falls back to parking against the advice: no second one
+    if (!p && !(advised && large)) p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions);
     if (!p && drop && !jobs[i].stages.empty()) {
       Job idle = jobs[i];
       idle.stages.clear();
@@ -854,7 +864,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       auto i = order[k];
       if (limits.expired()) return k;
       unhold(res, i);
-      if (auto p = plan_one(i, res, hold_starts, drop, limits)) {
+      if (auto p = plan_one(i, res, hold_starts, drop, round_limits)) {
         reserve(res, *p, static_cast<std::int32_t>(i));
         paths[i] = std::move(*p);
         position[i] = static_cast<std::int32_t>(k);

@@ -101,6 +101,10 @@ struct SearchLimits {
   /// this many more expansions for a place nobody crosses, then parks at the first place it found. (Small
   /// sub-maps search on until none is left, then plan again without the advice.)
   std::size_t large_map_park_budget = 256;
+  /// Large sub-maps: a search bound tighter than max_expansions (a robot boxed in by the others' plans is
+  /// only found out by exhausting its space-time, which costs 100k+ expansions where a route takes < 10k);
+  /// a robot that hits it goes to the local repair like one that has no route.
+  std::size_t large_map_expansions = 30'000;
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
   /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.

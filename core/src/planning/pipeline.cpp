@@ -717,10 +717,12 @@ class Pipeline {
     auto dec = decompose(w_, req_.missions);
     plan.failures = dec.failures;
     choose_robots();
-    for (auto& t : dec.tasks) {  // only robots being planned may take tasks (robots_ is sorted)
+    std::vector<char> being_planned(w_.robot_count(), 0);
+    for (auto r : robots_) being_planned[r.v] = 1;
+    for (auto& t : dec.tasks) {  // only robots being planned may take tasks
       std::vector<RobotId> keep;
       for (auto r : t.capable)
-        if (std::binary_search(robots_.begin(), robots_.end(), r)) keep.push_back(r);
+        if (being_planned[r.v]) keep.push_back(r);
       t.capable = std::move(keep);
     }
     std::vector<Task> tasks;
