@@ -262,3 +262,75 @@ TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
   std::printf("property: %d complete, %d with failures\n", planned, failed);
   for (const auto& [r, n] : reasons) std::printf("  %4d  %s\n", n, r.c_str());
 }
+
+namespace {
+
+std::vector<MissionSpec> deliveries(const World& w, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<MissionSpec> ms;
+  for (const auto& o : w.spec().objects) {
+    if (o.cls != "box") continue;
+    MissionSpec m;
+    m.id = "d-" + o.name;
+    m.type = MissionType::delivery;
+    m.object = o.name;
+    m.target = w.place(w.leaves()[rng() % w.leaves().size()]).name;
+    ms.push_back(m);
+  }
+  return ms;
+}
+
+}  // namespace
+
+// Sub-maps above the exact-heuristic size (3,000 leaves) take the large-map path: landmark bound for the
+// coarse routes, weighted SIPP, bounded parking search, local repair of robots boxed in by others' plans.
+// Dense enough that robots are boxed in, so the repair runs; every delivery must still be planned.
+TEST(Planner, LargeDenseGridPlansEveryDeliveryValidAndDeterministic) {
+  GridParams gp;
+  gp.stems_x = gp.stems_y = 26;  // 3,380 leaves
+  gp.leaves_per_stem = 5;
+  gp.robots = 400;
+  gp.objects = 400;
+  gp.chargers = 2;
+  gp.seed = 3;
+  gp.dead_end_ratio = 0.1;
+  World w(grid_world(gp));
+  auto ms = deliveries(w, 5);
+  PlanRequest req;
+  req.world = &w;
+  req.missions = ms;
+  InlineExecutor inl;
+  ThreadExecutor thr;
+  auto a = make_hierarchical_planner()->solve(req, inl);
+  expect_valid(w, ms, a);
+  EXPECT_EQ(a.status, PlanStatus::complete) << (a.failures.empty() ? "" : a.failures.front().reason);
+  EXPECT_GT(a.stats.lower_bound, 0);
+  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.25 * static_cast<double>(a.stats.lower_bound));
+  auto b = make_hierarchical_planner()->solve(req, thr);
+  EXPECT_EQ(a.actions, b.actions);
+  EXPECT_EQ(a.groups, b.groups);
+}
+
+// The same path with mixed speeds, robots restricted to corridors, narrow stems and more dead ends:
+// whatever cannot be planned fails with a reason; what is planned validates.
+TEST(Planner, LargeMixedGridValidatesAndFailuresSayWhy) {
+  GridParams gp;
+  gp.stems_x = 28;
+  gp.stems_y = 25;  // 3,500 leaves
+  gp.leaves_per_stem = 5;
+  gp.robots = 300;
+  gp.objects = 300;
+  gp.chargers = 3;
+  gp.seed = 11;
+  gp.dead_end_ratio = 0.3;
+  gp.narrow_ratio = 0.1;
+  gp.speed_min = 0.5;
+  gp.speed_max = 1.5;
+  gp.restricted_robots = 30;
+  World w(grid_world(gp));
+  auto ms = deliveries(w, 13);
+  auto p = solve(w, ms);
+  expect_valid(w, ms, p);
+  EXPECT_NE(p.status, PlanStatus::failed);
+  for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
+}
