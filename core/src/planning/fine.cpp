@@ -5,6 +5,7 @@
 #include <limits>
 #include <queue>
 #include <unordered_map>
+#include <cstdlib>  // DBG
 
 namespace fleetd::core::planning {
 
@@ -12,6 +13,7 @@ namespace {
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kCbsMaxRobots = 16;
 constexpr std::int32_t kStartHold = -1000;  // who-tags of start holds: kStartHold - job index
+constexpr std::size_t kRepairExpansions = 60'000;  // one local repair, all its searches together
 }
 
 FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : places(leaves) {
@@ -438,7 +440,8 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     b = nd.g;
     Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
-    if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * limits.large_map_weight);
+    static const double dbg_w = std::getenv("FINE_W") ? std::atof(std::getenv("FINE_W")) : limits.large_map_weight;  // DBG
+    if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * dbg_w);  // DBG
     nodes.push_back(nd);
     open.push_back({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
     std::push_heap(open.begin(), open.end());
@@ -448,6 +451,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   std::int32_t goal = -1;
   std::int32_t fallback = -1;  // large sub-maps: the first place it could stay for ever against the advice
   std::size_t since_fallback = 0;
+  std::int32_t last_resort = -1;  // such a place, but another robot's goal
   std::size_t local_expansions = 0;
   while (!open.empty()) {
     std::pop_heap(open.begin(), open.end());
@@ -464,7 +468,15 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
           goal = top.node;
           break;
         }
-        if (!exact && !park_at_spot && fallback < 0) fallback = top.node;
+        if (!exact && !park_at_spot) {
+          // parking on where another robot still has to act would make its mission impossible: that
+          // place only if there is nothing else
+          if (parking && parking->blocks_goal(cur.place)) {
+            if (last_resort < 0) last_resort = top.node;
+          } else if (fallback < 0) {
+            fallback = top.node;
+          }
+        }
       }
       if (fallback >= 0 && ++since_fallback > limits.large_map_park_budget) {
         goal = fallback;
@@ -503,7 +515,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       }
     }
   }
-  if (goal < 0) goal = fallback;
+  if (goal < 0) goal = fallback >= 0 ? fallback : last_resort;
   expansions += local_expansions;
   if (goal < 0) return std::nullopt;
 
@@ -659,16 +671,27 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     for (auto pl : jobs[i].route) own += pl == jobs[i].start ? 1 : 0;
     return transit[static_cast<std::uint32_t>(l)] - std::min(own, transit[static_cast<std::uint32_t>(l)]);
   };
+  // large sub-maps: per place, how many stage spots (of any robot) it is, for the parking fallback
+  std::vector<std::uint32_t> goals;
+  if (g.size() > limits.exact_heuristic_leaves) {
+    goals.assign(g.size(), 0);
+    for (const auto& j : jobs)
+      for (const auto& st : j.stages)
+        for (const auto& sp : st.spots)
+          if (g.local[sp.place.v] >= 0) ++goals[static_cast<std::uint32_t>(g.local[sp.place.v])];
+  }
   std::vector<std::uint32_t> cross(m);
   for (std::size_t i = 0; i < m; ++i) cross[i] = crossed(i);
+  const bool large = g.size() > limits.exact_heuristic_leaves;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
     bool ia = jobs[a].stages.empty(), ib = jobs[b].stages.empty();
     if (ia != ib) return !ia;
-    if ((cross[a] > 0) != (cross[b] > 0)) return cross[a] > 0;
+    // (on large sub-maps the local repair takes care of robots standing in the way, and planning the
+    // longest work first keeps the makespan near the lower bound: 1.09 -> 1.01 at 50x50 / 1,000 robots)
+    if (!large && (cross[a] > 0) != (cross[b] > 0)) return cross[a] > 0;
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
-  const bool large = g.size() > limits.exact_heuristic_leaves;
   SearchLimits round_limits = limits;
   if (large) round_limits.max_expansions = std::min(limits.max_expansions, limits.large_map_expansions);
   // Start holds: every robot not yet planned holds its start at least until its quickest move out can end
@@ -702,10 +725,18 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     out.dropped[i] = 0;
     bool advised = false;
     if (!hold_starts && !transit.empty()) {
-      ParkingAdvice advice{&transit, {}};
+      ParkingAdvice advice;
+      advice.transit = &transit;
       for (auto pl : jobs[i].route)
         if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
       std::sort(advice.own.begin(), advice.own.end());
+      if (large) {
+        advice.goals = &goals;
+        for (const auto& st : jobs[i].stages)
+          for (const auto& sp : st.spots)
+            if (g.local[sp.place.v] >= 0) advice.own_goals.push_back(static_cast<std::uint32_t>(g.local[sp.place.v]));
+        std::sort(advice.own_goals.begin(), advice.own_goals.end());
+      }
       p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions, &advice);
       advised = true;
     }
@@ -766,6 +797,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     std::int32_t pos;
   };
   std::vector<Saved> journal;
+  std::size_t repair_stop = 0;  // out.expansions past which a repair gives up (it costs a round at most)
   // A robot planned, or not (position < 0, then it holds its start unless it is the one being planned).
   auto take_back = [&](Reservations& res, std::vector<RobotPath>& paths, std::size_t j, bool hold_starts) {
     journal.push_back({j, paths[j], out.dropped[j], position[j]});
@@ -793,6 +825,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     auto lim = limits;
     lim.max_expansions = std::min<std::size_t>(lim.max_expansions, 20'000);
     auto place = [&](std::size_t j, std::int32_t at) -> bool {  // plan j directly, or by repair
+      if (out.expansions > repair_stop) return false;
       if (auto p = plan_one(j, res, hold_starts, drop, lim)) {
         reserve(res, *p, static_cast<std::int32_t>(j));
         paths[j] = std::move(*p);
@@ -806,7 +839,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     for (int attempt = 0; attempt < 4; ++attempt) {
       const int level = attempt / 2;
       const bool blockers_first = attempt % 2 == 1;
-      if (limits.expired()) return false;
+      if (limits.expired() || out.expansions > repair_stop) return false;
       auto bs = blockers(i, res, level);
       if (bs.empty() || bs.size() > 16) continue;
       const auto mark = journal.size();
@@ -844,6 +877,26 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     }
     return false;
   };
+  // Large sub-maps, after a round: the robot that finishes last is planned again against all the others,
+  // unweighted (best possible for it given them), and keeps the new path if it finishes sooner; then the
+  // next one that finishes last, until one does not improve. Weighted A* costs a robot some time now and
+  // then, and it only matters for the one that sets the makespan.
+  auto shorten_makespan = [&](Reservations& res, std::vector<RobotPath>& paths, bool hold_starts) {
+    auto lim = round_limits;
+    lim.large_map_weight = 1.0;
+    std::vector<char> tried(m, 0);
+    for (int attempt = 0; attempt < 16 && !limits.expired(); ++attempt) {
+      std::size_t worst = m;
+      for (std::size_t i = 0; i < m; ++i)
+        if (!paths[i].actions.empty() && (worst == m || paths[i].finish > paths[worst].finish)) worst = i;
+      if (worst == m || tried[worst] || out.dropped[worst] || paths[worst].finish <= paths[worst].alone) return;
+      tried[worst] = 1;
+      unreserve(res, paths[worst], static_cast<std::int32_t>(worst));
+      auto p = plan_one(worst, res, hold_starts, false, lim);
+      if (p && p->finish < paths[worst].finish) paths[worst] = std::move(*p);
+      reserve(res, paths[worst], static_cast<std::int32_t>(worst));
+    }
+  };
   // One prioritised round in `order`. With hold_starts every robot not yet planned keeps where it stands
   // for ever, so earlier robots route around later ones instead of through them (more robust, but it
   // trades passing for detours, so it comes after plain rounds). With drop, a robot that finds no route
@@ -871,9 +924,11 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
         continue;
       }
       journal.clear();
+      repair_stop = out.expansions + kRepairExpansions;
       bool ok = local_repair && repair(repair, i, static_cast<std::int32_t>(k), res, paths, hold_starts, drop, 1);
       if (!ok) return k;
     }
+    if (large) shorten_makespan(res, paths, hold_starts);
     return m;
   };
   // Rounds with priority repair: the robot that failed moves to the front, a bounded number of times.

@@ -61,9 +61,17 @@ struct Job {
 struct ParkingAdvice {
   const std::vector<std::uint32_t>* transit = nullptr;  // per local place: how many routes cross it
   std::vector<std::uint32_t> own;                       // this robot's route (local places), sorted
+  const std::vector<std::uint32_t>* goals = nullptr;    // per local place: how many stage spots it is
+  std::vector<std::uint32_t> own_goals;                 // this robot's stage spots, sorted
   [[nodiscard]] std::uint32_t own_count(std::uint32_t p) const {
     auto [a, b] = std::equal_range(own.begin(), own.end(), p);
     return static_cast<std::uint32_t>(b - a);
+  }
+  /// Is p a place where another robot still has a stage to do?
+  [[nodiscard]] bool blocks_goal(std::uint32_t p) const {
+    if (!goals) return false;
+    auto [a, b] = std::equal_range(own_goals.begin(), own_goals.end(), p);
+    return (*goals)[p] > static_cast<std::uint32_t>(b - a);
   }
 };
 
