@@ -877,26 +877,6 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     }
     return false;
   };
-  // Large sub-maps, after a round: the robot that finishes last is planned again against all the others,
-  // unweighted (best possible for it given them), and keeps the new path if it finishes sooner; then the
-  // next one that finishes last, until one does not improve. Weighted A* costs a robot some time now and
-  // then, and it only matters for the one that sets the makespan.
-  auto shorten_makespan = [&](Reservations& res, std::vector<RobotPath>& paths, bool hold_starts) {
-    auto lim = round_limits;
-    lim.large_map_weight = 1.0;
-    std::vector<char> tried(m, 0);
-    for (int attempt = 0; attempt < 16 && !limits.expired(); ++attempt) {
-      std::size_t worst = m;
-      for (std::size_t i = 0; i < m; ++i)
-        if (!paths[i].actions.empty() && (worst == m || paths[i].finish > paths[worst].finish)) worst = i;
-      if (worst == m || tried[worst] || out.dropped[worst] || paths[worst].finish <= paths[worst].alone) return;
-      tried[worst] = 1;
-      unreserve(res, paths[worst], static_cast<std::int32_t>(worst));
-      auto p = plan_one(worst, res, hold_starts, false, lim);
-      if (p && p->finish < paths[worst].finish) paths[worst] = std::move(*p);
-      reserve(res, paths[worst], static_cast<std::int32_t>(worst));
-    }
-  };
   // One prioritised round in `order`. With hold_starts every robot not yet planned keeps where it stands
   // for ever, so earlier robots route around later ones instead of through them (more robust, but it
   // trades passing for detours, so it comes after plain rounds). With drop, a robot that finds no route
@@ -928,7 +908,6 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       bool ok = local_repair && repair(repair, i, static_cast<std::int32_t>(k), res, paths, hold_starts, drop, 1);
       if (!ok) return k;
     }
-    if (large) shorten_makespan(res, paths, hold_starts);
     return m;
   };
   // Rounds with priority repair: the robot that failed moves to the front, a bounded number of times.
