@@ -5,7 +5,6 @@
 #include <limits>
 #include <queue>
 #include <unordered_map>
-#include <cstdlib>  // DBG
 
 namespace fleetd::core::planning {
 
@@ -440,8 +439,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     b = nd.g;
     Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
-    static const double dbg_w = std::getenv("FINE_W") ? std::atof(std::getenv("FINE_W")) : limits.large_map_weight;  // DBG
-    if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * dbg_w);  // DBG
+    if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * limits.large_map_weight);
     nodes.push_back(nd);
     open.push_back({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
     std::push_heap(open.begin(), open.end());
