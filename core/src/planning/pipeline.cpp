@@ -251,6 +251,15 @@ class Allocator {
     return true;
   }
 
+  /// A step's own time for a robot (its action, and the completion marker after the last step).
+  Millis step_ms(const RobotSpec& rs, const Step& st, bool last) const {
+    Millis dur = st.action == StepAction::pick_up    ? rs.times.pick_up
+                 : st.action == StepAction::drop_off ? rs.times.drop_off
+                 : st.action == StepAction::meet     ? rs.times.meet
+                                                     : st.duration;
+    return dur + (last && opt_.emit_complete_markers ? 2 : 0);
+  }
+
   /// Time for robot r (index) at `place`, free from `time`, to do task t alone: its end place and time.
   std::pair<PlaceId, Millis> run_task(std::size_t r, PlaceId place, Millis time, std::size_t t) const {
     // the same arithmetic as stages_for(), without building the stages: this runs tasks x robots times
@@ -270,11 +279,7 @@ class Allocator {
         }
       }
       if (!std::isfinite(best)) return {place, kInf};
-      Millis dur = st.action == StepAction::pick_up    ? rs.times.pick_up
-                   : st.action == StepAction::drop_off ? rs.times.drop_off
-                   : st.action == StepAction::meet     ? rs.times.meet
-                                                       : st.duration;
-      time += travel_ms(best, rs.speed) + dur + (i + 1 == steps.size() && opt_.emit_complete_markers ? 2 : 0);
+      time += travel_ms(best, rs.speed) + step_ms(rs, st, i + 1 == steps.size());
       place = where;
     }
     return {place, time};
@@ -367,6 +372,18 @@ class Allocator {
     // near the task are timed: the choice is the same as timing every one of them.
     using Cand = std::pair<Millis, std::size_t>;  // (lower bound, position in capable_[t])
     std::vector<Cand> cands;
+    // the legs between a task's steps, as straight-line lower bounds (the same for every robot)
+    auto rest_metres = [&](std::size_t t) {
+      double sum = 0;
+      const auto& steps = tasks_[t].steps;
+      for (std::size_t i = 1; i < steps.size(); ++i) {
+        double leg = INFINITY;
+        for (const auto& a : steps[i - 1].spots)
+          for (const auto& b : steps[i].spots) leg = std::min(leg, oracle_.metres_at_least(a.place, b.place));
+        if (std::isfinite(leg)) sum += leg;
+      }
+      return sum;
+    };
     for (auto t : open) {
       std::size_t best_r = capable_[t].front();
       Millis best_end = kInf;
@@ -374,14 +391,20 @@ class Allocator {
       PlaceId best_place;
       cands.clear();
       static const std::vector<Spot> kNone;
-      const auto& first = tasks_[t].steps.empty() ? kNone : tasks_[t].steps.front().spots;
+      const auto& steps = tasks_[t].steps;
+      const auto& first = steps.empty() ? kNone : steps.front().spots;
+      const double rest = rest_metres(t);
       for (std::size_t c = 0; c < capable_[t].size(); ++c) {
         auto r = capable_[t][c];
         if (!a.sequence[r].empty() && is_goto_[a.sequence[r].back()]) continue;  // a goto ends a sequence
         double metres = first.empty() ? 0.0 : INFINITY;
         for (const auto& sp : first) metres = std::min(metres, oracle_.metres_at_least(place[r], sp.place));
-        // truncated, not rounded as travel_ms() does: still a lower bound
-        cands.push_back({time[r] + static_cast<Millis>(metres / w_.robot(robots_[r]).speed * 1000.0), c});
+        const auto& rs = w_.robot(robots_[r]);
+        Millis own = 0;
+        for (std::size_t i = 0; i < steps.size(); ++i) own += step_ms(rs, steps[i], i + 1 == steps.size());
+        // run_task rounds each leg (llround(x) >= x - 1/2): the sum less half a millisecond a leg bounds it
+        const double travel = (metres + rest) / rs.speed * 1000.0 - 0.5 * static_cast<double>(steps.size()) - 1e-3;
+        cands.push_back({time[r] + static_cast<Millis>(std::floor(travel)) + own, c});
       }
       std::make_heap(cands.begin(), cands.end(), std::greater<>{});
       while (!cands.empty()) {
