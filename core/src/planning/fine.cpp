@@ -504,8 +504,9 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       const Millis latest = end_here - d - eps;  // must have left this place before its next occupant
       if (cur.g > latest) continue;
       const auto& sq = safe.at(q);
-      for (std::uint32_t j = 0; j < sq.size(); ++j) {
-        if (sq[j].to <= cur.g) continue;
+      // safe intervals are sorted and disjoint: skip the ones over before cur.g by bisection
+      auto first = std::partition_point(sq.begin(), sq.end(), [&](const Safe& x) { return x.to <= cur.g; });
+      for (auto j = static_cast<std::uint32_t>(first - sq.begin()); j < sq.size(); ++j) {
         Millis t = std::max(cur.g, sq[j].from);
         if (t > latest) break;
         if (t + d + eps > sq[j].to) continue;
