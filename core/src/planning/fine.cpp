@@ -867,11 +867,13 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
         if (ok) plan_blockers();
       }
       if (ok) return true;
+      // first the journal (a nested repair may have taken i back and planned it again: that is in it),
+      // then i itself, planned in this attempt or not
+      roll_back(res, paths, mark);
       if (position[i] >= 0) {
         unreserve(res, paths[i], static_cast<std::int32_t>(i));
         position[i] = -1;
       }
-      roll_back(res, paths, mark);
       out.dropped[i] = 0;
     }
     return false;
