@@ -30,6 +30,7 @@ using planning::RobotPath;
 using planning::Stage;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kParallelEffort = 4096;
+constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -456,8 +457,9 @@ struct CoarseRoute {
 
 class CoarsePlanner {
  public:
-  explicit CoarsePlanner(const World& w) : w_(w), g_(w.place_count()), parent_(w.place_count()),
-                                           stamp_(w.place_count(), 0) {
+  /// `ex` (may be null) runs the landmark searches of a large world in parallel.
+  explicit CoarsePlanner(const World& w, Executor* ex = nullptr)
+      : w_(w), g_(w.place_count()), parent_(w.place_count()), stamp_(w.place_count(), 0) {
     // straight-line distance is a lower bound only where no connection is shorter than it
     for (const auto& c : w.connections()) {
       auto a = w.find_place(c.from), b = w.find_place(c.to);
@@ -467,7 +469,7 @@ class CoarsePlanner {
       double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
       if (e > 0) h_scale_ = std::min(h_scale_, c.distance / e);
     }
-    if (w.place_count() > kLandmarkPlaces) build_landmarks();
+    if (w.place_count() > kLandmarkPlaces) build_landmarks(ex);
   }
 
   /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
@@ -619,7 +621,7 @@ class CoarsePlanner {
   /// Large worlds: the straight line is a poor bound on grids (A* opens the whole rectangle between start
   /// and goal), so distances from a few landmarks at the corners and edge midpoints of the map are
   /// computed once (one Dijkstra each) for the ALT bound.
-  void build_landmarks() {
+  void build_landmarks(Executor* ex) {
     const auto& leaves = w_.leaves();
     if (leaves.empty()) return;
     double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
@@ -642,26 +644,32 @@ class CoarsePlanner {
       if (std::find(picked.begin(), picked.end(), best) == picked.end()) picked.push_back(best);
     }
     landmarks_ = picked.size();
+    std::vector<std::vector<double>> dist(landmarks_);
+    std::vector<std::function<void()>> work;
+    for (std::size_t l = 0; l < landmarks_; ++l)
+      work.emplace_back([this, &dist, &picked, l] {
+        using QE = std::pair<double, std::uint32_t>;
+        auto& d = dist[l];
+        d.assign(w_.place_count(), INFINITY);
+        std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+        d[picked[l].v] = 0;
+        pq.push({0, picked[l].v});
+        while (!pq.empty()) {
+          auto [du, u] = pq.top();
+          pq.pop();
+          if (du != d[u]) continue;
+          for (const auto& nb : w_.neighbours(PlaceId{u}))
+            if (du + nb.distance < d[nb.place.v]) {
+              d[nb.place.v] = du + nb.distance;
+              pq.push({d[nb.place.v], nb.place.v});
+            }
+        }
+      });
+    if (ex) ex->run_all(work);
+    else for (auto& job : work) job();
     landmark_.assign(w_.place_count() * kLandmarks, INFINITY);
-    using QE = std::pair<double, std::uint32_t>;
-    std::vector<double> d;
-    for (std::size_t l = 0; l < landmarks_; ++l) {
-      d.assign(w_.place_count(), INFINITY);
-      std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
-      d[picked[l].v] = 0;
-      pq.push({0, picked[l].v});
-      while (!pq.empty()) {
-        auto [du, u] = pq.top();
-        pq.pop();
-        if (du != d[u]) continue;
-        for (const auto& nb : w_.neighbours(PlaceId{u}))
-          if (du + nb.distance < d[nb.place.v]) {
-            d[nb.place.v] = du + nb.distance;
-            pq.push({d[nb.place.v], nb.place.v});
-          }
-      }
-      for (std::size_t p = 0; p < d.size(); ++p) landmark_[p * kLandmarks + l] = d[p];
-    }
+    for (std::size_t l = 0; l < landmarks_; ++l)
+      for (std::size_t p = 0; p < w_.place_count(); ++p) landmark_[p * kLandmarks + l] = dist[l][p];
   }
 
   static constexpr std::size_t kLandmarks = 8;
@@ -893,13 +901,32 @@ class Pipeline {
   }
 
   std::vector<CoarseRoute> coarse(Plan& plan) {
-    CoarsePlanner cp(w_);
+    CoarsePlanner cp(w_, robots_.size() * w_.place_count() >= kParallelCoarse ? &ex_ : nullptr);
     std::unordered_map<std::uint32_t, std::vector<Interval>> object_use;
     for (const auto& [o, iv] : fixed_.object) object_use[o].push_back(iv);
     std::vector<CoarseRoute> routes(robots_.size());
     estimate_.assign(robots_.size(), 0);
+    // Only robots with an exclusive object (a charger) depend on the robots before them (object_use, in
+    // robot order). On large requests the others are routed in parallel first, each chunk with its own
+    // copy of the planner's buffers; the result is the same as in one loop.
+    auto exclusive = [&](std::size_t r) {
+      return std::any_of(jobs_[r].stages.begin(), jobs_[r].stages.end(), [](const Stage& st) { return st.exclusive_object; });
+    };
+    const bool parallel = robots_.size() * w_.place_count() >= kParallelCoarse;
+    if (parallel) {
+      constexpr std::size_t kChunks = 4;
+      std::vector<std::function<void()>> work;
+      for (std::size_t c = 0; c < kChunks; ++c)
+        work.emplace_back([&, c] {
+          CoarsePlanner mine(cp);
+          std::unordered_map<std::uint32_t, std::vector<Interval>> unused;  // never read without a charger
+          for (std::size_t r = c; r < robots_.size(); r += kChunks)
+            if (!exclusive(r)) routes[r] = mine.route(robots_[r], jobs_[r].stages, unused);
+        });
+      ex_.run_all(work);
+    }
     for (std::size_t r = 0; r < robots_.size(); ++r) {
-      routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+      if (!parallel || exclusive(r)) routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
       jobs_[r].route = routes[r].leaves;
       for (const auto& a : routes[r].actions) estimate_[r] = std::max(estimate_[r], a.end());
     }
