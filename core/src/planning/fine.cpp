@@ -439,7 +439,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     b = nd.g;
     Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
-    if (!exact) hv = static_cast<Millis>(static_cast<double>(hv) * limits.large_map_weight);
+    if (!exact) hv = static_cast<Millis>(std::min(static_cast<double>(hv) * limits.large_map_weight, double(kInf)));
     nodes.push_back(nd);
     open.push_back({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
     std::push_heap(open.begin(), open.end());
