@@ -12,6 +12,7 @@ namespace {
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kCbsMaxRobots = 16;
 constexpr std::int32_t kStartHold = -1000;  // who-tags of start holds: kStartHold - job index
+constexpr std::size_t kRepairExpansions = 60'000;  // one local repair, all its searches together
 }
 
 FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : places(leaves) {
@@ -47,6 +48,16 @@ void reserve(Reservations& r, const RobotPath& p, std::int32_t who) {
   for (auto [obj, iv] : p.uses) insert_sorted(r.object[obj], {iv.from, iv.to, who});
 }
 
+void unreserve(Reservations& r, const RobotPath& p, std::int32_t who) {
+  auto drop = [&](std::vector<Interval>& v, const Interval& iv) {
+    auto it = std::find_if(v.begin(), v.end(),
+                           [&](const Interval& x) { return x.who == who && x.from == iv.from && x.to == iv.to; });
+    if (it != v.end()) v.erase(it);
+  };
+  for (const auto& [place, iv] : p.occupancy) drop(r.place[place], iv);
+  for (const auto& [obj, iv] : p.uses) drop(r.object[obj], iv);
+}
+
 namespace {
 
 struct Safe {
@@ -78,14 +89,18 @@ class SafeIntervals {
 
  private:
   void build(std::uint32_t q) {
-    busy_.clear();
-    busy_.insert(busy_.end(), base_.place[q].begin(), base_.place[q].end());
-    if (extra_ && q < extra_->place.size()) busy_.insert(busy_.end(), extra_->place[q].begin(), extra_->place[q].end());
-    if (extra_) std::sort(busy_.begin(), busy_.end(), [](const Interval& a, const Interval& b) { return a.from < b.from; });
+    const std::vector<Interval>* busy = &base_.place[q];  // sorted by from
+    if (extra_ && q < extra_->place.size() && !extra_->place[q].empty()) {
+      busy_.clear();
+      busy_.insert(busy_.end(), base_.place[q].begin(), base_.place[q].end());
+      busy_.insert(busy_.end(), extra_->place[q].begin(), extra_->place[q].end());
+      std::sort(busy_.begin(), busy_.end(), [](const Interval& a, const Interval& b) { return a.from < b.from; });
+      busy = &busy_;
+    }
     auto& out = cache_[q];
     out.clear();
     Millis t = 0;
-    for (const auto& b : busy_) {
+    for (const auto& b : *busy) {
       if (b.from > t) out.push_back({t, b.from});
       t = std::max(t, b.to);
     }
@@ -122,6 +137,67 @@ Millis earliest_free(Millis from, Millis len, const std::vector<Interval>& a, co
   }
   return t;
 }
+
+/// The best arrival per search state, open addressing with linear probing; thread-local and stamped, so
+/// that a search neither allocates per state nor clears a table it barely used.
+class BestTable {
+ public:
+  void reset() {
+    if (keys_.empty()) grow(1u << 12);
+    if (++gen_ == 0) {
+      std::fill(stamp_.begin(), stamp_.end(), 0);
+      gen_ = 1;
+    }
+    count_ = 0;
+  }
+  /// The slot of `key`; *fresh tells whether it was not there (then its value is to be set).
+  Millis& at(std::uint64_t key, bool* fresh) {
+    if (2 * (count_ + 1) > keys_.size()) grow(keys_.size() * 2);
+    auto i = slot(key);
+    *fresh = stamp_[i] != gen_;
+    if (*fresh) {
+      stamp_[i] = gen_;
+      keys_[i] = key;
+      ++count_;
+    }
+    return values_[i];
+  }
+  [[nodiscard]] Millis get(std::uint64_t key) {
+    auto i = slot(key);
+    return stamp_[i] == gen_ ? values_[i] : kInf;
+  }
+
+ private:
+  std::size_t slot(std::uint64_t key) const {
+    auto i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 20) & (keys_.size() - 1);
+    while (stamp_[i] == gen_ && keys_[i] != key) i = (i + 1) & (keys_.size() - 1);
+    return i;
+  }
+  void grow(std::size_t size) {
+    std::vector<std::uint64_t> keys(size);
+    std::vector<Millis> values(size);
+    std::vector<std::uint32_t> stamp(size, 0);
+    std::swap(keys, keys_);
+    std::swap(values, values_);
+    std::swap(stamp, stamp_);
+    const auto old_gen = gen_;
+    gen_ = 1;
+    count_ = 0;
+    for (std::size_t j = 0; j < keys.size(); ++j)
+      if (old_gen != 0 && stamp[j] == old_gen) {
+        auto i = slot(keys[j]);
+        stamp_[i] = gen_;
+        keys_[i] = keys[j];
+        values_[i] = values[j];
+        ++count_;
+      }
+  }
+  std::vector<std::uint64_t> keys_;
+  std::vector<Millis> values_;
+  std::vector<std::uint32_t> stamp_;
+  std::uint32_t gen_ = 0;
+  std::size_t count_ = 0;
+};
 
 struct Node {
   std::uint32_t place;
@@ -346,39 +422,62 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
   while (i0 < s0.size() && !(s0[i0].from <= job.t0 && job.t0 < s0[i0].to)) ++i0;
   if (i0 == s0.size()) return std::nullopt;  // someone else holds the start place now
 
-  std::vector<Node> nodes;
-  nodes.reserve(1024);
-  std::unordered_map<std::uint64_t, Millis> best;
-  best.reserve(1024);
+  thread_local std::vector<Node> nodes;
+  nodes.clear();
+  thread_local BestTable best;
+  best.reset();
   auto key = [&](std::uint32_t p, std::uint32_t iv, std::uint32_t k) {
     return (static_cast<std::uint64_t>(k) * n + p) << 24 | iv;
   };
-  std::priority_queue<OpenEntry> open;
+  thread_local std::vector<OpenEntry> open;  // a heap (std::push_heap / pop_heap, OpenEntry's order)
+  open.clear();
   auto push = [&](Node nd) {
     auto k = key(nd.place, nd.interval, nd.stage);
-    auto it = best.find(k);
-    if (it != best.end() && it->second <= nd.g) return;
-    best[k] = nd.g;
+    bool fresh = false;
+    auto& b = best.at(k, &fresh);
+    if (!fresh && b <= nd.g) return;
+    b = nd.g;
     Millis hv = hval(nd.stage, nd.place);
     if (hv >= kInf) return;
+    if (!exact) hv = static_cast<Millis>(std::min(static_cast<double>(hv) * limits.large_map_weight, double(kInf)));
     nodes.push_back(nd);
-    open.push({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
+    open.push_back({nd.g + hv, nd.g, static_cast<std::int32_t>(nodes.size() - 1)});
+    std::push_heap(open.begin(), open.end());
   };
   push({start, i0, 0, -1, job.t0, job.t0, 0, Node::start});
 
   std::int32_t goal = -1;
+  std::int32_t fallback = -1;  // large sub-maps: the first place it could stay for ever against the advice
+  std::size_t since_fallback = 0;
+  std::int32_t last_resort = -1;  // such a place, but another robot's goal
   std::size_t local_expansions = 0;
   while (!open.empty()) {
-    auto top = open.top();
-    open.pop();
+    std::pop_heap(open.begin(), open.end());
+    auto top = open.back();
+    open.pop_back();
     const Node cur = nodes[static_cast<std::size_t>(top.node)];
-    if (best[key(cur.place, cur.interval, cur.stage)] < cur.g) continue;
+    if (best.get(key(cur.place, cur.interval, cur.stage)) < cur.g) continue;
     if (++local_expansions > limits.max_expansions) break;
     const auto& si = safe.at(cur.place);
     const Millis end_here = si[cur.interval].to;
     if (cur.stage == K) {
-      if (end_here >= kForever && parks_ok(cur.place)) {
-        goal = top.node;
+      if (end_here >= kForever) {
+        if (parks_ok(cur.place)) {
+          goal = top.node;
+          break;
+        }
+        if (!exact && !park_at_spot) {
+          // parking on where another robot still has to act would make its mission impossible: that
+          // place only if there is nothing else
+          if (parking && parking->blocks_goal(cur.place)) {
+            if (last_resort < 0) last_resort = top.node;
+          } else if (fallback < 0) {
+            fallback = top.node;
+          }
+        }
+      }
+      if (fallback >= 0 && ++since_fallback > limits.large_map_park_budget) {
+        goal = fallback;
         break;
       }
     } else {
@@ -405,8 +504,9 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       const Millis latest = end_here - d - eps;  // must have left this place before its next occupant
       if (cur.g > latest) continue;
       const auto& sq = safe.at(q);
-      for (std::uint32_t j = 0; j < sq.size(); ++j) {
-        if (sq[j].to <= cur.g) continue;
+      // safe intervals are sorted and disjoint: skip the ones over before cur.g by bisection
+      auto first = std::partition_point(sq.begin(), sq.end(), [&](const Safe& x) { return x.to <= cur.g; });
+      for (auto j = static_cast<std::uint32_t>(first - sq.begin()); j < sq.size(); ++j) {
         Millis t = std::max(cur.g, sq[j].from);
         if (t > latest) break;
         if (t + d + eps > sq[j].to) continue;
@@ -414,6 +514,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
       }
     }
   }
+  if (goal < 0) goal = fallback >= 0 ? fallback : last_resort;
   expansions += local_expansions;
   if (goal < 0) return std::nullopt;
 
@@ -569,15 +670,214 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     for (auto pl : jobs[i].route) own += pl == jobs[i].start ? 1 : 0;
     return transit[static_cast<std::uint32_t>(l)] - std::min(own, transit[static_cast<std::uint32_t>(l)]);
   };
+  // large sub-maps: per place, how many stage spots (of any robot) it is, for the parking fallback
+  std::vector<std::uint32_t> goals;
+  if (g.size() > limits.exact_heuristic_leaves) {
+    goals.assign(g.size(), 0);
+    for (const auto& j : jobs)
+      for (const auto& st : j.stages)
+        for (const auto& sp : st.spots)
+          if (g.local[sp.place.v] >= 0) ++goals[static_cast<std::uint32_t>(g.local[sp.place.v])];
+  }
   std::vector<std::uint32_t> cross(m);
   for (std::size_t i = 0; i < m; ++i) cross[i] = crossed(i);
+  const bool large = g.size() > limits.exact_heuristic_leaves;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
     bool ia = jobs[a].stages.empty(), ib = jobs[b].stages.empty();
     if (ia != ib) return !ia;
-    if ((cross[a] > 0) != (cross[b] > 0)) return cross[a] > 0;
+    // (on large sub-maps the local repair takes care of robots standing in the way, and planning the
+    // longest work first keeps the makespan near the lower bound: 1.09 -> 1.01 at 50x50 / 1,000 robots)
+    if (!large && (cross[a] > 0) != (cross[b] > 0)) return cross[a] > 0;
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
+  SearchLimits round_limits = limits;
+  if (large) round_limits.max_expansions = std::min(limits.max_expansions, limits.large_map_expansions);
+  // Start holds: every robot not yet planned holds its start at least until its quickest move out can end
+  // (no valid plan has it gone sooner); with hold_starts, for ever.
+  std::vector<Millis> quickest(m, kForever);
+  for (std::size_t i = 0; i < m; ++i) {
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) continue;
+    const auto u = static_cast<std::uint32_t>(l);
+    for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
+      quickest[i] = std::min(quickest[i], travel_ms(g.edge_distance[e], w.robot(jobs[i].robot).speed) + limits.epsilon);
+  }
+  auto hold = [&](Reservations& res, std::size_t i, bool hold_starts) {
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return;
+    Millis until = hold_starts || quickest[i] >= kForever ? kForever : jobs[i].t0 + quickest[i];
+    insert_sorted(res.place[static_cast<std::uint32_t>(l)], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
+  };
+  auto unhold = [&](Reservations& res, std::size_t i) {
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return;
+    auto& v = res.place[static_cast<std::uint32_t>(l)];
+    v.erase(std::remove_if(v.begin(), v.end(),
+                           [&](const Interval& iv) { return iv.who == kStartHold - static_cast<std::int32_t>(i); }),
+            v.end());
+  };
+  // One robot against `res`: with parking advice first, then without; with drop, idle as the last resort.
+  auto plan_one = [&](std::size_t i, const Reservations& res, bool hold_starts, bool drop,
+                      const SearchLimits& lim) -> std::optional<RobotPath> {
+    std::optional<RobotPath> p;
+    out.dropped[i] = 0;
+    bool advised = false;
+    if (!hold_starts && !transit.empty()) {
+      ParkingAdvice advice;
+      advice.transit = &transit;
+      for (auto pl : jobs[i].route)
+        if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
+      std::sort(advice.own.begin(), advice.own.end());
+      if (large) {
+        advice.goals = &goals;
+        for (const auto& st : jobs[i].stages)
+          for (const auto& sp : st.spots)
+            if (g.local[sp.place.v] >= 0) advice.own_goals.push_back(static_cast<std::uint32_t>(g.local[sp.place.v]));
+        std::sort(advice.own_goals.begin(), advice.own_goals.end());
+      }
+      p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions, &advice);
+      advised = true;
+    }
+    // on large sub-maps the advised search already falls back to parking against the advice: no second one
+    if (!p && !(advised && large)) p = plan_robot(w, g, jobs[i], res, nullptr, lim, out.expansions);
+    if (!p && drop && !jobs[i].stages.empty()) {
+      Job idle = jobs[i];
+      idle.stages.clear();
+      p = plan_robot(w, g, idle, res, nullptr, lim, out.expansions);
+      if (p) out.dropped[i] = 1;
+    }
+    return p;
+  };
+  // Local repair (large groups, where restarting a round costs a whole round): the robots already planned
+  // whose reservations box the failing robot in near its start early on, or who park for ever on its route,
+  // give up their paths; the failing robot is planned, then they are planned again after it, in their order.
+  // All of it against the same reservations, so the paths stay conflict-free whatever happens; if any of
+  // them finds no route, everything is put back as it was.
+  const bool local_repair = m > kCbsMaxRobots;
+  std::vector<std::int32_t> position(m, -1);  // in the current round, -1 while not planned
+  auto blockers = [&](std::size_t i, const Reservations& res, int level) {
+    std::vector<std::size_t> out_b;
+    auto l = g.local[jobs[i].start.v];
+    if (l < 0) return out_b;
+    const int radius = level == 0 ? 2 : 3;
+    const Millis horizon = jobs[i].t0 + (quickest[i] >= kForever ? 0 : quickest[i] * (level == 0 ? 4 : 12));
+    std::vector<std::uint32_t> near{static_cast<std::uint32_t>(l)};
+    for (int r = 0, begin = 0; r < radius; ++r) {
+      const int end_r = static_cast<int>(near.size());
+      for (int a = begin; a < end_r; ++a) {
+        auto u = near[static_cast<std::size_t>(a)];
+        for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
+          if (std::find(near.begin(), near.end(), g.edge_to[e]) == near.end()) near.push_back(g.edge_to[e]);
+      }
+      begin = end_r;
+    }
+    auto add = [&](const Interval& iv) {
+      if (iv.who < 0 || static_cast<std::size_t>(iv.who) >= m || position[static_cast<std::size_t>(iv.who)] < 0) return;
+      out_b.push_back(static_cast<std::size_t>(iv.who));
+    };
+    for (auto q : near)
+      for (const auto& iv : res.place[q])
+        if (iv.from < horizon && iv.to > jobs[i].t0) add(iv);
+    if (level == 1)
+      for (auto pl : jobs[i].route)
+        if (auto q = g.local[pl.v]; q >= 0)
+          for (const auto& iv : res.place[static_cast<std::uint32_t>(q)])
+            if (iv.to >= kForever) add(iv);
+    std::sort(out_b.begin(), out_b.end(), [&](std::size_t a, std::size_t b) { return position[a] < position[b]; });
+    out_b.erase(std::unique(out_b.begin(), out_b.end()), out_b.end());
+    return out_b;
+  };
+  // Every change a repair makes to a planned robot, so that a failed attempt puts back exactly what was.
+  struct Saved {
+    std::size_t j;
+    RobotPath path;
+    char dropped;
+    std::int32_t pos;
+  };
+  std::vector<Saved> journal;
+  std::size_t repair_stop = 0;  // out.expansions past which a repair gives up (it costs a round at most)
+  // A robot planned, or not (position < 0, then it holds its start unless it is the one being planned).
+  auto take_back = [&](Reservations& res, std::vector<RobotPath>& paths, std::size_t j, bool hold_starts) {
+    journal.push_back({j, paths[j], out.dropped[j], position[j]});
+    unreserve(res, paths[j], static_cast<std::int32_t>(j));
+    position[j] = -1;
+    hold(res, j, hold_starts);
+  };
+  auto roll_back = [&](Reservations& res, std::vector<RobotPath>& paths, std::size_t mark) {
+    while (journal.size() > mark) {
+      auto& s = journal.back();
+      if (position[s.j] >= 0) unreserve(res, paths[s.j], static_cast<std::int32_t>(s.j));
+      else unhold(res, s.j);
+      paths[s.j] = std::move(s.path);
+      out.dropped[s.j] = s.dropped;
+      position[s.j] = s.pos;
+      reserve(res, paths[s.j], static_cast<std::int32_t>(s.j));
+      journal.pop_back();
+    }
+  };
+  // Plans robot i (not planned, its start hold already lifted) at position `pos`, taking back and planning
+  // again the robots that block it, recursively up to `depth`. On success i is planned; on failure every
+  // robot is as before.
+  auto repair = [&](auto&& self, std::size_t i, std::int32_t pos, Reservations& res, std::vector<RobotPath>& paths,
+                    bool hold_starts, bool drop, int depth) -> bool {
+    auto lim = limits;
+    lim.max_expansions = std::min<std::size_t>(lim.max_expansions, 20'000);
+    auto place = [&](std::size_t j, std::int32_t at) -> bool {  // plan j directly, or by repair
+      if (out.expansions > repair_stop) return false;
+      if (auto p = plan_one(j, res, hold_starts, drop, lim)) {
+        reserve(res, *p, static_cast<std::int32_t>(j));
+        paths[j] = std::move(*p);
+        position[j] = at;
+        return true;
+      }
+      return depth > 0 && self(self, j, at, res, paths, hold_starts, drop, depth - 1);
+    };
+    // attempt 2 * level + blockers_first: near blockers, then also those parked on its route; the failing
+    // robot planned first, or the blockers first around its start held for ever and it after them
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      const int level = attempt / 2;
+      const bool blockers_first = attempt % 2 == 1;
+      if (limits.expired() || out.expansions > repair_stop) return false;
+      auto bs = blockers(i, res, level);
+      if (bs.empty() || bs.size() > 16) continue;
+      const auto mark = journal.size();
+      std::vector<std::int32_t> at;
+      for (auto j : bs) {
+        at.push_back(position[j]);
+        take_back(res, paths, j, hold_starts);
+      }
+      bool ok = true;
+      auto plan_blockers = [&] {
+        for (std::size_t b = 0; b < bs.size() && ok; ++b) {
+          unhold(res, bs[b]);
+          if (!place(bs[b], at[b])) {
+            hold(res, bs[b], hold_starts);  // roll_back expects an unplanned robot to hold its start
+            ok = false;
+          }
+        }
+      };
+      if (blockers_first) {
+        hold(res, i, true);
+        plan_blockers();
+        unhold(res, i);
+        if (ok) ok = place(i, pos);
+      } else {
+        ok = place(i, pos);
+        if (ok) plan_blockers();
+      }
+      if (ok) return true;
+      // first the journal (a nested repair may have taken i back and planned it again: that is in it),
+      // then i itself, planned in this attempt or not
+      roll_back(res, paths, mark);
+      if (position[i] >= 0) {
+        unreserve(res, paths[i], static_cast<std::int32_t>(i));
+        position[i] = -1;
+      }
+      out.dropped[i] = 0;
+    }
+    return false;
+  };
   // One prioritised round in `order`. With hold_starts every robot not yet planned keeps where it stands
   // for ever, so earlier robots route around later ones instead of through them (more robust, but it
   // trades passing for detours, so it comes after plain rounds). With drop, a robot that finds no route
@@ -585,47 +885,29 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   // one hard robot does not fail a large group. Returns the position that failed, or m on success.
   auto round = [&](bool hold_starts, bool drop, std::vector<RobotPath>& paths) -> std::size_t {
     Reservations res = fixed;
-    // Every robot not yet planned holds its start at least until its quickest move out can end (no valid
-    // plan has it gone sooner); with hold_starts, for ever.
-    for (std::size_t i = 0; i < m; ++i) {
-      auto l = g.local[jobs[i].start.v];
-      if (l < 0) continue;
-      const auto u = static_cast<std::uint32_t>(l);
-      Millis quickest = kForever;
-      for (auto e = g.edge_begin[u]; e < g.edge_begin[u + 1]; ++e)
-        quickest = std::min(quickest, travel_ms(g.edge_distance[e], w.robot(jobs[i].robot).speed) + limits.epsilon);
-      Millis until = hold_starts || quickest >= kForever ? kForever : jobs[i].t0 + quickest;
-      insert_sorted(res.place[u], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
-    }
+    // tags >= 0 name the group's robots from here on (the fixed ones may carry world robot ids)
+    for (auto& v : res.place)
+      for (auto& iv : v) iv.who = -1;
+    for (auto& v : res.object)
+      for (auto& iv : v) iv.who = -1;
+    for (std::size_t i = 0; i < m; ++i) hold(res, i, hold_starts);
     paths.assign(m, {});
     out.dropped.assign(m, 0);
+    std::fill(position.begin(), position.end(), -1);
     for (std::size_t k = 0; k < m; ++k) {
       auto i = order[k];
       if (limits.expired()) return k;
-      if (auto l = g.local[jobs[i].start.v]; l >= 0) {
-        auto& v = res.place[static_cast<std::uint32_t>(l)];
-        v.erase(std::remove_if(v.begin(), v.end(),
-                               [&](const Interval& iv) { return iv.who == kStartHold - static_cast<std::int32_t>(i); }),
-                v.end());
+      unhold(res, i);
+      if (auto p = plan_one(i, res, hold_starts, drop, round_limits)) {
+        reserve(res, *p, static_cast<std::int32_t>(i));
+        paths[i] = std::move(*p);
+        position[i] = static_cast<std::int32_t>(k);
+        continue;
       }
-      std::optional<RobotPath> p;
-      if (!hold_starts && !transit.empty()) {
-        ParkingAdvice advice{&transit, {}};
-        for (auto pl : jobs[i].route)
-          if (g.local[pl.v] >= 0) advice.own.push_back(static_cast<std::uint32_t>(g.local[pl.v]));
-        std::sort(advice.own.begin(), advice.own.end());
-        p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions, &advice);
-      }
-      if (!p) p = plan_robot(w, g, jobs[i], res, nullptr, limits, out.expansions);
-      if (!p && drop && !jobs[i].stages.empty()) {
-        Job idle = jobs[i];
-        idle.stages.clear();
-        p = plan_robot(w, g, idle, res, nullptr, limits, out.expansions);
-        if (p) out.dropped[i] = 1;
-      }
-      if (!p) return k;
-      reserve(res, *p, static_cast<std::int32_t>(i));
-      paths[i] = std::move(*p);
+      journal.clear();
+      repair_stop = out.expansions + kRepairExpansions;
+      bool ok = local_repair && repair(repair, i, static_cast<std::int32_t>(k), res, paths, hold_starts, drop, 1);
+      if (!ok) return k;
     }
     return m;
   };

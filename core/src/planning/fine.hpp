@@ -61,9 +61,17 @@ struct Job {
 struct ParkingAdvice {
   const std::vector<std::uint32_t>* transit = nullptr;  // per local place: how many routes cross it
   std::vector<std::uint32_t> own;                       // this robot's route (local places), sorted
+  const std::vector<std::uint32_t>* goals = nullptr;    // per local place: how many stage spots it is
+  std::vector<std::uint32_t> own_goals;                 // this robot's stage spots, sorted
   [[nodiscard]] std::uint32_t own_count(std::uint32_t p) const {
     auto [a, b] = std::equal_range(own.begin(), own.end(), p);
     return static_cast<std::uint32_t>(b - a);
+  }
+  /// Is p a place where another robot still has a stage to do?
+  [[nodiscard]] bool blocks_goal(std::uint32_t p) const {
+    if (!goals) return false;
+    auto [a, b] = std::equal_range(own_goals.begin(), own_goals.end(), p);
+    return (*goals)[p] > static_cast<std::uint32_t>(b - a);
   }
 };
 
@@ -93,6 +101,18 @@ struct SearchLimits {
   /// Sub-maps up to this many leaves get the exact heuristic (a backward Dijkstra per stage); larger ones
   /// a straight-line bound computed on demand, which keeps 1,000-robot plans from paying O(leaves) each.
   std::size_t exact_heuristic_leaves = 3000;
+  /// On those large sub-maps the search is weighted A* (f = g + w h): a robot held up by others pushes on
+  /// toward its goal instead of flooding its corridor with every equally late alternative. Exact-heuristic
+  /// (small) sub-maps keep w = 1, so the paper's cases stay optimal per robot.
+  double large_map_weight = 2.0;
+  /// Large sub-maps: once a robot could stay for ever somewhere that other robots' routes cross, it looks
+  /// this many more expansions for a place nobody crosses, then parks at the first place it found. (Small
+  /// sub-maps search on until none is left, then plan again without the advice.)
+  std::size_t large_map_park_budget = 256;
+  /// Large sub-maps: a search bound tighter than max_expansions (a robot boxed in by the others' plans is
+  /// only found out by exhausting its space-time, which costs 100k+ expansions where a route takes < 10k);
+  /// a robot that hits it goes to the local repair like one that has no route.
+  std::size_t large_map_expansions = 30'000;
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
   /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.
@@ -125,5 +145,7 @@ struct GroupResult {
 
 /// Adds a path's occupancy and object use to reservations (local place indices of `g`).
 void reserve(Reservations& r, const RobotPath& p, std::int32_t who);
+/// Takes back what reserve() added for `who`.
+void unreserve(Reservations& r, const RobotPath& p, std::int32_t who);
 
 }  // namespace fleetd::core::planning

@@ -8,6 +8,7 @@
 #include <fleetd/core/validator.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -29,6 +30,7 @@ using planning::RobotPath;
 using planning::Stage;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kParallelEffort = 4096;
+constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -54,7 +56,8 @@ struct UnionFind {
 // components for reachability (large sites).
 class DistanceOracle {
  public:
-  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& sources) : w_(w) {
+  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& sources)
+      : w_(w), class_of_(w.robot_count(), 0) {
     for (auto r : robots) {
       std::vector<char> row(w.place_count());
       for (std::uint32_t p = 0; p < w.place_count(); ++p) row[p] = w.can_go_through(r, PlaceId{p}) ? 1 : 0;
@@ -65,6 +68,13 @@ class DistanceOracle {
       }
       class_of_[r.v] = static_cast<std::uint32_t>(it - rows_.begin());
     }
+    for (std::uint32_t p = 0; p < w.place_count(); ++p)
+      for (const auto& nb : w.neighbours(PlaceId{p})) {
+        const auto& pa = w.place(PlaceId{p}).position;
+        const auto& pb = w.place(nb.place).position;
+        double line = std::hypot(pa.x - pb.x, pa.y - pb.y);
+        if (line > 0) line_scale_ = std::min(line_scale_, nb.distance / line);
+      }
     exact_ = sources.size() * w.place_count() * rows_.size() <= 400'000;
     comp_.resize(rows_.size());
     for (std::size_t c = 0; c < rows_.size(); ++c) {
@@ -84,9 +94,24 @@ class DistanceOracle {
     }
   }
 
+  /// Can robot r get from a to b at all? (metres() is finite exactly then.)
+  [[nodiscard]] bool reachable(RobotId r, PlaceId a, PlaceId b) const {
+    auto c = class_of_[r.v];
+    return rows_[c][a.v] && rows_[c][b.v] && comp_[c][a.v] == comp_[c][b.v];
+  }
+
+  /// A lower bound of metres(r, a, b) for any robot: the straight line, scaled by the smallest ratio of a
+  /// connection's length to the straight line between its ends (a path is never shorter than that).
+  [[nodiscard]] double metres_at_least(PlaceId a, PlaceId b) const {
+    const auto& pa = w_.place(a).position;
+    const auto& pb = w_.place(b).position;
+    const double dx = pa.x - pb.x, dy = pa.y - pb.y;
+    return std::sqrt(dx * dx + dy * dy) * line_scale_ * (1 - 1e-9);  // below hypot() by any rounding
+  }
+
   /// Metres from a to b for robot r, or infinity when b cannot be reached.
   [[nodiscard]] double metres(RobotId r, PlaceId a, PlaceId b) const {
-    auto c = class_of_.at(r.v);
+    auto c = class_of_[r.v];
     if (!rows_[c][a.v] || !rows_[c][b.v] || comp_[c][a.v] != comp_[c][b.v]) return INFINITY;
     if (exact_) {
       auto it = dist_[c].find(a.v);
@@ -124,10 +149,11 @@ class DistanceOracle {
 
   const World& w_;
   std::vector<std::vector<char>> rows_;
-  std::unordered_map<std::uint32_t, std::uint32_t> class_of_;
+  std::vector<std::uint32_t> class_of_;  // by robot id
   std::vector<std::vector<std::uint32_t>> comp_;
   std::vector<std::unordered_map<std::uint32_t, std::vector<double>>> dist_;
   bool exact_ = false;
+  double line_scale_ = 1.0;
 };
 
 /// A task's steps for one robot, with the robot's own action times filled in.
@@ -186,14 +212,11 @@ class Allocator {
     // which robots can take each task at all (capable and able to reach every step)
     capable_.assign(tasks_.size(), {});
     std::vector<std::size_t> open;
+    std::vector<std::size_t> mark(w_.robot_count(), 0);
     for (std::size_t t = 0; t < tasks_.size(); ++t) {
-      for (std::size_t r = 0; r < robots_.size(); ++r) {
-        if (std::find(tasks_[t].capable.begin(), tasks_[t].capable.end(), robots_[r]) == tasks_[t].capable.end())
-          continue;
-        auto [place, time] = run_task(r, w_.robot_place(robots_[r]), 0, t);
-        (void)place;
-        if (time < kInf) capable_[t].push_back(r);
-      }
+      for (auto r : tasks_[t].capable) mark[r.v] = t + 1;
+      for (std::size_t r = 0; r < robots_.size(); ++r)
+        if (mark[robots_[r].v] == t + 1 && can_reach(r, t)) capable_[t].push_back(r);
       if (capable_[t].empty()) {
         a.failures.push_back({missions[tasks_[t].mission].id, unreachable_reason(t)});
       } else {
@@ -215,6 +238,29 @@ class Allocator {
     return a;
   }
 
+  /// Can robot r (index) from where it stands do every step of task t? (run_task() is finite exactly then:
+  /// every place it can reach is in the component of its start.)
+  bool can_reach(std::size_t r, std::size_t t) const {
+    auto rid = robots_[r];
+    const auto from = w_.robot_place(rid);
+    for (const auto& st : tasks_[t].steps)
+      if (std::none_of(st.spots.begin(), st.spots.end(), [&](const Spot& sp) {
+            // reachable() implies can_go_through (the robot's class row)
+            return oracle_.reachable(rid, from, sp.place) && (!sp.object.valid() || w_.can_use(rid, sp.object));
+          }))
+        return false;
+    return true;
+  }
+
+  /// A step's own time for a robot (its action, and the completion marker after the last step).
+  Millis step_ms(const RobotSpec& rs, const Step& st, bool last) const {
+    Millis dur = st.action == StepAction::pick_up    ? rs.times.pick_up
+                 : st.action == StepAction::drop_off ? rs.times.drop_off
+                 : st.action == StepAction::meet     ? rs.times.meet
+                                                     : st.duration;
+    return dur + (last && opt_.emit_complete_markers ? 2 : 0);
+  }
+
   /// Time for robot r (index) at `place`, free from `time`, to do task t alone: its end place and time.
   std::pair<PlaceId, Millis> run_task(std::size_t r, PlaceId place, Millis time, std::size_t t) const {
     // the same arithmetic as stages_for(), without building the stages: this runs tasks x robots times
@@ -234,11 +280,7 @@ class Allocator {
         }
       }
       if (!std::isfinite(best)) return {place, kInf};
-      Millis dur = st.action == StepAction::pick_up    ? rs.times.pick_up
-                   : st.action == StepAction::drop_off ? rs.times.drop_off
-                   : st.action == StepAction::meet     ? rs.times.meet
-                                                       : st.duration;
-      time += travel_ms(best, rs.speed) + dur + (i + 1 == steps.size() && opt_.emit_complete_markers ? 2 : 0);
+      time += travel_ms(best, rs.speed) + step_ms(rs, st, i + 1 == steps.size());
       place = where;
     }
     return {place, time};
@@ -326,17 +368,58 @@ class Allocator {
     std::vector<PlaceId> place(robots_.size());
     std::vector<Millis> time(robots_.size(), 0);
     for (std::size_t r = 0; r < robots_.size(); ++r) place[r] = w_.robot_place(robots_[r]);
+    // Each task goes to the robot that would finish it first (the first in capable order on a tie). The
+    // robots are tried in the order of a lower bound of that time, so that with many robots only the few
+    // near the task are timed: the choice is the same as timing every one of them.
+    using Cand = std::pair<Millis, std::size_t>;  // (lower bound, position in capable_[t])
+    std::vector<Cand> cands;
+    // the legs between a task's steps, as straight-line lower bounds (the same for every robot)
+    auto rest_metres = [&](std::size_t t) {
+      double sum = 0;
+      const auto& steps = tasks_[t].steps;
+      for (std::size_t i = 1; i < steps.size(); ++i) {
+        double leg = INFINITY;
+        for (const auto& a : steps[i - 1].spots)
+          for (const auto& b : steps[i].spots) leg = std::min(leg, oracle_.metres_at_least(a.place, b.place));
+        if (std::isfinite(leg)) sum += leg;
+      }
+      return sum;
+    };
     for (auto t : open) {
       std::size_t best_r = capable_[t].front();
       Millis best_end = kInf;
+      std::size_t best_pos = 0;
       PlaceId best_place;
-      for (auto r : capable_[t]) {
-        if (time[r] >= best_end) continue;
+      cands.clear();
+      static const std::vector<Spot> kNone;
+      const auto& steps = tasks_[t].steps;
+      const auto& first = steps.empty() ? kNone : steps.front().spots;
+      const double rest = rest_metres(t);
+      for (std::size_t c = 0; c < capable_[t].size(); ++c) {
+        auto r = capable_[t][c];
         if (!a.sequence[r].empty() && is_goto_[a.sequence[r].back()]) continue;  // a goto ends a sequence
+        double metres = first.empty() ? 0.0 : INFINITY;
+        for (const auto& sp : first) metres = std::min(metres, oracle_.metres_at_least(place[r], sp.place));
+        const auto& rs = w_.robot(robots_[r]);
+        Millis own = 0;
+        for (std::size_t i = 0; i < steps.size(); ++i) own += step_ms(rs, steps[i], i + 1 == steps.size());
+        // run_task rounds each leg (llround(x) >= x - 1/2): the sum less half a millisecond a leg bounds it
+        const double travel = (metres + rest) / rs.speed * 1000.0 - 0.5 * static_cast<double>(steps.size()) - 1e-3;
+        cands.push_back({time[r] + static_cast<Millis>(std::floor(travel)) + own, c});
+      }
+      std::make_heap(cands.begin(), cands.end(), std::greater<>{});
+      while (!cands.empty()) {
+        std::pop_heap(cands.begin(), cands.end(), std::greater<>{});
+        auto [bound, c] = cands.back();
+        cands.pop_back();
+        if (bound > best_end) break;
+        if (bound == best_end && c > best_pos) continue;
+        auto r = capable_[t][c];
         auto [p, end] = run_task(r, place[r], time[r], t);
-        if (end < best_end) {
+        if (end < best_end || (end == best_end && end < kInf && c < best_pos)) {
           best_end = end;
           best_r = r;
+          best_pos = c;
           best_place = p;
         }
       }
@@ -374,8 +457,9 @@ struct CoarseRoute {
 
 class CoarsePlanner {
  public:
-  explicit CoarsePlanner(const World& w) : w_(w), g_(w.place_count()), parent_(w.place_count()),
-                                           stamp_(w.place_count(), 0) {
+  /// `ex` (may be null) runs the landmark searches of a large world in parallel.
+  explicit CoarsePlanner(const World& w, Executor* ex = nullptr)
+      : w_(w), g_(w.place_count()), parent_(w.place_count()), stamp_(w.place_count(), 0) {
     // straight-line distance is a lower bound only where no connection is shorter than it
     for (const auto& c : w.connections()) {
       auto a = w.find_place(c.from), b = w.find_place(c.to);
@@ -385,6 +469,7 @@ class CoarsePlanner {
       double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
       if (e > 0) h_scale_ = std::min(h_scale_, c.distance / e);
     }
+    if (w.place_count() > kLandmarkPlaces) build_landmarks(ex);
   }
 
   /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
@@ -480,9 +565,20 @@ class CoarsePlanner {
     if (from == to) return {from};
     ++generation_;
     const auto& goal = w_.place(to).position;
+    std::array<double, kLandmarks> to_goal{};
+    for (std::size_t l = 0; l < landmarks_; ++l) to_goal[l] = landmark_[to.v * kLandmarks + l];
     auto hfun = [&](PlaceId p) {
-      const auto& q = w_.place(p).position;
-      return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale_;
+      if (landmarks_ == 0) {
+        const auto& q = w_.place(p).position;
+        return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale_;
+      }
+      // ALT (Goldberg & Harrelson 2005): |d(L, goal) - d(L, p)| <= d(p, goal) on the whole graph, and a
+      // robot's own graph is a part of it, so this is admissible and consistent for every robot
+      double h = 0;
+      const double* at = &landmark_[p.v * kLandmarks];
+      for (std::size_t l = 0; l < landmarks_; ++l)
+        if (std::isfinite(at[l]) && std::isfinite(to_goal[l])) h = std::max(h, std::abs(to_goal[l] - at[l]));
+      return h;
     };
     using QE = std::tuple<double, double, std::uint32_t>;
     std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
@@ -522,8 +618,66 @@ class CoarsePlanner {
     return path;
   }
 
+  /// Large worlds: the straight line is a poor bound on grids (A* opens the whole rectangle between start
+  /// and goal), so distances from a few landmarks at the corners and edge midpoints of the map are
+  /// computed once (one Dijkstra each) for the ALT bound.
+  void build_landmarks(Executor* ex) {
+    const auto& leaves = w_.leaves();
+    if (leaves.empty()) return;
+    double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+    for (auto l : leaves) {
+      const auto& q = w_.place(l).position;
+      x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+    }
+    const double xm = (x0 + x1) / 2, ym = (y0 + y1) / 2;
+    const std::array<std::array<double, 2>, kLandmarks> targets{
+        {{x0, y0}, {x1, y1}, {x1, y0}, {x0, y1}, {xm, y0}, {xm, y1}, {x0, ym}, {x1, ym}}};
+    std::vector<PlaceId> picked;
+    for (const auto& t : targets) {
+      PlaceId best = leaves.front();
+      double bd = INFINITY;
+      for (auto l : leaves) {
+        const auto& q = w_.place(l).position;
+        double d = (q.x - t[0]) * (q.x - t[0]) + (q.y - t[1]) * (q.y - t[1]);
+        if (d < bd) bd = d, best = l;
+      }
+      if (std::find(picked.begin(), picked.end(), best) == picked.end()) picked.push_back(best);
+    }
+    landmarks_ = picked.size();
+    std::vector<std::vector<double>> dist(landmarks_);
+    std::vector<std::function<void()>> work;
+    for (std::size_t l = 0; l < landmarks_; ++l)
+      work.emplace_back([this, &dist, &picked, l] {
+        using QE = std::pair<double, std::uint32_t>;
+        auto& d = dist[l];
+        d.assign(w_.place_count(), INFINITY);
+        std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+        d[picked[l].v] = 0;
+        pq.push({0, picked[l].v});
+        while (!pq.empty()) {
+          auto [du, u] = pq.top();
+          pq.pop();
+          if (du != d[u]) continue;
+          for (const auto& nb : w_.neighbours(PlaceId{u}))
+            if (du + nb.distance < d[nb.place.v]) {
+              d[nb.place.v] = du + nb.distance;
+              pq.push({d[nb.place.v], nb.place.v});
+            }
+        }
+      });
+    if (ex) ex->run_all(work);
+    else for (auto& job : work) job();
+    landmark_.assign(w_.place_count() * kLandmarks, INFINITY);
+    for (std::size_t l = 0; l < landmarks_; ++l)
+      for (std::size_t p = 0; p < w_.place_count(); ++p) landmark_[p * kLandmarks + l] = dist[l][p];
+  }
+
+  static constexpr std::size_t kLandmarks = 8;
+  static constexpr std::size_t kLandmarkPlaces = 3000;
   const World& w_;
   double h_scale_ = 1.0;
+  std::size_t landmarks_ = 0;
+  std::vector<double> landmark_;  // [place * kLandmarks + landmark]: metres, infinity when unreachable
   std::vector<double> g_;
   std::vector<std::uint32_t> parent_;
   std::vector<std::uint32_t> stamp_;
@@ -594,10 +748,12 @@ class Pipeline {
     auto dec = decompose(w_, req_.missions);
     plan.failures = dec.failures;
     choose_robots();
+    std::vector<char> being_planned(w_.robot_count(), 0);
+    for (auto r : robots_) being_planned[r.v] = 1;
     for (auto& t : dec.tasks) {  // only robots being planned may take tasks
       std::vector<RobotId> keep;
       for (auto r : t.capable)
-        if (std::find(robots_.begin(), robots_.end(), r) != robots_.end()) keep.push_back(r);
+        if (being_planned[r.v]) keep.push_back(r);
       t.capable = std::move(keep);
     }
     std::vector<Task> tasks;
@@ -745,13 +901,32 @@ class Pipeline {
   }
 
   std::vector<CoarseRoute> coarse(Plan& plan) {
-    CoarsePlanner cp(w_);
+    CoarsePlanner cp(w_, robots_.size() * w_.place_count() >= kParallelCoarse ? &ex_ : nullptr);
     std::unordered_map<std::uint32_t, std::vector<Interval>> object_use;
     for (const auto& [o, iv] : fixed_.object) object_use[o].push_back(iv);
     std::vector<CoarseRoute> routes(robots_.size());
     estimate_.assign(robots_.size(), 0);
+    // Only robots with an exclusive object (a charger) depend on the robots before them (object_use, in
+    // robot order). On large requests the others are routed in parallel first, each chunk with its own
+    // copy of the planner's buffers; the result is the same as in one loop.
+    auto exclusive = [&](std::size_t r) {
+      return std::any_of(jobs_[r].stages.begin(), jobs_[r].stages.end(), [](const Stage& st) { return st.exclusive_object; });
+    };
+    const bool parallel = robots_.size() * w_.place_count() >= kParallelCoarse;
+    if (parallel) {
+      constexpr std::size_t kChunks = 4;
+      std::vector<std::function<void()>> work;
+      for (std::size_t c = 0; c < kChunks; ++c)
+        work.emplace_back([&, c] {
+          CoarsePlanner mine(cp);
+          std::unordered_map<std::uint32_t, std::vector<Interval>> unused;  // never read without a charger
+          for (std::size_t r = c; r < robots_.size(); r += kChunks)
+            if (!exclusive(r)) routes[r] = mine.route(robots_[r], jobs_[r].stages, unused);
+        });
+      ex_.run_all(work);
+    }
     for (std::size_t r = 0; r < robots_.size(); ++r) {
-      routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+      if (!parallel || exclusive(r)) routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
       jobs_[r].route = routes[r].leaves;
       for (const auto& a : routes[r].actions) estimate_[r] = std::max(estimate_[r], a.end());
     }
