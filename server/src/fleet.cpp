@@ -18,6 +18,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <atomic>
 #include <future>
@@ -167,6 +168,12 @@ struct Fleet::Impl {
 
   std::map<std::uint64_t, Operator> operators;
   std::int64_t event_seq = 0;
+
+  // Blocks that lift by themselves (a robot's report or an operator said for how long), by "place:NAME" or
+  // "connection:FROM/TO" in the world's order. Kept in memory only: after a restart such a block stays until
+  // someone unblocks it, which errs on the safe side.
+  std::map<std::string, Clock::time_point> block_expiry;
+  std::uint64_t expiry_changes = 0;  // wakes the monitor when an earlier expiry is set
 
   Impl(const Config& c, storage::Store& s, WorkerPool& p, api::Metrics& m) : cfg(c), store(s), pool(p), metrics(m) {}
 
@@ -1003,14 +1010,79 @@ struct Fleet::Impl {
   }
 
   // ---------------------------------------------------------------- heartbeat monitor
+  static std::string place_key(const std::string& name) { return "place:" + name; }
+  static std::string connection_key(const core::ConnectionSpec& c) { return "connection:" + c.from + "/" + c.to; }
+  core::ConnectionSpec* find_connection(const std::string& a, const std::string& b) {
+    for (auto& c : spec.connections)
+      if ((c.from == a && c.to == b) || (c.from == b && c.to == a)) return &c;
+    return nullptr;
+  }
+
+  /// Records when the block `key` lifts (none: it stays until unblocked); returns the ms, for reports.
+  std::optional<core::Millis> set_expiry(const std::string& key, std::optional<double> expires_in_s) {
+    if (!expires_in_s) {
+      block_expiry.erase(key);
+      return std::nullopt;
+    }
+    auto ms = static_cast<core::Millis>(std::llround(*expires_in_s * 1000.0));
+    block_expiry[key] = Clock::now() + std::chrono::milliseconds(ms);
+    ++expiry_changes;  // the monitor may be asleep until a later time
+    cv.notify_all();
+    return ms;
+  }
+
+  /// Lifts the blocks whose time has come: in the world, the store and the event stream; the next planning
+  /// round may use them again (the plan in execution keeps its way around).
+  void lift_expired_blocks(Clock::time_point now) {
+    for (auto it = block_expiry.begin(); it != block_expiry.end();) {
+      if (it->second > now) {
+        ++it;
+        continue;
+      }
+      const std::string key = it->first;
+      it = block_expiry.erase(it);
+      std::string what;
+      if (key.rfind("place:", 0) == 0) {
+        const auto name = key.substr(6);
+        for (auto& p : spec.places)
+          if (p.name == name && p.blocked) {
+            p.blocked = false;
+            store.set_place_blocked(name, false);
+            what = "place " + name;
+          }
+      } else {
+        const auto pair = key.substr(11);
+        const auto slash = pair.find('/');
+        if (auto* c = find_connection(pair.substr(0, slash), pair.substr(slash + 1)); c && c->blocked) {
+          c->blocked = false;
+          store.set_connection_blocked(c->from, c->to, false);
+          what = "connection " + c->from + "-" + c->to;
+        }
+      }
+      if (what.empty()) continue;  // unblocked or removed meanwhile
+      spdlog::info("{} unblocked: its block expired", what);
+      publish("world_changed", {{"reason", what + " unblocked: its block expired"}});
+      plan_wanted = true;
+      cv.notify_all();
+    }
+  }
+
   void monitor_loop() {
     std::unique_lock lk(mu);
     const auto timeout = std::chrono::milliseconds(cfg.heartbeat_timeout_ms);
     const auto tick = std::max(std::chrono::milliseconds(20), timeout / 5);
     while (!stopping) {
-      cv.wait_for(lk, tick, [&] { return stopping; });
+      // wake for the next heartbeat check, or sooner for the next block that lifts
+      auto wake = Clock::now() + tick;
+      for (const auto& [key, at] : block_expiry) wake = std::min(wake, at);
+      const auto seen = expiry_changes;
+      cv.wait_until(lk, wake, [&] { return stopping || expiry_changes != seen; });
       if (stopping) break;
       auto now = Clock::now();
+      {
+        storage::Store::Batch batch(store);
+        lift_expired_blocks(now);
+      }
       for (auto& [name, r] : live) {
         if (r.lost || now - r.last_seen < timeout) continue;
         // a robot is lost when it went silent on an open session, or went away with work in flight;
@@ -1137,21 +1209,29 @@ struct Fleet::Impl {
     const auto& a = dispatcher.actions()[index];
     std::string why;
     if (f.reason == FailureReason::blocked) {
+      std::optional<core::Millis> expires;
       if (!f.connection_from.empty()) {
-        for (auto& c : spec.connections)
-          if ((c.from == f.connection_from && c.to == f.connection_to) || (c.from == f.connection_to && c.to == f.connection_from))
-            c.blocked = true;
+        auto* c = find_connection(f.connection_from, f.connection_to);
+        if (c) {
+          c->blocked = true;
+          expires = set_expiry(connection_key(*c), f.expires_in_s);
+        }
         store.set_connection_blocked(f.connection_from, f.connection_to, true);
         why = "connection " + f.connection_from + "-" + f.connection_to + " blocked";
       } else {
+        bool known = false;
         for (auto& p : spec.places)
-          if (p.name == f.place) p.blocked = true;
+          if (p.name == f.place) p.blocked = known = true;
+        if (known) expires = set_expiry(place_key(f.place), f.expires_in_s);
         store.set_place_blocked(f.place, true);
         why = "place " + f.place + " blocked";
       }
-      publish("world_changed", {{"reason", why}});
+      json changed = {{"reason", why}};
+      if (expires) changed["expires_in_s"] = static_cast<double>(*expires) / 1000.0;
+      publish("world_changed", changed);
       core::FailureReport rep;
       rep.robot = robot;
+      rep.expires_in = expires;
       if (!f.connection_from.empty()) {
         rep.kind = core::ReportKind::blocked_connection;
         rep.from = f.connection_from;
@@ -1555,7 +1635,7 @@ void Fleet::remove_element(const std::string& kind, const std::string& name) {
   impl_->save_world(std::move(next));  // 409 when something still refers to it
 }
 
-json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked) {
+json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked, std::optional<double> expires_in_s) {
   const auto& array = kind_of(kind);
   if (array != "places" && array != "connections")
     throw ApiError(404, "not_found", "only places and connections can be blocked");
@@ -1563,16 +1643,25 @@ json Fleet::set_blocked(const std::string& kind, const std::string& name, bool b
   auto& im = *impl_;
   auto i = find_element(im.spec, array, name);
   if (!i) throw ApiError(404, "not_found", "no " + kind + " element '" + name + "'");
+  if (expires_in_s && !blocked) throw ApiError(400, "bad_value", "only a block can expire", "expires_in_s");
+  if (expires_in_s && !(*expires_in_s > 0 && *expires_in_s <= 7 * 24 * 3600))
+    throw ApiError(400, "bad_value", "'expires_in_s' must be > 0 and at most 604800 (a week)", "expires_in_s");
+  storage::Store::Batch batch(im.store);
+  std::optional<core::Millis> expires;
   if (array == "places") {
     im.spec.places[*i].blocked = blocked;
     im.store.set_place_blocked(im.spec.places[*i].name, blocked);
+    expires = im.set_expiry(Impl::place_key(im.spec.places[*i].name), blocked ? expires_in_s : std::nullopt);
   } else {
     auto& c = im.spec.connections[*i];
     c.blocked = blocked;
     im.store.set_connection_blocked(c.from, c.to, blocked);
+    expires = im.set_expiry(Impl::connection_key(c), blocked ? expires_in_s : std::nullopt);
   }
   std::string what = (array == "places" ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
-  im.publish("world_changed", {{"reason", what + " by an operator"}});
+  json changed = {{"reason", what + " by an operator"}};
+  if (expires) changed["expires_in_s"] = static_cast<double>(*expires) / 1000.0;
+  im.publish("world_changed", changed);
   // the plan in execution may use it: plan again from where the robots are
   if (blocked) im.replan(what);
   im.plan_wanted = true;

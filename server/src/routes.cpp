@@ -160,8 +160,24 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                  return api::text_response(204, "", "application/json");
                });
     if (kind == "places" || kind == "connections") {
-      router.add(info(Method::post, item + "/block", "Block it (closed for planning; re-plans the fleet)", "world"),
-                 [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), true)); });
+      router.add(info(Method::post, item + "/block",
+                      "Block it (closed for planning; re-plans the fleet); optional body {\"expires_in_s\": N}: it lifts by itself then",
+                      "world", {200}, true),
+                 [&fleet, ok, kind, name_of](const Request& req) {
+                   std::optional<double> expires;
+                   if (!req.body.empty()) {
+                     auto b = api::parse_json_body(req);
+                     if (!b.is_object()) throw ApiError(400, "wrong_type", "the body is a JSON object", "");
+                     for (const auto& [k, v] : b.items())
+                       if (k != "expires_in_s") throw ApiError(400, "unknown_field", "unknown field '" + k + "'", k);
+                     if (b.contains("expires_in_s")) {
+                       if (!b["expires_in_s"].is_number())
+                         throw ApiError(400, "wrong_type", "'expires_in_s' must be a number", "expires_in_s");
+                       expires = b["expires_in_s"].get<double>();
+                     }
+                   }
+                   return ok(fleet.set_blocked(kind, name_of(req), true, expires));
+                 });
       router.add(info(Method::post, item + "/unblock", "Unblock it", "world"),
                  [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
     }

@@ -93,6 +93,63 @@ TEST(Lifecycle, BlockedPathIsMarkedAndTheMissionIsReplannedAroundIt) {
   EXPECT_EQ(body(c.get("/api/v1/plans"))["total"], 2);
 }
 
+// A block with an expiry lifts by itself, in the world, the store and the event stream: reported by a robot
+// (`expires_in_s` on a blocked failure) or set by an operator (`{"expires_in_s": N}` on /block).
+TEST(Lifecycle, TimedBlocksLiftByThemselves) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  auto events = d.ws("/ws/events?kinds=world_changed");
+  ASSERT_TRUE(next_of(*events, "snapshot"));
+  auto c = d.client();
+  auto r1 = d.ws("/ws/robots/robot1");
+  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
+  ASSERT_TRUE(next_of(*r1, "welcome"));
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  auto a = next_of(*r1, "action");
+  ASSERT_TRUE(a);
+  auto from = (*a)["args"]["from"].get<std::string>(), to = (*a)["args"]["to"].get<std::string>();
+  const auto conn = "/api/v1/world/connections/" + from + "/" + to;
+  r1->send(json{{"type", "action_started"}, {"action_id", (*a)["id"]}}.dump());
+  r1->send(json{{"type", "action_failed"}, {"action_id", (*a)["id"]}, {"reason", "blocked"},
+                {"connection", {{"from", from}, {"to", to}}}, {"expires_in_s", 0.4}}
+               .dump());
+  auto blocked = next_of(*events, "event");
+  ASSERT_TRUE(blocked);
+  EXPECT_EQ((*blocked)["data"]["expires_in_s"], 0.4);
+  EXPECT_EQ(body(c.get(conn))["blocked"], true);
+  // the robot carries on around it; the block lifts on its own meanwhile
+  for (int i = 0; i < 100 && status_of(c, "m") != "completed"; ++i) {
+    auto next = next_of(*r1, "action", 200ms);
+    if (!next) continue;
+    r1->send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
+    r1->send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
+  }
+  EXPECT_EQ(status_of(c, "m"), "completed");
+  EXPECT_TRUE(wait_until([&] { return !body(c.get(conn)).value("blocked", false); }));
+  auto lifted = next_of(*events, "event");
+  ASSERT_TRUE(lifted);
+  EXPECT_NE((*lifted)["data"]["reason"].get<std::string>().find("expired"), std::string::npos) << lifted->dump();
+
+  // an operator's timed block, and the bodies it refuses
+  const std::string place = "/api/v1/world/places/corridor401";
+  EXPECT_EQ(c.post(place + "/block", R"({"expires_in_s":-1})").status, 400);
+  EXPECT_EQ(c.post(place + "/block", R"({"expires":3})").status, 400);
+  EXPECT_EQ(c.post(place + "/block", R"({"expires_in_s":"soon"})").status, 400);
+  EXPECT_EQ(body(c.get(place)).value("blocked", false), false) << "a refused block changes nothing";
+  ASSERT_EQ(c.post(place + "/block", R"({"expires_in_s":0.3})").status, 200);
+  EXPECT_EQ(body(c.get(place)).value("blocked", false), true);
+  EXPECT_TRUE(wait_until([&] { return body(c.get(place)).value("blocked", false) == false; }));
+  // a block without an expiry replaces a timed one: it stays, also across a restart
+  ASSERT_EQ(c.post(place + "/block", R"({"expires_in_s":0.2})").status, 200);
+  ASSERT_EQ(c.post(place + "/block").status, 200);
+  std::this_thread::sleep_for(500ms);
+  EXPECT_EQ(body(c.get(place)).value("blocked", false), true);
+  d.stop();
+  d.start();
+  auto c2 = d.client();
+  EXPECT_EQ(body(c2.get(place)).value("blocked", false), true);
+}
+
 TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {
   TempDir dir;
   TestDaemon d(test_config(dir.file("f.db"), kIntersection));

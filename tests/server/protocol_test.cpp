@@ -1,6 +1,7 @@
 // The robot protocol against its documentation: every message fleetd builds satisfies its JSON Schema in
 // docs/schemas/, every documented robot message parses, and what the schema refuses the parser refuses.
-// (A small checker for the schema subset the files use: type, const, enum, required, nested objects.)
+// (A small checker for the schema subset the files use: type, const, enum, required, nested objects, not,
+// exclusiveMinimum and maximum.)
 #include <fleetd/api/robot_protocol.hpp>
 
 #include <nlohmann/json.hpp>
@@ -23,6 +24,11 @@ json load_schema(const std::string& type) {
 /// Empty when `v` satisfies `s`; otherwise what is wrong.
 std::string check(const json& s, const json& v, const std::string& at = "$") {
   if (s.contains("const") && v != s["const"]) return at + ": expected " + s["const"].dump();
+  if (s.contains("not") && check(s["not"], v, at).empty()) return at + ": matches what 'not' excludes";
+  if (v.is_number() && s.contains("exclusiveMinimum") && !(v.get<double>() > s["exclusiveMinimum"].get<double>()))
+    return at + ": not above " + s["exclusiveMinimum"].dump();
+  if (v.is_number() && s.contains("maximum") && v.get<double>() > s["maximum"].get<double>())
+    return at + ": above " + s["maximum"].dump();
   if (s.contains("enum") && std::find(s["enum"].begin(), s["enum"].end(), v) == s["enum"].end()) return at + ": not in enum";
   if (s.contains("type")) {
     auto t = s["type"].get<std::string>();
@@ -83,6 +89,7 @@ TEST(RobotProtocol, DocumentedRobotMessagesParseAndTheRestIsRefused) {
       R"({"type":"action_completed","action_id":"1.0"})",
       R"({"type":"action_failed","action_id":"1.0","reason":"blocked","connection":{"from":"a","to":"b"}})",
       R"({"type":"action_failed","action_id":"1.0","reason":"blocked","place":"a"})",
+      R"({"type":"action_failed","action_id":"1.0","reason":"blocked","place":"a","expires_in_s":30.5})",
       R"({"type":"action_failed","action_id":"1.0","reason":"breakdown"})",
       R"({"type":"action_failed","action_id":"1.0","reason":"other","message":"gripper jammed"})",
   };
@@ -94,6 +101,8 @@ TEST(RobotProtocol, DocumentedRobotMessagesParseAndTheRestIsRefused) {
   auto f = std::get<ActionFailed>(parse(good[5]));
   EXPECT_EQ(f.reason, FailureReason::blocked);
   EXPECT_EQ(f.connection_to, "b");
+  EXPECT_FALSE(f.expires_in_s);
+  EXPECT_EQ(std::get<ActionFailed>(parse(good[7])).expires_in_s, 30.5);
 
   // refused by the schema and by the parser alike
   std::vector<std::string> bad = {
@@ -103,6 +112,9 @@ TEST(RobotProtocol, DocumentedRobotMessagesParseAndTheRestIsRefused) {
       R"({"type":"action_completed","action_id":7})",
       R"({"type":"action_failed","action_id":"1.0","reason":"tired"})",
       R"({"type":"heartbeat","position":{"x":1}})",
+      R"({"type":"action_failed","action_id":"1.0","reason":"blocked","place":"a","expires_in_s":0})",
+      R"({"type":"action_failed","action_id":"1.0","reason":"blocked","place":"a","expires_in_s":1e9})",
+      R"({"type":"action_failed","action_id":"1.0","reason":"breakdown","expires_in_s":5})",
   };
   for (const auto& text : bad) {
     auto j = json::parse(text);

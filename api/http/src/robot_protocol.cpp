@@ -32,6 +32,8 @@ std::string opt_string(const json& j, const char* key) {
   return it->get<std::string>();
 }
 
+constexpr int kMaxBlockSeconds = 7 * 24 * 3600;
+
 std::optional<double> opt_number(const json& j, const char* key, const char* field) {
   auto it = j.find(key);
   if (it == j.end() || it->is_null()) return std::nullopt;
@@ -90,6 +92,10 @@ Inbound parse(std::string_view text) {
       }
       if (f.place.empty() && f.connection_from.empty())
         throw ProtocolError("bad_field", "a blocked failure names the 'connection' or the 'place'", "connection");
+      f.expires_in_s = opt_number(j, "expires_in_s", "expires_in_s");
+      if (f.expires_in_s && !(*f.expires_in_s > 0 && *f.expires_in_s <= kMaxBlockSeconds))
+        throw ProtocolError("bad_field", "'expires_in_s' must be > 0 and at most " + std::to_string(kMaxBlockSeconds) +
+                                             " (a week)", "expires_in_s");
     } else if (reason == "breakdown") {
       f.reason = FailureReason::breakdown;
     } else if (reason == "other") {
@@ -98,6 +104,8 @@ Inbound parse(std::string_view text) {
     } else {
       throw ProtocolError("bad_field", "'reason' must be blocked, breakdown or other", "reason");
     }
+    if (f.reason != FailureReason::blocked && j.contains("expires_in_s"))
+      throw ProtocolError("bad_field", "'expires_in_s' belongs to a blocked failure", "expires_in_s");
     return f;
   }
   throw ProtocolError("unknown_type", "unknown message type '" + type + "'", "type");

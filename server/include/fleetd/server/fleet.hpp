@@ -56,7 +56,9 @@ class Fleet {
   nlohmann::json add_element(const std::string& kind, const nlohmann::json& body);
   nlohmann::json patch_element(const std::string& kind, const std::string& name, const nlohmann::json& patch);
   void remove_element(const std::string& kind, const std::string& name);
-  nlohmann::json set_blocked(const std::string& kind, const std::string& name, bool blocked);
+  /// Blocks or unblocks a place or connection; a block with `expires_in_s` lifts by itself then.
+  nlohmann::json set_blocked(const std::string& kind, const std::string& name, bool blocked,
+                             std::optional<double> expires_in_s = std::nullopt);
 
   // ---- missions
   /// Called once per submission with the stored records (ids, status queued), or with the error that

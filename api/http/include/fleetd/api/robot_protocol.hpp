@@ -39,6 +39,7 @@ struct ActionFailed {
   FailureReason reason = FailureReason::other;
   std::string connection_from, connection_to;  // blocked: the connection, or
   std::string place;                           // blocked: the place
+  std::optional<double> expires_in_s;          // blocked: the obstruction should clear after this long
   std::string message;                         // free text (required for "other")
 };
 using Inbound = std::variant<Hello, Heartbeat, ActionStarted, ActionCompleted, ActionFailed>;
