@@ -211,7 +211,10 @@ class Replanner {
     bool any_breakdown = false, any_request = false;
     for (const auto& rep : in_.reports) {
       std::optional<RobotId> r;
-      if (!rep.robot.empty() || rep.kind != ReportKind::operator_request) {
+      // an operator's request, or an operator's block, has no reporter: its scope is the robots it concerns
+      const bool blocked_kind = rep.kind == ReportKind::blocked_connection || rep.kind == ReportKind::blocked_place;
+      const std::string who = rep.robot.empty() ? std::string("an operator") : "robot " + rep.robot;
+      if (!rep.robot.empty() || (rep.kind != ReportKind::operator_request && !blocked_kind)) {
         r = w_.find_robot(rep.robot);
         if (!r) return "a " + std::string(to_string(rep.kind)) + " report names unknown robot '" + rep.robot + "'";
         troubled_.insert(r->v);
@@ -219,20 +222,20 @@ class Replanner {
       switch (rep.kind) {
         case ReportKind::blocked_connection: {
           auto a = w_.find_place(rep.from), b = w_.find_place(rep.to);
-          if (!a || !b) return "robot " + rep.robot + " reports a blocked connection between unknown places";
+          if (!a || !b) return who + " reports a blocked connection between unknown places";
           std::optional<std::size_t> found;
           for (std::size_t c = 0; c < w_.connections().size(); ++c) {
             const auto& cs = w_.connections()[c];
             if ((cs.from == rep.from && cs.to == rep.to) || (cs.from == rep.to && cs.to == rep.from)) found = c;
           }
-          if (!found) return "robot " + rep.robot + " reports " + rep.from + "-" + rep.to + " blocked, which is no connection";
+          if (!found) return who + " reports " + rep.from + "-" + rep.to + " blocked, which is no connection";
           blocked_connections_.push_back({*found, rep.expires_in});
           blocked_pairs_.insert(key(*a, *b));
           break;
         }
         case ReportKind::blocked_place: {
           auto p = w_.find_place(rep.place);
-          if (!p) return "robot " + rep.robot + " reports unknown place '" + rep.place + "' blocked";
+          if (!p) return who + " reports unknown place '" + rep.place + "' blocked";
           blocked_places_.push_back({p->v, rep.expires_in});
           blocked_place_set_.insert(p->v);
           break;

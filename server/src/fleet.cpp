@@ -1662,8 +1662,21 @@ json Fleet::set_blocked(const std::string& kind, const std::string& name, bool b
   json changed = {{"reason", what + " by an operator"}};
   if (expires) changed["expires_in_s"] = static_cast<double>(*expires) / 1000.0;
   im.publish("world_changed", changed);
-  // the plan in execution may use it: plan again from where the robots are
-  if (blocked) im.replan(what);
+  // the plan in execution may use it: the re-planning policy plans again, from where the robots are, only the
+  // groups whose remaining routes use it (a report without a reporter); the others keep their actions
+  if (blocked && im.plan_open) {
+    core::FailureReport rep;
+    if (array == "places") {
+      rep.kind = core::ReportKind::blocked_place;
+      rep.place = im.spec.places[*i].name;
+    } else {
+      rep.kind = core::ReportKind::blocked_connection;
+      rep.from = im.spec.connections[*i].from;
+      rep.to = im.spec.connections[*i].to;
+    }
+    rep.expires_in = expires;
+    im.report_trouble(std::move(rep), what + " by an operator");
+  }
   im.plan_wanted = true;
   im.cv.notify_all();
   return element_value(im.spec, array, *i);

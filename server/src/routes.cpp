@@ -161,7 +161,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                });
     if (kind == "places" || kind == "connections") {
       router.add(info(Method::post, item + "/block",
-                      "Block it (closed for planning; re-plans the fleet); optional body {\"expires_in_s\": N}: it lifts by itself then",
+                      "Block it (closed for planning; re-plans the groups whose routes use it); optional body {\"expires_in_s\": N}: it lifts by itself then",
                       "world", {200}, true),
                  [&fleet, ok, kind, name_of](const Request& req) {
                    std::optional<double> expires;

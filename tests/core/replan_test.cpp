@@ -551,6 +551,58 @@ TEST(Replan, AKeptRobotWhoseRouteUsesTheBlockedConnectionIsReplannedToo) {
   EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
 }
 
+// An operator's block has no reporter: the robots re-planned are the groups of those whose remaining route
+// uses it, and a block that nobody's route uses re-plans nobody.
+TEST(Replan, AnOperatorsBlockReplansOnlyTheGroupsWhoseRoutesUseIt) {
+  Delivery d;
+  const Millis now = d.at_fraction(0.3);
+  auto later = d.next_move(d.robot(1), now + 10'000);
+  ASSERT_TRUE(later);
+  FailureReport op;
+  op.kind = ReportKind::blocked_connection;
+  op.from = d.world.place(later->from).name;
+  op.to = d.world.place(later->place).name;
+  auto out = d.replan(now, {op});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_EQ(out.scope, ReplanScope::group);
+  EXPECT_TRUE(out.troubled_robots.empty());
+  // the oracle: every robot with a move over it still to start, and its group
+  std::set<std::string> want;
+  for (const auto& a : d.plan.actions)
+    if (a.type == ActionType::goto_place && a.start > now &&
+        ((a.from == later->from && a.place == later->place) || (a.from == later->place && a.place == later->from)))
+      for (auto r : d.group_of(a.robot)) want.insert(d.name(r));
+  EXPECT_EQ(std::set<std::string>(out.replanned_robots.begin(), out.replanned_robots.end()), want);
+  EXPECT_LT(want.size(), d.world.robot_count()) << "the case must leave a group out, or the test shows nothing";
+  EXPECT_FALSE(uses_connection(out.plan, later->from, later->place));
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+
+  // a connection no remaining move uses
+  std::optional<ConnectionSpec> unused;
+  for (const auto& c : d.world.connections()) {
+    bool used = false;
+    for (const auto& a : d.plan.actions)
+      if (a.type == ActionType::goto_place && a.start + a.duration > now &&
+          ((d.world.place(a.from).name == c.from && d.world.place(a.place).name == c.to) ||
+           (d.world.place(a.from).name == c.to && d.world.place(a.place).name == c.from)))
+        used = true;
+    if (!used) {
+      unused = c;
+      break;
+    }
+  }
+  ASSERT_TRUE(unused);
+  op.from = unused->from;
+  op.to = unused->to;
+  out = d.replan(now, {op});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(out.replanned_robots.empty());
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+  FailureReport ghost = op;
+  ghost.from = "nowhere";
+  EXPECT_EQ(d.replan(now, {ghost}).status, ReplanStatus::rejected);
+}
+
 TEST(Replan, AGroupThatCannotDoItsMissionIsWidenedToTheFleet) {
   Delivery d;
   const Millis now = d.at_fraction(0.3);

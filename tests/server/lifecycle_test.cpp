@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <csignal>
 #include <cstdio>
+#include <optional>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -148,6 +149,65 @@ TEST(Lifecycle, TimedBlocksLiftByThemselves) {
   d.start();
   auto c2 = d.client();
   EXPECT_EQ(body(c2.get(place)).value("blocked", false), true);
+}
+
+// An operator's block while a plan runs goes to the re-planning policy, not a drain of the whole fleet: the
+// robot whose remaining route uses it is re-planned around it (scope group), a block nobody's route uses
+// re-plans nobody, and the robot finishes without ever crossing the blocked connection.
+TEST(Lifecycle, AnOperatorsBlockReplansOnlyTheRobotsWhoseRoutesUseIt) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  auto events = d.ws("/ws/events?kinds=replan");
+  ASSERT_TRUE(next_of(*events, "snapshot"));
+  auto c = d.client();
+  ScriptedRobot r2(d, "robot2", 5ms);  // steps aside when told to
+  auto r1 = d.ws("/ws/robots/robot1");
+  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
+  ASSERT_TRUE(next_of(*r1, "welcome"));
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  auto a = next_of(*r1, "action");
+  ASSERT_TRUE(a);
+  // a move robot1 still has to make, after the one it was just given, and robot1's group
+  auto plan = body(c.get("/api/v1/plans/current"));
+  std::string from, to;
+  int moves = 0;
+  for (const auto& act : plan["robots"]["robot1"])
+    if (act["type"] == "goto_place" && ++moves == 2) {
+      from = act["from"].get<std::string>();
+      to = act["place"].get<std::string>();
+    }
+  ASSERT_FALSE(from.empty()) << "robot1's route is too short for this test: " << plan.dump();
+  json group;
+  for (const auto& g : plan["groups"])
+    if (std::find(g.begin(), g.end(), json("robot1")) != g.end()) group = g;
+  // nobody's route uses corridor3003: nobody is re-planned, and the plan goes on
+  ASSERT_EQ(c.post("/api/v1/world/places/corridor3003/block").status, 200);
+  auto none = next_of(*events, "event");
+  ASSERT_TRUE(none);
+  EXPECT_EQ((*none)["data"]["scope"], "group") << none->dump();
+  EXPECT_TRUE((*none)["data"]["replanned_robots"].empty()) << none->dump();
+  EXPECT_FALSE((*none)["data"].contains("mode")) << "not a drain: " << none->dump();
+  // robot1's route uses from-to: robot1 is re-planned around it
+  ASSERT_EQ(c.post("/api/v1/world/connections/" + from + "/" + to + "/block").status, 200);
+  auto around = next_of(*events, "event");
+  ASSERT_TRUE(around);
+  EXPECT_EQ((*around)["data"]["scope"], "group") << around->dump();
+  EXPECT_EQ((*around)["data"]["replanned_robots"], group) << around->dump();
+  EXPECT_FALSE((*around)["data"].contains("mode")) << "not a drain: " << around->dump();
+  EXPECT_EQ((*around)["data"]["valid"], true) << around->dump();
+  bool used_blocked = false;
+  std::optional<json> next = a;
+  for (int i = 0; i < 200 && status_of(c, "m") != "completed"; ++i) {
+    if (!next) next = next_of(*r1, "action", 200ms);
+    if (!next) continue;
+    auto f = (*next)["args"].value("from", ""), t = (*next)["args"].value("to", "");
+    if ((f == from && t == to) || (f == to && t == from)) used_blocked = true;
+    r1->send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
+    r1->send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
+    next.reset();
+  }
+  EXPECT_EQ(status_of(c, "m"), "completed");
+  EXPECT_FALSE(used_blocked);
 }
 
 TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {

@@ -40,7 +40,7 @@ enum class ReportKind {
 
 struct FailureReport {
   ReportKind kind = ReportKind::blocked_connection;
-  std::string robot;  // who reports, or who is lost (may be empty for operator_request)
+  std::string robot;  // who reports, or who is lost (empty for operator_request, and for an operator's block)
   std::string from, to;  // blocked_connection
   std::string place;     // blocked_place: the place; breakdown / lost: where the robot is (optional)
   std::optional<Millis> expires_in;  // blocked_*: the block lifts after this many ms (the caller unblocks)

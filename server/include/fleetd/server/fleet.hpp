@@ -4,10 +4,11 @@
 // sessions and the operator event stream. Every change is written to the Store before it is announced.
 //
 // One plan is dispatched at a time. A robot's failure is re-planned by core::ReplanPolicy from the current
-// state: a blocked path re-plans only the reporter's group (other groups keep their remaining actions), a
-// breakdown or a lost robot re-plans the fleet without it; reports arriving together make one re-plan, and
-// the merged plan replaces the current one without disturbing actions that are released or running
-// (docs/replanning.md, "In fleetd"). New missions, a cancellation, an operator's block, or a failure with
+// state: a blocked path re-plans only the reporter's group (other groups keep their remaining actions), and
+// an operator's block only the groups whose routes use it; a breakdown or a lost robot re-plans the fleet
+// without it; reports arriving together make one re-plan, and the merged plan replaces the current one
+// without disturbing actions that are released or running (docs/replanning.md, "In fleetd"). New missions,
+// a cancellation, or a failure with
 // another reason re-plan the whole fleet by draining: unstarted actions are cancelled, started ones finish,
 // then the unfinished missions are queued again and planned in one round with the new ones.
 #pragma once
