@@ -25,7 +25,6 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <random>
 #include <thread>
 
 using namespace fleetd::core;
@@ -194,17 +193,7 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
     gp.seed = seed;
     gp.dead_end_ratio = 0.1;
     World w(grid_world(gp));
-    std::vector<MissionSpec> ms;
-    std::mt19937_64 rng(seed + 4);  // the missions' targets (seed 7: the figures in docs/benchmarks.md)
-    for (const auto& o : w.spec().objects) {
-      if (o.cls != "box") continue;
-      MissionSpec m;
-      m.id = "d-" + o.name;
-      m.type = MissionType::delivery;
-      m.object = o.name;
-      m.target = w.place(w.leaves()[rng() % w.leaves().size()]).name;
-      ms.push_back(m);
-    }
+    auto ms = grid_deliveries(w, seed + 4);  // the missions' targets (seed 7: the figures in docs/benchmarks.md)
     PlanRequest req;
     req.world = &w;
     req.missions = ms;

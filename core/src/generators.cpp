@@ -308,4 +308,19 @@ WorldSpec grid_world(const GridParams& p) {
   return w;
 }
 
+std::vector<MissionSpec> grid_deliveries(const World& w, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<MissionSpec> out;
+  for (const auto& o : w.spec().objects) {
+    if (o.cls != "box") continue;
+    MissionSpec m;
+    m.id = "d-" + o.name;
+    m.type = MissionType::delivery;
+    m.object = o.name;
+    m.target = w.place(w.leaves()[rng() % w.leaves().size()]).name;
+    out.push_back(std::move(m));
+  }
+  return out;
+}
+
 }  // namespace fleetd::core

@@ -263,25 +263,6 @@ TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
   for (const auto& [r, n] : reasons) std::printf("  %4d  %s\n", n, r.c_str());
 }
 
-namespace {
-
-std::vector<MissionSpec> deliveries(const World& w, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::vector<MissionSpec> ms;
-  for (const auto& o : w.spec().objects) {
-    if (o.cls != "box") continue;
-    MissionSpec m;
-    m.id = "d-" + o.name;
-    m.type = MissionType::delivery;
-    m.object = o.name;
-    m.target = w.place(w.leaves()[rng() % w.leaves().size()]).name;
-    ms.push_back(m);
-  }
-  return ms;
-}
-
-}  // namespace
-
 // Sub-maps above the exact-heuristic size (3,000 leaves) take the large-map path: landmark bound for the
 // coarse routes, weighted SIPP, bounded parking search, local repair of robots boxed in by others' plans.
 // Dense enough that robots are boxed in, so the repair runs; every delivery must still be planned.
@@ -295,7 +276,7 @@ TEST(Planner, LargeDenseGridPlansEveryDeliveryValidAndDeterministic) {
   gp.seed = 3;
   gp.dead_end_ratio = 0.1;
   World w(grid_world(gp));
-  auto ms = deliveries(w, 5);
+  auto ms = grid_deliveries(w, 5);
   PlanRequest req;
   req.world = &w;
   req.missions = ms;
@@ -328,7 +309,7 @@ TEST(Planner, LargeMixedGridValidatesAndFailuresSayWhy) {
   gp.speed_max = 1.5;
   gp.restricted_robots = 30;
   World w(grid_world(gp));
-  auto ms = deliveries(w, 13);
+  auto ms = grid_deliveries(w, 13);
   auto p = solve(w, ms);
   expect_valid(w, ms, p);
   EXPECT_NE(p.status, PlanStatus::failed);

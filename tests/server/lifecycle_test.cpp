@@ -24,6 +24,34 @@ std::string status_of(api::HttpClient& c, const std::string& id) {
   return r.status == 200 ? body(r)["status"].get<std::string>() : "http " + std::to_string(r.status);
 }
 
+/// robot1, driven by hand over `r1`, says hello; mission m (robot1 to corridor401) is submitted. Returns
+/// robot1's first action (none if any step failed).
+std::optional<json> robot1_to_401(const TestDaemon& d, api::HttpClient& c, std::unique_ptr<api::WsClient>& r1) {
+  r1 = d.ws("/ws/robots/robot1");
+  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
+  if (!next_of(*r1, "welcome")) return std::nullopt;
+  if (c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status != 201)
+    return std::nullopt;
+  return next_of(*r1, "action");
+}
+
+/// Reports each action robot1 gets as started and completed (beginning with `next`, if given) until mission m
+/// is completed, at most 200 rounds. True when one of those moves went over from-to, either way.
+bool drive_robot1(api::HttpClient& c, api::WsClient& r1, const std::string& from, const std::string& to,
+                  std::optional<json> next = std::nullopt) {
+  bool used = false;
+  for (int i = 0; i < 200 && status_of(c, "m") != "completed"; ++i) {
+    if (!next) next = next_of(r1, "action", 200ms);
+    if (!next) continue;
+    auto f = (*next)["args"].value("from", ""), t = (*next)["args"].value("to", "");
+    used = used || (f == from && t == to) || (f == to && t == from);
+    r1.send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
+    r1.send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
+    next.reset();
+  }
+  return used;
+}
+
 TEST(Lifecycle, SilentRobotIsLostAndComesBackWithAHeartbeat) {
   TempDir dir;
   auto cfg = test_config(dir.file("f.db"), kIntersection);
@@ -58,11 +86,8 @@ TEST(Lifecycle, BlockedPathIsMarkedAndTheMissionIsReplannedAroundIt) {
   auto events = d.ws("/ws/events?kinds=replan,world_changed");
   ASSERT_TRUE(next_of(*events, "snapshot"));
   auto c = d.client();
-  auto r1 = d.ws("/ws/robots/robot1");
-  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
-  ASSERT_TRUE(next_of(*r1, "welcome"));
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
-  auto a = next_of(*r1, "action");
+  std::unique_ptr<api::WsClient> r1;
+  auto a = robot1_to_401(d, c, r1);
   ASSERT_TRUE(a);
   ASSERT_EQ((*a)["action"], "goto_place");
   auto from = (*a)["args"]["from"].get<std::string>(), to = (*a)["args"]["to"].get<std::string>();
@@ -79,17 +104,8 @@ TEST(Lifecycle, BlockedPathIsMarkedAndTheMissionIsReplannedAroundIt) {
   EXPECT_EQ((*replan)["kind"], "replan");
   EXPECT_EQ(body(c.get("/api/v1/world/connections/" + from + "/" + to))["blocked"], true);
   // a new plan that avoids the blocked connection, and the robot completes it
-  bool used_blocked = false;
-  for (int i = 0; i < 100 && status_of(c, "m") != "completed"; ++i) {
-    auto next = next_of(*r1, "action", 200ms);
-    if (!next) continue;
-    auto f = (*next)["args"].value("from", ""), t = (*next)["args"].value("to", "");
-    if ((f == from && t == to) || (f == to && t == from)) used_blocked = true;
-    r1->send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
-    r1->send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
-  }
+  EXPECT_FALSE(drive_robot1(c, *r1, from, to));
   EXPECT_EQ(status_of(c, "m"), "completed");
-  EXPECT_FALSE(used_blocked);
   EXPECT_GT(body(c.get("/api/v1/plans/current"))["id"].get<int>(), first_plan);
   EXPECT_EQ(body(c.get("/api/v1/plans"))["total"], 2);
 }
@@ -102,11 +118,8 @@ TEST(Lifecycle, TimedBlocksLiftByThemselves) {
   auto events = d.ws("/ws/events?kinds=world_changed");
   ASSERT_TRUE(next_of(*events, "snapshot"));
   auto c = d.client();
-  auto r1 = d.ws("/ws/robots/robot1");
-  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
-  ASSERT_TRUE(next_of(*r1, "welcome"));
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
-  auto a = next_of(*r1, "action");
+  std::unique_ptr<api::WsClient> r1;
+  auto a = robot1_to_401(d, c, r1);
   ASSERT_TRUE(a);
   auto from = (*a)["args"]["from"].get<std::string>(), to = (*a)["args"]["to"].get<std::string>();
   const auto conn = "/api/v1/world/connections/" + from + "/" + to;
@@ -119,12 +132,7 @@ TEST(Lifecycle, TimedBlocksLiftByThemselves) {
   EXPECT_EQ((*blocked)["data"]["expires_in_s"], 0.4);
   EXPECT_EQ(body(c.get(conn))["blocked"], true);
   // the robot carries on around it; the block lifts on its own meanwhile
-  for (int i = 0; i < 100 && status_of(c, "m") != "completed"; ++i) {
-    auto next = next_of(*r1, "action", 200ms);
-    if (!next) continue;
-    r1->send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
-    r1->send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
-  }
+  (void)drive_robot1(c, *r1, from, to);
   EXPECT_EQ(status_of(c, "m"), "completed");
   EXPECT_TRUE(wait_until([&] { return !body(c.get(conn)).value("blocked", false); }));
   auto lifted = next_of(*events, "event");
@@ -161,11 +169,8 @@ TEST(Lifecycle, AnOperatorsBlockReplansOnlyTheRobotsWhoseRoutesUseIt) {
   ASSERT_TRUE(next_of(*events, "snapshot"));
   auto c = d.client();
   ScriptedRobot r2(d, "robot2", 5ms);  // steps aside when told to
-  auto r1 = d.ws("/ws/robots/robot1");
-  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
-  ASSERT_TRUE(next_of(*r1, "welcome"));
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
-  auto a = next_of(*r1, "action");
+  std::unique_ptr<api::WsClient> r1;
+  auto a = robot1_to_401(d, c, r1);
   ASSERT_TRUE(a);
   // a move robot1 still has to make, after the one it was just given, and robot1's group
   auto plan = body(c.get("/api/v1/plans/current"));
@@ -195,19 +200,8 @@ TEST(Lifecycle, AnOperatorsBlockReplansOnlyTheRobotsWhoseRoutesUseIt) {
   EXPECT_EQ((*around)["data"]["replanned_robots"], group) << around->dump();
   EXPECT_FALSE((*around)["data"].contains("mode")) << "not a drain: " << around->dump();
   EXPECT_EQ((*around)["data"]["valid"], true) << around->dump();
-  bool used_blocked = false;
-  std::optional<json> next = a;
-  for (int i = 0; i < 200 && status_of(c, "m") != "completed"; ++i) {
-    if (!next) next = next_of(*r1, "action", 200ms);
-    if (!next) continue;
-    auto f = (*next)["args"].value("from", ""), t = (*next)["args"].value("to", "");
-    if ((f == from && t == to) || (f == to && t == from)) used_blocked = true;
-    r1->send(json{{"type", "action_started"}, {"action_id", (*next)["id"]}}.dump());
-    r1->send(json{{"type", "action_completed"}, {"action_id", (*next)["id"]}}.dump());
-    next.reset();
-  }
+  EXPECT_FALSE(drive_robot1(c, *r1, from, to, a));
   EXPECT_EQ(status_of(c, "m"), "completed");
-  EXPECT_FALSE(used_blocked);
 }
 
 TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {

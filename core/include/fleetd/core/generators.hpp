@@ -4,10 +4,12 @@
 // (std::mt19937_64 is fully specified; the distributions are written out here, not taken from the library).
 #pragma once
 
+#include <fleetd/core/mission.hpp>
 #include <fleetd/core/world.hpp>
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace fleetd::core {
 
@@ -55,5 +57,8 @@ struct GridParams {
 
 /// Throws std::invalid_argument when the parameters are out of range (more robots than leaves, ...).
 [[nodiscard]] WorldSpec grid_world(const GridParams& params);
+/// One delivery per box of a grid world (its objects of class "box", in order), each to a leaf drawn with
+/// `seed`: the missions of `fleet-bench scale` and of the large-grid planner tests. Ids are "d-<box>".
+[[nodiscard]] std::vector<MissionSpec> grid_deliveries(const World& world, std::uint64_t seed);
 
 }  // namespace fleetd::core
