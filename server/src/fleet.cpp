@@ -48,7 +48,7 @@ bool is_terminal(const std::string& status) {
 /// Server-chosen mission ids: "m-" + the time in ms (11 hex digits) + 5 random hex digits. Time first, so
 /// that ids sort in creation order and the primary-key index grows at its right edge: a batch of submissions
 /// then dirties one index page, not one page per mission (random keys would scatter them).
-std::string random_id() {
+std::string new_mission_id() {
   static std::mutex mu;
   static std::mt19937_64 gen{std::random_device{}()};
   const auto ms = static_cast<unsigned long long>(
@@ -169,10 +169,14 @@ struct Fleet::Impl {
   std::map<std::uint64_t, Operator> operators;
   std::int64_t event_seq = 0;
 
-  // Blocks that lift by themselves (a robot's report or an operator said for how long), by "place:NAME" or
-  // "connection:FROM/TO" in the world's order. Kept in memory only: after a restart such a block stays until
-  // someone unblocks it, which errs on the safe side.
-  std::map<std::string, Clock::time_point> block_expiry;
+  // Blocks that lift by themselves (a robot's report or an operator said for how long): a place, or a
+  // connection in the world's order. Kept in memory only: after a restart such a block stays until someone
+  // unblocks it, which errs on the safe side.
+  struct BlockKey {
+    std::string place, from, to;  // place set, or from and to
+    auto operator<=>(const BlockKey&) const = default;
+  };
+  std::map<BlockKey, Clock::time_point> block_expiry;
   std::uint64_t expiry_changes = 0;  // wakes the monitor when an earlier expiry is set
 
   Impl(const Config& c, storage::Store& s, WorkerPool& p, api::Metrics& m) : cfg(c), store(s), pool(p), metrics(m) {}
@@ -1010,8 +1014,8 @@ struct Fleet::Impl {
   }
 
   // ---------------------------------------------------------------- heartbeat monitor
-  static std::string place_key(const std::string& name) { return "place:" + name; }
-  static std::string connection_key(const core::ConnectionSpec& c) { return "connection:" + c.from + "/" + c.to; }
+  static BlockKey place_key(const std::string& name) { return {name, {}, {}}; }
+  static BlockKey connection_key(const core::ConnectionSpec& c) { return {{}, c.from, c.to}; }
   core::ConnectionSpec* find_connection(const std::string& a, const std::string& b) {
     for (auto& c : spec.connections)
       if ((c.from == a && c.to == b) || (c.from == b && c.to == a)) return &c;
@@ -1019,7 +1023,7 @@ struct Fleet::Impl {
   }
 
   /// Records when the block `key` lifts (none: it stays until unblocked); returns the ms, for reports.
-  std::optional<core::Millis> set_expiry(const std::string& key, std::optional<double> expires_in_s) {
+  std::optional<core::Millis> set_expiry(const BlockKey& key, std::optional<double> expires_in_s) {
     if (!expires_in_s) {
       block_expiry.erase(key);
       return std::nullopt;
@@ -1039,21 +1043,18 @@ struct Fleet::Impl {
         ++it;
         continue;
       }
-      const std::string key = it->first;
+      const BlockKey key = it->first;
       it = block_expiry.erase(it);
       std::string what;
-      if (key.rfind("place:", 0) == 0) {
-        const auto name = key.substr(6);
+      if (!key.place.empty()) {
         for (auto& p : spec.places)
-          if (p.name == name && p.blocked) {
+          if (p.name == key.place && p.blocked) {
             p.blocked = false;
-            store.set_place_blocked(name, false);
-            what = "place " + name;
+            store.set_place_blocked(key.place, false);
+            what = "place " + key.place;
           }
       } else {
-        const auto pair = key.substr(11);
-        const auto slash = pair.find('/');
-        if (auto* c = find_connection(pair.substr(0, slash), pair.substr(slash + 1)); c && c->blocked) {
+        if (auto* c = find_connection(key.from, key.to); c && c->blocked) {
           c->blocked = false;
           store.set_connection_blocked(c->from, c->to, false);
           what = "connection " + c->from + "-" + c->to;
@@ -1689,14 +1690,14 @@ void Fleet::submit_async(const json& body, SubmitDone done, const std::function<
   auto give_ids = [](json& arr) {
     if (!arr.is_array()) return;
     for (auto& m : arr)
-      if (m.is_object() && !m.contains("id")) m["id"] = random_id();
+      if (m.is_object() && !m.contains("id")) m["id"] = new_mission_id();
   };
   if (doc.is_object() && doc.contains("missions")) {
     give_ids(doc["missions"]);
   } else if (doc.is_array()) {
     give_ids(doc);
   } else if (doc.is_object() && !doc.contains("id")) {
-    doc["id"] = random_id();
+    doc["id"] = new_mission_id();
   }
   std::vector<core::MissionSpec> specs;
   try {

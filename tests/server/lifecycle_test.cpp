@@ -208,11 +208,8 @@ TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {
   TempDir dir;
   TestDaemon d(test_config(dir.file("f.db"), kIntersection));
   auto c = d.client();
-  auto r1 = d.ws("/ws/robots/robot1");
-  r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
-  ASSERT_TRUE(next_of(*r1, "welcome"));
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
-  auto a = next_of(*r1, "action");
+  std::unique_ptr<api::WsClient> r1;
+  auto a = robot1_to_401(d, c, r1);
   ASSERT_TRUE(a);
   auto cancelled = c.post("/api/v1/missions/m/cancel");
   ASSERT_EQ(cancelled.status, 200) << cancelled.body;
