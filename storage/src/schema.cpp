@@ -1,7 +1,9 @@
 #include <fleetd/storage/schema.hpp>
 
 #include <array>
+#include <regex>
 #include <string>
+#include <vector>
 
 namespace fleetd::storage {
 
@@ -136,7 +138,87 @@ CREATE TABLE events (
 );
 )sql";
 
-constexpr std::array<std::string_view, 2> kMigrations{kV1, kV2};
+// The submission path writes a mission and its `queued` event: every b-tree it touches is a page in each
+// commit's WAL write. So listings go in submission order (rowid) and need no created_at index; the filter
+// indexes key on the value alone (SQLite appends the rowid, which gives that order within it), and the
+// robot index leaves out the missions that name none. Events lose AUTOINCREMENT: it wrote sqlite_sequence on
+// every insert, and with no event ever deleted a plain rowid key never reuses a seq either. Its CHECKs are
+// rewritten without IN lists after this SQL (rewrite_in_list_checks).
+constexpr std::string_view kV3 = R"sql(
+DROP INDEX missions_created;
+DROP INDEX missions_status;
+DROP INDEX missions_robot;
+DROP INDEX missions_type;
+CREATE INDEX missions_status ON missions(status);
+CREATE INDEX missions_robot ON missions(robot) WHERE robot IS NOT NULL;
+CREATE INDEX missions_type ON missions(type);
+
+CREATE TABLE events_v3 (
+  seq     INTEGER PRIMARY KEY,
+  at      INTEGER NOT NULL,
+  kind    TEXT NOT NULL,
+  payload TEXT NOT NULL CHECK (json_valid(payload))
+);
+INSERT INTO events_v3 (seq, at, kind, payload) SELECT seq, at, kind, payload FROM events ORDER BY seq;
+DROP TABLE events;
+ALTER TABLE events_v3 RENAME TO events;
+)sql";
+
+constexpr std::array<std::string_view, 3> kMigrations{kV1, kV2, kV3};
+
+// Schema 3, second part. A CHECK (x IN ('a', 'b', 'c')) makes SQLite build an ephemeral table of the list on
+// every INSERT and on every UPDATE of x (EXPLAIN shows OpenEphemeral): a b-tree opened, filled and freed per
+// row, about a quarter of a mission submission's instructions. The same check as (x = 'a' OR x = 'b' ...) is
+// plain comparisons. Only the CHECK text changes, never what is on disk, so this is SQLite's documented
+// writable_schema procedure (lang_altertable.html, "Making Other Kinds Of Table Schema Changes") rather
+// than rebuilding tables that foreign keys point at.
+void rewrite_in_list_checks(Database& db) {
+  static const std::regex in_list(R"((\w+) IN \(([^()]*)\))");
+  std::vector<std::pair<std::string, std::string>> changed;  // table, new sql
+  {
+    auto st = db.prepare("SELECT name, sql FROM sqlite_schema WHERE type = 'table' AND sql LIKE '% IN (%'");
+    while (st.step()) {
+      const std::string sql = st.text(1);
+      std::string out;
+      auto last = sql.cbegin();
+      for (std::sregex_iterator it(sql.begin(), sql.end(), in_list), end; it != end; ++it) {
+        const auto& m = *it;
+        std::vector<std::string> values;
+        static const std::regex item(R"(\s*('[^']*'|-?\d+)\s*(,|$))");
+        const std::string list = m[2].str();
+        for (std::sregex_iterator v(list.begin(), list.end(), item), vend; v != vend; ++v) values.push_back((*v)[1].str());
+        out.append(last, m[0].first);
+        if (values.size() <= 2) {
+          out += m[0].str();  // SQLite compares two values directly
+        } else {
+          out += "(";
+          for (std::size_t i = 0; i < values.size(); ++i) out += (i ? " OR " : "") + m[1].str() + " = " + values[i];
+          out += ")";
+        }
+        last = m[0].second;
+      }
+      out.append(last, sql.cend());
+      if (out != sql) changed.emplace_back(st.text(0), out);
+    }
+  }
+  if (changed.empty()) return;
+  std::int64_t version = 0;
+  {
+    auto st = db.prepare("PRAGMA schema_version");
+    if (st.step()) version = st.int64(0);
+  }
+  db.exec("PRAGMA writable_schema = ON");
+  for (const auto& [table, sql] : changed) {
+    auto st = db.prepare("UPDATE sqlite_schema SET sql = ? WHERE type = 'table' AND name = ?");
+    st.bind(1, sql).bind(2, table);
+    st.run();
+  }
+  db.exec("PRAGMA schema_version = " + std::to_string(version + 1));  // every connection reloads the schema
+  db.exec("PRAGMA writable_schema = OFF");
+  auto check = db.prepare("PRAGMA integrity_check");
+  const std::string verdict = check.step() ? check.text(0) : std::string("no answer");
+  if (verdict != "ok") throw Error(0, "schema 3: integrity check after rewriting the CHECKs: " + verdict);
+}
 
 int read_version(Database& db) {
   auto st = db.prepare("PRAGMA user_version");
@@ -163,6 +245,7 @@ int migrate(Database& db, int target) {
                          ", newer than this fleetd (" + std::to_string(latest_schema_version()) + ")");
     if (version >= target) return applied;
     db.exec(kMigrations[static_cast<std::size_t>(version)]);
+    if (version + 1 == 3) rewrite_in_list_checks(db);
     db.exec("PRAGMA user_version = " + std::to_string(version + 1));
     tx.commit();
     ++applied;

@@ -73,6 +73,83 @@ TEST(Schema, VersionOneIsMigratedForward) {
   EXPECT_EQ(schema_version(db), latest_schema_version());
 }
 
+TEST(Schema, VersionTwoKeepsItsEventsAndMissionOrder) {
+  testing::TempDbPath path;
+  {
+    Database db(path.str());
+    EXPECT_EQ(migrate(db, 2), 2);
+    // events and missions written by a version-2 fleetd: m-b was stored first but carries a later time
+    db.exec("INSERT INTO events (at, kind, payload) VALUES (1, 'a', '{}'), (2, 'b', '{\"x\":1}'), (3, 'c', '[]')");
+    db.exec("DELETE FROM events WHERE seq = 2");
+    db.exec(
+        "INSERT INTO missions (id, type, spec, robot, priority, status, reason, created_at, updated_at) VALUES"
+        " ('m-b', 'goto', '{\"id\":\"m-b\",\"type\":\"goto\",\"place\":\"corridor101\"}', 'robot1', 0, 'queued',"
+        " '', 20, 20),"
+        " ('m-a', 'goto', '{\"id\":\"m-a\",\"type\":\"goto\",\"place\":\"corridor101\"}', NULL, 0, 'queued', '',"
+        " 10, 10)");
+  }
+  auto store = open_sqlite_store(path.str());
+  auto ev = store->events_since(0, 10);
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_EQ(ev[0].seq, 1);
+  EXPECT_EQ(ev[0].kind, "a");
+  EXPECT_EQ(ev[1].seq, 3);
+  EXPECT_EQ(ev[1].payload, "[]");
+  EXPECT_EQ(store->append_event("d", "{}"), 4);  // seqs go on after the largest
+  auto page = store->list_missions({}, 10, 0);
+  ASSERT_EQ(page.missions.size(), 2u);
+  EXPECT_EQ(page.missions[0].spec.id, "m-b");  // submission order
+  MissionFilter by_robot;
+  by_robot.robot = "robot1";
+  EXPECT_EQ(store->list_missions(by_robot, 10, 0).total, 1);
+  store.reset();
+  Database db(path.str());
+  EXPECT_EQ(schema_version(db), latest_schema_version());
+  // the missions indexes are the slim ones, and events no longer use sqlite_sequence
+  auto st = db.prepare("SELECT COUNT(*) FROM sqlite_master WHERE name IN ('missions_status', 'missions_robot', 'missions_type')");
+  ASSERT_TRUE(st.step());
+  EXPECT_EQ(st.int64(0), 3);
+  auto created = db.prepare("SELECT COUNT(*) FROM sqlite_master WHERE name = 'missions_created'");
+  ASSERT_TRUE(created.step());
+  EXPECT_EQ(created.int64(0), 0);
+  auto seqs = db.prepare("SELECT COUNT(*) FROM sqlite_sequence WHERE name = 'events'");
+  ASSERT_TRUE(seqs.step());
+  EXPECT_EQ(seqs.int64(0), 0);
+}
+
+// SQLite builds an ephemeral table for a CHECK's IN list on every write of that column: schema 3 spells the
+// lists as comparisons, and the checks still refuse what they refused.
+TEST(Schema, HotWritesBuildNoEphemeralTables) {
+  Database db(":memory:");
+  migrate(db, 2);
+  migrate(db);
+  auto ephemeral = [&](const std::string& sql) {
+    auto st = db.prepare("EXPLAIN " + sql);
+    int n = 0;
+    while (st.step()) n += st.text(1) == "OpenEphemeral";
+    return n;
+  };
+  EXPECT_EQ(ephemeral("INSERT INTO missions (id, type, spec, status, created_at, updated_at)"
+                      " VALUES ('m', 'goto', '{}', 'queued', 1, 1)"),
+            0);
+  EXPECT_EQ(ephemeral("UPDATE missions SET status = 'planning' WHERE id = 'm'"), 0);
+  EXPECT_EQ(ephemeral("UPDATE plan_actions SET state = 'started' WHERE plan_id = 1 AND seq = 0"), 0);
+  EXPECT_EQ(ephemeral("UPDATE robots SET status = 'busy' WHERE name = 'r'"), 0);
+  EXPECT_EQ(ephemeral("UPDATE plans SET status = 'partial' WHERE id = 1"), 0);
+  db.exec("INSERT INTO missions (id, type, spec, status, created_at, updated_at) VALUES ('m', 'goto', '{}', 'queued', 1, 1)");
+  EXPECT_THROW(db.exec("UPDATE missions SET status = 'lost' WHERE id = 'm'"), Error);
+  EXPECT_THROW(db.exec("INSERT INTO missions (id, type, spec, status, created_at, updated_at)"
+                       " VALUES ('n', 'teleport', '{}', 'queued', 1, 1)"),
+               Error);
+  db.exec("UPDATE missions SET status = 'cancelled' WHERE id = 'm'");  // the last of a list that spans lines
+  auto st = db.prepare("SELECT sql FROM sqlite_schema WHERE name = 'missions'");
+  ASSERT_TRUE(st.step());
+  EXPECT_NE(st.text(0).find("status = 'cancelled'"), std::string::npos) << st.text(0);
+  auto ok = db.prepare("PRAGMA integrity_check");
+  ASSERT_TRUE(ok.step());
+  EXPECT_EQ(ok.text(0), "ok");
+}
+
 TEST(Schema, FailedMigrationKeepsThePreviousVersion) {
   Database db(":memory:");
   migrate(db, 1);

@@ -80,7 +80,7 @@ TEST(Persistence, EverythingSurvivesCloseAndReopen) {
   auto ev = store->events_since(0, 10);
   ASSERT_EQ(ev.size(), 1u);
   EXPECT_EQ(ev[0].seq, event_seq);
-  // AUTOINCREMENT: a new event gets a larger seq than any before, across restarts.
+  // a new event gets a larger seq than any before, across restarts (no event is ever deleted)
   EXPECT_GT(store->append_event("after", "{}"), event_seq);
 }
 

@@ -58,7 +58,7 @@ class Store {
   [[nodiscard]] virtual std::optional<MissionRecord> get_mission(std::string_view id) = 0;
   [[nodiscard]] virtual MissionPage list_missions(const MissionFilter& filter, std::int64_t limit,
                                                   std::int64_t offset) = 0;
-  /// Every mission in one of `statuses`, oldest first (e.g. the queued and planning ones at start-up).
+  /// Every mission in one of `statuses`, in the order they were stored (e.g. the queued and planning ones at start-up).
   [[nodiscard]] virtual std::vector<MissionRecord> missions_with_status(const std::vector<std::string>& statuses) = 0;
 
   // ---- plans
