@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+
 namespace fleetd::storage::codec {
 
 using nlohmann::json;
@@ -30,21 +32,61 @@ auto read(std::string_view what, F&& f) {
 
 }  // namespace
 
+namespace {
+
+/// Appends `s` as a JSON string. Names are plain ASCII nearly always and go in as they are; anything else
+/// (quotes, control characters, non-ASCII) goes through nlohmann, which escapes and checks UTF-8.
+void append_quoted(std::string& out, std::string_view s) {
+  const bool plain = std::all_of(s.begin(), s.end(), [](char c) {
+    const auto u = static_cast<unsigned char>(c);
+    return u >= 0x20 && u < 0x80 && c != '"' && c != '\\';
+  });
+  if (plain) {
+    out += '"';
+    out += s;
+    out += '"';
+  } else {
+    out += json(std::string(s)).dump(-1, ' ', false, json::error_handler_t::replace);
+  }
+}
+
+}  // namespace
+
 std::string mission_to_json(const core::MissionSpec& m) {
   // Every field, always: the column is the source of truth for the spec, and exact round trips are tested.
-  json j{{"id", m.id},
-         {"type", std::string(core::to_string(m.type))},
-         {"robot", m.robot},
-         {"priority", m.priority},
-         {"object", m.object},
-         {"target", m.target},
-         {"from", m.from},
-         {"to", m.to},
-         {"place", m.place},
-         {"duration_ms", m.duration_ms},
-         {"places", m.places},
-         {"rounds", m.rounds}};
-  return j.dump();
+  // Written straight into the string (keys in the order nlohmann's std::map would give): this runs for every
+  // submission, and building a json value to dump it cost more than the rest of the insert's own work.
+  std::string out;
+  out.reserve(192 + m.places.size() * 24);
+  out += "{\"duration_ms\":";
+  out += std::to_string(m.duration_ms);
+  out += ",\"from\":";
+  append_quoted(out, m.from);
+  out += ",\"id\":";
+  append_quoted(out, m.id);
+  out += ",\"object\":";
+  append_quoted(out, m.object);
+  out += ",\"place\":";
+  append_quoted(out, m.place);
+  out += ",\"places\":[";
+  for (std::size_t i = 0; i < m.places.size(); ++i) {
+    if (i) out += ',';
+    append_quoted(out, m.places[i]);
+  }
+  out += "],\"priority\":";
+  out += std::to_string(m.priority);
+  out += ",\"robot\":";
+  append_quoted(out, m.robot);
+  out += ",\"rounds\":";
+  out += std::to_string(m.rounds);
+  out += ",\"target\":";
+  append_quoted(out, m.target);
+  out += ",\"to\":";
+  append_quoted(out, m.to);
+  out += ",\"type\":";
+  append_quoted(out, core::to_string(m.type));
+  out += '}';
+  return out;
 }
 
 core::MissionSpec mission_from_json(std::string_view text) {

@@ -6,18 +6,25 @@
 
 #include <chrono>
 #include <mutex>
+#include <type_traits>
 
 namespace fleetd::storage {
 
 namespace {
 
 // Re-throws a SQLite error with the element it was about, so "FOREIGN KEY constraint failed" says where.
-template <class F>
-void with_context(const std::string& context, F&& f) {
+/// Runs f; an Error it throws is thrown again with `context` (a string, or a function that makes one only
+/// then: the hot paths do not build a message for every row) in front.
+template <class C, class F>
+void with_context(C&& context, F&& f) {
   try {
     f();
   } catch (const Error& e) {
-    throw Error(e.extended_code(), context + ": " + e.what());
+    if constexpr (std::is_invocable_v<C>) {
+      throw Error(e.extended_code(), context() + ": " + e.what());
+    } else {
+      throw Error(e.extended_code(), context + ": " + e.what());
+    }
   }
 }
 
@@ -175,7 +182,7 @@ class SqliteStore final : public Store {
     open_batch();
     auto st = db_.cached("UPDATE robots SET place = ?, status = ? WHERE name = ?");
     st.bind(1, place).bind(2, core::to_string(status)).bind(3, robot);
-    return run_in_context("set_robot_state " + std::string(robot), st) > 0;
+    return run_in_context([&] { return "set_robot_state " + std::string(robot); }, st) > 0;
   }
 
   bool set_connection_blocked(std::string_view from, std::string_view to, bool blocked) override {
@@ -201,7 +208,7 @@ class SqliteStore final : public Store {
     open_batch();
     auto st = db_.cached("UPDATE objects SET place = ?, used_by = ? WHERE name = ?");
     st.bind_text_or_null(1, place).bind_text_or_null(2, used_by).bind(3, object);
-    return run_in_context("set_object_location " + std::string(object), st) > 0;
+    return run_in_context([&] { return "set_object_location " + std::string(object); }, st) > 0;
   }
 
   // ------------------------------------------------------------------ missions
@@ -217,7 +224,7 @@ class SqliteStore final : public Store {
         "INSERT INTO missions (id, type, spec, robot, priority, status, reason, created_at, updated_at)"
         " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (const auto& m : missions) {
-      with_context("insert_missions: mission '" + m.spec.id + "'", [&] {
+      with_context([&] { return "insert_missions: mission '" + m.spec.id + "'"; }, [&] {
         const auto created = m.created_at_ms != 0 ? m.created_at_ms : now;
         st.reset();
         st.bind(1, m.spec.id).bind(2, core::to_string(m.spec.type)).bind(3, codec::mission_to_json(m.spec));
@@ -237,7 +244,7 @@ class SqliteStore final : public Store {
     open_batch();
     auto st = db_.cached("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
     st.bind(1, status).bind(2, reason).bind(3, now_()).bind(4, id);
-    return run_in_context("update_mission_status " + std::string(id), st) > 0;
+    return run_in_context([&] { return "update_mission_status " + std::string(id); }, st) > 0;
   }
 
   void update_mission_statuses(const std::vector<MissionStatusUpdate>& updates) override {
@@ -277,7 +284,7 @@ class SqliteStore final : public Store {
     }
     {
       auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions" + where +
-                            " ORDER BY created_at, rowid LIMIT :limit OFFSET :offset");
+                            " ORDER BY rowid LIMIT :limit OFFSET :offset");
       bind_filter(st);
       st.bind(":limit", limit).bind(":offset", offset < 0 ? 0 : offset);
       while (st.step()) page.missions.push_back(read_mission(st));
@@ -293,7 +300,7 @@ class SqliteStore final : public Store {
     std::string in;
     for (std::size_t i = 0; i < statuses.size(); ++i) in += i == 0 ? "?" : ", ?";
     auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE status IN (" + in +
-                          ") ORDER BY created_at, rowid");
+                          ") ORDER BY rowid");
     for (std::size_t i = 0; i < statuses.size(); ++i) st.bind(static_cast<int>(i + 1), statuses[i]);
     while (st.step()) out.push_back(read_mission(st));
     return out;
@@ -393,8 +400,9 @@ class SqliteStore final : public Store {
     open_batch();
     auto st = db_.cached("UPDATE plan_actions SET state = ? WHERE plan_id = ? AND seq = ?");
     st.bind(1, state).bind(2, plan_id).bind(3, seq);
-    return run_in_context("update_action_state plan " + std::to_string(plan_id) + " action " + std::to_string(seq),
-                          st) > 0;
+    return run_in_context(
+               [&] { return "update_action_state plan " + std::to_string(plan_id) + " action " + std::to_string(seq); },
+               st) > 0;
   }
 
   // ------------------------------------------------------------------ events
@@ -440,7 +448,7 @@ class SqliteStore final : public Store {
   std::int64_t insert_event(std::string_view kind, std::string_view json_payload) {
     auto st = db_.cached("INSERT INTO events (at, kind, payload) VALUES (?, ?, ?)");
     st.bind(1, now_()).bind(2, kind).bind(3, json_payload);
-    run_in_context("append_event " + std::string(kind), st);
+    run_in_context([&] { return "append_event " + std::string(kind); }, st);
     return db_.last_insert_rowid();
   }
 
@@ -451,7 +459,8 @@ class SqliteStore final : public Store {
     batch_open_ = true;
   }
 
-  static std::int64_t run_in_context(const std::string& context, Statement& st) {
+  template <class C>
+  static std::int64_t run_in_context(C&& context, Statement& st) {
     std::int64_t changed = 0;
     with_context(context, [&] { changed = st.run(); });
     return changed;
@@ -465,7 +474,7 @@ class SqliteStore final : public Store {
     for (const auto& u : updates) {
       st.reset();
       st.bind(1, u.status).bind(2, u.reason).bind(3, now).bind(4, u.id);
-      if (run_in_context("mission status update " + u.id, st) == 0)
+      if (run_in_context([&] { return "mission status update " + u.id; }, st) == 0)
         throw Error(0, "mission status update: no mission '" + u.id + "'");
     }
   }

@@ -49,7 +49,8 @@ TEST_F(MissionStoreTest, EveryMissionTypeRoundTripsExactly) {
   core::MissionSpec p;
   p.id = "patrol \"north\" ü";  // quotes and UTF-8 survive the JSON column
   p.type = core::MissionType::patrol;
-  p.places = {"corridor101", "corridor202", "corridor101"};
+  p.places = {"corridor101", "back\\slash", "tab\tnew\nline\x01", "机器人 🤖", "corridor101"};
+  p.robot = "r\"2\"";
   p.rounds = 3;
   p.priority = 7;
   core::MissionSpec c;
@@ -118,7 +119,8 @@ TEST_F(MissionStoreTest, EmptyBatchIsFine) {
 class MissionListTest : public MissionStoreTest {
  protected:
   void SetUp() override {
-    // 10 missions: created at 100..109 except m9, created first; robots alternate; two types; statuses vary.
+    // 10 missions stored m0..m9, created at 100..108 and m9 at 50 (a clock that went back): listings go in
+    // the order they were stored. Robots alternate; two types; statuses vary.
     std::vector<MissionRecord> batch;
     for (int i = 0; i < 10; ++i) {
       auto spec = delivery("m" + std::to_string(i), i % 2 == 0 ? "robot1" : "robot2");
@@ -137,10 +139,10 @@ class MissionListTest : public MissionStoreTest {
   }
 };
 
-TEST_F(MissionListTest, OldestFirstWithTotals) {
+TEST_F(MissionListTest, SubmissionOrderWithTotals) {
   auto all = store->list_missions({}, 100, 0);
   EXPECT_EQ(all.total, 10);
-  EXPECT_EQ(ids(all), (std::vector<std::string>{"m9", "m0", "m1", "m2", "m3", "m4", "m5", "m6", "m7", "m8"}));
+  EXPECT_EQ(ids(all), (std::vector<std::string>{"m0", "m1", "m2", "m3", "m4", "m5", "m6", "m7", "m8", "m9"}));
 }
 
 TEST_F(MissionListTest, Pagination) {
@@ -148,9 +150,9 @@ TEST_F(MissionListTest, Pagination) {
   auto p2 = store->list_missions({}, 4, 4);
   auto p3 = store->list_missions({}, 4, 8);
   auto p4 = store->list_missions({}, 4, 12);
-  EXPECT_EQ(ids(p1), (std::vector<std::string>{"m9", "m0", "m1", "m2"}));
-  EXPECT_EQ(ids(p2), (std::vector<std::string>{"m3", "m4", "m5", "m6"}));
-  EXPECT_EQ(ids(p3), (std::vector<std::string>{"m7", "m8"}));
+  EXPECT_EQ(ids(p1), (std::vector<std::string>{"m0", "m1", "m2", "m3"}));
+  EXPECT_EQ(ids(p2), (std::vector<std::string>{"m4", "m5", "m6", "m7"}));
+  EXPECT_EQ(ids(p3), (std::vector<std::string>{"m8", "m9"}));
   EXPECT_TRUE(p4.missions.empty());
   for (const auto& p : {p1, p2, p3, p4}) EXPECT_EQ(p.total, 10);
 }
@@ -169,8 +171,8 @@ TEST_F(MissionListTest, Filters) {
   MissionFilter by_type;
   by_type.type = core::MissionType::go_to;
   auto page = store->list_missions(by_type, 2, 1);
-  EXPECT_EQ(page.total, 4);  // m9, m0, m3, m6
-  EXPECT_EQ(ids(page), (std::vector<std::string>{"m0", "m3"}));
+  EXPECT_EQ(page.total, 4);  // m0, m3, m6, m9
+  EXPECT_EQ(ids(page), (std::vector<std::string>{"m3", "m6"}));
 
   MissionFilter none;
   none.robot = "robot9";
