@@ -49,13 +49,24 @@ bool is_terminal(const std::string& status) {
 /// that ids sort in creation order and the primary-key index grows at its right edge: a batch of submissions
 /// then dirties one index page, not one page per mission (random keys would scatter them).
 std::string new_mission_id() {
+  // milliseconds, then a sequence that starts at a random point each millisecond: ids of one process are
+  // unique and ordered (an insert lands at the end of the primary-key index), and two processes in the same
+  // millisecond are unlikely to meet. A client's ids share the namespace; the primary key is the backstop.
   static std::mutex mu;
   static std::mt19937_64 gen{std::random_device{}()};
-  const auto ms = static_cast<unsigned long long>(
+  static unsigned long long last_ms = 0, seq = 0;
+  const auto now = static_cast<unsigned long long>(
       std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count());
   std::lock_guard lk(mu);
+  if (now > last_ms) {
+    last_ms = now;
+    seq = gen() & 0x7ffffULL;  // the lower half: at least half a million ids left in this millisecond
+  } else if (++seq > 0xfffffULL) {  // the clock went back, or a million ids in a millisecond: borrow the next
+    ++last_ms;
+    seq = 0;
+  }
   char buf[32];
-  std::snprintf(buf, sizeof buf, "m-%011llx%05llx", ms & 0xfffffffffffULL, static_cast<unsigned long long>(gen() & 0xfffffULL));
+  std::snprintf(buf, sizeof buf, "m-%011llx%05llx", last_ms & 0xfffffffffffULL, seq);
   return buf;
 }
 
@@ -220,63 +231,87 @@ struct Fleet::Impl {
   // ---------------------------------------------------------------- group commit of submissions
   // Validated submissions wait in commit_queue; a flush stores everything queued in one transaction and
   // answers each (its 201, or the error that refused it) only after that commit. Over HTTP the flush is
-  // posted to the I/O threads behind the requests already read, so the submissions that arrive together
-  // share one WAL write instead of one each.
+  // posted to the I/O thread behind the requests already read, so the submissions that arrive together
+  // share one WAL write instead of one each. SQLite writes without the fleet's lock, so with several I/O
+  // threads the others go on validating and answering meanwhile (docs/rest-api.md, "Group commit").
   struct Submission {
     std::vector<storage::MissionRecord> records;
     Fleet::SubmitDone done;
   };
-  std::mutex commit_mu;  // guards commit_queue only (taken after mu or alone, never before mu)
+  std::mutex commit_order_mu;  // held by a flush while it stores and announces (before the locks below)
+  std::mutex commit_mu;        // guards commit_queue only (taken after mu or alone, never before mu)
   std::vector<Submission> commit_queue;
   bool committing = false;             // under mu: submissions are taken (false before start, after stop)
-  std::set<std::string> pending_ids;   // under mu: ids queued for a flush (a second use is a 409)
+  std::set<std::string> pending_ids;   // under mu: ids queued but not yet in memory (a second use is a 409)
+  std::set<std::string> cancelled_pending;  // under mu: pending ids an operator cancelled once stored
 
   void flush() {
     std::vector<Submission> take;
+    std::vector<std::exception_ptr> errors;
     {
-      std::lock_guard clk(commit_mu);
-      take.swap(commit_queue);
+      std::lock_guard order(commit_order_mu);  // flushes store and announce in turn, in seq order
+      {
+        std::lock_guard clk(commit_mu);
+        take.swap(commit_queue);
+      }
+      if (take.empty()) return;
+      errors = commit(take);
     }
-    if (!take.empty()) commit(take);
+    for (std::size_t i = 0; i < take.size(); ++i) {
+      if (errors[i]) {
+        spdlog::log(is_api_error(errors[i]) ? spdlog::level::info : spdlog::level::err,
+                    "mission submission not stored: {}", describe(errors[i]));
+        take[i].done({}, errors[i]);
+      } else {
+        take[i].done(std::move(take[i].records), nullptr);
+      }
+    }
   }
 
-  void commit(std::vector<Submission>& take) {
+  /// Stores the submissions (each all or nothing, the lot in one commit) and queues the stored ones for
+  /// planning. Returns each one's error, if it was refused.
+  std::vector<std::exception_ptr> commit(std::vector<Submission>& take) {
     const auto queued_event = [](const std::string& id) { return json{{"mission", id}, {"status", "queued"}}; };
     std::vector<std::exception_ptr> errors(take.size());
     std::vector<std::vector<std::int64_t>> seqs(take.size());
+    // Durable first, without the fleet's lock (the store has its own): what the rest of the fleet sees of
+    // them comes after, under the lock.
+    try {
+      storage::Store::Batch batch(store);
+      for (std::size_t i = 0; i < take.size(); ++i) {
+        std::vector<storage::NewEvent> events;
+        for (const auto& r : take[i].records)
+          events.push_back({"mission_status", queued_event(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace)});
+        try {
+          seqs[i] = store.insert_missions(take[i].records, events);  // all or nothing, on its own
+        } catch (const storage::Error& e) {
+          errors[i] = e.is_constraint() ? std::make_exception_ptr(ApiError(409, "conflict", e.what()))
+                                        : std::current_exception();
+        } catch (...) {
+          errors[i] = std::current_exception();
+        }
+      }
+      batch.commit();  // durable from here
+    } catch (...) {
+      // the commit failed: nothing of the batch is stored, and every submission in it says so
+      for (auto& e : errors)
+        if (!e) e = std::current_exception();
+    }
     {
       std::lock_guard lk(mu);
-      try {
-        storage::Store::Batch batch(store);
-        for (std::size_t i = 0; i < take.size(); ++i) {
-          std::vector<storage::NewEvent> events;
-          for (const auto& r : take[i].records)
-            events.push_back({"mission_status", queued_event(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace)});
-          try {
-            seqs[i] = store.insert_missions(take[i].records, events);  // all or nothing, on its own
-          } catch (const storage::Error& e) {
-            errors[i] = e.is_constraint() ? std::make_exception_ptr(ApiError(409, "conflict", e.what()))
-                                          : std::current_exception();
-          } catch (...) {
-            errors[i] = std::current_exception();
-          }
-        }
-        batch.commit();  // durable from here
-      } catch (...) {
-        // the commit failed: nothing of the batch is stored, and every submission in it says so
-        for (auto& e : errors)
-          if (!e) e = std::current_exception();
-      }
       std::size_t stored = 0;
       for (std::size_t i = 0; i < take.size(); ++i) {
         for (const auto& r : take[i].records) pending_ids.erase(r.spec.id);
         if (errors[i]) continue;
         // operators hear of them once they are durable
         for (std::size_t k = 0; k < take[i].records.size(); ++k) {
-          queued.push_back(take[i].records[k]);
-          broadcast("mission_status", queued_event(take[i].records[k].spec.id), seqs[i][k]);
+          const auto& r = take[i].records[k];
+          broadcast("mission_status", queued_event(r.spec.id), seqs[i][k]);
+          // cancelled between its commit and now (cancel saw it stored): it is not planned
+          if (cancelled_pending.erase(r.spec.id)) continue;
+          queued.push_back(r);
+          ++stored;
         }
-        stored += take[i].records.size();
       }
       if (stored > 0) {
         metrics.add("fleetd_missions_total", {{"status", "queued"}}, static_cast<double>(stored));
@@ -288,15 +323,7 @@ struct Fleet::Impl {
         if (can_plan()) cv.notify_all();
       }
     }
-    for (std::size_t i = 0; i < take.size(); ++i) {
-      if (errors[i]) {
-        spdlog::log(is_api_error(errors[i]) ? spdlog::level::info : spdlog::level::err,
-                    "mission submission not stored: {}", describe(errors[i]));
-        take[i].done({}, errors[i]);
-      } else {
-        take[i].done(std::move(take[i].records), nullptr);
-      }
-    }
+    return errors;
   }
 
   static bool is_api_error(const std::exception_ptr& e) {
@@ -1461,7 +1488,9 @@ void Fleet::start() {
   im.started = true;
   im.stopping = false;
   lk.unlock();
+  lk.lock();
   im.committing = true;
+  lk.unlock();
   im.planner_thread = std::thread([&im] { im.planning_loop(); });
   im.monitor_thread = std::thread([&im] { im.monitor_loop(); });
 }
@@ -1684,20 +1713,20 @@ json Fleet::set_blocked(const std::string& kind, const std::string& name, bool b
 }
 
 // ---- missions
-void Fleet::submit_async(const json& body, SubmitDone done, const std::function<void(std::function<void()>)>& later) {
+void Fleet::submit_async(json doc, SubmitDone done, const std::function<void(std::function<void()>)>& later) {
   // ids are the server's when the client gives none (the format's default m1, m2... would collide)
-  json doc = body;
-  auto give_ids = [](json& arr) {
-    if (!arr.is_array()) return;
-    for (auto& m : arr)
-      if (m.is_object() && !m.contains("id")) m["id"] = new_mission_id();
+  std::set<std::string> ours;  // ids given here: new, so the store need not be asked
+  auto give_id = [&ours](json& m) {
+    if (!m.is_object() || m.contains("id")) return;
+    m["id"] = *ours.insert(new_mission_id()).first;
   };
   if (doc.is_object() && doc.contains("missions")) {
-    give_ids(doc["missions"]);
+    if (doc["missions"].is_array())
+      for (auto& m : doc["missions"]) give_id(m);
   } else if (doc.is_array()) {
-    give_ids(doc);
-  } else if (doc.is_object() && !doc.contains("id")) {
-    doc["id"] = new_mission_id();
+    for (auto& m : doc) give_id(m);
+  } else {
+    give_id(doc);
   }
   std::vector<core::MissionSpec> specs;
   try {
@@ -1739,7 +1768,7 @@ void Fleet::submit_async(const json& body, SubmitDone done, const std::function<
   for (std::size_t i = 0; i < specs.size(); ++i) {
     bool twice = false;
     for (std::size_t j = 0; j < i; ++j) twice = twice || specs[j].id == specs[i].id;
-    if (twice || im.pending_ids.count(specs[i].id) || im.store.get_mission(specs[i].id))
+    if (twice || im.pending_ids.count(specs[i].id) || (!ours.count(specs[i].id) && im.store.get_mission(specs[i].id)))
       throw ApiError(409, "duplicate_id", "a mission with id '" + specs[i].id + "' exists already", path(i, "id"));
   }
   Impl::Submission sub;
@@ -1759,7 +1788,8 @@ void Fleet::submit_async(const json& body, SubmitDone done, const std::function<
     im.commit_queue.push_back(std::move(sub));
   }
   lk.unlock();
-  // one flush per batch: the first submission schedules it, the rest join the queue before it runs
+  // one flush per batch: the first submission schedules it behind the requests already read, the rest join
+  // the queue before it runs
   if (first) {
     if (later) {
       later([&im] { im.flush(); });
@@ -1807,6 +1837,8 @@ storage::MissionRecord Fleet::cancel(const std::string& id) {
   auto m = im.store.get_mission(id);
   if (!m) throw ApiError(404, "not_found", "no mission '" + id + "'");
   if (is_terminal(m->status)) throw ApiError(409, "mission_finished", "mission '" + id + "' is already " + m->status);
+  // stored by a flush a moment ago and not yet queued in memory: it must not be when it is
+  if (im.pending_ids.count(id)) im.cancelled_pending.insert(id);
   auto q = std::find_if(im.queued.begin(), im.queued.end(), [&](auto& r) { return r.spec.id == id; });
   if (q != im.queued.end()) im.queued.erase(q);
   if (im.round_missions.count(id)) im.cancelled_in_round.insert(id);

@@ -133,8 +133,10 @@ std::vector<core::MissionSpec> missions_from_json(std::string_view text) {
 
 namespace {
 
-ordered_json mission_ordered(const core::MissionSpec& m) {
-  ordered_json j;
+/// The mission's format fields, built straight into either JSON type (a file keeps the format's order).
+template <class J>
+J mission_object(const core::MissionSpec& m) {
+  J j;
   j["id"] = m.id;
   j["type"] = std::string(core::to_string(m.type));
   switch (m.type) {
@@ -168,13 +170,13 @@ ordered_json mission_ordered(const core::MissionSpec& m) {
 
 }  // namespace
 
-json mission_to_json_value(const core::MissionSpec& m) { return json::parse(mission_ordered(m).dump()); }
+json mission_to_json_value(const core::MissionSpec& m) { return mission_object<json>(m); }
 
 std::string missions_to_json(const std::vector<core::MissionSpec>& missions) {
   std::string out = "{\n  \"missions\": [";
   for (std::size_t i = 0; i < missions.size(); ++i) {
     out += i == 0 ? "\n    " : ",\n    ";
-    out += mission_ordered(missions[i]).dump();
+    out += mission_object<ordered_json>(missions[i]).dump();
   }
   out += missions.empty() ? "]\n}\n" : "\n  ]\n}\n";
   return out;

@@ -68,7 +68,7 @@ class Fleet {
   /// Validates now (throws api::ApiError 400/409/503 before queueing anything), then hands the submission to
   /// the group commit: `done` is called once it is durable in the store. With `later` (api::Request::later),
   /// the commit runs there, shared with the submissions that arrive before it runs; without, at once.
-  void submit_async(const nlohmann::json& body, SubmitDone done,
+  void submit_async(nlohmann::json body, SubmitDone done,
                     const std::function<void(std::function<void()>)>& later = {});
   /// The same, waiting for the commit. Returns the stored records.
   std::vector<storage::MissionRecord> submit(const nlohmann::json& body);
