@@ -45,6 +45,15 @@ find_package(spdlog REQUIRED)
 find_package(Boost 1.81 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(GTest REQUIRED)
+# fleetd allocates many small short-lived objects per request (JSON values, strings, handlers); mimalloc
+# serves them faster than glibc's malloc (docs/benchmarks.md). Not under the sanitizers, which bring their own.
+option(FLEETD_MIMALLOC "Link fleetd with mimalloc" ON)
+if(FLEETD_MIMALLOC AND NOT FLEETD_SANITIZE AND NOT FLEETD_TSAN)
+  find_package(mimalloc 2 CONFIG)
+  if(NOT mimalloc_FOUND)
+    message(STATUS "mimalloc not found (libmimalloc-dev): fleetd uses the system malloc")
+  endif()
+endif()
 
 include(CTest)
 

@@ -17,4 +17,7 @@ target_link_libraries(fleetd_server
 
 add_executable(fleetd main.cpp)
 target_link_libraries(fleetd PRIVATE fleetd_server fleetd_warnings)
+if(TARGET mimalloc)
+  target_link_libraries(fleetd PRIVATE mimalloc)  # as a needed library it replaces malloc for the whole process
+endif()
 install(TARGETS fleetd RUNTIME DESTINATION bin)
