@@ -34,6 +34,8 @@ Database::Database(const std::string& path, const DatabaseOptions& options) : pa
   sqlite3_extended_result_codes(raw, 1);
   // busy_timeout first: switching to WAL needs a lock another connection may hold.
   sqlite3_busy_timeout(raw, options.busy_timeout_ms);
+  // before WAL: the page size of a new file is fixed when its first table is created
+  exec("PRAGMA page_size=" + std::to_string(options.page_size));
   exec("PRAGMA journal_mode=WAL");
   exec("PRAGMA foreign_keys=ON");
   exec(options.durability == Durability::power_loss ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL");

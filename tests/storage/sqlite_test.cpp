@@ -218,4 +218,33 @@ TEST(SqliteFile, OpenFailureThrows) {
 }
 
 }  // namespace
+
+// New files get the small page size fleetd's row-sized writes want; a file made with another keeps its own.
+TEST(SqlitePageSize, NewFilesGetTheOptionAndOldFilesKeepTheirs) {
+  auto page_size = [](Database& db) {
+    auto st = db.prepare("PRAGMA page_size");
+    return st.step() ? st.int64(0) : -1;
+  };
+  testing::TempDbPath fresh;
+  {
+    Database db(fresh.str());
+    db.exec("CREATE TABLE t (x INTEGER)");
+    EXPECT_EQ(page_size(db), 1024);
+  }
+  testing::TempDbPath old;
+  {
+    DatabaseOptions big;
+    big.page_size = 4096;
+    Database db(old.str(), big);
+    db.exec("CREATE TABLE t (x INTEGER)");
+    EXPECT_EQ(page_size(db), 4096);
+  }
+  Database reopened(old.str());  // the default asks for 1024: the file stays as it was made
+  EXPECT_EQ(page_size(reopened), 4096);
+  reopened.exec("INSERT INTO t VALUES (1)");
+  auto st = reopened.prepare("PRAGMA integrity_check");
+  ASSERT_TRUE(st.step());
+  EXPECT_EQ(st.text(0), "ok");
+}
+
 }  // namespace fleetd::storage

@@ -56,6 +56,11 @@ struct DatabaseOptions {
   Durability durability = Durability::power_loss;
   /// How long a write waits for another connection's lock before failing with SQLITE_BUSY.
   int busy_timeout_ms = 5000;
+  /// Page size of a database this connection creates (an existing file keeps its own). fleetd's writes are
+  /// small rows (a mission, an event, an action's state) and each commit writes every page it touched to
+  /// the WAL whole, so 1 KiB pages write and checksum a quarter of what SQLite's default 4 KiB do
+  /// (docs/storage.md).
+  int page_size = 1024;
 };
 
 class Statement;
