@@ -178,7 +178,6 @@ struct Fleet::Impl {
   bool halted = false;          // fleet paused (emergency stop)
 
   std::map<std::uint64_t, Operator> operators;
-  std::int64_t event_seq = 0;
 
   // Blocks that lift by themselves (a robot's report or an operator said for how long): a place, or a
   // connection in the world's order. Kept in memory only: after a restart such a block stays until someone
@@ -200,7 +199,6 @@ struct Fleet::Impl {
 
   /// Sends an event (already in the store under `seq`, or 0 for the transient kinds) to the operators.
   void broadcast(const std::string& kind, json data, std::int64_t seq) {
-    ++event_seq;
     if (operators.empty()) return;
     json ev = {{"type", "event"}, {"kind", kind}, {"seq", seq}, {"at_ms", now_ms()}, {"data", std::move(data)}};
     std::string text;
@@ -280,8 +278,11 @@ struct Fleet::Impl {
       storage::Store::Batch batch(store);
       for (std::size_t i = 0; i < take.size(); ++i) {
         std::vector<storage::NewEvent> events;
-        for (const auto& r : take[i].records)
-          events.push_back({"mission_status", queued_event(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace)});
+        for (const auto& r : take[i].records) {
+          // the same text queued_event(id).dump() gives, without building the value for every submission
+          events.push_back({"mission_status", "{\"mission\":" + json(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace) +
+                                                  ",\"status\":\"queued\"}"});
+        }
         try {
           seqs[i] = store.insert_missions(take[i].records, events);  // all or nothing, on its own
         } catch (const storage::Error& e) {
@@ -306,7 +307,7 @@ struct Fleet::Impl {
         // operators hear of them once they are durable
         for (std::size_t k = 0; k < take[i].records.size(); ++k) {
           const auto& r = take[i].records[k];
-          broadcast("mission_status", queued_event(r.spec.id), seqs[i][k]);
+          if (!operators.empty()) broadcast("mission_status", queued_event(r.spec.id), seqs[i][k]);
           // cancelled between its commit and now (cancel saw it stored): it is not planned
           if (cancelled_pending.erase(r.spec.id)) continue;
           queued.push_back(r);
