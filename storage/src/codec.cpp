@@ -53,37 +53,54 @@ void append_quoted(std::string& out, std::string_view s) {
 }  // namespace
 
 std::string mission_to_json(const core::MissionSpec& m) {
-  // Every field, always: the column is the source of truth for the spec, and exact round trips are tested.
-  // Written straight into the string (keys in the order nlohmann's std::map would give): this runs for every
-  // submission, and building a json value to dump it cost more than the rest of the insert's own work.
+  // id and type always, every other field unless it has the value mission_from_json defaults it to: the
+  // round trip stays exact, and a row is half as long (a 1 KiB page holds twice as many missions). Written
+  // straight into the string, keys in the order nlohmann's std::map would give: this runs for every
+  // submission, and building a json value to dump it cost more than the insert's own SQLite work.
   std::string out;
-  out.reserve(192 + m.places.size() * 24);
-  out += "{\"duration_ms\":";
-  out += std::to_string(m.duration_ms);
-  out += ",\"from\":";
-  append_quoted(out, m.from);
-  out += ",\"id\":";
-  append_quoted(out, m.id);
-  out += ",\"object\":";
-  append_quoted(out, m.object);
-  out += ",\"place\":";
-  append_quoted(out, m.place);
-  out += ",\"places\":[";
-  for (std::size_t i = 0; i < m.places.size(); ++i) {
-    if (i) out += ',';
-    append_quoted(out, m.places[i]);
+  out.reserve(96 + m.places.size() * 24);
+  out += '{';
+  auto key = [&out](const char* k) {
+    if (out.size() > 1) out += ',';
+    out += '"';
+    out += k;
+    out += "\":";
+  };
+  auto text = [&](const char* k, const std::string& v) {
+    if (v.empty()) return;
+    key(k);
+    append_quoted(out, v);
+  };
+  if (m.duration_ms != 0) {
+    key("duration_ms");
+    out += std::to_string(m.duration_ms);
   }
-  out += "],\"priority\":";
-  out += std::to_string(m.priority);
-  out += ",\"robot\":";
-  append_quoted(out, m.robot);
-  out += ",\"rounds\":";
-  out += std::to_string(m.rounds);
-  out += ",\"target\":";
-  append_quoted(out, m.target);
-  out += ",\"to\":";
-  append_quoted(out, m.to);
-  out += ",\"type\":";
+  text("from", m.from);
+  key("id");
+  append_quoted(out, m.id);
+  text("object", m.object);
+  text("place", m.place);
+  if (!m.places.empty()) {
+    key("places");
+    out += '[';
+    for (std::size_t i = 0; i < m.places.size(); ++i) {
+      if (i) out += ',';
+      append_quoted(out, m.places[i]);
+    }
+    out += ']';
+  }
+  if (m.priority != 0) {
+    key("priority");
+    out += std::to_string(m.priority);
+  }
+  text("robot", m.robot);
+  if (m.rounds != 1) {
+    key("rounds");
+    out += std::to_string(m.rounds);
+  }
+  text("target", m.target);
+  text("to", m.to);
+  key("type");
   append_quoted(out, core::to_string(m.type));
   out += '}';
   return out;
