@@ -8,6 +8,9 @@
 
 #include <map>
 #include <mutex>
+#include <algorithm>
+#include <functional>
+#include <regex>
 #include <set>
 #include <thread>
 #include <vector>
@@ -295,6 +298,60 @@ TEST(Daemon, ConcurrentSubmissionsShareCommitsAndEveryAnswerHolds) {
   d.stop();  // what was answered 201 is in the database
   d.start();
   check();
+}
+
+// Ids the server gives are a millisecond and a sequence: unique, and increasing in the order one client
+// submitted them (the order they are stored and listed in). The store is not asked about them, so the primary
+// key is what would catch a collision.
+TEST(Daemon, ServerIdsAreUniqueAndInSubmissionOrder) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kPaper));
+  {
+    auto c = d.client();
+    ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);
+  }
+  json batch = json::array();
+  for (int i = 0; i < 300; ++i) batch.push_back(json{{"type", "goto"}, {"place", "corridor401"}});
+  std::vector<std::string> mine[2];  // each client's ids, in the order it submitted them
+  auto work = [&](std::vector<std::string>& ids) {
+    auto c = d.client();
+    auto r = c.post("/api/v1/missions", batch.dump());
+    ASSERT_EQ(r.status, 201) << r.body;
+    const auto answer = body(r);  // a named value: a range-for over body(r)[...] would outlive its temporary
+    for (const auto& m : answer["missions"]) ids.push_back(m["id"].get<std::string>());
+    for (int i = 0; i < 20; ++i) {
+      auto one = c.post("/api/v1/missions", R"({"type":"goto","place":"corridor401"})");
+      ASSERT_EQ(one.status, 201) << one.body;
+      ids.push_back(body(one)["missions"][0]["id"].get<std::string>());
+    }
+  };
+  std::thread a(work, std::ref(mine[0])), b(work, std::ref(mine[1]));
+  a.join();
+  b.join();
+  std::set<std::string> all;
+  const std::regex shape("m-[0-9a-f]{16}");
+  for (const auto& ids : mine) {
+    ASSERT_EQ(ids.size(), 320u);
+    EXPECT_TRUE(std::adjacent_find(ids.begin(), ids.end(), std::greater_equal<>()) == ids.end())
+        << "one client's ids do not increase";
+    for (const auto& id : ids) EXPECT_TRUE(std::regex_match(id, shape)) << id;
+    all.insert(ids.begin(), ids.end());
+  }
+  EXPECT_EQ(all.size(), 640u);
+  auto c = d.client();
+  std::vector<std::string> listed;
+  for (int offset = 0; offset < 640; offset += 500) {
+    auto page = body(c.get("/api/v1/missions?limit=500&offset=" + std::to_string(offset)));
+    for (const auto& m : page["missions"]) listed.push_back(m["id"].get<std::string>());
+  }
+  ASSERT_EQ(listed.size(), 640u);
+  for (const auto& ids : mine) {  // the listing keeps each client's order
+    std::vector<std::string> theirs;
+    std::set<std::string> set(ids.begin(), ids.end());
+    for (const auto& id : listed)
+      if (set.count(id)) theirs.push_back(id);
+    EXPECT_EQ(theirs, ids);
+  }
 }
 
 TEST(Daemon, WorldElementsCanBeEditedAndBlocked) {
