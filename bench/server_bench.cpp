@@ -2,6 +2,7 @@
 //   orchestrator (`http`, `robots`): starts fleetd and the helpers, checks durability, prints the table
 //   load (`_http-load`, `_robots-load`): one io_context, C++20 coroutines, one strand per connection
 //   ceiling (`_http-serve`): a minimal Beast server that answers every request with the bytes fleetd answered
+//   durable floor (`_http-durable`): the ceiling, storing each body in SQLite by a group commit before it answers
 // Every loop is bounded by a count and a deadline; every socket op has a timeout; only 127.0.0.1 is used.
 #include "server_bench.hpp"
 
@@ -45,6 +46,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -533,6 +535,133 @@ int http_serve_main(const std::string& response_file, unsigned threads, double m
   return 0;
 }
 
+// ------------------------------------------------------------------------------------------ _http-durable
+// The durable floor: the ceiling's answer, but only after the request's body is a row in SQLite, stored by the
+// same kind of group commit fleetd uses (a flush posted behind the requests already read, one transaction) in
+// the least a durable server could write: one table, a time-ordered text key, the body, fleetd's pragmas. No
+// JSON, no validation, no planning bookkeeping. It bounds what any server that commits before answering can
+// reach on this machine.
+
+struct DurableFloor {
+  net::io_context& ioc;
+  sqlite3* db = nullptr;
+  sqlite3_stmt* insert = nullptr;
+  struct Waiting {
+    std::string body;
+    net::steady_timer* wake;  // cancelled once the row is committed
+  };
+  std::vector<Waiting> queue;
+  std::mutex mu;
+  std::uint64_t next_id = 0;
+  long commits = 0, rows = 0;
+
+  void exec(const char* sql) {
+    char* err = nullptr;
+    if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+      std::string msg = err ? err : "?";
+      sqlite3_free(err);
+      throw std::runtime_error(std::string("durable floor: ") + sql + ": " + msg);
+    }
+  }
+  DurableFloor(net::io_context& io, const std::string& path) : ioc(io) {
+    if (sqlite3_open(path.c_str(), &db) != SQLITE_OK) throw std::runtime_error("durable floor: cannot open " + path);
+    exec("PRAGMA page_size=1024");
+    exec("PRAGMA journal_mode=WAL");
+    exec("PRAGMA synchronous=NORMAL");
+    exec("CREATE TABLE IF NOT EXISTS submissions (id TEXT PRIMARY KEY, body TEXT NOT NULL)");
+    if (sqlite3_prepare_v2(db, "INSERT INTO submissions (id, body) VALUES (?, ?)", -1, &insert, nullptr) != SQLITE_OK)
+      throw std::runtime_error("durable floor: cannot prepare the insert");
+  }
+  ~DurableFloor() {
+    sqlite3_finalize(insert);
+    sqlite3_close(db);
+  }
+  void submit(std::string body, net::steady_timer& wake) {
+    bool first = false;
+    {
+      std::lock_guard lk(mu);
+      first = queue.empty();
+      queue.push_back({std::move(body), &wake});
+    }
+    if (first) net::post(ioc, [this] { flush(); });
+  }
+  void flush() {
+    std::vector<Waiting> take;
+    {
+      std::lock_guard lk(mu);
+      take.swap(queue);
+    }
+    if (take.empty()) return;
+    exec("BEGIN IMMEDIATE");
+    for (auto& w : take) {
+      char id[32];
+      std::snprintf(id, sizeof id, "s-%016llx", static_cast<unsigned long long>(next_id++));
+      sqlite3_bind_text(insert, 1, id, -1, SQLITE_TRANSIENT);
+      sqlite3_bind_text(insert, 2, w.body.data(), static_cast<int>(w.body.size()), SQLITE_STATIC);
+      if (sqlite3_step(insert) != SQLITE_DONE) throw std::runtime_error("durable floor: insert failed");
+      sqlite3_reset(insert);
+    }
+    exec("COMMIT");
+    ++commits;
+    rows += static_cast<long>(take.size());
+    for (auto& w : take) net::post(w.wake->get_executor(), [t = w.wake] { t->cancel(); });
+  }
+};
+
+awaitable<void> floor_session(tcp::socket sock, const http::response<http::string_body>& answer, DurableFloor& floor) {
+  beast::tcp_stream s(std::move(sock));
+  beast::flat_buffer buf;
+  net::steady_timer wake(s.get_executor());
+  for (int served = 0; served < 10'000'000; ++served) {
+    s.expires_after(30s);
+    http::request_parser<http::string_body> p;
+    p.body_limit(1 << 20);
+    if (auto [ec, n] = co_await http::async_read(s, buf, p, tuple_awaitable); ec) break;
+    wake.expires_at(net::steady_timer::time_point::max());
+    floor.submit(p.release().body(), wake);
+    co_await wake.async_wait(tuple_awaitable);  // cancelled: committed
+    auto res = answer;
+    res.keep_alive(true);
+    if (auto [ec, n] = co_await http::async_write(s, res, tuple_awaitable); ec) break;
+  }
+  beast::error_code ignored;
+  s.socket().shutdown(tcp::socket::shutdown_send, ignored);
+}
+
+awaitable<void> floor_listener(tcp::acceptor& acc, net::io_context& ioc, const http::response<http::string_body>& answer,
+                               DurableFloor& floor) {
+  for (;;) {
+    auto [ec, sock] = co_await acc.async_accept(net::make_strand(ioc), tuple_awaitable);
+    if (ec == net::error::operation_aborted) co_return;
+    if (ec) continue;
+    auto ex = sock.get_executor();
+    net::co_spawn(ex, floor_session(std::move(sock), answer, floor), net::detached);
+  }
+}
+
+/// Like _http-serve, storing each body first in `db_path`. One I/O thread (the flush is not shared).
+/// Prints its port on the first line of stdout and, when stopped, {"commits", "rows"} on stderr.
+int http_durable_main(const std::string& response_file, const std::string& db_path, double max_s) {
+  auto j = json::parse(read_text(response_file));
+  http::response<http::string_body> answer{static_cast<http::status>(j.at("status").get<int>()), 11};
+  for (const auto& [k, v] : j.at("headers").items())
+    if (k != "content-length" && k != "connection") answer.set(k, v.get<std::string>());
+  answer.body() = j.at("body").get<std::string>();
+  answer.prepare_payload();
+  net::io_context ioc(1);
+  DurableFloor floor(ioc, db_path);
+  tcp::acceptor acc(ioc, tcp::endpoint(net::ip::make_address("127.0.0.1"), 0));
+  net::signal_set sigs(ioc, SIGTERM, SIGINT);
+  sigs.async_wait([&](auto, int) { ioc.stop(); });
+  net::steady_timer limit(ioc, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(max_s)));
+  limit.async_wait([&](auto) { ioc.stop(); });
+  net::co_spawn(ioc, floor_listener(acc, ioc, answer, floor), net::detached);
+  std::cout << acc.local_endpoint().port() << std::endl;
+  ioc.run();
+  std::cerr << json{{"commits", floor.commits}, {"rows", floor.rows}}.dump() << std::endl;
+  return 0;
+}
+
 // ------------------------------------------------------------------------------------------ http
 
 struct HttpOptions {
@@ -622,8 +751,24 @@ int http_bench(const HttpOptions& o) {
     auto port_line = ceiling.read_line(10s);
     if (o.pin && !pin_to_cpu(ceiling.pid(), 0)) throw std::runtime_error("cannot pin the ceiling to CPU 0");
     if (port_line.empty()) throw std::runtime_error("the ceiling server did not start:\n" + tail_of(tmp.path() / "ceiling.log"));
+    const double ceiling_cpu0 = proc_cpu_s(ceiling.pid());
     ceiling_run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
+    ceiling_run["server_cpu_s"] = proc_cpu_s(ceiling.pid()) - ceiling_cpu0;
     ceiling.stop(5s);
+  }
+
+  json floor_run;
+  if (o.io_threads == 1) {
+    Child floor({self_exe(), "_http-durable", "--answer", (tmp.path() / "answer.json").string(), "--db",
+                 (tmp.path() / "floor.db").string(), "--max-seconds", std::to_string(o.duration_s + 120)},
+                tmp.path() / "floor.log", true);
+    auto port_line = floor.read_line(10s);
+    if (o.pin && !pin_to_cpu(floor.pid(), 0)) throw std::runtime_error("cannot pin the durable floor to CPU 0");
+    if (port_line.empty()) throw std::runtime_error("the durable floor did not start:\n" + tail_of(tmp.path() / "floor.log"));
+    const double floor_cpu0 = proc_cpu_s(floor.pid());
+    floor_run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
+    floor_run["server_cpu_s"] = proc_cpu_s(floor.pid()) - floor_cpu0;
+    floor.stop(5s);
   }
 
   // durability: every 201 must be a row once fleetd has stopped
@@ -634,6 +779,10 @@ int http_bench(const HttpOptions& o) {
   result["fleetd"] = fleetd_run;
   result["ceiling"] = ceiling_run;
   result["ratio"] = c_rps > 0 ? f_rps / c_rps : 0;
+  if (!floor_run.is_null()) {
+    result["durable_floor"] = floor_run;
+    result["floor_ratio"] = c_rps > 0 ? floor_run.at("requests_per_s").get<double>() / c_rps : 0;
+  }
   result["answer_bytes"] = answer.at("body").get<std::string>().size();
   result["fleetd_exit_code"] = rc;
   result["created_201"] = created;
@@ -649,8 +798,21 @@ int http_bench(const HttpOptions& o) {
                 "req/s", "p50_ms", "p90_ms", "p99_ms", "max_ms");
     print_http_row("fleetd", fleetd_run);
     print_http_row("beast ceiling", ceiling_run);
+    if (!floor_run.is_null()) print_http_row("durable floor", floor_run);
     std::printf("\nfleetd / ceiling: %.3f (target >= 0.5: %s)\n", result["ratio"].get<double>(),
                 result["ratio"].get<double>() >= 0.5 ? "met" : "NOT met");
+    if (!floor_run.is_null())
+      std::printf("durable floor / ceiling: %.3f (Beast + a one-table SQLite group commit, nothing else: the most a server\n"
+                  "  that commits before it answers reaches here); fleetd / durable floor: %.3f\n",
+                  result["floor_ratio"].get<double>(),
+                  floor_run.at("requests_per_s").get<double>() > 0 ? f_rps / floor_run.at("requests_per_s").get<double>() : 0.0);
+    auto per_request_us = [](const json& run) {
+      return run.at("requests").get<double>() > 0 ? 1e6 * run.at("server_cpu_s").get<double>() / run.at("requests").get<double>()
+                                                  : 0.0;
+    };
+    std::printf("CPU per request: the ceiling %.1f us", per_request_us(ceiling_run));
+    if (!floor_run.is_null()) std::printf(", the durable floor %.1f us", per_request_us(floor_run));
+    std::printf("\n");
     std::printf("durable: %lld missions stored after SIGTERM (exit %d) for %ld 201s incl. 1 warm-up: %s\n", stored, rc,
                 created, stored >= created ? "yes" : "NO");
     std::printf("fleetd used %.2f s of CPU under its load (%.0f us per request); the load process %.2f s (fleetd run) and %.2f s (ceiling run)\n",
@@ -662,8 +824,9 @@ int http_bench(const HttpOptions& o) {
                 result["fleetd_peak_rss_mib"].get<double>(), o.io_threads, o.load_threads,
                 result["loadavg_before"].get<std::string>().c_str(), result["loadavg_after"].get<std::string>().c_str(),
                 std::thread::hardware_concurrency());
-    for (const auto* k : {"fleetd", "ceiling"})
-      if (auto e = result[k].value("first_error", ""); !e.empty()) std::printf("%s first error: %s\n", k, e.c_str());
+    for (const auto* k : {"fleetd", "ceiling", "durable_floor"})
+      if (result.contains(k))
+        if (auto e = result[k].value("first_error", ""); !e.empty()) std::printf("%s first error: %s\n", k, e.c_str());
   }
   return stored >= created && rc == 0 ? 0 : 1;
 }
@@ -1018,7 +1181,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     long max_requests = 1'000'000;
     unsigned threads = 1;
     int cpu = -1;
-    std::string bodies, answer, world;
+    std::string bodies, answer, world, db;
   };
   auto hd = std::make_shared<Hidden>();
   auto* hl = app.add_subcommand("_http-load", "")->group("");
@@ -1033,6 +1196,10 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   hs->add_option("--answer", hd->answer)->required();
   hs->add_option("--threads", hd->threads);
   hs->add_option("--max-seconds", hd->max_s);
+  auto* hf = app.add_subcommand("_http-durable", "")->group("");
+  hf->add_option("--answer", hd->answer)->required();
+  hf->add_option("--db", hd->db)->required();
+  hf->add_option("--max-seconds", hd->max_s);
   auto* rl = app.add_subcommand("_robots-load", "")->group("");
   rl->add_option("--port", hd->port)->required();
   rl->add_option("--world", hd->world)->required();
@@ -1052,6 +1219,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     if (hl->parsed())
       return http_load_main(hd->port, hd->connections, hd->duration_s, hd->max_requests, std::max(1u, hd->threads), hd->bodies);
     if (hs->parsed()) return http_serve_main(hd->answer, std::max(1u, hd->threads), hd->max_s);
+    if (hf->parsed()) return http_durable_main(hd->answer, hd->db, hd->max_s);
     if (rl->parsed())
       return robots_load_main(hd->port, hd->world, hd->robots, hd->rate, hd->duration_s, hd->report_every,
                               std::max(1u, hd->threads), hd->connect_s);
