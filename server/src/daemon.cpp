@@ -9,6 +9,12 @@
 
 #include <spdlog/spdlog.h>
 
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string_view>
+#include <tuple>
+
 namespace fleetd::server {
 
 struct Daemon::Impl {
@@ -53,12 +59,34 @@ void Daemon::start() {
   opt.read_timeout = std::chrono::milliseconds(im.cfg.read_timeout_ms);
   opt.ws_message_limit = im.cfg.ws_message_limit;
   opt.ws_queue_limit = im.cfg.ws_queue_limit;
+  // The request counters' series, found once per (route, method, status): rendering their labels for every
+  // request cost about a twentieth of a mission submission.
+  struct RequestSeries {
+    std::mutex mu;
+    std::map<std::tuple<std::string, api::Method, int>, std::pair<api::Metrics::SeriesRef, api::Metrics::SeriesRef>,
+             std::less<>>
+        refs;
+  };
+  auto series = std::make_shared<RequestSeries>();
   auto* metrics = &im.metrics;
-  im.http = std::make_unique<api::HttpServer>(opt, im.router, [metrics](const api::Request& req, const std::string& route,
-                                                                        int status, double seconds) {
-    metrics->add("fleetd_http_requests_total",
-                 {{"route", route}, {"method", std::string(api::to_string(req.method))}, {"status", std::to_string(status)}});
-    metrics->observe("fleetd_http_request_duration_seconds", {{"route", route}}, seconds);
+  im.http = std::make_unique<api::HttpServer>(opt, im.router, [metrics, series](const api::Request& req, const std::string& route,
+                                                                                int status, double seconds) {
+    std::pair<api::Metrics::SeriesRef, api::Metrics::SeriesRef> refs;
+    {
+      std::lock_guard lk(series->mu);
+      auto it = series->refs.find(std::make_tuple(std::string_view(route), req.method, status));
+      if (it == series->refs.end()) {
+        auto count = metrics->series("fleetd_http_requests_total", api::Metrics::Kind::counter,
+                                     {{"route", route}, {"method", std::string(api::to_string(req.method))},
+                                      {"status", std::to_string(status)}});
+        auto latency =
+            metrics->series("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram, {{"route", route}});
+        it = series->refs.emplace(std::make_tuple(route, req.method, status), std::make_pair(count, latency)).first;
+      }
+      refs = it->second;
+    }
+    refs.first.add();
+    refs.second.observe(seconds);
     spdlog::debug("{} {} -> {} ({:.2f} ms)", api::to_string(req.method), req.target, status, seconds * 1000);
   });
   im.http->start();

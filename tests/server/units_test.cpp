@@ -248,5 +248,26 @@ TEST(Metrics, RendersPrometheusText) {
   EXPECT_EQ(m.value("req_total", {{"route", "/a\"b"}}), 3);
 }
 
+// A series found once is the same series the name-and-labels calls update, and stays valid as others appear.
+TEST(Metrics, SeriesRefsUpdateTheNamedSeries) {
+  api::Metrics m;
+  auto hits = m.series("hits_total", api::Metrics::Kind::counter, {{"route", "/a"}});
+  auto lat = m.series("lat_seconds", api::Metrics::Kind::histogram, {{"route", "/a"}});
+  hits.add();
+  m.add("hits_total", {{"route", "/a"}}, 2);
+  for (int i = 0; i < 50; ++i) m.add("hits_total", {{"route", "/r" + std::to_string(i)}});  // more nodes
+  hits.add(4);
+  lat.observe(0.003);
+  m.observe("lat_seconds", {{"route", "/a"}}, 20.0);
+  EXPECT_EQ(m.value("hits_total", {{"route", "/a"}}), 7);
+  EXPECT_EQ(m.count("lat_seconds", {{"route", "/a"}}), 2u);
+  auto text = m.render();
+  EXPECT_NE(text.find("lat_seconds_bucket{route=\"/a\",le=\"0.005\"} 1"), std::string::npos) << text;
+  EXPECT_NE(text.find("lat_seconds_bucket{route=\"/a\",le=\"+Inf\"} 2"), std::string::npos) << text;
+  api::Metrics::SeriesRef none;  // not bound to anything: does nothing
+  none.add();
+  none.observe(1);
+}
+
 }  // namespace
 }  // namespace fleetd::server

@@ -1,5 +1,7 @@
 #include <fleetd/api/metrics.hpp>
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -65,6 +67,29 @@ Metrics::Family& Metrics::family(const std::string& name, Kind kind) {
 void Metrics::add(const std::string& name, const Labels& labels, double v) {
   std::lock_guard lk(mu_);
   family(name, Kind::counter).series[key(labels)].value += v;
+}
+
+Metrics::SeriesRef Metrics::series(const std::string& name, Kind kind, const Labels& labels) {
+  std::lock_guard lk(mu_);
+  auto& f = family(name, kind);
+  auto& s = f.series[key(labels)];  // std::map: the node stays where it is as others are added
+  if (kind == Kind::histogram && s.buckets.empty()) s.buckets.assign(f.bounds.size(), 0);
+  return {this, &f, &s};
+}
+
+void Metrics::SeriesRef::add(double v) const {
+  if (m_ == nullptr) return;
+  std::lock_guard lk(m_->mu_);
+  s_->value += v;
+}
+
+void Metrics::SeriesRef::observe(double v) const {
+  if (m_ == nullptr) return;
+  std::lock_guard lk(m_->mu_);
+  for (std::size_t i = 0; i < std::min(f_->bounds.size(), s_->buckets.size()); ++i)
+    if (v <= f_->bounds[i]) ++s_->buckets[i];
+  s_->sum += v;
+  ++s_->count;
 }
 
 void Metrics::set(const std::string& name, const Labels& labels, double v) {

@@ -15,8 +15,29 @@ namespace fleetd::api {
 using Labels = std::vector<std::pair<std::string, std::string>>;
 
 class Metrics {
+  struct Series;
+  struct Family;
+
  public:
   enum class Kind { counter, gauge, histogram };
+  /// One series, found once and updated often (the per-request counters): add and observe through it skip
+  /// rendering the labels and the two look-ups. Valid as long as the Metrics; default-constructed, it does
+  /// nothing.
+  class SeriesRef {
+   public:
+    SeriesRef() = default;
+    void add(double v = 1) const;
+    void observe(double v) const;
+
+   private:
+    friend class Metrics;
+    SeriesRef(Metrics* m, Family* f, Series* s) : m_(m), f_(f), s_(s) {}
+    Metrics* m_ = nullptr;
+    Family* f_ = nullptr;
+    Series* s_ = nullptr;
+  };
+  /// The series `name{labels}` of a family of `kind` (created if new).
+  [[nodiscard]] SeriesRef series(const std::string& name, Kind kind, const Labels& labels);
   void describe(const std::string& name, Kind kind, std::string help, std::vector<double> buckets = {});
   void add(const std::string& name, const Labels& labels = {}, double v = 1);
   void set(const std::string& name, const Labels& labels, double v);
