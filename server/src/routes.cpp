@@ -190,10 +190,15 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
              [&fleet](const Request& req, api::Respond respond) {
                auto done = [&fleet, respond](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
                  if (error) return respond(api::response_for(error));
-                 json out = json::object();
-                 auto& missions = out["missions"] = json::array();
-                 for (const auto& r : records) missions.push_back(fleet.mission_json(r));
-                 respond(api::json_response(201, out));
+                 api::Response created;
+                 created.status = 201;
+                 created.body = "{\"missions\":[";
+                 for (std::size_t i = 0; i < records.size(); ++i) {
+                   if (i) created.body += ',';
+                   created.body += fleet.mission_text(records[i]);
+                 }
+                 created.body += "]}";
+                 respond(std::move(created));
                };
                fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
              });

@@ -4,7 +4,9 @@
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/router.hpp>
 #include <fleetd/server/config.hpp>
+#include <fleetd/server/fleet.hpp>
 #include <fleetd/server/worker_pool.hpp>
+#include <fleetd/storage/sqlite_store.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -246,6 +248,46 @@ TEST(Metrics, RendersPrometheusText) {
   EXPECT_NE(text.find("lat_seconds_count{route=\"/x\"} 1"), std::string::npos);
   EXPECT_NE(text.find("depth 7"), std::string::npos);
   EXPECT_EQ(m.value("req_total", {{"route", "/a\"b"}}), 3);
+}
+
+// The 201's mission text is written by hand for speed; it must be exactly what the json value dumps to, for
+// every mission type, with strings that need escaping, a reason, negative priority and fractional durations.
+TEST(MissionText, IsWhatTheJsonValueDumpsTo) {
+  auto store = storage::open_sqlite_store(":memory:");
+  WorkerPool pool(1);
+  api::Metrics metrics;
+  Config cfg;
+  Fleet fleet(cfg, *store, pool, metrics);
+  std::vector<core::MissionSpec> specs(6);
+  specs[0].type = core::MissionType::delivery;
+  specs[0].object = "box \"1\"";
+  specs[0].target = "corridor\\201";
+  specs[0].robot = "robot1";
+  specs[1].type = core::MissionType::guidance;
+  specs[1].from = "corridor101";
+  specs[1].to = "café 机器人 🤖";
+  specs[1].priority = -3;
+  specs[2].type = core::MissionType::surveillance;
+  specs[2].place = "corridor102";
+  specs[2].duration_ms = 90'001;
+  specs[3].type = core::MissionType::patrol;
+  specs[3].places = {"a", "tab\tnew\nline\x01", "b"};
+  specs[3].rounds = 3;
+  specs[4].type = core::MissionType::charging;
+  specs[4].duration_ms = 1;
+  specs[5].type = core::MissionType::go_to;
+  specs[5].place = "corridor202";
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    storage::MissionRecord r;
+    r.spec = specs[i];
+    r.spec.id = "m-" + std::to_string(i) + (i == 3 ? "\u00e9" : "");
+    r.status = i == 2 ? "failed" : "queued";
+    if (i == 2) r.reason = "no robot can reach \"corridor102\"";
+    r.created_at_ms = 1'700'000'000'000 + static_cast<std::int64_t>(i);
+    r.updated_at_ms = r.created_at_ms + 5;
+    SCOPED_TRACE(r.spec.id);
+    EXPECT_EQ(fleet.mission_text(r), fleet.mission_json(r).dump());
+  }
 }
 
 // A series found once is the same series the name-and-labels calls update, and stays valid as others appear.

@@ -73,6 +73,8 @@ class Fleet {
   /// The same, waiting for the commit. Returns the stored records.
   std::vector<storage::MissionRecord> submit(const nlohmann::json& body);
   [[nodiscard]] nlohmann::json mission_json(const storage::MissionRecord& m) const;
+  /// mission_json(m).dump(), without building the value (the 201 of every submission carries it).
+  [[nodiscard]] std::string mission_text(const storage::MissionRecord& m) const;
   [[nodiscard]] storage::MissionRecord mission(const std::string& id) const;
   [[nodiscard]] storage::MissionPage missions(const storage::MissionFilter& f, std::int64_t limit, std::int64_t offset) const;
   storage::MissionRecord cancel(const std::string& id);
