@@ -42,7 +42,8 @@ std::string lower(std::string_view s) {
   return out;
 }
 
-Request to_request(const http::request<http::string_body>& req) {
+/// The router's view of a request; `body` is moved in (the request is not needed after).
+Request to_request(const http::request<http::string_body>& req, std::string body) {
   Request r;
   r.method = method_from_string(std::string_view(req.method_string().data(), req.method_string().size()));
   r.target = std::string(req.target());
@@ -54,17 +55,17 @@ Request to_request(const http::request<http::string_body>& req) {
   media = media.substr(0, media.find(';'));
   while (!media.empty() && media.back() == ' ') media.remove_suffix(1);
   r.content_type = lower(media);
-  r.body = req.body();
+  r.body = std::move(body);
   return r;
 }
 
-http::response<http::string_body> to_beast(const Response& res, unsigned version, bool keep_alive) {
+http::response<http::string_body> to_beast(Response res, unsigned version, bool keep_alive) {
   http::response<http::string_body> out{static_cast<http::status>(res.status), version};
   out.set(http::field::server, "fleetd");
   out.set(http::field::content_type, res.content_type);
   for (const auto& [k, v] : res.headers) out.set(k, v);
   out.keep_alive(keep_alive);
-  out.body() = res.body;
+  out.body() = std::move(res.body);
   out.prepare_payload();
   return out;
 }
@@ -303,23 +304,23 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
 
     // the answer may come later from another thread (an asynchronous route): the session reads nothing
     // more until it has written it
-    auto r = std::make_shared<Request>(to_request(req));
+    auto r = std::make_shared<Request>(to_request(req, std::move(req.body())));
     r->later = [srv = srv_](std::function<void()> f) { net::post(srv->ioc, std::move(f)); };
     awaiting_ = true;
     srv_->router.dispatch_async(*r, [self = shared_from_this(), r, started, version = req.version(),
                                      keep = req.keep_alive()](Router::Result result) mutable {
       // inline when already on the session's strand (a synchronous route), else queued to it
-      net::dispatch(self->stream_.get_executor(), [self, r, started, version, keep, res = std::move(result)] {
+      net::dispatch(self->stream_.get_executor(), [self, r, started, version, keep, res = std::move(result)]() mutable {
         self->awaiting_ = false;
         double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
         if (self->srv_->observer) self->srv_->observer(*r, res.route, res.response.status, secs);
-        self->reply(res.response, version, keep && !self->srv_->stopping && !self->close_after_write_);
+        self->reply(std::move(res.response), version, keep && !self->srv_->stopping && !self->close_after_write_);
       });
     });
   }
 
   void upgrade(http::request<http::string_body> req) {
-    Request r = to_request(req);
+    Request r = to_request(req, req.body());
     auto m = srv_->router.match_websocket(r);
     if (!m) return reply(error_response(404, "not_found", "no WebSocket route for " + r.path), req.version(), false);
     if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
@@ -329,8 +330,8 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     ws->run(std::move(req));
   }
 
-  void reply(const Response& res, unsigned version, bool keep_alive) {
-    response_ = std::make_shared<http::response<http::string_body>>(to_beast(res, version, keep_alive));
+  void reply(Response res, unsigned version, bool keep_alive) {
+    response_ = std::make_shared<http::response<http::string_body>>(to_beast(std::move(res), version, keep_alive));
     writing_ = true;
     stream_.expires_after(srv_->opt.read_timeout);
     http::async_write(stream_, *response_, beast::bind_front_handler(&HttpSession::on_write, shared_from_this()));
