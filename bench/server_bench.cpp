@@ -501,37 +501,51 @@ awaitable<void> ceiling_session(tcp::socket sock, const http::response<http::str
   s.socket().shutdown(tcp::socket::shutdown_send, ignored);
 }
 
-awaitable<void> ceiling_listener(tcp::acceptor& acc, net::io_context& ioc, const http::response<http::string_body>& answer) {
+/// Accepts connections and runs `session(socket)` for each, on its own strand.
+template <class Session>
+awaitable<void> listener(tcp::acceptor& acc, net::io_context& ioc, Session session) {
   for (;;) {
     auto [ec, sock] = co_await acc.async_accept(net::make_strand(ioc), tuple_awaitable);
     if (ec == net::error::operation_aborted) co_return;
     if (ec) continue;
     auto ex = sock.get_executor();
-    net::co_spawn(ex, ceiling_session(std::move(sock), answer), net::detached);
+    net::co_spawn(ex, session(std::move(sock)), net::detached);
   }
 }
 
-/// Serves `response_file` ({status, headers, body}: what fleetd answered) to every request until SIGTERM or
-/// `max_s`. Prints its port on the first line of stdout.
-int http_serve_main(const std::string& response_file, unsigned threads, double max_s) {
+/// What fleetd answered ({status, headers, body}, saved by the orchestrator), as a response to send again.
+http::response<http::string_body> load_answer(const std::string& response_file) {
   auto j = json::parse(read_text(response_file));
   http::response<http::string_body> answer{static_cast<http::status>(j.at("status").get<int>()), 11};
   for (const auto& [k, v] : j.at("headers").items())
     if (k != "content-length" && k != "connection") answer.set(k, v.get<std::string>());
   answer.body() = j.at("body").get<std::string>();
   answer.prepare_payload();
-  net::io_context ioc(static_cast<int>(threads));
-  tcp::acceptor acc(ioc, tcp::endpoint(net::ip::make_address("127.0.0.1"), 0));
+  return answer;
+}
+
+/// Runs `ioc` (and threads - 1 more threads) until SIGTERM, SIGINT or `max_s`, after printing the port.
+void serve(net::io_context& ioc, tcp::acceptor& acc, unsigned threads, double max_s) {
   net::signal_set sigs(ioc, SIGTERM, SIGINT);
   sigs.async_wait([&](auto, int) { ioc.stop(); });
   net::steady_timer limit(ioc, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(max_s)));
   limit.async_wait([&](auto) { ioc.stop(); });
-  net::co_spawn(ioc, ceiling_listener(acc, ioc, answer), net::detached);
   std::cout << acc.local_endpoint().port() << std::endl;
   std::vector<std::thread> ts;
   for (unsigned i = 1; i < threads; ++i) ts.emplace_back([&] { ioc.run(); });
   ioc.run();
   for (auto& t : ts) t.join();
+}
+
+/// Serves `response_file` ({status, headers, body}: what fleetd answered) to every request until SIGTERM or
+/// `max_s`. Prints its port on the first line of stdout.
+int http_serve_main(const std::string& response_file, unsigned threads, double max_s) {
+  const auto answer = load_answer(response_file);
+  net::io_context ioc(static_cast<int>(threads));
+  tcp::acceptor acc(ioc, tcp::endpoint(net::ip::make_address("127.0.0.1"), 0));
+  net::co_spawn(ioc, listener(acc, ioc, [&answer](tcp::socket sock) { return ceiling_session(std::move(sock), answer); }),
+                net::detached);
+  serve(ioc, acc, threads, max_s);
   return 0;
 }
 
@@ -628,36 +642,17 @@ awaitable<void> floor_session(tcp::socket sock, const http::response<http::strin
   s.socket().shutdown(tcp::socket::shutdown_send, ignored);
 }
 
-awaitable<void> floor_listener(tcp::acceptor& acc, net::io_context& ioc, const http::response<http::string_body>& answer,
-                               DurableFloor& floor) {
-  for (;;) {
-    auto [ec, sock] = co_await acc.async_accept(net::make_strand(ioc), tuple_awaitable);
-    if (ec == net::error::operation_aborted) co_return;
-    if (ec) continue;
-    auto ex = sock.get_executor();
-    net::co_spawn(ex, floor_session(std::move(sock), answer, floor), net::detached);
-  }
-}
-
 /// Like _http-serve, storing each body first in `db_path`. One I/O thread (the flush is not shared).
 /// Prints its port on the first line of stdout and, when stopped, {"commits", "rows"} on stderr.
 int http_durable_main(const std::string& response_file, const std::string& db_path, double max_s) {
-  auto j = json::parse(read_text(response_file));
-  http::response<http::string_body> answer{static_cast<http::status>(j.at("status").get<int>()), 11};
-  for (const auto& [k, v] : j.at("headers").items())
-    if (k != "content-length" && k != "connection") answer.set(k, v.get<std::string>());
-  answer.body() = j.at("body").get<std::string>();
-  answer.prepare_payload();
+  const auto answer = load_answer(response_file);
   net::io_context ioc(1);
   DurableFloor floor(ioc, db_path);
   tcp::acceptor acc(ioc, tcp::endpoint(net::ip::make_address("127.0.0.1"), 0));
-  net::signal_set sigs(ioc, SIGTERM, SIGINT);
-  sigs.async_wait([&](auto, int) { ioc.stop(); });
-  net::steady_timer limit(ioc, std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(max_s)));
-  limit.async_wait([&](auto) { ioc.stop(); });
-  net::co_spawn(ioc, floor_listener(acc, ioc, answer, floor), net::detached);
-  std::cout << acc.local_endpoint().port() << std::endl;
-  ioc.run();
+  net::co_spawn(ioc,
+                listener(acc, ioc, [&](tcp::socket sock) { return floor_session(std::move(sock), answer, floor); }),
+                net::detached);
+  serve(ioc, acc, 1, max_s);
   std::cerr << json{{"commits", floor.commits}, {"rows", floor.rows}}.dump() << std::endl;
   return 0;
 }
@@ -743,33 +738,30 @@ int http_bench(const HttpOptions& o) {
   result["fleetd_cpu_s"] = proc_cpu_s(fd.proc->pid()) - cpu0;
   result["fleetd_peak_rss_mib"] = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmHWM")) / 1024.0;
 
-  json ceiling_run;
-  {
-    Child ceiling({self_exe(), "_http-serve", "--answer", (tmp.path() / "answer.json").string(), "--threads",
-                   std::to_string(o.io_threads), "--max-seconds", std::to_string(o.duration_s + 120)},
-                  tmp.path() / "ceiling.log", true);
-    auto port_line = ceiling.read_line(10s);
-    if (o.pin && !pin_to_cpu(ceiling.pid(), 0)) throw std::runtime_error("cannot pin the ceiling to CPU 0");
-    if (port_line.empty()) throw std::runtime_error("the ceiling server did not start:\n" + tail_of(tmp.path() / "ceiling.log"));
-    const double ceiling_cpu0 = proc_cpu_s(ceiling.pid());
-    ceiling_run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
-    ceiling_run["server_cpu_s"] = proc_cpu_s(ceiling.pid()) - ceiling_cpu0;
-    ceiling.stop(5s);
-  }
-
-  json floor_run;
-  if (o.io_threads == 1) {
-    Child floor({self_exe(), "_http-durable", "--answer", (tmp.path() / "answer.json").string(), "--db",
-                 (tmp.path() / "floor.db").string(), "--max-seconds", std::to_string(o.duration_s + 120)},
-                tmp.path() / "floor.log", true);
-    auto port_line = floor.read_line(10s);
-    if (o.pin && !pin_to_cpu(floor.pid(), 0)) throw std::runtime_error("cannot pin the durable floor to CPU 0");
-    if (port_line.empty()) throw std::runtime_error("the durable floor did not start:\n" + tail_of(tmp.path() / "floor.log"));
-    const double floor_cpu0 = proc_cpu_s(floor.pid());
-    floor_run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
-    floor_run["server_cpu_s"] = proc_cpu_s(floor.pid()) - floor_cpu0;
-    floor.stop(5s);
-  }
+  // a reference server in its own process, under the same load; its CPU is measured like fleetd's
+  auto reference_run = [&](const std::string& what, const std::vector<std::string>& args, const std::string& log) {
+    std::vector<std::string> argv{self_exe()};
+    argv.insert(argv.end(), args.begin(), args.end());
+    Child server(argv, tmp.path() / log, true);
+    auto port_line = server.read_line(10s);
+    if (o.pin && !pin_to_cpu(server.pid(), 0)) throw std::runtime_error("cannot pin the " + what + " to CPU 0");
+    if (port_line.empty()) throw std::runtime_error("the " + what + " did not start:\n" + tail_of(tmp.path() / log));
+    const double cpu_before = proc_cpu_s(server.pid());
+    auto run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
+    run["server_cpu_s"] = proc_cpu_s(server.pid()) - cpu_before;
+    server.stop(5s);
+    return run;
+  };
+  const auto answer_file = (tmp.path() / "answer.json").string();
+  const auto max_seconds = std::to_string(o.duration_s + 120);
+  json ceiling_run = reference_run("ceiling", {"_http-serve", "--answer", answer_file, "--threads",
+                                               std::to_string(o.io_threads), "--max-seconds", max_seconds},
+                                   "ceiling.log");
+  json floor_run;  // the floor has one I/O thread: compared only when fleetd and the ceiling have one too
+  if (o.io_threads == 1)
+    floor_run = reference_run("durable floor", {"_http-durable", "--answer", answer_file, "--db",
+                                                (tmp.path() / "floor.db").string(), "--max-seconds", max_seconds},
+                              "floor.log");
 
   // durability: every 201 must be a row once fleetd has stopped
   int rc = fd.proc->stop(30s);
