@@ -4,12 +4,16 @@
 
 #include <fleetd/api/router.hpp>
 
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/write.hpp>
 #include <gtest/gtest.h>
 
-#include <map>
-#include <mutex>
+#include <poll.h>
+
 #include <algorithm>
 #include <functional>
+#include <map>
+#include <mutex>
 #include <regex>
 #include <set>
 #include <thread>
@@ -352,6 +356,39 @@ TEST(Daemon, ServerIdsAreUniqueAndInSubmissionOrder) {
       if (set.count(id)) theirs.push_back(id);
     EXPECT_EQ(theirs, ids);
   }
+}
+
+// A client that stops sending mid-request, or sits idle on a keep-alive connection, is closed once
+// read_timeout_ms has passed (the server's sweep), and not before.
+TEST(Daemon, AStalledOrIdleClientIsClosedAfterTheReadTimeout) {
+  TempDir dir;
+  auto cfg = test_config(dir.file("f.db"), kPaper);
+  cfg.read_timeout_ms = 300;
+  TestDaemon d(cfg);
+  for (const std::string request : {"POST /api/v1/missions HTTP/1.1\r\nHost: x\r\nContent-Le",
+                                    "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"}) {
+    SCOPED_TRACE(request);
+    boost::asio::io_context io;
+    boost::asio::ip::tcp::socket s(io);
+    s.connect({boost::asio::ip::address_v4::loopback(), d.port()});
+    boost::asio::write(s, boost::asio::buffer(request));
+    const auto sent = std::chrono::steady_clock::now();
+    std::string got;
+    for (;;) {  // until the server closes, at most 10 s
+      pollfd p{s.native_handle(), POLLIN, 0};
+      ASSERT_GT(::poll(&p, 1, 10'000), 0) << "still open 10 s after a 300 ms read timeout";
+      char buf[4096];
+      boost::system::error_code ec;
+      auto n = s.read_some(boost::asio::buffer(buf), ec);
+      if (ec) break;
+      got.append(buf, n);
+    }
+    EXPECT_GE(std::chrono::steady_clock::now() - sent, std::chrono::milliseconds(300)) << "closed before the timeout";
+    if (request.rfind("GET", 0) == 0) EXPECT_NE(got.find(" 200 "), std::string::npos) << got;  // answered first
+    else EXPECT_TRUE(got.empty()) << got;
+  }
+  auto c = d.client();  // and the server goes on serving
+  EXPECT_EQ(c.get("/healthz").status, 200);
 }
 
 TEST(Daemon, WorldElementsCanBeEditedAndBlocked) {

@@ -5,12 +5,15 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -34,6 +37,8 @@ class Session {
   virtual ~Session() = default;
   virtual void shutdown() = 0;     // polite: close frame / finish the response in flight
   virtual void force_close() = 0;  // the grace time is over: close the socket
+  /// Called by the server's sweep every fraction of the read timeout: a session past its deadline closes.
+  virtual void sweep(std::chrono::steady_clock::time_point /*now*/) {}
 };
 
 std::string lower(std::string_view s) {
@@ -89,6 +94,28 @@ struct HttpServer::Impl {
 
   Impl(ServerOptions o, const Router& r, RequestObserver obs)
       : opt(std::move(o)), router(r), observer(std::move(obs)), ioc(static_cast<int>(std::max<std::size_t>(1, opt.threads))) {}
+
+  // HTTP sessions keep a deadline instead of arming Beast's per-operation timer on every read and write (a
+  // timer queue insert and cancel each, about 4 % of a mission submission); this sweep closes the ones past it.
+  net::steady_timer sweeper{ioc};
+  void arm_sweep() {
+    const auto period = std::clamp<std::chrono::steady_clock::duration>(opt.read_timeout / 4, std::chrono::milliseconds(25),
+                                                                        std::chrono::seconds(1));
+    sweeper.expires_after(period);
+    sweeper.async_wait([this](error_code ec) {
+      if (ec || stopping) return;
+      std::vector<std::shared_ptr<Session>> live;
+      {
+        std::lock_guard lk(mu);
+        live.reserve(sessions.size());
+        for (auto& [id, w] : sessions)
+          if (auto s = w.lock()) live.push_back(std::move(s));
+      }
+      const auto now = std::chrono::steady_clock::now();
+      for (auto& s : live) s->sweep(now);
+      arm_sweep();
+    });
+  }
 
   std::uint64_t enrol(const std::shared_ptr<Session>& s) {
     auto id = next_id++;
@@ -267,6 +294,15 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
   }
 
+  void sweep(std::chrono::steady_clock::time_point now) override {
+    if (!expired(now)) return;
+    net::post(stream_.get_executor(), [self = shared_from_this()] {
+      if (!self->expired(std::chrono::steady_clock::now())) return;  // it read or wrote meanwhile
+      error_code ec;
+      self->stream_.socket().close(ec);  // the pending read or write ends with operation_aborted
+    });
+  }
+
   ~HttpSession() override { srv_->leave(id_); }
 
  private:
@@ -275,11 +311,12 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     parser_.emplace();
     parser_->body_limit(srv_->opt.body_limit);
     parser_->header_limit(16 * 1024);
-    stream_.expires_after(srv_->opt.read_timeout);
+    arm_deadline();  // the whole request (and the keep-alive wait before it) within read_timeout
     http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::on_read, shared_from_this()));
   }
 
   void on_read(error_code ec, std::size_t) {
+    deadline_.store(0);  // an asynchronous route's answer has no deadline of the client's
     if (ec == http::error::end_of_stream) return close_send();
     if (ec == http::error::body_limit) {
       // the header was read: count the refusal under its method like any other response
@@ -333,12 +370,13 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   void reply(Response res, unsigned version, bool keep_alive) {
     response_ = std::make_shared<http::response<http::string_body>>(to_beast(std::move(res), version, keep_alive));
     writing_ = true;
-    stream_.expires_after(srv_->opt.read_timeout);
+    arm_deadline();  // a client that does not read its answer is closed like one that does not send
     http::async_write(stream_, *response_, beast::bind_front_handler(&HttpSession::on_write, shared_from_this()));
   }
 
   void on_write(error_code ec, std::size_t) {
     writing_ = false;
+    deadline_.store(0);
     bool keep = response_->keep_alive();
     response_.reset();
     if (ec) return;
@@ -351,9 +389,20 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
   }
 
+  void arm_deadline() {
+    deadline_.store((std::chrono::steady_clock::now() + srv_->opt.read_timeout).time_since_epoch().count());
+  }
+  [[nodiscard]] bool expired(std::chrono::steady_clock::time_point now) const {
+    const auto d = deadline_.load();
+    return d != 0 && now.time_since_epoch().count() > d;
+  }
+
   beast::tcp_stream stream_;
   beast::flat_buffer buffer_{8192};
   HttpServer::Impl* srv_;
+  // steady_clock ticks after which the read or write in progress is abandoned; 0: none in progress. Set on
+  // the session's strand, read by the server's sweep from any thread.
+  std::atomic<std::chrono::steady_clock::rep> deadline_{0};
   std::optional<http::request_parser<http::string_body>> parser_;
   std::shared_ptr<http::response<http::string_body>> response_;
   bool writing_ = false, awaiting_ = false, close_after_write_ = false;
@@ -387,6 +436,7 @@ void HttpServer::start() {
   im.acceptor.listen(net::socket_base::max_listen_connections);
   im.work.emplace(im.ioc.get_executor());
   im.do_accept();
+  im.arm_sweep();
   for (std::size_t i = 0; i < std::max<std::size_t>(1, im.opt.threads); ++i)
     im.threads.emplace_back([&im] { im.ioc.run(); });
 }
