@@ -45,13 +45,12 @@ bool is_terminal(const std::string& status) {
   return status == "completed" || status == "failed" || status == "cancelled";
 }
 
-/// Server-chosen mission ids: "m-" + the time in ms (11 hex digits) + 5 random hex digits. Time first, so
-/// that ids sort in creation order and the primary-key index grows at its right edge: a batch of submissions
-/// then dirties one index page, not one page per mission (random keys would scatter them).
+/// Server-chosen mission ids: "m-" + the time in ms (11 hex digits) + a 5-hex-digit sequence that starts at a
+/// random point each millisecond. Time first, so that ids sort in creation order and the primary-key index
+/// grows at its right edge (a batch dirties one index page, not one per mission); the sequence makes the ids
+/// of one process unique, and two processes in the same millisecond unlikely to meet. A client's ids share
+/// the namespace; the primary key is the backstop.
 std::string new_mission_id() {
-  // milliseconds, then a sequence that starts at a random point each millisecond: ids of one process are
-  // unique and ordered (an insert lands at the end of the primary-key index), and two processes in the same
-  // millisecond are unlikely to meet. A client's ids share the namespace; the primary key is the backstop.
   static std::mutex mu;
   static std::mt19937_64 gen{std::random_device{}()};
   static unsigned long long last_ms = 0, seq = 0;
@@ -1488,9 +1487,7 @@ void Fleet::start() {
   im.plan_wanted = !im.queued.empty();
   im.started = true;
   im.stopping = false;
-  lk.unlock();
-  lk.lock();
-  im.committing = true;
+  im.committing = true;  // submissions are taken from here on
   lk.unlock();
   im.planner_thread = std::thread([&im] { im.planning_loop(); });
   im.monitor_thread = std::thread([&im] { im.monitor_loop(); });

@@ -12,9 +12,9 @@ namespace fleetd::storage {
 
 namespace {
 
-// Re-throws a SQLite error with the element it was about, so "FOREIGN KEY constraint failed" says where.
-/// Runs f; an Error it throws is thrown again with `context` (a string, or a function that makes one only
-/// then: the hot paths do not build a message for every row) in front.
+/// Runs f and re-throws a SQLite error with the element it was about in front, so "FOREIGN KEY constraint
+/// failed" says where. `context` is a string, or a function that makes one only then (the hot paths do not
+/// build a message for every row).
 template <class C, class F>
 void with_context(C&& context, F&& f) {
   try {

@@ -96,7 +96,8 @@ struct HttpServer::Impl {
       : opt(std::move(o)), router(r), observer(std::move(obs)), ioc(static_cast<int>(std::max<std::size_t>(1, opt.threads))) {}
 
   // HTTP sessions keep a deadline instead of arming Beast's per-operation timer on every read and write (a
-  // timer queue insert and cancel each, about 4 % of a mission submission); this sweep closes the ones past it.
+  // timer queue insert and cancel each, about 7 % of a mission submission's instructions); this sweep closes
+  // the ones past it.
   net::steady_timer sweeper{ioc};
   void arm_sweep() {
     const auto period = std::clamp<std::chrono::steady_clock::duration>(opt.read_timeout / 4, std::chrono::milliseconds(25),
