@@ -142,8 +142,8 @@ CREATE TABLE events (
 // commit's WAL write. So listings go in submission order (rowid) and need no created_at index; the filter
 // indexes key on the value alone (SQLite appends the rowid, which gives that order within it), and the
 // robot index leaves out the missions that name none. Events lose AUTOINCREMENT: it wrote sqlite_sequence on
-// every insert, and with no event ever deleted a plain rowid key never reuses a seq either. Its CHECKs are
-// rewritten without IN lists after this SQL (rewrite_in_list_checks).
+// every insert, and with no event ever deleted a plain rowid key never reuses a seq either. Its second step,
+// in C++, rewrites the CHECKs without IN lists (rewrite_in_list_checks).
 constexpr std::string_view kV3 = R"sql(
 DROP INDEX missions_created;
 DROP INDEX missions_status;
@@ -164,7 +164,6 @@ DROP TABLE events;
 ALTER TABLE events_v3 RENAME TO events;
 )sql";
 
-constexpr std::array<std::string_view, 3> kMigrations{kV1, kV2, kV3};
 
 // Schema 3, second part. A CHECK (x IN ('a', 'b', 'c')) makes SQLite build an ephemeral table of the list on
 // every INSERT and on every UPDATE of x (EXPLAIN shows OpenEphemeral): a b-tree opened, filled and freed per
@@ -220,6 +219,8 @@ void rewrite_in_list_checks(Database& db) {
   if (verdict != "ok") throw Error(0, "schema 3: integrity check after rewriting the CHECKs: " + verdict);
 }
 
+constexpr std::array<Migration, 3> kMigrations{{{kV1, nullptr}, {kV2, nullptr}, {kV3, rewrite_in_list_checks}}};
+
 int read_version(Database& db) {
   auto st = db.prepare("PRAGMA user_version");
   return st.step() ? static_cast<int>(st.int64(0)) : 0;
@@ -227,7 +228,7 @@ int read_version(Database& db) {
 
 }  // namespace
 
-std::span<const std::string_view> migrations() { return kMigrations; }
+std::span<const Migration> migrations() { return kMigrations; }
 int latest_schema_version() { return static_cast<int>(kMigrations.size()); }
 int schema_version(Database& db) { return read_version(db); }
 
@@ -244,8 +245,9 @@ int migrate(Database& db, int target) {
       throw Error(0, "database " + db.path() + " has schema version " + std::to_string(version) +
                          ", newer than this fleetd (" + std::to_string(latest_schema_version()) + ")");
     if (version >= target) return applied;
-    db.exec(kMigrations[static_cast<std::size_t>(version)]);
-    if (version + 1 == 3) rewrite_in_list_checks(db);
+    const auto& m = kMigrations[static_cast<std::size_t>(version)];
+    db.exec(m.sql);
+    if (m.then != nullptr) m.then(db);
     db.exec("PRAGMA user_version = " + std::to_string(version + 1));
     tx.commit();
     ++applied;

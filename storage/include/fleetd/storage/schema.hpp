@@ -11,8 +11,14 @@
 
 namespace fleetd::storage {
 
+/// One step of the schema: its SQL, then (if set) what SQL alone cannot say, in the same transaction.
+struct Migration {
+  std::string_view sql;
+  void (*then)(Database& db) = nullptr;
+};
+
 /// The migrations in order; element i takes the schema from version i to i + 1.
-[[nodiscard]] std::span<const std::string_view> migrations();
+[[nodiscard]] std::span<const Migration> migrations();
 [[nodiscard]] int latest_schema_version();
 [[nodiscard]] int schema_version(Database& db);
 
