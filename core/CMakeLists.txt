@@ -10,6 +10,7 @@ add_library(fleetd_core
   src/pddl.cpp
   src/generators.cpp
   src/replan.cpp
+  src/clock.cpp
 )
 target_include_directories(fleetd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_core PRIVATE fleetd_warnings)

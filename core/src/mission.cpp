@@ -42,13 +42,14 @@ namespace {
 
 struct Failure {
   std::string reason;
+  std::string field = {};  // set when the mission itself is wrong (MissionFailure::field)
 };
 
 /// The leaves a mission can target by naming a place: a leaf itself, or every leaf of a stem.
 std::vector<Spot> spots_for(const World& w, const std::string& field, const std::string& name) {
-  if (name.empty()) throw Failure{"'" + field + "' is required"};
+  if (name.empty()) throw Failure{"'" + field + "' is required", field};
   auto p = w.find_place(name);
-  if (!p) throw Failure{"'" + field + "' names unknown place '" + name + "'"};
+  if (!p) throw Failure{"'" + field + "' names unknown place '" + name + "'", field};
   std::vector<Spot> out;
   if (w.is_stem(*p) && !w.leaves_in(*p).empty()) {
     for (auto l : w.leaves_in(*p)) out.push_back({l, ObjectId{}});
@@ -79,9 +80,9 @@ Task make_task(const World& w, const MissionSpec& m, std::size_t index,
   t.mission = index;
   switch (m.type) {
     case MissionType::delivery: {
-      if (m.object.empty()) throw Failure{"'object' is required for a delivery"};
+      if (m.object.empty()) throw Failure{"'object' is required for a delivery", "object"};
       auto o = w.find_object(m.object);
-      if (!o) throw Failure{"'object' names unknown object '" + m.object + "'"};
+      if (!o) throw Failure{"'object' names unknown object '" + m.object + "'", "object"};
       if (auto [it, fresh] = claimed_objects.emplace(m.object, m.id); !fresh)
         throw Failure{"object '" + m.object + "' is already delivered by mission '" + it->second + "'"};
       t.carried = *o;
@@ -106,13 +107,13 @@ Task make_task(const World& w, const MissionSpec& m, std::size_t index,
       break;
     }
     case MissionType::surveillance: {
-      if (m.duration_ms <= 0) throw Failure{"'duration_s' must be positive for surveillance"};
+      if (m.duration_ms <= 0) throw Failure{"'duration_s' must be positive for surveillance", "duration_s"};
       t.steps.push_back({spots_for(w, "place", m.place), StepAction::surveil, m.duration_ms});
       break;
     }
     case MissionType::patrol: {
-      if (m.places.empty()) throw Failure{"'places' must list at least one place for a patrol"};
-      if (m.rounds < 1) throw Failure{"'rounds' must be at least 1"};
+      if (m.places.empty()) throw Failure{"'places' must list at least one place for a patrol", "places"};
+      if (m.rounds < 1) throw Failure{"'rounds' must be at least 1", "rounds"};
       std::vector<Step> round;
       for (std::size_t i = 0; i < m.places.size(); ++i)
         round.push_back({spots_for(w, "places[" + std::to_string(i) + "]", m.places[i]), StepAction::visit, 0});
@@ -124,7 +125,7 @@ Task make_task(const World& w, const MissionSpec& m, std::size_t index,
       break;
     }
     case MissionType::charging: {
-      if (m.duration_ms <= 0) throw Failure{"'duration_s' must be positive for charging"};
+      if (m.duration_ms <= 0) throw Failure{"'duration_s' must be positive for charging", "duration_s"};
       std::vector<Spot> spots;
       for (auto o : w.objects_of_class("charger"))
         for (auto p : w.use_places(o)) spots.push_back({p, o});
@@ -138,7 +139,7 @@ Task make_task(const World& w, const MissionSpec& m, std::size_t index,
   std::vector<RobotId> candidates;
   if (!m.robot.empty()) {
     auto r = w.find_robot(m.robot);
-    if (!r) throw Failure{"'robot' names unknown robot '" + m.robot + "'"};
+    if (!r) throw Failure{"'robot' names unknown robot '" + m.robot + "'", "robot"};
     if (!w.robot_available(*r))
       throw Failure{"robot '" + m.robot + "' is " + std::string(to_string(w.robot(*r).status))};
     candidates.push_back(*r);
@@ -183,7 +184,7 @@ Decomposition decompose(const World& world, const std::vector<MissionSpec>& miss
       if (!ids.emplace(m.id, i).second) throw Failure{"the mission id '" + m.id + "' is used twice"};
       d.tasks.push_back(make_task(world, m, i, claimed));
     } catch (const Failure& f) {
-      d.failures.push_back({m.id, f.reason});
+      d.failures.push_back({m.id, f.reason, f.field});
     }
   }
   return d;

@@ -68,6 +68,58 @@ std::string_view to_string(ReplanStatus s) {
 
 namespace {
 
+/// The element of `list` at the index `id` names, checked by name (a spec edited since `w` was built may
+/// hold its elements in another order); nullptr when the name is gone.
+template <class List>
+auto* element(List& list, std::uint32_t index, const std::string& name) {
+  if (index < list.size() && list[index].name == name) return &list[index];
+  for (auto& e : list)
+    if (e.name == name) return &e;
+  return static_cast<typename List::value_type*>(nullptr);
+}
+
+}  // namespace
+
+void apply_effect(WorldSpec& s, const World& w, const Action& a) {
+  if (!a.robot.valid() || a.robot.v >= w.robot_count()) return;
+  auto* rs = element(s.robots, a.robot.v, w.robot(a.robot).name);
+  if (!rs) return;
+  if (a.type == ActionType::goto_place && a.place.valid()) rs->place = w.place(a.place).name;
+  if (!a.object.valid() || a.object.v >= w.object_count()) return;
+  auto* o = element(s.objects, a.object.v, w.object(a.object).name);
+  if (!o) return;
+  if (a.type == ActionType::pick_up) {
+    o->place.clear();
+    o->used_by = rs->name;
+    o->used_from.clear();
+  } else if (a.type == ActionType::drop_off) {
+    o->place = w.place(a.place).name;
+    o->used_by.clear();
+    o->used_from.clear();
+  }
+}
+
+void undo_effect(WorldSpec& s, const World& w, const Action& a) {
+  if (!a.robot.valid() || a.robot.v >= w.robot_count()) return;
+  auto* rs = element(s.robots, a.robot.v, w.robot(a.robot).name);
+  if (!rs) return;
+  if (a.type == ActionType::goto_place && a.from.valid()) rs->place = w.place(a.from).name;
+  if (!a.object.valid() || a.object.v >= w.object_count()) return;
+  auto* o = element(s.objects, a.object.v, w.object(a.object).name);
+  if (!o) return;
+  if (a.type == ActionType::pick_up) {
+    o->place = w.place(a.place).name;
+    o->used_by.clear();
+    o->used_from.clear();
+  } else if (a.type == ActionType::drop_off) {
+    o->place.clear();
+    o->used_by = rs->name;
+    o->used_from.clear();
+  }
+}
+
+namespace {
+
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -87,52 +139,6 @@ std::vector<std::vector<std::uint32_t>> actions_by_robot(const World& w, const P
     std::stable_sort(list.begin(), list.end(),
                      [&](std::uint32_t a, std::uint32_t b) { return plan.actions[a].start < plan.actions[b].start; });
   return out;
-}
-
-/// The effect of a finished action on the plain world: where the robot is, where objects are.
-void apply(WorldSpec& s, const World& w, const Action& a) {
-  auto& rs = s.robots[a.robot.v];
-  switch (a.type) {
-    case ActionType::goto_place: rs.place = w.place(a.place).name; break;
-    case ActionType::pick_up: {
-      auto& o = s.objects[a.object.v];
-      o.place.clear();
-      o.used_by = rs.name;
-      o.used_from.clear();
-      break;
-    }
-    case ActionType::drop_off: {
-      auto& o = s.objects[a.object.v];
-      o.place = w.place(a.place).name;
-      o.used_by.clear();
-      o.used_from.clear();
-      break;
-    }
-    default: break;
-  }
-}
-
-/// The opposite of apply() for one action (used to rebuild the world before running actions).
-void unapply(WorldSpec& s, const World& w, const Action& a) {
-  auto& rs = s.robots[a.robot.v];
-  switch (a.type) {
-    case ActionType::goto_place: rs.place = w.place(a.from).name; break;
-    case ActionType::pick_up: {
-      auto& o = s.objects[a.object.v];
-      o.place = w.place(a.place).name;
-      o.used_by.clear();
-      o.used_from.clear();
-      break;
-    }
-    case ActionType::drop_off: {
-      auto& o = s.objects[a.object.v];
-      o.place.clear();
-      o.used_by = rs.name;
-      o.used_from.clear();
-      break;
-    }
-    default: break;
-  }
 }
 
 /// validate_with_running() on a plain world; `names` is any World with the same places, robots and objects.
@@ -284,7 +290,7 @@ class Replanner {
     }
     spec_now_ = w_.spec();
     for (std::uint32_t r = 0; r < n; ++r)
-      for (std::size_t k = 0; k < completed_[r]; ++k) apply(spec_now_, w_, plan_.actions[by_robot_[r][k]]);
+      for (std::size_t k = 0; k < completed_[r]; ++k) apply_effect(spec_now_, w_, plan_.actions[by_robot_[r][k]]);
     // a broken robot stopped where it was, or where its running move was taking it
     for (const auto& [r, p] : stop_place_) {
       const auto& here = spec_now_.robots[r].place;
@@ -356,7 +362,7 @@ class Replanner {
     }
     apply_changes();
     spec_start_ = spec_now_;
-    for (const auto& a : running_new_) apply(spec_start_, w_, a);
+    for (const auto& a : running_new_) apply_effect(spec_start_, w_, a);
   }
 
   /// Blocks, broken robots, and what they leave behind, on the state at now.
@@ -522,7 +528,7 @@ class Replanner {
     std::vector<Action> fixed;
     for (const auto& a : running_new_) {
       if (in[a.robot.v] || a.end() <= epoch) {
-        apply(frame, w_, a);
+        apply_effect(frame, w_, a);
       } else {
         Action c = a;
         c.start = 0;
@@ -533,7 +539,7 @@ class Replanner {
     }
     for (const auto& a : kept) {
       if (a.end() <= epoch) {
-        apply(frame, w_, a);
+        apply_effect(frame, w_, a);
       } else {
         Action c = a;
         c.start = std::max<Millis>(0, a.start - epoch);
@@ -802,7 +808,7 @@ ValidationResult validate_running(const WorldSpec& start, const World& names, co
   Millis origin = 0;
   for (const auto& a : running) {
     if (!a.robot.valid() || a.robot.v >= before.robots.size()) continue;
-    unapply(before, names, a);
+    undo_effect(before, names, a);
     origin = std::min(origin, a.start);
   }
   std::optional<World> w;

@@ -4,11 +4,25 @@
 
 namespace fleetd::api {
 
+int status_for(core::ErrorKind kind) {
+  switch (kind) {
+    case core::ErrorKind::bad_input: return 400;
+    case core::ErrorKind::not_found: return 404;
+    case core::ErrorKind::conflict: return 409;
+    case core::ErrorKind::unavailable: return 503;
+    case core::ErrorKind::internal: return 500;
+  }
+  return 500;
+}
+
 Response response_for(const std::exception_ptr& error) {
   try {
     std::rethrow_exception(error);
   } catch (const ApiError& e) {
     return e.response();
+  } catch (const core::DomainError& e) {
+    if (e.kind() == core::ErrorKind::internal) return error_response(500, "internal", "internal error");
+    return error_response(status_for(e.kind()), e.code(), e.what(), e.field());
   } catch (const nlohmann::json::exception& e) {
     // a handler read a field with the wrong type: the client's fault, and the text names the type
     return error_response(400, "bad_field", e.what());

@@ -68,6 +68,9 @@ struct Task {
 struct MissionFailure {
   std::string mission;
   std::string reason;
+  /// Set when the mission itself is wrong (names an unknown element, a value out of range): the client's
+  /// input, in the mission format's field names. Empty when the site cannot do it now (availability).
+  std::string field = {};
   bool operator==(const MissionFailure&) const = default;
 };
 

@@ -26,6 +26,15 @@
 
 namespace fleetd::core {
 
+// ---- the effects of actions on the plain world (one copy of the rules: re-planning and the server's
+// execution both use these)
+
+/// The effect of a finished fine action: a goto moves the robot, a pick-up puts the object in its hands, a
+/// drop-off puts it down where the robot is. `w` names the ids; elements are found by name in `s`.
+void apply_effect(WorldSpec& s, const World& w, const Action& a);
+/// The opposite of apply_effect (the world before `a` happened).
+void undo_effect(WorldSpec& s, const World& w, const Action& a);
+
 // ---- what robots report
 
 enum class ReportKind {

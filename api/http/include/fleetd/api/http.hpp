@@ -2,6 +2,8 @@
 // (`{"error":{"code","message","field"}}`). No Beast here: handlers and tests see only these types.
 #pragma once
 
+#include <fleetd/core/error.hpp>
+
 #include <nlohmann/json_fwd.hpp>
 
 #include <exception>
@@ -63,7 +65,12 @@ class ApiError : public std::runtime_error {
   std::string field_;
 };
 
-/// The response for an exception a handler let out: an ApiError's own; 400 `bad_field` for a JSON type
+/// The HTTP status of a domain error kind: bad_input 400, not_found 404, conflict 409, unavailable 503,
+/// internal 500.
+[[nodiscard]] int status_for(core::ErrorKind kind);
+
+/// The response for an exception a handler let out: an ApiError's own; a core::DomainError's kind mapped by
+/// status_for() (an internal one's text is not shown); 400 `bad_field` for a JSON type
 /// error (a field read with the wrong type); 500 `internal` for anything else (its text is not shown).
 [[nodiscard]] Response response_for(const std::exception_ptr& error);
 
