@@ -15,8 +15,12 @@ namespace {
 
 }  // namespace
 
-bool Error::is_constraint() const { return code() == SQLITE_CONSTRAINT; }
-bool Error::is_busy() const { return code() == SQLITE_BUSY || code() == SQLITE_LOCKED; }
+StoreError::Kind Error::kind_of(int extended_code) {
+  const int primary = extended_code & 0xff;
+  if (primary == SQLITE_CONSTRAINT) return Kind::constraint;
+  if (primary == SQLITE_BUSY || primary == SQLITE_LOCKED) return Kind::busy;
+  return Kind::other;
+}
 
 // ---------------------------------------------------------------- Database
 

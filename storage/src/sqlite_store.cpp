@@ -424,14 +424,38 @@ class SqliteStore final : public Store {
       ~Unlock() { m.unlock(); }
     } unlock{mu_};
     if (batch_depth_ == 0) throw Error(0, "commit_batch without begin_batch");
-    if (--batch_depth_ > 0 || !batch_open_) return;
+    if (--batch_depth_ > 0) return;
+    const bool doomed = std::exchange(batch_doomed_, false);
+    if (!batch_open_) {
+      if (doomed) throw Error(0, "a nested unit of work was rolled back: nothing of the batch is stored");
+      return;
+    }
     batch_open_ = false;
+    if (doomed) {
+      Transaction::rollback_open(db_);
+      throw Error(0, "a nested unit of work was rolled back: nothing of the batch is stored");
+    }
     try {
       db_.cached("COMMIT").run();
     } catch (...) {
       Transaction::rollback_open(db_);
       throw;
     }
+  }
+
+  void rollback_batch() override {
+    struct Unlock {
+      std::recursive_mutex& m;
+      ~Unlock() { m.unlock(); }
+    } unlock{mu_};
+    if (batch_depth_ == 0) throw Error(0, "rollback_batch without begin_batch");
+    if (--batch_depth_ > 0) {
+      batch_doomed_ = true;
+      return;
+    }
+    batch_doomed_ = false;
+    if (!std::exchange(batch_open_, false)) return;
+    Transaction::rollback_open(db_);
   }
 
   std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) override {
@@ -528,6 +552,7 @@ class SqliteStore final : public Store {
   std::recursive_mutex mu_;
   int batch_depth_ = 0;
   bool batch_open_ = false;  // the batch's transaction has begun
+  bool batch_doomed_ = false;  // a nested unit rolled back: the outermost rolls back too
   Database db_;
   std::function<std::int64_t()> now_;
 };
@@ -536,6 +561,14 @@ class SqliteStore final : public Store {
 
 std::unique_ptr<Store> open_sqlite_store(const std::string& path, StoreOptions options) {
   return std::make_unique<SqliteStore>(path, std::move(options));
+}
+
+std::unique_ptr<Store> open_store(const StoreConfig& config) {
+  if (config.backend != "sqlite")
+    throw StoreError(StoreError::Kind::other, "unknown storage backend '" + config.backend + "' (known: sqlite)");
+  StoreOptions options;
+  options.database.durability = config.power_loss ? Durability::power_loss : Durability::process_crash;
+  return open_sqlite_store(config.path, std::move(options));
 }
 
 }  // namespace fleetd::storage

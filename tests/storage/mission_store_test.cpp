@@ -1,6 +1,8 @@
 // Missions: all-or-nothing batches, exact spec round trips, filters, pagination and status updates.
 #include <fleetd/storage/sqlite_store.hpp>
 
+#include "storage/test_support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <memory>
@@ -27,13 +29,14 @@ MissionRecord record(core::MissionSpec spec, std::int64_t created, std::string s
   return r;
 }
 
-class MissionStoreTest : public ::testing::Test {
+class MissionStoreTest : public ::testing::TestWithParam<testing::Backend> {
  protected:
   std::int64_t clock_ms = 1'000'000;
-  std::unique_ptr<Store> store = open_sqlite_store(":memory:", {{}, [this] { return clock_ms; }});
+  testing::TempDbPath path;
+  std::unique_ptr<Store> store = GetParam().open(path.str(), [this] { return clock_ms; });
 };
 
-TEST_F(MissionStoreTest, EveryMissionTypeRoundTripsExactly) {
+TEST_P(MissionStoreTest, EveryMissionTypeRoundTripsExactly) {
   core::MissionSpec g;
   g.id = "guide-1";
   g.type = core::MissionType::guidance;
@@ -77,7 +80,7 @@ TEST_F(MissionStoreTest, EveryMissionTypeRoundTripsExactly) {
   EXPECT_EQ(store->get_mission("nope"), std::nullopt);
 }
 
-TEST_F(MissionStoreTest, ZeroTimestampsComeFromTheClock) {
+TEST_P(MissionStoreTest, ZeroTimestampsComeFromTheClock) {
   MissionRecord r;
   r.spec = delivery("d1");
   store->insert_missions({r});
@@ -88,7 +91,7 @@ TEST_F(MissionStoreTest, ZeroTimestampsComeFromTheClock) {
   EXPECT_EQ(got->status, "queued");
 }
 
-TEST_F(MissionStoreTest, BatchWithADuplicateInsertsNothing) {
+TEST_P(MissionStoreTest, BatchWithADuplicateInsertsNothing) {
   store->insert_missions({record(delivery("old"), 1)});
   // Duplicate within the batch: the first two rows are written before the third fails; all must go.
   std::vector<MissionRecord> batch{record(delivery("a"), 2), record(delivery("b"), 2), record(delivery("a"), 2)};
@@ -111,7 +114,7 @@ TEST_F(MissionStoreTest, BatchWithADuplicateInsertsNothing) {
   for (const char* id : {"a", "b", "c", "d", "e"}) EXPECT_EQ(store->get_mission(id), std::nullopt) << id;
 }
 
-TEST_F(MissionStoreTest, EmptyBatchIsFine) {
+TEST_P(MissionStoreTest, EmptyBatchIsFine) {
   store->insert_missions({});
   EXPECT_EQ(store->list_missions({}, 10, 0).total, 0);
 }
@@ -139,13 +142,13 @@ class MissionListTest : public MissionStoreTest {
   }
 };
 
-TEST_F(MissionListTest, SubmissionOrderWithTotals) {
+TEST_P(MissionListTest, SubmissionOrderWithTotals) {
   auto all = store->list_missions({}, 100, 0);
   EXPECT_EQ(all.total, 10);
   EXPECT_EQ(ids(all), (std::vector<std::string>{"m0", "m1", "m2", "m3", "m4", "m5", "m6", "m7", "m8", "m9"}));
 }
 
-TEST_F(MissionListTest, Pagination) {
+TEST_P(MissionListTest, Pagination) {
   auto p1 = store->list_missions({}, 4, 0);
   auto p2 = store->list_missions({}, 4, 4);
   auto p3 = store->list_missions({}, 4, 8);
@@ -157,7 +160,7 @@ TEST_F(MissionListTest, Pagination) {
   for (const auto& p : {p1, p2, p3, p4}) EXPECT_EQ(p.total, 10);
 }
 
-TEST_F(MissionListTest, Filters) {
+TEST_P(MissionListTest, Filters) {
   MissionFilter f;
   f.status = "executing";
   EXPECT_EQ(ids(store->list_missions(f, 100, 0)), (std::vector<std::string>{"m4", "m5", "m6"}));
@@ -179,7 +182,7 @@ TEST_F(MissionListTest, Filters) {
   EXPECT_EQ(store->list_missions(none, 100, 0).total, 0);
 }
 
-TEST_F(MissionListTest, StatusUpdatesAndQueries) {
+TEST_P(MissionListTest, StatusUpdatesAndQueries) {
   clock_ms = 2'000'000;
   EXPECT_TRUE(store->update_mission_status("m0", "failed", "no robot can reach corridor201"));
   auto m0 = store->get_mission("m0");
@@ -200,6 +203,9 @@ TEST_F(MissionListTest, StatusUpdatesAndQueries) {
   EXPECT_TRUE(store->missions_with_status({}).empty());
   EXPECT_EQ(store->missions_with_status({"completed"}).size(), 3u);
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, MissionStoreTest, ::testing::ValuesIn(testing::backends()), testing::backend_name);
+INSTANTIATE_TEST_SUITE_P(Backends, MissionListTest, ::testing::ValuesIn(testing::backends()), testing::backend_name);
 
 }  // namespace
 }  // namespace fleetd::storage

@@ -78,19 +78,20 @@ void expect_same_content(const PlanRecord& got, const PlanRecord& want) {
   EXPECT_EQ(a.times.total_ms, b.times.total_ms);
 }
 
-class PlanStoreTest : public ::testing::Test {
+class PlanStoreTest : public ::testing::TestWithParam<testing::Backend> {
  protected:
   std::int64_t clock_ms = 42;
-  std::unique_ptr<Store> store = open_sqlite_store(":memory:", {{}, [this] { return clock_ms; }});
+  testing::TempDbPath path;
+  std::unique_ptr<Store> store = GetParam().open(path.str(), [this] { return clock_ms; });
 };
 
-TEST_F(PlanStoreTest, NoPlanYet) {
+TEST_P(PlanStoreTest, NoPlanYet) {
   EXPECT_EQ(store->current_plan(), std::nullopt);
   EXPECT_EQ(store->get_plan(1), std::nullopt);
   EXPECT_EQ(store->list_plans(10, 0).total, 0);
 }
 
-TEST_F(PlanStoreTest, SaveAndLoadExactly) {
+TEST_P(PlanStoreTest, SaveAndLoadExactly) {
   const auto p = sample_plan();
   const auto id = store->save_plan(p);
   EXPECT_GT(id, 0);
@@ -104,7 +105,7 @@ TEST_F(PlanStoreTest, SaveAndLoadExactly) {
   EXPECT_EQ(cur->id, id);
 }
 
-TEST_F(PlanStoreTest, EmptyPlanWithoutPddlAndWithClockTime) {
+TEST_P(PlanStoreTest, EmptyPlanWithoutPddlAndWithClockTime) {
   PlanRecord p;
   p.status = core::PlanStatus::failed;
   const auto id = store->save_plan(p);
@@ -117,7 +118,7 @@ TEST_F(PlanStoreTest, EmptyPlanWithoutPddlAndWithClockTime) {
   EXPECT_EQ(got->status, core::PlanStatus::failed);
 }
 
-TEST_F(PlanStoreTest, NewPlanSupersedesTheCurrentOneAndKeepsHistory) {
+TEST_P(PlanStoreTest, NewPlanSupersedesTheCurrentOneAndKeepsHistory) {
   const auto a = store->save_plan(sample_plan(0));
   const auto b = store->save_plan(sample_plan(100));
   const auto c = store->save_plan(sample_plan(200));
@@ -144,7 +145,7 @@ TEST_F(PlanStoreTest, NewPlanSupersedesTheCurrentOneAndKeepsHistory) {
   EXPECT_EQ(rest.plans[0].id, a);
 }
 
-TEST_F(PlanStoreTest, FailedSaveChangesNothing) {
+TEST_P(PlanStoreTest, FailedSaveChangesNothing) {
   const auto a = store->save_plan(sample_plan(0));
   auto bad = sample_plan(100);
   bad.actions[2].state = "exploded";  // CHECK violation on the last row, after the plan row and supersede
@@ -158,7 +159,7 @@ TEST_F(PlanStoreTest, FailedSaveChangesNothing) {
   EXPECT_EQ(store->list_plans(10, 0).total, 1);
 }
 
-TEST_F(PlanStoreTest, ActionStateUpdates) {
+TEST_P(PlanStoreTest, ActionStateUpdates) {
   const auto a = store->save_plan(sample_plan(0));
   const auto b = store->save_plan(sample_plan(100));
   EXPECT_TRUE(store->update_action_state(b, 0, "released"));
@@ -178,7 +179,7 @@ TEST_F(PlanStoreTest, ActionStateUpdates) {
   for (const auto& act : other->actions) EXPECT_EQ(act.state, "pending");
 }
 
-TEST_F(PlanStoreTest, SaveAppliesMissionStatusUpdatesInTheSameTransaction) {
+TEST_P(PlanStoreTest, SaveAppliesMissionStatusUpdatesInTheSameTransaction) {
   MissionRecord d1, d2;
   d1.spec.id = "d1";
   d2.spec.id = "d2";
@@ -202,7 +203,7 @@ TEST_F(PlanStoreTest, SaveAppliesMissionStatusUpdatesInTheSameTransaction) {
   EXPECT_EQ(store->get_mission("d1")->status, "planned");
 }
 
-TEST_F(PlanStoreTest, BatchStatusUpdatesAreAllOrNothing) {
+TEST_P(PlanStoreTest, BatchStatusUpdatesAreAllOrNothing) {
   MissionRecord a, b;
   a.spec.id = "a";
   b.spec.id = "b";
@@ -277,6 +278,8 @@ TEST(PlanRecordConversion, UnknownNamesAreReported) {
   rec.actions = {action("robot1", core::ActionType::pick_up, "", "corridor102", 0, 1, "d7", "box1")};
   EXPECT_THROW((void)to_plan(world, rec, {}), RecordError);  // mission not in the request
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, PlanStoreTest, ::testing::ValuesIn(testing::backends()), testing::backend_name);
 
 }  // namespace
 }  // namespace fleetd::storage

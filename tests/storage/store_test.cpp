@@ -150,9 +150,9 @@ TEST(Concurrency, TwoConnectionsOnOneFile) {
   EXPECT_EQ(s1->list_missions({}, 1, 0).total, 2 * kPerThread);
 }
 
-// A batch: the calls share one transaction, each stays atomic on its own, and nothing is visible to another
+// A unit of work: the calls share one transaction, each stays atomic on its own, and nothing is visible to another
 // connection (or durable) until it commits. A batch that writes nothing takes no lock.
-TEST(Batch, CallsShareOneCommitAndEachStaysAtomic) {
+TEST(UnitOfWork, CallsShareOneCommitAndEachStaysAtomic) {
   testing::TempDbPath path;
   StoreOptions opts;
   opts.database.durability = Durability::process_crash;
@@ -160,7 +160,7 @@ TEST(Batch, CallsShareOneCommitAndEachStaysAtomic) {
   auto reader = open_sqlite_store(path.str(), opts);
   writer->save_world(testing::small_world());
   {
-    Store::Batch batch(*writer);
+    Store::UnitOfWork batch(*writer);
     writer->insert_missions({numbered(0, 1)});
     EXPECT_THROW(writer->insert_missions({numbered(0, 2), numbered(0, 1)}), Error);  // a duplicate: none of it
     auto seqs = writer->insert_missions({numbered(0, 3), numbered(0, 4)},
@@ -178,10 +178,10 @@ TEST(Batch, CallsShareOneCommitAndEachStaysAtomic) {
   EXPECT_EQ(reader->get_mission("t0-1")->status, "planned");
   EXPECT_EQ(reader->events_since(0, 10).size(), 2u);
   {
-    Store::Batch empty(*writer);  // reads only: no transaction, so the other connection may write meanwhile
+    Store::UnitOfWork empty(*writer);  // reads only: no transaction, so the other connection may write meanwhile
     (void)writer->get_mission("t0-1");
     reader->insert_missions({numbered(1, 1)});
-    Store::Batch nested(*writer);  // batches nest
+    Store::UnitOfWork nested(*writer);  // batches nest
     nested.commit();
     empty.commit();
   }
@@ -191,19 +191,77 @@ TEST(Batch, CallsShareOneCommitAndEachStaysAtomic) {
   EXPECT_EQ(reader->events_since(0, 10).size(), 2u);
 }
 
-// Leaving a batch by an exception still commits what succeeded, as the calls would have without a batch.
-TEST(Batch, AnExceptionLeavingTheScopeKeepsTheSuccessfulCalls) {
+// Leaving a unit of work without commit() (an exception, an early return) keeps nothing of it.
+TEST(UnitOfWork, LeavingTheScopeWithoutCommitRollsBack) {
   testing::TempDbPath path;
   auto store = open_sqlite_store(path.str());
   store->save_world(testing::small_world());
   try {
-    Store::Batch batch(*store);
+    Store::UnitOfWork unit(*store);
     store->insert_missions({numbered(0, 1)});
     throw std::runtime_error("the caller failed after the write");
   } catch (const std::runtime_error&) {
   }
+  {
+    Store::UnitOfWork unit(*store);
+    store->insert_missions({numbered(0, 2)});
+    unit.rollback();
+  }
   auto again = open_sqlite_store(path.str());
-  EXPECT_TRUE(again->get_mission("t0-1"));
+  EXPECT_FALSE(again->get_mission("t0-1"));
+  EXPECT_FALSE(again->get_mission("t0-2"));
+  EXPECT_EQ(again->list_missions({}, 10, 0).total, 0);
+}
+
+// A nested unit that rolls back dooms the outermost: its commit stores nothing and says so.
+TEST(UnitOfWork, ANestedRollbackDoomsTheOutermost) {
+  testing::TempDbPath path;
+  auto store = open_sqlite_store(path.str());
+  store->save_world(testing::small_world());
+  {
+    Store::UnitOfWork outer(*store);
+    store->insert_missions({numbered(0, 1)});
+    {
+      Store::UnitOfWork inner(*store);
+      store->insert_missions({numbered(0, 2)});
+    }  // no commit: rolled back
+    EXPECT_THROW(outer.commit(), StoreError);
+  }
+  EXPECT_EQ(store->list_missions({}, 10, 0).total, 0);
+  // the store is usable afterwards
+  store->insert_missions({numbered(0, 3)});
+  EXPECT_TRUE(store->get_mission("t0-3"));
+}
+
+// open_store() is the one door the daemon uses; the error for an unknown backend names it.
+TEST(OpenStore, OpensSqliteAndRefusesUnknownBackends) {
+  testing::TempDbPath path;
+  StoreConfig config;
+  config.path = path.str();
+  auto store = open_store(config);
+  store->save_world(testing::small_world());
+  EXPECT_TRUE(store->load_world());
+  config.backend = "oracle";
+  try {
+    (void)open_store(config);
+    ADD_FAILURE() << "an unknown backend was opened";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("oracle"), std::string::npos) << e.what();
+  }
+}
+
+// The error type callers catch names no backend, and says what kind of failure it is.
+TEST(StoreErrorKind, ConstraintFailuresAreConstraintErrors) {
+  auto store = open_sqlite_store(":memory:");
+  store->save_world(testing::small_world());
+  store->insert_missions({numbered(0, 1)});
+  try {
+    store->insert_missions({numbered(0, 1)});
+    ADD_FAILURE() << "a duplicate id was stored";
+  } catch (const StoreError& e) {
+    EXPECT_TRUE(e.is_constraint()) << e.what();
+    EXPECT_EQ(e.kind(), StoreError::Kind::constraint);
+  }
 }
 
 }  // namespace

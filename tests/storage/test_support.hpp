@@ -4,6 +4,13 @@
 #pragma once
 
 #include <fleetd/core/world.hpp>
+#include <fleetd/storage/sqlite_store.hpp>
+
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <memory>
+#include <vector>
 
 #include <atomic>
 #include <chrono>
@@ -36,6 +43,34 @@ class TempDbPath {
  private:
   std::string path_;
 };
+
+/// A Store backend the conformance suites run against: every test of MissionStoreTest, MissionListTest,
+/// PlanStoreTest and WorldStoreTest runs once per backend listed here. A new backend adds a line.
+struct Backend {
+  std::string name;
+  /// Opens a fresh, empty store; `path` is a temporary file the backend may use; `now_ms` its clock.
+  std::function<std::unique_ptr<Store>(const std::string& path, std::function<std::int64_t()> now_ms)> open;
+};
+
+inline std::vector<Backend> backends() {
+  return {
+      {"sqlite_memory",
+       [](const std::string&, std::function<std::int64_t()> now_ms) {
+         StoreOptions o;
+         o.now_ms = std::move(now_ms);
+         return open_sqlite_store(":memory:", std::move(o));
+       }},
+      {"sqlite_file",
+       [](const std::string& path, std::function<std::int64_t()> now_ms) {
+         StoreOptions o;
+         o.database.durability = Durability::process_crash;
+         o.now_ms = std::move(now_ms);
+         return open_sqlite_store(path, std::move(o));
+       }},
+  };
+}
+
+inline std::string backend_name(const ::testing::TestParamInfo<Backend>& info) { return info.param.name; }
 
 inline core::WorldSpec small_world() {
   using namespace fleetd::core;

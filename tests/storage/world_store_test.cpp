@@ -15,14 +15,15 @@ namespace {
 
 using testing::small_world;
 
-class WorldStoreTest : public ::testing::Test {
+class WorldStoreTest : public ::testing::TestWithParam<testing::Backend> {
  protected:
-  std::unique_ptr<Store> store = open_sqlite_store(":memory:");
+  testing::TempDbPath path;
+  std::unique_ptr<Store> store = GetParam().open(path.str(), {});
 };
 
-TEST_F(WorldStoreTest, EmptyDatabaseHasNoWorld) { EXPECT_EQ(store->load_world(), std::nullopt); }
+TEST_P(WorldStoreTest, EmptyDatabaseHasNoWorld) { EXPECT_EQ(store->load_world(), std::nullopt); }
 
-TEST_F(WorldStoreTest, SmallWorldIsValidAndRoundTripsExactly) {
+TEST_P(WorldStoreTest, SmallWorldIsValidAndRoundTripsExactly) {
   const auto w = small_world();
   ASSERT_NO_THROW(core::World{w});  // the fixture is a world fleetd would accept
   store->save_world(w);
@@ -39,14 +40,14 @@ TEST_F(WorldStoreTest, SmallWorldIsValidAndRoundTripsExactly) {
   EXPECT_EQ(loaded->objects[2].place, "");
 }
 
-TEST_F(WorldStoreTest, EmptyWorldRoundTrips) {
+TEST_P(WorldStoreTest, EmptyWorldRoundTrips) {
   core::WorldSpec w;
   w.name = "";
   store->save_world(w);
   EXPECT_EQ(store->load_world(), w);
 }
 
-TEST_F(WorldStoreTest, SaveReplacesThePreviousWorld) {
+TEST_P(WorldStoreTest, SaveReplacesThePreviousWorld) {
   store->save_world(small_world());
   core::WorldSpec other;
   other.name = "other";
@@ -58,7 +59,7 @@ TEST_F(WorldStoreTest, SaveReplacesThePreviousWorld) {
 }
 
 // Each corruption violates one of the schema's constraints; the import must fail and change nothing.
-TEST_F(WorldStoreTest, FailedImportLeavesThePreviousWorld) {
+TEST_P(WorldStoreTest, FailedImportLeavesThePreviousWorld) {
   const auto before = small_world();
   store->save_world(before);
 
@@ -94,7 +95,7 @@ TEST_F(WorldStoreTest, FailedImportLeavesThePreviousWorld) {
   }
 }
 
-TEST_F(WorldStoreTest, ErrorNamesTheOffendingElement) {
+TEST_P(WorldStoreTest, ErrorNamesTheOffendingElement) {
   auto w = small_world();
   w.connections.push_back({"corridor101", "nowhere", 1.0, false});
   try {
@@ -106,7 +107,7 @@ TEST_F(WorldStoreTest, ErrorNamesTheOffendingElement) {
   }
 }
 
-TEST_F(WorldStoreTest, TargetedUpdates) {
+TEST_P(WorldStoreTest, TargetedUpdates) {
   store->save_world(small_world());
   auto expected = small_world();
 
@@ -135,7 +136,7 @@ TEST_F(WorldStoreTest, TargetedUpdates) {
   EXPECT_EQ(store->load_world(), expected);
 }
 
-TEST_F(WorldStoreTest, TargetedUpdatesOfUnknownElementsReturnFalse) {
+TEST_P(WorldStoreTest, TargetedUpdatesOfUnknownElementsReturnFalse) {
   store->save_world(small_world());
   EXPECT_FALSE(store->set_robot_state("ghost", "corridor101", core::RobotStatus::idle));
   EXPECT_FALSE(store->set_connection_blocked("corridor101", "corridor202", true));  // not connected
@@ -144,7 +145,7 @@ TEST_F(WorldStoreTest, TargetedUpdatesOfUnknownElementsReturnFalse) {
   EXPECT_EQ(store->load_world(), small_world());
 }
 
-TEST_F(WorldStoreTest, TargetedUpdatesThatBreakConstraintsThrowAndChangeNothing) {
+TEST_P(WorldStoreTest, TargetedUpdatesThatBreakConstraintsThrowAndChangeNothing) {
   store->save_world(small_world());
   EXPECT_THROW(store->set_robot_state("robot1", "nowhere", core::RobotStatus::idle), Error);
   EXPECT_THROW(store->set_object_location("box1", "", "ghost"), Error);
@@ -154,14 +155,14 @@ TEST_F(WorldStoreTest, TargetedUpdatesThatBreakConstraintsThrowAndChangeNothing)
 }
 
 #ifdef FLEETD_HAVE_GENERATORS
-TEST_F(WorldStoreTest, PaperWorldRoundTrips) {
+TEST_P(WorldStoreTest, PaperWorldRoundTrips) {
   const auto w = core::paper_world();
   ASSERT_GT(w.places.size(), 36u);
   store->save_world(w);
   EXPECT_EQ(store->load_world(), w);
 }
 
-TEST_F(WorldStoreTest, GridWorldRoundTrips) {
+TEST_P(WorldStoreTest, GridWorldRoundTrips) {
   core::GridParams p;
   p.stems_x = 5;
   p.stems_y = 4;
@@ -179,6 +180,8 @@ TEST_F(WorldStoreTest, GridWorldRoundTrips) {
   EXPECT_EQ(store->load_world(), w);
 }
 #endif
+
+INSTANTIATE_TEST_SUITE_P(Backends, WorldStoreTest, ::testing::ValuesIn(testing::backends()), testing::backend_name);
 
 }  // namespace
 }  // namespace fleetd::storage

@@ -7,6 +7,8 @@
 // compile against SQLite.
 #pragma once
 
+#include <fleetd/storage/error.hpp>
+
 #include <concepts>
 #include <cstddef>
 #include <cstdint>
@@ -23,21 +25,19 @@ struct sqlite3_stmt;
 
 namespace fleetd::storage {
 
-/// A failed SQLite call: what we were doing, SQLite's own message, and its (extended) result code.
-class Error : public std::runtime_error {
+/// A failed SQLite call: what we were doing, SQLite's own message, and its (extended) result code. Callers
+/// outside storage catch the backend-neutral StoreError it derives from.
+class Error : public StoreError {
  public:
   Error(int extended_code, const std::string& message)
-      : std::runtime_error(message), extended_code_(extended_code) {}
+      : StoreError(kind_of(extended_code), message), extended_code_(extended_code) {}
   /// The primary result code (SQLITE_CONSTRAINT, SQLITE_BUSY, ...); 0 for errors raised by fleetd itself.
   [[nodiscard]] int code() const { return extended_code_ & 0xff; }
   /// The extended result code (SQLITE_CONSTRAINT_FOREIGNKEY, ...).
   [[nodiscard]] int extended_code() const { return extended_code_; }
-  /// A UNIQUE, PRIMARY KEY, FOREIGN KEY, CHECK or NOT NULL rule refused the change (the caller's input).
-  [[nodiscard]] bool is_constraint() const;
-  /// Another connection held the lock for longer than busy_timeout.
-  [[nodiscard]] bool is_busy() const;
 
  private:
+  static Kind kind_of(int extended_code);
   int extended_code_;
 };
 

@@ -13,9 +13,11 @@
 #pragma once
 
 #include <fleetd/core/world.hpp>
+#include <fleetd/storage/error.hpp>
 #include <fleetd/storage/records.hpp>
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -82,40 +84,55 @@ class Store {
   /// Events with seq > `after`, in seq order, at most `limit`.
   [[nodiscard]] virtual std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) = 0;
 
-  // ---- group commit
-  /// From begin_batch() to the matching commit_batch(), the calls this thread makes share one transaction:
-  /// one commit (one WAL write, one fsync under power_loss) instead of one per call. Each call stays atomic
-  /// on its own (a call that throws changes nothing, the others keep their changes), but none is durable
-  /// before commit_batch() returns. Other threads' calls wait until then. Batches nest: only the outermost
-  /// commits. Prefer the Batch guard below.
+  // ---- units of work
+  /// From begin_batch() to the matching commit_batch() or rollback_batch(), the calls this thread makes share
+  /// one transaction: one commit (one WAL write, one fsync under power_loss) instead of one per call. Each
+  /// call stays atomic on its own (a call that throws changes nothing, the others keep their changes), but
+  /// none is durable before commit_batch() returns. Other threads' calls wait until then. Batches nest: only
+  /// the outermost commits; a nested rollback dooms the outermost, whose commit then rolls back and throws.
+  /// Prefer the UnitOfWork guard below.
   virtual void begin_batch() = 0;
   /// Commits the batch (the outermost one) and ends it; if the commit fails, the batch's changes are rolled
   /// back, the batch ends, and the error is thrown.
   virtual void commit_batch() = 0;
+  /// Ends the batch without keeping anything of it (the outermost rolls back; a nested one dooms it).
+  virtual void rollback_batch() = 0;
 
-  class Batch;
+  class UnitOfWork;
 };
 
-/// Scope guard for a batch: begins it, and commits it when the scope ends (also when an exception leaves
-/// it: the calls that succeeded keep their effect, as without a batch). Call commit() where a commit
-/// failure must be seen (before answering a client); the destructor can only log nothing and swallow it.
-class Store::Batch {
+/// Scope guard for a unit of work (after SQLiteCpp's Transaction): begins a batch, and rolls it back when
+/// the scope ends unless commit() was called. A commit failure is thrown by commit(), never swallowed.
+class Store::UnitOfWork {
  public:
-  explicit Batch(Store& s) : store_(&s) { s.begin_batch(); }
-  Batch(const Batch&) = delete;
-  Batch& operator=(const Batch&) = delete;
-  ~Batch() {
+  explicit UnitOfWork(Store& s) : store_(&s) { s.begin_batch(); }
+  UnitOfWork(const UnitOfWork&) = delete;
+  UnitOfWork& operator=(const UnitOfWork&) = delete;
+  ~UnitOfWork() {
     if (store_ == nullptr) return;
     try {
-      store_->commit_batch();
-    } catch (...) {  // NOLINT(bugprone-empty-catch): a destructor must not throw; commit() reports failures
+      store_->rollback_batch();
+    } catch (...) {  // NOLINT(bugprone-empty-catch): a rollback that fails leaves nothing committed either
     }
   }
-  /// Durable when it returns (for the outermost batch); throws what commit_batch() throws.
+  /// Durable when it returns (for the outermost unit); throws what commit_batch() throws.
   void commit() { std::exchange(store_, nullptr)->commit_batch(); }
+  /// Ends it now without keeping anything.
+  void rollback() { std::exchange(store_, nullptr)->rollback_batch(); }
 
  private:
   Store* store_;
 };
+
+/// Where and how to store: the backend by name and its options. The daemon calls open_store() and knows
+/// nothing else of the backend.
+struct StoreConfig {
+  std::string backend = "sqlite";  // the only one today
+  std::string path;                // sqlite: the database file, or ":memory:"
+  bool power_loss = false;         // fsync every commit (sqlite: synchronous=FULL) rather than process_crash
+};
+
+/// Opens the configured backend. Throws StoreError for an unknown backend or a store that cannot be opened.
+[[nodiscard]] std::unique_ptr<Store> open_store(const StoreConfig& config);
 
 }  // namespace fleetd::storage
