@@ -57,6 +57,6 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
     add_test(NAME fleetsim_e2e
       COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetsim/fleetsim_test.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
               $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
-    set_tests_properties(fleetsim_e2e PROPERTIES TIMEOUT 900)
+    set_tests_properties(fleetsim_e2e PROPERTIES TIMEOUT 900 LABELS clients-threads)
   endif()
 endif()

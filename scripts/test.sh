@@ -21,10 +21,10 @@ scripts/build.sh build-asan -DCMAKE_BUILD_TYPE=Debug -DFLEETD_SANITIZE=ON -DCMAK
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j 2 --timeout 900
 
-echo "== ThreadSanitizer (the parts with threads: planner executors, storage, server)"
+echo "== ThreadSanitizer (every test that starts a thread: label 'threads', tests/CMakeLists.txt)"
 scripts/build.sh build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_TSAN=ON -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1"
 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Daemon|Lifecycle|Dispatcher|WorkerPool|Events|Durability|Replan'
+  ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -L threads
 
 echo "== benchmarks (smoke run; figures only)"
 build/bench/fleet-bench table5 --repeat 3 | tail -3

@@ -1,4 +1,5 @@
-# server: fleetd_server (config, logging, worker pool, dispatcher, fleet service, routes, daemon wiring) and
+# server: fleetd_server (config, logging, worker pool, dispatcher, the kernel's components behind Fleet, the
+# routes, the daemon's wiring) and
 # the fleetd executable. Its link interface carries everything the integration tests need (api, json,
 # storage, core), so tests/server links fleetd_server alone.
 add_library(fleetd_server
@@ -6,7 +7,18 @@ add_library(fleetd_server
   src/logging.cpp
   src/worker_pool.cpp
   src/dispatcher.cpp
-  src/fleet.cpp
+  src/kernel_loop.cpp
+  src/events.cpp
+  src/fleet_metrics.cpp
+  src/robot_sessions.cpp
+  src/world_service.cpp
+  src/mission_ledger.cpp
+  src/plan_execution.cpp
+  src/planning_service.cpp
+  src/replan_coordinator.cpp
+  src/mission_intake.cpp
+  src/kernel.cpp
+  src/robot_reports.cpp
   src/routes.cpp
   src/daemon.cpp
 )

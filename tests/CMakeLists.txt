@@ -8,12 +8,20 @@ function(fleetd_test_folder folder)
     get_filename_component(name ${src} NAME_WE)
     set(target ${folder}_${name})
     add_executable(${target} ${src})
-    target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR})
     target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main GTest::gmock fleetd_warnings)
     target_compile_definitions(${target} PRIVATE
       FLEETD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
       FLEETD_BINARY_DIR="${PROJECT_BINARY_DIR}")
-    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+    # A test that starts a thread (its own, a worker pool, a daemon) is labelled `threads`: the
+    # ThreadSanitizer stage of scripts/test.sh runs every test with that label.
+    file(READ ${src} text)
+    # (one label per test: gtest_discover_tests takes no list values)
+    set(label ${folder})
+    if(text MATCHES "std::thread|std::async|std::jthread|WorkerPool|TestDaemon|ScriptedRobot|Fleet\\(|make_unique<Fleet>")
+      set(label ${folder}-threads)
+    endif()
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
   endforeach()
 endfunction()
 

@@ -5,7 +5,7 @@
 #include <fleetd/api/router.hpp>
 #include <fleetd/server/fleet.hpp>
 #include <fleetd/server/worker_pool.hpp>
-#include <fleetd/storage/sqlite_store.hpp>
+#include <fleetd/storage/store.hpp>
 
 #include <spdlog/spdlog.h>
 
@@ -36,10 +36,10 @@ void Daemon::start() {
   auto& im = *impl_;
   if (im.running) return;
   validate(im.cfg);
-  storage::StoreOptions store_options;
-  store_options.database.durability = im.cfg.durability == "power_loss" ? storage::Durability::power_loss
-                                                                       : storage::Durability::process_crash;
-  im.store = storage::open_sqlite_store(im.cfg.db_path, store_options);
+  storage::StoreConfig store_config;
+  store_config.path = im.cfg.db_path;
+  store_config.power_loss = im.cfg.durability == "power_loss";
+  im.store = storage::open_store(store_config);
   im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads);
   im.fleet = std::make_unique<Fleet>(im.cfg, *im.store, *im.pool, im.metrics);
   im.fleet->start();

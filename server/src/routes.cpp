@@ -270,7 +270,11 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
 
   // ---- WebSockets
   router.add_websocket(info(Method::get, "/ws/robots/{robot_id}", "Robot session (docs/robot-protocol.md)", "websocket", {101, 404}),
-                       [&fleet](const Request& req) { return fleet.check_robot(req.param("robot_id")); },
+                       [&fleet](const Request& req) -> std::optional<Response> {
+                         const auto& name = req.param("robot_id");
+                         if (!fleet.has_robot(name)) return api::error_response(404, "not_found", "no robot '" + name + "'");
+                         return std::nullopt;
+                       },
                        [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
                          return fleet.open_robot(req.param("robot_id"), std::move(c));
                        });
@@ -278,14 +282,14 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                             {101, 400}, false, {{"kinds", "comma-separated event kinds (default: all)"}}),
                        [](const Request& req) -> std::optional<Response> {
                          try {
-                           (void)Fleet::parse_kinds(req.query_value("kinds").value_or(""));
-                         } catch (const ApiError& e) {
-                           return e.response();
+                           Fleet::check_kinds(req.query_value("kinds").value_or(""));
+                         } catch (...) {
+                           return api::response_for(std::current_exception());
                          }
                          return std::nullopt;
                        },
                        [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
-                         return fleet.open_operator(Fleet::parse_kinds(req.query_value("kinds").value_or("")), std::move(c));
+                         return fleet.open_operator(req.query_value("kinds").value_or(""), std::move(c));
                        });
 }
 

@@ -370,9 +370,10 @@ TEST(Daemon, AStalledOrIdleClientIsClosedAfterTheReadTimeout) {
     SCOPED_TRACE(request);
     boost::asio::io_context io;
     boost::asio::ip::tcp::socket s(io);
+    // before connecting: the server's deadline for this connection cannot start earlier than this
+    const auto sent = std::chrono::steady_clock::now();
     s.connect({boost::asio::ip::address_v4::loopback(), d.port()});
     boost::asio::write(s, boost::asio::buffer(request));
-    const auto sent = std::chrono::steady_clock::now();
     std::string got;
     for (;;) {  // until the server closes, at most 10 s
       pollfd p{s.native_handle(), POLLIN, 0};

@@ -191,14 +191,14 @@ TEST(Lifecycle, AnOperatorsBlockReplansOnlyTheRobotsWhoseRoutesUseIt) {
   ASSERT_TRUE(none);
   EXPECT_EQ((*none)["data"]["scope"], "group") << none->dump();
   EXPECT_TRUE((*none)["data"]["replanned_robots"].empty()) << none->dump();
-  EXPECT_FALSE((*none)["data"].contains("mode")) << "not a drain: " << none->dump();
+  EXPECT_EQ((*none)["data"]["mode"], "policy") << "not a drain: " << none->dump();
   // robot1's route uses from-to: robot1 is re-planned around it
   ASSERT_EQ(c.post("/api/v1/world/connections/" + from + "/" + to + "/block").status, 200);
   auto around = next_of(*events, "event");
   ASSERT_TRUE(around);
   EXPECT_EQ((*around)["data"]["scope"], "group") << around->dump();
   EXPECT_EQ((*around)["data"]["replanned_robots"], group) << around->dump();
-  EXPECT_FALSE((*around)["data"].contains("mode")) << "not a drain: " << around->dump();
+  EXPECT_EQ((*around)["data"]["mode"], "policy") << "not a drain: " << around->dump();
   EXPECT_EQ((*around)["data"]["valid"], true) << around->dump();
   EXPECT_FALSE(drive_robot1(c, *r1, from, to, a));
   EXPECT_EQ(status_of(c, "m"), "completed");

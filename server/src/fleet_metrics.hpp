@@ -1,0 +1,34 @@
+// The fleet's metrics: every family registered once, here, with its help text and buckets; the components
+// call typed functions instead of naming series. Gauges that /metrics reads on another thread are atomics
+// the kernel sets after each unit of work, so a scrape never waits for the kernel.
+#pragma once
+
+#include <fleetd/api/metrics.hpp>
+
+#include <atomic>
+#include <string>
+#include <string_view>
+
+namespace fleetd::server {
+
+class FleetMetrics {
+ public:
+  explicit FleetMetrics(api::Metrics& m);
+
+  void mission_status(std::string_view status, double n = 1);
+  void action(std::string_view event);  // released | completed | failed
+  void replan(std::string_view scope);  // group | fleet | drain
+  void round(std::string_view outcome);  // started | complete | partial | failed | error
+  void planning_seconds(std::string_view stage, double seconds);
+  void robot_message(double seconds);
+
+  std::atomic<double> queue_depth{0}, robots_connected{0}, operators_connected{0};
+
+  [[nodiscard]] api::Metrics& registry() { return m_; }
+
+ private:
+  api::Metrics& m_;
+  api::Metrics::SeriesRef robot_messages_, robot_message_seconds_;
+};
+
+}  // namespace fleetd::server

@@ -1,0 +1,185 @@
+#include "kernel_loop.hpp"
+
+#include <fleetd/core/error.hpp>
+
+#include <spdlog/spdlog.h>
+
+namespace fleetd::server {
+
+KernelLoop::KernelLoop(const core::Clock& clock) : clock_(clock) {}
+
+KernelLoop::~KernelLoop() { stop(); }
+
+void KernelLoop::start(UnitHooks hooks) {
+  std::lock_guard lk(mu_);
+  if (started_) return;
+  hooks_ = std::move(hooks);
+  started_ = true;
+  stopping_ = false;
+  thread_ = std::thread([this] { run(); });
+  thread_id_ = thread_.get_id();
+}
+
+void KernelLoop::stop() {
+  {
+    std::lock_guard lk(mu_);
+    if (!started_ || stopping_) return;
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable() && !on_loop_thread()) thread_.join();
+}
+
+bool KernelLoop::running() const {
+  std::lock_guard lk(mu_);
+  return started_ && !stopping_;
+}
+
+bool KernelLoop::post(Task task, Done done) {
+  {
+    std::lock_guard lk(mu_);
+    if (started_ && !stopping_) {
+      queue_.push_back({std::move(task), std::move(done)});
+      if (queue_.size() == 1) cv_.notify_all();
+      return true;
+    }
+  }
+  if (done)
+    done(std::make_exception_ptr(core::DomainError(core::ErrorKind::unavailable, "shutting_down", "fleetd is shutting down")));
+  return false;
+}
+
+KernelLoop::TimerId KernelLoop::at(core::Clock::SteadyTime when, Task task) {
+  std::lock_guard lk(mu_);
+  const auto id = next_timer_++;
+  const bool earliest = timers_.empty() || when < timers_.begin()->first;
+  timers_.emplace(when, std::make_pair(id, std::move(task)));
+  if (earliest) {
+    ++wakes_;
+    cv_.notify_all();
+  }
+  return id;
+}
+
+void KernelLoop::cancel(TimerId id) {
+  std::lock_guard lk(mu_);
+  for (auto it = timers_.begin(); it != timers_.end(); ++it)
+    if (it->second.first == id) {
+      timers_.erase(it);
+      return;
+    }
+}
+
+void KernelLoop::wake() {
+  {
+    std::lock_guard lk(mu_);
+    ++wakes_;
+  }
+  cv_.notify_all();
+}
+
+std::uint64_t KernelLoop::batches() const {
+  std::lock_guard lk(mu_);
+  return batches_;
+}
+
+void KernelLoop::drain() {
+  if (on_loop_thread()) return;
+  std::promise<void> p;
+  auto f = p.get_future();
+  if (!post([] {}, [&p](std::exception_ptr) { p.set_value(); })) return;
+  f.wait();
+}
+
+void KernelLoop::run() {
+  std::unique_lock lk(mu_);
+  while (true) {
+    // due timers join the queue; otherwise wait for a task, a wake, or the next timer
+    const auto seen = wakes_;
+    auto due = [&] { return !timers_.empty() && timers_.begin()->first <= clock_.steady_now(); };
+    auto ready = [&] { return stopping_ || !queue_.empty() || wakes_ != seen || due(); };
+    if (!ready()) {
+      if (!timers_.empty() && clock_.real()) {
+        cv_.wait_until(lk, timers_.begin()->first, ready);
+      } else {
+        cv_.wait(lk, ready);
+      }
+    }
+    if (stopping_ && queue_.empty()) break;
+    std::vector<Item> items;
+    items.swap(queue_);
+    if (!stopping_) {
+      const auto now = clock_.steady_now();
+      while (!timers_.empty() && timers_.begin()->first <= now) {
+        items.push_back({std::move(timers_.begin()->second.second), {}});
+        timers_.erase(timers_.begin());
+      }
+    }
+    if (items.empty()) continue;
+    lk.unlock();
+    run_batch(items);
+    lk.lock();
+    ++batches_;
+  }
+  timers_.clear();
+}
+
+void KernelLoop::run_batch(std::vector<Item>& items) {
+  std::vector<std::exception_ptr> errors(items.size());
+  std::exception_ptr commit_error;
+  try {
+    if (hooks_.begin) hooks_.begin();
+  } catch (...) {
+    commit_error = std::current_exception();
+  }
+  if (!commit_error) {
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      auto undo = hooks_.checkpoint ? hooks_.checkpoint() : std::function<void()>{};
+      try {
+        items[i].task();
+      } catch (...) {
+        errors[i] = std::current_exception();
+        if (undo) undo();
+      }
+    }
+    try {
+      if (hooks_.commit) hooks_.commit();
+    } catch (...) {
+      commit_error = std::current_exception();
+      if (hooks_.rollback) hooks_.rollback();
+    }
+  }
+  try {
+    if (commit_error) {
+      try {
+        std::rethrow_exception(commit_error);
+      } catch (const std::exception& e) {
+        spdlog::error("a unit of work of {} tasks was not committed, and nothing of it is announced: {}", items.size(), e.what());
+      }
+      if (hooks_.discard) hooks_.discard();
+    } else if (hooks_.flush) {
+      hooks_.flush();
+    }
+  } catch (const std::exception& e) {
+    spdlog::error("announcing a unit of work failed: {}", e.what());
+  }
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    if (!items[i].done) continue;
+    auto e = errors[i] ? errors[i] : commit_error;
+    if (e && !errors[i]) {
+      // the caller's task succeeded but nothing of it is stored: say so in the domain's terms
+      std::string why = "storage failed";
+      try {
+        std::rethrow_exception(e);
+      } catch (const std::exception& x) {
+        why = x.what();
+      } catch (...) {
+      }
+      e = std::make_exception_ptr(core::DomainError(core::ErrorKind::unavailable, "storage_failed",
+                                                    "the change was not stored: " + why));
+    }
+    items[i].done(e);
+  }
+}
+
+}  // namespace fleetd::server

@@ -1,0 +1,264 @@
+#include "mission_intake.hpp"
+
+#include <fleetd/core/error.hpp>
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/mission_json.hpp>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cstdio>
+
+namespace fleetd::server {
+
+using core::DomainError;
+using core::ErrorKind;
+using nlohmann::json;
+
+std::string MissionIds::next() {
+  const auto now = static_cast<unsigned long long>(clock_.system_ms());
+  std::lock_guard lk(mu_);
+  if (now > last_ms_) {
+    last_ms_ = now;
+    seq_ = gen_() & 0x7ffffULL;  // the lower half: at least half a million ids left in this millisecond
+  } else if (++seq_ > 0xfffffULL) {  // the clock went back, or a million ids in a millisecond: borrow the next
+    ++last_ms_;
+    seq_ = 0;
+  }
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "m-%011llx%05llx", last_ms_ & 0xfffffffffffULL, seq_);
+  return buf;
+}
+
+void MissionIntake::open(bool taking) {
+  std::lock_guard lk(mu_);
+  taking_ = taking;
+}
+
+void MissionIntake::submit(json doc, Done done, const std::function<void(std::function<void()>)>& later) {
+  // ids are the server's when the client gives none (the format's default m1, m2... would collide)
+  std::set<std::string> ours;  // ids given here: new, so the store need not be asked
+  auto give_id = [&](json& m) {
+    if (!m.is_object() || m.contains("id")) return;
+    m["id"] = *ours.insert(ids_.next()).first;
+  };
+  if (doc.is_object() && doc.contains("missions")) {
+    if (doc["missions"].is_array())
+      for (auto& m : doc["missions"]) give_id(m);
+  } else if (doc.is_array()) {
+    for (auto& m : doc) give_id(m);
+  } else {
+    give_id(doc);
+  }
+  std::vector<core::MissionSpec> specs;
+  try {
+    specs = fleetd::json::missions_from_json(doc);
+  } catch (const fleetd::json::JsonError& e) {
+    throw DomainError(ErrorKind::bad_input, e.code, e.what(), e.field);
+  }
+  if (specs.empty()) throw DomainError(ErrorKind::bad_input, "bad_value", "no mission in the request", "missions");
+  const bool batch = !(doc.is_object() && !doc.contains("missions"));
+  auto path = [&](std::size_t i, const std::string& f) { return batch ? "missions[" + std::to_string(i) + "]." + f : f; };
+
+  // names that do not exist in the world are the client's mistake: refuse them now, field by field
+  // (availability -- a robot out of service, no charger -- is for planning to weigh)
+  auto names = names_();
+  if (!names) throw DomainError(ErrorKind::conflict, "no_world", "the world is empty or not plannable: load one first");
+  auto d = core::decompose(*names, specs);
+  for (const auto& f : d.failures) {
+    if (f.field.empty()) continue;
+    std::size_t i = 0;
+    while (i < specs.size() && specs[i].id != f.mission) ++i;
+    throw DomainError(ErrorKind::bad_input, "bad_reference", "mission '" + f.mission + "': " + f.reason, path(i, f.field));
+  }
+  // a client's own ids: taken by a stored mission? (asked before the lock: the store has its own)
+  std::vector<bool> stored(specs.size(), false);
+  for (std::size_t i = 0; i < specs.size(); ++i)
+    if (!ours.count(specs[i].id)) stored[i] = store_.get_mission(specs[i].id).has_value();
+
+  Submission sub;
+  const auto now = clock_.system_ms();
+  bool first = false;
+  {
+    std::lock_guard lk(mu_);
+    if (!taking_) throw DomainError(ErrorKind::unavailable, "shutting_down", "fleetd is shutting down");
+    for (std::size_t i = 0; i < specs.size(); ++i) {
+      bool twice = false;
+      for (std::size_t j = 0; j < i; ++j) twice = twice || specs[j].id == specs[i].id;
+      if (twice || pending_ids_.count(specs[i].id) || stored[i])
+        throw DomainError(ErrorKind::conflict, "duplicate_id", "a mission with id '" + specs[i].id + "' exists already",
+                          path(i, "id"));
+    }
+    for (auto& s : specs) {
+      storage::MissionRecord r;
+      r.spec = std::move(s);
+      r.created_at_ms = r.updated_at_ms = now;
+      pending_ids_.insert(r.spec.id);
+      sub.records.push_back(std::move(r));
+    }
+    sub.done = std::move(done);
+    first = queue_.empty();
+    queue_.push_back(std::move(sub));
+  }
+  // one flush per batch: the first submission schedules it behind the requests already read, the rest join
+  // the queue before it runs
+  if (first) {
+    if (later) {
+      later([this] { flush(); });
+    } else {
+      flush();
+    }
+  }
+}
+
+void MissionIntake::flush() {
+  std::vector<Submission> take;
+  std::vector<std::exception_ptr> errors;
+  {
+    std::lock_guard order(commit_order_mu_);  // flushes store and hand over in turn, in seq order
+    {
+      std::lock_guard lk(mu_);
+      take.swap(queue_);
+    }
+    if (take.empty()) return;
+    errors = commit(take);
+  }
+  for (std::size_t i = 0; i < take.size(); ++i) {
+    if (errors[i]) {
+      bool input = false;
+      try {
+        std::rethrow_exception(errors[i]);
+      } catch (const DomainError& e) {
+        input = e.kind() == ErrorKind::conflict || e.kind() == ErrorKind::bad_input;
+        spdlog::log(input ? spdlog::level::info : spdlog::level::err, "mission submission not stored: {}", e.what());
+      } catch (const std::exception& e) {
+        spdlog::error("mission submission not stored: {}", e.what());
+      } catch (...) {
+        spdlog::error("mission submission not stored");
+      }
+      take[i].done({}, errors[i]);
+    } else {
+      take[i].done(std::move(take[i].records), nullptr);
+    }
+  }
+}
+
+std::vector<std::exception_ptr> MissionIntake::commit(std::vector<Submission>& take) {
+  std::vector<std::exception_ptr> errors(take.size());
+  std::vector<std::vector<std::int64_t>> seqs(take.size());
+  try {
+    storage::Store::UnitOfWork unit(store_);
+    for (std::size_t i = 0; i < take.size(); ++i) {
+      std::vector<storage::NewEvent> events;
+      for (const auto& r : take[i].records) {
+        // the text json{{"mission", id}, {"status", "queued"}}.dump() gives, without building the value
+        events.push_back({"mission_status", "{\"mission\":" +
+                                                json(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace) +
+                                                ",\"status\":\"queued\"}"});
+      }
+      try {
+        seqs[i] = store_.insert_missions(take[i].records, events);  // all or nothing, on its own
+      } catch (const storage::StoreError& e) {
+        errors[i] = e.is_constraint() ? std::make_exception_ptr(DomainError(ErrorKind::conflict, "conflict", e.what()))
+                                      : std::current_exception();
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
+    unit.commit();  // durable from here
+  } catch (...) {
+    // the commit failed: nothing of the batch is stored, and every submission in it says so
+    for (auto& e : errors)
+      if (!e) e = std::current_exception();
+  }
+  std::vector<storage::MissionRecord> all;
+  std::vector<std::int64_t> all_seqs;
+  {
+    std::lock_guard lk(mu_);
+    for (std::size_t i = 0; i < take.size(); ++i) {
+      for (const auto& r : take[i].records) pending_ids_.erase(r.spec.id);
+      if (errors[i]) continue;
+      for (std::size_t k = 0; k < take[i].records.size(); ++k) {
+        all.push_back(take[i].records[k]);
+        all_seqs.push_back(k < seqs[i].size() ? seqs[i][k] : 0);
+      }
+    }
+  }
+  if (!all.empty()) stored_(std::move(all), std::move(all_seqs));
+  return errors;
+}
+
+namespace {
+
+/// Appends `s` as a JSON string: plain ASCII as it is, anything else through nlohmann (escapes, UTF-8 checks).
+void append_json_string(std::string& out, std::string_view s) {
+  const bool plain = std::all_of(s.begin(), s.end(), [](char c) {
+    const auto u = static_cast<unsigned char>(c);
+    return u >= 0x20 && u < 0x80 && c != '"' && c != '\\';
+  });
+  if (!plain) {
+    out += json(std::string(s)).dump(-1, ' ', false, json::error_handler_t::replace);
+    return;
+  }
+  out += '"';
+  out += s;
+  out += '"';
+}
+
+}  // namespace
+
+std::string MissionIntake::mission_text(const storage::MissionRecord& m) {
+  // the mission's JSON view dumped, written directly: every 201 carries it. Keys in the order nlohmann's
+  // std::map gives; the format's fields per type as mission_to_json_value has them (a test compares the two).
+  const auto& s = m.spec;
+  std::string out;
+  out.reserve(192);
+  auto key = [&out](const char* k) {
+    out += out.empty() ? "{\"" : ",\"";
+    out += k;
+    out += "\":";
+  };
+  auto text = [&](const char* k, std::string_view v) {
+    key(k);
+    append_json_string(out, v);
+  };
+  const bool has_duration = s.type == core::MissionType::surveillance || s.type == core::MissionType::charging;
+  key("created_at_ms");
+  out += std::to_string(m.created_at_ms);
+  if (has_duration) {
+    key("duration_s");
+    out += json(static_cast<double>(s.duration_ms) / 1000.0).dump();
+  }
+  if (s.type == core::MissionType::guidance) text("from", s.from);
+  text("id", s.id);
+  if (s.type == core::MissionType::delivery) text("object", s.object);
+  if (s.type == core::MissionType::surveillance || s.type == core::MissionType::go_to) text("place", s.place);
+  if (s.type == core::MissionType::patrol) {
+    key("places");
+    out += '[';
+    for (std::size_t i = 0; i < s.places.size(); ++i) {
+      if (i) out += ',';
+      append_json_string(out, s.places[i]);
+    }
+    out += ']';
+  }
+  key("priority");
+  out += std::to_string(s.priority);
+  if (!m.reason.empty()) text("reason", m.reason);
+  if (!s.robot.empty()) text("robot", s.robot);
+  if (s.type == core::MissionType::patrol) {
+    key("rounds");
+    out += std::to_string(s.rounds);
+  }
+  text("status", m.status);
+  if (s.type == core::MissionType::delivery) text("target", s.target);
+  if (s.type == core::MissionType::guidance) text("to", s.to);
+  text("type", core::to_string(s.type));
+  key("updated_at_ms");
+  out += std::to_string(m.updated_at_ms);
+  out += '}';
+  return out;
+}
+
+}  // namespace fleetd::server

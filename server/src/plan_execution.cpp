@@ -1,0 +1,290 @@
+#include "plan_execution.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <set>
+
+namespace fleetd::server {
+
+using nlohmann::json;
+
+void PlanExecution::install(std::int64_t id, std::shared_ptr<const core::World> world,
+                            std::vector<core::MissionSpec> missions, core::Plan plan, std::vector<ActionState> states) {
+  id_ = id;
+  world_ptr_ = std::move(world);
+  missions_ = std::move(missions);
+  dispatcher_.load(plan.actions, std::move(states), world_ptr_->robot_count());
+  plan_ = std::move(plan);
+  ext_ids_.clear();
+  ext_index_.clear();
+  for (std::size_t i = 0; i < dispatcher_.actions().size(); ++i) {
+    ext_ids_.push_back(std::to_string(id_) + "." + std::to_string(i));
+    ext_index_[ext_ids_.back()] = i;
+  }
+  open_ = true;
+  held_ = false;
+  ++version_;
+  build_spans();
+  update_ready_all();
+}
+
+void PlanExecution::replace(std::int64_t id, std::shared_ptr<const core::World> world,
+                            std::vector<core::MissionSpec> missions, core::Plan plan, const std::vector<Carried>& carried) {
+  std::vector<ActionState> states(plan.actions.size(), ActionState::pending);
+  for (std::size_t k = 0; k < carried.size() && k < states.size(); ++k) states[k] = carried[k].state;
+  install(id, std::move(world), std::move(missions), std::move(plan), states);
+  for (std::size_t k = 0; k < carried.size() && k < ext_ids_.size(); ++k) {
+    ext_index_.erase(ext_ids_[k]);
+    ext_ids_[k] = carried[k].ext_id;
+    ext_index_[ext_ids_[k]] = k;
+    store_.update_action_state(id_, static_cast<std::int64_t>(k), to_string(carried[k].state));
+  }
+}
+
+bool PlanExecution::serves(const std::string& mission) const {
+  return std::any_of(missions_.begin(), missions_.end(), [&](auto& m) { return m.id == mission; });
+}
+
+std::optional<core::RobotId> PlanExecution::robot_id(const std::string& name) const {
+  if (!world_ptr_) return std::nullopt;
+  return world_ptr_->find_robot(name);
+}
+
+bool PlanExecution::has_work(const std::string& name) const {
+  auto r = robot_id(name);
+  if (!r || !open_) return false;
+  const auto& acts = dispatcher_.actions();
+  for (std::size_t i = 0; i < acts.size(); ++i)
+    if (acts[i].robot == *r && !is_final(dispatcher_.state(i))) return true;
+  return false;
+}
+
+std::optional<std::size_t> PlanExecution::current(const std::string& name) const {
+  auto r = robot_id(name);
+  if (!r || !open_) return std::nullopt;
+  return dispatcher_.current(*r);
+}
+
+std::vector<std::size_t> PlanExecution::in_flight(const std::string& name) const {
+  auto r = robot_id(name);
+  if (!r || !open_) return {};
+  return dispatcher_.in_flight(*r);
+}
+
+std::string PlanExecution::action_id(std::size_t i) const {
+  return i < ext_ids_.size() ? ext_ids_[i] : std::to_string(id_) + "." + std::to_string(i);
+}
+
+api::robot::ActionOut PlanExecution::action_out(std::size_t i) const {
+  const auto& a = dispatcher_.actions()[i];
+  const auto& w = *world_ptr_;
+  api::robot::ActionOut o;
+  o.id = action_id(i);
+  o.type = std::string(core::to_string(a.type));
+  if (a.from.valid()) o.from = w.place(a.from).name;
+  if (a.place.valid()) o.place = w.place(a.place).name;
+  if (a.object.valid()) o.object = w.object(a.object).name;
+  o.planned_start_ms = a.start;
+  o.duration_ms = a.duration;
+  if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) o.mission = missions_[a.mission].id;
+  return o;
+}
+
+json PlanExecution::action_event(std::size_t i) const {
+  auto j = api::robot::action_json(action_out(i));
+  j["robot"] = world_ptr_->robot(dispatcher_.actions()[i].robot).name;
+  j["plan"] = id_;
+  return j;
+}
+
+void PlanExecution::update_ready(const std::string& name) {
+  if (auto r = robot_id(name)) dispatcher_.set_ready(*r, sessions_.ready(name));
+}
+
+void PlanExecution::update_ready_all() {
+  if (!world_ptr_) return;
+  for (std::uint32_t r = 0; r < world_ptr_->robot_count(); ++r) update_ready(world_ptr_->robot(core::RobotId{r}).name);
+}
+
+void PlanExecution::set_state(std::size_t i, ActionState s) {
+  store_.update_action_state(id_, static_cast<std::int64_t>(i), to_string(s));
+  ++version_;
+}
+
+void PlanExecution::pump() {
+  if (!open_ || held_) return;
+  for (auto i : dispatcher_.release()) {
+    set_state(i, ActionState::released);
+    const auto& robot = world_ptr_->robot(dispatcher_.actions()[i].robot).name;
+    sessions_.send(robot, api::robot::action(action_out(i)));
+    bus_.publish(EventKind::action_released, action_event(i));
+    metrics_.action("released");
+  }
+}
+
+PlanExecution::Lookup PlanExecution::resolve(const std::string& robot, const std::string& id) const {
+  auto it = ext_index_.find(id);
+  if (it == ext_index_.end() || !world_ptr_ || it->second >= dispatcher_.actions().size())
+    return {std::nullopt, "unknown_action", "no action '" + id + "' in the current plan"};
+  const auto i = it->second;
+  if (world_ptr_->robot(dispatcher_.actions()[i].robot).name != robot)
+    return {std::nullopt, "not_your_action", "action '" + id + "' belongs to another robot"};
+  return {i, {}, {}};
+}
+
+Dispatcher::Refusal PlanExecution::started(const std::string& robot, std::size_t i) {
+  auto refusal = dispatcher_.started(*robot_id(robot), i);
+  if (refusal != Dispatcher::Refusal::none) return refusal;
+  set_state(i, ActionState::started);
+  bus_.publish(EventKind::action_started, action_event(i));
+  return refusal;
+}
+
+Dispatcher::Refusal PlanExecution::completed(const std::string& robot, std::size_t i) {
+  auto refusal = dispatcher_.completed(*robot_id(robot), i);
+  if (refusal != Dispatcher::Refusal::none) return refusal;
+  set_state(i, ActionState::completed);
+  world_.apply_completion(*world_ptr_, dispatcher_.actions()[i]);
+  bus_.publish(EventKind::action_completed, action_event(i));
+  metrics_.action("completed");
+  pump();
+  return refusal;
+}
+
+Dispatcher::Refusal PlanExecution::failed(const std::string& robot, std::size_t i, const json& detail) {
+  auto refusal = dispatcher_.failed(*robot_id(robot), i);
+  if (refusal != Dispatcher::Refusal::none) return refusal;
+  set_state(i, ActionState::failed);
+  metrics_.action("failed");
+  auto ev = action_event(i);
+  for (const auto& [k, v] : detail.items()) ev[k] = v;
+  bus_.publish(EventKind::action_failed, ev);
+  return refusal;
+}
+
+void PlanExecution::abandon(const std::vector<core::FailureReport>& reports) {
+  for (const auto& rep : reports) {
+    if (rep.kind != core::ReportKind::breakdown && rep.kind != core::ReportKind::lost) continue;
+    auto r = robot_id(rep.robot);
+    if (!r) continue;
+    for (auto i : dispatcher_.in_flight(*r))
+      if (dispatcher_.failed(*r, i) == Dispatcher::Refusal::none) set_state(i, ActionState::failed);
+  }
+}
+
+void PlanExecution::fail_mission_of(std::size_t i, const std::string& reason) {
+  const auto& a = dispatcher_.actions()[i];
+  if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size())
+    ledger_.set(missions_[a.mission].id, status::failed, reason);
+}
+
+void PlanExecution::build_spans() {
+  spans_.clear();
+  std::map<std::uint32_t, std::vector<std::size_t>> per_robot;
+  const auto& acts = dispatcher_.actions();
+  std::vector<std::size_t> order(acts.size());
+  for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
+  for (auto i : order) per_robot[acts[i].robot.v].push_back(i);
+  for (std::size_t m = 0; m < missions_.size(); ++m) {
+    // the robot: the robot of any tagged action
+    std::optional<core::RobotId> robot;
+    for (std::size_t i = 0; i < acts.size(); ++i)
+      if (acts[i].mission == static_cast<std::int32_t>(m)) robot = acts[i].robot;
+    if (!robot) continue;
+    spans_.push_back({missions_[m].id, *robot, {}});
+  }
+  for (auto& [r, list] : per_robot) {
+    std::size_t from = 0;
+    // missions of this robot in the order their last tagged action appears
+    std::vector<std::pair<std::size_t, MissionSpan*>> ends;
+    for (auto& s : spans_) {
+      if (s.robot.v != r) continue;
+      std::size_t last = 0;
+      bool any = false;
+      for (std::size_t k = 0; k < list.size(); ++k)
+        if (acts[list[k]].mission >= 0 && missions_[acts[list[k]].mission].id == s.id) last = k, any = true;
+      ends.emplace_back(any ? last : list.size() - 1, &s);
+    }
+    std::sort(ends.begin(), ends.end(), [](auto& a, auto& b) { return a.first < b.first; });
+    for (auto& [end, s] : ends) {
+      for (std::size_t k = from; k <= end && k < list.size(); ++k) s->actions.push_back(list[k]);
+      from = std::max(from, end + 1);
+    }
+  }
+}
+
+void PlanExecution::track_missions() {
+  for (const auto& s : spans_) {
+    auto st = ledger_.status(s.id);
+    if (is_terminal(st)) continue;
+    bool any_started = false, all_done = !s.actions.empty();
+    for (auto i : s.actions) {
+      auto a = dispatcher_.state(i);
+      if (a == ActionState::started || a == ActionState::completed) any_started = true;
+      if (a != ActionState::completed) all_done = false;
+    }
+    if (all_done) {
+      ledger_.set(s.id, status::completed);
+    } else if (any_started && st == status::planned) {
+      ledger_.set(s.id, status::executing);
+    }
+  }
+}
+
+void PlanExecution::settle() {
+  if (!open_) return;
+  track_missions();
+  if (!dispatcher_.finished()) return;
+  open_ = false;
+  for (const auto& m : missions_) {
+    auto st = ledger_.status(m.id);
+    if (is_terminal(st)) continue;
+    bool has_work = std::any_of(spans_.begin(), spans_.end(), [&](auto& s) { return s.id == m.id && !s.actions.empty(); });
+    if (!drain_reason_.empty()) {
+      if (requeue) requeue(m.id, "re-planned: " + drain_reason_);
+    } else if (!has_work) {
+      ledger_.set(m.id, status::completed);  // planned with nothing to do (the robot was there already)
+    } else {
+      ledger_.set(m.id, status::failed, "the plan ended without completing it");
+    }
+  }
+  drain_reason_.clear();
+  if (closed) closed();
+}
+
+void PlanExecution::drain(const std::string& reason) {
+  if (!open_) return;
+  drain_reason_ = reason;
+  const auto before = dispatcher_.states();
+  for (auto i : dispatcher_.cancel_unstarted()) {
+    const auto& robot = world_ptr_->robot(dispatcher_.actions()[i].robot).name;
+    sessions_.send(robot, api::robot::cancel(action_id(i), "re-planning: " + reason));
+  }
+  for (std::size_t i = 0; i < dispatcher_.actions().size(); ++i)
+    if (dispatcher_.state(i) == ActionState::cancelled && before[i] != ActionState::cancelled) {
+      set_state(i, ActionState::cancelled);
+      bus_.publish(EventKind::action_cancelled, action_event(i));
+    }
+  bus_.publish(EventKind::replan, {{"plan", id_}, {"reason", reason}, {"scope", "fleet"}, {"mode", "drain"}});
+  metrics_.replan("drain");
+  settle();
+}
+
+void PlanExecution::cancel_except(const std::set<std::size_t>& kept, const std::set<std::string>& silent,
+                                  const std::string& why) {
+  const auto& acts = dispatcher_.actions();
+  for (std::size_t i = 0; i < acts.size(); ++i) {
+    const auto st = dispatcher_.state(i);
+    if (is_final(st) || kept.count(i)) continue;
+    if (st == ActionState::released || st == ActionState::started) {
+      const auto& robot = world_ptr_->robot(acts[i].robot).name;
+      if (!silent.count(robot)) sessions_.send(robot, api::robot::cancel(action_id(i), "re-planned: " + why));
+      bus_.publish(EventKind::action_cancelled, action_event(i));
+    }
+    set_state(i, ActionState::cancelled);
+  }
+}
+
+}  // namespace fleetd::server

@@ -1,0 +1,139 @@
+// The plan in execution: its actions under the dispatcher's dependency graph, the ids robots know them by
+// (kept across a re-plan), which mission each action serves and how far each mission is. It releases what
+// the graph allows to ready robots, takes their reports, and closes the plan when nothing is left to do.
+// Plain state on the kernel thread.
+#pragma once
+
+#include "events.hpp"
+#include "fleet_metrics.hpp"
+#include "mission_ledger.hpp"
+#include "robot_sessions.hpp"
+#include "world_service.hpp"
+
+#include <fleetd/api/robot_protocol.hpp>
+#include <fleetd/core/mission.hpp>
+#include <fleetd/core/plan.hpp>
+#include <fleetd/core/replan.hpp>
+#include <fleetd/core/world.hpp>
+#include <fleetd/server/dispatcher.hpp>
+#include <fleetd/storage/store.hpp>
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace fleetd::server {
+
+class PlanExecution {
+ public:
+  PlanExecution(storage::Store& store, EventBus& bus, RobotSessions& sessions, WorldService& world, MissionLedger& ledger,
+                FleetMetrics& metrics)
+      : store_(store), bus_(bus), sessions_(sessions), world_(world), ledger_(ledger), metrics_(metrics) {}
+
+  /// Called when a drained plan closed with missions to plan again (they go back to the queue).
+  std::function<void(const std::string& mission, const std::string& reason)> requeue;
+  /// Called when the plan closed: the next planning round may start.
+  std::function<void()> closed;
+
+  /// Makes `actions` (with `states`, or all pending) of stored plan `id` the plan in execution.
+  void install(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
+               core::Plan plan, std::vector<ActionState> states = {});
+  [[nodiscard]] bool open() const { return open_; }
+  [[nodiscard]] std::int64_t id() const { return id_; }
+  [[nodiscard]] const std::shared_ptr<const core::World>& world() const { return world_ptr_; }
+  [[nodiscard]] const std::vector<core::MissionSpec>& missions() const { return missions_; }
+  [[nodiscard]] const core::Plan& plan() const { return plan_; }
+  [[nodiscard]] const Dispatcher& dispatcher() const { return dispatcher_; }
+  [[nodiscard]] bool serves(const std::string& mission) const;
+
+  // ---- robots and their actions
+  [[nodiscard]] std::optional<core::RobotId> robot_id(const std::string& name) const;
+  /// The robot has an action of the plan that is not final.
+  [[nodiscard]] bool has_work(const std::string& name) const;
+  [[nodiscard]] std::optional<std::size_t> current(const std::string& name) const;
+  [[nodiscard]] std::vector<std::size_t> in_flight(const std::string& name) const;
+  [[nodiscard]] std::string action_id(std::size_t i) const;
+  [[nodiscard]] api::robot::ActionOut action_out(std::size_t i) const;
+  [[nodiscard]] nlohmann::json action_event(std::size_t i) const;
+  /// The robot may receive actions (sessions say so); re-read after a session or pause changes.
+  void update_ready(const std::string& name);
+  void update_ready_all();
+
+  // ---- releasing and reports
+  /// Releases whatever the graph allows (nothing while held) and sends it.
+  void pump();
+  /// While held (a re-plan is being computed from this state), nothing new is released.
+  void hold(bool held) { held_ = held; }
+  [[nodiscard]] bool held() const { return held_; }
+  void set_halted(bool halted) { dispatcher_.set_halted(halted); }
+
+  struct Lookup {
+    std::optional<std::size_t> index;
+    std::string code, message;  // why not, for the robot
+  };
+  [[nodiscard]] Lookup resolve(const std::string& robot, const std::string& action_id) const;
+  /// A robot's report on action i. Returns the dispatcher's refusal (nothing changed then).
+  Dispatcher::Refusal started(const std::string& robot, std::size_t i);
+  Dispatcher::Refusal completed(const std::string& robot, std::size_t i);
+  Dispatcher::Refusal failed(const std::string& robot, std::size_t i, const nlohmann::json& detail);
+  /// Broken and lost robots will not end their actions: marks them failed so the plan can close.
+  void abandon(const std::vector<core::FailureReport>& reports);
+  /// Fails the mission action i serves (a robot's failure with no other reason).
+  void fail_mission_of(std::size_t i, const std::string& reason);
+
+  // ---- the plan's life
+  /// Mission progress; closes a finished plan.
+  void settle();
+  /// The whole-fleet re-plan by draining: what has not started is cancelled; once started actions finish,
+  /// the unfinished missions are planned again.
+  void drain(const std::string& reason);
+  [[nodiscard]] bool draining() const { return !drain_reason_.empty(); }
+  void set_draining(std::string reason) { drain_reason_ = std::move(reason); }
+
+  /// A re-plan's outcome replaces the plan: the carried actions keep their ids and states.
+  struct Carried {
+    std::size_t old_index;
+    ActionState state;
+    std::string ext_id;
+  };
+  void replace(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
+               core::Plan plan, const std::vector<Carried>& carried);
+  /// Cancels the old plan's actions that are not carried (robots told of released ones, unless broken).
+  void cancel_except(const std::set<std::size_t>& kept, const std::set<std::string>& silent, const std::string& why);
+  void set_state(std::size_t i, ActionState s);
+  [[nodiscard]] std::uint64_t version() const { return version_; }
+
+ private:
+  struct MissionSpan {
+    std::string id;
+    core::RobotId robot;
+    std::vector<std::size_t> actions;
+  };
+  void build_spans();
+  void track_missions();
+
+  storage::Store& store_;
+  EventBus& bus_;
+  RobotSessions& sessions_;
+  WorldService& world_;
+  MissionLedger& ledger_;
+  FleetMetrics& metrics_;
+
+  std::int64_t id_ = 0;
+  std::shared_ptr<const core::World> world_ptr_;
+  std::vector<core::MissionSpec> missions_;
+  std::vector<MissionSpan> spans_;
+  core::Plan plan_;
+  Dispatcher dispatcher_;
+  std::vector<std::string> ext_ids_;
+  std::map<std::string, std::size_t> ext_index_;
+  bool open_ = false;
+  bool held_ = false;
+  std::string drain_reason_;
+  std::uint64_t version_ = 0;  // changes with every state change of an action
+};
+
+}  // namespace fleetd::server

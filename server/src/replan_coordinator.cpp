@@ -1,0 +1,319 @@
+#include "replan_coordinator.hpp"
+
+#include <fleetd/core/planner.hpp>
+#include <fleetd/server/worker_pool.hpp>
+#include <fleetd/storage/records.hpp>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+
+namespace fleetd::server {
+
+using nlohmann::json;
+
+struct ReplanCoordinator::Job {
+  std::vector<core::FailureReport> reports;
+  std::string trouble;  // the reports, for people
+  std::int64_t plan_id = 0;
+  std::shared_ptr<const core::World> world;
+  core::Plan plan;
+  std::vector<core::MissionSpec> missions;
+  core::ExecutionState state;
+  std::vector<std::optional<std::size_t>> carried;  // per robot: its in-flight action that keeps running
+  std::set<std::string> broken;
+  core::ReplanOutcome outcome;
+  std::shared_ptr<core::ReplanPolicy> policy;
+};
+
+namespace {
+
+json replan_event_json(const core::ReplanOutcome& out) {
+  auto e = core::to_event(out);
+  json changes = json::array();
+  for (const auto& c : e.changes) {
+    json j = {{"kind", c.kind}};
+    for (auto [k, v] : {std::pair{"from", &c.from}, {"to", &c.to}, {"place", &c.place}, {"robot", &c.robot}, {"object", &c.object}})
+      if (!v->empty()) j[k] = *v;
+    if (c.expires_in) j["expires_in_ms"] = *c.expires_in;
+    changes.push_back(j);
+  }
+  return {{"status", e.status}, {"trouble", e.trouble}, {"scope", e.scope}, {"mode", "policy"}, {"reason", e.reason},
+          {"escalated", e.escalated}, {"valid", e.valid}, {"troubled_robots", e.troubled_robots},
+          {"replanned_robots", e.replanned_robots}, {"failed_missions", e.failed_missions},
+          {"completed_missions", e.completed_missions}, {"changes", changes}, {"epoch_ms", e.epoch},
+          {"makespan_ms", e.makespan},
+          {"times", {{"state_ms", e.times.state_ms}, {"coarse_ms", e.times.coarse_ms}, {"fine_ms", e.times.fine_ms},
+                     {"planner_ms", e.times.planner_ms}, {"merge_ms", e.times.merge_ms}, {"total_ms", e.times.total_ms}}}};
+}
+
+std::string describe(const std::vector<core::FailureReport>& reports) {
+  std::string out;
+  for (const auto& r : reports)
+    out += (out.empty() ? "" : ", ") + std::string(core::to_string(r.kind)) + (r.robot.empty() ? "" : " " + r.robot);
+  return out;
+}
+
+}  // namespace
+
+void ReplanCoordinator::report(core::FailureReport rep) {
+  if (stopping_) return;
+  if (!exec_.open()) {
+    if (plan_instead) plan_instead();
+    return;
+  }
+  if (exec_.draining()) {  // a whole-fleet re-plan is draining the plan: it takes the change in
+    exec_.abandon({rep});
+    exec_.settle();
+    return;
+  }
+  pending_.push_back(std::move(rep));
+  schedule();
+}
+
+void ReplanCoordinator::schedule() {
+  if (scheduled_ || in_flight_ || pending_.empty()) return;
+  scheduled_ = true;
+  // reports arriving within the window share one re-plan; those arriving while it runs make the next one
+  loop_.after(std::chrono::milliseconds(std::max<std::int64_t>(cfg_.batch_window_ms, 50)), [this] {
+    scheduled_ = false;
+    fire();
+  });
+}
+
+void ReplanCoordinator::fire() {
+  if (in_flight_ || pending_.empty() || stopping_) return;
+  start(std::exchange(pending_, {}));
+}
+
+void ReplanCoordinator::fallback(const std::vector<core::FailureReport>& reports, const std::string& trouble,
+                                 const std::string& why, std::string_view status) {
+  spdlog::warn("policy re-plan of plan {} not used ({}): {}; the whole fleet is re-planned", exec_.id(), status, why);
+  exec_.abandon(reports);
+  exec_.drain(trouble + ": " + why);
+}
+
+void ReplanCoordinator::start(std::vector<core::FailureReport> reports) {
+  if (!exec_.open() || !exec_.world()) {
+    if (plan_instead) plan_instead();
+    return;
+  }
+  if (exec_.draining()) {
+    exec_.abandon(reports);
+    exec_.settle();
+    return;
+  }
+  const auto trouble = describe(reports);
+  const auto& d = exec_.dispatcher();
+  const auto& acts = d.actions();
+  if (exec_.plan().actions.size() != acts.size()) {
+    exec_.abandon(reports);
+    exec_.drain("the plan in execution cannot be re-planned in part");
+    return;
+  }
+  auto job = std::make_shared<Job>();
+  job->reports = std::move(reports);
+  job->trouble = trouble;
+  job->plan_id = exec_.id();
+  job->world = exec_.world();
+  job->plan = exec_.plan();
+  job->missions = exec_.missions();
+  const auto& w = *job->world;
+  const auto n = w.robot_count();
+  // per robot: its actions in start order (as the policy and the dependency graph order them)
+  std::vector<std::vector<std::size_t>> by_robot(n);
+  {
+    std::vector<std::size_t> order(acts.size());
+    for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
+    for (auto i : order)
+      if (acts[i].robot.valid() && acts[i].robot.v < n) by_robot[acts[i].robot.v].push_back(i);
+  }
+  std::set<std::string> blocked_reporters;
+  for (const auto& r : job->reports) {
+    if (r.kind == core::ReportKind::breakdown || r.kind == core::ReportKind::lost) job->broken.insert(r.robot);
+    if (r.kind == core::ReportKind::blocked_connection || r.kind == core::ReportKind::blocked_place)
+      blocked_reporters.insert(r.robot);
+  }
+  job->carried.resize(n);
+  core::Millis now = 0;
+  for (std::uint32_t r = 0; r < n; ++r) {
+    const auto& list = by_robot[r];
+    const auto& name = w.robot(core::RobotId{r}).name;
+    core::RobotProgress p;
+    p.robot = name;
+    while (p.completed < list.size() && d.state(list[p.completed]) == ActionState::completed) ++p.completed;
+    if (p.completed < list.size()) {
+      const auto i = list[p.completed];
+      const auto st = d.state(i);
+      // released counts as running: the robot may be starting it, so it is kept rather than cancelled
+      if (st == ActionState::released || st == ActionState::started) {
+        p.in_progress = true;
+        if (!job->broken.count(name)) job->carried[r] = i;
+      } else if (st == ActionState::failed) {
+        // a blocked move never happened (the robot is planned from where it started); a broken robot's
+        // action is abandoned where it stopped
+        p.in_progress = !blocked_reporters.count(name) || job->broken.count(name);
+      }
+    }
+    for (std::size_t k = 0; k < p.completed; ++k) now = std::max(now, acts[list[k]].end());
+    if (p.in_progress) now = std::max(now, acts[list[p.completed]].start);
+    job->state.robots.push_back(p);
+  }
+  job->state.now = now;
+  core::ReplanOptions opt;
+  opt.plan.seed = cfg_.seed;
+  opt.plan.deadline_ms = cfg_.planning_deadline_ms;
+  job->policy = std::make_shared<core::ReplanPolicy>(core::make_planner(cfg_.planner), opt);
+
+  in_flight_ = true;
+  exec_.hold(true);  // nothing new is released while the policy plans from this state
+  if (busy) busy(true);
+  auto run = [this, job] {
+    core::ReplanInput in;
+    in.world = job->world.get();
+    in.plan = &job->plan;
+    in.missions = &job->missions;
+    in.state = job->state;
+    in.reports = job->reports;
+    try {
+      PoolExecutor exec(pool_);
+      job->outcome = job->policy->replan(in, exec);
+    } catch (const std::exception& e) {
+      job->outcome = {};
+      job->outcome.status = core::ReplanStatus::rejected;
+      job->outcome.reason = std::string("re-planning error: ") + e.what();
+    }
+    loop_.post([this, job] { finish(job); });
+  };
+  if (!pool_.submit(run)) run();
+}
+
+std::string ReplanCoordinator::stale(const Job& job) const {
+  if (stopping_) return "fleetd is stopping";
+  if (!exec_.open() || exec_.id() != job.plan_id) return "the plan was replaced meanwhile";
+  if (exec_.draining()) return "the plan is being drained";
+  const auto& d = exec_.dispatcher();
+  for (const auto& c : job.carried) {
+    if (!c) continue;
+    const auto st = d.state(*c);
+    if (st != ActionState::released && st != ActionState::started && st != ActionState::completed)
+      return "action " + exec_.action_id(*c) + " is " + std::string(to_string(st)) + " now";
+  }
+  return {};
+}
+
+void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
+  in_flight_ = false;
+  exec_.hold(false);
+  if (busy) busy(false);
+  if (stopping_) return;  // the plan stays as it is; the next start resumes it
+  if (auto why = stale(*job); !why.empty()) {
+    ++reruns_;
+    spdlog::info("re-plan of plan {} is stale ({}): planned again from the state now", job->plan_id, why);
+    pending_.insert(pending_.begin(), job->reports.begin(), job->reports.end());
+    fire();  // at once: the window has passed for these reports
+    return;
+  }
+  apply(*job);
+  schedule();  // reports that arrived meanwhile
+}
+
+void ReplanCoordinator::apply(Job& job) {
+  auto& out = job.outcome;
+  const auto& w = *job.world;
+  const auto n = w.robot_count();
+  if (out.status != core::ReplanStatus::replanned) {
+    exec_.pump();
+    return fallback(job.reports, job.trouble, out.reason.empty() ? "no plan" : out.reason, core::to_string(out.status));
+  }
+  const auto& d = exec_.dispatcher();
+
+  // the new plan on a timeline from the earliest running action (starts >= 0), and the world then
+  core::Millis base = 0;
+  for (const auto& a : out.running) base = std::min(base, a.start);
+  std::vector<core::Action> actions;
+  std::vector<PlanExecution::Carried> carried;
+  std::set<std::size_t> kept;
+  for (auto a : out.running) {
+    std::optional<std::size_t> old;
+    if (a.robot.valid() && a.robot.v < n) old = job.carried[a.robot.v];
+    if (!old) {
+      exec_.pump();
+      return fallback(job.reports, job.trouble, "running action of robot " + w.robot(a.robot).name + " not in flight",
+                      "replanned");
+    }
+    a.start -= base;
+    actions.push_back(a);
+    // reconciled: the state it has now (the robot may have finished it while the policy ran)
+    carried.push_back({*old, d.state(*old), exec_.action_id(*old)});
+    kept.insert(*old);
+  }
+  for (auto a : out.plan.actions) {
+    a.start -= base;
+    actions.push_back(a);
+  }
+  core::Plan next = out.plan;
+  next.actions = actions;
+  for (auto& a : next.coarse) a.start -= base;
+  next.stats.makespan -= base;
+  auto start_spec = out.world;
+  for (auto it = out.running.rbegin(); it != out.running.rend(); ++it) core::undo_effect(start_spec, w, *it);
+  std::shared_ptr<const core::World> next_world;
+  storage::PlanRecord record;
+  try {
+    next_world = std::make_shared<const core::World>(start_spec);
+    record = storage::to_record(*next_world, next, out.missions);
+  } catch (const std::exception& e) {
+    exec_.pump();
+    return fallback(job.reports, job.trouble, std::string("the merged plan cannot be stored: ") + e.what(), "replanned");
+  }
+  record.created_at_ms = clock_.system_ms();
+
+  world_.apply_changes(out.changes);
+  // the old plan: what is not carried over is cancelled (robots told of released actions, unless broken)
+  const auto old_id = exec_.id();
+  exec_.cancel_except(kept, job.broken, job.trouble);
+  std::map<std::string, std::string> before;
+  for (const auto& m : exec_.missions()) before[m.id] = ledger_.status(m.id);
+  const auto old_missions = exec_.missions();
+
+  auto id = store_.save_plan(record);
+  const auto action_count = next.actions.size();
+  const auto makespan = next.stats.makespan;
+  const auto groups = next.groups.size();
+  const auto plan_status = next.status;
+  const auto failures = next.failures;
+  exec_.replace(id, next_world, out.missions, std::move(next), carried);
+  // missions: done before the re-plan, failed by it, or going on
+  std::set<std::string> failed;
+  for (const auto& f : failures) failed.insert(f.mission);
+  for (const auto& m : old_missions) {
+    if (std::any_of(out.missions.begin(), out.missions.end(), [&](auto& x) { return x.id == m.id; })) continue;
+    if (!is_terminal(before[m.id])) ledger_.set(m.id, status::completed);
+  }
+  for (const auto& m : out.missions) {
+    auto st = ledger_.status(m.id);
+    if (failed.count(m.id)) {
+      for (const auto& f : failures)
+        if (f.mission == m.id && st != status::failed) ledger_.set(m.id, status::failed, f.reason);
+    } else if (st == status::failed || st == status::queued || st == status::planning) {
+      ledger_.set(m.id, status::planned, "re-planned: " + job.trouble);
+    }
+  }
+  auto ev = replan_event_json(out);
+  ev["plan"] = id;
+  ev["previous_plan"] = old_id;
+  ev["reports"] = job.trouble;
+  bus_.publish(EventKind::replan, ev);
+  metrics_.replan(core::to_string(out.scope));
+  bus_.publish(EventKind::plan_created, {{"plan", id}, {"status", core::to_string(plan_status)}, {"actions", action_count},
+                                         {"makespan_ms", makespan}, {"groups", groups},
+                                         {"replan", core::to_string(out.scope)}});
+  spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms", old_id, id,
+               core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(), out.times.total_ms);
+  exec_.pump();
+  exec_.settle();
+}
+
+}  // namespace fleetd::server

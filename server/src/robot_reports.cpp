@@ -1,0 +1,331 @@
+// Robot sessions on the kernel: hello and welcome, heartbeats and loss, action reports and failures, the
+// robots' views (REST and the operators' snapshot), pausing robots and the fleet.
+#include "kernel.hpp"
+
+#include <fleetd/core/error.hpp>
+
+#include <spdlog/spdlog.h>
+
+namespace fleetd::server {
+
+using core::DomainError;
+using core::ErrorKind;
+using nlohmann::json;
+
+std::string Fleet::Impl::robot_status(const std::string& name) const {
+  const auto* r = world.robot(name);
+  if (!r) return "unknown";
+  if (r->status == core::RobotStatus::out_of_service) return "out_of_service";
+  const auto* live = sessions.find(name);
+  if (live && live->lost) return "lost";
+  if (live && live->paused) return "paused";
+  if (exec.current(name)) return "busy";
+  return "idle";
+}
+
+json Fleet::Impl::robot_view(const core::RobotSpec& r) const {
+  json j = {{"name", r.name}, {"place", r.place}, {"status", robot_status(r.name)}};
+  const auto* live = sessions.find(r.name);
+  j["connected"] = live && live->conn;
+  j["paused"] = live && live->paused;
+  if (live && live->position) j["position"] = {{"x", live->position->x}, {"y", live->position->y}};
+  j["current_action"] = nullptr;
+  if (auto cur = exec.current(r.name)) {
+    auto a = api::robot::action_json(exec.action_out(*cur));
+    a["state"] = to_string(exec.dispatcher().state(*cur));
+    j["current_action"] = a;
+  }
+  return j;
+}
+
+json Fleet::Impl::snapshot() const {
+  json robots = json::array();
+  for (const auto& r : world.spec().robots) robots.push_back(robot_view(r));
+  json missions = json::array();
+  for (const auto& m : store.missions_with_status({"queued", "planning", "planned", "executing"}))
+    missions.push_back({{"id", m.spec.id}, {"type", core::to_string(m.spec.type)}, {"status", m.status}});
+  json plan = nullptr;
+  if (exec.id()) plan = {{"id", exec.id()}, {"open", exec.open()}, {"actions", exec.dispatcher().actions().size()}};
+  return {{"type", "snapshot"}, {"robots", robots}, {"missions", missions}, {"plan", plan}, {"paused", halted},
+          {"world", world.spec().name}};
+}
+
+void Fleet::Impl::arm_heartbeat() {
+  if (heartbeat_timer) loop.cancel(heartbeat_timer);
+  heartbeat_timer = loop.at(sessions.next_deadline(), [this] {
+    heartbeat_timer = 0;
+    check_heartbeats();
+  });
+}
+
+void Fleet::Impl::check_heartbeats() {
+  if (stopping) return;
+  for (const auto& name : sessions.overdue([this](const std::string& n) { return exec.has_work(n); })) {
+    exec.update_ready(name);
+    spdlog::warn("robot {} lost: no heartbeat for {} ms", name, cfg.heartbeat_timeout_ms);
+    bus.publish(EventKind::robot_status, {{"robot", name}, {"status", "lost"}});
+    // with work left in the plan, it is a breakdown: the fleet is re-planned without it
+    if (exec.has_work(name)) {
+      if (const auto* rs = world.robot(name); rs && rs->status != core::RobotStatus::out_of_service)
+        world.set_robot_status(name, core::RobotStatus::lost);
+      core::FailureReport rep;
+      rep.kind = core::ReportKind::lost;
+      rep.robot = name;
+      replans.report(std::move(rep));
+    }
+  }
+  arm_heartbeat();
+}
+
+void Fleet::Impl::back_from_lost(const std::string& name) {
+  // a lost robot that talks again is back in service (the plan it was left out of stays as it is)
+  if (const auto* rs = world.robot(name); rs && rs->status == core::RobotStatus::lost)
+    world.set_robot_status(name, sessions.at(name).paused ? core::RobotStatus::paused : core::RobotStatus::idle);
+  exec.update_ready(name);
+  bus.publish(EventKind::robot_status, {{"robot", name}, {"status", robot_status(name)}});
+  exec.pump();
+}
+
+void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<api::WsConnection>& conn,
+                                const std::string& text, core::Clock::SteadyTime received) {
+  (void)received;
+  if (stopping) return;
+  api::robot::Inbound msg;
+  try {
+    msg = api::robot::parse(text);
+  } catch (const api::robot::ProtocolError& e) {
+    outbox.send(conn, api::robot::error(e.code(), e.what(), e.field()));
+    return;
+  } catch (const std::exception& e) {
+    outbox.send(conn, api::robot::error("bad_message", std::string("the message cannot be read: ") + e.what()));
+    return;
+  }
+  if (auto* h = std::get_if<api::robot::Hello>(&msg)) return hello(name, conn, *h);
+  if (!sessions.active(name, conn)) {
+    outbox.send(conn, api::robot::error("hello_first", "say hello before anything else"));
+    return;
+  }
+  if (sessions.seen(name)) back_from_lost(name);
+  if (auto* hb = std::get_if<api::robot::Heartbeat>(&msg)) {
+    auto& live = sessions.at(name);
+    if (hb->x && hb->y) live.position = core::Position{*hb->x, *hb->y};
+    json d = {{"robot", name}};
+    if (!hb->place.empty()) d["reported_place"] = hb->place;
+    if (const auto* rs = world.robot(name)) d["place"] = rs->place;
+    if (live.position) d["position"] = {{"x", live.position->x}, {"y", live.position->y}};
+    bus.transient(EventKind::robot_position, std::move(d));
+    return;
+  }
+  std::string id;
+  std::visit(
+      [&](const auto& m) {
+        if constexpr (requires { m.action_id; }) id = m.action_id;
+      },
+      msg);
+  auto found = exec.resolve(name, id);
+  if (!found.index) {
+    outbox.send(conn, api::robot::error(found.code, found.message, "action_id"));
+    return;
+  }
+  const auto index = *found.index;
+  auto refusal = Dispatcher::Refusal::none;
+  if (std::holds_alternative<api::robot::ActionStarted>(msg)) {
+    refusal = exec.started(name, index);
+  } else if (std::holds_alternative<api::robot::ActionCompleted>(msg)) {
+    refusal = exec.completed(name, index);
+  } else if (auto* f = std::get_if<api::robot::ActionFailed>(&msg)) {
+    json detail = {{"reason", api::robot::to_string(f->reason)}};
+    if (!f->message.empty()) detail["message"] = f->message;
+    refusal = exec.failed(name, index, detail);
+    if (refusal == Dispatcher::Refusal::none) action_failed(name, index, *f);
+  }
+  if (refusal != Dispatcher::Refusal::none) {
+    static const char* codes[] = {"", "unknown_action", "not_your_action", "out_of_order"};
+    outbox.send(conn, api::robot::error(codes[static_cast<int>(refusal)],
+                                        "action " + id + " is " + std::string(to_string(exec.dispatcher().state(index))) +
+                                            "; the report is ignored",
+                                        "action_id"));
+    return;
+  }
+  exec.settle();
+}
+
+void Fleet::Impl::action_failed(const std::string& robot, std::size_t index, const api::robot::ActionFailed& f) {
+  using api::robot::FailureReason;
+  if (f.reason == FailureReason::blocked) {
+    core::FailureReport rep;
+    rep.robot = robot;
+    std::string why;
+    if (!f.connection_from.empty()) {
+      rep.kind = core::ReportKind::blocked_connection;
+      rep.from = f.connection_from;
+      rep.to = f.connection_to;
+      why = "connection " + f.connection_from + "-" + f.connection_to + " blocked";
+    } else {
+      rep.kind = core::ReportKind::blocked_place;
+      rep.place = f.place;
+      why = "place " + f.place + " blocked";
+    }
+    rep.expires_in = world.block_reported(f.connection_from, f.connection_to, f.place, f.expires_in_s, why);
+    arm_expiry();
+    spdlog::warn("action {} failed: {}", exec.action_id(index), why);
+    replans.report(std::move(rep));
+    return;
+  }
+  if (f.reason == FailureReason::breakdown) {
+    world.set_robot_status(robot, core::RobotStatus::out_of_service);
+    bus.publish(EventKind::robot_status, {{"robot", robot}, {"status", "out_of_service"}});
+    spdlog::warn("action {} failed: robot {} broke down", exec.action_id(index), robot);
+    core::FailureReport rep;
+    rep.kind = core::ReportKind::breakdown;
+    rep.robot = robot;
+    replans.report(std::move(rep));
+    return;
+  }
+  const auto why = "robot " + robot + " failed: " + f.message;
+  // the mission the action served fails for good; the rest is planned again
+  exec.fail_mission_of(index, f.message);
+  spdlog::warn("action {} failed: {}", exec.action_id(index), why);
+  exec.drain(why);
+}
+
+void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const api::robot::Hello& h) {
+  if (h.robot != name) {
+    outbox.send(conn, api::robot::error("robot_mismatch", "this connection is for robot '" + name + "', not '" + h.robot + "'",
+                                        "robot"));
+    return;
+  }
+  if (h.protocol != api::robot::kProtocolVersion) {
+    outbox.send(conn, api::robot::error("unsupported_protocol",
+                                        "this server speaks protocol " + std::to_string(api::robot::kProtocolVersion),
+                                        "protocol"));
+    return;
+  }
+  const bool was_lost = sessions.find(name) && sessions.find(name)->lost;
+  sessions.attach(name, conn);
+  sessions.seen(name);
+  if (const auto* rs = world.robot(name); rs && rs->status == core::RobotStatus::lost)
+    world.set_robot_status(name, sessions.at(name).paused ? core::RobotStatus::paused : core::RobotStatus::idle);
+  const auto* rs = world.robot(name);
+  if (rs && !h.place.empty() && h.place != rs->place)
+    spdlog::warn("robot {} says it is in {}, fleetd has it in {}", name, h.place, rs->place);
+  std::vector<api::robot::ActionOut> in_flight;
+  for (auto i : exec.in_flight(name)) in_flight.push_back(exec.action_out(i));
+  outbox.send(conn, api::robot::welcome(name, rs ? rs->place : "", robot_status(name), cfg.heartbeat_timeout_ms, in_flight,
+                                        sessions.at(name).paused || halted));
+  spdlog::info("robot {} connected from {}", name, conn->remote());
+  bus.publish(EventKind::robot_connection, {{"robot", name}, {"connected", true}, {"remote", conn->remote()}});
+  if (was_lost) bus.publish(EventKind::robot_status, {{"robot", name}, {"status", robot_status(name)}});
+  exec.update_ready(name);
+  exec.pump();
+}
+
+void Fleet::Impl::robot_closed(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) {
+  if (!sessions.detach(name, conn)) return;
+  exec.update_ready(name);
+  spdlog::info("robot {} disconnected", name);
+  bus.publish(EventKind::robot_connection, {{"robot", name}, {"connected", false}});
+}
+
+// ============================================================================ Fleet: robots and sessions
+json Fleet::robots_json() const {
+  return impl_->loop.call([this] {
+    json out = json::array();
+    for (const auto& r : impl_->world.spec().robots) out.push_back(impl_->robot_view(r));
+    return json{{"robots", out}, {"paused", impl_->halted}};
+  });
+}
+
+json Fleet::robot_json(const std::string& name) const {
+  return impl_->loop.call([&] {
+    const auto* r = impl_->world.robot(name);
+    if (!r) throw DomainError(ErrorKind::not_found, "not_found", "no robot '" + name + "'");
+    return impl_->robot_view(*r);
+  });
+}
+
+json Fleet::pause_robot(const std::string& name, bool paused) {
+  return impl_->loop.call([&] {
+    auto& im = *impl_;
+    const auto* rs = im.world.robot(name);
+    if (!rs) throw DomainError(ErrorKind::not_found, "not_found", "no robot '" + name + "'");
+    auto& live = im.sessions.at(name);
+    if (live.paused != paused) {
+      live.paused = paused;
+      // durable: a paused robot stays paused across a restart, and planning leaves it out
+      if (rs->status != core::RobotStatus::out_of_service)
+        im.world.set_robot_status(name, paused ? core::RobotStatus::paused : core::RobotStatus::idle);
+      im.exec.update_ready(name);
+      im.sessions.send(name, paused ? api::robot::stop("paused by an operator") : api::robot::resume());
+      im.bus.publish(EventKind::robot_status, {{"robot", name}, {"status", im.robot_status(name)}});
+      if (!paused) {
+        im.exec.pump();
+        im.planning.request();
+      }
+    }
+    return im.robot_view(*im.world.robot(name));
+  });
+}
+
+json Fleet::pause_fleet(bool paused) {
+  return impl_->loop.call([&] {
+    auto& im = *impl_;
+    if (im.halted != paused) {
+      im.halted = paused;
+      im.exec.set_halted(paused);
+      im.planning.set_halted(paused);
+      for (const auto& r : im.world.spec().robots)
+        im.sessions.send(r.name, paused ? api::robot::stop("emergency stop") : api::robot::resume());
+      im.bus.publish(EventKind::fleet_status, {{"paused", paused}});
+      spdlog::warn("fleet {}", paused ? "paused (emergency stop)" : "resumed");
+      if (!paused) {
+        im.exec.pump();
+        im.planning.request();
+      }
+    }
+    return json{{"paused", im.halted}};
+  });
+}
+
+bool Fleet::has_robot(const std::string& name) const {
+  return impl_->loop.call([&] { return impl_->world.robot(name) != nullptr; });
+}
+
+api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::WsConnection> conn) {
+  auto* im = impl_.get();
+  api::WsHandlers h;
+  h.on_message = [im, name, conn](std::string_view text) {
+    const auto received = im->clock.steady_now();
+    // handled on the kernel; the frame's handling time, queueing and commit included, once it committed
+    im->loop.post([im, name, conn, text = std::string(text), received] { im->robot_message(name, conn, text, received); },
+                  [im, received](std::exception_ptr) {
+                    im->metrics.robot_message(std::chrono::duration<double>(im->clock.steady_now() - received).count());
+                  });
+  };
+  h.on_close = [im, name, conn] { im->loop.post([im, name, conn] { im->robot_closed(name, conn); }); };
+  return h;
+}
+
+void Fleet::check_kinds(const std::string& kinds_csv) { (void)parse_event_kinds(kinds_csv); }
+
+api::WsHandlers Fleet::open_operator(const std::string& kinds_csv, std::shared_ptr<api::WsConnection> conn) {
+  auto kinds = parse_event_kinds(kinds_csv);
+  auto* im = impl_.get();
+  im->loop.call([&] {
+    auto snap = im->snapshot();
+    json names = json::array();
+    for (auto k : kinds.empty() ? std::set<EventKind>(all_event_kinds().begin(), all_event_kinds().end()) : kinds)
+      names.push_back(to_string(k));
+    snap["kinds"] = names;
+    conn->send(snap.dump(-1, ' ', false, json::error_handler_t::replace));
+    if (!im->stopping) im->bus.add_operator(conn, std::move(kinds));
+  });
+  api::WsHandlers h;
+  h.on_message = [conn](std::string_view) {
+    conn->send(R"({"type":"error","code":"read_only","message":"the event stream takes no messages"})");
+  };
+  h.on_close = [im, id = conn->id()] { im->loop.post([im, id] { im->bus.remove_operator(id); }); };
+  return h;
+}
+
+}  // namespace fleetd::server

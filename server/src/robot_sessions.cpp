@@ -1,0 +1,95 @@
+#include "robot_sessions.hpp"
+
+#include <algorithm>
+
+namespace fleetd::server {
+
+void RobotSessions::sync(const core::WorldSpec& spec) {
+  for (const auto& r : spec.robots) {
+    auto [it, added] = live_.try_emplace(r.name);
+    if (added) {
+      it->second.paused = r.status == core::RobotStatus::paused;
+      it->second.last_seen = clock_.steady_now();
+    }
+  }
+  for (auto it = live_.begin(); it != live_.end();) {
+    const bool known = std::any_of(spec.robots.begin(), spec.robots.end(), [&](auto& r) { return r.name == it->first; });
+    it = known ? std::next(it) : live_.erase(it);
+  }
+}
+
+const RobotLive* RobotSessions::find(const std::string& name) const {
+  auto it = live_.find(name);
+  return it == live_.end() ? nullptr : &it->second;
+}
+
+bool RobotSessions::ready(const std::string& name) const {
+  const auto* r = find(name);
+  return r && r->conn && !r->paused && !r->lost;
+}
+
+bool RobotSessions::active(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) const {
+  const auto* r = find(name);
+  return r && r->conn && r->conn == conn;
+}
+
+void RobotSessions::attach(const std::string& name, std::shared_ptr<api::WsConnection> conn) {
+  auto& r = live_[name];
+  if (r.conn && r.conn != conn) r.conn->close(1008, "replaced by a new connection");
+  r.conn = std::move(conn);
+  r.ever_connected = true;
+  r.last_seen = clock_.steady_now();
+}
+
+bool RobotSessions::detach(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) {
+  auto it = live_.find(name);
+  if (it == live_.end() || it->second.conn != conn) return false;
+  it->second.conn.reset();
+  it->second.last_seen = clock_.steady_now();
+  return true;
+}
+
+bool RobotSessions::seen(const std::string& name) {
+  auto& r = live_[name];
+  r.last_seen = clock_.steady_now();
+  return std::exchange(r.lost, false);
+}
+
+void RobotSessions::send(const std::string& name, std::string text) {
+  auto it = live_.find(name);
+  if (it != live_.end() && it->second.conn) outbox_.send(it->second.conn, std::move(text));
+}
+
+std::vector<std::string> RobotSessions::overdue(const std::function<bool(const std::string&)>& has_work) {
+  std::vector<std::string> out;
+  const auto now = clock_.steady_now();
+  for (auto& [name, r] : live_) {
+    if (r.lost || now - r.last_seen < timeout_) continue;
+    // lost: silent on an open session, or away with work to do; merely offline with nothing to do is not
+    if (!r.conn && !has_work(name)) continue;
+    r.lost = true;
+    out.push_back(name);
+  }
+  return out;
+}
+
+core::Clock::SteadyTime RobotSessions::next_deadline() const {
+  auto next = clock_.steady_now() + timeout_;
+  for (const auto& [name, r] : live_)
+    if (!r.lost) next = std::min(next, r.last_seen + timeout_);
+  return next;
+}
+
+std::size_t RobotSessions::connected() const {
+  return static_cast<std::size_t>(std::count_if(live_.begin(), live_.end(), [](auto& r) { return r.second.conn != nullptr; }));
+}
+
+void RobotSessions::close_all(std::uint16_t code, const std::string& reason) {
+  for (auto& [name, r] : live_)
+    if (r.conn) {
+      r.conn->close(code, reason);
+      r.conn.reset();
+    }
+}
+
+}  // namespace fleetd::server

@@ -1,0 +1,505 @@
+// The kernel's components on their own, on a fake clock, with no sockets and no sleeps: the loop's units of
+// work (nothing announced before its commit, nothing of a failed one), timers, robot sessions' heartbeats,
+// block expiry, server ids; then the fleet with fake connections, where a re-plan runs on the worker pool
+// while the kernel keeps serving, and its outcome is reconciled with what robots did meanwhile.
+#include "server/src/events.hpp"
+#include "server/src/kernel_loop.hpp"
+#include "server/src/mission_intake.hpp"
+#include "server/src/robot_sessions.hpp"
+#include "server/src/world_service.hpp"
+
+#include <fleetd/api/metrics.hpp>
+#include <fleetd/core/error.hpp>
+#include <fleetd/json/world_json.hpp>
+#include <fleetd/server/fleet.hpp>
+#include <fleetd/server/worker_pool.hpp>
+#include <fleetd/storage/sqlite_store.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include <condition_variable>
+#include <future>
+#include <mutex>
+#include <set>
+
+namespace fleetd::server {
+namespace {
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+std::string source_path(const std::string& rel) { return std::string(FLEETD_SOURCE_DIR) + "/" + rel; }
+
+/// A WebSocket connection that records what it is sent; tests wait for frames, never for time.
+class FakeConnection final : public api::WsConnection {
+ public:
+  bool send(std::string text) override {
+    {
+      std::lock_guard lk(mu_);
+      frames_.push_back(json::parse(text));
+    }
+    cv_.notify_all();
+    return true;
+  }
+  void close(std::uint16_t code, std::string) override {
+    std::lock_guard lk(mu_);
+    closed_ = code;
+  }
+  [[nodiscard]] std::uint64_t id() const override { return id_; }
+  [[nodiscard]] std::string remote() const override { return "test"; }
+
+  /// The first frame from index `from` on that matches, waiting for it (a wide guard against a hang only).
+  std::optional<json> wait_for(const std::function<bool(const json&)>& pred, std::size_t from = 0) {
+    std::unique_lock lk(mu_);
+    std::optional<json> found;
+    cv_.wait_for(lk, 30s, [&] {
+      for (std::size_t i = from; i < frames_.size(); ++i)
+        if (pred(frames_[i])) {
+          found = frames_[i];
+          return true;
+        }
+      return false;
+    });
+    return found;
+  }
+  [[nodiscard]] std::vector<json> frames() const {
+    std::lock_guard lk(mu_);
+    return frames_;
+  }
+  [[nodiscard]] std::size_t size() const {
+    std::lock_guard lk(mu_);
+    return frames_.size();
+  }
+
+ private:
+  static inline std::atomic<std::uint64_t> next_{1};
+  std::uint64_t id_ = next_++;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<json> frames_;
+  std::optional<std::uint16_t> closed_;
+};
+
+auto of_type(const std::string& type) {
+  return [type](const json& j) { return j.value("type", "") == type; };
+}
+
+// ---------------------------------------------------------------- the loop
+
+struct Recorder {
+  std::mutex mu;
+  std::vector<std::string> log;
+  void add(std::string s) {
+    std::lock_guard lk(mu);
+    log.push_back(std::move(s));
+  }
+  std::vector<std::string> get() {
+    std::lock_guard lk(mu);
+    return log;
+  }
+};
+
+KernelLoop::UnitHooks recording_hooks(Recorder& r, std::atomic<bool>& fail_commit) {
+  KernelLoop::UnitHooks h;
+  h.begin = [&r] { r.add("begin"); };
+  h.commit = [&r, &fail_commit] {
+    if (fail_commit) throw std::runtime_error("disk full");
+    r.add("commit");
+  };
+  h.flush = [&r] { r.add("flush"); };
+  h.discard = [&r] { r.add("discard"); };
+  h.checkpoint = [&r] { return std::function<void()>([&r] { r.add("undo"); }); };
+  return h;
+}
+
+TEST(KernelLoop, AnswersAfterTheCommitAndAnnouncesOnlyThen) {
+  core::FakeClock clock;
+  KernelLoop loop(clock);
+  Recorder r;
+  std::atomic<bool> fail{false};
+  loop.start(recording_hooks(r, fail));
+  auto v = loop.call([&r] {
+    r.add("task");
+    return 42;
+  });
+  r.add("answered");
+  EXPECT_EQ(v, 42);
+  const std::vector<std::string> expected = {"begin", "task", "commit", "flush", "answered"};
+  EXPECT_EQ(r.get(), expected);
+  loop.stop();
+  EXPECT_FALSE(loop.post([] {})) << "a stopped loop takes nothing";
+}
+
+TEST(KernelLoop, AFailedCommitAnnouncesNothingAndTellsTheCaller) {
+  core::FakeClock clock;
+  KernelLoop loop(clock);
+  Recorder r;
+  std::atomic<bool> fail{true};
+  loop.start(recording_hooks(r, fail));
+  try {
+    loop.call([&r] { r.add("task"); });
+    ADD_FAILURE() << "a call whose unit was not committed succeeded";
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::unavailable);
+    EXPECT_EQ(e.code(), "storage_failed");
+    EXPECT_NE(std::string(e.what()).find("disk full"), std::string::npos) << e.what();
+  }
+  const std::vector<std::string> expected = {"begin", "task", "discard"};
+  EXPECT_EQ(r.get(), expected) << "no flush after a failed commit";
+  fail = false;
+  loop.call([] {});
+  EXPECT_EQ(r.get().back(), "flush") << "the next unit is announced again";
+}
+
+TEST(KernelLoop, ATaskThatThrowsHasWhatItQueuedForgottenAndTheOthersGoOn) {
+  core::FakeClock clock;
+  KernelLoop loop(clock);
+  Recorder r;
+  std::atomic<bool> fail{false};
+  loop.start(recording_hooks(r, fail));
+  EXPECT_THROW(loop.call([]() -> int { throw core::DomainError(core::ErrorKind::bad_input, "bad_value", "no"); }),
+               core::DomainError);
+  auto log = r.get();
+  ASSERT_GE(log.size(), 3u);
+  EXPECT_EQ(log[1], "undo");
+  EXPECT_EQ(log[2], "commit");
+  EXPECT_EQ(loop.call([] { return 7; }), 7);
+}
+
+TEST(KernelLoop, TimersFireWhenTheFakeClockReachesThem) {
+  core::FakeClock clock;
+  KernelLoop loop(clock);
+  clock.on_advance([&loop] { loop.wake(); });
+  Recorder r;
+  std::atomic<bool> fail{false};
+  loop.start(recording_hooks(r, fail));
+  std::promise<void> fired;
+  std::atomic<int> count{0};
+  loop.after(100ms, [&] {
+    ++count;
+    fired.set_value();
+  });
+  auto cancelled = loop.after(50ms, [&] { ++count; });
+  loop.cancel(cancelled);
+  clock.advance(60ms);
+  loop.drain();
+  EXPECT_EQ(count, 0) << "neither the cancelled timer nor the later one fired";
+  clock.advance(50ms);
+  ASSERT_EQ(fired.get_future().wait_for(30s), std::future_status::ready);
+  loop.drain();
+  EXPECT_EQ(count, 1);
+}
+
+// ---------------------------------------------------------------- sessions, world, ids
+
+TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
+  core::FakeClock clock;
+  Outbox outbox;
+  RobotSessions sessions(clock, 1000ms, outbox);
+  core::WorldSpec spec;
+  spec.robots.resize(3);
+  spec.robots[0].name = "a";
+  spec.robots[1].name = "b";
+  spec.robots[2].name = "c";
+  sessions.sync(spec);
+  auto conn = std::make_shared<FakeConnection>();
+  sessions.attach("a", conn);
+  const std::set<std::string> with_work = {"b"};
+  auto has_work = [&](const std::string& n) { return with_work.count(n) > 0; };
+  clock.advance(999ms);
+  EXPECT_TRUE(sessions.overdue(has_work).empty());
+  clock.advance(1ms);
+  auto lost = sessions.overdue(has_work);
+  // a: silent on an open session; b: never connected but has work; c: offline with nothing to do
+  EXPECT_EQ(lost, (std::vector<std::string>{"a", "b"}));
+  EXPECT_FALSE(sessions.ready("a"));
+  EXPECT_TRUE(sessions.overdue(has_work).empty()) << "each is lost once";
+  EXPECT_TRUE(sessions.seen("a")) << "heard again: back";
+  EXPECT_TRUE(sessions.ready("a"));
+  sessions.send("a", "hi");
+  sessions.send("c", "nobody listens");
+  EXPECT_EQ(outbox.take_frames().size(), 1u);
+}
+
+struct WorldFixture : ::testing::Test {
+  core::FakeClock clock;
+  std::unique_ptr<storage::Store> store = storage::open_sqlite_store(":memory:");
+  Outbox outbox;
+  EventBus bus{*store, clock, outbox};
+  WorldService world{*store, bus, clock};
+  void SetUp() override {
+    auto w = fleetd::json::load_world_file(source_path("config/worlds/paper-6x6.json"));
+    store->save_world(w.spec());
+    world.load(w.spec());
+  }
+};
+
+TEST_F(WorldFixture, ABlockWithAnExpiryLiftsWhenTheClockReachesIt) {
+  auto r = world.set_blocked("places", "corridor103", true, 2.5);
+  ASSERT_TRUE(r.report);
+  EXPECT_EQ(r.report->place, "corridor103");
+  EXPECT_EQ(r.report->expires_in, 2500);
+  ASSERT_TRUE(world.next_expiry());
+  EXPECT_EQ(*world.next_expiry(), clock.steady_now() + 2500ms);
+  clock.advance(2499ms);
+  EXPECT_FALSE(world.lift_expired());
+  clock.advance(1ms);
+  EXPECT_TRUE(world.lift_expired());
+  const auto stored = store->load_world();
+  ASSERT_TRUE(stored);
+  for (const auto& p : stored->places) {
+    if (p.name == "corridor103") {
+      EXPECT_FALSE(p.blocked) << "the store has it unblocked";
+    }
+  }
+  auto events = outbox.take_events();
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_EQ(events[1].kind, EventKind::world_changed);
+  EXPECT_NE(events[1].data["reason"].get<std::string>().find("expired"), std::string::npos);
+  EXPECT_GT(events[1].seq, events[0].seq) << "both are stored, in order";
+}
+
+TEST_F(WorldFixture, EditsAreRefusedWithTypedErrors) {
+  try {
+    (void)world.element("robots", "nobody");
+    ADD_FAILURE();
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::not_found);
+  }
+  try {
+    (void)world.add("robots", json{{"name", "robot1"}, {"place", "corridor101"}});
+    ADD_FAILURE();
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::conflict);
+    EXPECT_EQ(e.code(), "duplicate_id");
+  }
+  EXPECT_TRUE(outbox.take_events().empty()) << "nothing refused is announced";
+}
+
+TEST(MissionIds, UniqueAndIncreasingOnAFakeClockEvenWhenItStandsStill) {
+  core::FakeClock clock;
+  MissionIds a(clock, 7), b(clock, 7);
+  std::string last;
+  std::set<std::string> seen;
+  for (int i = 0; i < 2000; ++i) {
+    auto id = a.next();
+    EXPECT_GT(id, last);
+    EXPECT_TRUE(seen.insert(id).second);
+    last = id;
+    if (i % 500 == 0) clock.advance(1ms);
+  }
+  MissionIds c(clock, 7);
+  EXPECT_EQ(b.next().substr(0, 13), c.next().substr(0, 13)) << "the same clock: the same millisecond prefix";
+}
+
+// ---------------------------------------------------------------- the fleet on a fake clock
+
+/// A Store that forwards to SQLite and fails its commits while told to.
+class FailingStore final : public storage::Store {
+ public:
+  explicit FailingStore(std::unique_ptr<storage::Store> s) : s_(std::move(s)) {}
+  std::atomic<bool> fail{false};
+  void save_world(const core::WorldSpec& w) override { s_->save_world(w); }
+  std::optional<core::WorldSpec> load_world() override { return s_->load_world(); }
+  bool set_robot_state(std::string_view r, std::string_view p, core::RobotStatus st) override { return s_->set_robot_state(r, p, st); }
+  bool set_connection_blocked(std::string_view f, std::string_view t, bool b) override { return s_->set_connection_blocked(f, t, b); }
+  bool set_place_blocked(std::string_view p, bool b) override { return s_->set_place_blocked(p, b); }
+  bool set_object_location(std::string_view o, std::string_view p, std::string_view u) override {
+    return s_->set_object_location(o, p, u);
+  }
+  std::vector<std::int64_t> insert_missions(const std::vector<storage::MissionRecord>& m,
+                                            const std::vector<storage::NewEvent>& e) override {
+    return s_->insert_missions(m, e);
+  }
+  bool update_mission_status(std::string_view id, std::string_view st, std::string_view r) override {
+    return s_->update_mission_status(id, st, r);
+  }
+  void update_mission_statuses(const std::vector<storage::MissionStatusUpdate>& u) override { s_->update_mission_statuses(u); }
+  std::optional<storage::MissionRecord> get_mission(std::string_view id) override { return s_->get_mission(id); }
+  storage::MissionPage list_missions(const storage::MissionFilter& f, std::int64_t l, std::int64_t o) override {
+    return s_->list_missions(f, l, o);
+  }
+  std::vector<storage::MissionRecord> missions_with_status(const std::vector<std::string>& s) override {
+    return s_->missions_with_status(s);
+  }
+  std::int64_t save_plan(const storage::PlanRecord& p, const std::vector<storage::MissionStatusUpdate>& u) override {
+    return s_->save_plan(p, u);
+  }
+  std::optional<storage::PlanRecord> current_plan() override { return s_->current_plan(); }
+  std::optional<storage::PlanRecord> get_plan(std::int64_t id) override { return s_->get_plan(id); }
+  storage::PlanPage list_plans(std::int64_t l, std::int64_t o) override { return s_->list_plans(l, o); }
+  bool update_action_state(std::int64_t p, std::int64_t s, std::string_view st) override {
+    return s_->update_action_state(p, s, st);
+  }
+  std::int64_t append_event(std::string_view k, std::string_view p) override { return s_->append_event(k, p); }
+  std::vector<storage::EventRecord> events_since(std::int64_t a, std::int64_t l) override { return s_->events_since(a, l); }
+  void begin_batch() override { s_->begin_batch(); }
+  void commit_batch() override {
+    if (fail) {
+      s_->rollback_batch();
+      throw storage::StoreError(storage::StoreError::Kind::other, "disk I/O error (injected)");
+    }
+    s_->commit_batch();
+  }
+  void rollback_batch() override { s_->rollback_batch(); }
+
+ private:
+  std::unique_ptr<storage::Store> s_;
+};
+
+struct FleetFixture : ::testing::Test {
+  core::FakeClock clock;
+  FailingStore store{storage::open_sqlite_store(":memory:")};
+  WorkerPool pool{1};
+  api::Metrics metrics;
+  Config cfg = [] {
+    Config c;
+    c.world_file = source_path("config/worlds/paper-6x6.json");
+    c.batch_window_ms = 5;
+    c.heartbeat_timeout_ms = 60'000;
+    return c;
+  }();
+  std::unique_ptr<Fleet> fleet;
+  void SetUp() override {
+    fleet = std::make_unique<Fleet>(cfg, store, pool, metrics, clock);
+    fleet->start();
+  }
+  void TearDown() override {
+    fleet->stop();
+    pool.stop();
+  }
+  std::shared_ptr<FakeConnection> robot(const std::string& name, api::WsHandlers& h) {
+    auto conn = std::make_shared<FakeConnection>();
+    h = fleet->open_robot(name, conn);
+    h.on_message(json{{"type", "hello"}, {"robot", name}, {"protocol", 1}}.dump());
+    EXPECT_TRUE(conn->wait_for(of_type("welcome")));
+    return conn;
+  }
+};
+
+TEST_F(FleetFixture, AFailedCommitIsReportedAndNothingOfItIsAnnounced) {
+  auto op = std::make_shared<FakeConnection>();
+  auto h = fleet->open_operator("", op);
+  ASSERT_TRUE(op->wait_for(of_type("snapshot")));
+  const auto before = store.events_since(0, 1000).size();
+  store.fail = true;
+  try {
+    (void)fleet->pause_robot("robot1", true);
+    ADD_FAILURE() << "a change that was not stored was answered as done";
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::unavailable);
+    EXPECT_EQ(e.code(), "storage_failed");
+  }
+  store.fail = false;
+  fleet->drain();
+  EXPECT_EQ(store.events_since(0, 1000).size(), before) << "nothing of the failed unit is stored";
+  for (const auto& f : op->frames()) EXPECT_NE(f.value("kind", ""), "robot_status") << f.dump();
+  (void)fleet->pause_fleet(true);
+  EXPECT_TRUE(op->wait_for([](const json& j) { return j.value("kind", "") == "fleet_status"; }))
+      << "the next committed unit is announced";
+}
+
+TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsDidMeanwhile) {
+  api::WsHandlers h1, h2;
+  auto r1 = robot("robot1", h1);
+  auto r2 = robot("robot2", h2);
+  auto op = std::make_shared<FakeConnection>();
+  auto hop = fleet->open_operator("replan,mission_status", op);
+  (void)fleet->submit(json{{"missions", {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
+                                         // robot2's way (stem 2 to stem 1) crosses no other robot's
+                                         {{"id", "near2"}, {"type", "goto"}, {"place", "corridor101"}, {"robot", "robot2"}}}}});
+  fleet->drain();
+  clock.advance(10ms);  // the batch window: the round starts, on the pool
+  auto a1 = r1->wait_for(of_type("action"));
+  auto a2 = r2->wait_for(of_type("action"));
+  ASSERT_TRUE(a1 && a2) << "both robots were given their first action";
+  h1.on_message(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
+  h2.on_message(json{{"type", "action_started"}, {"action_id", (*a2)["id"]}}.dump());
+  fleet->drain();
+
+  // hold the pool's only worker: the re-plan will wait for it
+  std::promise<void> gate;
+  auto gate_open = gate.get_future().share();
+  std::promise<void> holding;
+  pool.submit([gate_open, &holding] {
+    holding.set_value();
+    gate_open.wait();
+  });
+  holding.get_future().wait();
+  const auto& args = (*a1)["args"];
+  h1.on_message(json{{"type", "action_failed"}, {"action_id", (*a1)["id"]}, {"reason", "blocked"},
+                     {"connection", {{"from", args.value("from", "")}, {"to", args.value("to", "")}}}}
+                    .dump());
+  fleet->drain();
+  clock.advance(60ms);  // the report window: the re-plan starts
+  fleet->drain();
+  // the kernel answers while the re-plan waits for the pool
+  auto health = std::async(std::launch::async, [this] { return fleet->health(); });
+  ASSERT_EQ(health.wait_for(30s), std::future_status::ready) << "the kernel waited for the re-plan";
+  EXPECT_TRUE(health.get()["replanning"].get<bool>());
+  // robot2 finishes its carried action meanwhile; nothing new is released while the re-plan runs
+  const auto r2_frames = r2->size();
+  h2.on_message(json{{"type", "action_completed"}, {"action_id", (*a2)["id"]}}.dump());
+  fleet->drain();
+  EXPECT_EQ(r2->size(), r2_frames) << "no action released during the re-plan";
+  gate.set_value();
+  auto replan = op->wait_for([](const json& j) { return j.value("kind", "") == "replan"; });
+  ASSERT_TRUE(replan);
+  EXPECT_EQ((*replan)["data"]["mode"], "policy") << replan->dump();
+  // reconciled: robot2's action counts as done and its next one is released, not cancelled
+  auto next = r2->wait_for(of_type("action"), r2_frames);
+  ASSERT_TRUE(next) << "robot2 got its next action after the re-plan; it had: " << json(r2->frames()).dump();
+  EXPECT_NE((*next)["id"], (*a2)["id"]);
+  for (const auto& f : r2->frames()) EXPECT_NE(f.value("type", ""), "cancel") << f.dump();
+}
+
+TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
+  api::WsHandlers h1, h2;
+  auto r1 = robot("robot1", h1);
+  auto r2 = robot("robot2", h2);
+  auto op = std::make_shared<FakeConnection>();
+  auto hop = fleet->open_operator("replan", op);
+  (void)fleet->submit(json{{"missions", {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
+                                         {{"id", "far2"}, {"type", "goto"}, {"place", "corridor3605"}, {"robot", "robot2"}}}}});
+  fleet->drain();
+  clock.advance(10ms);
+  auto a1 = r1->wait_for(of_type("action"));
+  auto a2 = r2->wait_for(of_type("action"));
+  ASSERT_TRUE(a1 && a2);
+  h1.on_message(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
+  h2.on_message(json{{"type", "action_started"}, {"action_id", (*a2)["id"]}}.dump());
+  std::promise<void> gate;
+  auto gate_open = gate.get_future().share();
+  std::promise<void> holding;
+  pool.submit([gate_open, &holding] {
+    holding.set_value();
+    gate_open.wait();
+  });
+  holding.get_future().wait();
+  const auto& args = (*a1)["args"];
+  h1.on_message(json{{"type", "action_failed"}, {"action_id", (*a1)["id"]}, {"reason", "blocked"},
+                     {"connection", {{"from", args.value("from", "")}, {"to", args.value("to", "")}}}}
+                    .dump());
+  fleet->drain();
+  clock.advance(60ms);
+  fleet->drain();
+  // while the group re-plan waits, robot2 breaks down on its carried action: the outcome is stale
+  h2.on_message(json{{"type", "action_failed"}, {"action_id", (*a2)["id"]}, {"reason", "breakdown"}}.dump());
+  fleet->drain();
+  gate.set_value();
+  auto replan = op->wait_for([](const json& j) { return j.value("kind", "") == "replan"; });
+  ASSERT_TRUE(replan);
+  const auto reports = (*replan)["data"]["reports"].get<std::string>();
+  EXPECT_NE(reports.find("robot1"), std::string::npos) << reports;
+  EXPECT_NE(reports.find("breakdown robot2"), std::string::npos) << "one re-plan took both reports: " << reports;
+  EXPECT_EQ((*replan)["data"]["scope"], "fleet");
+  fleet->drain();
+  std::size_t replans = 0;
+  for (const auto& f : op->frames()) replans += f.value("kind", "") == "replan";
+  EXPECT_EQ(replans, 1u) << "the stale outcome was dropped, not applied";
+}
+
+}  // namespace
+}  // namespace fleetd::server
