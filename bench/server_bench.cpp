@@ -1133,9 +1133,168 @@ int robots_bench(const RobotsOptions& o) {
   return all_up && rc == 0 ? 0 : 1;
 }
 
+// ------------------------------------------------------------------------------------------ live
+// REST reads and robot messages while fleet re-plans run: the kernel must answer them meanwhile. A grid world
+// with many robots executes a plan of deliveries; an operator's fleet re-plan (POST /plans/replan, the same
+// policy a breakdown triggers) is requested again as soon as the last one has replaced the plan, so re-plans
+// run back to back for the whole measurement. Meanwhile one client reads GET /api/v1/robots/{id} in a loop
+// and `_robots-load` sends heartbeats and reports from some of the robots.
+
+struct LiveOptions {
+  std::string fleetd = kDefaultFleetd;
+  std::string fleetctl = kDefaultFleetctl;
+  int side = 50;
+  int robots = 1000;
+  int ws_robots = 100;
+  double rate = 10;
+  double duration_s = 10;
+  bool keep = false;
+  bool as_json = false;
+};
+
+/// One delivery per box to a leaf chosen by a fixed seed, in the missions batch format.
+json live_missions(const json& world) {
+  std::vector<std::string> leaves, boxes;
+  for (const auto& p : world.at("places"))
+    if (p.contains("inside")) leaves.push_back(p.at("name").get<std::string>());
+  for (const auto& o : world.at("objects"))
+    if (o.value("class", "") == "box") boxes.push_back(o.at("name").get<std::string>());
+  std::mt19937_64 rng(11);
+  json missions = json::array();
+  for (const auto& b : boxes) missions.push_back({{"type", "delivery"}, {"object", b}, {"target", leaves[rng() % leaves.size()]}});
+  return {{"missions", missions}};
+}
+
+std::int64_t current_plan_id(api::HttpClient& c) {
+  auto r = c.get("/api/v1/plans?limit=1");
+  if (r.status != 200) return 0;
+  auto j = json::parse(r.body);
+  return j.at("plans").empty() ? 0 : j.at("plans")[0].at("id").get<std::int64_t>();
+}
+
+int live_bench(const LiveOptions& o) {
+  raise_fd_limit();
+  TempDir tmp(o.keep);
+  const auto world_file = tmp.path() / "world.json";
+  {
+    Child gen({o.fleetctl, "world", "generate", "grid", "--stems-x", std::to_string(o.side), "--stems-y",
+               std::to_string(o.side), "--robots", std::to_string(o.robots), "--objects", std::to_string(o.robots),
+               "--seed", "7", "--out", world_file.string()},
+              tmp.path() / "fleetctl.log", false);
+    if (gen.wait_for(120s).value_or(-1) != 0)
+      throw std::runtime_error("fleetctl world generate failed:\n" + tail_of(tmp.path() / "fleetctl.log"));
+  }
+  const auto world = json::parse(read_text(world_file));
+  auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world_file.string(), tmp.path() / "fleetd.log", 1);
+  api::HttpClient control("127.0.0.1", fd.port, 120s);
+  auto submitted = control.post("/api/v1/missions", live_missions(world).dump());
+  if (submitted.status != 201) throw std::runtime_error("mission submission answered " + std::to_string(submitted.status));
+  // the first plan: wait for it to execute (open) before re-planning
+  const auto plan_deadline = Clock::now() + 120s;
+  std::int64_t first = 0;
+  while (Clock::now() < plan_deadline) {
+    auto h = json::parse(control.get("/healthz").body);
+    if (h.value("plan_open", false)) {
+      first = h.at("plan").get<std::int64_t>();
+      break;
+    }
+    std::this_thread::sleep_for(50ms);
+  }
+  if (!first) throw std::runtime_error("no plan executing after 120 s:\n" + tail_of(fd.log));
+
+  std::atomic<bool> stop{false};
+  std::vector<double> get_ms;
+  std::thread reader([&] {
+    api::HttpClient c("127.0.0.1", fd.port, 60s);
+    const std::string target = "/api/v1/robots/" + world.at("robots")[0].at("name").get<std::string>();
+    while (!stop) {
+      auto t0 = Clock::now();
+      auto r = c.get(target);
+      get_ms.push_back(ms_since(t0));
+      if (r.status != 200) break;
+      std::this_thread::sleep_for(2ms);
+    }
+  });
+  std::vector<double> replan_s;
+  std::thread replanner([&] {
+    api::HttpClient c("127.0.0.1", fd.port, 120s);
+    auto last = current_plan_id(c);
+    while (!stop) {
+      auto t0 = Clock::now();
+      if (c.post("/api/v1/plans/replan").status != 202) break;
+      // done when the plan has been replaced (or the request was dropped: give it 60 s)
+      while (!stop && current_plan_id(c) == last && ms_since(t0) < 60'000) std::this_thread::sleep_for(5ms);
+      auto now_id = current_plan_id(c);
+      if (now_id != last) replan_s.push_back(ms_since(t0) / 1000.0);
+      last = now_id;
+    }
+  });
+  auto handling_before = histogram_buckets(fd.port, "fleetd_robot_message_seconds");
+  json load;
+  try {
+    load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world_file.string(), "--robots",
+                       std::to_string(o.ws_robots), "--rate", std::to_string(o.rate), "--duration",
+                       std::to_string(o.duration_s), "--report-every", "2", "--threads", "1"},
+                      tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
+  } catch (...) {
+    stop = true;
+    reader.join();
+    replanner.join();
+    throw;
+  }
+  auto handling_after = histogram_buckets(fd.port, "fleetd_robot_message_seconds");
+  stop = true;
+  reader.join();
+  replanner.join();
+  const int rc = fd.proc->stop(60s);
+  json result = {{"bench", "live"}, {"side", o.side}, {"robots", o.robots}, {"ws_robots", o.ws_robots},
+                 {"rate_per_robot", o.rate}, {"duration_s", o.duration_s}, {"replans", replan_s.size()},
+                 {"replan_s", latency_summary([&] {
+                    std::vector<double> ms;
+                    for (double s : replan_s) ms.push_back(s * 1000);
+                    return ms;
+                  }())},
+                 {"rest_get", latency_summary(get_ms)}, {"robot_round_trip", load.at("latency")},
+                 {"fleetd_handling_p99_ms_at_most", quantile_bound_ms(handling_before, handling_after, 0.99)},
+                 {"fleetd_exit_code", rc}, {"loadavg", loadavg()}};
+  const double get_p99 = result["rest_get"].at("p99_ms").get<double>();
+  const double ws_p99 = load.at("latency").at("p99_ms").get<double>();
+  result["target_p99_5ms_met"] = get_p99 <= 5.0 && ws_p99 <= 5.0 && !replan_s.empty();
+  if (o.as_json) {
+    std::cout << result.dump(1) << "\n";
+  } else {
+    std::printf("%dx%d stems, %d robots executing %d deliveries; fleet re-plans back to back for %.1f s\n", o.side, o.side,
+                o.robots, o.robots, o.duration_s);
+    std::printf("%-22s %8s %8s %8s %8s %8s\n", "", "count", "p50_ms", "p90_ms", "p99_ms", "max_ms");
+    auto row = [](const char* name, const json& l) {
+      std::printf("%-22s %8ld %8.3f %8.3f %8.3f %8.3f\n", name, l.at("count").get<long>(), l.at("p50_ms").get<double>(),
+                  l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(), l.at("max_ms").get<double>());
+    };
+    row("fleet re-plan", result["replan_s"]);
+    row("GET /robots/{id}", result["rest_get"]);
+    row("robot msg round trip", load.at("latency"));
+    std::printf("fleetd's own handling p99 <= %.3f ms; target (p99 <= 5 ms while re-plans run): %s; loadavg %s\n",
+                result["fleetd_handling_p99_ms_at_most"].get<double>(), result["target_p99_5ms_met"].get<bool>() ? "met" : "NOT met",
+                result["loadavg"].get<std::string>().c_str());
+  }
+  return rc == 0 && !replan_s.empty() ? 0 : 1;
+}
+
 }  // namespace
 
 std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
+  auto lo = std::make_shared<LiveOptions>();
+  auto* lv = app.add_subcommand("live", "REST reads and robot messages while fleet re-plans of a large fleet run");
+  lv->add_option("--fleetd", lo->fleetd, "the fleetd binary")->capture_default_str();
+  lv->add_option("--fleetctl", lo->fleetctl, "the fleetctl binary (generates the world)")->capture_default_str();
+  lv->add_option("--side", lo->side, "grid stems per side")->capture_default_str()->check(CLI::Range(2, 100));
+  lv->add_option("-n,--robots", lo->robots, "robots (and as many deliveries)")->capture_default_str()->check(CLI::Range(1, 4000));
+  lv->add_option("--ws-robots", lo->ws_robots, "robots that send messages")->capture_default_str()->check(CLI::Range(1, 4000));
+  lv->add_option("--rate", lo->rate, "messages per second per sending robot")->capture_default_str()->check(CLI::Range(0.1, 1000.0));
+  lv->add_option("-d,--duration", lo->duration_s, "seconds of load")->capture_default_str()->check(CLI::Range(0.5, 600.0));
+  lv->add_flag("--keep", lo->keep, "keep the temporary directory (fleetd's log and database)");
+  lv->add_flag("--json", lo->as_json, "print JSON instead of a table");
+
   auto ho = std::make_shared<HttpOptions>();
   auto* h = app.add_subcommand("http", "fleetd's mission submissions vs a minimal Beast server answering the same bytes");
   h->add_option("--fleetd", ho->fleetd, "the fleetd binary")->capture_default_str();
@@ -1206,6 +1365,7 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   return [=]() -> std::optional<int> {
     if ((hl->parsed() || rl->parsed()) && hd->cpu >= 0 && !pin_to_cpu(0, hd->cpu))
       throw std::runtime_error("cannot pin the load to CPU " + std::to_string(hd->cpu));
+    if (lv->parsed()) return live_bench(*lo);
     if (h->parsed()) return http_bench(*ho);
     if (r->parsed()) return robots_bench(*ro);
     if (hl->parsed())
