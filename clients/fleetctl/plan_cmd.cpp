@@ -8,6 +8,7 @@
 #include <fleetd/json/plan_json.hpp>
 #include <fleetd/json/world_json.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -142,13 +143,36 @@ int pddl(const Inputs& in, const std::string& out_dir) {
     for (auto& f : core::fine_pddl(world, missions, p)) problems.push_back(std::move(f));
     problems.push_back(core::flat_pddl(world, missions));
     const std::filesystem::path dir(out_dir);
+    const auto put = [&](const std::string& file, const std::string& text) {
+      if (!write_file(dir / file, text)) return false;
+      std::cout << (dir / file).string() << "\n";
+      return true;
+    };
+    // a problem without a goal is not written (POPF cannot parse an empty goal); plan.txt says why
+    std::string notes;
     for (const auto& pr : problems) {
-      if (!write_file(dir / (pr.name + "-domain.pddl"), pr.domain)) return input_error;
-      if (!write_file(dir / (pr.name + "-problem.pddl"), pr.problem)) return input_error;
-      std::cout << (dir / (pr.name + "-domain.pddl")).string() << "\n" << (dir / (pr.name + "-problem.pddl")).string() << "\n";
+      if (pr.problem.empty()) {
+        notes += "; " + pr.name + ": no problem written (" + pr.note + ")\n";
+        continue;
+      }
+      if (!put(pr.name + "-domain.pddl", pr.domain) || !put(pr.name + "-problem.pddl", pr.problem)) return input_error;
     }
-    if (!write_file(dir / "plan.txt", core::plan_to_text(world, p.actions))) return input_error;
-    std::cout << (dir / "plan.txt").string() << "\n";
+    // the plans to check each problem with: the coarse plan in the coarse problem's time model, each group's
+    // part of fleetd's plan, and the whole plan (for the flat problem)
+    if (!put("coarse-plan.txt", core::plan_to_text(world, core::coarse_pddl_plan(world, missions, p)))) return input_error;
+    for (std::size_t g = 0; g < p.groups.size(); ++g) {
+      const std::string name = "fine-group-" + std::to_string(g + 1);
+      const bool written = std::any_of(problems.begin(), problems.end(),
+                                       [&](const core::PddlProblem& pr) { return pr.name == name && !pr.problem.empty(); });
+      if (!written) continue;
+      std::vector<core::Action> mine;
+      for (const auto& a : p.actions)
+        if (std::find(p.groups[g].begin(), p.groups[g].end(), a.robot) != p.groups[g].end() ||
+            (!a.robot.valid() && a.type == core::ActionType::complete))
+          mine.push_back(a);
+      if (!put(name + "-plan.txt", core::plan_to_text(world, mine))) return input_error;
+    }
+    if (!put("plan.txt", notes + core::plan_to_text(world, p.actions))) return input_error;
     print_failures(p);
     return p.status == core::PlanStatus::complete ? ok : cannot_plan;
   } catch (const fj::JsonError& e) {
@@ -194,7 +218,8 @@ void add_plan_commands(CLI::App& app, std::shared_ptr<Result> result) {
     auto* cmd = app.add_subcommand(
         "pddl",
         "Write PDDL2.1 domain/problem files: coarse-*, one fine-group-N-* per group of the solved plan, flat-*, "
-        "and the plan used for grouping (plan.txt)");
+        "and plans to check them with: coarse-plan.txt (in the coarse problem's times), fine-group-N-plan.txt, and "
+        "the whole plan, plan.txt (a problem without a goal is not written; plan.txt says so)");
     add_input_options(cmd, *in, true);
     cmd->add_option("--out", *out, "directory to write into (created if missing)")->required();
     cmd->callback([in, out, result] { result->code = pddl(*in, *out); });

@@ -8,7 +8,9 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <map>
 #include <optional>
@@ -297,12 +299,15 @@ bool portable(const World& w, ObjectId o) {
   return true;
 }
 
-std::string fine_domain(const std::vector<std::string>& world_classes) {
+std::string fine_domain(const std::vector<std::string>& world_classes, bool timed_literals = false) {
   std::vector<std::string> classes;
   for (const auto& c : world_classes) classes.push_back(ident(c));
   std::string d = R"((define (domain fleetd-fine)
   ;; fleetd's fine level (paper Listings 6-7): leaf places, one robot per place, one robot per object.
-  (:requirements :strips :typing :durative-actions :fluents)
+  ;; (idle ?r) is each robot's one resource: every robot action needs and takes it at start and gives it
+  ;; back at end, so no robot runs two actions at once (fleetd's rule, which PDDL2.1 does not imply).
+  (:requirements :strips :typing :durative-actions :fluents)" +
+                  std::string(timed_literals ? " :timed-initial-literals" : "") + R"()
   (:types robot place item - object
           area - place)
   (:predicates
@@ -317,8 +322,9 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     (is_used_by ?o - item ?r - robot)
     (not_used ?o - item)
     (free ?p - place)
+    (idle ?r - robot)
     (part_of ?p - place ?s - area)
-    (delivery_complete ?o - item ?p - place)
+    (delivered ?o - item ?p - place)
     (surveilled ?p - place)
     (visited ?p - place)
     (met ?p - place)
@@ -345,11 +351,14 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :parameters (?r - robot ?from ?to - place)
     :duration (= ?duration (/ (distance ?from ?to) (speed ?r)))
     :condition (and
+      (at start (idle ?r))
       (at start (located_at ?r ?from))
       (at start (free ?to))
       (over all (connected ?from ?to))
       (over all (can_go_through ?r ?to)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (located_at ?r ?from)))
       (at start (not (free ?to)))
       (at end (located_at ?r ?to))
@@ -364,6 +373,7 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :parameters (?r - robot ?from ?to - place)
     :duration (= ?duration (/ (distance ?from ?to) (speed ?r)))
     :condition (and
+      (at start (idle ?r))
       (at start (located_at ?r ?from))
       (at start (free ?to))
       (over all (connected ?from ?to))
@@ -373,6 +383,8 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
          c + R"( ?r))
       (over all (can_enter ?r ?to)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (located_at ?r ?from)))
       (at start (not (free ?to)))
       (at end (located_at ?r ?to))
@@ -385,12 +397,15 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :parameters (?r - robot ?p - place ?o - item)
     :duration (= ?duration (pickup-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (inside_of ?o ?p))
       (at start (not_used ?o))
       (over all (portable ?o))
       (over all (can_use ?r ?o)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (inside_of ?o ?p)))
       (at start (not (not_used ?o)))
       (at start (is_used_by ?o ?r))))
@@ -400,6 +415,7 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :parameters (?r - robot ?p - place ?o - item)
     :duration (= ?duration (pickup-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (at_home ?o))
       (at start (used_from ?o ?p))
@@ -407,6 +423,8 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
       (over all (portable ?o))
       (over all (can_use ?r ?o)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (at_home ?o)))
       (at start (not (not_used ?o)))
       (at start (is_used_by ?o ?r))))
@@ -415,9 +433,12 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :parameters (?r - robot ?p - place ?o - item)
     :duration (= ?duration (dropoff-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (is_used_by ?o ?r)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at end (not (is_used_by ?o ?r)))
       (at end (inside_of ?o ?p))
       (at end (not_used ?o))))
@@ -427,11 +448,14 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
     :parameters (?r - robot ?p - place ?o - item)
     :duration (= ?duration (charge-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (used_from ?o ?p))
       (at start (not_used ?o))
       (over all (can_use ?r ?o)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (not_used ?o)))
       (at end (not_used ?o))
       (at end (charged ?r))))
@@ -439,41 +463,42 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
   (:durative-action surveil
     :parameters (?r - robot ?p - place)
     :duration (= ?duration (surveil-time ?p))
-    :condition (over all (located_at ?r ?p))
-    :effect (at end (surveilled ?p)))
+    :condition (and (at start (idle ?r)) (over all (located_at ?r ?p)))
+    :effect (and (at start (not (idle ?r))) (at end (idle ?r)) (at end (surveilled ?p))))
 
   (:durative-action meet
     :parameters (?r - robot ?p - place)
     :duration (= ?duration (meet-time ?r))
-    :condition (over all (located_at ?r ?p))
-    :effect (and (at end (met ?p)) (at end (escorting ?r))))
+    :condition (and (at start (idle ?r)) (over all (located_at ?r ?p)))
+    :effect (and (at start (not (idle ?r))) (at end (idle ?r)) (at end (met ?p)) (at end (escorting ?r))))
 
   (:durative-action guide
     :parameters (?r - robot ?p - place)
     :duration (= ?duration 1)
-    :condition (and (at start (escorting ?r)) (over all (located_at ?r ?p)))
-    :effect (and (at end (not (escorting ?r))) (at end (guided ?p))))
+    :condition (and (at start (idle ?r)) (at start (escorting ?r)) (over all (located_at ?r ?p)))
+    :effect (and (at start (not (idle ?r))) (at end (idle ?r)) (at end (not (escorting ?r))) (at end (guided ?p))))
 
   (:durative-action visit
     :parameters (?r - robot ?p - place)
     :duration (= ?duration 0.001)
-    :condition (over all (located_at ?r ?p))
-    :effect (at end (visited ?p)))
+    :condition (and (at start (idle ?r)) (over all (located_at ?r ?p)))
+    :effect (and (at start (not (idle ?r))) (at end (idle ?r)) (at end (visited ?p))))
 
-  ;; Listing 1: the goal predicate (delivery_complete ?o ?p); the action of that name is the paper's
-  ;; plan line (delivery_complete <place> <object>) [0.001]
+  ;; Listing 1's goal (delivery_complete ?o ?p) is the predicate (delivered ?o ?p): POPF wants one name for
+  ;; one thing. The action is the paper's plan line (delivery_complete <place> <object>) [0.001]; no robot
+  ;; does it, so it is not any robot's busy time.
   (:durative-action delivery_complete
     :parameters (?p - place ?o - item)
     :duration (= ?duration 0.001)
     :condition (at start (inside_of ?o ?p))
-    :effect (at end (delivery_complete ?o ?p)))
+    :effect (at end (delivered ?o ?p)))
 
   ;; goals on a stem place (an area): lift the leaf fact to the area it is part of
   (:durative-action delivered_in
     :parameters (?o - item ?p - place ?s - area)
     :duration (= ?duration 0.001)
-    :condition (and (at start (delivery_complete ?o ?p)) (over all (part_of ?p ?s)))
-    :effect (at end (delivery_complete ?o ?s)))
+    :condition (and (at start (delivered ?o ?p)) (over all (part_of ?p ?s)))
+    :effect (at end (delivered ?o ?s)))
   (:durative-action surveilled_in
     :parameters (?p - place ?s - area)
     :duration (= ?duration 0.001)
@@ -507,6 +532,7 @@ std::string fine_domain(const std::vector<std::string>& world_classes) {
 std::string coarse_domain() {
   return R"((define (domain fleetd-coarse)
   ;; fleetd's coarse level (paper Listings 2-5): stem places, which several robots may share.
+  ;; (idle ?r): one action at a time per robot, as at the fine level.
   (:requirements :strips :typing :durative-actions :fluents)
   (:types robot place item - object)
   (:predicates
@@ -519,7 +545,8 @@ std::string coarse_domain() {
     (used_from ?o - item ?p - place)
     (is_used_by ?o - item ?r - robot)
     (not_used ?o - item)
-    (delivery_complete ?o - item ?p - place)
+    (idle ?r - robot)
+    (delivered ?o - item ?p - place)
     (visited ?p - place)
     (charged ?r - robot))
   (:functions
@@ -535,11 +562,14 @@ std::string coarse_domain() {
     :parameters (?r - robot ?from ?to - place)
     :duration (= ?duration (/ (distance ?from ?to) (speed ?r)))
     :condition (and
+      (at start (idle ?r))
       (at start (located_at ?r ?from))
       (at start (= (occupants ?to) 0))
       (over all (connected ?from ?to))
       (over all (can_go_through ?r ?to)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (located_at ?r ?from)))
       (at start (increase (occupants ?to) 1))
       (at end (located_at ?r ?to))
@@ -550,11 +580,14 @@ std::string coarse_domain() {
     :parameters (?r - robot ?from ?to - place)
     :duration (= ?duration (/ (distance ?from ?to) (speed ?r)))
     :condition (and
+      (at start (idle ?r))
       (at start (located_at ?r ?from))
       (at start (>= (occupants ?to) 1))
       (over all (connected ?from ?to))
       (over all (can_go_through ?r ?to)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (located_at ?r ?from)))
       (at start (increase (occupants ?to) 1))
       (at end (located_at ?r ?to))
@@ -565,12 +598,15 @@ std::string coarse_domain() {
     :parameters (?r - robot ?o - item ?p - place)
     :duration (= ?duration (take-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (inside_of ?o ?p))
       (at start (not_used ?o))
       (over all (portable ?o))
       (over all (can_use ?r ?o)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (inside_of ?o ?p)))
       (at start (not (not_used ?o)))
       (at end (is_used_by ?o ?r))))
@@ -580,9 +616,12 @@ std::string coarse_domain() {
     :parameters (?r - robot ?o - item ?p - place)
     :duration (= ?duration (give-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (is_used_by ?o ?r)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at end (not (is_used_by ?o ?r)))
       (at end (inside_of ?o ?p))
       (at end (not_used ?o))))
@@ -591,11 +630,14 @@ std::string coarse_domain() {
     :parameters (?r - robot ?p - place ?o - item)
     :duration (= ?duration (charge-time ?r))
     :condition (and
+      (at start (idle ?r))
       (over all (located_at ?r ?p))
       (at start (used_from ?o ?p))
       (at start (not_used ?o))
       (over all (can_use ?r ?o)))
     :effect (and
+      (at start (not (idle ?r)))
+      (at end (idle ?r))
       (at start (not (not_used ?o)))
       (at end (not_used ?o))
       (at end (charged ?r))))
@@ -603,15 +645,15 @@ std::string coarse_domain() {
   (:durative-action visit
     :parameters (?r - robot ?p - place)
     :duration (= ?duration 0.001)
-    :condition (over all (located_at ?r ?p))
-    :effect (at end (visited ?p)))
+    :condition (and (at start (idle ?r)) (over all (located_at ?r ?p)))
+    :effect (and (at start (not (idle ?r))) (at end (idle ?r)) (at end (visited ?p))))
 
-  ;; Listing 1 (goal predicate (delivery_complete ?o ?p); the action is the paper's marker line)
+  ;; Listing 1 (its goal predicate is (delivered ?o ?p), named apart from the paper's marker action)
   (:durative-action delivery_complete
     :parameters (?p - place ?o - item)
     :duration (= ?duration 0.001)
     :condition (at start (inside_of ?o ?p))
-    :effect (at end (delivery_complete ?o ?p)))
+    :effect (at end (delivered ?o ?p)))
 )
 )";
 }
@@ -622,6 +664,7 @@ struct ProblemText {
   std::vector<std::string> init;
   std::vector<std::string> goals;
   std::vector<std::string> notes;  // comments: goals left out and why
+  std::vector<std::pair<Millis, std::string>> timed;  // timed initial literals: (at t fact)
 
   std::string render(const std::string& name, const std::string& domain) const {
     std::string s = "(define (problem " + name + ")\n  (:domain " + domain + ")\n";
@@ -639,6 +682,7 @@ struct ProblemText {
     decl(items, "item");
     s += "  )\n  (:init\n";
     for (const auto& f : init) s += "    " + f + "\n";
+    for (const auto& [t, f] : timed) s += "    (at " + secs(t) + " " + f + ")\n";
     s += "  )\n  (:goal (and\n";
     for (const auto& g : goals) s += "    " + g + "\n";
     s += "  ))\n)\n";
@@ -658,10 +702,14 @@ RobotId mission_robot(const World& w, const MissionSpec& m, std::size_t i, const
 }
 
 /// Fine or flat problem over `places` (leaves) with `robots`, for `mission_ids` (indices into missions).
-std::string leaf_problem(const World& w, const std::vector<MissionSpec>& missions, const std::string& name,
+/// `plan_actions` (a fine problem's plan; empty for flat) times the leaves that robots outside the problem
+/// stand in or pass through: each is taken when such a robot's move into it starts and given back when its
+/// move out ends, as timed initial literals.
+ProblemText leaf_problem(const World& w, const std::vector<MissionSpec>& missions,
                          const std::vector<PlaceId>& leaf_places, const std::vector<RobotId>& robots,
                          const std::vector<std::size_t>& mission_ids, const std::vector<std::int32_t>& assignment,
-                         const std::vector<Task>& tasks, const std::vector<std::string>& classes) {
+                         const std::vector<Task>& tasks, const std::vector<std::string>& classes,
+                         const std::vector<Action>& plan_actions) {
   ProblemText pt;
   std::vector<PlaceId> places = leaf_places;
   std::vector<char> in_set(w.place_count(), 0), robot_in(w.robot_count(), 0);
@@ -699,6 +747,7 @@ std::string leaf_problem(const World& w, const std::vector<MissionSpec>& mission
   for (auto r : robots) {
     const auto& rs = w.robot(r);
     pt.init.push_back("(located_at " + R(r) + " " + P(w.robot_place(r)) + ")");
+    pt.init.push_back("(idle " + R(r) + ")");
     pt.init.push_back("(= (speed " + R(r) + ") " + num(rs.speed) + ")");
     pt.init.push_back("(= (pickup-time " + R(r) + ") " + dur(rs.times.pick_up) + ")");
     pt.init.push_back("(= (dropoff-time " + R(r) + ") " + dur(rs.times.drop_off) + ")");
@@ -711,6 +760,27 @@ std::string leaf_problem(const World& w, const std::vector<MissionSpec>& mission
     pt.init.push_back("(= (charge-time " + R(r) + ") " + dur(charge) + ")");
     for (const auto& cls : classes)
       if (w.can_use_class(r, cls)) pt.init.push_back("(can_use_" + ident(cls) + " " + R(r) + ")");
+  }
+  // robots outside the problem, in the order of their moves: where they stand frees at the end of their move
+  // out (the place a robot of another group starts in is not taken for ever), and a leaf they enter is taken
+  // at the start of the move in; a leaf taken at time 0 is simply not free initially
+  {
+    std::vector<std::vector<const Action*>> moves(w.robot_count());
+    for (const auto& a : plan_actions)
+      if (a.type == ActionType::goto_place && a.robot.valid() && a.robot.v < w.robot_count() && !robot_in[a.robot.v] &&
+          a.from.valid() && a.from.v < w.place_count() && a.place.valid() && a.place.v < w.place_count())
+        moves[a.robot.v].push_back(&a);
+    for (auto& ms : moves) {
+      std::stable_sort(ms.begin(), ms.end(), [](const Action* x, const Action* y) { return x->start < y->start; });
+      for (const auto* a : ms) {
+        if (in_set[a->place.v]) {
+          if (a->start <= 0) occupied[a->place.v] = 1;
+          else pt.timed.emplace_back(a->start, "(not (free " + P(a->place) + "))");
+        }
+        if (in_set[a->from.v]) pt.timed.emplace_back(a->end(), "(free " + P(a->from) + ")");
+      }
+    }
+    std::stable_sort(pt.timed.begin(), pt.timed.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
   }
   for (auto p : places)
     if (!occupied[p.v]) pt.init.push_back("(free " + P(p) + ")");
@@ -784,7 +854,7 @@ std::string leaf_problem(const World& w, const std::vector<MissionSpec>& mission
           pt.notes.push_back("mission " + m.id + ": object " + m.object + " is not in this problem, goal left out");
           break;
         }
-        if (auto t = target(m.id, m.target)) pt.goals.push_back("(delivery_complete " + O(*o) + " " + *t + ")");
+        if (auto t = target(m.id, m.target)) pt.goals.push_back("(delivered " + O(*o) + " " + *t + ")");
         break;
       }
       case MissionType::go_to: {
@@ -842,8 +912,7 @@ std::string leaf_problem(const World& w, const std::vector<MissionSpec>& mission
       if (in_set[l.v]) pt.init.push_back("(part_of " + P(l) + " " + P(PlaceId{a}) + ")");
   }
   for (auto [p, ms] : surveil_time) pt.init.push_back("(= (surveil-time " + P(PlaceId{p}) + ") " + dur(ms) + ")");
-  if (pt.goals.empty()) pt.notes.push_back("no goal in this problem");
-  return pt.render(name, "fleetd-fine");
+  return pt;
 }
 
 /// The missions decomposition accepted, by index.
@@ -873,12 +942,27 @@ std::string plan_to_text(const World& world, const std::vector<Action>& actions)
   return out;
 }
 
+/// Does the line start like a plan line, `(...` or a start time and ':'? Anything else is a planner's
+/// progress text ("Constructing lookup tables", "b (11.000 | 10.000)", "64% of the ground ...").
+bool looks_like_plan_line(std::string_view line) {
+  if (line.front() == '(') return true;
+  std::size_t i = 0;
+  while (i < line.size() && (std::isdigit(static_cast<unsigned char>(line[i])) || line[i] == '.' || line[i] == '-' ||
+                             line[i] == '+'))
+    ++i;
+  if (i == 0) return false;
+  while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+  return i < line.size() && line[i] == ':';
+}
+
 std::vector<Action> plan_from_text(const World& world, const std::vector<MissionSpec>& missions,
                                    std::string_view text) {
   const Names names(world);
   std::vector<Action> out;
   std::size_t line_no = 0;
   std::size_t pos = 0;
+  std::size_t first_other = 0;  // the first line of other text, for the error when there is no plan line at all
+  std::string other;
   while (pos <= text.size()) {
     const auto nl = text.find('\n', pos);
     std::string_view line = text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
@@ -887,6 +971,13 @@ std::vector<Action> plan_from_text(const World& world, const std::vector<Mission
     if (auto c = line.find(';'); c != std::string_view::npos) line = line.substr(0, c);
     line = trim(line);
     if (line.empty()) continue;
+    if (!looks_like_plan_line(line)) {
+      if (first_other == 0) {
+        first_other = line_no;
+        other = std::string(line.substr(0, 40));
+      }
+      continue;
+    }
     const auto fail = [&](const std::string& m) { throw PlanParseError(line_no, m); };
 
     const auto colon = line.find(':');
@@ -952,6 +1043,9 @@ std::vector<Action> plan_from_text(const World& world, const std::vector<Mission
     }
     out.push_back(a);
   }
+  if (out.empty() && first_other != 0)
+    throw PlanParseError(first_other, "no plan line ('start: (action args...) [duration]') in the text; it starts '" +
+                                          other + "'");
 
   // missions (and the robot of a delivery_complete line) from what came before, in start order
   std::vector<std::size_t> order(out.size());
@@ -1000,6 +1094,7 @@ PddlProblem coarse_pddl(const World& world, const std::vector<MissionSpec>& miss
   for (auto r : robots) {
     const auto& rs = world.robot(r);
     pt.init.push_back("(located_at " + R(r) + " " + P(world.stem_of(world.robot_place(r))) + ")");
+    pt.init.push_back("(idle " + R(r) + ")");
     pt.init.push_back("(= (speed " + R(r) + ") " + num(rs.speed) + ")");
     pt.init.push_back("(= (take-time " + R(r) + ") " + dur(rs.times.take) + ")");
     pt.init.push_back("(= (give-time " + R(r) + ") " + dur(rs.times.give) + ")");
@@ -1045,7 +1140,7 @@ PddlProblem coarse_pddl(const World& world, const std::vector<MissionSpec>& miss
     const auto& m = missions[i];
     switch (m.type) {
       case MissionType::delivery:
-        if (auto t = stem_named(m.target)) pt.goals.push_back("(delivery_complete " + ident(m.object) + " " + *t + ")");
+        if (auto t = stem_named(m.target)) pt.goals.push_back("(delivered " + ident(m.object) + " " + *t + ")");
         break;
       case MissionType::go_to: {
         auto r = mission_robot(world, m, i, {}, d.tasks);
@@ -1073,9 +1168,9 @@ PddlProblem coarse_pddl(const World& world, const std::vector<MissionSpec>& miss
   }
   std::sort(pt.goals.begin(), pt.goals.end());
   pt.goals.erase(std::unique(pt.goals.begin(), pt.goals.end()), pt.goals.end());
-  if (pt.goals.empty()) pt.notes.push_back("no goal in this problem");
-  return {"coarse", coarse_domain(), pt.render(ident(world.name().empty() ? "site" : world.name()) + "-coarse",
-                                               "fleetd-coarse")};
+  if (pt.goals.empty()) return {"coarse", coarse_domain(), "", "no goal: no mission is planned"};
+  return {"coarse", coarse_domain(),
+          pt.render(ident(world.name().empty() ? "site" : world.name()) + "-coarse", "fleetd-coarse"), ""};
 }
 
 std::vector<PddlProblem> fine_pddl(const World& world, const std::vector<MissionSpec>& missions, const Plan& plan) {
@@ -1118,9 +1213,15 @@ std::vector<PddlProblem> fine_pddl(const World& world, const std::vector<Mission
       if (r.valid() && r.v < world.robot_count()) robots.push_back(r);
     const auto classes = required_classes(world, places);
     const std::string name = "fine-group-" + std::to_string(g + 1);
-    out.push_back({name, fine_domain(classes),
-                   leaf_problem(world, missions, site + "-" + name, places, robots, mission_ids, plan.assignment,
-                                d.tasks, classes)});
+    const auto pt =
+        leaf_problem(world, missions, places, robots, mission_ids, plan.assignment, d.tasks, classes, plan.actions);
+    if (pt.goals.empty()) {
+      std::string who;
+      for (auto r : robots) who += (who.empty() ? "" : ", ") + world.robot(r).name;
+      out.push_back({name, fine_domain(classes), "", "no goal: no mission of this group's robots (" + who + ") is planned"});
+      continue;
+    }
+    out.push_back({name, fine_domain(classes, !pt.timed.empty()), pt.render(site + "-" + name, "fleetd-fine"), ""});
   }
   return out;
 }
@@ -1131,9 +1232,206 @@ PddlProblem flat_pddl(const World& world, const std::vector<MissionSpec>& missio
   for (std::uint32_t r = 0; r < world.robot_count(); ++r)
     if (world.robot_available(RobotId{r})) robots.push_back(RobotId{r});
   const auto classes = required_classes(world, world.leaves());
-  auto problem = leaf_problem(world, missions, ident(world.name().empty() ? "site" : world.name()) + "-flat",
-                              world.leaves(), robots, live_missions(d), {}, d.tasks, classes);
-  return {"flat", fine_domain(classes), std::move(problem)};
+  const auto pt = leaf_problem(world, missions, world.leaves(), robots, live_missions(d), {}, d.tasks, classes, {});
+  if (pt.goals.empty()) return {"flat", fine_domain(classes), "", "no goal: no mission is planned"};
+  return {"flat", fine_domain(classes),
+          pt.render(ident(world.name().empty() ? "site" : world.name()) + "-flat", "fleetd-fine"), ""};
+}
+
+std::vector<Action> coarse_pddl_plan(const World& world, const std::vector<MissionSpec>& missions, const Plan& plan) {
+  constexpr Millis eps = 1;
+  // the problem's numbers, read back from the text it prints them with, so durations match VAL's arithmetic
+  const auto printed = [](double v) { return std::strtod(num(v).c_str(), nullptr); };
+  const auto move_ms = [&](RobotId r, PlaceId from, PlaceId to) -> Millis {
+    for (const auto& nb : world.stem_neighbours(from))
+      if (nb.place == to)
+        return std::max<Millis>(1, std::llround(printed(nb.distance) / printed(world.robot(r).speed) * 1000.0));
+    return 1;
+  };
+  const auto fixed_ms = [](Millis ms) { return std::max<Millis>(ms, 1); };
+  const auto charge_ms = [&](RobotId r) {
+    Millis charge = 0;
+    for (const auto& m : missions)
+      if (m.type == MissionType::charging && (m.robot.empty() || m.robot == world.robot(r).name))
+        charge = std::max(charge, m.duration_ms);
+    return fixed_ms(charge);
+  };
+  // delivery goals by object: the stem the coarse problem asks for
+  std::unordered_map<std::uint32_t, PlaceId> deliver_to;
+  for (const auto& m : missions)
+    if (m.type == MissionType::delivery)
+      if (auto o = world.find_object(m.object))
+        if (auto t = world.find_place(m.target)) deliver_to.emplace(o->v, world.stem_of(*t));
+
+  // each robot's items in order
+  std::vector<std::vector<Action>> seq(world.robot_count());
+  std::vector<std::vector<const Action*>> coarse(world.robot_count()), fine(world.robot_count());
+  for (const auto& a : plan.coarse)
+    if (a.robot.valid() && a.robot.v < world.robot_count()) coarse[a.robot.v].push_back(&a);
+  for (const auto& a : plan.actions)
+    if (a.robot.valid() && a.robot.v < world.robot_count() &&
+        (a.type == ActionType::surveil || a.type == ActionType::visit || a.type == ActionType::meet ||
+         a.type == ActionType::guide) && a.place.valid())
+      fine[a.robot.v].push_back(&a);
+  const auto by_start = [](const Action* x, const Action* y) { return x->start < y->start; };
+  for (std::uint32_t r = 0; r < world.robot_count(); ++r) {
+    std::stable_sort(coarse[r].begin(), coarse[r].end(), by_start);
+    std::stable_sort(fine[r].begin(), fine[r].end(), by_start);
+    const RobotId rid{r};
+    PlaceId stem = world.stem_of(world.robot_place(rid));
+    std::size_t next_visit = 0;
+    auto visits_here = [&] {  // the fine plan's visits in this stem, in order, as coarse visits
+      while (next_visit < fine[r].size() && world.stem_of(fine[r][next_visit]->place) == stem) {
+        Action v;
+        v.robot = rid;
+        v.type = ActionType::visit;
+        v.place = stem;
+        v.mission = fine[r][next_visit]->mission;
+        v.duration = 1;
+        if (seq[r].empty() || seq[r].back().type != ActionType::visit || seq[r].back().place != stem)
+          seq[r].push_back(v);
+        ++next_visit;
+      }
+    };
+    visits_here();
+    for (std::size_t k = 0; k < coarse[r].size(); ++k) {
+      Action a = *coarse[r][k];
+      switch (a.type) {
+        case ActionType::move:
+        case ActionType::move_same:
+          a.from = stem;
+          a.duration = move_ms(rid, a.from, a.place);
+          stem = a.place;
+          seq[r].push_back(a);
+          visits_here();
+          continue;
+        case ActionType::take:
+          if (a.object.valid() && !portable(world, a.object)) {
+            a.type = ActionType::charge;  // the coarse planner's take and zero-length give of a charger
+            a.duration = charge_ms(rid);
+            if (k + 1 < coarse[r].size() && coarse[r][k + 1]->type == ActionType::give &&
+                coarse[r][k + 1]->object == a.object)
+              ++k;
+          } else {
+            a.duration = fixed_ms(world.robot(rid).times.take);
+          }
+          break;
+        case ActionType::give:
+          a.duration = fixed_ms(world.robot(rid).times.give);
+          break;
+        default:
+          break;
+      }
+      a.place = stem;
+      seq[r].push_back(a);
+    }
+  }
+
+  // list scheduling in start order: a robot's items one epsilon apart; happenings that touch the same stem's
+  // occupant count or the same object at least one epsilon apart (VAL's mutex rule)
+  std::map<std::pair<int, std::uint32_t>, std::set<Millis>> touched;  // (0 stem | 1 object, id) -> times
+  const auto clash = [&](int kind, std::uint32_t id, Millis t) {
+    auto it = touched.find({kind, id});
+    if (it == touched.end()) return false;
+    auto lo = it->second.lower_bound(t - eps + 1);
+    return lo != it->second.end() && *lo < t + eps;
+  };
+  struct Touch {
+    int kind;
+    std::uint32_t id;
+    bool at_end;
+  };
+  const auto touches = [](const Action& a) {
+    std::vector<Touch> t;
+    switch (a.type) {
+      case ActionType::move:
+      case ActionType::move_same:
+        t.push_back({0, a.place.v, false});
+        t.push_back({0, a.from.v, true});
+        break;
+      case ActionType::take:
+        t.push_back({1, a.object.v, false});
+        break;
+      case ActionType::give:
+        t.push_back({1, a.object.v, true});
+        break;
+      case ActionType::charge:
+        t.push_back({1, a.object.v, false});
+        t.push_back({1, a.object.v, true});
+        break;
+      case ActionType::complete:
+        t.push_back({1, a.object.v, false});
+        break;
+      default:
+        break;
+    }
+    return t;
+  };
+  const auto earliest = [&](const Action& a, Millis from) {
+    Millis t = from;
+    for (bool moved = true; moved;) {
+      moved = false;
+      for (const auto& x : touches(a))
+        while (clash(x.kind, x.id, x.at_end ? t + a.duration : t)) {
+          ++t;
+          moved = true;
+        }
+    }
+    return t;
+  };
+  const auto place = [&](Action& a, Millis t) {
+    a.start = t;
+    for (const auto& x : touches(a)) touched[{x.kind, x.id}].insert(x.at_end ? a.end() : a.start);
+  };
+  std::map<std::uint32_t, int> occupants;  // every robot counts, as in coarse_pddl
+  for (std::uint32_t r = 0; r < world.robot_count(); ++r) ++occupants[world.stem_of(world.robot_place(RobotId{r})).v];
+  std::map<std::uint32_t, std::vector<std::pair<Millis, int>>> changes;  // stem -> (time, +1 / -1)
+  const auto occupants_at = [&](PlaceId s, Millis t) {
+    int n = occupants[s.v];
+    for (const auto& [when, d] : changes[s.v])
+      if (when < t) n += d;
+    return n;
+  };
+
+  std::vector<Action> out;
+  std::vector<std::size_t> next(world.robot_count(), 0);
+  std::vector<Millis> ready(world.robot_count(), 0);
+  for (;;) {
+    std::optional<std::uint32_t> best;
+    Millis best_t = 0;
+    for (std::uint32_t r = 0; r < world.robot_count(); ++r) {
+      if (next[r] >= seq[r].size()) continue;
+      const Millis t = earliest(seq[r][next[r]], ready[r]);
+      if (!best || t < best_t) {
+        best = r;
+        best_t = t;
+      }
+    }
+    if (!best) break;
+    Action a = seq[*best][next[*best]++];
+    if (a.type == ActionType::move || a.type == ActionType::move_same) {
+      a.type = occupants_at(a.place, best_t) == 0 ? ActionType::move : ActionType::move_same;
+      changes[a.place.v].emplace_back(best_t, +1);
+      changes[a.from.v].emplace_back(best_t + a.duration, -1);
+    }
+    place(a, best_t);
+    ready[*best] = a.end() + eps;
+    out.push_back(a);
+    if (a.type == ActionType::give && a.object.valid()) {
+      auto it = deliver_to.find(a.object.v);
+      if (it != deliver_to.end() && it->second == a.place) {
+        Action m;  // the paper's marker line: place and object, no robot
+        m.type = ActionType::complete;
+        m.place = a.place;
+        m.object = a.object;
+        m.mission = a.mission;
+        m.duration = 1;
+        place(m, earliest(m, a.end() + eps));
+        out.push_back(m);
+      }
+    }
+  }
+  return out;
 }
 
 }  // namespace fleetd::core

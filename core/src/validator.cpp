@@ -145,6 +145,9 @@ class Checker {
         report("bad_action", r, a.start, PlaceId{}, what(a) + " has a negative start or duration.");
         continue;
       }
+      // the paper's delivery marker names no robot in its line (a planner starts it while the robot drives on):
+      // the robot it is charged to is not busy with it
+      if (a.type == ActionType::complete && a.object.valid()) continue;
       if (previous && a.start < busy_until) {
         report("overlap", r, a.start, place_ok(a.place) ? a.place : PlaceId{},
                "robot " + rs.name + " starts " + what(a) + " before its " + std::string(to_string(previous->type)) +

@@ -1,6 +1,7 @@
 // PDDL text: the paper's plan lines both ways (exact to the millisecond), parse errors that name the line,
 // and PDDL2.1 files that are balanced, declare what they use, and cover the sub-map they are for.
 #include <fleetd/core/generators.hpp>
+#include <fleetd/core/paper_cases.hpp>
 #include <fleetd/core/pddl.hpp>
 #include <fleetd/core/planner.hpp>
 #include <fleetd/core/validator.hpp>
@@ -8,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <set>
@@ -100,6 +102,7 @@ Domain read_domain(const std::string& text) {
 struct Problem {
   std::map<std::string, std::string> objects;  // name -> type
   std::vector<Sx> init;
+  std::vector<std::pair<Millis, Sx>> timed;  // timed initial literals (at t fact), fact maybe (not ...)
   std::vector<Sx> goals;
   std::size_t count(const std::string& type) const {
     return static_cast<std::size_t>(
@@ -156,8 +159,15 @@ Problem read_problem(const std::string& text, const Domain& domain) {
   };
   if (const Sx* init = section(def, ":init"))
     for (std::size_t k = 1; k < init->items.size(); ++k) {
-      p.init.push_back(init->items[k]);
-      check_atom(init->items[k]);
+      const Sx& f = init->items[k];
+      if (f.head() == "at" && f.items.size() == 3 && !f.items[1].list()) {  // (at 3.340 (free corridor401))
+        const Sx& lit = f.items[2].head() == "not" ? f.items[2].items.at(1) : f.items[2];
+        p.timed.emplace_back(static_cast<Millis>(std::llround(std::stod(f.items[1].atom) * 1000)), f.items[2]);
+        check_atom(lit);
+        continue;
+      }
+      p.init.push_back(f);
+      check_atom(f);
     }
   if (const Sx* goal = section(def, ":goal")) {
     const Sx& g = goal->items.at(1);
@@ -469,8 +479,8 @@ TEST_F(PddlTest, CoarseProblemIsOverStemsWithTheListingsActions) {
   EXPECT_EQ(prob.count("place"), w.stems().size());
   EXPECT_EQ(prob.count("robot"), 3u);
   EXPECT_EQ(prob.count("item"), 3u);
-  EXPECT_TRUE(prob.has_goal("(delivery_complete water area21)"));
-  EXPECT_TRUE(prob.has_goal("(delivery_complete coffee area12)"));
+  EXPECT_TRUE(prob.has_goal("(delivered water area21)"));
+  EXPECT_TRUE(prob.has_goal("(delivered coffee area12)"));
   EXPECT_TRUE(prob.has_init("(located_at robot1 area18)"));
   EXPECT_TRUE(prob.has_init("(inside_of water area20)"));
   EXPECT_TRUE(prob.has_init("(connected area18 area12)"));
@@ -505,8 +515,8 @@ TEST_F(PddlTest, FineProblemPerGroupCoversItsSubMapOnly) {
   const auto g1 = read_problem(fine[0].problem, d0);
   EXPECT_EQ(g1.count("place"), w.submap({P("area20"), P("area21")}).size());
   EXPECT_EQ(g1.count("robot"), 1u);
-  EXPECT_TRUE(g1.has_goal("(delivery_complete water corridor2101)"));
-  EXPECT_FALSE(g1.has_goal("(delivery_complete coffee corridor1202)"));
+  EXPECT_TRUE(g1.has_goal("(delivered water corridor2101)"));
+  EXPECT_FALSE(g1.has_goal("(delivered coffee corridor1202)"));
   EXPECT_TRUE(g1.has_init("(inside_of water corridor2001)"));
   EXPECT_TRUE(g1.has_init("(free corridor2101)"));
   EXPECT_FALSE(g1.has_init("(free corridor2001)")) << "robot3 stands there";
@@ -520,7 +530,7 @@ TEST_F(PddlTest, FineProblemPerGroupCoversItsSubMapOnly) {
   const auto sub = w.submap({P("area18"), P("area12"), P("area6"), P("area3")});
   EXPECT_EQ(g2.count("place"), sub.size());
   EXPECT_EQ(g2.count("robot"), 2u);
-  EXPECT_TRUE(g2.has_goal("(delivery_complete coffee corridor1202)"));
+  EXPECT_TRUE(g2.has_goal("(delivered coffee corridor1202)"));
   EXPECT_TRUE(g2.has_init("(requires_elevator lift1)"));
   EXPECT_TRUE(g2.has_init("(can_use_elevator robot1)"));
   EXPECT_TRUE(g2.has_init("(can_enter robot1 lift1)"));
@@ -539,7 +549,7 @@ TEST_F(PddlTest, BlockedConnectionsAreLeftOutOfTheProblem) {
   for (auto& c : spec.connections)
     if (c.from == "corridor2001" && c.to == "corridor2101") c.blocked = true;
   World bw(spec);
-  const auto pp = flat_pddl(bw, {});
+  const auto pp = flat_pddl(bw, {delivery("d1", "coffee", "corridor1202")});
   const auto prob = read_problem(pp.problem, read_domain(pp.domain));
   EXPECT_FALSE(prob.has_init("(connected corridor2001 corridor2101)"));
   EXPECT_TRUE(prob.has_init("(connected corridor1805 corridor2001)"));
@@ -560,7 +570,7 @@ TEST_F(PddlTest, GoalsForEveryMissionTypeAndStemTargets) {
   EXPECT_EQ(prob.count("robot"), 3u);
   for (auto goal : {"(surveilled area18)", "(met corridor304)", "(guided corridor305)", "(visited corridor2001)",
                     "(visited corridor2101)", "(located_at robot1 corridor1805)", "(charged robot1)",
-                    "(delivery_complete water area21)"})
+                    "(delivered water area21)"})
     EXPECT_TRUE(prob.has_goal(goal)) << goal << "\n" << pp.problem;
   EXPECT_TRUE(prob.has_init("(part_of corridor1803 area18)"));
   EXPECT_TRUE(prob.has_init("(part_of corridor2101 area21)"));
@@ -580,12 +590,12 @@ TEST(PddlPaper, FlatAndCoarseProblemsOfThePaperWorldHaveItsPlaceCounts) {
   const auto fd = read_domain(flat.domain);
   const auto fp = read_problem(flat.problem, fd);
   EXPECT_EQ(fp.count("place"), 180u);
-  EXPECT_TRUE(fp.has_goal("(delivery_complete coffee corridor1202)"));
+  EXPECT_TRUE(fp.has_goal("(delivered coffee corridor1202)"));
   const auto coarse = coarse_pddl(w, missions);
   const auto cp = read_problem(coarse.problem, read_domain(coarse.domain));
   EXPECT_EQ(cp.count("place"), 36u);
-  EXPECT_TRUE(cp.has_goal("(delivery_complete water area21)"));
-  EXPECT_TRUE(cp.has_goal("(delivery_complete drink area24)"));
+  EXPECT_TRUE(cp.has_goal("(delivered water area21)"));
+  EXPECT_TRUE(cp.has_goal("(delivered drink area24)"));
 }
 
 // The paper's Case 2 instance 1 planned by the hierarchical planner: its text reads back to the same
@@ -633,6 +643,322 @@ TEST(PddlPaper, APlannedDeliveryRoundTripsThroughTextAndStillValidates) {
     goals += prob.goals.size();
   }
   EXPECT_EQ(goals, missions.size()) << "each delivery is the goal of exactly one group";
+}
+
+// ---------------------------------------------------------------- what POPF and VAL need (docs/pddl.md, issue 15)
+
+/// The durative actions of a domain by name.
+std::map<std::string, const Sx*> actions_of(const Sx& root) {
+  std::map<std::string, const Sx*> out;
+  for (const auto& it : root.items.at(0).items)
+    if (it.list() && it.head() == ":durative-action") out[it.items.at(1).atom] = &it;
+  return out;
+}
+
+/// The value after `key` (":condition", ":effect", ":parameters") in an action.
+const Sx* after(const Sx& action, const std::string& key) {
+  for (std::size_t k = 0; k + 1 < action.items.size(); ++k)
+    if (!action.items[k].list() && action.items[k].atom == key) return &action.items[k + 1];
+  return nullptr;
+}
+
+/// The timed parts of a condition or effect, `(at start X)` as "at start X".
+std::set<std::string> timed_parts(const Sx& s) {
+  std::set<std::string> out;
+  auto one = [&](const Sx& x) {
+    if (x.items.size() == 3) out.insert(x.head() + " " + x.items[1].atom + " " + Problem::render(x.items[2]));
+  };
+  if (s.head() == "and")
+    for (std::size_t k = 1; k < s.items.size(); ++k) one(s.items[k]);
+  else
+    one(s);
+  return out;
+}
+
+TEST_F(PddlTest, NoNameIsBothAPredicateAndAnAction) {
+  std::vector<MissionSpec> missions = {delivery("d1", "water", "corridor2101"), delivery("d2", "coffee", "area12")};
+  Plan plan;
+  plan.groups = {{R("robot1"), R("robot2"), R("robot3")}};
+  auto all = fine_pddl(w, missions, plan);
+  all.push_back(coarse_pddl(w, missions));
+  all.push_back(flat_pddl(w, missions));
+  for (const auto& pp : all) {
+    const auto d = read_domain(pp.domain);
+    for (const auto& a : d.actions) EXPECT_FALSE(d.predicates.count(a)) << pp.name << ": " << a << " is both";
+    for (const auto& f : d.functions) EXPECT_FALSE(d.predicates.count(f) || d.actions.count(f)) << pp.name << ": " << f;
+    EXPECT_TRUE(d.actions.count("delivery_complete")) << "the paper's plan line stays an action";
+    EXPECT_TRUE(d.predicates.count("delivered")) << "Listing 1's goal has its own name";
+  }
+  EXPECT_TRUE(read_problem(all.back().problem, read_domain(all.back().domain)).has_goal("(delivered water corridor2101)"));
+}
+
+TEST_F(PddlTest, EveryRobotActionTakesTheRobotsIdleResource) {
+  std::vector<MissionSpec> missions = {delivery("d1", "water", "corridor2101")};
+  for (const auto& pp : {flat_pddl(w, missions), coarse_pddl(w, missions)}) {
+    const auto root = read_sx(pp.domain);
+    std::size_t robot_actions = 0;
+    for (const auto& [name, a] : actions_of(root)) {
+      const Sx* params = after(*a, ":parameters");
+      ASSERT_NE(params, nullptr) << name;
+      const bool has_robot = std::any_of(params->items.begin(), params->items.end(),
+                                         [](const Sx& x) { return x.atom == "?r"; });
+      // the lifting helpers and the robot-less marker are bookkeeping, not something a robot does
+      if (!has_robot || name == "located_in") continue;
+      ++robot_actions;
+      const auto cond = timed_parts(*after(*a, ":condition"));
+      const auto eff = timed_parts(*after(*a, ":effect"));
+      EXPECT_TRUE(cond.count("at start (idle ?r)")) << pp.name << " " << name;
+      EXPECT_TRUE(eff.count("at start (not (idle ?r))")) << pp.name << " " << name;
+      EXPECT_TRUE(eff.count("at end (idle ?r)")) << pp.name << " " << name;
+    }
+    EXPECT_GE(robot_actions, 6u) << pp.name;
+    const auto prob = read_problem(pp.problem, read_domain(pp.domain));
+    for (const auto* r : {"robot1", "robot2", "robot3"})
+      EXPECT_TRUE(prob.has_init(std::string("(idle ") + r + ")")) << pp.name << " " << r;
+  }
+}
+
+TEST_F(PddlTest, AProblemWithoutAGoalIsNotWrittenAndSaysWhy) {
+  for (const auto& pp : {flat_pddl(w, {}), coarse_pddl(w, {})}) {
+    EXPECT_TRUE(pp.problem.empty()) << pp.name;
+    EXPECT_NE(pp.note.find("no goal"), std::string::npos) << pp.name << ": " << pp.note;
+    EXPECT_FALSE(pp.domain.empty());
+  }
+  // robot2's group has no mission: no problem, and the note names its robots
+  Plan plan;
+  plan.groups = {{R("robot3")}, {R("robot2")}};
+  plan.assignment = {2};
+  Action into21 = make(ActionType::move, "robot3", "area20", "area21", nullptr, 10'001, 3'340);
+  plan.coarse = {into21};
+  const auto fine = fine_pddl(w, {delivery("d1", "water", "corridor2101")}, plan);
+  ASSERT_EQ(fine.size(), 2u);
+  EXPECT_FALSE(fine[0].problem.empty());
+  EXPECT_TRUE(fine[0].note.empty());
+  EXPECT_TRUE(fine[1].problem.empty());
+  EXPECT_NE(fine[1].note.find("robot2"), std::string::npos) << fine[1].note;
+}
+
+TEST_F(PddlTest, ReadsPopfOutputWithItsProgressLines) {
+  // POPF's stdout as it prints it: progress lines that are not comments, then the plan
+  const std::string popf =
+      "Number of literals: 52\n"
+      "Constructing lookup tables: [10%] [20%] [30%] [40%] [50%] [60%] [70%] [80%] [90%] [100%]\n"
+      "Post filtering unreachable actions:  [10%] [20%] [30%] [40%] [50%] [60%] [70%] [80%] [90%] [100%]\n"
+      "\x1b[01;34mNo analytic limits found, not considering limit effects of goal-only operators\x1b[00m\n"
+      "64% of the ground temporal actions in this problem are compression-safe\n"
+      "Initial heuristic = 4.000, admissible cost estimate 0.000\n"
+      "b (3.000 | 10.000)b (2.000 | 13.341)b (1.000 | 23.342)\n"
+      ";;;; Solution Found\n"
+      "; States evaluated: 12\n"
+      "; Cost: 23.343\n"
+      "; Time 0.01\n"
+      "0.000: (pick_up robot3 corridor2001 water)  [10.000]\n"
+      "10.001: (goto_place robot3 corridor2001 corridor2101)  [3.340]\n"
+      "13.342: (drop_off robot3 corridor2101 water)  [10.000]\n"
+      "23.343: (delivery_complete corridor2101 water)  [0.001]\n";
+  const auto a = plan_from_text(w, {delivery("d1", "water", "corridor2101")}, popf);
+  ASSERT_EQ(a.size(), 4u);
+  EXPECT_EQ(a[0].type, ActionType::pick_up);
+  EXPECT_EQ(a[3].type, ActionType::complete);
+  EXPECT_EQ(a[3].robot, R("robot3"));
+  EXPECT_EQ(a[3].mission, 0);
+  // output with no plan line at all (POPF's "Problem unsolvable!") is an error, not an empty plan
+  try {
+    (void)plan_from_text(w, {}, "Number of literals: 52\n;; Problem unsolvable!\nProblem unsolvable!\n");
+    ADD_FAILURE() << "no error for text without a plan line";
+  } catch (const PlanParseError& e) {
+    EXPECT_EQ(e.line(), 1u);
+    EXPECT_NE(std::string(e.what()).find("no plan line"), std::string::npos) << e.what();
+  }
+}
+
+// POPF starts the robot-less delivery_complete 1 ms after the drop-off while the robot drives on; the
+// marker is not that robot's busy time, so fleetd's validator agrees with VAL.
+TEST(PddlPaper, ADeliveryMarkerDuringTheRobotsNextMoveIsValid) {
+  const PaperCase c{1, 4, {2504, 401}, {2804, 103, 3302}, {3001, 601, 803}};  // two robots, three deliveries
+  World w(paper_case_world(c));
+  const auto missions = paper_case_missions(c);
+  PlanRequest request;
+  request.world = &w;
+  request.missions = missions;
+  InlineExecutor inline_executor;
+  Plan plan = make_planner("hierarchical")->solve(request, inline_executor);
+  ASSERT_EQ(plan.status, PlanStatus::complete);
+  std::size_t moved = 0;
+  for (auto& m : plan.actions) {
+    if (m.type != ActionType::complete || !m.object.valid()) continue;
+    const Action* next = nullptr;  // the robot's next move after the marker
+    for (const auto& a : plan.actions)
+      if (a.robot == m.robot && a.type == ActionType::goto_place && a.start >= m.start && (!next || a.start < next->start))
+        next = &a;
+    if (!next) continue;
+    m.start = next->start + 1;
+    ++moved;
+  }
+  ASSERT_GT(moved, 0u) << "some robot drives on after a delivery";
+  Plan back = plan;
+  back.actions = plan_from_text(w, missions, plan_to_text(w, plan.actions));
+  const auto verdict = validate(w, missions, back);
+  EXPECT_TRUE(verdict.ok()) << verdict.violation->rule << ": " << verdict.violation->message;
+}
+
+// The 24 cases of the paper's Table 4, planned hierarchically: in every group's problem, each leaf the
+// group's part of fleetd's plan moves into is free at that time (robots of other groups leave it at the
+// plan's times, as timed initial literals), and no problem has an empty goal.
+TEST(PddlPaper, EveryLeafAGroupPlanEntersIsFreeInItsProblemThen) {
+  const std::vector<PaperCase> cases = {
+      {1, 1, {3405, 2004}, {2802, 2004, 3005}, {403, 3502, 1201}},
+      {1, 2, {804, 1902}, {1104, 2805, 3303}, {2002, 3504, 1105}},
+      {1, 3, {1003, 805}, {1204, 305, 2401}, {603, 1901, 1702}},
+      {1, 4, {2504, 401}, {2804, 103, 3302}, {3001, 601, 803}},
+      {1, 5, {2802, 2303}, {3104, 2301, 1803}, {2403, 1802, 3302}},
+      {1, 6, {3203, 3604}, {105, 805, 3101}, {1801, 2601, 1302}},
+      {1, 7, {3005, 3602}, {2902, 2304, 102}, {1002, 3102, 1104}},
+      {1, 8, {2404, 1405}, {3201, 602, 802}, {303, 3505, 103}},
+      {2, 1, {3003, 203, 802}, {2001, 3302, 604}, {2101, 2403, 1202}},
+      {2, 2, {3501, 303, 2103}, {2701, 3601, 104}, {3105, 703, 605}},
+      {2, 3, {904, 605, 1703}, {1804, 503, 2902}, {904, 802, 2602}},
+      {2, 4, {1905, 803, 1702}, {1202, 2205, 2101}, {1002, 3002, 1102}},
+      {2, 5, {2205, 3603, 604}, {2301, 1005, 2201}, {2602, 602, 705}},
+      {2, 6, {2305, 1804, 3401}, {1502, 1103, 2203}, {1705, 101, 1904}},
+      {2, 7, {1904, 2304, 3203}, {3403, 405, 3102}, {2105, 901, 1104}},
+      {2, 8, {502, 805, 3105}, {2401, 2101, 603}, {2901, 1002, 1704}},
+      {3, 1, {3205, 1504, 1005, 2404}, {1201, 1505, 2801}, {801, 2902, 2402}},
+      {3, 2, {3203, 2004, 305, 202}, {3303, 301, 2601}, {502, 2103, 204}},
+      {3, 3, {2201, 1501, 1305, 2101}, {3601, 802, 903}, {2802, 1602, 2403}},
+      {3, 4, {2702, 202, 102, 302}, {3404, 1604, 703}, {2201, 3204, 3601}},
+      {3, 5, {504, 2903, 2005, 3105}, {2204, 1104, 1405}, {3105, 604, 2205}},
+      {3, 6, {3201, 1105, 605, 1303}, {1102, 1205, 2304}, {2502, 904, 1403}},
+      {3, 7, {2902, 804, 701, 3403}, {1105, 2402, 1004}, {1604, 804, 2101}},
+      {3, 8, {1702, 2703, 305, 701}, {3501, 2305, 3002}, {405, 1202, 2704}},
+  };
+  std::size_t timed = 0, entered_after_a_robot_left = 0, skipped = 0;
+  for (const auto& c : cases) {
+    const std::string tag = "case " + std::to_string(c.case_no) + "-" + std::to_string(c.instance);
+    World w(paper_case_world(c));
+    const auto missions = paper_case_missions(c);
+    PlanRequest request;
+    request.world = &w;
+    request.missions = missions;
+    InlineExecutor inline_executor;
+    const Plan plan = make_planner("hierarchical")->solve(request, inline_executor);
+    ASSERT_EQ(plan.status, PlanStatus::complete) << tag;
+    const auto fine = fine_pddl(w, missions, plan);
+    ASSERT_EQ(fine.size(), plan.groups.size()) << tag;
+    for (std::size_t g = 0; g < fine.size(); ++g) {
+      const auto& group = plan.groups[g];
+      if (fine[g].problem.empty()) {
+        ++skipped;
+        for (const auto& a : plan.actions)  // only a group without missions has no problem
+          EXPECT_FALSE(a.mission >= 0 && std::find(group.begin(), group.end(), a.robot) != group.end())
+              << tag << " " << fine[g].name << ": " << fine[g].note;
+        continue;
+      }
+      EXPECT_EQ(fine[g].problem.find("(:goal (and\n  ))"), std::string::npos) << tag << " " << fine[g].name;
+      const auto prob = read_problem(fine[g].problem, read_domain(fine[g].domain));
+      EXPECT_FALSE(prob.goals.empty()) << tag << " " << fine[g].name;
+      timed += prob.timed.size();
+      if (!prob.timed.empty()) {
+        EXPECT_NE(fine[g].domain.find(":timed-initial-literals"), std::string::npos) << tag << " " << fine[g].name;
+      }
+      // replay: timed literals and the group's own moves (free taken at a move's start, given at its end)
+      struct Event {
+        Millis t;
+        int order;  // 0 gives a place back, 1 checks and takes one
+        std::string place;
+        bool free;
+      };
+      std::vector<Event> ev;
+      std::set<std::string> free;
+      for (const auto& f : prob.init)
+        if (f.head() == "free") free.insert(f.items.at(1).atom);
+      for (const auto& [t, lit] : prob.timed) {
+        const bool neg = lit.head() == "not";
+        const Sx& fact = neg ? lit.items.at(1) : lit;
+        ASSERT_EQ(fact.head(), "free");
+        ev.push_back({t, neg ? 1 : 0, fact.items.at(1).atom, !neg});
+        if (!neg) {  // a place given back that a robot of this group had entered before would be a clash
+          for (const auto& a : plan.actions)
+            if (a.type == ActionType::goto_place && std::find(group.begin(), group.end(), a.robot) != group.end() &&
+                w.place(a.from).name == fact.items.at(1).atom && a.start >= t)
+              ++entered_after_a_robot_left;
+        }
+      }
+      for (const auto& a : plan.actions) {
+        if (a.type != ActionType::goto_place || std::find(group.begin(), group.end(), a.robot) == group.end()) continue;
+        ev.push_back({a.start, 2, w.place(a.place).name, false});
+        ev.push_back({a.end(), 0, w.place(a.from).name, true});
+      }
+      std::stable_sort(ev.begin(), ev.end(), [](const Event& x, const Event& y) { return std::tie(x.t, x.order) < std::tie(y.t, y.order); });
+      for (const auto& e : ev) {
+        if (e.order == 2) {
+          EXPECT_TRUE(free.count(e.place)) << tag << " " << fine[g].name << ": the group enters " << e.place << " at "
+                                           << e.t << " ms, which the problem does not free by then";
+          free.erase(e.place);
+        } else if (e.free) {
+          free.insert(e.place);
+        } else {
+          free.erase(e.place);
+        }
+      }
+    }
+  }
+  EXPECT_GT(timed, 0u) << "some group shares its sub-map with a robot of another group";
+  EXPECT_GT(entered_after_a_robot_left, 0u) << "some group enters a leaf another group's robot leaves (case 1-4 g1)";
+  EXPECT_GT(skipped, 0u) << "some group of the 24 cases has no mission";
+}
+
+// fleetd's coarse plan timed in the coarse problem's own numbers: each robot's actions one after another,
+// move durations from the problem's stem distances, move or move_same by the stem's occupants at the start,
+// and a robot-less delivery_complete after each delivering give.
+TEST(PddlPaper, TheCoarsePlanIsTimedLikeTheCoarseProblem) {
+  const PaperCase c{1, 4, {2504, 401}, {2804, 103, 3302}, {3001, 601, 803}};
+  World w(paper_case_world(c));
+  const auto missions = paper_case_missions(c);
+  PlanRequest request;
+  request.world = &w;
+  request.missions = missions;
+  InlineExecutor inline_executor;
+  const Plan plan = make_planner("hierarchical")->solve(request, inline_executor);
+  ASSERT_EQ(plan.status, PlanStatus::complete);
+  const auto cp = coarse_pddl_plan(w, missions, plan);
+  const auto coarse = coarse_pddl(w, missions);
+  const auto prob = read_problem(coarse.problem, read_domain(coarse.domain));
+  std::map<std::string, double> dist;
+  for (const auto& f : prob.init)
+    if (f.head() == "=" && f.items.at(1).head() == "distance")
+      dist[f.items[1].items.at(1).atom + " " + f.items[1].items.at(2).atom] = std::stod(f.items.at(2).atom);
+  std::vector<Millis> free_at(w.robot_count(), 0);
+  std::map<std::string, int> occupants;
+  for (std::uint32_t r = 0; r < w.robot_count(); ++r) ++occupants[w.place(w.stem_of(w.robot_place(RobotId{r}))).name];
+  std::vector<std::pair<Millis, std::string>> leaves;  // (end of a move, stem it leaves)
+  std::set<std::string> delivered;
+  std::vector<Action> sorted = cp;
+  std::stable_sort(sorted.begin(), sorted.end(), [](const Action& x, const Action& y) { return x.start < y.start; });
+  for (const auto& a : sorted) {
+    if (a.type == ActionType::complete) {
+      EXPECT_FALSE(a.robot.valid()) << "the marker names no robot";
+      delivered.insert(w.object(a.object).name + " " + w.place(a.place).name);
+      continue;
+    }
+    ASSERT_TRUE(a.robot.valid());
+    EXPECT_GE(a.start, free_at[a.robot.v]) << "one action at a time per robot";
+    free_at[a.robot.v] = a.end() + 1;
+    if (a.type != ActionType::move && a.type != ActionType::move_same) continue;
+    const std::string from = w.place(a.from).name, to = w.place(a.place).name;
+    ASSERT_TRUE(dist.count(from + " " + to)) << from << " " << to;
+    EXPECT_EQ(a.duration, std::llround(dist[from + " " + to] / w.robot(a.robot).speed * 1000));
+    std::erase_if(leaves, [&](const auto& l) {
+      if (l.first >= a.start) return false;
+      --occupants[l.second];
+      return true;
+    });
+    EXPECT_EQ(a.type == ActionType::move, occupants[to] == 0) << "at " << a.start << " into " << to;
+    ++occupants[to];
+    leaves.emplace_back(a.end(), from);
+  }
+  for (const auto& g : prob.goals) EXPECT_TRUE(delivered.count(g.items.at(1).atom + " " + g.items.at(2).atom)) << Problem::render(g);
+  EXPECT_EQ(delivered.size(), missions.size());
 }
 
 }  // namespace

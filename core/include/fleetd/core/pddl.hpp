@@ -35,14 +35,26 @@ class PlanParseError : public std::runtime_error {
 struct PddlProblem {
   std::string name;     // "coarse", "fine-group-1", "flat"
   std::string domain;   // domain file text
-  std::string problem;  // problem file text
+  std::string problem;  // problem file text; empty when there is no goal (POPF cannot parse `(:goal (and ))`)
+  std::string note;     // why `problem` is empty: "no goal: ..."
 };
 
 /// Coarse problem over stem places with all robots; fine problems, one per group of `plan`, over that
-/// group's sub-map; and the flat problem over every leaf with every robot.
+/// group's sub-map (robots of other groups in it leave and enter at `plan`'s times: timed initial literals);
+/// and the flat problem over every leaf with every robot. A problem without a goal has an empty `problem`
+/// and a `note` instead.
 [[nodiscard]] PddlProblem coarse_pddl(const World& world, const std::vector<MissionSpec>& missions);
 [[nodiscard]] std::vector<PddlProblem> fine_pddl(const World& world, const std::vector<MissionSpec>& missions,
                                                  const Plan& plan);
 [[nodiscard]] PddlProblem flat_pddl(const World& world, const std::vector<MissionSpec>& missions);
+
+/// fleetd's coarse plan in the coarse problem's own time model, so that VAL can check it against
+/// coarse_pddl's files: each robot's `plan.coarse` actions in their order (a charger's take and give become
+/// one `charge`; a `visit` where its fine plan surveils, visits, meets or guides), timed with the problem's
+/// stem-centre distances and take/give/charge times, one epsilon (1 ms) apart, with a `delivery_complete`
+/// marker after each give that delivers; `move` or `move_same` by the stem's occupants at the new start.
+/// plan.coarse itself keeps the coarse planner's times (leaf hops, pick-up and drop-off times).
+[[nodiscard]] std::vector<Action> coarse_pddl_plan(const World& world, const std::vector<MissionSpec>& missions,
+                                                   const Plan& plan);
 
 }  // namespace fleetd::core
