@@ -70,6 +70,19 @@ if [ "$PLANNING" = planning ]; then
   for f in coarse-domain coarse-problem flat-domain flat-problem fine-group-1-domain fine-group-1-problem; do
     [ -s "$T/pddl/$f.pddl" ] || { echo "FAIL: pddl did not write $f.pddl"; fails=$((fails + 1)); }
   done
+  for f in coarse-plan fine-group-1-plan plan; do
+    [ -s "$T/pddl/$f.txt" ] || { echo "FAIL: pddl did not write $f.txt"; fails=$((fails + 1)); }
+  done
+  contains "$T/pddl/coarse-plan.txt" "(delivery_complete area21 water)" "the coarse plan has the delivery markers"
+  if grep -h -A1 "(:goal (and$" "$T/pddl"/*-problem.pddl | grep -qx "  ))"; then
+    echo "FAIL: a problem has an empty goal (:goal (and ))"; fails=$((fails + 1))
+  else
+    echo "ok: no problem has an empty goal"
+  fi
+  # POPF's stdout: progress lines that are not comments before the plan lines
+  { echo "Number of literals: 52"; echo "Constructing lookup tables: [10%] [100%]"; echo "b (3.000 | 10.000)"
+    echo ";;;; Solution Found"; cat "$T/plan.txt"; } >"$T/popf.txt"
+  expect 0 "validate POPF-style output" -- "$F" validate --world "$W" --missions "$M" --plan "$T/popf.txt"
 fi
 
 [ "$fails" = 0 ] && echo "all fleetctl checks passed" || echo "$fails fleetctl check(s) failed"
