@@ -480,8 +480,16 @@ TEST_F(ValidatorTest, TheFirstViolationInTimeIsReported) {
 TEST_F(ValidatorTest, ACompleteMarkerChecksOnlyTimeOrder) {
   missions = {delivery("d", "box", "p4")};  // already there
   EXPECT_TRUE(check({act(ActionType::complete, "r1", "p4", 0, 1, "box", 0)}).ok());
-  expect(check({go("r1", "p1", "p2", 0), act(ActionType::complete, "r1", "p4", 100, 1, "box", 0)}), "overlap", "r1",
+  // a marker without an object (mission_complete robot place) is in the robot's time order
+  expect(check({go("r1", "p1", "p2", 0), act(ActionType::complete, "r1", "p4", 100, 1, nullptr, 0)}), "overlap", "r1",
          100, "p4");
+}
+
+// The paper's delivery_complete line names no robot, and POPF starts it while the robot drives on: it is not
+// the robot's busy time, even when the parser charges it to the robot that dropped the object (issue 15 D6).
+TEST_F(ValidatorTest, ADeliveryMarkerIsNotTheRobotsBusyTime) {
+  missions = {delivery("d", "box", "p4")};  // already there
+  EXPECT_TRUE(check({go("r1", "p1", "p2", 0), act(ActionType::complete, "r1", "p4", 100, 1, "box", 0)}).ok());
 }
 
 // ---------------------------------------------------------------- the paper's intersection (Figures 12–13)
