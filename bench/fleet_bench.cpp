@@ -89,6 +89,10 @@ Measured measure(const World& w, const std::vector<MissionSpec>& ms, std::string
   return m;
 }
 
+double over_bound(const PlanStats& s) {
+  return s.true_lower_bound > 0 ? static_cast<double>(s.makespan) / static_cast<double>(s.true_lower_bound) : 0;
+}
+
 json row_of(const Measured& m) {
   return {{"total_ms", m.total_ms},
           {"coarse_ms", m.coarse_ms},
@@ -97,7 +101,11 @@ json row_of(const Measured& m) {
           {"places_fine", m.plan.stats.places_fine},
           {"groups", m.plan.groups.size()},
           {"makespan_s", static_cast<double>(m.plan.stats.makespan) / 1000.0},
-          {"lower_bound_s", static_cast<double>(m.plan.stats.lower_bound) / 1000.0},
+          {"lower_bound_s", static_cast<double>(m.plan.stats.assignment_solo) / 1000.0},  // its old name
+          {"assignment_solo_s", static_cast<double>(m.plan.stats.assignment_solo) / 1000.0},
+          {"true_lower_bound_s", static_cast<double>(m.plan.stats.true_lower_bound) / 1000.0},
+          {"true_lower_bound_exact", m.plan.stats.true_lower_bound_exact},
+          {"makespan_over_true_bound", over_bound(m.plan.stats)},
           {"valid", m.valid}};
 }
 
@@ -122,10 +130,10 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
   PoolExecutor ex(threads);
   json rows = json::array();
   if (!as_json)
-    std::printf("%-5s %6s | %8s %8s %8s %6s %6s %4s %9s %9s | %9s %6s %9s | %7s | %8s %8s | %s\n", "case", "robots",
-                "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "lower_bd", "f_total", "f_pl",
-                "f_mkspan", "ratio", "paper_h", "paper_f", "valid");
-  std::vector<double> ratios, h_totals, quality;
+    std::printf("%-5s %6s | %8s %8s %8s %6s %6s %4s %9s %9s %9s %6s | %9s %6s %9s | %7s | %8s %8s | %s\n", "case",
+                "robots", "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "solo_asg", "true_lb",
+                "m/tlb", "f_total", "f_pl", "f_mkspan", "ratio", "paper_h", "paper_f", "valid");
+  std::vector<double> ratios, h_totals, quality, truth;
   for (const auto& [c, paper] : load_cases(cases_path)) {
     World w(paper_case_world(c));
     auto ms = paper_case_missions(c);
@@ -134,8 +142,9 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     double ratio = h.total_ms > 0 ? f.total_ms / h.total_ms : 0;
     ratios.push_back(ratio);
     h_totals.push_back(h.total_ms);
-    if (h.plan.stats.lower_bound > 0)
-      quality.push_back(static_cast<double>(h.plan.stats.makespan) / static_cast<double>(h.plan.stats.lower_bound));
+    if (h.plan.stats.assignment_solo > 0)
+      quality.push_back(static_cast<double>(h.plan.stats.makespan) / static_cast<double>(h.plan.stats.assignment_solo));
+    if (h.plan.stats.true_lower_bound > 0) truth.push_back(over_bound(h.plan.stats));
     json row = {{"case", c.case_no},           {"instance", c.instance},
                 {"robots", c.robots.size()},   {"hierarchical", row_of(h)},
                 {"flat", row_of(f)},           {"flat_over_hierarchical", ratio},
@@ -143,11 +152,13 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     rows.push_back(row);
     if (!as_json) {
       auto pd = [&](const char* k) { return paper.contains(k) && !paper[k].is_null() ? paper[k].get<double>() : -1.0; };
-      std::printf("%d.%-3d %6zu | %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f | %9.3f %6zu %9.3f | %6.1fx | %8.2f %8s | %s\n",
+      std::printf("%d.%-3d %6zu | %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f %9.3f %6.3f | %9.3f %6zu %9.3f | %6.1fx | %8.2f %8s | %s\n",
                   c.case_no, c.instance, c.robots.size(), h.total_ms, h.coarse_ms, h.fine_ms,
                   h.plan.stats.places_coarse, h.plan.stats.places_fine, h.plan.groups.size(),
                   static_cast<double>(h.plan.stats.makespan) / 1000.0,
-                  static_cast<double>(h.plan.stats.lower_bound) / 1000.0, f.total_ms, f.plan.stats.places_fine,
+                  static_cast<double>(h.plan.stats.assignment_solo) / 1000.0,
+                  static_cast<double>(h.plan.stats.true_lower_bound) / 1000.0, over_bound(h.plan.stats), f.total_ms,
+                  f.plan.stats.places_fine,
                   static_cast<double>(f.plan.stats.makespan) / 1000.0, ratio, pd("seconds_total"),
                   pd("seconds_previous") < 0 ? ">180" : std::to_string(pd("seconds_previous")).substr(0, 6).c_str(),
                   h.valid && f.valid ? "yes" : "NO");
@@ -159,8 +170,10 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     std::printf("\nhierarchical total: median %.3f ms, max %.3f ms over %zu cases (median of %d runs each, %u threads)\n",
                 median(h_totals), *std::max_element(h_totals.begin(), h_totals.end()), h_totals.size(), repeat,
                 threads);
-    std::printf("flat / hierarchical time: median %.2fx; makespan / lower bound: median %.3f, max %.3f\n",
+    std::printf("flat / hierarchical time: median %.2fx; makespan / solo time of the assignment: median %.3f, max %.3f\n",
                 median(ratios), median(quality), *std::max_element(quality.begin(), quality.end()));
+    std::printf("makespan / true lower bound: median %.3f, max %.3f\n", median(truth),
+                *std::max_element(truth.begin(), truth.end()));
   }
   return 0;
 }
@@ -179,9 +192,9 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
   std::vector<Size> sizes{{6, 2}, {6, 10}, {10, 20}, {20, 100}, {30, 300}, {50, 500}, {50, 1000}};
   json rows = json::array();
   if (!as_json)
-    std::printf("%-7s %6s %7s | %9s %8s %8s %8s %8s | %9s %9s %6s | %6s %8s | %s\n", "stems", "robots", "leaves",
-                "total_ms", "alloc", "coarse", "group", "fine", "makespan", "lower_bd", "ratio", "groups", "rss_MiB",
-                "valid");
+    std::printf("%-7s %6s %7s | %9s %8s %8s %8s %8s | %9s %9s %6s %9s %6s | %6s %8s | %s\n", "stems", "robots",
+                "leaves", "total_ms", "alloc", "coarse", "group", "fine", "makespan", "solo_asg", "ratio", "true_lb",
+                "m/tlb", "groups", "rss_MiB", "valid");
   for (auto [side, robots] : sizes) {
     if (side > max_side || robots > max_robots || robots < min_robots) continue;
     GridParams gp;
@@ -210,7 +223,8 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
     double validate_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     std::size_t failed = plan.failures.size();
     const auto& st = plan.stats;
-    double ratio = st.lower_bound ? static_cast<double>(st.makespan) / static_cast<double>(st.lower_bound) : 0;
+    double ratio =
+        st.assignment_solo ? static_cast<double>(st.makespan) / static_cast<double>(st.assignment_solo) : 0;
     double rss = static_cast<double>(peak_rss_kib()) / 1024.0;
     json row = {{"stems", side * side}, {"side", side}, {"robots", robots}, {"leaves", w.leaves().size()},
                 {"missions", ms.size()}, {"failed_missions", failed}, {"total_ms", median(total)},
@@ -219,15 +233,19 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
                 {"validate_ms", validate_ms}, {"groups", plan.groups.size()}, {"merge_rounds", st.merge_rounds},
                 {"fine_expansions", st.fine_expansions},
                 {"makespan_s", static_cast<double>(st.makespan) / 1000.0},
-                {"lower_bound_s", static_cast<double>(st.lower_bound) / 1000.0}, {"makespan_over_lower_bound", ratio},
+                {"lower_bound_s", static_cast<double>(st.assignment_solo) / 1000.0}, {"makespan_over_lower_bound", ratio},
+                {"assignment_solo_s", static_cast<double>(st.assignment_solo) / 1000.0},
+                {"true_lower_bound_s", static_cast<double>(st.true_lower_bound) / 1000.0},
+                {"makespan_over_true_bound", over_bound(st)},
                 {"peak_rss_mib", rss}, {"valid", valid},
                 {"first_failure", plan.failures.empty() ? "" : plan.failures.front().reason}};
     rows.push_back(row);
     if (!as_json)
-      std::printf("%3dx%-3d %6d %7zu | %9.2f %8.2f %8.2f %8.2f %8.2f | %9.1f %9.1f %6.3f | %6zu %8.1f | %s%s\n", side,
-                  side, robots, w.leaves().size(), median(total), st.times.allocation_ms, st.times.coarse_ms,
+      std::printf("%3dx%-3d %6d %7zu | %9.2f %8.2f %8.2f %8.2f %8.2f | %9.1f %9.1f %6.3f %9.1f %6.3f | %6zu %8.1f | %s%s\n",
+                  side, side, robots, w.leaves().size(), median(total), st.times.allocation_ms, st.times.coarse_ms,
                   st.times.grouping_ms, st.times.fine_ms, static_cast<double>(st.makespan) / 1000.0,
-                  static_cast<double>(st.lower_bound) / 1000.0, ratio, plan.groups.size(), rss,
+                  static_cast<double>(st.assignment_solo) / 1000.0, ratio,
+                  static_cast<double>(st.true_lower_bound) / 1000.0, over_bound(st), plan.groups.size(), rss,
                   valid ? "yes" : "NO", failed ? (" (" + std::to_string(failed) + " missions failed)").c_str() : "");
     if (!as_json && failed) std::printf("        first failure: %s\n", plan.failures.front().reason.c_str());
     std::fflush(stdout);

@@ -3,6 +3,7 @@ add_library(fleetd_core
   src/world.cpp
   src/mission.cpp
   src/plan.cpp
+  src/planning/bounds.cpp
   src/planning/fine.cpp
   src/planning/pipeline.cpp
   src/paper_cases.cpp

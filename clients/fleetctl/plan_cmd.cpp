@@ -58,6 +58,19 @@ std::string seconds(core::Millis ms) {
   return buf;
 }
 
+/// The plan's length beside the bounds (stderr, so that stdout stays the plan): how far it can be from best.
+void print_bounds(const core::Plan& plan) {
+  const auto& s = plan.stats;
+  std::cerr << "makespan " << seconds(s.makespan) << " s; true lower bound " << seconds(s.true_lower_bound) << " s"
+            << (s.true_lower_bound_exact ? " (exact fleet bound)" : "");
+  if (s.true_lower_bound > 0) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3f", static_cast<double>(s.makespan) / static_cast<double>(s.true_lower_bound));
+    std::cerr << ", makespan / bound " << buf;
+  }
+  std::cerr << "; solo time of the assignment " << seconds(s.assignment_solo) << " s\n";
+}
+
 void print_failures(const core::Plan& plan) {
   for (const auto& f : plan.failures) std::cerr << "mission " << f.mission << ": " << f.reason << "\n";
 }
@@ -71,6 +84,7 @@ int plan(const Inputs& in, bool as_json) {
       std::cout << fj::plan_to_json(world, missions, p);
     else
       std::cout << core::plan_to_text(world, p.actions);
+    print_bounds(p);
     print_failures(p);
     if (p.status != core::PlanStatus::complete)
       std::cerr << "plan " << core::to_string(p.status) << ": " << p.failures.size() << " mission(s) not planned\n";

@@ -341,7 +341,11 @@ int plan_show(Server& s, const std::string& id, bool pddl, bool as_json) {
   }
   const auto& st = p.value("stats", json::object());
   std::cout << "plan " << str(p, "id") << " (" << str(p, "status") << "): " << str(p, "action_count") << " actions, makespan "
-            << seconds(st.value("makespan_ms", 0.0)) << " s, lower bound " << seconds(st.value("lower_bound_ms", 0.0))
+            << seconds(st.value("makespan_ms", 0.0)) << " s, "
+            << (st.contains("true_lower_bound_ms")
+                    ? "true lower bound " + seconds(st.value("true_lower_bound_ms", 0.0)) + " s, solo time of the assignment "
+                    : std::string("solo time of the assignment "))
+            << seconds(st.value("assignment_solo_ms", st.value("lower_bound_ms", 0.0)))
             << " s, planned in " << seconds(st.value("times_ms", json::object()).value("total", 0.0) * 1000.0) << " ms";
   if (!p.value("superseded_by", json()).is_null()) std::cout << ", superseded by plan " << str(p, "superseded_by");
   std::cout << "\n";

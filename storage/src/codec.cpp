@@ -147,7 +147,10 @@ std::string stats_to_json(const core::PlanStats& s) {
          {"places_fine", s.places_fine},
          {"makespan_ms", s.makespan},
          {"total_duration_ms", s.total_duration},
-         {"lower_bound_ms", s.lower_bound},
+         {"lower_bound_ms", s.assignment_solo},  // the old name of assignment_solo_ms, kept for readers
+         {"assignment_solo_ms", s.assignment_solo},
+         {"true_lower_bound_ms", s.true_lower_bound},
+         {"true_lower_bound_exact", s.true_lower_bound_exact},
          {"fine_expansions", s.fine_expansions},
          {"merge_rounds", s.merge_rounds},
          {"times_ms",
@@ -169,7 +172,10 @@ core::PlanStats stats_from_json(std::string_view text) {
     s.places_fine = j.value("places_fine", std::size_t{0});
     s.makespan = j.value("makespan_ms", core::Millis{0});
     s.total_duration = j.value("total_duration_ms", core::Millis{0});
-    s.lower_bound = j.value("lower_bound_ms", core::Millis{0});
+    s.assignment_solo = j.value("assignment_solo_ms", j.value("lower_bound_ms", core::Millis{0}));
+    s.lower_bound = s.assignment_solo;
+    s.true_lower_bound = j.value("true_lower_bound_ms", core::Millis{0});
+    s.true_lower_bound_exact = j.value("true_lower_bound_exact", false);
     s.fine_expansions = j.value("fine_expansions", std::size_t{0});
     s.merge_rounds = j.value("merge_rounds", std::size_t{0});
     if (auto it = j.find("times_ms"); it != j.end()) {

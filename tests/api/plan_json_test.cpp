@@ -47,7 +47,9 @@ struct Fixture {
     plan.stats.places_fine = 106;
     plan.stats.makespan = 45'002;
     plan.stats.total_duration = 45'002;
-    plan.stats.lower_bound = 40'000;
+    plan.stats.assignment_solo = 40'000;
+    plan.stats.true_lower_bound = 38'500;
+    plan.stats.true_lower_bound_exact = true;
     plan.stats.times = {0.25, 0.5, 12.0, 0.125, 80.5, 1.0, 94.375};
     plan.stats.fine_expansions = 1234;
     plan.stats.merge_rounds = 1;
@@ -84,7 +86,10 @@ TEST(PlanJson, FieldsByNameInSeconds) {
   EXPECT_EQ(s["places_coarse"], 36);
   EXPECT_EQ(s["places_fine"], 106);
   EXPECT_EQ(s["makespan_s"], 45.002);
-  EXPECT_EQ(s["lower_bound_s"], 40.0);
+  EXPECT_EQ(s["lower_bound_s"], 40.0);  // the old key keeps its meaning: the assignment's solo time
+  EXPECT_EQ(s["assignment_solo_s"], 40.0);
+  EXPECT_EQ(s["true_lower_bound_s"], 38.5);
+  EXPECT_EQ(s["true_lower_bound_exact"], true);
   EXPECT_EQ(s["times_ms"]["fine"], 80.5);
   EXPECT_EQ(s["times_ms"]["total"], 94.375);
   EXPECT_EQ(j, plan_to_json_value(f.world, f.missions, f.plan));
@@ -102,7 +107,9 @@ TEST(PlanJson, RoundTrip) {
   EXPECT_EQ(back.failures, f.plan.failures);
   EXPECT_EQ(back.stats.places_fine, 106u);
   EXPECT_EQ(back.stats.makespan, 45'002);
-  EXPECT_EQ(back.stats.lower_bound, 40'000);
+  EXPECT_EQ(back.stats.assignment_solo, 40'000);
+  EXPECT_EQ(back.stats.true_lower_bound, 38'500);
+  EXPECT_TRUE(back.stats.true_lower_bound_exact);
   EXPECT_EQ(back.stats.times.coarse_ms, 12.0);
   EXPECT_EQ(back.stats.fine_expansions, 1234u);
   EXPECT_EQ(back.stats.merge_rounds, 1u);

@@ -146,7 +146,13 @@ TEST(Planner, PaperCasesBothPlannersValidate) {
     expect_valid(w, ms, f);
     EXPECT_LT(h.stats.places_fine, f.stats.places_fine);
     EXPECT_EQ(f.stats.places_fine, 180u);
-    EXPECT_GE(h.stats.makespan, h.stats.lower_bound);
+    EXPECT_GE(h.stats.makespan, h.stats.assignment_solo);
+    // the problem's own bound: below every plan, and exact (brute force) on these small cases
+    EXPECT_GT(h.stats.true_lower_bound, 0);
+    EXPECT_TRUE(h.stats.true_lower_bound_exact);
+    EXPECT_GE(h.stats.makespan, h.stats.true_lower_bound);
+    EXPECT_GE(f.stats.makespan, h.stats.true_lower_bound);
+    EXPECT_EQ(f.stats.true_lower_bound, h.stats.true_lower_bound);
   }
 }
 
@@ -285,8 +291,11 @@ TEST(Planner, LargeDenseGridPlansEveryDeliveryValidAndDeterministic) {
   auto a = make_hierarchical_planner()->solve(req, inl);
   expect_valid(w, ms, a);
   EXPECT_EQ(a.status, PlanStatus::complete) << (a.failures.empty() ? "" : a.failures.front().reason);
-  EXPECT_GT(a.stats.lower_bound, 0);
-  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.25 * static_cast<double>(a.stats.lower_bound));
+  EXPECT_GT(a.stats.assignment_solo, 0);
+  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.25 * static_cast<double>(a.stats.assignment_solo));
+  EXPECT_GT(a.stats.true_lower_bound, 0);
+  EXPECT_FALSE(a.stats.true_lower_bound_exact);
+  EXPECT_GE(a.stats.makespan, a.stats.true_lower_bound);
   auto b = make_hierarchical_planner()->solve(req, thr);
   EXPECT_EQ(a.actions, b.actions);
   EXPECT_EQ(a.groups, b.groups);
@@ -315,3 +324,94 @@ TEST(Planner, LargeMixedGridValidatesAndFailuresSayWhy) {
   EXPECT_NE(p.status, PlanStatus::failed);
   for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
 }
+
+// ---- plan quality (issue 13)
+
+namespace {
+
+std::vector<MissionSpec> random_deliveries(const World& w, const WorldSpec& spec, std::mt19937_64& rng) {
+  std::vector<MissionSpec> ms;
+  for (const auto& o : spec.objects) {
+    if (o.cls != "box") continue;
+    MissionSpec m;
+    m.id = "d-" + o.name;
+    m.type = MissionType::delivery;
+    m.object = o.name;
+    m.target = spec.places[w.leaves()[rng() % w.leaves().size()].v].name;
+    ms.push_back(m);
+  }
+  return ms;
+}
+
+}  // namespace
+
+// The true lower bound is the problem's, not fleetd's choice: every explicit assignment plans no shorter,
+// and on these tiny instances it is exact: the best assignment's solo time reaches it (up to the epsilons
+// and completion markers the bound leaves out).
+TEST(PlanQuality, TrueLowerBoundIsBelowEveryAssignmentAndExactOnTinyInstances) {
+  std::mt19937_64 rng(13);
+  int checked = 0;
+  for (int i = 0; i < 12; ++i) {
+    GridParams gp;
+    gp.stems_x = 3;
+    gp.stems_y = 2 + static_cast<int>(rng() % 2);
+    gp.leaves_per_stem = 4;
+    gp.robots = 3;
+    gp.objects = 3;
+    gp.chargers = 0;
+    gp.seed = rng();
+    gp.dead_end_ratio = 0.2;
+    gp.speed_min = 0.5;
+    gp.speed_max = 1.5;
+    const auto spec = grid_world(gp);
+    World w(spec);
+    auto ms = random_deliveries(w, spec, rng);
+    const auto free = solve(w, ms);
+    SCOPED_TRACE("world " + spec.name);
+    if (free.status != PlanStatus::complete) continue;
+    ASSERT_TRUE(free.stats.true_lower_bound_exact);
+    EXPECT_GE(free.stats.makespan, free.stats.true_lower_bound);
+    Millis best_solo = std::numeric_limits<Millis>::max();
+    for (int a = 0; a < 27; ++a) {
+      auto given = ms;
+      for (int k = 0, code = a; k < 3; ++k, code /= 3) given[static_cast<std::size_t>(k)].robot = spec.robots[static_cast<std::size_t>(code % 3)].name;
+      const auto p = solve(w, given);
+      if (p.status != PlanStatus::complete) continue;
+      expect_valid(w, given, p);
+      EXPECT_GE(p.stats.makespan, free.stats.true_lower_bound);
+      EXPECT_GE(p.stats.true_lower_bound, free.stats.true_lower_bound);  // a restriction never lowers it
+      best_solo = std::min(best_solo, p.stats.assignment_solo);
+    }
+    EXPECT_GE(best_solo, free.stats.true_lower_bound);
+    EXPECT_LE(static_cast<double>(best_solo), 1.01 * static_cast<double>(free.stats.true_lower_bound));
+    ++checked;
+  }
+  EXPECT_GE(checked, 6);
+}
+
+// Above the exhaustive size the bound is the maximum of its cheap parts, still below the plan.
+TEST(PlanQuality, TrueLowerBoundOnGreedySizesIsBelowThePlan) {
+  std::mt19937_64 rng(7);
+  for (int i = 0; i < 5; ++i) {
+    GridParams gp;
+    gp.stems_x = gp.stems_y = 5;
+    gp.leaves_per_stem = 5;
+    gp.robots = 8;
+    gp.objects = 12;
+    gp.chargers = 0;
+    gp.seed = rng();
+    gp.dead_end_ratio = 0.2;
+    const auto spec = grid_world(gp);
+    World w(spec);
+    auto ms = random_deliveries(w, spec, rng);
+    const auto p = solve(w, ms);
+    SCOPED_TRACE("world " + spec.name);
+    expect_valid(w, ms, p);
+    EXPECT_FALSE(p.stats.true_lower_bound_exact);
+    EXPECT_GT(p.stats.true_lower_bound, 0);
+    if (p.status == PlanStatus::complete) {
+      EXPECT_GE(p.stats.makespan, p.stats.true_lower_bound);
+    }
+  }
+}
+

@@ -43,7 +43,9 @@ PlanRecord sample_plan(core::Millis offset = 0) {
   p.stats.places_fine = 7;
   p.stats.makespan = 15686;
   p.stats.total_duration = 15686;
-  p.stats.lower_bound = 15000;
+  p.stats.assignment_solo = 15000;
+  p.stats.true_lower_bound = 14000;
+  p.stats.true_lower_bound_exact = true;
   p.stats.times = {0.1, 0.2, 1.0 / 3.0, 4e-7, 12.5, 0.0, 17.25};
   p.stats.fine_expansions = 12345678901;
   p.stats.merge_rounds = 1;
@@ -66,7 +68,9 @@ void expect_same_content(const PlanRecord& got, const PlanRecord& want) {
   EXPECT_EQ(a.places_fine, b.places_fine);
   EXPECT_EQ(a.makespan, b.makespan);
   EXPECT_EQ(a.total_duration, b.total_duration);
-  EXPECT_EQ(a.lower_bound, b.lower_bound);
+  EXPECT_EQ(a.assignment_solo, b.assignment_solo);
+  EXPECT_EQ(a.true_lower_bound, b.true_lower_bound);
+  EXPECT_EQ(a.true_lower_bound_exact, b.true_lower_bound_exact);
   EXPECT_EQ(a.fine_expansions, b.fine_expansions);
   EXPECT_EQ(a.merge_rounds, b.merge_rounds);
   EXPECT_EQ(a.times.goals_ms, b.times.goals_ms);

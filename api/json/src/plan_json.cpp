@@ -65,7 +65,12 @@ ordered_json plan_ordered(const core::World& w, const std::vector<core::MissionS
   stats["places_fine"] = s.places_fine;
   stats["makespan_s"] = detail::ms_to_seconds(s.makespan);
   stats["total_duration_s"] = detail::ms_to_seconds(s.total_duration);
-  stats["lower_bound_s"] = detail::ms_to_seconds(s.lower_bound);
+  // lower_bound_s keeps its old meaning (the solo time of fleetd's assignment); the problem's own bound is
+  // true_lower_bound_s (docs/planner.md, "Bounds")
+  stats["lower_bound_s"] = detail::ms_to_seconds(s.assignment_solo);
+  stats["assignment_solo_s"] = detail::ms_to_seconds(s.assignment_solo);
+  stats["true_lower_bound_s"] = detail::ms_to_seconds(s.true_lower_bound);
+  stats["true_lower_bound_exact"] = s.true_lower_bound_exact;
   stats["times_ms"] = {{"goals", s.times.goals_ms},       {"allocation", s.times.allocation_ms},
                        {"coarse", s.times.coarse_ms},     {"grouping", s.times.grouping_ms},
                        {"fine", s.times.fine_ms},         {"merge", s.times.merge_ms},
@@ -205,15 +210,21 @@ core::Plan plan_from_json(const core::World& world, const std::vector<core::Miss
   }
   if (const json* s = o.find("stats")) {
     Object so(*s, "stats",
-              {"places_coarse", "places_fine", "makespan_s", "total_duration_s", "lower_bound_s", "times_ms",
-               "fine_expansions", "merge_rounds"},
+              {"places_coarse", "places_fine", "makespan_s", "total_duration_s", "lower_bound_s", "assignment_solo_s",
+               "true_lower_bound_s", "true_lower_bound_exact", "times_ms", "fine_expansions", "merge_rounds"},
               "plan statistics");
     auto& st = p.stats;
     st.places_coarse = count(so, "places_coarse");
     st.places_fine = count(so, "places_fine");
     st.makespan = detail::seconds_to_ms(so.number("makespan_s"), so.path("makespan_s"));
     st.total_duration = detail::seconds_to_ms(so.number("total_duration_s"), so.path("total_duration_s"));
-    st.lower_bound = detail::seconds_to_ms(so.number("lower_bound_s"), so.path("lower_bound_s"));
+    st.assignment_solo = detail::seconds_to_ms(so.number("lower_bound_s"), so.path("lower_bound_s"));
+    if (so.has("assignment_solo_s"))
+      st.assignment_solo = detail::seconds_to_ms(so.number("assignment_solo_s"), so.path("assignment_solo_s"));
+    st.lower_bound = st.assignment_solo;
+    if (so.has("true_lower_bound_s"))
+      st.true_lower_bound = detail::seconds_to_ms(so.number("true_lower_bound_s"), so.path("true_lower_bound_s"));
+    st.true_lower_bound_exact = so.boolean_or("true_lower_bound_exact", false);
     st.fine_expansions = so.has("fine_expansions") ? count(so, "fine_expansions") : 0;
     st.merge_rounds = so.has("merge_rounds") ? count(so, "merge_rounds") : 0;
     if (const json* t = so.find("times_ms")) {

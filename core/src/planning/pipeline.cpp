@@ -2,6 +2,7 @@
 // over stem places with every robot, grouping of the robots whose coarse plans meet (move_same), fine
 // planning per group over the leaves of its stems in parallel, then merging and validating. The flat
 // baseline (the paper's "previous method") skips the coarse level and plans one group over every leaf.
+#include "bounds.hpp"
 #include "fine.hpp"
 
 #include <fleetd/core/planner.hpp>
@@ -237,6 +238,9 @@ class Allocator {
                               "every robot that could do it is already sent to a place by a goto mission"});
     return a;
   }
+
+  /// Per task: the robots (indices) that can do it from where they stand (after run()).
+  [[nodiscard]] const std::vector<std::vector<std::size_t>>& capable() const { return capable_; }
 
   /// Can robot r (index) from where it stands do every step of task t? (run_task() is finite exactly then:
   /// every place it can reach is in the component of its start.)
@@ -788,6 +792,22 @@ class Pipeline {
     }
     plan.stats.times.allocation_ms = ms_since(t0);
 
+    // the problem's own lower bound, over the tasks some robot can do (not fleetd's assignment)
+    {
+      std::vector<planning::BoundTask> bt;
+      for (std::size_t t = 0; t < tasks.size(); ++t) {
+        if (alloc.capable()[t].empty()) continue;
+        planning::BoundTask b;
+        b.task = &tasks[t];
+        for (auto r : alloc.capable()[t]) b.capable.push_back(robots_[r]);
+        b.go_to = req_.missions[tasks[t].mission].type == MissionType::go_to;
+        bt.push_back(std::move(b));
+      }
+      const auto bound = planning::problem_bound(w_, bt);
+      plan.stats.true_lower_bound = bound.value;
+      plan.stats.true_lower_bound_exact = bound.exact;
+    }
+
     // fixed reservations: robots outside the plan
     build_fixed();
 
@@ -834,7 +854,8 @@ class Pipeline {
             plan.assignment[mi] = -1;
           }
         plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
-        plan.stats.lower_bound = std::max(plan.stats.lower_bound, p.alone);
+        plan.stats.assignment_solo = std::max(plan.stats.assignment_solo, p.alone);
+        plan.stats.lower_bound = plan.stats.assignment_solo;
         if (!p.actions.empty()) {
           plan.stats.makespan = std::max(plan.stats.makespan, p.finish);
           plan.stats.total_duration += p.finish;

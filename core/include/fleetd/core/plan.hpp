@@ -45,7 +45,17 @@ struct PlanStats {
   std::size_t places_fine = 0;    // leaf places in the fine problems (sum over groups' sub-maps, distinct)
   Millis makespan = 0;            // end of the last action
   Millis total_duration = 0;      // sum over robots of the end of their last action
-  Millis lower_bound = 0;         // max over robots of the best time alone for its missions
+  /// Max over robots of the best time alone for the missions fleetd gave it: the fine planner's overhead
+  /// over fleetd's own allocation, not a bound of the problem (a better assignment can be below it).
+  /// Written as `lower_bound_s` (its old name, kept) and `assignment_solo_s` in plan JSON.
+  Millis assignment_solo = 0;
+  /// A lower bound of the problem, independent of fleetd's choices: no valid plan of the missions that can
+  /// be done ends sooner (docs/planner.md, "Bounds"). `true_lower_bound_s` in plan JSON.
+  Millis true_lower_bound = 0;
+  bool true_lower_bound_exact = false;  // it is the exact fleet bound (best assignment, robots alone)
+  /// Deprecated: the same as assignment_solo, under its old name, until server/ (routes.cpp) reads the new
+  /// fields. Set together with assignment_solo.
+  Millis lower_bound = 0;
   StageTimes times;
   std::size_t fine_expansions = 0;  // search effort, for benchmarks
   std::size_t merge_rounds = 0;     // times groups had to be merged and re-planned

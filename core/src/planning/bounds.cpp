@@ -1,0 +1,435 @@
+// The problem's own lower bound (PlanStats::true_lower_bound): robots alone, over shortest routes, with the
+// best assignment they could have. See bounds.hpp for the parts and docs/planner.md for what each one means.
+#include "bounds.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <queue>
+#include <unordered_map>
+#include <utility>
+
+namespace fleetd::core::planning {
+
+namespace {
+
+constexpr Millis kInf = std::numeric_limits<Millis>::max() / 4;
+
+/// Travel times for the bound. Small problems: exact shortest routes in integer ms per robot class (the
+/// places it may enter, its speed), each connection rounded as the validator rounds it. Large ones: the
+/// straight line, scaled by the smallest ratio of a connection's length to its straight line and by the
+/// smallest ms per metre any connection takes at the robot's speed (so never above the true time).
+class TravelBound {
+ public:
+  TravelBound(const World& w, const std::vector<RobotId>& robots, std::size_t sources) : w_(w), class_of_(w.robot_count(), 0) {
+    for (const auto& c : w.connections()) {
+      auto a = w.find_place(c.from), b = w.find_place(c.to);
+      if (!a || !b) continue;
+      const auto& pa = w.place(*a).position;
+      const auto& pb = w.place(*b).position;
+      const double line = std::hypot(pa.x - pb.x, pa.y - pb.y);
+      if (line > 0) line_scale_ = std::min(line_scale_, c.distance / line);
+    }
+    exact_ = robots.size() * w.place_count() <= 1'000'000;
+    if (exact_) {
+      for (auto r : robots) {
+        std::vector<char> row(w.place_count());
+        for (std::uint32_t p = 0; p < w.place_count(); ++p) row[p] = w.can_go_through(r, PlaceId{p}) ? 1 : 0;
+        const double speed = w.robot(r).speed;
+        std::size_t c = 0;
+        while (c < rows_.size() && !(rows_[c] == row && speeds_[c] == speed)) ++c;
+        if (c == rows_.size()) {
+          rows_.push_back(std::move(row));
+          speeds_.push_back(speed);
+        }
+        class_of_[r.v] = static_cast<std::uint32_t>(c);
+      }
+      exact_ = sources * w.place_count() * rows_.size() <= 2'000'000;
+      cache_.resize(rows_.size());
+    }
+  }
+
+  [[nodiscard]] bool exact() const { return exact_; }
+
+  /// A lower bound of the time robot r needs from a to b (exact on small problems; kInf: unreachable).
+  Millis ms(RobotId r, PlaceId a, PlaceId b) {
+    if (a == b) return 0;
+    if (exact_) {
+      const auto c = class_of_[r.v];
+      auto it = cache_[c].find(a.v);
+      if (it == cache_[c].end()) it = cache_[c].emplace(a.v, dijkstra(c, a)).first;
+      return it->second[b.v];
+    }
+    return line_ms(w_.robot(r).speed, a, b);
+  }
+
+  /// The straight-line part of ms() for a speed (large problems).
+  Millis line_ms(double speed, PlaceId a, PlaceId b) { return metres_ms(speed, line_metres(a, b)); }
+  /// Metres no route from a to b is shorter than.
+  [[nodiscard]] double line_metres(PlaceId a, PlaceId b) const {
+    const auto& pa = w_.place(a).position;
+    const auto& pb = w_.place(b).position;
+    return std::hypot(pa.x - pb.x, pa.y - pb.y) * line_scale_;
+  }
+  /// Milliseconds no route of at least m metres takes less than, at this speed.
+  Millis metres_ms(double speed, double m) {
+    if (!std::isfinite(m)) return kInf;
+    const double v = std::floor(m * ms_per_metre(speed) * (1 - 1e-9));
+    return v > 0 ? static_cast<Millis>(v) : 0;
+  }
+
+ private:
+  double ms_per_metre(double speed) {
+    for (const auto& [s, rho] : rho_)
+      if (s == speed) return rho;
+    double rho = 1000.0 / speed;
+    for (const auto& c : w_.connections())
+      if (c.distance > 0) rho = std::min(rho, static_cast<double>(travel_ms(c.distance, speed)) / c.distance);
+    rho_.emplace_back(speed, rho);
+    return rho;
+  }
+
+  std::vector<Millis> dijkstra(std::uint32_t c, PlaceId s) const {
+    std::vector<Millis> d(w_.place_count(), kInf);
+    using QE = std::pair<Millis, std::uint32_t>;
+    std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+    d[s.v] = 0;
+    pq.push({0, s.v});
+    while (!pq.empty()) {
+      auto [du, u] = pq.top();
+      pq.pop();
+      if (du != d[u]) continue;
+      for (const auto& nb : w_.neighbours(PlaceId{u})) {
+        if (!rows_[c][nb.place.v]) continue;
+        const Millis nd = du + travel_ms(nb.distance, speeds_[c]);
+        if (nd < d[nb.place.v]) {
+          d[nb.place.v] = nd;
+          pq.push({nd, nb.place.v});
+        }
+      }
+    }
+    return d;
+  }
+
+  const World& w_;
+  std::vector<std::uint32_t> class_of_;
+  std::vector<std::vector<char>> rows_;
+  std::vector<double> speeds_;
+  std::vector<std::unordered_map<std::uint32_t, std::vector<Millis>>> cache_;
+  std::vector<std::pair<double, double>> rho_;
+  double line_scale_ = 1.0;
+  bool exact_ = false;
+};
+
+using States = std::vector<std::pair<PlaceId, Millis>>;  // where a robot may stand, and from when
+
+class Bounder {
+ public:
+  Bounder(const World& w, const std::vector<BoundTask>& tasks)
+      : w_(w), tasks_(tasks), robots_(robots_of(w, tasks)), travel_(w, robots_, sources(tasks, robots_.size())) {}
+
+  ProblemBound run(double exact_limit) {
+    ProblemBound b;
+    const std::size_t T = tasks_.size();
+    if (T == 0) return b;
+    const auto& robots = robots_;
+    if (!travel_.exact()) {
+      line_bounds(b);
+    } else {
+      // (a) each task by its fastest robot alone, from where that robot stands
+      solo_.assign(T, {});
+      for (std::size_t t = 0; t < T; ++t) {
+        Millis best = kInf;
+        for (auto r : tasks_[t].capable) {
+          const Millis s = finish(chain(r, {{w_.robot_place(r), 0}}, t, false));
+          solo_[t].push_back(s);
+          best = std::min(best, s);
+        }
+        if (best < kInf) b.lone = std::max(b.lone, best);
+      }
+      // (b) work: the task's own legs and actions, and the shortest approach to it from anywhere a robot can
+      // come from (a robot's start, or the last spot of another task)
+      work_.assign(T, 0);
+      const bool approach =
+          static_cast<double>(T) * static_cast<double>(T) * static_cast<double>(robots.size()) <= 2e6;
+      for (std::size_t t = 0; t < T; ++t) {
+        Millis own = kInf, near = approach ? kInf : 0;
+        const auto& first = tasks_[t].task->steps.front().spots;
+        for (auto r : tasks_[t].capable) {
+          own = std::min(own, finish(chain(r, {}, t, true)));
+          if (!approach) continue;
+          auto from = [&](PlaceId q) {
+            for (const auto& sp : first)
+              if (allowed(r, sp)) near = std::min(near, travel_.ms(r, q, sp.place));
+          };
+          from(w_.robot_place(r));
+          for (std::size_t u = 0; u < T; ++u)
+            if (u != t && !tasks_[u].go_to)
+              for (const auto& sp : tasks_[u].task->steps.back().spots) from(sp.place);
+        }
+        if (own >= kInf) own = 0;
+        if (near >= kInf) near = 0;
+        work_[t] = own + near;
+      }
+    }
+    Millis sum = 0;
+    for (auto x : work_) sum += x;
+    b.work = robots.empty() ? 0 : (sum + static_cast<Millis>(robots.size()) - 1) / static_cast<Millis>(robots.size());
+    // (c) the work on robots of capacity M, each task only where its robot finishes it alone by M
+    if (travel_.exact() && T >= 2 && T * robots.size() <= 20'000)
+      b.flow = flow_bound(work_, robots, std::max(b.lone, b.work));
+    b.value = std::max({b.lone, b.work, b.flow});
+    // exact: every assignment and order (robots alone), on tiny problems
+    double combos = 1;
+    for (std::size_t i = 1; i <= T; ++i) combos *= static_cast<double>(i) * static_cast<double>(robots.size());
+    if (travel_.exact() && combos <= exact_limit) {
+      const Millis e = exhaustive(robots);
+      if (e < kInf) {
+        b.value = std::max(b.value, e);
+        b.exact = true;
+      }
+    }
+    return b;
+  }
+
+ private:
+  /// The robots that can do any of the tasks, sorted.
+  static std::vector<RobotId> robots_of(const World& w, const std::vector<BoundTask>& tasks) {
+    std::vector<char> mark(w.robot_count(), 0);
+    for (const auto& t : tasks)
+      for (auto r : t.capable) mark[r.v] = 1;
+    std::vector<RobotId> out;
+    for (std::uint32_t r = 0; r < w.robot_count(); ++r)
+      if (mark[r]) out.push_back(RobotId{r});
+    return out;
+  }
+  static std::size_t sources(const std::vector<BoundTask>& tasks, std::size_t robots) {
+    std::size_t n = robots;
+    for (const auto& t : tasks)
+      for (const auto& st : t.task->steps) n += st.spots.size();
+    return n;
+  }
+
+  /// Large problems: (a) and (b) on the straight line, without building a robot's chain per pair. Per task,
+  /// from each spot of its first step, the straight-line metres through its remaining steps (any spot, any
+  /// robot: a relaxation); then per robot only the approach from its start.
+  void line_bounds(ProblemBound& b) {
+    const std::size_t T = tasks_.size();
+    work_.assign(T, 0);
+    for (std::size_t t = 0; t < T; ++t) {
+      const auto& steps = tasks_[t].task->steps;
+      std::vector<double> rest(steps.back().spots.size(), 0.0);
+      for (std::size_t i = steps.size() - 1; i > 0; --i) {
+        std::vector<double> prev(steps[i - 1].spots.size(), INFINITY);
+        for (std::size_t a = 0; a < prev.size(); ++a)
+          for (std::size_t c = 0; c < rest.size(); ++c)
+            prev[a] = std::min(prev[a], travel_.line_metres(steps[i - 1].spots[a].place, steps[i].spots[c].place) + rest[c]);
+        rest = std::move(prev);
+      }
+      const auto& first = steps.front().spots;
+      Millis best = kInf, own = kInf;
+      for (auto r : tasks_[t].capable) {
+        const auto& rs = w_.robot(r);
+        Millis act = 0;
+        for (const auto& st : steps) act += action_ms(r, st);
+        double m = INFINITY, o = INFINITY;
+        for (std::size_t a = 0; a < first.size(); ++a) {
+          m = std::min(m, travel_.line_metres(w_.robot_place(r), first[a].place) + rest[a]);
+          o = std::min(o, rest[a]);
+        }
+        best = std::min(best, travel_.metres_ms(rs.speed, m) + act);
+        own = std::min(own, travel_.metres_ms(rs.speed, o) + act);
+      }
+      if (best < kInf) b.lone = std::max(b.lone, best);
+      work_[t] = own < kInf ? own : 0;
+    }
+  }
+
+  bool allowed(RobotId r, const Spot& sp) const {
+    return w_.can_go_through(r, sp.place) && (!sp.object.valid() || w_.can_use(r, sp.object));
+  }
+
+  Millis action_ms(RobotId r, const Step& st) const {
+    const auto& times = w_.robot(r).times;
+    switch (st.action) {
+      case StepAction::pick_up: return times.pick_up;
+      case StepAction::drop_off: return times.drop_off;
+      case StepAction::meet: return times.meet;
+      default: return st.duration;
+    }
+  }
+
+  static Millis finish(const States& s) {
+    Millis m = kInf;
+    for (const auto& [p, t] : s) m = std::min(m, t);
+    return m;
+  }
+
+  /// Robot r, standing in any of `from`, does task t alone: where it can end and when. With `own_only`
+  /// the approach to the first step is free (the task's own work).
+  States chain(RobotId r, const States& from, std::size_t t, bool own_only) {
+    States cur = from;
+    const auto& steps = tasks_[t].task->steps;
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      States next;
+      const Millis act = action_ms(r, steps[i]);
+      for (const auto& sp : steps[i].spots) {
+        if (!allowed(r, sp)) continue;
+        Millis best = kInf;
+        if (i == 0 && own_only) {
+          best = 0;
+        } else {
+          for (const auto& [p, at] : cur) {
+            const Millis d = travel_.ms(r, p, sp.place);
+            if (d < kInf) best = std::min(best, at + d);
+          }
+        }
+        if (best < kInf) next.emplace_back(sp.place, best + act);
+      }
+      cur = std::move(next);
+      if (cur.empty()) return cur;
+    }
+    return cur;
+  }
+
+  // Dinic over source -> task (work) -> robot (capacity M) -> sink.
+  struct Edge {
+    std::size_t to;
+    Millis cap;
+  };
+  struct Flow {
+    std::vector<Edge> edges;
+    std::vector<std::vector<std::size_t>> out;
+    std::vector<int> level;
+    std::vector<std::size_t> it;
+    explicit Flow(std::size_t n) : out(n), level(n), it(n) {}
+    void add(std::size_t a, std::size_t b, Millis c) {
+      out[a].push_back(edges.size());
+      edges.push_back({b, c});
+      out[b].push_back(edges.size());
+      edges.push_back({a, 0});
+    }
+    Millis push(std::size_t u, std::size_t sink, Millis f) {
+      if (u == sink) return f;
+      for (auto& i = it[u]; i < out[u].size(); ++i) {
+        auto& e = edges[out[u][i]];
+        if (e.cap <= 0 || level[e.to] != level[u] + 1) continue;
+        const Millis got = push(e.to, sink, std::min(f, e.cap));
+        if (got > 0) {
+          e.cap -= got;
+          edges[out[u][i] ^ 1].cap += got;
+          return got;
+        }
+      }
+      return 0;
+    }
+    Millis max_flow(std::size_t s, std::size_t sink) {
+      Millis total = 0;
+      for (;;) {
+        std::fill(level.begin(), level.end(), -1);
+        std::queue<std::size_t> q;
+        level[s] = 0;
+        q.push(s);
+        while (!q.empty()) {
+          auto u = q.front();
+          q.pop();
+          for (auto i : out[u])
+            if (edges[i].cap > 0 && level[edges[i].to] < 0) {
+              level[edges[i].to] = level[u] + 1;
+              q.push(edges[i].to);
+            }
+        }
+        if (level[sink] < 0) return total;
+        std::fill(it.begin(), it.end(), 0);
+        while (Millis f = push(s, sink, kInf)) total += f;
+      }
+    }
+  };
+
+  Millis flow_bound(const std::vector<Millis>& work, const std::vector<RobotId>& robots, Millis lo) {
+    const std::size_t T = tasks_.size(), R = robots.size();
+    Millis need = 0, hi = 0;
+    for (std::size_t t = 0; t < T; ++t) {
+      need += work[t];
+      for (auto s : solo_[t])
+        if (s < kInf) hi = std::max(hi, s);
+    }
+    hi = std::max({hi, need, lo});
+    auto feasible = [&](Millis M) {
+      Flow f(T + R + 2);
+      const std::size_t src = T + R, sink = T + R + 1;
+      for (std::size_t t = 0; t < T; ++t) {
+        f.add(src, t, work[t]);
+        for (std::size_t k = 0; k < tasks_[t].capable.size(); ++k) {
+          if (solo_[t][k] > M) continue;
+          auto r = static_cast<std::size_t>(std::lower_bound(robots.begin(), robots.end(), tasks_[t].capable[k]) - robots.begin());
+          f.add(t, T + r, kInf);
+        }
+      }
+      for (std::size_t r = 0; r < R; ++r) f.add(T + r, sink, M);
+      return f.max_flow(src, sink) >= need;
+    };
+    if (feasible(lo)) return lo;
+    if (!feasible(hi)) return lo;  // cannot happen: at hi every capable pair is open and one robot fits all
+    while (hi - lo > 1) {
+      const Millis mid = lo + (hi - lo) / 2;
+      (feasible(mid) ? hi : lo) = mid;
+    }
+    return hi;
+  }
+
+  Millis exhaustive(const std::vector<RobotId>& robots) {
+    const std::size_t T = tasks_.size(), R = robots.size();
+    std::vector<States> st(R);
+    std::vector<char> ended(R, 0);
+    for (std::size_t r = 0; r < R; ++r) st[r] = {{w_.robot_place(robots[r]), 0}};
+    std::vector<char> used(T, 0);
+    Millis best = kInf;
+    std::size_t left = T;
+    auto recurse = [&](auto&& self) -> void {
+      Millis make = 0;
+      for (const auto& s : st) make = std::max(make, finish(s));
+      if (make >= best) return;
+      if (left == 0) {
+        best = make;
+        return;
+      }
+      for (std::size_t t = 0; t < T; ++t) {
+        if (used[t]) continue;
+        for (auto rid : tasks_[t].capable) {
+          auto r = static_cast<std::size_t>(std::lower_bound(robots.begin(), robots.end(), rid) - robots.begin());
+          if (ended[r]) continue;
+          auto next = chain(rid, st[r], t, false);
+          if (next.empty()) continue;
+          std::swap(st[r], next);
+          used[t] = 1;
+          ended[r] = tasks_[t].go_to ? 1 : 0;
+          --left;
+          self(self);
+          ++left;
+          ended[r] = 0;
+          used[t] = 0;
+          std::swap(st[r], next);
+        }
+      }
+    };
+    recurse(recurse);
+    return best;
+  }
+
+  const World& w_;
+  const std::vector<BoundTask>& tasks_;
+  std::vector<RobotId> robots_;
+  TravelBound travel_;
+  std::vector<std::vector<Millis>> solo_;  // per task, per capable robot: its time alone (small problems)
+  std::vector<Millis> work_;               // per task: (b)'s minimal work
+};
+
+}  // namespace
+
+ProblemBound problem_bound(const World& w, const std::vector<BoundTask>& tasks, double exact_limit) {
+  return Bounder(w, tasks).run(exact_limit);
+}
+
+}  // namespace fleetd::core::planning
