@@ -415,3 +415,35 @@ TEST(PlanQuality, TrueLowerBoundOnGreedySizesIsBelowThePlan) {
   }
 }
 
+
+// A delivery whose object already lies at its target (its leaf, or the stem of its leaf) is complete
+// without a trip: no action, no robot; the other deliveries are planned as before, and the plan validates.
+TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
+  GridParams gp;
+  gp.stems_x = gp.stems_y = 3;
+  gp.robots = 2;
+  gp.objects = 3;
+  gp.chargers = 0;
+  gp.seed = 5;
+  const auto spec = grid_world(gp);
+  World w(spec);
+  auto ms = grid_deliveries(w, 9);
+  ASSERT_EQ(ms.size(), 3u);
+  const auto at0 = *w.object_place(*w.find_object(ms[0].object));
+  const auto at1 = *w.object_place(*w.find_object(ms[1].object));
+  ms[0].target = w.place(at0).name;              // the leaf it lies on
+  ms[1].target = w.place(w.stem_of(at1)).name;   // the stem of that leaf
+  const auto p = solve(w, ms);
+  expect_valid(w, ms, p);
+  EXPECT_EQ(p.status, PlanStatus::complete);
+  EXPECT_EQ(p.assignment[0], -1);
+  EXPECT_EQ(p.assignment[1], -1);
+  EXPECT_GE(p.assignment[2], 0);
+  for (const auto& a : p.actions) EXPECT_TRUE(a.mission != 0 && a.mission != 1) << to_string(a.type);
+  // only these two: nothing to plan at all, and still complete
+  const std::vector<MissionSpec> done{ms[0], ms[1]};
+  const auto q = solve(w, done);
+  expect_valid(w, done, q);
+  EXPECT_EQ(q.status, PlanStatus::complete);
+  EXPECT_EQ(q.stats.makespan, 0);
+}

@@ -762,6 +762,11 @@ class Pipeline {
     }
     std::vector<Task> tasks;
     for (auto& t : dec.tasks) {
+      if (already_done(t)) {
+        // the object already lies at its target: nothing to do, no robot sent (assignment stays -1)
+        ++done_;
+        continue;
+      }
       if (t.capable.empty()) {
         plan.failures.push_back({req_.missions[t.mission].id, "no robot being planned can do it"});
       } else {
@@ -886,7 +891,7 @@ class Pipeline {
       plan = std::move(bad);
     }
     plan.stats.times.merge_ms = ms_since(t0);
-    std::size_t planned = 0;
+    std::size_t planned = done_;
     for (auto a : plan.assignment) planned += a >= 0 ? 1 : 0;
     plan.status = plan.failures.empty() ? PlanStatus::complete : planned > 0 ? PlanStatus::partial : PlanStatus::failed;
     if (req_.missions.empty()) plan.status = PlanStatus::complete;
@@ -895,6 +900,15 @@ class Pipeline {
   }
 
  private:
+  /// A delivery whose object lies (not carried) at its target already: the validator's own test.
+  bool already_done(const Task& t) const {
+    const auto& m = req_.missions[t.mission];
+    if (m.type != MissionType::delivery || !t.carried.valid() || w_.object_holder(t.carried)) return false;
+    const auto at = w_.object_place(t.carried);
+    const auto target = w_.find_place(m.target);
+    return at && target && at->valid() && (*at == *target || w_.stem_of(*at) == *target);
+  }
+
   void choose_robots() {
     if (!req_.robots.empty()) {
       for (auto r : req_.robots)
@@ -1155,6 +1169,7 @@ class Pipeline {
   std::vector<std::vector<std::size_t>> missions_of_;
   WorldReservations fixed_;
   WorldReservations failed_parked_;
+  std::size_t done_ = 0;  // deliveries already at their target
 };
 
 class HierarchicalPlanner final : public Planner {
