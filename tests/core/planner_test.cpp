@@ -447,3 +447,100 @@ TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
   EXPECT_EQ(q.status, PlanStatus::complete);
   EXPECT_EQ(q.stats.makespan, 0);
 }
+
+namespace {
+
+/// A clock that moves by `step` every time it is read: a loaded machine, without sleeping.
+class SteppingClock final : public Clock {
+ public:
+  explicit SteppingClock(std::chrono::milliseconds step) : step_(step) {}
+  [[nodiscard]] std::chrono::steady_clock::time_point steady_now() const override {
+    return std::chrono::steady_clock::time_point(step_ * (++reads_));
+  }
+  [[nodiscard]] std::int64_t system_now_ms() const override { return 0; }
+  mutable std::atomic<std::int64_t> reads_{0};
+
+ private:
+  std::chrono::milliseconds step_;
+};
+
+Plan solve_with(const World& w, const std::vector<MissionSpec>& ms, const PlanOptions& opt,
+                std::string_view planner = "hierarchical") {
+  PlanRequest req;
+  req.world = &w;
+  req.missions = ms;
+  req.options = opt;
+  InlineExecutor ex;
+  return make_planner(planner)->solve(req, ex);
+}
+
+}  // namespace
+
+// The first plan is bounded by counts, not by the clock: a clock that stands still and one that moves
+// 20 ms at every read (a slow machine) give the same plan as the real one, within a 10 s deadline.
+TEST(PlanQuality, TheFirstPlanDoesNotDependOnTheClock) {
+  for (const auto& c : paper_cases()) {
+    if (c.instance % 4 != 0) continue;
+    World w(paper_case_world(c));
+    auto ms = paper_case_missions(c);
+    PlanOptions real;
+    FakeClock still;
+    SteppingClock slow(std::chrono::milliseconds(20));
+    PlanOptions a = real, b = real;
+    a.clock = &still;
+    b.clock = &slow;
+    const auto p = solve_with(w, ms, real), q = solve_with(w, ms, a), r = solve_with(w, ms, b);
+    SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance));
+    EXPECT_EQ(p.actions, q.actions);
+    EXPECT_EQ(p.actions, r.actions);
+    EXPECT_EQ(q.stats.times.total_ms, 0.0);  // every stage time is read off the injected clock
+    EXPECT_GT(slow.reads_.load(), 0);
+    EXPECT_EQ(r.status, PlanStatus::complete);
+  }
+}
+
+// Cancellation: a set flag stops the solve; the missions fail with the reason, the plan is still valid.
+TEST(PlanQuality, ACancelledSolveFailsItsMissionsWithTheReason) {
+  const auto ms = paper_case_missions(paper_cases().front());
+  std::atomic<bool> cancel{true};
+  PlanOptions opt;
+  opt.cancel = &cancel;
+  for (auto planner : {"hierarchical", "flat"}) {
+    World cw(paper_case_world(paper_cases().front()));
+    const auto p = solve_with(cw, ms, opt, planner);
+    expect_valid(cw, ms, p);
+    EXPECT_NE(p.status, PlanStatus::complete);
+    ASSERT_FALSE(p.failures.empty());
+    for (const auto& f : p.failures) EXPECT_NE(f.reason.find("cancelled"), std::string::npos) << f.reason;
+  }
+}
+
+// The deadline is the last guard: past it (a clock that jumps an hour a read) nothing is planned, the
+// missions say why, and the plan is valid.
+TEST(PlanQuality, PastTheDeadlineTheMissionsFailWithTheReason) {
+  const auto c = paper_cases().front();
+  World w(paper_case_world(c));
+  const auto ms = paper_case_missions(c);
+  SteppingClock hour(std::chrono::hours(1));
+  PlanOptions opt;
+  opt.clock = &hour;
+  const auto p = solve_with(w, ms, opt);
+  expect_valid(w, ms, p);
+  EXPECT_NE(p.status, PlanStatus::complete);
+  for (const auto& f : p.failures) EXPECT_NE(f.reason.find("deadline"), std::string::npos) << f.reason;
+}
+
+// A tiny group budget still gives a valid plan (prioritised rounds and CBS stop, the last resort runs).
+TEST(PlanQuality, ATinySearchBudgetStillPlansValid) {
+  for (const auto& c : paper_cases()) {
+    if (c.instance % 3 != 0) continue;
+    World w(paper_case_world(c));
+    auto ms = paper_case_missions(c);
+    PlanOptions opt;
+    opt.group_expansions = 1;
+    const auto p = solve_with(w, ms, opt);
+    SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance));
+    expect_valid(w, ms, p);
+    for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
+  }
+}

@@ -458,6 +458,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     const Node cur = nodes[static_cast<std::size_t>(top.node)];
     if (best.get(key(cur.place, cur.interval, cur.stage)) < cur.g) continue;
     if (++local_expansions > limits.max_expansions) break;
+    if ((local_expansions & 1023) == 0 && limits.cancelled()) break;
     const auto& si = safe.at(cur.place);
     const Millis end_here = si[cur.interval].to;
     if (cur.stage == K) {
@@ -650,6 +651,8 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     out.ok = true;
     return out;
   }
+  // The group's search budget (deterministic), then the deadline and cancellation (the last guard).
+  auto stop = [&] { return out.expansions > limits.group_expansions || limits.expired(); };
   // Prioritised planning: robots with the longest work first, idle robots last; a robot that fails moves
   // to the front and the round starts again (priority repair), a bounded number of times.
   std::vector<std::size_t> order(m);
@@ -838,7 +841,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     for (int attempt = 0; attempt < 4; ++attempt) {
       const int level = attempt / 2;
       const bool blockers_first = attempt % 2 == 1;
-      if (limits.expired() || out.expansions > repair_stop) return false;
+      if (stop() || out.expansions > repair_stop) return false;
       auto bs = blockers(i, res, level);
       if (bs.empty() || bs.size() > 16) continue;
       const auto mark = journal.size();
@@ -923,7 +926,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
         out.paths = std::move(paths);
         return true;
       }
-      if (limits.expired()) return false;
+      if (stop()) return false;
       // first in line and still failing: alone against the fixed reservations there is no route
       if (k == 0 && failed_first[order[0]]++) break;
       std::rotate(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k),
@@ -946,8 +949,10 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     return true;
   };
   auto deadline_reason = [&] {
-    out.reason = "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) +
-                 " robots";
+    out.reason = limits.cancelled()
+                     ? "planning was cancelled before a conflict-free plan was found for " + std::to_string(m) + " robots"
+                     : "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) +
+                           " robots";
     return out;
   };
   if (prioritised(false)) return out;
@@ -984,7 +989,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   tree.push_back({{}, alone, cost_of(alone)});
   open.push(0);
   const std::size_t max_nodes = 4000;
-  while (!open.empty() && tree.size() < max_nodes && !limits.expired()) {
+  while (!open.empty() && tree.size() < max_nodes && !stop()) {
     auto id = open.top();
     open.pop();
     auto conflict = first_conflict(tree[id].paths, P, O);
@@ -1009,7 +1014,9 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       open.push(tree.size() - 1);
     }
   }
+  if (limits.expired()) return deadline_reason();
   if (prioritised(true) || with_drops(false) || with_drops(true)) return out;
+  if (limits.expired()) return deadline_reason();
   out.reason = "no conflict-free plan for robots";
   for (const auto& j : jobs) out.reason += " " + w.robot(j.robot).name;
   out.reason += " within the search limits";

@@ -4,6 +4,7 @@
 // level as the complete-in-practice fallback. Internal to core.
 #pragma once
 
+#include <fleetd/core/clock.hpp>
 #include <fleetd/core/mission.hpp>
 #include <fleetd/core/plan.hpp>
 #include <fleetd/core/planner.hpp>
@@ -115,9 +116,17 @@ struct SearchLimits {
   std::size_t large_map_expansions = 30'000;
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
-  /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.
+  /// Per group: past this many expansions, prioritised rounds and CBS stop (PlanOptions::group_expansions).
+  std::size_t group_expansions = 4'000'000;
+  /// Wall-clock end of the whole solve (PlanOptions::deadline_ms), on `clock`; past it, groups stop and fail.
+  /// A last guard: the budgets above bound the search first.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
-  [[nodiscard]] bool expired() const { return std::chrono::steady_clock::now() > deadline; }
+  const Clock* clock = &real_clock();
+  const std::atomic<bool>* cancel = nullptr;  // PlanOptions::cancel
+  [[nodiscard]] bool cancelled() const { return cancel && cancel->load(std::memory_order_relaxed); }
+  [[nodiscard]] bool expired() const {
+    return cancelled() || (deadline != std::chrono::steady_clock::time_point::max() && clock->steady_now() > deadline);
+  }
 };
 
 /// SIPP for one robot. `base` are the reservations of everyone else; `extra` (may be null) are CBS

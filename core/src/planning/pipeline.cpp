@@ -33,8 +33,8 @@ constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kParallelEffort = 4096;
 constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
 
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+double ms_since(const Clock& clock, std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(clock.steady_now() - t0).count();
 }
 
 struct UnionFind {
@@ -735,20 +735,24 @@ struct GroupWork {
 class Pipeline {
  public:
   Pipeline(const PlanRequest& req, Executor& ex, bool hierarchical)
-      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical) {
+      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical),
+        clock_(req.options.clock ? *req.options.clock : real_clock()) {
     limits_.epsilon = req.options.epsilon;
     limits_.max_expansions = req.options.max_expansions;
+    limits_.group_expansions = req.options.group_expansions;
+    limits_.clock = &clock_;
+    limits_.cancel = req.options.cancel;
     if (req.options.deadline_ms > 0)
-      limits_.deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(req.options.deadline_ms);
+      limits_.deadline = clock_.steady_now() + std::chrono::milliseconds(req.options.deadline_ms);
   }
 
   Plan run() {
-    const auto t_start = std::chrono::steady_clock::now();
+    const auto t_start = clock_.steady_now();
     Plan plan;
     plan.assignment.assign(req_.missions.size(), -1);
 
     // 1. goal generation
-    auto t0 = std::chrono::steady_clock::now();
+    auto t0 = clock_.steady_now();
     auto dec = decompose(w_, req_.missions);
     plan.failures = dec.failures;
     choose_robots();
@@ -773,10 +777,10 @@ class Pipeline {
         tasks.push_back(std::move(t));
       }
     }
-    plan.stats.times.goals_ms = ms_since(t0);
+    plan.stats.times.goals_ms = ms_since(clock_, t0);
 
     // 2. allocation
-    t0 = std::chrono::steady_clock::now();
+    t0 = clock_.steady_now();
     // goto tasks last, so that a robot sent somewhere stays there
     std::stable_sort(tasks.begin(), tasks.end(), [&](const Task& a, const Task& b) {
       return (req_.missions[a.mission].type == MissionType::go_to) < (req_.missions[b.mission].type == MissionType::go_to);
@@ -795,7 +799,7 @@ class Pipeline {
         missions_of_[r].push_back(tasks[t].mission);
       }
     }
-    plan.stats.times.allocation_ms = ms_since(t0);
+    plan.stats.times.allocation_ms = ms_since(clock_, t0);
 
     // the problem's own lower bound, over the tasks some robot can do (not fleetd's assignment)
     {
@@ -819,12 +823,12 @@ class Pipeline {
     // 3-4. coarse plan and grouping
     std::vector<GroupWork> groups;
     if (hierarchical_) {
-      t0 = std::chrono::steady_clock::now();
+      t0 = clock_.steady_now();
       auto routes = coarse(plan);
-      plan.stats.times.coarse_ms = ms_since(t0);
-      t0 = std::chrono::steady_clock::now();
+      plan.stats.times.coarse_ms = ms_since(clock_, t0);
+      t0 = clock_.steady_now();
       groups = group(routes);
-      plan.stats.times.grouping_ms = ms_since(t0);
+      plan.stats.times.grouping_ms = ms_since(clock_, t0);
       plan.stats.places_coarse = w_.stems().size();
     } else {
       GroupWork all;
@@ -834,12 +838,12 @@ class Pipeline {
     }
 
     // 5-6. fine plans per group in parallel, merged until no two groups conflict
-    t0 = std::chrono::steady_clock::now();
+    t0 = clock_.steady_now();
     fine(groups, plan);
-    plan.stats.times.fine_ms = ms_since(t0);
+    plan.stats.times.fine_ms = ms_since(clock_, t0);
 
     // assemble
-    t0 = std::chrono::steady_clock::now();
+    t0 = clock_.steady_now();
     std::set<std::uint32_t> leaves_used;
     for (auto& gw : groups) {
       std::vector<RobotId> ids;
@@ -890,12 +894,12 @@ class Pipeline {
       bad.stats = plan.stats;
       plan = std::move(bad);
     }
-    plan.stats.times.merge_ms = ms_since(t0);
+    plan.stats.times.merge_ms = ms_since(clock_, t0);
     std::size_t planned = done_;
     for (auto a : plan.assignment) planned += a >= 0 ? 1 : 0;
     plan.status = plan.failures.empty() ? PlanStatus::complete : planned > 0 ? PlanStatus::partial : PlanStatus::failed;
     if (req_.missions.empty()) plan.status = PlanStatus::complete;
-    plan.stats.times.total_ms = ms_since(t_start);
+    plan.stats.times.total_ms = ms_since(clock_, t_start);
     return plan;
   }
 
@@ -1162,6 +1166,7 @@ class Pipeline {
   const World& w_;
   Executor& ex_;
   bool hierarchical_;
+  const Clock& clock_;
   planning::SearchLimits limits_;
   std::vector<RobotId> robots_;
   std::vector<Job> jobs_;

@@ -4,6 +4,7 @@
 // every leaf with every robot).
 #pragma once
 
+#include <fleetd/core/clock.hpp>
 #include <fleetd/core/mission.hpp>
 #include <fleetd/core/plan.hpp>
 #include <fleetd/core/world.hpp>
@@ -36,12 +37,23 @@ struct Commitment {
   std::vector<Action> actions;  // fine actions of robots that are not re-planned, on the new timeline
 };
 
+/// The first plan depends only on the request: its search is bounded by counts (expansions, rounds, CBS
+/// nodes), never by the machine's speed. The wall-clock deadline stops the improvement after it, and stops
+/// the first plan only as a last guard (then the missions left fail with the reason).
 struct PlanOptions {
-  std::uint64_t seed = 1;
+  std::uint64_t seed = 1;          // picks the neighbourhoods of the improvement phase
   Millis epsilon = 1;              // separation between dependent actions (PDDL2.1's epsilon, as in the paper)
   std::size_t max_expansions = 200'000;  // per robot search, a guard against pathological inputs
-  Millis deadline_ms = 10'000;     // wall-clock budget for the whole solve
+  /// Per group, the expansions after which prioritised rounds and CBS stop trying (the last-resort round,
+  /// in which a robot that finds no route gives up its missions, still runs).
+  std::size_t group_expansions = 4'000'000;
+  Millis deadline_ms = 10'000;     // wall-clock end of the improvement phase, and the last guard of the solve
   bool emit_complete_markers = true;  // the paper's delivery_complete lines
+  /// Set (by another thread) to stop the solve: the search stops at its next check and the missions not
+  /// planned yet fail with "planning was cancelled". Null: never.
+  const std::atomic<bool>* cancel = nullptr;
+  /// Where the planner reads the time (stage times, the deadline). Null: the machine's clock.
+  const Clock* clock = nullptr;
 };
 
 struct PlanRequest {
