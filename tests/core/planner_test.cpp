@@ -544,3 +544,39 @@ TEST(PlanQuality, ATinySearchBudgetStillPlansValid) {
     for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
   }
 }
+
+// Above the exhaustive size the greedy allocation is improved by local search for the makespan: never worse
+// than greedy alone (on the robots' solo times), shorter on most of these instances, and the plans validate.
+TEST(PlanQuality, LocalSearchAllocationIsNeverWorseThanGreedy) {
+  std::mt19937_64 rng(41);
+  int shorter = 0, n = 0;
+  for (int i = 0; i < 12; ++i) {
+    GridParams gp;
+    gp.stems_x = gp.stems_y = 4 + static_cast<int>(rng() % 3);
+    gp.leaves_per_stem = 5;
+    gp.robots = 3 + static_cast<int>(rng() % 6);
+    gp.objects = 6 + static_cast<int>(rng() % 10);
+    gp.chargers = 0;
+    gp.seed = rng();
+    gp.dead_end_ratio = 0.2;
+    gp.speed_min = 0.6;
+    gp.speed_max = 1.4;
+    const auto spec = grid_world(gp);
+    World w(spec);
+    auto ms = random_deliveries(w, spec, rng);
+    PlanOptions greedy;
+    greedy.allocation_local_search = false;
+    const auto g = solve_with(w, ms, greedy);
+    const auto l = solve_with(w, ms, PlanOptions{});
+    SCOPED_TRACE("world " + spec.name);
+    expect_valid(w, ms, g);
+    expect_valid(w, ms, l);
+    if (g.status != PlanStatus::complete || l.status != PlanStatus::complete) continue;
+    ++n;
+    EXPECT_LE(l.stats.assignment_solo, g.stats.assignment_solo + 50);  // + the epsilons the estimate leaves out
+    EXPECT_GE(l.stats.makespan, l.stats.true_lower_bound);
+    shorter += l.stats.assignment_solo + 50 < g.stats.assignment_solo ? 1 : 0;
+  }
+  EXPECT_GE(n, 8);
+  EXPECT_GE(shorter, n / 2);
+}

@@ -48,6 +48,7 @@ class TravelBound {
       exact_ = sources * w.place_count() * rows_.size() <= 2'000'000;
       cache_.resize(rows_.size());
     }
+    if (!exact_) build_landmarks();
   }
 
   [[nodiscard]] bool exact() const { return exact_; }
@@ -66,11 +67,23 @@ class TravelBound {
 
   /// The straight-line part of ms() for a speed (large problems).
   Millis line_ms(double speed, PlaceId a, PlaceId b) { return metres_ms(speed, line_metres(a, b)); }
-  /// Metres no route from a to b is shorter than.
-  [[nodiscard]] double line_metres(PlaceId a, PlaceId b) const {
+  /// The scaled straight line alone (a weaker bound than line_metres(), and cheaper).
+  [[nodiscard]] double plain_metres(PlaceId a, PlaceId b) const {
     const auto& pa = w_.place(a).position;
     const auto& pb = w_.place(b).position;
     return std::hypot(pa.x - pb.x, pa.y - pb.y) * line_scale_;
+  }
+  /// Metres no route from a to b is shorter than: the scaled straight line, or the landmark (ALT) bound
+  /// |d(L, a) - d(L, b)| on the whole graph, which holds for every robot (its graph is a part of it).
+  [[nodiscard]] double line_metres(PlaceId a, PlaceId b) const {
+    const auto& pa = w_.place(a).position;
+    const auto& pb = w_.place(b).position;
+    double m = std::hypot(pa.x - pb.x, pa.y - pb.y) * line_scale_;
+    for (const auto& d : landmark_) {
+      if (!std::isfinite(d[a.v]) || !std::isfinite(d[b.v])) continue;
+      m = std::max(m, std::abs(d[a.v] - d[b.v]) * (1 - 1e-9));
+    }
+    return m;
   }
   /// Milliseconds no route of at least m metres takes less than, at this speed.
   Millis metres_ms(double speed, double m) {
@@ -88,6 +101,48 @@ class TravelBound {
       if (c.distance > 0) rho = std::min(rho, static_cast<double>(travel_ms(c.distance, speed)) / c.distance);
     rho_.emplace_back(speed, rho);
     return rho;
+  }
+
+  /// Eight landmarks at the corners and edge midpoints of the map, one Dijkstra (metres) each.
+  void build_landmarks() {
+    const auto& leaves = w_.leaves();
+    if (leaves.empty()) return;
+    double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+    for (auto l : leaves) {
+      const auto& q = w_.place(l).position;
+      x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+    }
+    const double xm = (x0 + x1) / 2, ym = (y0 + y1) / 2;
+    const double targets[8][2] = {{x0, y0}, {x1, y1}, {x1, y0}, {x0, y1}, {xm, y0}, {xm, y1}, {x0, ym}, {x1, ym}};
+    std::vector<std::uint32_t> picked;
+    for (const auto& t : targets) {
+      std::uint32_t best = leaves.front().v;
+      double bd = INFINITY;
+      for (auto l : leaves) {
+        const auto& q = w_.place(l).position;
+        const double d = (q.x - t[0]) * (q.x - t[0]) + (q.y - t[1]) * (q.y - t[1]);
+        if (d < bd) bd = d, best = l.v;
+      }
+      if (std::find(picked.begin(), picked.end(), best) == picked.end()) picked.push_back(best);
+    }
+    for (auto src : picked) {
+      std::vector<double> d(w_.place_count(), INFINITY);
+      using QE = std::pair<double, std::uint32_t>;
+      std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+      d[src] = 0;
+      pq.push({0, src});
+      while (!pq.empty()) {
+        auto [du, u] = pq.top();
+        pq.pop();
+        if (du != d[u]) continue;
+        for (const auto& nb : w_.neighbours(PlaceId{u}))
+          if (du + nb.distance < d[nb.place.v]) {
+            d[nb.place.v] = du + nb.distance;
+            pq.push({d[nb.place.v], nb.place.v});
+          }
+      }
+      landmark_.push_back(std::move(d));
+    }
   }
 
   std::vector<Millis> dijkstra(std::uint32_t c, PlaceId s) const {
@@ -118,6 +173,7 @@ class TravelBound {
   std::vector<double> speeds_;
   std::vector<std::unordered_map<std::uint32_t, std::vector<Millis>>> cache_;
   std::vector<std::pair<double, double>> rho_;
+  std::vector<std::vector<double>> landmark_;  // large problems: metres from each landmark
   double line_scale_ = 1.0;
   bool exact_ = false;
 };
@@ -229,17 +285,32 @@ class Bounder {
       }
       const auto& first = steps.front().spots;
       Millis best = kInf, own = kInf;
+      // per robot first the plain straight line (cheap), then, nearest first, the landmark bound, until the
+      // plain bound of the next robot is no better than the best tight one (tight >= plain for each robot)
+      cands_.clear();
       for (auto r : tasks_[t].capable) {
         const auto& rs = w_.robot(r);
         Millis act = 0;
         for (const auto& st : steps) act += action_ms(r, st);
         double m = INFINITY, o = INFINITY;
         for (std::size_t a = 0; a < first.size(); ++a) {
-          m = std::min(m, travel_.line_metres(w_.robot_place(r), first[a].place) + rest[a]);
+          m = std::min(m, travel_.plain_metres(w_.robot_place(r), first[a].place) + rest[a]);
           o = std::min(o, rest[a]);
         }
-        best = std::min(best, travel_.metres_ms(rs.speed, m) + act);
+        cands_.push_back({travel_.metres_ms(rs.speed, m) + act, r.v});
         own = std::min(own, travel_.metres_ms(rs.speed, o) + act);
+      }
+      std::make_heap(cands_.begin(), cands_.end(), std::greater<>{});
+      while (!cands_.empty() && cands_.front().first < best) {
+        std::pop_heap(cands_.begin(), cands_.end(), std::greater<>{});
+        const RobotId r{cands_.back().second};
+        cands_.pop_back();
+        Millis act = 0;
+        for (const auto& st : steps) act += action_ms(r, st);
+        double m = INFINITY;
+        for (std::size_t a = 0; a < first.size(); ++a)
+          m = std::min(m, travel_.line_metres(w_.robot_place(r), first[a].place) + rest[a]);
+        best = std::min(best, travel_.metres_ms(w_.robot(r).speed, m) + act);
       }
       if (best < kInf) b.lone = std::max(b.lone, best);
       work_[t] = own < kInf ? own : 0;
@@ -424,6 +495,7 @@ class Bounder {
   TravelBound travel_;
   std::vector<std::vector<Millis>> solo_;  // per task, per capable robot: its time alone (small problems)
   std::vector<Millis> work_;               // per task: (b)'s minimal work
+  std::vector<std::pair<Millis, std::uint32_t>> cands_;  // line_bounds(): (plain bound, robot)
 };
 
 }  // namespace

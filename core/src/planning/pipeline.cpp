@@ -227,8 +227,10 @@ class Allocator {
     double combos = 1;
     for (std::size_t i = 1; i <= open.size(); ++i) combos *= static_cast<double>(i) * static_cast<double>(robots_.size());
     if (combos <= 60'000) exhaustive(open, a);
-    if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); }))
+    if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); })) {
       greedy(open, missions, a);
+      if (local_search_) improve(a);
+    }
     std::vector<char> assigned(tasks_.size(), 0);
     for (const auto& s : a.sequence)
       for (auto t : s) assigned[t] = 1;
@@ -238,6 +240,11 @@ class Allocator {
                               "every robot that could do it is already sent to a place by a goto mission"});
     return a;
   }
+
+  /// Greedy allocation only, without the local search after it (what fleetd did before issue 13; benches).
+  void set_local_search(bool on) { local_search_ = on; }
+  /// Move evaluations the local search made in the last run() (its deterministic budget is kMoveBudget).
+  [[nodiscard]] std::size_t moves_evaluated() const { return evaluated_; }
 
   /// Per task: the robots (indices) that can do it from where they stand (after run()).
   [[nodiscard]] const std::vector<std::vector<std::size_t>>& capable() const { return capable_; }
@@ -363,6 +370,118 @@ class Allocator {
     if (!best_seq.empty()) a.sequence = best_seq;
   }
 
+  /// Robot r's time for a sequence of tasks alone, from its start (kInf when a task cannot be done).
+  Millis sequence_ms(std::size_t r, const std::vector<std::size_t>& seq) {
+    PlaceId place = w_.robot_place(robots_[r]);
+    Millis time = 0;
+    for (auto t : seq) {
+      ++evaluated_;
+      std::tie(place, time) = run_task(r, place, time, t);
+      if (time >= kInf) return kInf;
+    }
+    return time;
+  }
+
+  /// May task t stand at position k of robot r's sequence `seq` (t not in it)? A goto only last, and the
+  /// priorities stay in the order greedy gives them (higher first).
+  bool fits(const std::vector<std::size_t>& seq, std::size_t k, std::size_t t) const {
+    if (is_goto_[t] && k != seq.size()) return false;
+    if (!seq.empty() && is_goto_[seq.back()] && k == seq.size()) return false;
+    const auto pr = missions_[tasks_[t].mission].priority;
+    if (k > 0 && missions_[tasks_[seq[k - 1]].mission].priority < pr) return false;
+    if (k < seq.size() && missions_[tasks_[seq[k]].mission].priority > pr) return false;
+    return true;
+  }
+
+  /// Local search for the makespan after greedy (a min-max vehicle-routing problem): the robot that sets
+  /// the makespan gives one of its tasks to another robot or to another place in its own sequence
+  /// (relocate), or trades one with another robot (swap), whichever lowers its time most while the other
+  /// stays below it. Until no move helps, or kMoveBudget task timings: deterministic, and the same on any
+  /// machine.
+  void improve(Allocation& a) {
+    const std::size_t R = robots_.size();
+    std::vector<Millis> fin(R, 0);
+    for (std::size_t r = 0; r < R; ++r) fin[r] = a.sequence[r].empty() ? 0 : sequence_ms(r, a.sequence[r]);
+    std::vector<std::vector<char>> can(tasks_.size());
+    for (std::size_t t = 0; t < tasks_.size(); ++t) {
+      can[t].assign(R, 0);
+      for (auto r : capable_[t]) can[t][r] = 1;
+    }
+    std::vector<std::size_t> scratch_a, scratch_b;
+    while (evaluated_ < kMoveBudget) {
+      std::size_t A = 0;
+      for (std::size_t r = 1; r < R; ++r)
+        if (fin[r] > fin[A]) A = r;
+      const Millis worst = fin[A];
+      if (worst <= 0) return;
+      // best move: smallest max(new A, new B), then smallest sum of the two
+      Millis best_max = worst, best_sum = kInf;
+      std::vector<std::size_t> best_a, best_b;
+      std::size_t best_B = R;
+      const auto& seqA = a.sequence[A];
+      for (std::size_t i = 0; i < seqA.size() && evaluated_ < kMoveBudget; ++i) {
+        const auto t = seqA[i];
+        scratch_a = seqA;
+        scratch_a.erase(scratch_a.begin() + static_cast<std::ptrdiff_t>(i));
+        const Millis without = scratch_a.empty() ? 0 : sequence_ms(A, scratch_a);
+        // relocate within A's own sequence
+        for (std::size_t k = 0; k <= scratch_a.size(); ++k) {
+          if (k == i || !fits(scratch_a, k, t)) continue;
+          auto s2 = scratch_a;
+          s2.insert(s2.begin() + static_cast<std::ptrdiff_t>(k), t);
+          const Millis na = sequence_ms(A, s2);
+          if (na < best_max || (na == best_max && best_max < worst && na < best_sum)) {
+            best_max = na, best_sum = na, best_a = std::move(s2), best_b.clear(), best_B = A;
+          }
+        }
+        if (without >= best_max) continue;  // A without t is still no better than the best move
+        for (auto B : capable_[t]) {
+          if (B == A || evaluated_ >= kMoveBudget) continue;
+          const auto& seqB = a.sequence[B];
+          if (fin[B] >= best_max) continue;  // B only gets longer
+          for (std::size_t k = 0; k <= seqB.size(); ++k) {
+            if (!fits(seqB, k, t)) continue;
+            scratch_b = seqB;
+            scratch_b.insert(scratch_b.begin() + static_cast<std::ptrdiff_t>(k), t);
+            const Millis nb = sequence_ms(B, scratch_b);
+            const Millis mx = std::max(without, nb), sm = without + nb;
+            if (mx < best_max || (mx == best_max && mx < worst && sm < best_sum)) {
+              best_max = mx, best_sum = sm, best_a = scratch_a, best_b = scratch_b, best_B = B;
+            }
+          }
+        }
+        // swap t with a task u of another robot, each in the other's place
+        for (auto B : capable_[t]) {
+          if (B == A || evaluated_ >= kMoveBudget) continue;
+          const auto& seqB = a.sequence[B];
+          for (std::size_t j = 0; j < seqB.size(); ++j) {
+            const auto u = seqB[j];
+            if (!can[u][A] || is_goto_[u] != is_goto_[t]) continue;
+            auto sa = seqA;
+            sa[i] = u;
+            auto sb = seqB;
+            sb[j] = t;
+            if (missions_[tasks_[u].mission].priority != missions_[tasks_[t].mission].priority) continue;
+            const Millis na = sequence_ms(A, sa);
+            if (na >= best_max) continue;
+            const Millis nb = sequence_ms(B, sb);
+            const Millis mx = std::max(na, nb), sm = na + nb;
+            if (mx < best_max || (mx == best_max && mx < worst && sm < best_sum)) {
+              best_max = mx, best_sum = sm, best_a = std::move(sa), best_b = std::move(sb), best_B = B;
+            }
+          }
+        }
+      }
+      if (best_B == R || best_max >= worst) return;  // a local optimum
+      a.sequence[A] = std::move(best_a);
+      fin[A] = a.sequence[A].empty() ? 0 : sequence_ms(A, a.sequence[A]);
+      if (best_B != A) {
+        a.sequence[best_B] = std::move(best_b);
+        fin[best_B] = sequence_ms(best_B, a.sequence[best_B]);
+      }
+    }
+  }
+
   void greedy(std::vector<std::size_t> open, const std::vector<MissionSpec>& missions, Allocation& a) {
     std::stable_sort(open.begin(), open.end(), [&](std::size_t x, std::size_t y) {
       const auto px = missions[tasks_[x].mission].priority, py = missions[tasks_[y].mission].priority;
@@ -442,6 +561,9 @@ class Allocator {
   DistanceOracle oracle_;
   std::vector<char> is_goto_;
   std::vector<std::vector<std::size_t>> capable_;
+  bool local_search_ = true;
+  std::size_t evaluated_ = 0;
+  static constexpr std::size_t kMoveBudget = 3'000'000;  // task timings in the local search
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -786,6 +908,7 @@ class Pipeline {
       return (req_.missions[a.mission].type == MissionType::go_to) < (req_.missions[b.mission].type == MissionType::go_to);
     });
     Allocator alloc(w_, tasks, robots_, req_.missions, req_.options);
+    alloc.set_local_search(req_.options.allocation_local_search);
     auto allocation = alloc.run(req_.missions);
     plan.failures.insert(plan.failures.end(), allocation.failures.begin(), allocation.failures.end());
     jobs_.resize(robots_.size());

@@ -49,6 +49,9 @@ struct PlanOptions {
   std::size_t group_expansions = 4'000'000;
   Millis deadline_ms = 10'000;     // wall-clock end of the improvement phase, and the last guard of the solve
   bool emit_complete_markers = true;  // the paper's delivery_complete lines
+  /// Above the exhaustive size, improve the greedy allocation by local search (relocate, swap). Off: the
+  /// allocation of fleetd before issue 13 (for comparisons: `fleet-bench quality`).
+  bool allocation_local_search = true;
   /// Set (by another thread) to stop the solve: the search stops at its next check and the missions not
   /// planned yet fail with "planning was cancelled". Null: never.
   const std::atomic<bool>* cancel = nullptr;
