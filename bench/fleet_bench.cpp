@@ -63,7 +63,7 @@ double median(std::vector<double> v) {
 
 struct Measured {
   Plan plan;
-  double total_ms = 0, coarse_ms = 0, fine_ms = 0;
+  double total_ms = 0, coarse_ms = 0, fine_ms = 0, first_ms = 0;
   bool valid = false;
 };
 
@@ -72,7 +72,7 @@ Measured measure(const World& w, const std::vector<MissionSpec>& ms, std::string
   PlanRequest req;
   req.world = &w;
   req.missions = ms;
-  std::vector<double> total, coarse, fine;
+  std::vector<double> total, coarse, fine, first;
   Measured m;
   for (int i = 0; i < repeat; ++i) {
     auto t0 = std::chrono::steady_clock::now();
@@ -80,9 +80,11 @@ Measured measure(const World& w, const std::vector<MissionSpec>& ms, std::string
     total.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     coarse.push_back(p.stats.times.coarse_ms);
     fine.push_back(p.stats.times.fine_ms);
+    first.push_back(p.stats.first_plan_ms);
     if (i == 0) m.plan = std::move(p);
   }
   m.total_ms = median(total);
+  m.first_ms = median(first);
   m.coarse_ms = median(coarse);
   m.fine_ms = median(fine);
   m.valid = validate(w, ms, m.plan).ok() && m.plan.status == PlanStatus::complete;
@@ -95,6 +97,8 @@ double over_bound(const PlanStats& s) {
 
 json row_of(const Measured& m) {
   return {{"total_ms", m.total_ms},
+          {"first_plan_ms", m.first_ms},
+          {"improvement_rounds", m.plan.stats.improvement_rounds},
           {"coarse_ms", m.coarse_ms},
           {"fine_ms", m.fine_ms},
           {"places_coarse", m.plan.stats.places_coarse},
@@ -130,10 +134,10 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
   PoolExecutor ex(threads);
   json rows = json::array();
   if (!as_json)
-    std::printf("%-5s %6s | %8s %8s %8s %6s %6s %4s %9s %9s %9s %6s | %9s %6s %9s | %7s | %8s %8s | %s\n", "case",
-                "robots", "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "solo_asg", "true_lb",
+    std::printf("%-5s %6s | %8s %8s %8s %8s %6s %6s %4s %9s %9s %9s %6s | %9s %6s %9s | %7s | %8s %8s | %s\n", "case",
+                "robots", "h_first", "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "solo_asg", "true_lb",
                 "m/tlb", "f_total", "f_pl", "f_mkspan", "ratio", "paper_h", "paper_f", "valid");
-  std::vector<double> ratios, h_totals, quality, truth;
+  std::vector<double> ratios, h_totals, h_firsts, quality, truth;
   for (const auto& [c, paper] : load_cases(cases_path)) {
     World w(paper_case_world(c));
     auto ms = paper_case_missions(c);
@@ -142,6 +146,7 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     double ratio = h.total_ms > 0 ? f.total_ms / h.total_ms : 0;
     ratios.push_back(ratio);
     h_totals.push_back(h.total_ms);
+    h_firsts.push_back(h.first_ms);
     if (h.plan.stats.assignment_solo > 0)
       quality.push_back(static_cast<double>(h.plan.stats.makespan) / static_cast<double>(h.plan.stats.assignment_solo));
     if (h.plan.stats.true_lower_bound > 0) truth.push_back(over_bound(h.plan.stats));
@@ -152,8 +157,8 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     rows.push_back(row);
     if (!as_json) {
       auto pd = [&](const char* k) { return paper.contains(k) && !paper[k].is_null() ? paper[k].get<double>() : -1.0; };
-      std::printf("%d.%-3d %6zu | %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f %9.3f %6.3f | %9.3f %6zu %9.3f | %6.1fx | %8.2f %8s | %s\n",
-                  c.case_no, c.instance, c.robots.size(), h.total_ms, h.coarse_ms, h.fine_ms,
+      std::printf("%d.%-3d %6zu | %8.3f %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f %9.3f %6.3f | %9.3f %6zu %9.3f | %6.1fx | %8.2f %8s | %s\n",
+                  c.case_no, c.instance, c.robots.size(), h.first_ms, h.total_ms, h.coarse_ms, h.fine_ms,
                   h.plan.stats.places_coarse, h.plan.stats.places_fine, h.plan.groups.size(),
                   static_cast<double>(h.plan.stats.makespan) / 1000.0,
                   static_cast<double>(h.plan.stats.assignment_solo) / 1000.0,
@@ -170,6 +175,8 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     std::printf("\nhierarchical total: median %.3f ms, max %.3f ms over %zu cases (median of %d runs each, %u threads)\n",
                 median(h_totals), *std::max_element(h_totals.begin(), h_totals.end()), h_totals.size(), repeat,
                 threads);
+    std::printf("hierarchical first plan: median %.3f ms, max %.3f ms (h_total adds the anytime improvement)\n",
+                median(h_firsts), *std::max_element(h_firsts.begin(), h_firsts.end()));
     std::printf("flat / hierarchical time: median %.2fx; makespan / solo time of the assignment: median %.3f, max %.3f\n",
                 median(ratios), median(quality), *std::max_element(quality.begin(), quality.end()));
     std::printf("makespan / true lower bound: median %.3f, max %.3f\n", median(truth),

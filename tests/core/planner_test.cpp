@@ -34,6 +34,30 @@ Plan solve(const World& w, const std::vector<MissionSpec>& ms, std::string_view 
   return make_planner(planner)->solve(req, ex);
 }
 
+/// A clock that moves by `step` every time it is read: a loaded machine, without sleeping.
+class SteppingClock final : public Clock {
+ public:
+  explicit SteppingClock(std::chrono::milliseconds step) : step_(step) {}
+  [[nodiscard]] std::chrono::steady_clock::time_point steady_now() const override {
+    return std::chrono::steady_clock::time_point(step_ * (++reads_));
+  }
+  [[nodiscard]] std::int64_t system_now_ms() const override { return 0; }
+  mutable std::atomic<std::int64_t> reads_{0};
+
+ private:
+  std::chrono::milliseconds step_;
+};
+
+Plan solve_with(const World& w, const std::vector<MissionSpec>& ms, const PlanOptions& opt,
+                std::string_view planner = "hierarchical") {
+  PlanRequest req;
+  req.world = &w;
+  req.missions = ms;
+  req.options = opt;
+  InlineExecutor ex;
+  return make_planner(planner)->solve(req, ex);
+}
+
 MissionSpec go(const std::string& id, const std::string& robot, const std::string& place) {
   MissionSpec m;
   m.id = id;
@@ -89,8 +113,12 @@ TEST(Planner, IntersectionRobot2StepsAside) {
   World w(intersection_world());
   std::vector<MissionSpec> ms{go("a", "robot1", "corridor401"), go("b", "robot2", "corridor504")};
   for (auto planner : {"hierarchical", "flat"}) {
-    auto p = solve(w, ms, planner);
+    // the flat baseline's first plan, as in the paper; its improvement may route robot1 around instead
+    PlanOptions opt;
+    opt.improve = std::string_view(planner) == "hierarchical";
+    auto p = solve_with(w, ms, opt, planner);
     ASSERT_EQ(p.status, PlanStatus::complete) << planner;
+    EXPECT_LE(solve(w, ms, planner).stats.makespan, p.stats.makespan) << planner;
     expect_valid(w, ms, p);
     // robot2 must leave the corridor robot1 needs, into a dead end, and come back
     auto r2 = of_robot(w, p, "robot2");
@@ -448,33 +476,6 @@ TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
   EXPECT_EQ(q.stats.makespan, 0);
 }
 
-namespace {
-
-/// A clock that moves by `step` every time it is read: a loaded machine, without sleeping.
-class SteppingClock final : public Clock {
- public:
-  explicit SteppingClock(std::chrono::milliseconds step) : step_(step) {}
-  [[nodiscard]] std::chrono::steady_clock::time_point steady_now() const override {
-    return std::chrono::steady_clock::time_point(step_ * (++reads_));
-  }
-  [[nodiscard]] std::int64_t system_now_ms() const override { return 0; }
-  mutable std::atomic<std::int64_t> reads_{0};
-
- private:
-  std::chrono::milliseconds step_;
-};
-
-Plan solve_with(const World& w, const std::vector<MissionSpec>& ms, const PlanOptions& opt,
-                std::string_view planner = "hierarchical") {
-  PlanRequest req;
-  req.world = &w;
-  req.missions = ms;
-  req.options = opt;
-  InlineExecutor ex;
-  return make_planner(planner)->solve(req, ex);
-}
-
-}  // namespace
 
 // The first plan is bounded by counts, not by the clock: a clock that stands still and one that moves
 // 20 ms at every read (a slow machine) give the same plan as the real one, within a 10 s deadline.
@@ -579,4 +580,53 @@ TEST(PlanQuality, LocalSearchAllocationIsNeverWorseThanGreedy) {
   }
   EXPECT_GE(n, 8);
   EXPECT_GE(shorter, n / 2);
+}
+
+// Anytime improvement: in case 3.7 the first plan is 10 s over the bound; another priority order or more
+// room finds the short plan (the flat planner's 93.505 s), still hierarchical (fewer places than flat).
+TEST(PlanQuality, AnytimeImprovementFindsTheShortPlanOfCase37) {
+  for (const auto& c : paper_cases()) {
+    if (!(c.case_no == 3 && c.instance == 7)) continue;
+    World w(paper_case_world(c));
+    const auto ms = paper_case_missions(c);
+    PlanOptions first_only;
+    first_only.improve = false;
+    FakeClock still;  // the deadline never passes: every candidate is tried until the bound is reached
+    PlanOptions anytime;
+    anytime.clock = &still;
+    const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+    expect_valid(w, ms, f);
+    expect_valid(w, ms, a);
+    EXPECT_EQ(f.stats.improvement_rounds, 0u);
+    EXPECT_GT(a.stats.improvement_rounds, 0u);
+    EXPECT_GT(static_cast<double>(f.stats.makespan), 1.05 * static_cast<double>(f.stats.true_lower_bound));
+    EXPECT_LE(static_cast<double>(a.stats.makespan), 1.001 * static_cast<double>(a.stats.true_lower_bound));
+    EXPECT_LT(a.stats.places_fine, 180u);
+    EXPECT_EQ(a.status, PlanStatus::complete);
+  }
+}
+
+// --seed picks the shuffled priority orders the improvement tries: every seed's plan is valid and no longer
+// than the first plan, and the same seed gives the same plan.
+TEST(PlanQuality, SeedsPickTheNeighbourhoodsAndNeverMakeThePlanLonger) {
+  for (const auto& c : paper_cases()) {
+    if (c.instance != 4 && c.instance != 7) continue;
+    World w(paper_case_world(c));
+    const auto ms = paper_case_missions(c);
+    PlanOptions first_only;
+    first_only.improve = false;
+    const auto f = solve_with(w, ms, first_only);
+    for (std::uint64_t seed : {1u, 2u, 99u}) {
+      FakeClock still;
+      PlanOptions o;
+      o.seed = seed;
+      o.clock = &still;
+      const auto p = solve_with(w, ms, o), q = solve_with(w, ms, o);
+      SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance) + " seed " + std::to_string(seed));
+      expect_valid(w, ms, p);
+      EXPECT_LE(p.stats.makespan, f.stats.makespan);
+      EXPECT_LE(p.failures.size(), f.failures.size());
+      EXPECT_EQ(p.actions, q.actions);
+    }
+  }
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <queue>
+#include <random>
 #include <unordered_map>
 
 namespace fleetd::core::planning {
@@ -694,6 +695,14 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
+  if (limits.order_seed != 0) {
+    // a neighbourhood of the improvement phase: another order among the robots with work (idle ones stay
+    // last); Fisher-Yates with mt19937_64, which is the same on every platform
+    std::size_t busy = 0;
+    while (busy < m && !jobs[order[busy]].stages.empty()) ++busy;
+    std::mt19937_64 rng(limits.order_seed);
+    for (std::size_t i = busy; i > 1; --i) std::swap(order[i - 1], order[rng() % i]);
+  }
   SearchLimits round_limits = limits;
   if (large) round_limits.max_expansions = std::min(limits.max_expansions, limits.large_map_expansions);
   // Start holds: every robot not yet planned holds its start at least until its quickest move out can end
@@ -916,7 +925,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   };
   // Rounds with priority repair: the robot that failed moves to the front, a bounded number of times.
   auto prioritised = [&](bool hold_starts) -> bool {
-    const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 2;
+    const std::size_t attempts = limits.quick ? 2 : m <= kCbsMaxRobots ? 2 * m + 2 : 2;
     std::vector<char> failed_first(m, 0);
     std::vector<RobotPath> paths;
     for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
@@ -957,6 +966,10 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   };
   if (prioritised(false)) return out;
   if (limits.expired()) return deadline_reason();
+  if (limits.quick) {
+    out.reason = "an improvement candidate: prioritised planning found no plan";
+    return out;
+  }
   if (m > kCbsMaxRobots) {
     if (with_drops(false) || with_drops(true)) return out;
     if (limits.expired()) return deadline_reason();

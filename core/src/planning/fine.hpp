@@ -114,6 +114,11 @@ struct SearchLimits {
   /// only found out by exhausting its space-time, which costs 100k+ expansions where a route takes < 10k);
   /// a robot that hits it goes to the local repair like one that has no route.
   std::size_t large_map_expansions = 30'000;
+  /// An improvement candidate: two prioritised rounds at most, no CBS, no drops (a candidate that is hard
+  /// to plan is dropped, the kept plan stays).
+  bool quick = false;
+  /// Non-zero: the priority order (longest work first) is shuffled with this seed (improvement phase).
+  std::uint64_t order_seed = 0;
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
   /// Per group: past this many expansions, prioritised rounds and CBS stop (PlanOptions::group_expansions).

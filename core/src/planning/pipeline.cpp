@@ -9,12 +9,14 @@
 #include <fleetd/core/validator.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <map>
 #include <numeric>
 #include <queue>
+#include <random>
 #include <set>
 #include <unordered_map>
 
@@ -32,6 +34,9 @@ using planning::Stage;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kParallelEffort = 4096;
 constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
+constexpr std::size_t kImproveSize = 40'000;  // robots x leaves up to which the improvement phase runs
+constexpr int kSeedsPerRing = 3;              // shuffled priority orders tried per ring of extra room
+constexpr std::size_t kImproveEffort = 40;    // the improvement's expansions, at most this x the first plan's
 
 double ms_since(const Clock& clock, std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(clock.steady_now() - t0).count();
@@ -196,6 +201,9 @@ std::vector<Stage> stages_for(const World& w, RobotId r, const Task& t, const st
 struct Allocation {
   std::vector<std::vector<std::size_t>> sequence;  // per robot (index into `robots`): task indices in order
   std::vector<MissionFailure> failures;
+  /// Exhaustive sizes: the next best allocations by (makespan, total) alone, best first, sequence excluded
+  /// (candidates for the improvement phase).
+  std::vector<std::vector<std::vector<std::size_t>>> alternatives;
 };
 
 class Allocator {
@@ -331,8 +339,18 @@ class Allocator {
     std::vector<RobotState> st(robots_.size());
     for (std::size_t r = 0; r < robots_.size(); ++r) st[r] = {w_.robot_place(robots_[r]), 0};
     std::vector<char> used(tasks_.size(), 0);
-    std::vector<std::vector<std::size_t>> seq(robots_.size()), best_seq;
-    Millis best_make = kInf, best_total = kInf;
+    std::vector<std::vector<std::size_t>> seq(robots_.size());
+    // the kBest best distinct allocations, best first (ties: the first found first, as before)
+    struct Found {
+      Millis make, total;
+      std::vector<std::vector<std::size_t>> seq;
+    };
+    std::vector<Found> best;
+    auto worse_than_kth = [&](Millis make, Millis total) {
+      if (best.size() < kBest) return false;
+      const auto& k = best.back();
+      return make > k.make || (make == k.make && total >= k.total);
+    };
     std::size_t left = open.size();
     auto recurse = [&](auto&& self) -> void {
       Millis make = 0, total = 0;
@@ -340,11 +358,13 @@ class Allocator {
         make = std::max(make, s.time);
         total += s.time;
       }
-      if (make > best_make || (make == best_make && total >= best_total)) return;
+      if (worse_than_kth(make, total)) return;
       if (left == 0) {
-        best_make = make;
-        best_total = total;
-        best_seq = seq;
+        if (std::any_of(best.begin(), best.end(), [&](const Found& f) { return f.seq == seq; })) return;
+        auto at = std::find_if(best.begin(), best.end(),
+                               [&](const Found& f) { return make < f.make || (make == f.make && total < f.total); });
+        best.insert(at, {make, total, seq});
+        if (best.size() > kBest) best.pop_back();
         return;
       }
       for (auto t : open) {
@@ -367,7 +387,9 @@ class Allocator {
       }
     };
     recurse(recurse);
-    if (!best_seq.empty()) a.sequence = best_seq;
+    if (best.empty()) return;
+    a.sequence = best.front().seq;
+    for (std::size_t i = 1; i < best.size(); ++i) a.alternatives.push_back(std::move(best[i].seq));
   }
 
   /// Robot r's time for a sequence of tasks alone, from its start (kInf when a task cannot be done).
@@ -564,6 +586,7 @@ class Allocator {
   bool local_search_ = true;
   std::size_t evaluated_ = 0;
   static constexpr std::size_t kMoveBudget = 3'000'000;  // task timings in the local search
+  static constexpr std::size_t kBest = 8;                // allocations kept by the exhaustive search
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -854,16 +877,29 @@ struct GroupWork {
   bool failed_recorded = false;
 };
 
+/// One candidate of the improvement phase: an allocation to use instead of the allocator's, a seed that
+/// shuffles the fine planner's priority order, and rings of neighbouring stems every group gets at once.
+struct PipelineVariant {
+  const std::vector<std::vector<std::size_t>>* allocation = nullptr;
+  std::uint64_t order_seed = 0;
+  int widen = 0;
+  bool quick = false;  // only cheap searches (SearchLimits::quick): improvement candidates
+};
+
 class Pipeline {
  public:
-  Pipeline(const PlanRequest& req, Executor& ex, bool hierarchical)
-      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical),
+  using Variant = PipelineVariant;
+
+  Pipeline(const PlanRequest& req, Executor& ex, bool hierarchical, PipelineVariant variant = PipelineVariant{})
+      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical), variant_(variant),
         clock_(req.options.clock ? *req.options.clock : real_clock()) {
     limits_.epsilon = req.options.epsilon;
     limits_.max_expansions = req.options.max_expansions;
     limits_.group_expansions = req.options.group_expansions;
     limits_.clock = &clock_;
     limits_.cancel = req.options.cancel;
+    limits_.order_seed = variant.order_seed;
+    limits_.quick = variant.quick;
     if (req.options.deadline_ms > 0)
       limits_.deadline = clock_.steady_now() + std::chrono::milliseconds(req.options.deadline_ms);
   }
@@ -910,6 +946,8 @@ class Pipeline {
     Allocator alloc(w_, tasks, robots_, req_.missions, req_.options);
     alloc.set_local_search(req_.options.allocation_local_search);
     auto allocation = alloc.run(req_.missions);
+    if (variant_.allocation) allocation.sequence = *variant_.allocation;
+    alternatives_ = std::move(allocation.alternatives);
     plan.failures.insert(plan.failures.end(), allocation.failures.begin(), allocation.failures.end());
     jobs_.resize(robots_.size());
     for (std::size_t r = 0; r < robots_.size(); ++r) {
@@ -1023,8 +1061,13 @@ class Pipeline {
     plan.status = plan.failures.empty() ? PlanStatus::complete : planned > 0 ? PlanStatus::partial : PlanStatus::failed;
     if (req_.missions.empty()) plan.status = PlanStatus::complete;
     plan.stats.times.total_ms = ms_since(clock_, t_start);
+    plan.stats.search_expansions = search_expansions_.load();
     return plan;
   }
+
+ public:
+  /// The exhaustive search's next best allocations (after run()), for the improvement phase.
+  [[nodiscard]] const std::vector<std::vector<std::vector<std::size_t>>>& alternatives() const { return alternatives_; }
 
  private:
   /// A delivery whose object lies (not carried) at its target already: the validator's own test.
@@ -1154,6 +1197,8 @@ class Pipeline {
   void solve_group(GroupWork& gw) {
     std::vector<Job> jobs;
     for (auto m : gw.members) jobs.push_back(jobs_[m]);
+    if (hierarchical_)
+      for (int i = 0; i < variant_.widen && gw.stems.size() < w_.stems().size(); ++i) gw.stems = widen(gw.stems);
     for (int ring = 0;; ++ring) {
       FineGraph g(w_, w_.submap(gw.stems));
       auto fixed = localise(w_, g, fixed_);
@@ -1166,6 +1211,7 @@ class Pipeline {
       // giving up missions is for the widest map only: first try more room
       limits.allow_drops = !hierarchical_ || ring >= 2 || gw.stems.size() == w_.stems().size();
       gw.result = planning::plan_group(w_, g, jobs, estimate, fixed, limits);
+      search_expansions_ += gw.result.expansions;
       if (gw.result.ok) {
         // paths hold local place indices; translate occupancy to world places for the merge check
         for (auto& p : gw.result.paths)
@@ -1289,6 +1335,7 @@ class Pipeline {
   const World& w_;
   Executor& ex_;
   bool hierarchical_;
+  Variant variant_;
   const Clock& clock_;
   planning::SearchLimits limits_;
   std::vector<RobotId> robots_;
@@ -1298,13 +1345,85 @@ class Pipeline {
   WorldReservations fixed_;
   WorldReservations failed_parked_;
   std::size_t done_ = 0;  // deliveries already at their target
+  std::atomic<std::size_t> search_expansions_{0};  // every fine search, failed ones included
+  std::vector<std::vector<std::vector<std::size_t>>> alternatives_;
 };
+
+/// Is plan a better than plan b? Fewer missions given up, then a shorter makespan, then a smaller total.
+bool better(const Plan& a, const Plan& b) {
+  if (a.failures.size() != b.failures.size()) return a.failures.size() < b.failures.size();
+  if (a.stats.makespan != b.stats.makespan) return a.stats.makespan < b.stats.makespan;
+  return a.stats.total_duration < b.stats.total_duration;
+}
+
+/// The first plan (deterministic budgets), then anytime improvement while the deadline allows: other
+/// allocations (the exhaustive search's next best), the fine planner's priority order shuffled by seeds
+/// drawn from PlanOptions::seed, and groups given more room from the start. Each candidate is a whole
+/// validated plan; a better one replaces the kept one, so the first valid plan is never lost.
+Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
+  const Clock& clock = req.options.clock ? *req.options.clock : real_clock();
+  const auto t0 = clock.steady_now();
+  Pipeline first(req, ex, hierarchical, PipelineVariant{nullptr, 0, 0, false});
+  Plan best = first.run();
+  best.stats.first_plan_ms = best.stats.times.total_ms;
+  const auto& st = best.stats;
+  // improvement only where a round is cheap (a deterministic size rule) and the plan is not at the bound
+  const bool small = req.world->robot_count() * req.world->leaves().size() <= kImproveSize;
+  const bool at_bound = best.failures.empty() && st.makespan <= st.true_lower_bound + st.true_lower_bound / 1000;
+  if (!req.options.improve || !small || at_bound || best.actions.empty()) return best;
+  const auto end = req.options.deadline_ms > 0 ? t0 + std::chrono::milliseconds(req.options.deadline_ms)
+                                               : std::chrono::steady_clock::time_point::max();
+  std::vector<Pipeline::Variant> candidates;
+  const auto alternatives = first.alternatives();  // stays alive for the candidates' pointers
+  std::mt19937_64 rng(req.options.seed);
+  if (!best.failures.empty()) {
+    // missions given up (or impossible): only more room for the groups, which is what can change that
+    if (hierarchical)
+      for (int widen = 1; widen <= 2; ++widen) candidates.push_back({nullptr, 0, widen, true});
+  } else {
+    for (int widen = 0; widen <= (hierarchical ? 2 : 0); ++widen) {
+      if (widen > 0) candidates.push_back({nullptr, 0, widen, true});
+      for (const auto& a : alternatives) candidates.push_back({&a, 0, widen, true});
+      for (int k = 0; k < kSeedsPerRing; ++k) candidates.push_back({nullptr, rng() | 1, widen, true});
+    }
+  }
+  // a deterministic effort cap besides the deadline: the candidates' searches together at most
+  // kImproveEffort times the first plan's
+  const std::size_t effort_cap = kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, 2'000);
+  const std::size_t first_effort = best.stats.search_expansions;
+  std::size_t rounds = 0, effort = 0;
+  for (const auto& v : candidates) {
+    if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
+    if (effort > effort_cap) break;
+    if (best.failures.empty() && best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / 1000)
+      break;
+    PlanRequest sub = req;
+    // each candidate's searches within what is left of the cap
+    sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap - effort);
+    sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap - effort);
+    if (req.options.deadline_ms > 0)
+      sub.options.deadline_ms = std::max<Millis>(
+          1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
+    auto p = Pipeline(sub, ex, hierarchical, v).run();
+    if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
+    ++rounds;
+    effort += p.stats.search_expansions;
+    if (better(p, best)) {
+      p.stats.first_plan_ms = best.stats.first_plan_ms;
+      best = std::move(p);
+    }
+  }
+  best.stats.improvement_rounds = rounds;
+  best.stats.search_expansions = first_effort + effort;
+  best.stats.times.total_ms = ms_since(clock, t0);
+  return best;
+}
 
 class HierarchicalPlanner final : public Planner {
  public:
   [[nodiscard]] std::string_view name() const override { return "hierarchical"; }
   Plan solve(const PlanRequest& request, Executor& executor) override {
-    return Pipeline(request, executor, true).run();
+    return solve_anytime(request, executor, true);
   }
 };
 
@@ -1312,7 +1431,7 @@ class FlatPlanner final : public Planner {
  public:
   [[nodiscard]] std::string_view name() const override { return "flat"; }
   Plan solve(const PlanRequest& request, Executor& executor) override {
-    return Pipeline(request, executor, false).run();
+    return solve_anytime(request, executor, false);
   }
 };
 

@@ -56,8 +56,11 @@ struct PlanStats {
   /// Deprecated: the same as assignment_solo, under its old name, until server/ (routes.cpp) reads the new
   /// fields. Set together with assignment_solo.
   Millis lower_bound = 0;
-  StageTimes times;
+  StageTimes times;                 // of the plan kept; total_ms is the whole solve, improvement included
+  double first_plan_ms = 0;         // the first valid plan (deterministic budgets), before any improvement
+  std::size_t improvement_rounds = 0;  // candidate plans tried after the first (anytime improvement)
   std::size_t fine_expansions = 0;  // search effort, for benchmarks
+  std::size_t search_expansions = 0;  // every fine search of the solve, failed and improvement ones included
   std::size_t merge_rounds = 0;     // times groups had to be merged and re-planned
 };
 

@@ -52,6 +52,9 @@ struct PlanOptions {
   /// Above the exhaustive size, improve the greedy allocation by local search (relocate, swap). Off: the
   /// allocation of fleetd before issue 13 (for comparisons: `fleet-bench quality`).
   bool allocation_local_search = true;
+  /// After the first plan, try other candidates while the deadline allows (docs/planner.md, "Anytime
+  /// improvement"); off: the first plan only.
+  bool improve = true;
   /// Set (by another thread) to stop the solve: the search stops at its next check and the missions not
   /// planned yet fail with "planning was cancelled". Null: never.
   const std::atomic<bool>* cancel = nullptr;
