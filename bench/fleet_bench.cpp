@@ -1,6 +1,8 @@
 // fleet-bench: planner benchmarks, each run side by side with the baseline it is compared to.
 //   table5  the paper's 24 delivery cases: hierarchical vs the flat baseline vs the paper's POPF figures
 //   scale   grid worlds from 6 x 6 to 50 x 50 stems, 2 to 1,000 robots with as many deliveries
+//   quality seeded random grids: makespan / true lower bound, missions given up, planning time, for the
+//           allocation before issue 13, today's planner, and an explicitly given assignment
 //   replan  the paper's Table 6: re-planning after a blocked path or a breakdown (replan_bench.cpp)
 //   http    fleetd's mission submissions vs a minimal Beast server answering the same bytes (server_bench.cpp)
 //   robots  N robot WebSockets sending heartbeats and reports: reply latency, fleetd's RSS (server_bench.cpp)
@@ -21,6 +23,8 @@
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <cmath>
+#include <tuple>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -261,6 +265,129 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
   return 0;
 }
 
+// ---- fleet-bench quality: how far plans are from the best, on seeded random instances
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const auto i = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) - 1;
+  return v[std::min(i, v.size() - 1)];
+}
+
+/// One robot per delivery when there are no more deliveries than robots: pairs by straight-line distance
+/// from the robot to the box, shortest first (what "a better assignment, through the robot field" means).
+std::vector<MissionSpec> one_robot_each(const World& w, std::vector<MissionSpec> ms) {
+  if (ms.size() > w.robot_count()) return {};
+  std::vector<std::tuple<double, std::size_t, std::uint32_t>> pairs;
+  for (std::size_t m = 0; m < ms.size(); ++m) {
+    const auto o = w.find_object(ms[m].object);
+    const auto at = o ? w.object_place(*o) : std::nullopt;
+    if (!at) return {};
+    const auto& q = w.place(*at).position;
+    for (std::uint32_t r = 0; r < w.robot_count(); ++r) {
+      const auto& p = w.place(w.robot_place(RobotId{r})).position;
+      pairs.emplace_back(std::hypot(p.x - q.x, p.y - q.y) / w.robot(RobotId{r}).speed, m, r);
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  std::vector<char> robot_used(w.robot_count(), 0), done(ms.size(), 0);
+  for (const auto& [d, m, r] : pairs) {
+    if (robot_used[r] || done[m]) continue;
+    robot_used[r] = done[m] = 1;
+    ms[m].robot = w.robot(RobotId{r}).name;
+  }
+  return ms;
+}
+
+int quality(int instances, unsigned threads, bool as_json, int max_side, std::uint64_t seed) {
+  PoolExecutor ex(threads);
+  struct Class {
+    std::string name;
+    int min_side, max_side, max_robots, max_boxes, count;
+    int fixed_robots = 0;  // large grids: this many robots and boxes, one instance
+  };
+  std::vector<Class> classes{{"3-4 stems, <=4 robots", 3, 4, 4, 4, instances},
+                             {"5-8 stems, <=10 robots", 5, 8, 10, 12, instances},
+                             {"9-12 stems, <=30 robots", 9, 12, 30, 30, instances}};
+  if (max_side >= 30) classes.push_back({"30x30, 300 robots", 30, 30, 300, 300, 1, 300});
+  if (max_side >= 50) classes.push_back({"50x50, 1000 robots", 50, 50, 1000, 1000, 1, 1000});
+  const char* variants[] = {"before", "today", "given"};
+  json rows = json::array();
+  if (!as_json)
+    std::printf("%-24s %-7s %4s | %7s %7s %7s %6s | %8s %6s | %9s %9s | %s\n", "class", "variant", "n", "median", "p90",
+                "max", "exact", "given_up", "unsafe", "first_ms", "total_ms", "(makespan / true lower bound)");
+  std::uint64_t inst_seed = seed;
+  for (const auto& c : classes) {
+    struct Acc {
+      std::vector<double> ratio, first, total;
+      std::size_t exact = 0, given_up = 0, unsafe = 0, planned = 0;
+    };
+    Acc acc[3];
+    for (int i = 0; i < c.count; ++i) {
+      GridParams gp;
+      if (c.fixed_robots > 0) {
+        gp.stems_x = gp.stems_y = c.min_side;
+        gp.leaves_per_stem = 5;
+        gp.robots = gp.objects = c.fixed_robots;
+        gp.chargers = 0;
+        gp.dead_end_ratio = 0.1;
+        gp.seed = inst_seed;
+      } else {
+        gp = random_grid_params(inst_seed, c.min_side, c.max_side, c.max_robots, c.max_boxes);
+      }
+      ++inst_seed;
+      World w(grid_world(gp));
+      const auto ms = grid_deliveries(w, gp.seed + 1);
+      Millis bound = 0;
+      bool exact = false;
+      for (int v : {1, 0, 2}) {  // today first: its plan carries the free problem's true lower bound
+        PlanRequest req;
+        req.world = &w;
+        req.missions = v == 2 ? one_robot_each(w, ms) : ms;
+        if (req.missions.empty()) continue;
+        if (v == 0) {  // fleetd before issue 13: greedy allocation without local search, no improvement
+          req.options.allocation_local_search = false;
+          req.options.improve = false;
+        }
+        const auto t0 = std::chrono::steady_clock::now();
+        auto p = make_hierarchical_planner()->solve(req, ex);
+        const double ms_total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        if (v == 1) {
+          bound = p.stats.true_lower_bound;
+          exact = p.stats.true_lower_bound_exact;
+        }
+        auto& a = acc[v];
+        ++a.planned;
+        if (!validate(w, req.missions, p).ok()) ++a.unsafe;
+        a.given_up += p.failures.size();
+        a.first.push_back(p.stats.first_plan_ms > 0 ? p.stats.first_plan_ms : p.stats.times.total_ms);
+        a.total.push_back(ms_total);
+        // over the free problem's bound (the given assignment's own bound is higher: it is a restriction)
+        if (p.failures.empty() && bound > 0)
+          a.ratio.push_back(static_cast<double>(p.stats.makespan) / static_cast<double>(bound));
+        if (v == 1 && exact) ++a.exact;
+      }
+    }
+    for (int v = 0; v < 3; ++v) {
+      const auto& a = acc[v];
+      json row = {{"class", c.name}, {"variant", variants[v]}, {"instances", a.planned},
+                  {"complete", a.ratio.size()}, {"ratio_median", median(a.ratio)},
+                  {"ratio_p90", percentile(a.ratio, 0.9)},
+                  {"ratio_max", a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end())},
+                  {"exact_bounds", acc[1].exact}, {"missions_given_up", a.given_up}, {"unsafe_plans", a.unsafe},
+                  {"first_plan_ms_median", median(a.first)}, {"total_ms_median", median(a.total)}};
+      rows.push_back(row);
+      if (!as_json)
+        std::printf("%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %8zu %6zu | %9.2f %9.2f |\n", c.name.c_str(), variants[v],
+                    a.planned, median(a.ratio), percentile(a.ratio, 0.9),
+                    a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact,
+                    a.given_up, a.unsafe, median(a.first), median(a.total));
+    }
+    std::fflush(stdout);
+  }
+  if (as_json) std::cout << rows.dump(1) << "\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -279,6 +406,14 @@ int main(int argc, char** argv) {
   sc->add_option("--min-robots", min_robots, "smallest robot count to run");
   unsigned scale_seed = 7;
   sc->add_option("--seed", scale_seed, "seed of the grid worlds and their deliveries");
+  int q_instances = 30, q_max_side = 50;
+  std::uint64_t q_seed = 1;
+  auto* qu = app.add_subcommand("quality", "seeded random grids: makespan / true lower bound, before vs today vs a given assignment");
+  qu->add_option("--instances", q_instances, "random instances per size class")->check(CLI::Range(1, 10000));
+  qu->add_option("--seed", q_seed, "seed of the first instance");
+  qu->add_option("--max-side", q_max_side, "30: add 30x30/300; 50: also 50x50/1000");
+  qu->add_flag("--json", as_json, "print JSON instead of a table");
+  qu->add_option("--threads", threads, "worker threads for the fine plans")->check(CLI::Range(1, 64));
   double replan_at = 0.3;
   auto* rp = app.add_subcommand("replan", "the paper's Table 6: each robot blocked / broken down mid-delivery (re-planning)");
   rp->add_option("--at", replan_at, "when the trouble happens, as a fraction of the makespan")->check(CLI::Range(0.0, 1.0));
@@ -299,6 +434,7 @@ int main(int argc, char** argv) {
 #endif
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
     if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);
+    if (qu->parsed()) return quality(q_instances, threads, as_json, q_max_side, q_seed);
     if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots, scale_seed);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fleet-bench: %s\n", e.what());

@@ -308,6 +308,25 @@ WorldSpec grid_world(const GridParams& p) {
   return w;
 }
 
+GridParams random_grid_params(std::uint64_t seed, int min_side, int max_side, int max_robots, int max_boxes) {
+  std::mt19937_64 rng(seed);
+  auto pick = [&](int lo, int hi) { return lo + static_cast<int>(rng() % static_cast<std::uint64_t>(hi - lo + 1)); };
+  GridParams gp;
+  gp.stems_x = pick(min_side, max_side);
+  gp.stems_y = pick(min_side, max_side);
+  gp.leaves_per_stem = pick(3, 5);
+  const int third = std::max(1, gp.stems_x * gp.stems_y * gp.leaves_per_stem / 3);
+  gp.robots = pick(1, std::max(1, std::min(max_robots, third)));
+  gp.objects = pick(1, std::max(1, std::min(max_boxes, third)));
+  gp.chargers = 0;
+  gp.seed = rng();
+  gp.dead_end_ratio = static_cast<double>(pick(0, 3)) * 0.1;
+  gp.narrow_ratio = static_cast<double>(pick(0, 2)) * 0.1;
+  gp.speed_min = 0.5;
+  gp.speed_max = 1.5;
+  return gp;
+}
+
 std::vector<MissionSpec> grid_deliveries(const World& w, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::vector<MissionSpec> out;

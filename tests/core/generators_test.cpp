@@ -335,3 +335,19 @@ TEST(GridGenerator, RejectsBadParameters) {
 
 }  // namespace
 }  // namespace fleetd::core
+
+TEST(GridGenerator, RandomQualityParamsAreSeededAndInRange) {
+  for (std::uint64_t seed = 1; seed <= 50; ++seed) {
+    const auto a = fleetd::core::random_grid_params(seed, 3, 12, 30, 30);
+    const auto b = fleetd::core::random_grid_params(seed, 3, 12, 30, 30);
+    EXPECT_EQ(a.stems_x, b.stems_x);
+    EXPECT_EQ(a.robots, b.robots);
+    EXPECT_EQ(a.seed, b.seed);
+    EXPECT_GE(a.stems_x, 3);
+    EXPECT_LE(a.stems_y, 12);
+    EXPECT_GE(a.robots, 1);
+    EXPECT_LE(a.robots, 30);
+    EXPECT_GE(a.objects, 1);
+    EXPECT_NO_THROW((void)fleetd::core::grid_world(a));
+  }
+}

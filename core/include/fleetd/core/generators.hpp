@@ -57,6 +57,12 @@ struct GridParams {
 
 /// Throws std::invalid_argument when the parameters are out of range (more robots than leaves, ...).
 [[nodiscard]] WorldSpec grid_world(const GridParams& params);
+/// Seeded random grid parameters for plan-quality benchmarks (`fleet-bench quality`): a side in
+/// [min_side, max_side] each way, 1..max_robots robots, 1..max_boxes boxes (both at most a third of the
+/// leaves), 3-5 leaves a stem, up to 30 % dead ends and 20 % narrow stems, speeds 0.5-1.5 m/s, no chargers.
+[[nodiscard]] GridParams random_grid_params(std::uint64_t seed, int min_side, int max_side, int max_robots,
+                                            int max_boxes);
+
 /// One delivery per box of a grid world (its objects of class "box", in order), each to a leaf drawn with
 /// `seed`: the missions of `fleet-bench scale` and of the large-grid planner tests. Ids are "d-<box>".
 [[nodiscard]] std::vector<MissionSpec> grid_deliveries(const World& world, std::uint64_t seed);
