@@ -963,7 +963,7 @@ class Pipeline {
     plan.stats.times.allocation_ms = ms_since(clock_, t0);
 
     // the problem's own lower bound, over the tasks some robot can do (not fleetd's assignment)
-    {
+    if (req_.options.true_bound) {
       std::vector<planning::BoundTask> bt;
       for (std::size_t t = 0; t < tasks.size(); ++t) {
         if (alloc.capable()[t].empty()) continue;

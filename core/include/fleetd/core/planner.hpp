@@ -55,6 +55,8 @@ struct PlanOptions {
   /// After the first plan, try other candidates while the deadline allows (docs/planner.md, "Anytime
   /// improvement"); off: the first plan only.
   bool improve = true;
+  /// Compute PlanStats::true_lower_bound (~0.1 ms on the paper's cases); re-planning leaves it out.
+  bool true_bound = true;
   /// Set (by another thread) to stop the solve: the search stops at its next check and the missions not
   /// planned yet fail with "planning was cancelled". Null: never.
   const std::atomic<bool>* cancel = nullptr;

@@ -157,8 +157,18 @@ struct ReplanEvent {
 
 // ---- the policy
 
+/// Re-planning is latency-critical (robots wait for it), so its solves plan the first plan only, without
+/// the true lower bound.
+inline PlanOptions first_plan_only() {
+  PlanOptions o;
+  o.improve = false;
+  o.true_bound = false;
+  return o;
+}
+
 struct ReplanOptions {
-  PlanOptions plan;            // options of the planner's solve
+  /// options of the planner's solve; no anytime improvement and no true bound by default
+  PlanOptions plan = first_plan_only();
   bool always_fleet = false;   // re-plan every robot whatever the trouble (the paper's "previous method")
   /// When a group re-plan cannot plan a mission the group had planned, or its merged plan does not validate,
   /// re-plan the fleet instead.
