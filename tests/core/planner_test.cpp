@@ -243,7 +243,7 @@ TEST(Planner, DeterministicAcrossExecutors) {
 
 TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
   std::mt19937_64 rng(20261212);
-  int planned = 0, failed = 0;
+  int planned = 0, failed = 0, blocked_said = 0;
   std::map<std::string, int> reasons;
   for (int i = 0; i < 1000; ++i) {
     GridParams gp;
@@ -288,12 +288,15 @@ TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
     for (const auto& f : p.failures) {
       EXPECT_FALSE(f.reason.empty());
       ++reasons[f.reason.substr(0, 140)];
+      // a robot that gives up says what blocks it when another robot parks for ever on its goal
+      blocked_said += f.reason.find("; blocked: robot ") != std::string::npos ? 1 : 0;
     }
     planned += p.status == PlanStatus::complete;
     failed += p.status != PlanStatus::complete;
   }
   EXPECT_GT(planned, failed);
-  std::printf("property: %d complete, %d with failures\n", planned, failed);
+  EXPECT_GT(blocked_said, 0);
+  std::printf("property: %d complete, %d with failures, %d reasons name a blocker\n", planned, failed, blocked_said);
   for (const auto& [r, n] : reasons) std::printf("  %4d  %s\n", n, r.c_str());
 }
 

@@ -1020,7 +1020,7 @@ class Pipeline {
             plan.failures.push_back({req_.missions[mi].id, "robot " + w_.robot(robots_[gw.members[k]]).name +
                                                                " found no conflict-free route among the other "
                                                                "robots' plans; its missions were given up (" +
-                                                               gw.result.reason + ")"});
+                                                               gw.result.reason + ")" + blocked_by(gw, k)});
             plan.assignment[mi] = -1;
           }
         plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
@@ -1070,6 +1070,34 @@ class Pipeline {
   [[nodiscard]] const std::vector<std::vector<std::vector<std::size_t>>>& alternatives() const { return alternatives_; }
 
  private:
+  /// What blocks a robot that gave up: a stage of its job whose every spot another robot of the group
+  /// occupies for ever (parked there at the end of its plan). Empty when no such stage is found.
+  std::string blocked_by(const GroupWork& gw, std::size_t k) const {
+    const auto& job = jobs_[gw.members[k]];
+    for (const auto& st : job.stages) {
+      std::string who;
+      bool all = !st.spots.empty();
+      for (const auto& sp : st.spots) {
+        std::string here;
+        for (std::size_t o = 0; o < gw.members.size() && here.empty(); ++o) {
+          if (o == k || o >= gw.result.paths.size()) continue;
+          for (const auto& [place, iv] : gw.result.paths[o].occupancy)
+            if (place == sp.place.v && iv.to >= kForever) {
+              here = "robot " + w_.robot(robots_[gw.members[o]]).name + " stays for ever on " + w_.place(sp.place).name;
+              break;
+            }
+        }
+        if (here.empty()) {
+          all = false;
+          break;
+        }
+        if (who.empty()) who = here;
+      }
+      if (all) return "; blocked: " + who + ", where it has to " + std::string(to_string(st.action));
+    }
+    return "";
+  }
+
   /// A delivery whose object lies (not carried) at its target already: the validator's own test.
   bool already_done(const Task& t) const {
     const auto& m = req_.missions[t.mission];
