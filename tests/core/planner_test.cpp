@@ -34,6 +34,30 @@ Plan solve(const World& w, const std::vector<MissionSpec>& ms, std::string_view 
   return make_planner(planner)->solve(req, ex);
 }
 
+/// A clock that moves by `step` every time it is read: a loaded machine, without sleeping.
+class SteppingClock final : public Clock {
+ public:
+  explicit SteppingClock(std::chrono::milliseconds step) : step_(step) {}
+  [[nodiscard]] std::chrono::steady_clock::time_point steady_now() const override {
+    return std::chrono::steady_clock::time_point(step_ * (++reads_));
+  }
+  [[nodiscard]] std::int64_t system_ms() const override { return 0; }
+  mutable std::atomic<std::int64_t> reads_{0};
+
+ private:
+  std::chrono::milliseconds step_;
+};
+
+Plan solve_with(const World& w, const std::vector<MissionSpec>& ms, const PlanOptions& opt,
+                std::string_view planner = "hierarchical") {
+  PlanRequest req;
+  req.world = &w;
+  req.missions = ms;
+  req.options = opt;
+  InlineExecutor ex;
+  return make_planner(planner)->solve(req, ex);
+}
+
 MissionSpec go(const std::string& id, const std::string& robot, const std::string& place) {
   MissionSpec m;
   m.id = id;
@@ -89,8 +113,12 @@ TEST(Planner, IntersectionRobot2StepsAside) {
   World w(intersection_world());
   std::vector<MissionSpec> ms{go("a", "robot1", "corridor401"), go("b", "robot2", "corridor504")};
   for (auto planner : {"hierarchical", "flat"}) {
-    auto p = solve(w, ms, planner);
+    // the flat baseline's first plan, as in the paper; its improvement may route robot1 around instead
+    PlanOptions opt;
+    opt.improve = std::string_view(planner) == "hierarchical";
+    auto p = solve_with(w, ms, opt, planner);
     ASSERT_EQ(p.status, PlanStatus::complete) << planner;
+    EXPECT_LE(solve(w, ms, planner).stats.makespan, p.stats.makespan) << planner;
     expect_valid(w, ms, p);
     // robot2 must leave the corridor robot1 needs, into a dead end, and come back
     auto r2 = of_robot(w, p, "robot2");
@@ -146,7 +174,13 @@ TEST(Planner, PaperCasesBothPlannersValidate) {
     expect_valid(w, ms, f);
     EXPECT_LT(h.stats.places_fine, f.stats.places_fine);
     EXPECT_EQ(f.stats.places_fine, 180u);
-    EXPECT_GE(h.stats.makespan, h.stats.lower_bound);
+    EXPECT_GE(h.stats.makespan, h.stats.assignment_solo);
+    // the problem's own bound: below every plan, and exact (brute force) on these small cases
+    EXPECT_GT(h.stats.true_lower_bound, 0);
+    EXPECT_TRUE(h.stats.true_lower_bound_exact);
+    EXPECT_GE(h.stats.makespan, h.stats.true_lower_bound);
+    EXPECT_GE(f.stats.makespan, h.stats.true_lower_bound);
+    EXPECT_EQ(f.stats.true_lower_bound, h.stats.true_lower_bound);
   }
 }
 
@@ -209,7 +243,7 @@ TEST(Planner, DeterministicAcrossExecutors) {
 
 TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
   std::mt19937_64 rng(20261212);
-  int planned = 0, failed = 0;
+  int planned = 0, failed = 0, blocked_said = 0;
   std::map<std::string, int> reasons;
   for (int i = 0; i < 1000; ++i) {
     GridParams gp;
@@ -254,12 +288,15 @@ TEST(Planner, PropertyRandomGridWorldsAlwaysValidate) {
     for (const auto& f : p.failures) {
       EXPECT_FALSE(f.reason.empty());
       ++reasons[f.reason.substr(0, 140)];
+      // a robot that gives up says what blocks it when another robot parks for ever on its goal
+      blocked_said += f.reason.find("; blocked: robot ") != std::string::npos ? 1 : 0;
     }
     planned += p.status == PlanStatus::complete;
     failed += p.status != PlanStatus::complete;
   }
   EXPECT_GT(planned, failed);
-  std::printf("property: %d complete, %d with failures\n", planned, failed);
+  EXPECT_GT(blocked_said, 0);
+  std::printf("property: %d complete, %d with failures, %d reasons name a blocker\n", planned, failed, blocked_said);
   for (const auto& [r, n] : reasons) std::printf("  %4d  %s\n", n, r.c_str());
 }
 
@@ -285,8 +322,11 @@ TEST(Planner, LargeDenseGridPlansEveryDeliveryValidAndDeterministic) {
   auto a = make_hierarchical_planner()->solve(req, inl);
   expect_valid(w, ms, a);
   EXPECT_EQ(a.status, PlanStatus::complete) << (a.failures.empty() ? "" : a.failures.front().reason);
-  EXPECT_GT(a.stats.lower_bound, 0);
-  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.25 * static_cast<double>(a.stats.lower_bound));
+  EXPECT_GT(a.stats.assignment_solo, 0);
+  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.25 * static_cast<double>(a.stats.assignment_solo));
+  EXPECT_GT(a.stats.true_lower_bound, 0);
+  EXPECT_FALSE(a.stats.true_lower_bound_exact);
+  EXPECT_GE(a.stats.makespan, a.stats.true_lower_bound);
   auto b = make_hierarchical_planner()->solve(req, thr);
   EXPECT_EQ(a.actions, b.actions);
   EXPECT_EQ(a.groups, b.groups);
@@ -314,4 +354,282 @@ TEST(Planner, LargeMixedGridValidatesAndFailuresSayWhy) {
   expect_valid(w, ms, p);
   EXPECT_NE(p.status, PlanStatus::failed);
   for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
+}
+
+// ---- plan quality (issue 13)
+
+namespace {
+
+std::vector<MissionSpec> random_deliveries(const World& w, const WorldSpec& spec, std::mt19937_64& rng) {
+  std::vector<MissionSpec> ms;
+  for (const auto& o : spec.objects) {
+    if (o.cls != "box") continue;
+    MissionSpec m;
+    m.id = "d-" + o.name;
+    m.type = MissionType::delivery;
+    m.object = o.name;
+    m.target = spec.places[w.leaves()[rng() % w.leaves().size()].v].name;
+    ms.push_back(m);
+  }
+  return ms;
+}
+
+}  // namespace
+
+// The true lower bound is the problem's, not fleetd's choice: every explicit assignment plans no shorter,
+// and on these tiny instances it is exact: the best assignment's solo time reaches it (up to the epsilons
+// and completion markers the bound leaves out).
+TEST(PlanQuality, TrueLowerBoundIsBelowEveryAssignmentAndExactOnTinyInstances) {
+  std::mt19937_64 rng(13);
+  int checked = 0;
+  for (int i = 0; i < 12; ++i) {
+    GridParams gp;
+    gp.stems_x = 3;
+    gp.stems_y = 2 + static_cast<int>(rng() % 2);
+    gp.leaves_per_stem = 4;
+    gp.robots = 3;
+    gp.objects = 3;
+    gp.chargers = 0;
+    gp.seed = rng();
+    gp.dead_end_ratio = 0.2;
+    gp.speed_min = 0.5;
+    gp.speed_max = 1.5;
+    const auto spec = grid_world(gp);
+    World w(spec);
+    auto ms = random_deliveries(w, spec, rng);
+    const auto free = solve(w, ms);
+    SCOPED_TRACE("world " + spec.name);
+    if (free.status != PlanStatus::complete) continue;
+    ASSERT_TRUE(free.stats.true_lower_bound_exact);
+    EXPECT_GE(free.stats.makespan, free.stats.true_lower_bound);
+    Millis best_solo = std::numeric_limits<Millis>::max();
+    for (int a = 0; a < 27; ++a) {
+      auto given = ms;
+      for (int k = 0, code = a; k < 3; ++k, code /= 3) given[static_cast<std::size_t>(k)].robot = spec.robots[static_cast<std::size_t>(code % 3)].name;
+      const auto p = solve(w, given);
+      if (p.status != PlanStatus::complete) continue;
+      expect_valid(w, given, p);
+      EXPECT_GE(p.stats.makespan, free.stats.true_lower_bound);
+      EXPECT_GE(p.stats.true_lower_bound, free.stats.true_lower_bound);  // a restriction never lowers it
+      best_solo = std::min(best_solo, p.stats.assignment_solo);
+    }
+    EXPECT_GE(best_solo, free.stats.true_lower_bound);
+    EXPECT_LE(static_cast<double>(best_solo), 1.01 * static_cast<double>(free.stats.true_lower_bound));
+    ++checked;
+  }
+  EXPECT_GE(checked, 6);
+}
+
+// Above the exhaustive size the bound is the maximum of its cheap parts, still below the plan.
+TEST(PlanQuality, TrueLowerBoundOnGreedySizesIsBelowThePlan) {
+  std::mt19937_64 rng(7);
+  for (int i = 0; i < 5; ++i) {
+    GridParams gp;
+    gp.stems_x = gp.stems_y = 5;
+    gp.leaves_per_stem = 5;
+    gp.robots = 8;
+    gp.objects = 12;
+    gp.chargers = 0;
+    gp.seed = rng();
+    gp.dead_end_ratio = 0.2;
+    const auto spec = grid_world(gp);
+    World w(spec);
+    auto ms = random_deliveries(w, spec, rng);
+    const auto p = solve(w, ms);
+    SCOPED_TRACE("world " + spec.name);
+    expect_valid(w, ms, p);
+    EXPECT_FALSE(p.stats.true_lower_bound_exact);
+    EXPECT_GT(p.stats.true_lower_bound, 0);
+    if (p.status == PlanStatus::complete) {
+      EXPECT_GE(p.stats.makespan, p.stats.true_lower_bound);
+    }
+  }
+}
+
+
+// A delivery whose object already lies at its target (its leaf, or the stem of its leaf) is complete
+// without a trip: no action, no robot; the other deliveries are planned as before, and the plan validates.
+TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
+  GridParams gp;
+  gp.stems_x = gp.stems_y = 3;
+  gp.robots = 2;
+  gp.objects = 3;
+  gp.chargers = 0;
+  gp.seed = 5;
+  const auto spec = grid_world(gp);
+  World w(spec);
+  auto ms = grid_deliveries(w, 9);
+  ASSERT_EQ(ms.size(), 3u);
+  const auto at0 = *w.object_place(*w.find_object(ms[0].object));
+  const auto at1 = *w.object_place(*w.find_object(ms[1].object));
+  ms[0].target = w.place(at0).name;              // the leaf it lies on
+  ms[1].target = w.place(w.stem_of(at1)).name;   // the stem of that leaf
+  const auto p = solve(w, ms);
+  expect_valid(w, ms, p);
+  EXPECT_EQ(p.status, PlanStatus::complete);
+  EXPECT_EQ(p.assignment[0], -1);
+  EXPECT_EQ(p.assignment[1], -1);
+  EXPECT_GE(p.assignment[2], 0);
+  for (const auto& a : p.actions) EXPECT_TRUE(a.mission != 0 && a.mission != 1) << to_string(a.type);
+  // only these two: nothing to plan at all, and still complete
+  const std::vector<MissionSpec> done{ms[0], ms[1]};
+  const auto q = solve(w, done);
+  expect_valid(w, done, q);
+  EXPECT_EQ(q.status, PlanStatus::complete);
+  EXPECT_EQ(q.stats.makespan, 0);
+}
+
+
+// The first plan is bounded by counts, not by the clock: a clock that stands still and one that moves
+// 20 ms at every read (a slow machine) give the same plan as the real one, within a 10 s deadline.
+TEST(PlanQuality, TheFirstPlanDoesNotDependOnTheClock) {
+  for (const auto& c : paper_cases()) {
+    if (c.instance % 4 != 0) continue;
+    World w(paper_case_world(c));
+    auto ms = paper_case_missions(c);
+    PlanOptions real;
+    FakeClock still;
+    SteppingClock slow(std::chrono::milliseconds(20));
+    PlanOptions a = real, b = real;
+    a.clock = &still;
+    b.clock = &slow;
+    const auto p = solve_with(w, ms, real), q = solve_with(w, ms, a), r = solve_with(w, ms, b);
+    SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance));
+    EXPECT_EQ(p.actions, q.actions);
+    EXPECT_EQ(p.actions, r.actions);
+    EXPECT_EQ(q.stats.times.total_ms, 0.0);  // every stage time is read off the injected clock
+    EXPECT_GT(slow.reads_.load(), 0);
+    EXPECT_EQ(r.status, PlanStatus::complete);
+  }
+}
+
+// Cancellation: a set flag stops the solve; the missions fail with the reason, the plan is still valid.
+TEST(PlanQuality, ACancelledSolveFailsItsMissionsWithTheReason) {
+  const auto ms = paper_case_missions(paper_cases().front());
+  std::atomic<bool> cancel{true};
+  PlanOptions opt;
+  opt.cancel = &cancel;
+  for (auto planner : {"hierarchical", "flat"}) {
+    World cw(paper_case_world(paper_cases().front()));
+    const auto p = solve_with(cw, ms, opt, planner);
+    expect_valid(cw, ms, p);
+    EXPECT_NE(p.status, PlanStatus::complete);
+    ASSERT_FALSE(p.failures.empty());
+    for (const auto& f : p.failures) EXPECT_NE(f.reason.find("cancelled"), std::string::npos) << f.reason;
+  }
+}
+
+// The deadline is the last guard: past it (a clock that jumps an hour a read) nothing is planned, the
+// missions say why, and the plan is valid.
+TEST(PlanQuality, PastTheDeadlineTheMissionsFailWithTheReason) {
+  const auto c = paper_cases().front();
+  World w(paper_case_world(c));
+  const auto ms = paper_case_missions(c);
+  SteppingClock hour(std::chrono::hours(1));
+  PlanOptions opt;
+  opt.clock = &hour;
+  const auto p = solve_with(w, ms, opt);
+  expect_valid(w, ms, p);
+  EXPECT_NE(p.status, PlanStatus::complete);
+  for (const auto& f : p.failures) EXPECT_NE(f.reason.find("deadline"), std::string::npos) << f.reason;
+}
+
+// A tiny group budget still gives a valid plan (prioritised rounds and CBS stop, the last resort runs).
+TEST(PlanQuality, ATinySearchBudgetStillPlansValid) {
+  for (const auto& c : paper_cases()) {
+    if (c.instance % 3 != 0) continue;
+    World w(paper_case_world(c));
+    auto ms = paper_case_missions(c);
+    PlanOptions opt;
+    opt.group_expansions = 1;
+    const auto p = solve_with(w, ms, opt);
+    SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance));
+    expect_valid(w, ms, p);
+    for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
+  }
+}
+
+// Above the exhaustive size the greedy allocation is improved by local search for the makespan: never worse
+// than greedy alone (on the robots' solo times), shorter on most of these instances, and the plans validate.
+TEST(PlanQuality, LocalSearchAllocationIsNeverWorseThanGreedy) {
+  std::mt19937_64 rng(41);
+  int shorter = 0, n = 0;
+  for (int i = 0; i < 12; ++i) {
+    GridParams gp;
+    gp.stems_x = gp.stems_y = 4 + static_cast<int>(rng() % 3);
+    gp.leaves_per_stem = 5;
+    gp.robots = 3 + static_cast<int>(rng() % 6);
+    gp.objects = 6 + static_cast<int>(rng() % 10);
+    gp.chargers = 0;
+    gp.seed = rng();
+    gp.dead_end_ratio = 0.2;
+    gp.speed_min = 0.6;
+    gp.speed_max = 1.4;
+    const auto spec = grid_world(gp);
+    World w(spec);
+    auto ms = random_deliveries(w, spec, rng);
+    PlanOptions greedy;
+    greedy.allocation_local_search = false;
+    const auto g = solve_with(w, ms, greedy);
+    const auto l = solve_with(w, ms, PlanOptions{});
+    SCOPED_TRACE("world " + spec.name);
+    expect_valid(w, ms, g);
+    expect_valid(w, ms, l);
+    if (g.status != PlanStatus::complete || l.status != PlanStatus::complete) continue;
+    ++n;
+    EXPECT_LE(l.stats.assignment_solo, g.stats.assignment_solo + 50);  // + the epsilons the estimate leaves out
+    EXPECT_GE(l.stats.makespan, l.stats.true_lower_bound);
+    shorter += l.stats.assignment_solo + 50 < g.stats.assignment_solo ? 1 : 0;
+  }
+  EXPECT_GE(n, 8);
+  EXPECT_GE(shorter, n / 2);
+}
+
+// Anytime improvement: in case 3.7 the first plan is 10 s over the bound; another priority order or more
+// room finds the short plan (the flat planner's 93.505 s), still hierarchical (fewer places than flat).
+TEST(PlanQuality, AnytimeImprovementFindsTheShortPlanOfCase37) {
+  for (const auto& c : paper_cases()) {
+    if (!(c.case_no == 3 && c.instance == 7)) continue;
+    World w(paper_case_world(c));
+    const auto ms = paper_case_missions(c);
+    PlanOptions first_only;
+    first_only.improve = false;
+    FakeClock still;  // the deadline never passes: every candidate is tried until the bound is reached
+    PlanOptions anytime;
+    anytime.clock = &still;
+    const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+    expect_valid(w, ms, f);
+    expect_valid(w, ms, a);
+    EXPECT_EQ(f.stats.improvement_rounds, 0u);
+    EXPECT_GT(a.stats.improvement_rounds, 0u);
+    EXPECT_GT(static_cast<double>(f.stats.makespan), 1.05 * static_cast<double>(f.stats.true_lower_bound));
+    EXPECT_LE(static_cast<double>(a.stats.makespan), 1.001 * static_cast<double>(a.stats.true_lower_bound));
+    EXPECT_LT(a.stats.places_fine, 180u);
+    EXPECT_EQ(a.status, PlanStatus::complete);
+  }
+}
+
+// --seed picks the shuffled priority orders the improvement tries: every seed's plan is valid and no longer
+// than the first plan, and the same seed gives the same plan.
+TEST(PlanQuality, SeedsPickTheNeighbourhoodsAndNeverMakeThePlanLonger) {
+  for (const auto& c : paper_cases()) {
+    if (c.instance != 4 && c.instance != 7) continue;
+    World w(paper_case_world(c));
+    const auto ms = paper_case_missions(c);
+    PlanOptions first_only;
+    first_only.improve = false;
+    const auto f = solve_with(w, ms, first_only);
+    for (std::uint64_t seed : {1u, 2u, 99u}) {
+      FakeClock still;
+      PlanOptions o;
+      o.seed = seed;
+      o.clock = &still;
+      const auto p = solve_with(w, ms, o), q = solve_with(w, ms, o);
+      SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance) + " seed " + std::to_string(seed));
+      expect_valid(w, ms, p);
+      EXPECT_LE(p.stats.makespan, f.stats.makespan);
+      EXPECT_LE(p.failures.size(), f.failures.size());
+      EXPECT_EQ(p.actions, q.actions);
+    }
+  }
 }

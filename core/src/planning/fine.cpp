@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <queue>
+#include <random>
 #include <unordered_map>
 
 namespace fleetd::core::planning {
@@ -458,6 +459,7 @@ std::optional<RobotPath> plan_robot(const World& w, const FineGraph& g, const Jo
     const Node cur = nodes[static_cast<std::size_t>(top.node)];
     if (best.get(key(cur.place, cur.interval, cur.stage)) < cur.g) continue;
     if (++local_expansions > limits.max_expansions) break;
+    if ((local_expansions & 1023) == 0 && limits.cancelled()) break;
     const auto& si = safe.at(cur.place);
     const Millis end_here = si[cur.interval].to;
     if (cur.stage == K) {
@@ -650,6 +652,8 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     out.ok = true;
     return out;
   }
+  // The group's search budget (deterministic), then the deadline and cancellation (the last guard).
+  auto stop = [&] { return out.expansions > limits.group_expansions || limits.expired(); };
   // Prioritised planning: robots with the longest work first, idle robots last; a robot that fails moves
   // to the front and the round starts again (priority repair), a bounded number of times.
   std::vector<std::size_t> order(m);
@@ -691,6 +695,14 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     if (estimate.size() == m) return estimate[a] > estimate[b];
     return false;
   });
+  if (limits.order_seed != 0) {
+    // a neighbourhood of the improvement phase: another order among the robots with work (idle ones stay
+    // last); Fisher-Yates with mt19937_64, which is the same on every platform
+    std::size_t busy = 0;
+    while (busy < m && !jobs[order[busy]].stages.empty()) ++busy;
+    std::mt19937_64 rng(limits.order_seed);
+    for (std::size_t i = busy; i > 1; --i) std::swap(order[i - 1], order[rng() % i]);
+  }
   SearchLimits round_limits = limits;
   if (large) round_limits.max_expansions = std::min(limits.max_expansions, limits.large_map_expansions);
   // Start holds: every robot not yet planned holds its start at least until its quickest move out can end
@@ -838,7 +850,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     for (int attempt = 0; attempt < 4; ++attempt) {
       const int level = attempt / 2;
       const bool blockers_first = attempt % 2 == 1;
-      if (limits.expired() || out.expansions > repair_stop) return false;
+      if (stop() || out.expansions > repair_stop) return false;
       auto bs = blockers(i, res, level);
       if (bs.empty() || bs.size() > 16) continue;
       const auto mark = journal.size();
@@ -913,7 +925,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   };
   // Rounds with priority repair: the robot that failed moves to the front, a bounded number of times.
   auto prioritised = [&](bool hold_starts) -> bool {
-    const std::size_t attempts = m <= kCbsMaxRobots ? 2 * m + 2 : 2;
+    const std::size_t attempts = limits.quick ? 2 : m <= kCbsMaxRobots ? 2 * m + 2 : 2;
     std::vector<char> failed_first(m, 0);
     std::vector<RobotPath> paths;
     for (std::size_t attempt = 0; attempt < attempts; ++attempt) {
@@ -923,7 +935,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
         out.paths = std::move(paths);
         return true;
       }
-      if (limits.expired()) return false;
+      if (stop()) return false;
       // first in line and still failing: alone against the fixed reservations there is no route
       if (k == 0 && failed_first[order[0]]++) break;
       std::rotate(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k),
@@ -946,12 +958,18 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     return true;
   };
   auto deadline_reason = [&] {
-    out.reason = "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) +
-                 " robots";
+    out.reason = limits.cancelled()
+                     ? "planning was cancelled before a conflict-free plan was found for " + std::to_string(m) + " robots"
+                     : "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) +
+                           " robots";
     return out;
   };
   if (prioritised(false)) return out;
   if (limits.expired()) return deadline_reason();
+  if (limits.quick) {
+    out.reason = "an improvement candidate: prioritised planning found no plan";
+    return out;
+  }
   if (m > kCbsMaxRobots) {
     if (with_drops(false) || with_drops(true)) return out;
     if (limits.expired()) return deadline_reason();
@@ -984,7 +1002,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   tree.push_back({{}, alone, cost_of(alone)});
   open.push(0);
   const std::size_t max_nodes = 4000;
-  while (!open.empty() && tree.size() < max_nodes && !limits.expired()) {
+  while (!open.empty() && tree.size() < max_nodes && !stop()) {
     auto id = open.top();
     open.pop();
     auto conflict = first_conflict(tree[id].paths, P, O);
@@ -1009,7 +1027,9 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
       open.push(tree.size() - 1);
     }
   }
+  if (limits.expired()) return deadline_reason();
   if (prioritised(true) || with_drops(false) || with_drops(true)) return out;
+  if (limits.expired()) return deadline_reason();
   out.reason = "no conflict-free plan for robots";
   for (const auto& j : jobs) out.reason += " " + w.robot(j.robot).name;
   out.reason += " within the search limits";

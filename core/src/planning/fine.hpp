@@ -4,6 +4,7 @@
 // level as the complete-in-practice fallback. Internal to core.
 #pragma once
 
+#include <fleetd/core/clock.hpp>
 #include <fleetd/core/mission.hpp>
 #include <fleetd/core/plan.hpp>
 #include <fleetd/core/planner.hpp>
@@ -113,11 +114,24 @@ struct SearchLimits {
   /// only found out by exhausting its space-time, which costs 100k+ expansions where a route takes < 10k);
   /// a robot that hits it goes to the local repair like one that has no route.
   std::size_t large_map_expansions = 30'000;
+  /// An improvement candidate: two prioritised rounds at most, no CBS, no drops (a candidate that is hard
+  /// to plan is dropped, the kept plan stays).
+  bool quick = false;
+  /// Non-zero: the priority order (longest work first) is shuffled with this seed (improvement phase).
+  std::uint64_t order_seed = 0;
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
-  /// Wall-clock end of the whole solve (PlanOptions::deadline_ms); past it, groups stop and fail.
+  /// Per group: past this many expansions, prioritised rounds and CBS stop (PlanOptions::group_expansions).
+  std::size_t group_expansions = 4'000'000;
+  /// Wall-clock end of the whole solve (PlanOptions::deadline_ms), on `clock`; past it, groups stop and fail.
+  /// A last guard: the budgets above bound the search first.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
-  [[nodiscard]] bool expired() const { return std::chrono::steady_clock::now() > deadline; }
+  const Clock* clock = &system_clock();
+  const std::atomic<bool>* cancel = nullptr;  // PlanOptions::cancel
+  [[nodiscard]] bool cancelled() const { return cancel && cancel->load(std::memory_order_relaxed); }
+  [[nodiscard]] bool expired() const {
+    return cancelled() || (deadline != std::chrono::steady_clock::time_point::max() && clock->steady_now() > deadline);
+  }
 };
 
 /// SIPP for one robot. `base` are the reservations of everyone else; `extra` (may be null) are CBS

@@ -2,18 +2,21 @@
 // over stem places with every robot, grouping of the robots whose coarse plans meet (move_same), fine
 // planning per group over the leaves of its stems in parallel, then merging and validating. The flat
 // baseline (the paper's "previous method") skips the coarse level and plans one group over every leaf.
+#include "bounds.hpp"
 #include "fine.hpp"
 
 #include <fleetd/core/planner.hpp>
 #include <fleetd/core/validator.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <map>
 #include <numeric>
 #include <queue>
+#include <random>
 #include <set>
 #include <unordered_map>
 
@@ -31,9 +34,12 @@ using planning::Stage;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kParallelEffort = 4096;
 constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
+constexpr std::size_t kImproveSize = 40'000;  // robots x leaves up to which the improvement phase runs
+constexpr int kSeedsPerRing = 3;              // shuffled priority orders tried per ring of extra room
+constexpr std::size_t kImproveEffort = 40;    // the improvement's expansions, at most this x the first plan's
 
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+double ms_since(const Clock& clock, std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(clock.steady_now() - t0).count();
 }
 
 struct UnionFind {
@@ -195,6 +201,9 @@ std::vector<Stage> stages_for(const World& w, RobotId r, const Task& t, const st
 struct Allocation {
   std::vector<std::vector<std::size_t>> sequence;  // per robot (index into `robots`): task indices in order
   std::vector<MissionFailure> failures;
+  /// Exhaustive sizes: the next best allocations by (makespan, total) alone, best first, sequence excluded
+  /// (candidates for the improvement phase).
+  std::vector<std::vector<std::vector<std::size_t>>> alternatives;
 };
 
 class Allocator {
@@ -226,8 +235,10 @@ class Allocator {
     double combos = 1;
     for (std::size_t i = 1; i <= open.size(); ++i) combos *= static_cast<double>(i) * static_cast<double>(robots_.size());
     if (combos <= 60'000) exhaustive(open, a);
-    if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); }))
+    if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); })) {
       greedy(open, missions, a);
+      if (local_search_) improve(a);
+    }
     std::vector<char> assigned(tasks_.size(), 0);
     for (const auto& s : a.sequence)
       for (auto t : s) assigned[t] = 1;
@@ -237,6 +248,14 @@ class Allocator {
                               "every robot that could do it is already sent to a place by a goto mission"});
     return a;
   }
+
+  /// Greedy allocation only, without the local search after it (what fleetd did before issue 13; benches).
+  void set_local_search(bool on) { local_search_ = on; }
+  /// Move evaluations the local search made in the last run() (its deterministic budget is kMoveBudget).
+  [[nodiscard]] std::size_t moves_evaluated() const { return evaluated_; }
+
+  /// Per task: the robots (indices) that can do it from where they stand (after run()).
+  [[nodiscard]] const std::vector<std::vector<std::size_t>>& capable() const { return capable_; }
 
   /// Can robot r (index) from where it stands do every step of task t? (run_task() is finite exactly then:
   /// every place it can reach is in the component of its start.)
@@ -320,8 +339,18 @@ class Allocator {
     std::vector<RobotState> st(robots_.size());
     for (std::size_t r = 0; r < robots_.size(); ++r) st[r] = {w_.robot_place(robots_[r]), 0};
     std::vector<char> used(tasks_.size(), 0);
-    std::vector<std::vector<std::size_t>> seq(robots_.size()), best_seq;
-    Millis best_make = kInf, best_total = kInf;
+    std::vector<std::vector<std::size_t>> seq(robots_.size());
+    // the kBest best distinct allocations, best first (ties: the first found first, as before)
+    struct Found {
+      Millis make, total;
+      std::vector<std::vector<std::size_t>> seq;
+    };
+    std::vector<Found> best;
+    auto worse_than_kth = [&](Millis make, Millis total) {
+      if (best.size() < kBest) return false;
+      const auto& k = best.back();
+      return make > k.make || (make == k.make && total >= k.total);
+    };
     std::size_t left = open.size();
     auto recurse = [&](auto&& self) -> void {
       Millis make = 0, total = 0;
@@ -329,11 +358,13 @@ class Allocator {
         make = std::max(make, s.time);
         total += s.time;
       }
-      if (make > best_make || (make == best_make && total >= best_total)) return;
+      if (worse_than_kth(make, total)) return;
       if (left == 0) {
-        best_make = make;
-        best_total = total;
-        best_seq = seq;
+        if (std::any_of(best.begin(), best.end(), [&](const Found& f) { return f.seq == seq; })) return;
+        auto at = std::find_if(best.begin(), best.end(),
+                               [&](const Found& f) { return make < f.make || (make == f.make && total < f.total); });
+        best.insert(at, {make, total, seq});
+        if (best.size() > kBest) best.pop_back();
         return;
       }
       for (auto t : open) {
@@ -356,7 +387,121 @@ class Allocator {
       }
     };
     recurse(recurse);
-    if (!best_seq.empty()) a.sequence = best_seq;
+    if (best.empty()) return;
+    a.sequence = best.front().seq;
+    for (std::size_t i = 1; i < best.size(); ++i) a.alternatives.push_back(std::move(best[i].seq));
+  }
+
+  /// Robot r's time for a sequence of tasks alone, from its start (kInf when a task cannot be done).
+  Millis sequence_ms(std::size_t r, const std::vector<std::size_t>& seq) {
+    PlaceId place = w_.robot_place(robots_[r]);
+    Millis time = 0;
+    for (auto t : seq) {
+      ++evaluated_;
+      std::tie(place, time) = run_task(r, place, time, t);
+      if (time >= kInf) return kInf;
+    }
+    return time;
+  }
+
+  /// May task t stand at position k of robot r's sequence `seq` (t not in it)? A goto only last, and the
+  /// priorities stay in the order greedy gives them (higher first).
+  bool fits(const std::vector<std::size_t>& seq, std::size_t k, std::size_t t) const {
+    if (is_goto_[t] && k != seq.size()) return false;
+    if (!seq.empty() && is_goto_[seq.back()] && k == seq.size()) return false;
+    const auto pr = missions_[tasks_[t].mission].priority;
+    if (k > 0 && missions_[tasks_[seq[k - 1]].mission].priority < pr) return false;
+    if (k < seq.size() && missions_[tasks_[seq[k]].mission].priority > pr) return false;
+    return true;
+  }
+
+  /// Local search for the makespan after greedy (a min-max vehicle-routing problem): the robot that sets
+  /// the makespan gives one of its tasks to another robot or to another place in its own sequence
+  /// (relocate), or trades one with another robot (swap), whichever lowers its time most while the other
+  /// stays below it. Until no move helps, or kMoveBudget task timings: deterministic, and the same on any
+  /// machine.
+  void improve(Allocation& a) {
+    const std::size_t R = robots_.size();
+    std::vector<Millis> fin(R, 0);
+    for (std::size_t r = 0; r < R; ++r) fin[r] = a.sequence[r].empty() ? 0 : sequence_ms(r, a.sequence[r]);
+    std::vector<std::vector<char>> can(tasks_.size());
+    for (std::size_t t = 0; t < tasks_.size(); ++t) {
+      can[t].assign(R, 0);
+      for (auto r : capable_[t]) can[t][r] = 1;
+    }
+    std::vector<std::size_t> scratch_a, scratch_b;
+    while (evaluated_ < kMoveBudget) {
+      std::size_t A = 0;
+      for (std::size_t r = 1; r < R; ++r)
+        if (fin[r] > fin[A]) A = r;
+      const Millis worst = fin[A];
+      if (worst <= 0) return;
+      // best move: smallest max(new A, new B), then smallest sum of the two
+      Millis best_max = worst, best_sum = kInf;
+      std::vector<std::size_t> best_a, best_b;
+      std::size_t best_B = R;
+      const auto& seqA = a.sequence[A];
+      for (std::size_t i = 0; i < seqA.size() && evaluated_ < kMoveBudget; ++i) {
+        const auto t = seqA[i];
+        scratch_a = seqA;
+        scratch_a.erase(scratch_a.begin() + static_cast<std::ptrdiff_t>(i));
+        const Millis without = scratch_a.empty() ? 0 : sequence_ms(A, scratch_a);
+        // relocate within A's own sequence
+        for (std::size_t k = 0; k <= scratch_a.size(); ++k) {
+          if (k == i || !fits(scratch_a, k, t)) continue;
+          auto s2 = scratch_a;
+          s2.insert(s2.begin() + static_cast<std::ptrdiff_t>(k), t);
+          const Millis na = sequence_ms(A, s2);
+          if (na < best_max || (na == best_max && best_max < worst && na < best_sum)) {
+            best_max = na, best_sum = na, best_a = std::move(s2), best_b.clear(), best_B = A;
+          }
+        }
+        if (without >= best_max) continue;  // A without t is still no better than the best move
+        for (auto B : capable_[t]) {
+          if (B == A || evaluated_ >= kMoveBudget) continue;
+          const auto& seqB = a.sequence[B];
+          if (fin[B] >= best_max) continue;  // B only gets longer
+          for (std::size_t k = 0; k <= seqB.size(); ++k) {
+            if (!fits(seqB, k, t)) continue;
+            scratch_b = seqB;
+            scratch_b.insert(scratch_b.begin() + static_cast<std::ptrdiff_t>(k), t);
+            const Millis nb = sequence_ms(B, scratch_b);
+            const Millis mx = std::max(without, nb), sm = without + nb;
+            if (mx < best_max || (mx == best_max && mx < worst && sm < best_sum)) {
+              best_max = mx, best_sum = sm, best_a = scratch_a, best_b = scratch_b, best_B = B;
+            }
+          }
+        }
+        // swap t with a task u of another robot, each in the other's place
+        for (auto B : capable_[t]) {
+          if (B == A || evaluated_ >= kMoveBudget) continue;
+          const auto& seqB = a.sequence[B];
+          for (std::size_t j = 0; j < seqB.size(); ++j) {
+            const auto u = seqB[j];
+            if (!can[u][A] || is_goto_[u] != is_goto_[t]) continue;
+            auto sa = seqA;
+            sa[i] = u;
+            auto sb = seqB;
+            sb[j] = t;
+            if (missions_[tasks_[u].mission].priority != missions_[tasks_[t].mission].priority) continue;
+            const Millis na = sequence_ms(A, sa);
+            if (na >= best_max) continue;
+            const Millis nb = sequence_ms(B, sb);
+            const Millis mx = std::max(na, nb), sm = na + nb;
+            if (mx < best_max || (mx == best_max && mx < worst && sm < best_sum)) {
+              best_max = mx, best_sum = sm, best_a = std::move(sa), best_b = std::move(sb), best_B = B;
+            }
+          }
+        }
+      }
+      if (best_B == R || best_max >= worst) return;  // a local optimum
+      a.sequence[A] = std::move(best_a);
+      fin[A] = a.sequence[A].empty() ? 0 : sequence_ms(A, a.sequence[A]);
+      if (best_B != A) {
+        a.sequence[best_B] = std::move(best_b);
+        fin[best_B] = sequence_ms(best_B, a.sequence[best_B]);
+      }
+    }
   }
 
   void greedy(std::vector<std::size_t> open, const std::vector<MissionSpec>& missions, Allocation& a) {
@@ -438,6 +583,10 @@ class Allocator {
   DistanceOracle oracle_;
   std::vector<char> is_goto_;
   std::vector<std::vector<std::size_t>> capable_;
+  bool local_search_ = true;
+  std::size_t evaluated_ = 0;
+  static constexpr std::size_t kMoveBudget = 3'000'000;  // task timings in the local search
+  static constexpr std::size_t kBest = 8;                // allocations kept by the exhaustive search
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -728,23 +877,40 @@ struct GroupWork {
   bool failed_recorded = false;
 };
 
+/// One candidate of the improvement phase: an allocation to use instead of the allocator's, a seed that
+/// shuffles the fine planner's priority order, and rings of neighbouring stems every group gets at once.
+struct PipelineVariant {
+  const std::vector<std::vector<std::size_t>>* allocation = nullptr;
+  std::uint64_t order_seed = 0;
+  int widen = 0;
+  bool quick = false;  // only cheap searches (SearchLimits::quick): improvement candidates
+};
+
 class Pipeline {
  public:
-  Pipeline(const PlanRequest& req, Executor& ex, bool hierarchical)
-      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical) {
+  using Variant = PipelineVariant;
+
+  Pipeline(const PlanRequest& req, Executor& ex, bool hierarchical, PipelineVariant variant = PipelineVariant{})
+      : req_(req), w_(*req.world), ex_(ex), hierarchical_(hierarchical), variant_(variant),
+        clock_(req.options.clock ? *req.options.clock : system_clock()) {
     limits_.epsilon = req.options.epsilon;
     limits_.max_expansions = req.options.max_expansions;
+    limits_.group_expansions = req.options.group_expansions;
+    limits_.clock = &clock_;
+    limits_.cancel = req.options.cancel;
+    limits_.order_seed = variant.order_seed;
+    limits_.quick = variant.quick;
     if (req.options.deadline_ms > 0)
-      limits_.deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(req.options.deadline_ms);
+      limits_.deadline = clock_.steady_now() + std::chrono::milliseconds(req.options.deadline_ms);
   }
 
   Plan run() {
-    const auto t_start = std::chrono::steady_clock::now();
+    const auto t_start = clock_.steady_now();
     Plan plan;
     plan.assignment.assign(req_.missions.size(), -1);
 
     // 1. goal generation
-    auto t0 = std::chrono::steady_clock::now();
+    auto t0 = clock_.steady_now();
     auto dec = decompose(w_, req_.missions);
     plan.failures = dec.failures;
     choose_robots();
@@ -758,22 +924,30 @@ class Pipeline {
     }
     std::vector<Task> tasks;
     for (auto& t : dec.tasks) {
+      if (already_done(t)) {
+        // the object already lies at its target: nothing to do, no robot sent (assignment stays -1)
+        ++done_;
+        continue;
+      }
       if (t.capable.empty()) {
         plan.failures.push_back({req_.missions[t.mission].id, "no robot being planned can do it"});
       } else {
         tasks.push_back(std::move(t));
       }
     }
-    plan.stats.times.goals_ms = ms_since(t0);
+    plan.stats.times.goals_ms = ms_since(clock_, t0);
 
     // 2. allocation
-    t0 = std::chrono::steady_clock::now();
+    t0 = clock_.steady_now();
     // goto tasks last, so that a robot sent somewhere stays there
     std::stable_sort(tasks.begin(), tasks.end(), [&](const Task& a, const Task& b) {
       return (req_.missions[a.mission].type == MissionType::go_to) < (req_.missions[b.mission].type == MissionType::go_to);
     });
     Allocator alloc(w_, tasks, robots_, req_.missions, req_.options);
+    alloc.set_local_search(req_.options.allocation_local_search);
     auto allocation = alloc.run(req_.missions);
+    if (variant_.allocation) allocation.sequence = *variant_.allocation;
+    alternatives_ = std::move(allocation.alternatives);
     plan.failures.insert(plan.failures.end(), allocation.failures.begin(), allocation.failures.end());
     jobs_.resize(robots_.size());
     for (std::size_t r = 0; r < robots_.size(); ++r) {
@@ -786,7 +960,23 @@ class Pipeline {
         missions_of_[r].push_back(tasks[t].mission);
       }
     }
-    plan.stats.times.allocation_ms = ms_since(t0);
+    plan.stats.times.allocation_ms = ms_since(clock_, t0);
+
+    // the problem's own lower bound, over the tasks some robot can do (not fleetd's assignment)
+    if (req_.options.true_bound) {
+      std::vector<planning::BoundTask> bt;
+      for (std::size_t t = 0; t < tasks.size(); ++t) {
+        if (alloc.capable()[t].empty()) continue;
+        planning::BoundTask b;
+        b.task = &tasks[t];
+        for (auto r : alloc.capable()[t]) b.capable.push_back(robots_[r]);
+        b.go_to = req_.missions[tasks[t].mission].type == MissionType::go_to;
+        bt.push_back(std::move(b));
+      }
+      const auto bound = planning::problem_bound(w_, bt);
+      plan.stats.true_lower_bound = bound.value;
+      plan.stats.true_lower_bound_exact = bound.exact;
+    }
 
     // fixed reservations: robots outside the plan
     build_fixed();
@@ -794,12 +984,12 @@ class Pipeline {
     // 3-4. coarse plan and grouping
     std::vector<GroupWork> groups;
     if (hierarchical_) {
-      t0 = std::chrono::steady_clock::now();
+      t0 = clock_.steady_now();
       auto routes = coarse(plan);
-      plan.stats.times.coarse_ms = ms_since(t0);
-      t0 = std::chrono::steady_clock::now();
+      plan.stats.times.coarse_ms = ms_since(clock_, t0);
+      t0 = clock_.steady_now();
       groups = group(routes);
-      plan.stats.times.grouping_ms = ms_since(t0);
+      plan.stats.times.grouping_ms = ms_since(clock_, t0);
       plan.stats.places_coarse = w_.stems().size();
     } else {
       GroupWork all;
@@ -809,12 +999,12 @@ class Pipeline {
     }
 
     // 5-6. fine plans per group in parallel, merged until no two groups conflict
-    t0 = std::chrono::steady_clock::now();
+    t0 = clock_.steady_now();
     fine(groups, plan);
-    plan.stats.times.fine_ms = ms_since(t0);
+    plan.stats.times.fine_ms = ms_since(clock_, t0);
 
     // assemble
-    t0 = std::chrono::steady_clock::now();
+    t0 = clock_.steady_now();
     std::set<std::uint32_t> leaves_used;
     for (auto& gw : groups) {
       std::vector<RobotId> ids;
@@ -830,11 +1020,12 @@ class Pipeline {
             plan.failures.push_back({req_.missions[mi].id, "robot " + w_.robot(robots_[gw.members[k]]).name +
                                                                " found no conflict-free route among the other "
                                                                "robots' plans; its missions were given up (" +
-                                                               gw.result.reason + ")"});
+                                                               gw.result.reason + ")" + blocked_by(gw, k)});
             plan.assignment[mi] = -1;
           }
         plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
-        plan.stats.lower_bound = std::max(plan.stats.lower_bound, p.alone);
+        plan.stats.assignment_solo = std::max(plan.stats.assignment_solo, p.alone);
+        plan.stats.lower_bound = plan.stats.assignment_solo;
         if (!p.actions.empty()) {
           plan.stats.makespan = std::max(plan.stats.makespan, p.finish);
           plan.stats.total_duration += p.finish;
@@ -864,16 +1055,58 @@ class Pipeline {
       bad.stats = plan.stats;
       plan = std::move(bad);
     }
-    plan.stats.times.merge_ms = ms_since(t0);
-    std::size_t planned = 0;
+    plan.stats.times.merge_ms = ms_since(clock_, t0);
+    std::size_t planned = done_;
     for (auto a : plan.assignment) planned += a >= 0 ? 1 : 0;
     plan.status = plan.failures.empty() ? PlanStatus::complete : planned > 0 ? PlanStatus::partial : PlanStatus::failed;
     if (req_.missions.empty()) plan.status = PlanStatus::complete;
-    plan.stats.times.total_ms = ms_since(t_start);
+    plan.stats.times.total_ms = ms_since(clock_, t_start);
+    plan.stats.search_expansions = search_expansions_.load();
     return plan;
   }
 
+ public:
+  /// The exhaustive search's next best allocations (after run()), for the improvement phase.
+  [[nodiscard]] const std::vector<std::vector<std::vector<std::size_t>>>& alternatives() const { return alternatives_; }
+
  private:
+  /// What blocks a robot that gave up: a stage of its job whose every spot another robot of the group
+  /// occupies for ever (parked there at the end of its plan). Empty when no such stage is found.
+  std::string blocked_by(const GroupWork& gw, std::size_t k) const {
+    const auto& job = jobs_[gw.members[k]];
+    for (const auto& st : job.stages) {
+      std::string who;
+      bool all = !st.spots.empty();
+      for (const auto& sp : st.spots) {
+        std::string here;
+        for (std::size_t o = 0; o < gw.members.size() && here.empty(); ++o) {
+          if (o == k || o >= gw.result.paths.size()) continue;
+          for (const auto& [place, iv] : gw.result.paths[o].occupancy)
+            if (place == sp.place.v && iv.to >= kForever) {
+              here = "robot " + w_.robot(robots_[gw.members[o]]).name + " stays for ever on " + w_.place(sp.place).name;
+              break;
+            }
+        }
+        if (here.empty()) {
+          all = false;
+          break;
+        }
+        if (who.empty()) who = here;
+      }
+      if (all) return "; blocked: " + who + ", where it has to " + std::string(to_string(st.action));
+    }
+    return "";
+  }
+
+  /// A delivery whose object lies (not carried) at its target already: the validator's own test.
+  bool already_done(const Task& t) const {
+    const auto& m = req_.missions[t.mission];
+    if (m.type != MissionType::delivery || !t.carried.valid() || w_.object_holder(t.carried)) return false;
+    const auto at = w_.object_place(t.carried);
+    const auto target = w_.find_place(m.target);
+    return at && target && at->valid() && (*at == *target || w_.stem_of(*at) == *target);
+  }
+
   void choose_robots() {
     if (!req_.robots.empty()) {
       for (auto r : req_.robots)
@@ -992,6 +1225,8 @@ class Pipeline {
   void solve_group(GroupWork& gw) {
     std::vector<Job> jobs;
     for (auto m : gw.members) jobs.push_back(jobs_[m]);
+    if (hierarchical_)
+      for (int i = 0; i < variant_.widen && gw.stems.size() < w_.stems().size(); ++i) gw.stems = widen(gw.stems);
     for (int ring = 0;; ++ring) {
       FineGraph g(w_, w_.submap(gw.stems));
       auto fixed = localise(w_, g, fixed_);
@@ -1004,6 +1239,7 @@ class Pipeline {
       // giving up missions is for the widest map only: first try more room
       limits.allow_drops = !hierarchical_ || ring >= 2 || gw.stems.size() == w_.stems().size();
       gw.result = planning::plan_group(w_, g, jobs, estimate, fixed, limits);
+      search_expansions_ += gw.result.expansions;
       if (gw.result.ok) {
         // paths hold local place indices; translate occupancy to world places for the merge check
         for (auto& p : gw.result.paths)
@@ -1127,6 +1363,8 @@ class Pipeline {
   const World& w_;
   Executor& ex_;
   bool hierarchical_;
+  Variant variant_;
+  const Clock& clock_;
   planning::SearchLimits limits_;
   std::vector<RobotId> robots_;
   std::vector<Job> jobs_;
@@ -1134,13 +1372,86 @@ class Pipeline {
   std::vector<std::vector<std::size_t>> missions_of_;
   WorldReservations fixed_;
   WorldReservations failed_parked_;
+  std::size_t done_ = 0;  // deliveries already at their target
+  std::atomic<std::size_t> search_expansions_{0};  // every fine search, failed ones included
+  std::vector<std::vector<std::vector<std::size_t>>> alternatives_;
 };
+
+/// Is plan a better than plan b? Fewer missions given up, then a shorter makespan, then a smaller total.
+bool better(const Plan& a, const Plan& b) {
+  if (a.failures.size() != b.failures.size()) return a.failures.size() < b.failures.size();
+  if (a.stats.makespan != b.stats.makespan) return a.stats.makespan < b.stats.makespan;
+  return a.stats.total_duration < b.stats.total_duration;
+}
+
+/// The first plan (deterministic budgets), then anytime improvement while the deadline allows: other
+/// allocations (the exhaustive search's next best), the fine planner's priority order shuffled by seeds
+/// drawn from PlanOptions::seed, and groups given more room from the start. Each candidate is a whole
+/// validated plan; a better one replaces the kept one, so the first valid plan is never lost.
+Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
+  const Clock& clock = req.options.clock ? *req.options.clock : system_clock();
+  const auto t0 = clock.steady_now();
+  Pipeline first(req, ex, hierarchical, PipelineVariant{nullptr, 0, 0, false});
+  Plan best = first.run();
+  best.stats.first_plan_ms = best.stats.times.total_ms;
+  const auto& st = best.stats;
+  // improvement only where a round is cheap (a deterministic size rule) and the plan is not at the bound
+  const bool small = req.world->robot_count() * req.world->leaves().size() <= kImproveSize;
+  const bool at_bound = best.failures.empty() && st.makespan <= st.true_lower_bound + st.true_lower_bound / 1000;
+  if (!req.options.improve || !small || at_bound || best.actions.empty()) return best;
+  const auto end = req.options.deadline_ms > 0 ? t0 + std::chrono::milliseconds(req.options.deadline_ms)
+                                               : std::chrono::steady_clock::time_point::max();
+  std::vector<Pipeline::Variant> candidates;
+  const auto alternatives = first.alternatives();  // stays alive for the candidates' pointers
+  std::mt19937_64 rng(req.options.seed);
+  if (!best.failures.empty()) {
+    // missions given up (or impossible): only more room for the groups, which is what can change that
+    if (hierarchical)
+      for (int widen = 1; widen <= 2; ++widen) candidates.push_back({nullptr, 0, widen, true});
+  } else {
+    for (int widen = 0; widen <= (hierarchical ? 2 : 0); ++widen) {
+      if (widen > 0) candidates.push_back({nullptr, 0, widen, true});
+      for (const auto& a : alternatives) candidates.push_back({&a, 0, widen, true});
+      for (int k = 0; k < kSeedsPerRing; ++k) candidates.push_back({nullptr, rng() | 1, widen, true});
+    }
+  }
+  // a deterministic effort cap besides the deadline: the candidates' searches together at most
+  // kImproveEffort times the first plan's
+  const std::size_t effort_cap = kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, 2'000);
+  const std::size_t first_effort = best.stats.search_expansions;
+  std::size_t rounds = 0, effort = 0;
+  for (const auto& v : candidates) {
+    if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
+    if (effort > effort_cap) break;
+    if (best.failures.empty() && best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / 1000)
+      break;
+    PlanRequest sub = req;
+    // each candidate's searches within what is left of the cap
+    sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap - effort);
+    sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap - effort);
+    if (req.options.deadline_ms > 0)
+      sub.options.deadline_ms = std::max<Millis>(
+          1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
+    auto p = Pipeline(sub, ex, hierarchical, v).run();
+    if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
+    ++rounds;
+    effort += p.stats.search_expansions;
+    if (better(p, best)) {
+      p.stats.first_plan_ms = best.stats.first_plan_ms;
+      best = std::move(p);
+    }
+  }
+  best.stats.improvement_rounds = rounds;
+  best.stats.search_expansions = first_effort + effort;
+  best.stats.times.total_ms = ms_since(clock, t0);
+  return best;
+}
 
 class HierarchicalPlanner final : public Planner {
  public:
   [[nodiscard]] std::string_view name() const override { return "hierarchical"; }
   Plan solve(const PlanRequest& request, Executor& executor) override {
-    return Pipeline(request, executor, true).run();
+    return solve_anytime(request, executor, true);
   }
 };
 
@@ -1148,7 +1459,7 @@ class FlatPlanner final : public Planner {
  public:
   [[nodiscard]] std::string_view name() const override { return "flat"; }
   Plan solve(const PlanRequest& request, Executor& executor) override {
-    return Pipeline(request, executor, false).run();
+    return solve_anytime(request, executor, false);
   }
 };
 
