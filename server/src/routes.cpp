@@ -47,7 +47,9 @@ json action_record_json(const storage::ActionRecord& a) {
 json stats_json(const core::PlanStats& s) {
   const auto& t = s.times;
   return {{"places_coarse", s.places_coarse}, {"places_fine", s.places_fine}, {"makespan_ms", s.makespan},
-          {"total_duration_ms", s.total_duration}, {"lower_bound_ms", s.lower_bound},
+          {"total_duration_ms", s.total_duration}, {"lower_bound_ms", s.assignment_solo},
+          {"assignment_solo_ms", s.assignment_solo}, {"true_lower_bound_ms", s.true_lower_bound},
+          {"true_lower_bound_exact", s.true_lower_bound_exact},
           {"fine_expansions", s.fine_expansions}, {"merge_rounds", s.merge_rounds},
           {"times_ms", {{"goals", t.goals_ms}, {"allocation", t.allocation_ms}, {"coarse", t.coarse_ms},
                         {"grouping", t.grouping_ms}, {"fine", t.fine_ms}, {"merge", t.merge_ms}, {"total", t.total_ms}}}};

@@ -173,7 +173,6 @@ core::PlanStats stats_from_json(std::string_view text) {
     s.makespan = j.value("makespan_ms", core::Millis{0});
     s.total_duration = j.value("total_duration_ms", core::Millis{0});
     s.assignment_solo = j.value("assignment_solo_ms", j.value("lower_bound_ms", core::Millis{0}));
-    s.lower_bound = s.assignment_solo;
     s.true_lower_bound = j.value("true_lower_bound_ms", core::Millis{0});
     s.true_lower_bound_exact = j.value("true_lower_bound_exact", false);
     s.fine_expansions = j.value("fine_expansions", std::size_t{0});

@@ -221,7 +221,6 @@ core::Plan plan_from_json(const core::World& world, const std::vector<core::Miss
     st.assignment_solo = detail::seconds_to_ms(so.number("lower_bound_s"), so.path("lower_bound_s"));
     if (so.has("assignment_solo_s"))
       st.assignment_solo = detail::seconds_to_ms(so.number("assignment_solo_s"), so.path("assignment_solo_s"));
-    st.lower_bound = st.assignment_solo;
     if (so.has("true_lower_bound_s"))
       st.true_lower_bound = detail::seconds_to_ms(so.number("true_lower_bound_s"), so.path("true_lower_bound_s"));
     st.true_lower_bound_exact = so.boolean_or("true_lower_bound_exact", false);

@@ -1025,7 +1025,6 @@ class Pipeline {
           }
         plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
         plan.stats.assignment_solo = std::max(plan.stats.assignment_solo, p.alone);
-        plan.stats.lower_bound = plan.stats.assignment_solo;
         if (!p.actions.empty()) {
           plan.stats.makespan = std::max(plan.stats.makespan, p.finish);
           plan.stats.total_duration += p.finish;

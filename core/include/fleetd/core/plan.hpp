@@ -53,9 +53,6 @@ struct PlanStats {
   /// be done ends sooner (docs/planner.md, "Bounds"). `true_lower_bound_s` in plan JSON.
   Millis true_lower_bound = 0;
   bool true_lower_bound_exact = false;  // it is the exact fleet bound (best assignment, robots alone)
-  /// Deprecated: the same as assignment_solo, under its old name, until server/ (routes.cpp) reads the new
-  /// fields. Set together with assignment_solo.
-  Millis lower_bound = 0;
   StageTimes times;                 // of the plan kept; total_ms is the whole solve, improvement included
   double first_plan_ms = 0;         // the first valid plan (deterministic budgets), before any improvement
   std::size_t improvement_rounds = 0;  // candidate plans tried after the first (anytime improvement)
