@@ -1145,8 +1145,8 @@ struct LiveOptions {
   std::string fleetctl = kDefaultFleetctl;
   int side = 50;
   int robots = 1000;
-  int ws_robots = 100;
-  double rate = 10;
+  int ws_robots = 1000;  // all of them: a robot that never connects is lost after the heartbeat timeout
+  double rate = 1;
   double duration_s = 10;
   bool keep = false;
   bool as_json = false;
@@ -1165,11 +1165,13 @@ json live_missions(const json& world) {
   return {{"missions", missions}};
 }
 
+/// The plan in execution, from /healthz (a kernel call: reading the plan list would take the store's lock and
+/// add its own stalls to what is measured).
 std::int64_t current_plan_id(api::HttpClient& c) {
-  auto r = c.get("/api/v1/plans?limit=1");
+  auto r = c.get("/healthz");
   if (r.status != 200) return 0;
   auto j = json::parse(r.body);
-  return j.at("plans").empty() ? 0 : j.at("plans")[0].at("id").get<std::int64_t>();
+  return j.value("plan", json(nullptr)).is_number() ? j.at("plan").get<std::int64_t>() : 0;
 }
 
 int live_bench(const LiveOptions& o) {
@@ -1185,6 +1187,8 @@ int live_bench(const LiveOptions& o) {
       throw std::runtime_error("fleetctl world generate failed:\n" + tail_of(tmp.path() / "fleetctl.log"));
   }
   const auto world = json::parse(read_text(world_file));
+  // 1,000 robots take a while to connect and say nothing until all have: none is lost meanwhile
+  ::setenv("FLEETD_HEARTBEAT_TIMEOUT_MS", "120000", 1);
   auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world_file.string(), tmp.path() / "fleetd.log", 1);
   api::HttpClient control("127.0.0.1", fd.port, 120s);
   auto submitted = control.post("/api/v1/missions", live_missions(world).dump());
@@ -1223,7 +1227,7 @@ int live_bench(const LiveOptions& o) {
       auto t0 = Clock::now();
       if (c.post("/api/v1/plans/replan").status != 202) break;
       // done when the plan has been replaced (or the request was dropped: give it 60 s)
-      while (!stop && current_plan_id(c) == last && ms_since(t0) < 60'000) std::this_thread::sleep_for(5ms);
+      while (!stop && current_plan_id(c) == last && ms_since(t0) < 60'000) std::this_thread::sleep_for(20ms);
       auto now_id = current_plan_id(c);
       if (now_id != last) replan_s.push_back(ms_since(t0) / 1000.0);
       last = now_id;

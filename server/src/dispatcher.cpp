@@ -73,11 +73,34 @@ void Dispatcher::load(std::vector<Action> actions, std::vector<ActionState> stat
   ready_.resize(std::max(ready_.size(), robot_count), 0);
   waiting_.assign(actions_.size(), 0);
   open_ = 0;
+  by_robot_.assign(std::max(ready_.size(), robot_count), {});
+  candidates_.clear();
+  std::vector<std::size_t> order(actions_.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return actions_[a].start < actions_[b].start; });
+  for (auto i : order) {
+    const auto r = actions_[i].robot.v;
+    if (r >= by_robot_.size()) by_robot_.resize(r + 1);
+    by_robot_[r].push_back(i);
+  }
   for (std::size_t i = 0; i < actions_.size(); ++i) {
     if (!is_final(states_[i])) ++open_;
     for (auto d : graph_.deps[i])
       if (states_[d] != ActionState::completed) ++waiting_[i];
+    if (states_[i] == ActionState::pending && waiting_[i] == 0) candidates_.push_back(i);
   }
+}
+
+void Dispatcher::restore(std::size_t i, ActionState s) {
+  if (i >= actions_.size() || states_[i] == s) return;
+  const auto from = states_[i];
+  if (!is_final(from) && is_final(s)) --open_;
+  if (is_final(from) && !is_final(s)) ++open_;
+  states_[i] = s;
+  if (s == ActionState::completed && from != ActionState::completed)
+    for (auto d : graph_.dependents[i])
+      if (waiting_[d] > 0 && --waiting_[d] == 0 && states_[d] == ActionState::pending) candidates_.push_back(d);
+  if (s == ActionState::pending && waiting_[i] == 0) candidates_.push_back(i);
 }
 
 void Dispatcher::set_ready(core::RobotId r, bool ready) {
@@ -88,11 +111,21 @@ void Dispatcher::set_ready(core::RobotId r, bool ready) {
 std::vector<std::size_t> Dispatcher::release() {
   std::vector<std::size_t> out;
   if (halted_) return out;
-  for (std::size_t i = 0; i < actions_.size(); ++i) {
-    if (states_[i] != ActionState::pending || waiting_[i] != 0 || !ready(actions_[i].robot)) continue;
+  // candidates stay while their robot is not ready; released, cancelled or stale ones leave the list
+  std::vector<std::size_t> keep;
+  for (auto i : candidates_) {
+    if (states_[i] != ActionState::pending || waiting_[i] != 0) continue;
+    if (!ready(actions_[i].robot)) {
+      keep.push_back(i);
+      continue;
+    }
     states_[i] = ActionState::released;
     out.push_back(i);
   }
+  std::sort(keep.begin(), keep.end());
+  keep.erase(std::unique(keep.begin(), keep.end()), keep.end());
+  candidates_ = std::move(keep);
+  std::sort(out.begin(), out.end());  // in plan order, as before
   return out;
 }
 
@@ -110,7 +143,7 @@ Dispatcher::Refusal Dispatcher::report(core::RobotId r, std::size_t i, ActionSta
   if (!is_final(from) && is_final(to)) --open_;
   if (to == ActionState::completed)
     for (auto d : graph_.dependents[i])
-      if (waiting_[d] > 0) --waiting_[d];
+      if (waiting_[d] > 0 && --waiting_[d] == 0 && states_[d] == ActionState::pending) candidates_.push_back(d);
   return Refusal::none;
 }
 
@@ -130,11 +163,21 @@ std::vector<std::size_t> Dispatcher::cancel_unstarted() {
   return told;
 }
 
+const std::vector<std::size_t>& Dispatcher::of_robot(core::RobotId r) const {
+  static const std::vector<std::size_t> none;
+  return r.v < by_robot_.size() ? by_robot_[r.v] : none;
+}
+
+bool Dispatcher::has_open(core::RobotId r) const {
+  const auto& list = of_robot(r);
+  return std::any_of(list.begin(), list.end(), [&](auto i) { return !is_final(states_[i]); });
+}
+
 std::vector<std::size_t> Dispatcher::in_flight(core::RobotId r) const {
   std::vector<std::size_t> out;
-  for (std::size_t i = 0; i < actions_.size(); ++i)
-    if (actions_[i].robot == r && (states_[i] == ActionState::released || states_[i] == ActionState::started))
-      out.push_back(i);
+  for (auto i : of_robot(r))
+    if (states_[i] == ActionState::released || states_[i] == ActionState::started) out.push_back(i);
+  std::sort(out.begin(), out.end());
   return out;
 }
 

@@ -125,6 +125,8 @@ void KernelLoop::run() {
 }
 
 void KernelLoop::run_batch(std::vector<Item>& items) {
+  const auto started = clock_.steady_now();
+  core::Clock::SteadyTime committing = started, committed = started;
   std::vector<std::exception_ptr> errors(items.size());
   std::exception_ptr commit_error;
   try {
@@ -142,12 +144,14 @@ void KernelLoop::run_batch(std::vector<Item>& items) {
         if (undo) undo();
       }
     }
+    committing = clock_.steady_now();
     try {
       if (hooks_.commit) hooks_.commit();
     } catch (...) {
       commit_error = std::current_exception();
       if (hooks_.rollback) hooks_.rollback();
     }
+    committed = clock_.steady_now();
   }
   try {
     if (commit_error) {
@@ -162,6 +166,14 @@ void KernelLoop::run_batch(std::vector<Item>& items) {
     }
   } catch (const std::exception& e) {
     spdlog::error("announcing a unit of work failed: {}", e.what());
+  }
+  // a unit that holds the kernel long delays every REST call and robot frame behind it: say so
+  if (clock_.real()) {
+    const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
+    const auto now = clock_.steady_now();
+    if (now - started > std::chrono::milliseconds(50))
+      spdlog::info("kernel: a unit of {} tasks took {:.1f} ms ({:.1f} running them, {:.1f} committing, {:.1f} announcing)",
+                   items.size(), ms(now - started), ms(committing - started), ms(committed - committing), ms(now - committed));
   }
   for (std::size_t i = 0; i < items.size(); ++i) {
     if (!items[i].done) continue;

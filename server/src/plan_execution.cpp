@@ -53,11 +53,7 @@ std::optional<core::RobotId> PlanExecution::robot_id(const std::string& name) co
 
 bool PlanExecution::has_work(const std::string& name) const {
   auto r = robot_id(name);
-  if (!r || !open_) return false;
-  const auto& acts = dispatcher_.actions();
-  for (std::size_t i = 0; i < acts.size(); ++i)
-    if (acts[i].robot == *r && !is_final(dispatcher_.state(i))) return true;
-  return false;
+  return r && open_ && dispatcher_.has_open(*r);
 }
 
 std::optional<std::size_t> PlanExecution::current(const std::string& name) const {
@@ -181,35 +177,32 @@ void PlanExecution::fail_mission_of(std::size_t i, const std::string& reason) {
 
 void PlanExecution::build_spans() {
   spans_.clear();
-  std::map<std::uint32_t, std::vector<std::size_t>> per_robot;
   const auto& acts = dispatcher_.actions();
-  std::vector<std::size_t> order(acts.size());
-  for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
-  for (auto i : order) per_robot[acts[i].robot.v].push_back(i);
+  // the robot of each mission: the robot of its tagged actions
+  std::vector<std::optional<core::RobotId>> robot_of(missions_.size());
+  for (const auto& a : acts)
+    if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) robot_of[a.mission] = a.robot;
+  std::vector<std::vector<std::size_t>> spans_of(world_ptr_ ? world_ptr_->robot_count() : 0);
   for (std::size_t m = 0; m < missions_.size(); ++m) {
-    // the robot: the robot of any tagged action
-    std::optional<core::RobotId> robot;
-    for (std::size_t i = 0; i < acts.size(); ++i)
-      if (acts[i].mission == static_cast<std::int32_t>(m)) robot = acts[i].robot;
-    if (!robot) continue;
-    spans_.push_back({missions_[m].id, *robot, {}});
+    if (!robot_of[m]) continue;
+    if (robot_of[m]->v >= spans_of.size()) spans_of.resize(robot_of[m]->v + 1);
+    spans_of[robot_of[m]->v].push_back(spans_.size());
+    spans_.push_back({missions_[m].id, static_cast<std::int32_t>(m), *robot_of[m], {}});
   }
-  for (auto& [r, list] : per_robot) {
-    std::size_t from = 0;
-    // missions of this robot in the order their last tagged action appears
-    std::vector<std::pair<std::size_t, MissionSpan*>> ends;
-    for (auto& s : spans_) {
-      if (s.robot.v != r) continue;
-      std::size_t last = 0;
-      bool any = false;
-      for (std::size_t k = 0; k < list.size(); ++k)
-        if (acts[list[k]].mission >= 0 && missions_[acts[list[k]].mission].id == s.id) last = k, any = true;
-      ends.emplace_back(any ? last : list.size() - 1, &s);
+  for (std::uint32_t r = 0; r < spans_of.size(); ++r) {
+    const auto& list = dispatcher_.of_robot(core::RobotId{r});  // in start order
+    // each mission spans the robot's actions from after the previous mission's last tagged action to its own
+    std::vector<std::pair<std::size_t, std::size_t>> ends;  // (position in list, span)
+    for (auto k : spans_of[r]) {
+      std::optional<std::size_t> last;
+      for (std::size_t p = 0; p < list.size(); ++p)
+        if (acts[list[p]].mission == spans_[k].index) last = p;
+      ends.emplace_back(last ? *last : (list.empty() ? 0 : list.size() - 1), k);
     }
-    std::sort(ends.begin(), ends.end(), [](auto& a, auto& b) { return a.first < b.first; });
-    for (auto& [end, s] : ends) {
-      for (std::size_t k = from; k <= end && k < list.size(); ++k) s->actions.push_back(list[k]);
+    std::sort(ends.begin(), ends.end());
+    std::size_t from = 0;
+    for (auto& [end, k] : ends) {
+      for (std::size_t p = from; p <= end && p < list.size(); ++p) spans_[k].actions.push_back(list[p]);
       from = std::max(from, end + 1);
     }
   }
@@ -257,16 +250,14 @@ void PlanExecution::settle() {
 void PlanExecution::drain(const std::string& reason) {
   if (!open_) return;
   drain_reason_ = reason;
-  const auto before = dispatcher_.states();
-  for (auto i : dispatcher_.cancel_unstarted()) {
+  for (auto i : dispatcher_.cancel_unstarted()) {  // the released ones: their robots are told
     const auto& robot = world_ptr_->robot(dispatcher_.actions()[i].robot).name;
     sessions_.send(robot, api::robot::cancel(action_id(i), "re-planning: " + reason));
+    set_state(i, ActionState::cancelled);
+    bus_.publish(EventKind::action_cancelled, action_event(i));
   }
-  for (std::size_t i = 0; i < dispatcher_.actions().size(); ++i)
-    if (dispatcher_.state(i) == ActionState::cancelled && before[i] != ActionState::cancelled) {
-      set_state(i, ActionState::cancelled);
-      bus_.publish(EventKind::action_cancelled, action_event(i));
-    }
+  store_.cancel_pending_actions(id_);  // the rest, in one statement
+  ++version_;
   bus_.publish(EventKind::replan, {{"plan", id_}, {"reason", reason}, {"scope", "fleet"}, {"mode", "drain"}});
   metrics_.replan("drain");
   settle();
@@ -274,17 +265,18 @@ void PlanExecution::drain(const std::string& reason) {
 
 void PlanExecution::cancel_except(const std::set<std::size_t>& kept, const std::set<std::string>& silent,
                                   const std::string& why) {
+  // the plan is replaced: what robots were given is cancelled one by one (they are told), the rest at once
   const auto& acts = dispatcher_.actions();
   for (std::size_t i = 0; i < acts.size(); ++i) {
     const auto st = dispatcher_.state(i);
-    if (is_final(st) || kept.count(i)) continue;
-    if (st == ActionState::released || st == ActionState::started) {
-      const auto& robot = world_ptr_->robot(acts[i].robot).name;
-      if (!silent.count(robot)) sessions_.send(robot, api::robot::cancel(action_id(i), "re-planned: " + why));
-      bus_.publish(EventKind::action_cancelled, action_event(i));
-    }
+    if (kept.count(i) || (st != ActionState::released && st != ActionState::started)) continue;
+    const auto& robot = world_ptr_->robot(acts[i].robot).name;
+    if (!silent.count(robot)) sessions_.send(robot, api::robot::cancel(action_id(i), "re-planned: " + why));
+    bus_.publish(EventKind::action_cancelled, action_event(i));
     set_state(i, ActionState::cancelled);
   }
+  store_.cancel_pending_actions(id_);
+  ++version_;
 }
 
 }  // namespace fleetd::server

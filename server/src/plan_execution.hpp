@@ -109,6 +109,7 @@ class PlanExecution {
  private:
   struct MissionSpan {
     std::string id;
+    std::int32_t index = -1;  // in missions_
     core::RobotId robot;
     std::vector<std::size_t> actions;
   };

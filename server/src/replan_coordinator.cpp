@@ -220,6 +220,7 @@ void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
 }
 
 void ReplanCoordinator::apply(Job& job) {
+  const auto started = clock_.steady_now();
   auto& out = job.outcome;
   const auto& w = *job.world;
   const auto n = w.robot_count();
@@ -310,8 +311,9 @@ void ReplanCoordinator::apply(Job& job) {
   bus_.publish(EventKind::plan_created, {{"plan", id}, {"status", core::to_string(plan_status)}, {"actions", action_count},
                                          {"makespan_ms", makespan}, {"groups", groups},
                                          {"replan", core::to_string(out.scope)}});
-  spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms", old_id, id,
-               core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(), out.times.total_ms);
+  spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms, applied in {:.2f} ms", old_id,
+               id, core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
+               out.times.total_ms, std::chrono::duration<double, std::milli>(clock_.steady_now() - started).count());
   exec_.pump();
   exec_.settle();
 }

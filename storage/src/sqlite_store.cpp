@@ -405,6 +405,14 @@ class SqliteStore final : public Store {
                st) > 0;
   }
 
+  std::int64_t cancel_pending_actions(std::int64_t plan_id) override {
+    std::lock_guard lock(mu_);
+    open_batch();
+    auto st = db_.cached("UPDATE plan_actions SET state = 'cancelled' WHERE plan_id = ? AND state = 'pending'");
+    st.bind(1, plan_id);
+    return run_in_context([&] { return "cancel_pending_actions plan " + std::to_string(plan_id); }, st);
+  }
+
   // ------------------------------------------------------------------ events
 
   std::int64_t append_event(std::string_view kind, std::string_view json_payload) override {

@@ -333,6 +333,7 @@ class FailingStore final : public storage::Store {
   bool update_action_state(std::int64_t p, std::int64_t s, std::string_view st) override {
     return s_->update_action_state(p, s, st);
   }
+  std::int64_t cancel_pending_actions(std::int64_t p) override { return s_->cancel_pending_actions(p); }
   std::int64_t append_event(std::string_view k, std::string_view p) override { return s_->append_event(k, p); }
   std::vector<storage::EventRecord> events_since(std::int64_t a, std::int64_t l) override { return s_->events_since(a, l); }
   void begin_batch() override { s_->begin_batch(); }

@@ -44,6 +44,9 @@ class Dispatcher {
 
   /// A robot may receive actions (connected, not paused, not lost).
   void set_ready(core::RobotId r, bool ready);
+  /// The state of action i as it is known elsewhere (a re-plan carries a running action over into a new
+  /// plan and learns its state only when it is installed): its dependents wait for it accordingly.
+  void restore(std::size_t i, ActionState s);
   [[nodiscard]] bool ready(core::RobotId r) const { return r.v < ready_.size() && ready_[r.v]; }
   /// Emergency stop: nothing is released while set.
   void set_halted(bool halted) { halted_ = halted; }
@@ -66,6 +69,10 @@ class Dispatcher {
   [[nodiscard]] const DependencyGraph& graph() const { return graph_; }
   /// Released or started actions of robot r (what a reconnecting robot is given back).
   [[nodiscard]] std::vector<std::size_t> in_flight(core::RobotId r) const;
+  /// Robot r's actions in (start, index) order.
+  [[nodiscard]] const std::vector<std::size_t>& of_robot(core::RobotId r) const;
+  /// Robot r has an action that is not final.
+  [[nodiscard]] bool has_open(core::RobotId r) const;
   /// The robot's action that is released or started, if any (at most one: own-previous edges).
   [[nodiscard]] std::optional<std::size_t> current(core::RobotId r) const;
   /// Nothing left to do or wait for: every action completed, failed or cancelled.
@@ -81,6 +88,10 @@ class Dispatcher {
   std::vector<char> ready_;
   bool halted_ = false;
   std::size_t open_ = 0;
+  // per robot: its actions in (start, index) order; candidates: pending actions with nothing left to wait
+  // for, whose robot may not be ready yet (release() looks at these only, not at every action)
+  std::vector<std::vector<std::size_t>> by_robot_;
+  std::vector<std::size_t> candidates_;
 };
 
 }  // namespace fleetd::server

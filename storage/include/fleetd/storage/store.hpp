@@ -77,6 +77,8 @@ class Store {
   [[nodiscard]] virtual PlanPage list_plans(std::int64_t limit, std::int64_t offset) = 0;
   /// The execution state of leaf action `seq` of plan `plan_id`.
   virtual bool update_action_state(std::int64_t plan_id, std::int64_t seq, std::string_view state) = 0;
+  /// Every action of plan `plan_id` still pending becomes cancelled (the plan is replaced); returns how many.
+  virtual std::int64_t cancel_pending_actions(std::int64_t plan_id) = 0;
 
   // ---- events
   /// Appends to the log (payload must be JSON); returns its seq, greater than every earlier one.
