@@ -4,6 +4,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 scripts/install-deps.sh
-export CCACHE_BASEDIR="$root" CCACHE_NOHASHDIR=1
-scripts/build.sh build -DCMAKE_BUILD_TYPE=RelWithDebInfo
+# the release build of scripts/test.sh (same folder, same options: the two share their objects), but only
+# the three programs the demo runs
+scripts/build.sh release fleetd fleetsim fleetctl
 exec scripts/run-demo.sh "$@"

@@ -4,7 +4,8 @@
 # submitted; progress is printed until every mission is completed. fleetd then keeps running (Ctrl-C stops
 # it) so that the robots, missions and plan can be looked at:
 #   build/clients/fleetctl --server http://127.0.0.1:8080 mission list | plan show | robots | events
-# FLEETD_DEMO_EXIT=1 stops everything once the missions are completed (used by the tests).
+# FLEETD_DEMO_EXIT=1 stops everything once the missions are completed (used by the tests); FLEETD_PORT=0 takes
+# an ephemeral port; FLEETD_BUILD_DIR (default build) is where the programs are.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -24,9 +25,25 @@ trap cleanup EXIT INT TERM
 "$fleetd" --listen 127.0.0.1 --port "$port" --db "$state/fleetd.db" --world config/worlds/paper-6x6.json \
   --log-level info >"$state/fleetd.log" 2>&1 &
 pids+=($!)
-for _ in $(seq 100); do curl -fs "$url/healthz" >/dev/null 2>&1 && break; sleep 0.1; done
+if [[ "$port" == 0 ]]; then  # an ephemeral port (the tests): read it from fleetd's "listening on" line
+  for _ in $(seq 300); do
+    port=$(sed -n 's/.*fleetd listening on [^ ]*:\([0-9][0-9]*\) .*/\1/p' "$state/fleetd.log" | head -1)
+    [[ -n "$port" ]] && break; sleep 0.1
+  done
+  url="http://127.0.0.1:${port:-0}"
+fi
+for _ in $(seq 300); do curl -fs "$url/healthz" >/dev/null 2>&1 && break; sleep 0.1; done
 curl -fs "$url/healthz" >/dev/null || { echo "fleetd did not start; see $state/fleetd.log"; cat "$state/fleetd.log"; exit 1; }
 echo "fleetd is up at $url (log: $state/fleetd.log)"
+cat <<TIPS
+While it runs, look from another terminal (commands to copy, from $root):
+  $fleetctl --server $url plan show        # the plan: one table per robot
+  $fleetctl --server $url robots           # the robots: status, place, current action
+  $fleetctl --server $url mission list     # the missions and their status
+  $fleetctl --server $url events           # the event stream, one line per event (Ctrl-C stops)
+  curl -s $url/metrics | grep '^fleetd_'   # the metrics
+  tail -f $state/fleetd.log                # fleetd's log
+TIPS
 
 "$fleetsim" --server "$url" --speedup 20 >"$state/fleetsim.log" 2>&1 &
 pids+=($!)

@@ -6,14 +6,10 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 scripts/install-deps.sh
-export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
-# hits across clones in other folders (CI builds a fresh clone): paths relative to the tree, no cwd in -g
-export CCACHE_BASEDIR="$root" CCACHE_NOHASHDIR=1 CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-5G}
 start=$(date +%s)
 
-echo "== release build (warnings are errors)"
-# -g1: line tables are enough for stack traces, and the full debug info costs a third of the build time
-scripts/build.sh build -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_WERROR=ON -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG"
+echo "== release build (warnings are errors; the configuration scripts/demo.sh shares, scripts/build.sh)"
+scripts/build.sh release
 ctest --test-dir build --output-on-failure -j 2 --timeout 600
 
 echo "== AddressSanitizer + UndefinedBehaviorSanitizer"
@@ -31,7 +27,7 @@ build/bench/fleet-bench table5 --repeat 3 | tail -3
 build/bench/fleet-bench scale --repeat 1 --max-side 20
 
 echo "== the main job (README's first command), bounded: fleetd + fleetsim + Case 2 delivery until completed"
-FLEETD_PORT=$(( 20000 + RANDOM % 20000 )) FLEETD_DEMO_EXIT=1 FLEETD_DEMO_DIR="$root/build/demo" \
+FLEETD_PORT=0 FLEETD_DEMO_EXIT=1 FLEETD_DEMO_DIR="$root/build/demo" \
   timeout 180 scripts/run-demo.sh | tail -8
 
 echo "== all tests passed in $(( $(date +%s) - start )) s"
