@@ -27,6 +27,10 @@ target_link_libraries(fleetd_server
   PUBLIC fleetd_api fleetd_json fleetd_storage fleetd_core nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads
   PRIVATE CLI11::CLI11 fleetd_warnings)
 
+# fleetd_build_info's labels (only this file sees them, so a new version recompiles one file)
+set_source_files_properties(src/fleet_metrics.cpp PROPERTIES COMPILE_DEFINITIONS
+  "FLEETD_VERSION=\"${PROJECT_VERSION}\";FLEETD_BUILD_TYPE=\"${CMAKE_BUILD_TYPE}\"")
+
 add_executable(fleetd main.cpp)
 target_link_libraries(fleetd PRIVATE fleetd_server fleetd_warnings)
 if(TARGET mimalloc)

@@ -85,6 +85,7 @@ CASE=$SRC/config/missions/case2-1.json
 expect 0 "fleetsim --help" -- "$SIM" --help
 contains "$T/out" "SAFETY VIOLATION" "help explains the safety check"
 expect 2 "fleetsim bad flag" -- "$SIM" --block robot1
+expect 2 "fleetd unknown flag (a usage error, like a bad configuration)" -- "$FLEETD" --no-such-flag
 expect 5 "fleetctl: fleetd unreachable" -- "$CTL" --server http://127.0.0.1:1 mission list
 contains "$T/err" "cannot reach fleetd at http://127.0.0.1:1: connection refused" "unreachable message"
 expect 5 "fleetctl: unreachable via FLEETD_URL" -- env FLEETD_URL=http://127.0.0.1:1 "$CTL" robots

@@ -151,7 +151,9 @@ CommandLine parse_command_line(int argc, char** argv, const std::function<const 
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    out.exit_code = app.exit(e);
+    // --help prints and exits 0; every usage error (an unknown flag, a missing value) exits 2, as main's
+    // configuration errors do (CLI11's own codes, e.g. 109 for an unknown flag, say nothing to a script)
+    out.exit_code = app.exit(e) == 0 ? 0 : 2;
     return out;
   }
   if (!config_file.empty()) apply_file(out.config, config_file);

@@ -68,6 +68,7 @@ std::set<EventKind> parse_event_kinds(std::string_view csv) {
 }
 
 void EventBus::publish(EventKind kind, json data) {
+  ++published_;
   const auto seq = store_.append_event(to_string(kind), dump(data));
   outbox_.event({kind, seq, clock_.system_ms(), std::move(data)});
 }
@@ -78,6 +79,7 @@ void EventBus::transient(EventKind kind, json data) {
 }
 
 void EventBus::stored(EventKind kind, std::int64_t seq, json data) {
+  ++published_;
   if (operators_.empty()) return;
   outbox_.event({kind, seq, clock_.system_ms(), std::move(data)});
 }

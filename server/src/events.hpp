@@ -86,6 +86,8 @@ class EventBus {
   void remove_operator(std::uint64_t id) { operators_.erase(id); }
   [[nodiscard]] bool has_operators() const { return !operators_.empty(); }
   [[nodiscard]] std::size_t operator_count() const { return operators_.size(); }
+  /// Events published or stored so far (transient ones not counted): changes whenever something changed.
+  [[nodiscard]] std::uint64_t published() const { return published_; }
   /// Sends committed events to the operators that want them (a stream that cannot keep up is dropped).
   void fan_out(const std::vector<Outbox::Event>& events);
   void close_all(std::uint16_t code, const std::string& reason);
@@ -99,6 +101,7 @@ class EventBus {
   const core::Clock& clock_;
   Outbox& outbox_;
   std::map<std::uint64_t, Operator> operators_;
+  std::uint64_t published_ = 0;
 };
 
 }  // namespace fleetd::server

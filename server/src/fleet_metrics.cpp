@@ -18,6 +18,10 @@ FleetMetrics::FleetMetrics(api::Metrics& m) : m_(m) {
   m.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round", [this] { return queue_depth.load(); });
   m.gauge_fn("fleetd_robots_connected", "Robots with an open session", [this] { return robots_connected.load(); });
   m.gauge_fn("fleetd_operators_connected", "Operator event streams", [this] { return operators_connected.load(); });
+  m.describe("fleetd_build_info", K::gauge, "Always 1; the labels say which fleetd this is");
+  m.set("fleetd_build_info", {{"version", FLEETD_VERSION}, {"build_type", FLEETD_BUILD_TYPE}, {"compiler", __VERSION__}}, 1);
+  m.describe("fleetd_missions", K::gauge, "Missions by status now (queued, planning, planned, executing, completed, failed, cancelled)");
+  m.describe("fleetd_robots", K::gauge, "Robots of the world by status now (idle, busy, paused, lost, out_of_service)");
   robot_messages_ = m.series("fleetd_robot_messages_total", K::counter, {});
   robot_message_seconds_ = m.series("fleetd_robot_message_seconds", K::histogram, {});
 }
@@ -36,6 +40,30 @@ void FleetMetrics::planning_seconds(std::string_view stage, double seconds) {
 void FleetMetrics::robot_message(double seconds) {
   robot_messages_.add();
   robot_message_seconds_.observe(seconds);
+}
+
+namespace {
+void set_changed(api::Metrics& m, const std::string& family, const std::map<std::string, std::int64_t, std::less<>>& counts,
+                 std::map<std::string, std::int64_t, std::less<>>& shown) {
+  for (auto& [status, n] : shown)  // a status no longer counted reads 0 (the series stays)
+    if (!counts.count(status) && n != 0) {
+      n = 0;
+      m.set(family, {{"status", status}}, 0);
+    }
+  for (const auto& [status, n] : counts) {
+    auto [it, fresh] = shown.try_emplace(status, n);
+    if (!fresh && it->second == n) continue;
+    it->second = n;
+    m.set(family, {{"status", status}}, static_cast<double>(n));
+  }
+}
+}  // namespace
+
+void FleetMetrics::missions_by_status(const std::map<std::string, std::int64_t, std::less<>>& counts) {
+  set_changed(m_, "fleetd_missions", counts, missions_set_);
+}
+void FleetMetrics::robots_by_status(const std::map<std::string, std::int64_t, std::less<>>& counts) {
+  set_changed(m_, "fleetd_robots", counts, robots_set_);
 }
 
 }  // namespace fleetd::server

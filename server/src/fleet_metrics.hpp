@@ -6,6 +6,8 @@
 #include <fleetd/api/metrics.hpp>
 
 #include <atomic>
+#include <cstdint>
+#include <map>
 #include <string>
 #include <string_view>
 
@@ -21,6 +23,10 @@ class FleetMetrics {
   void round(std::string_view outcome);  // started | complete | partial | failed | error
   void planning_seconds(std::string_view stage, double seconds);
   void robot_message(double seconds);
+  /// The gauges of missions by status and robots by status (kernel thread, after a unit of work that may
+  /// have changed them): the series whose value changed are set; a scrape reads only the registry.
+  void missions_by_status(const std::map<std::string, std::int64_t, std::less<>>& counts);
+  void robots_by_status(const std::map<std::string, std::int64_t, std::less<>>& counts);
 
   std::atomic<double> queue_depth{0}, robots_connected{0}, operators_connected{0};
 
@@ -29,6 +35,7 @@ class FleetMetrics {
  private:
   api::Metrics& m_;
   api::Metrics::SeriesRef robot_messages_, robot_message_seconds_;
+  std::map<std::string, std::int64_t, std::less<>> missions_set_, robots_set_;  // what the gauges say now
 };
 
 }  // namespace fleetd::server

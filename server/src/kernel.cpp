@@ -6,6 +6,7 @@
 #include <fleetd/core/pddl.hpp>
 #include <fleetd/json/mission_json.hpp>
 #include <fleetd/json/world_json.hpp>
+#include <fleetd/server/logging.hpp>
 #include <fleetd/server/worker_pool.hpp>
 #include <fleetd/storage/records.hpp>
 
@@ -55,6 +56,18 @@ void Fleet::Impl::after_unit() {
   metrics.queue_depth = static_cast<double>(planning.queue_size());
   metrics.robots_connected = static_cast<double>(sessions.connected());
   metrics.operators_connected = static_cast<double>(bus.operator_count());
+  if (ledger.version() != gauges_missions_version) {
+    gauges_missions_version = ledger.version();
+    metrics.missions_by_status(ledger.counts());
+  }
+  // a robot's status changes only with an event (its connection, status, actions, the world's robots)
+  if (bus.published() != gauges_events) {
+    gauges_events = bus.published();
+    std::map<std::string, std::int64_t, std::less<>> robots;
+    for (auto s : {"idle", "busy", "paused", "lost", "out_of_service"}) robots[s] = 0;
+    for (const auto& r : world.spec().robots) ++robots[robot_status(r.name)];
+    metrics.robots_by_status(robots);
+  }
 }
 
 /// The missions a group commit stored: queued for planning (unless an operator cancelled one since its
@@ -63,9 +76,12 @@ void Fleet::Impl::stored(std::vector<storage::MissionRecord> records, std::vecto
   std::size_t queued = 0;
   for (std::size_t k = 0; k < records.size(); ++k) {
     auto& r = records[k];
-    if (ledger.status(r.spec.id) == status::cancelled) continue;
+    if (ledger.status(r.spec.id) == status::cancelled) {
+      ledger.adjust(status::queued, 1);  // its cancel took it from a queued count it was never in
+      continue;
+    }
     bus.stored(EventKind::mission_status, k < seqs.size() ? seqs[k] : 0, {{"mission", r.spec.id}, {"status", "queued"}});
-    ledger.remember(r.spec.id, std::string(status::queued));
+    ledger.added(r.spec.id);
     planning.enqueue(std::move(r));
     ++queued;
   }
@@ -141,9 +157,11 @@ void Fleet::Impl::recover() {
         // cancelled actions mean the plan was being replaced when fleetd stopped: finish that
         if (replacing) exec.set_draining("fleetd restarted during a re-plan");
         for (const auto& m : missions) resumed.insert(m.id);
+        LogScope scope(LogFields::of_plan(std::to_string(rec->id)));
         spdlog::info("resumed plan {} ({} actions)", rec->id, rec->actions.size());
         exec.settle();
       } catch (const std::exception& e) {
+        LogScope scope(LogFields::of_plan(std::to_string(rec->id)));
         spdlog::error("cannot resume plan {}: {}; its missions are planned again", rec->id, e.what());
         resumed.clear();
       }
@@ -161,6 +179,7 @@ void Fleet::Impl::recover() {
     planning.enqueue(m);
   }
   if (exec.open() && planning.queue_size() > 0 && !exec.draining()) exec.drain("missions were queued at restart");
+  ledger.load_counts();
   planning.request();
   arm_heartbeat();
 }

@@ -48,6 +48,8 @@ struct Fleet::Impl {
   std::mutex idle_mu;
   std::condition_variable idle_cv;
   bool busy_round = false, busy_replan = false;  // under idle_mu
+  // what the status gauges were last set from (after_unit)
+  std::uint64_t gauges_missions_version = ~std::uint64_t{0}, gauges_events = ~std::uint64_t{0};
 
   // ---- kernel-thread work (kernel.cpp)
   void recover();

@@ -7,6 +7,7 @@
 
 #include <fleetd/storage/store.hpp>
 
+#include <cstdint>
 #include <map>
 #include <string>
 #include <string_view>
@@ -34,11 +35,25 @@ class MissionLedger {
   void remember(const std::string& id, std::string status) { cache_[id] = std::move(status); }
   void forget(const std::string& id) { cache_.erase(id); }
 
+  // ---- missions by status now (the gauges)
+  /// Counts the stored missions by status (start-up, once the statuses are what they will be).
+  void load_counts();
+  /// A mission the intake stored: queued, and counted so.
+  void added(const std::string& id);
+  /// Corrects a count by hand (a mission cancelled between its commit and added(): its cancel un-counted
+  /// a queued status that was never counted).
+  void adjust(std::string_view status, std::int64_t n) { counts_[std::string(status)] += n; ++version_; }
+  [[nodiscard]] const std::map<std::string, std::int64_t, std::less<>>& counts() const { return counts_; }
+  /// Changes whenever a count may have changed.
+  [[nodiscard]] std::uint64_t version() const { return version_; }
+
  private:
   storage::Store& store_;
   EventBus& bus_;
   FleetMetrics& metrics_;
   std::map<std::string, std::string, std::less<>> cache_;
+  std::map<std::string, std::int64_t, std::less<>> counts_;
+  std::uint64_t version_ = 0;
 };
 
 }  // namespace fleetd::server

@@ -2,6 +2,7 @@
 
 #include <fleetd/core/planner.hpp>
 #include <fleetd/core/validator.hpp>
+#include <fleetd/server/logging.hpp>
 #include <fleetd/server/worker_pool.hpp>
 
 #include <spdlog/spdlog.h>
@@ -171,6 +172,7 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
     if (!failed.count(m.id)) ledger_.set(m.id, status::planned);
   bus_.publish(EventKind::plan_created, {{"plan", id}, {"status", core::to_string(plan_status)}, {"actions", actions},
                                          {"makespan_ms", makespan}, {"groups", groups}, {"replan", nullptr}});
+  LogScope scope(LogFields::of_plan(std::to_string(id)));
   spdlog::info("plan {} ({}): {} missions, {} actions, makespan {} ms, planned in {:.1f} ms", id,
                core::to_string(plan_status), round.missions.size(), actions, makespan, outcome.seconds * 1000);
   exec_.pump();

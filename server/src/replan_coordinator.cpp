@@ -1,6 +1,7 @@
 #include "replan_coordinator.hpp"
 
 #include <fleetd/core/planner.hpp>
+#include <fleetd/server/logging.hpp>
 #include <fleetd/server/worker_pool.hpp>
 #include <fleetd/storage/records.hpp>
 
@@ -88,6 +89,7 @@ void ReplanCoordinator::fire() {
 
 void ReplanCoordinator::fallback(const std::vector<core::FailureReport>& reports, const std::string& trouble,
                                  const std::string& why, std::string_view status) {
+  LogScope scope(LogFields::of_plan(std::to_string(exec_.id())));
   spdlog::warn("policy re-plan of plan {} not used ({}): {}; the whole fleet is re-planned", exec_.id(), status, why);
   exec_.abandon(reports);
   exec_.drain(trouble + ": " + why);
@@ -210,6 +212,7 @@ void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
   if (stopping_) return;  // the plan stays as it is; the next start resumes it
   if (auto why = stale(*job); !why.empty()) {
     ++reruns_;
+    LogScope scope(LogFields::of_plan(std::to_string(job->plan_id)));
     spdlog::info("re-plan of plan {} is stale ({}): planned again from the state now", job->plan_id, why);
     pending_.insert(pending_.begin(), job->reports.begin(), job->reports.end());
     fire();  // at once: the window has passed for these reports
@@ -310,6 +313,7 @@ void ReplanCoordinator::apply(Job& job) {
   bus_.publish(EventKind::plan_created, {{"plan", id}, {"status", core::to_string(plan_status)}, {"actions", action_count},
                                          {"makespan_ms", makespan}, {"groups", groups},
                                          {"replan", core::to_string(out.scope)}});
+  LogScope scope(LogFields::of_plan(std::to_string(id)));
   spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms", old_id, id,
                core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(), out.times.total_ms);
   exec_.pump();

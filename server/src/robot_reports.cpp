@@ -2,6 +2,8 @@
 // robots' views (REST and the operators' snapshot), pausing robots and the fleet.
 #include "kernel.hpp"
 
+#include <fleetd/server/logging.hpp>
+
 #include <fleetd/core/error.hpp>
 
 #include <spdlog/spdlog.h>
@@ -61,6 +63,7 @@ void Fleet::Impl::arm_heartbeat() {
 void Fleet::Impl::check_heartbeats() {
   if (stopping) return;
   for (const auto& name : sessions.overdue([this](const std::string& n) { return exec.has_work(n); })) {
+    LogScope scope(LogFields::of_robot(name));
     exec.update_ready(name);
     spdlog::warn("robot {} lost: no heartbeat for {} ms", name, cfg.heartbeat_timeout_ms);
     bus.publish(EventKind::robot_status, {{"robot", name}, {"status", "lost"}});
@@ -90,6 +93,7 @@ void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<a
                                 const std::string& text, core::Clock::SteadyTime received) {
   (void)received;
   if (stopping) return;
+  LogScope scope(LogFields::of_robot(name));
   api::robot::Inbound msg;
   try {
     msg = api::robot::parse(text);
@@ -128,6 +132,7 @@ void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<a
     return;
   }
   const auto index = *found.index;
+  LogScope action_scope(LogFields::of_action(exec.action_out(index).mission, std::to_string(exec.id())));
   auto refusal = Dispatcher::Refusal::none;
   if (std::holds_alternative<api::robot::ActionStarted>(msg)) {
     refusal = exec.started(name, index);
@@ -222,6 +227,7 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
 
 void Fleet::Impl::robot_closed(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) {
   if (!sessions.detach(name, conn)) return;
+  LogScope scope(LogFields::of_robot(name));
   exec.update_ready(name);
   spdlog::info("robot {} disconnected", name);
   bus.publish(EventKind::robot_connection, {{"robot", name}, {"connected", false}});

@@ -7,11 +7,17 @@
 #include <fleetd/json/world_json.hpp>
 #include <fleetd/server/daemon.hpp>
 #include <fleetd/server/fleet.hpp>
+#include <fleetd/server/logging.hpp>
 #include <fleetd/storage/records.hpp>
 
 #include <nlohmann/json.hpp>
 
+#include <spdlog/spdlog.h>
+
+#include <atomic>
 #include <charconv>
+#include <cstdio>
+#include <random>
 
 namespace fleetd::server {
 
@@ -105,29 +111,84 @@ RouteInfo info(Method m, std::string pattern, std::string summary, std::string t
   return r;
 }
 
+/// A request's id: in the X-Request-Id header of its answer and in the log lines written while it is handled
+/// (LogScope's request_id). Unique within a run of fleetd: a random prefix chosen at start, then a count.
+std::string next_request_id() {
+  static const auto prefix = [] {
+    std::random_device rd;
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "%08x", static_cast<unsigned>(rd()));
+    return std::string(buf);
+  }();
+  static std::atomic<std::uint64_t> count{0};
+  return prefix + "-" + std::to_string(++count);
+}
+
+/// The handler, run in a LogScope of a fresh request id that its answer carries (errors included: the
+/// 500s are logged here, inside the scope, as the router would log them).
+api::Handler with_request_id(api::Handler h) {
+  return [h = std::move(h)](const Request& req) {
+    auto id = next_request_id();
+    LogScope scope(LogFields::of_request(id));
+    Response r;
+    try {
+      r = h(req);
+    } catch (...) {
+      r = api::response_for(std::current_exception());
+      if (r.status >= 500) {
+        std::string what = "unknown exception";
+        try {
+          throw;
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        spdlog::error("500 on {} {}: {}", api::to_string(req.method), req.path, what);
+      }
+    }
+    r.headers.emplace_back("X-Request-Id", id);
+    return r;
+  };
+}
+
+api::AsyncHandler with_request_id(api::AsyncHandler h) {
+  return [h = std::move(h)](const Request& req, api::Respond respond) {
+    auto id = next_request_id();
+    LogScope scope(LogFields::of_request(id));
+    h(req, [id, respond = std::move(respond)](Response r) {
+      r.headers.emplace_back("X-Request-Id", id);
+      respond(std::move(r));
+    });
+  };
+}
+
 }  // namespace
 
 void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   auto ok = [](const json& j) { return api::json_response(200, j); };
+  auto add = [&router](RouteInfo r, api::Handler h) { router.add(std::move(r), with_request_id(std::move(h))); };
+  auto add_async = [&router](RouteInfo r, api::AsyncHandler h) {
+    router.add_async(std::move(r), with_request_id(std::move(h)));
+  };
   const std::string v1 = "/api/v1";
 
   // ---- operations
-  router.add(info(Method::get, "/healthz", "Liveness and a short status", "operations"),
+  add(info(Method::get, "/healthz", "Liveness and a short status", "operations"),
              [&fleet, ok](const Request&) { return ok(fleet.health()); });
   {
     auto r = info(Method::get, "/metrics", "Prometheus metrics (text exposition format)", "operations");
     r.produces = "text/plain";
-    router.add(r, [&metrics](const Request&) {
+    add(r, [&metrics](const Request&) {
       return api::text_response(200, metrics.render(), "text/plain; version=0.0.4; charset=utf-8");
     });
   }
-  router.add(info(Method::get, "/openapi.json", "This API as an OpenAPI 3 document", "operations"),
+  add(info(Method::get, "/openapi.json", "This API as an OpenAPI 3 document", "operations"),
              [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.0.0")); });
 
   // ---- world
-  router.add(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"),
+  add(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"),
              [&fleet, ok](const Request&) { return ok(fleet.world_json()); });
-  router.add(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true),
+  add(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true),
              [&fleet, ok](const Request& req) {
                core::WorldSpec spec;
                try {
@@ -144,23 +205,23 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
     auto name_of = [kind](const Request& req) {
       return kind == "connections" ? req.param("from") + "/" + req.param("to") : req.param("name");
     };
-    router.add(info(Method::get, base, "List the world's " + kind, "world"),
+    add(info(Method::get, base, "List the world's " + kind, "world"),
                [&fleet, ok, kind](const Request&) { return ok(fleet.elements_json(kind)); });
-    router.add(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true),
+    add(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true),
                [&fleet, kind](const Request& req) { return api::json_response(201, fleet.add_element(kind, api::parse_json_body(req))); });
-    router.add(info(Method::get, item, "One of the world's " + kind, "world"),
+    add(info(Method::get, item, "One of the world's " + kind, "world"),
                [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.element_json(kind, name_of(req))); });
-    router.add(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world", {200, 409}, true),
+    add(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world", {200, 409}, true),
                [&fleet, ok, kind, name_of](const Request& req) {
                  return ok(fleet.patch_element(kind, name_of(req), api::parse_json_body(req)));
                });
-    router.add(info(Method::del, item, "Remove one of the world's " + kind, "world", {204, 409}),
+    add(info(Method::del, item, "Remove one of the world's " + kind, "world", {204, 409}),
                [&fleet, kind, name_of](const Request& req) {
                  fleet.remove_element(kind, name_of(req));
                  return api::text_response(204, "", "application/json");
                });
     if (kind == "places" || kind == "connections") {
-      router.add(info(Method::post, item + "/block",
+      add(info(Method::post, item + "/block",
                       "Block it (closed for planning; re-plans the groups whose routes use it); optional body {\"expires_in_s\": N}: it lifts by itself then",
                       "world", {200}, true),
                  [&fleet, ok, kind, name_of](const Request& req) {
@@ -178,13 +239,13 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                    }
                    return ok(fleet.set_blocked(kind, name_of(req), true, expires));
                  });
-      router.add(info(Method::post, item + "/unblock", "Unblock it", "world"),
+      add(info(Method::post, item + "/unblock", "Unblock it", "world"),
                  [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
     }
   }
 
   // ---- missions
-  router.add_async(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
+  add_async(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
                   {201, 409}, true),
              // answered after the group commit that makes it durable (fleet.hpp, submit_async)
              [&fleet](const Request& req, api::Respond respond) {
@@ -202,7 +263,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                };
                fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
              });
-  router.add(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
+  add(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
                   {{"status", "queued|planning|planned|executing|completed|failed|cancelled"},
                    {"robot", "the robot the mission names"},
                    {"type", "delivery|guidance|surveillance|patrol|charging|goto"},
@@ -226,17 +287,17 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                for (const auto& m : page.missions) out.push_back(fleet.mission_json(m));
                return ok({{"missions", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
              });
-  router.add(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"),
+  add(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"),
              [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.mission(req.param("id")))); });
-  router.add(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
+  add(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
                   "missions", {200, 409}),
              [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.cancel(req.param("id")))); });
 
   // ---- plans
   const std::vector<api::QueryParam> fmt = {{"format", "json (default) or pddl (the plan text)"}};
-  router.add(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt),
+  add(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt),
              [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(std::nullopt)); });
-  router.add(info(Method::get, v1 + "/plans", "Plan history, newest first", "plans", {200}, false,
+  add(info(Method::get, v1 + "/plans", "Plan history, newest first", "plans", {200}, false,
                   {{"limit", "page size, 1..1000 (50)", "integer"}, {"offset", "plans to skip (0)", "integer"}}),
              [&fleet, ok](const Request& req) {
                auto limit = int_param(req, "limit", 50, 1, 1000);
@@ -246,26 +307,26 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                for (const auto& p : page.plans) out.push_back(plan_summary_json(p));
                return ok({{"plans", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
              });
-  router.add(info(Method::post, v1 + "/plans/replan",
+  add(info(Method::post, v1 + "/plans/replan",
                   "Re-plan the fleet from the current state (docs/replanning.md); 202, coalesced with failures", "plans",
                   {202}),
              [&fleet](const Request&) { return api::json_response(202, fleet.request_replan()); });
-  router.add(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
+  add(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
                   {200, 409}, false, fmt),
              [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(plan_id(req))); });
 
   // ---- robots (runtime) and the fleet
-  router.add(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"),
+  add(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"),
              [&fleet, ok](const Request&) { return ok(fleet.robots_json()); });
-  router.add(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"),
+  add(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"),
              [&fleet, ok](const Request& req) { return ok(fleet.robot_json(req.param("id"))); });
-  router.add(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
+  add(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
              [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });
-  router.add(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"),
+  add(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"),
              [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), false)); });
-  router.add(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released", "robots"),
+  add(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released", "robots"),
              [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(true)); });
-  router.add(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"),
+  add(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"),
              [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(false)); });
 
   // ---- WebSockets

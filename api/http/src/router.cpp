@@ -124,7 +124,10 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   }
   if (!entry || (entry->info.websocket)) {
     if (entry && entry->info.websocket) {
-      refused = {error_response(426, "upgrade_required", "this route takes a WebSocket upgrade"), *best};
+      auto r = error_response(426, "upgrade_required", "this route takes a WebSocket upgrade");
+      r.headers.emplace_back("Upgrade", "websocket");  // RFC 9110 15.5.22: a 426 names the protocol to switch to
+      r.headers.emplace_back("Connection", "Upgrade");
+      refused = {std::move(r), *best};
       return nullptr;
     }
     std::string allowed;
