@@ -134,6 +134,10 @@ void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<a
   const auto index = *found.index;
   LogScope action_scope(LogFields::of_action(exec.action_out(index).mission, std::to_string(exec.id())));
   auto refusal = Dispatcher::Refusal::none;
+  // a robot that restarted and resumes from its welcome may say again that it started what the welcome
+  // lists as started: that is a repetition, not a report out of order (docs/robot-protocol.md, "Restarts")
+  if (std::holds_alternative<api::robot::ActionStarted>(msg) && exec.dispatcher().state(index) == ActionState::started)
+    return;
   if (std::holds_alternative<api::robot::ActionStarted>(msg)) {
     refusal = exec.started(name, index);
   } else if (std::holds_alternative<api::robot::ActionCompleted>(msg)) {
@@ -215,7 +219,10 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
   if (rs && !h.place.empty() && h.place != rs->place)
     spdlog::warn("robot {} says it is in {}, fleetd has it in {}", name, h.place, rs->place);
   std::vector<api::robot::ActionOut> in_flight;
-  for (auto i : exec.in_flight(name)) in_flight.push_back(exec.action_out(i));
+  for (auto i : exec.in_flight(name)) {
+    in_flight.push_back(exec.action_out(i));
+    in_flight.back().state = std::string(to_string(exec.dispatcher().state(i)));
+  }
   outbox.send(conn, api::robot::welcome(name, rs ? rs->place : "", robot_status(name), cfg.heartbeat_timeout_ms, in_flight,
                                         sessions.at(name).paused || halted));
   spdlog::info("robot {} connected from {}", name, conn->remote());

@@ -451,12 +451,17 @@ TEST(Daemon, RobotProtocolRefusesMalformedAndForeignReports) {
   EXPECT_EQ((*next_of(*r1, "error"))["code"], "not_your_action");
   r1->send(json{{"type", "action_completed"}, {"action_id", "999.0"}}.dump());
   EXPECT_EQ((*next_of(*r1, "error"))["code"], "unknown_action");
+  // a repeated action_started is accepted (a restarted robot's, docs/robot-protocol.md "Restarts"); a
+  // repeated action_completed is out of order
   r1->send(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
   r1->send(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
-  EXPECT_EQ((*next_of(*r1, "error"))["code"], "out_of_order");
-  // the session survived all of it
   r1->send(json{{"type", "action_completed"}, {"action_id", (*a1)["id"]}}.dump());
-  EXPECT_TRUE(next_of(*r1, "action"));
+  r1->send(json{{"type", "action_completed"}, {"action_id", (*a1)["id"]}}.dump());
+  bool next_action = false;
+  EXPECT_EQ((*next_of(*r1, "error", 10s, [&](const json& m) { next_action |= m.value("type", "") == "action"; }))["code"],
+            "out_of_order");
+  // the session survived all of it
+  EXPECT_TRUE(next_action || next_of(*r1, "action"));
   EXPECT_EQ(body(c.get("/healthz"))["status"], "ok");
 }
 

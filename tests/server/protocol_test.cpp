@@ -65,8 +65,10 @@ TEST(RobotProtocol, ServerMessagesSatisfyTheirSchemas) {
   a.planned_start_ms = 3341;
   a.duration_ms = 3340;
   a.mission = "m1";
+  auto in_flight = a;  // a welcome's actions carry their state
+  in_flight.state = "started";
   std::vector<std::pair<std::string, std::string>> msgs = {
-      {"welcome", welcome("robot1", "corridor504", "busy", 5000, {a}, false)},
+      {"welcome", welcome("robot1", "corridor504", "busy", 5000, {in_flight}, false)},
       {"action", action(a)},
       {"cancel", cancel("3.7", "re-planning")},
       {"stop", stop("emergency stop")},

@@ -125,6 +125,7 @@ json action_json(const ActionOut& a) {
   json j = {{"id", a.id}, {"action", a.type}, {"args", args}, {"planned_start_ms", a.planned_start_ms},
             {"duration_ms", a.duration_ms}};
   if (!a.mission.empty()) j["mission"] = a.mission;
+  if (!a.state.empty()) j["state"] = a.state;
   return j;
 }
 

@@ -67,6 +67,7 @@ struct ActionOut {
   std::int64_t planned_start_ms = 0;  // on the plan's timeline
   std::int64_t duration_ms = 0;
   std::string mission;        // mission id, empty for pure moves
+  std::string state;          // released | started: in a welcome's actions (empty: not written)
 };
 
 [[nodiscard]] nlohmann::json action_json(const ActionOut& a);
