@@ -12,6 +12,6 @@ add_library(fleetd_api
 )
 target_include_directories(fleetd_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_api
-  PUBLIC fleetd_core nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC fleetd_core fleetd_json nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE Boost::headers fleetd_warnings)
 target_compile_definitions(fleetd_api PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_BEAST_USE_STD_STRING_VIEW)

@@ -2,6 +2,7 @@
 # offline tools read the wire format without linking Beast (docs/architecture.md).
 add_library(fleetd_json
   src/error.cpp
+  src/limits.cpp
   src/world_json.cpp
   src/mission_json.cpp
   src/plan_json.cpp

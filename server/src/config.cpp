@@ -1,8 +1,15 @@
 #include <fleetd/server/config.hpp>
 
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/limits.hpp>
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+
+#include <algorithm>
 #include <charconv>
 #include <fstream>
 #include <sstream>
@@ -55,9 +62,35 @@ Field string_field(const char* key, const char* env, const char* flag, const cha
           }};
 }
 
+/// "ADDR", "ADDR:PORT" or "[V6]:PORT": a port given with the address sets `port` too (a later --port wins).
+void set_listen(Config& c, const std::string& text) {
+  std::string host = text;
+  std::optional<std::string> port;
+  if (!text.empty() && text.front() == '[') {
+    const auto close = text.find(']');
+    if (close == std::string::npos) throw ConfigError("listen_address", "'" + text + "' has '[' without ']'");
+    host = text.substr(1, close - 1);
+    const auto rest = text.substr(close + 1);
+    if (!rest.empty()) {
+      if (rest.front() != ':') throw ConfigError("listen_address", "expected [ADDRESS]:PORT, got '" + text + "'");
+      port = rest.substr(1);
+    }
+  } else if (std::count(text.begin(), text.end(), ':') == 1) {  // IPv4 with a port (IPv6 has two or more)
+    host = text.substr(0, text.find(':'));
+    port = text.substr(text.find(':') + 1);
+  }
+  if (port) c.port = parse_int<std::uint16_t>("listen_address", *port);
+  c.listen_address = host;
+}
+
 const std::vector<Field>& fields() {
   static const std::vector<Field> f = {
-      string_field("listen_address", "FLEETD_LISTEN_ADDRESS", "--listen", "address to listen on", &Config::listen_address),
+      {"listen_address", "FLEETD_LISTEN_ADDRESS", "--listen", "address to listen on (ADDR, ADDR:PORT or [V6]:PORT)",
+       set_listen,
+       [](Config& c, const json& j) {
+         if (!j.is_string()) throw ConfigError("listen_address", "expected a string");
+         set_listen(c, j.get<std::string>());
+       }},
       int_field("port", "FLEETD_PORT", "--port", "TCP port (0: ephemeral)", &Config::port),
       int_field("io_threads", "FLEETD_IO_THREADS", "--io-threads", "network I/O threads", &Config::io_threads),
       int_field("body_limit", "FLEETD_BODY_LIMIT", "--body-limit", "largest request body in bytes (413 above)", &Config::body_limit),
@@ -84,9 +117,9 @@ const std::vector<Field>& fields() {
 void apply_json(Config& config, const std::string& text) {
   json j;
   try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw ConfigError("(file)", std::string("not valid JSON: ") + e.what());
+    j = fleetd::json::parse_document(text);
+  } catch (const fleetd::json::JsonError& e) {
+    throw ConfigError(e.field.empty() ? "(file)" : e.field, std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) throw ConfigError("(file)", "the configuration is a JSON object");
   for (const auto& [k, v] : j.items()) {
@@ -118,6 +151,11 @@ void apply_env(Config& config, const std::function<const char*(const char*)>& ge
 
 void validate(const Config& c) {
   if (c.listen_address.empty()) throw ConfigError("listen_address", "must not be empty");
+  {
+    unsigned char buf[sizeof(in6_addr)];
+    if (inet_pton(AF_INET, c.listen_address.c_str(), buf) != 1 && inet_pton(AF_INET6, c.listen_address.c_str(), buf) != 1)
+      throw ConfigError("listen_address", "'" + c.listen_address + "' is not an IPv4 or IPv6 address (a port goes after a colon: 127.0.0.1:8080)");
+  }
   if (c.io_threads < 1 || c.io_threads > 256) throw ConfigError("io_threads", "must be 1..256");
   if (c.worker_threads < 1 || c.worker_threads > 256) throw ConfigError("worker_threads", "must be 1..256");
   if (c.body_limit < 1024) throw ConfigError("body_limit", "must be at least 1024 bytes");

@@ -59,6 +59,7 @@ void Daemon::start() {
   opt.read_timeout = std::chrono::milliseconds(im.cfg.read_timeout_ms);
   opt.ws_message_limit = im.cfg.ws_message_limit;
   opt.ws_queue_limit = im.cfg.ws_queue_limit;
+  opt.on_error = [](const std::string& what) { spdlog::error("{}", what); };
   // The request counters' series, found once per (route, method, status): rendering their labels for every
   // request cost about a twentieth of a mission submission.
   struct RequestSeries {

@@ -100,8 +100,10 @@ Dispatcher::Refusal Dispatcher::report(core::RobotId r, std::size_t i, ActionSta
   if (i >= actions_.size()) return Refusal::unknown_action;
   if (actions_[i].robot != r) return Refusal::not_yours;
   auto from = states_[i];
+  // completed only after started (a robot cannot finish what it never began); failed also before it starts
   bool ok = (to == ActionState::started && from == ActionState::released) ||
-            ((to == ActionState::completed || to == ActionState::failed) &&
+            (to == ActionState::completed && (from == ActionState::started || from == ActionState::cancelled)) ||
+            (to == ActionState::failed &&
              (from == ActionState::released || from == ActionState::started ||
               // a robot told to cancel may already be under way: its report of the end still counts
               from == ActionState::cancelled));

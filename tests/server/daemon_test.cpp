@@ -471,6 +471,7 @@ TEST(Daemon, PauseStopsReleasesAndResumeContinues) {
   ASSERT_TRUE(a);
   ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);
   EXPECT_TRUE(next_of(*r1, "stop"));
+  r1->send(json{{"type", "action_started"}, {"action_id", (*a)["id"]}}.dump());
   r1->send(json{{"type", "action_completed"}, {"action_id", (*a)["id"]}}.dump());
   EXPECT_FALSE(next_of(*r1, "action", 300ms)) << "nothing is released during an emergency stop";
   ASSERT_EQ(c.post("/api/v1/fleet/resume").status, 200);

@@ -79,7 +79,9 @@ TEST(Dispatcher, ReleasesOnlyWhenDependenciesCompleteAndRobotIsReady) {
   auto next = d.release();
   EXPECT_EQ(next, (std::vector<std::size_t>{1, 2}));
   EXPECT_FALSE(d.finished());
+  EXPECT_EQ(d.started(RobotId{1}, 1), Dispatcher::Refusal::none);
   EXPECT_EQ(d.completed(RobotId{1}, 1), Dispatcher::Refusal::none);
+  EXPECT_EQ(d.started(RobotId{0}, 2), Dispatcher::Refusal::none);
   EXPECT_EQ(d.completed(RobotId{0}, 2), Dispatcher::Refusal::none);
   EXPECT_TRUE(d.finished());
 }
@@ -92,6 +94,9 @@ TEST(Dispatcher, RefusesForeignOutOfOrderAndUnknownReports) {
   EXPECT_EQ(d.completed(RobotId{1}, 0), Dispatcher::Refusal::not_yours);
   EXPECT_EQ(d.completed(RobotId{0}, 1), Dispatcher::Refusal::out_of_order) << "never released";
   EXPECT_EQ(d.completed(RobotId{0}, 7), Dispatcher::Refusal::unknown_action);
+  EXPECT_EQ(d.completed(RobotId{0}, 0), Dispatcher::Refusal::out_of_order) << "completed before started";
+  EXPECT_EQ(d.state(0), ActionState::released);
+  EXPECT_EQ(d.started(RobotId{0}, 0), Dispatcher::Refusal::none);
   EXPECT_EQ(d.completed(RobotId{0}, 0), Dispatcher::Refusal::none);
   EXPECT_EQ(d.completed(RobotId{0}, 0), Dispatcher::Refusal::out_of_order) << "twice";
   EXPECT_EQ(d.state(0), ActionState::completed);
@@ -120,6 +125,7 @@ TEST(Dispatcher, HaltAndCancelAndResumeFromStoredStates) {
   r.set_ready(RobotId{0}, true);
   EXPECT_TRUE(r.release().empty()) << "already released: given back in the welcome, not again";
   EXPECT_EQ(r.in_flight(RobotId{0}), (std::vector<std::size_t>{1}));
+  EXPECT_EQ(r.started(RobotId{0}, 1), Dispatcher::Refusal::none);
   EXPECT_EQ(r.completed(RobotId{0}, 1), Dispatcher::Refusal::none);
   EXPECT_TRUE(r.finished());
 }
@@ -174,6 +180,7 @@ TEST(Dispatcher, IntersectionPlanStaysSafeUnderRandomDelays) {
       auto i = running[k];
       running.erase(running.begin() + static_cast<std::ptrdiff_t>(k));
       const auto& act = d.actions()[i];
+      ASSERT_EQ(d.started(act.robot, i), Dispatcher::Refusal::none);
       ASSERT_EQ(d.completed(act.robot, i), Dispatcher::Refusal::none);
       if (core::is_move(act.type)) at[act.robot.v] = act.place;
       going[act.robot.v].reset();

@@ -1,5 +1,8 @@
 #include <fleetd/api/http.hpp>
 
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/limits.hpp>
+
 #include <nlohmann/json.hpp>
 
 namespace fleetd::api {
@@ -77,9 +80,11 @@ Response error_response(int status, std::string_view code, std::string_view mess
 nlohmann::json parse_json_body(const Request& req) {
   if (req.body.empty()) throw ApiError(400, "bad_json", "the request body is empty; a JSON document is expected");
   try {
-    return nlohmann::json::parse(req.body);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw ApiError(400, "bad_json", "the body is not valid JSON (at byte " + std::to_string(e.byte) + ")");
+    return fleetd::json::parse_document(req.body);
+  } catch (const fleetd::json::JsonError& e) {
+    if (e.code == fleetd::json::code::malformed_json)
+      throw ApiError(400, "bad_json", "the body is not valid JSON: " + std::string(e.what()));
+    throw ApiError(400, e.code, e.what(), e.field);
   }
 }
 

@@ -56,6 +56,7 @@ struct HttpClient::Impl {
   beast::flat_buffer buffer;
   std::chrono::milliseconds timeout;
   std::string host;
+  std::map<std::string, std::string> headers;  // sent with every request
 
   ClientResponse read_response() {
     http::response_parser<http::string_body> parser;
@@ -92,6 +93,7 @@ ClientResponse HttpClient::request(const std::string& method, const std::string&
   if (req.method() == http::verb::unknown) req.method_string(method);
   req.set(http::field::host, impl_->host);
   req.set(http::field::user_agent, "fleetd-client");
+  for (const auto& [k, v] : impl_->headers) req.set(k, v);
   if (!body.empty() || method == "POST" || method == "PUT" || method == "PATCH") {
     if (!content_type.empty()) req.set(http::field::content_type, content_type);
     req.body() = body;
@@ -101,6 +103,14 @@ ClientResponse HttpClient::request(const std::string& method, const std::string&
   auto ec = run_bounded(impl_->ioc, impl_->stream, impl_->timeout, [&](auto h) { http::async_write(impl_->stream, req, h); });
   if (ec) throw std::runtime_error("http write: " + ec.message());
   return impl_->read_response();
+}
+
+void HttpClient::set_header(const std::string& name, const std::string& value) {
+  if (value.empty()) {
+    impl_->headers.erase(name);
+  } else {
+    impl_->headers[name] = value;
+  }
 }
 
 ClientResponse HttpClient::raw(const std::string& bytes) {
@@ -121,7 +131,7 @@ struct WsClient::Impl : std::enable_shared_from_this<WsClient::Impl> {
   std::deque<std::string> inbox;
   bool done = false;
   int close_code = 0;
-  std::deque<std::string> outbox;
+  std::deque<std::pair<std::string, bool>> outbox;  // (payload, binary)
   bool writing = false;
   // keeps the I/O thread alive after the peer has closed, so send()/close() posted later still run
   std::optional<net::executor_work_guard<net::io_context::executor_type>> work;
@@ -144,7 +154,8 @@ struct WsClient::Impl : std::enable_shared_from_this<WsClient::Impl> {
   }
   void do_write() {
     writing = true;
-    ws.async_write(net::buffer(outbox.front()), [self = shared_from_this()](beast::error_code ec, std::size_t) {
+    ws.binary(outbox.front().second);
+    ws.async_write(net::buffer(outbox.front().first), [self = shared_from_this()](beast::error_code ec, std::size_t) {
       self->outbox.pop_front();
       self->writing = false;
       if (!ec && !self->outbox.empty()) self->do_write();
@@ -153,9 +164,12 @@ struct WsClient::Impl : std::enable_shared_from_this<WsClient::Impl> {
 };
 
 WsClient::WsClient(const std::string& host, std::uint16_t port, const std::string& target,
-                   std::chrono::milliseconds timeout)
+                   std::chrono::milliseconds timeout, const std::map<std::string, std::string>& headers)
     : impl_(std::make_shared<Impl>()) {
   auto& im = *impl_;
+  im.ws.set_option(websocket::stream_base::decorator([headers](websocket::request_type& req) {
+    for (const auto& [k, v] : headers) req.set(k, v);
+  }));
   tcp::resolver resolver(im.ioc);
   auto results = resolver.resolve(host, std::to_string(port));
   auto& tcp_layer = beast::get_lowest_layer(im.ws);
@@ -197,7 +211,14 @@ WsClient::~WsClient() {
 
 void WsClient::send(const std::string& text) {
   net::post(impl_->ws.get_executor(), [self = impl_, text] {
-    self->outbox.push_back(text);
+    self->outbox.emplace_back(text, false);
+    if (!self->writing) self->do_write();
+  });
+}
+
+void WsClient::send_binary(const std::string& bytes) {
+  net::post(impl_->ws.get_executor(), [self = impl_, bytes] {
+    self->outbox.emplace_back(bytes, true);
     if (!self->writing) self->do_write();
   });
 }

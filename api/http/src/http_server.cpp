@@ -53,7 +53,8 @@ Request to_request(const http::request<http::string_body>& req, std::string body
   r.method = method_from_string(std::string_view(req.method_string().data(), req.method_string().size()));
   r.target = std::string(req.target());
   auto q = r.target.find('?');
-  r.path = percent_decode(std::string_view(r.target).substr(0, q));
+  // as received: a %2F inside a segment is not a separator (the router decodes each parameter after matching)
+  r.path = std::string(std::string_view(r.target).substr(0, q));
   if (q != std::string::npos) r.query = parse_query(std::string_view(r.target).substr(q + 1));
   auto ct = req[http::field::content_type];
   std::string_view media(ct.data(), ct.size());
@@ -116,6 +117,24 @@ struct HttpServer::Impl {
       for (auto& s : live) s->sweep(now);
       arm_sweep();
     });
+  }
+
+  void report_error(const std::string& what) const {
+    if (opt.on_error) opt.on_error(what);
+  }
+
+  /// One I/O thread: an exception that escapes a handler is reported and the thread carries on.
+  void run_thread() {
+    for (;;) {
+      try {
+        ioc.run();
+        return;
+      } catch (const std::exception& e) {
+        report_error(std::string("exception in an I/O handler: ") + e.what());
+      } catch (...) {
+        report_error("unknown exception in an I/O handler");
+      }
+    }
   }
 
   std::uint64_t enrol(const std::shared_ptr<Session>& s) {
@@ -216,7 +235,22 @@ class WsSession final : public Session, public WsConnection, public std::enable_
     if (ec) return finish();
     std::string text = beast::buffers_to_string(buffer_.data());
     buffer_.consume(buffer_.size());
-    if (handlers_.on_message && !closing_) handlers_.on_message(text);
+    if (!ws_.got_text()) {
+      // both protocols are JSON text; a binary frame is refused and ignored like any other bad message
+      send(R"({"type":"error","code":"binary_frame","message":"binary frames are not accepted; send JSON in a text frame"})");
+    } else if (handlers_.on_message && !closing_) {
+      try {
+        handlers_.on_message(text);
+      } catch (const std::exception& e) {
+        // a bug behind the protocol: the session ends, the daemon does not
+        srv_->report_error(std::string("WebSocket message on ") + req_.path + ": " + e.what());
+        send(R"({"type":"error","code":"internal","message":"internal error"})");
+        close(1011, "internal error");
+      } catch (...) {
+        srv_->report_error("WebSocket message on " + req_.path + ": unknown exception");
+        close(1011, "internal error");
+      }
+    }
     do_read();
   }
 
@@ -439,7 +473,7 @@ void HttpServer::start() {
   im.do_accept();
   im.arm_sweep();
   for (std::size_t i = 0; i < std::max<std::size_t>(1, im.opt.threads); ++i)
-    im.threads.emplace_back([&im] { im.ioc.run(); });
+    im.threads.emplace_back([&im] { im.run_thread(); });
 }
 
 std::uint16_t HttpServer::port() const {

@@ -1,5 +1,8 @@
 #include <fleetd/api/robot_protocol.hpp>
 
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/limits.hpp>
+
 #include <nlohmann/json.hpp>
 
 namespace fleetd::api::robot {
@@ -48,9 +51,10 @@ std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_hand
 Inbound parse(std::string_view text) {
   json j;
   try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw ProtocolError("bad_json", "not valid JSON (at byte " + std::to_string(e.byte) + ")");
+    j = fleetd::json::parse_document(text);
+  } catch (const fleetd::json::JsonError& e) {
+    if (e.code == fleetd::json::code::malformed_json) throw ProtocolError("bad_json", "not valid JSON: " + std::string(e.what()));
+    throw ProtocolError(e.code, e.what(), e.field);
   }
   if (!j.is_object()) throw ProtocolError("bad_message", "a message is a JSON object");
   auto type = req_string(j, "type");
@@ -60,7 +64,10 @@ Inbound parse(std::string_view text) {
     auto p = j.find("protocol");
     if (p == j.end() || !p->is_number_integer())
       throw ProtocolError("bad_field", "'protocol' must be an integer", "protocol");
-    h.protocol = p->get<int>();
+    // range-checked before narrowing: 4294967297 is not protocol 1
+    const bool fits = p->is_number_unsigned() ? p->get<std::uint64_t>() <= 1000 : p->get<std::int64_t>() >= 0 && p->get<std::int64_t>() <= 1000;
+    if (!fits) throw ProtocolError("bad_field", "'protocol' must be an integer in 0..1000 (this server speaks 1)", "protocol");
+    h.protocol = static_cast<int>(p->get<std::int64_t>());
     h.place = opt_string(j, "place");
     return h;
   }

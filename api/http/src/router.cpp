@@ -45,7 +45,8 @@ std::optional<std::map<std::string, std::string>> Router::match(std::string_view
   std::map<std::string, std::string> params;
   for (std::size_t i = 0; i < ps.size(); ++i) {
     if (is_param(ps[i])) {
-      params.emplace(std::string(ps[i].substr(1, ps[i].size() - 2)), std::string(xs[i]));
+      // matched on the raw segment, decoded after: "corridor101%2Fblock" is one parameter, not two segments
+      params.emplace(std::string(ps[i].substr(1, ps[i].size() - 2)), percent_decode(xs[i]));
     } else if (ps[i] != xs[i]) {
       return std::nullopt;
     }

@@ -1,9 +1,12 @@
 #include "reader.hpp"
 
+#include <fleetd/json/limits.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <functional>
 #include <set>
+#include <sstream>
 
 namespace fleetd::json::detail {
 
@@ -11,71 +14,7 @@ void fail(const std::string& field, const char* code, const std::string& message
   throw JsonError(field, code, message);
 }
 
-namespace {
-
-/// Tracks where the parser is, so that a key given twice in one object is reported with its path: a repeated
-/// "distance" would otherwise silently replace the first one.
-class DuplicateKeys {
- public:
-  bool operator()(int /*depth*/, json::parse_event_t event, json& parsed) {
-    using E = json::parse_event_t;
-    switch (event) {
-      case E::object_start: stack_.push_back({true, {}, 0, {}}); break;
-      case E::array_start: stack_.push_back({false, {}, 0, {}}); break;
-      case E::key: {
-        auto& f = stack_.back();
-        f.key = parsed.get<std::string>();
-        if (!f.keys.insert(f.key).second)
-          fail(path(), code::duplicate_key, "the key '" + f.key + "' appears twice in one object");
-        break;
-      }
-      case E::object_end:
-      case E::array_end:
-        stack_.pop_back();
-        element_done();
-        break;
-      case E::value: element_done(); break;
-    }
-    return true;
-  }
-
- private:
-  struct Frame {
-    bool object;
-    std::string key;    // object: the current key
-    std::size_t index;  // array: the current element
-    std::set<std::string> keys;
-  };
-  void element_done() {
-    if (!stack_.empty() && !stack_.back().object) ++stack_.back().index;
-  }
-  std::string path() const {
-    std::string p;
-    for (const auto& f : stack_) p = f.object ? join(p, f.key) : index(p, f.index);
-    return p;
-  }
-  std::vector<Frame> stack_;
-};
-
-}  // namespace
-
-json parse(std::string_view text) {
-  try {
-    DuplicateKeys keys;
-    return json::parse(text.begin(), text.end(), std::ref(keys));
-  } catch (const json::parse_error& e) {
-    // nlohmann counts the byte it stopped at from 1; report a 0-based offset and a 1-based line
-    const std::size_t offset = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-    const std::size_t line = 1 + static_cast<std::size_t>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(offset), '\n'));
-    std::string what = e.what();
-    if (auto p = what.find("parse error"); p != std::string::npos) what = what.substr(p);
-    JsonError err({}, code::malformed_json,
-                  "malformed JSON at byte " + std::to_string(offset) + " (line " + std::to_string(line) + "): " + what);
-    err.byte_offset = offset;
-    err.line = line;
-    throw err;
-  }
-}
+json parse(std::string_view text) { return parse_document(text); }
 
 std::string join(const std::string& path, std::string_view key) {
   return path.empty() ? std::string(key) : path + "." + std::string(key);
@@ -92,6 +31,21 @@ core::Millis seconds_to_ms(double s, const std::string& field) {
 }
 
 double ms_to_seconds(core::Millis ms) { return static_cast<double>(ms) / 1000.0; }
+
+std::string number_text(double v) {
+  std::ostringstream out;
+  out << v;
+  return out.str();
+}
+
+void check_name(std::string_view name, const std::string& field) {
+  if (auto why = name_problem(name); !why.empty()) {
+    std::string shown(name.substr(0, 40));
+    for (auto& c : shown)
+      if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+    fail(field, code::bad_name, "'" + shown + (name.size() > 40 ? "...'" : "'") + " " + why);
+  }
+}
 
 Object::Object(const json& j, std::string path, const std::vector<std::string_view>& known, std::string_view what)
     : j_(j), path_(std::move(path)) {
@@ -130,6 +84,12 @@ double as_number(const json& v, const std::string& field) {
 }
 
 std::string Object::string(std::string_view key) const { return as_string(require(key), path(key)); }
+
+std::string Object::name(std::string_view key) const {
+  auto s = string(key);
+  check_name(s, path(key));
+  return s;
+}
 
 std::string Object::string_or(std::string_view key, std::string fallback) const {
   const json* v = find(key);

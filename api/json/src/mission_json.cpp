@@ -3,6 +3,8 @@
 
 #include "reader.hpp"
 
+#include <fleetd/json/limits.hpp>
+
 #include <unordered_map>
 
 namespace fleetd::json {
@@ -38,6 +40,9 @@ const std::vector<std::string_view>& fields_of(core::MissionType t) {
 }
 
 core::Millis positive_duration(const Object& o) {
+  if (!(o.number("duration_s") <= limits::max_action_seconds))
+    detail::fail(o.path("duration_s"), code::bad_value,
+                 "duration_s is at most " + detail::number_text(limits::max_action_seconds) + " s");
   const auto ms = detail::seconds_to_ms(o.number("duration_s"), o.path("duration_s"));
   if (ms <= 0) detail::fail(o.path("duration_s"), code::bad_value, "duration_s must be at least 0.001 s");
   return ms;
@@ -67,6 +72,7 @@ core::MissionSpec mission_from_json(const json& j, const std::string& path, std:
   core::MissionSpec m;
   m.type = *type;
   m.id = o.has("id") ? non_empty(o, "id") : "m" + std::to_string(idx + 1);
+  detail::check_name(m.id, o.path("id"));
   m.robot = o.string_or("robot", "");
   m.priority = static_cast<int>(o.integer_or("priority", 0));
   switch (*type) {
@@ -83,11 +89,23 @@ core::MissionSpec mission_from_json(const json& j, const std::string& path, std:
       m.duration_ms = positive_duration(o);
       break;
     case core::MissionType::patrol: {
+      if (const json* p = o.find("places"); p && p->is_array() && p->size() > limits::max_patrol_places)
+        detail::fail(o.path("places"), code::bad_value,
+                     "a patrol visits at most " + std::to_string(limits::max_patrol_places) + " places, not " +
+                         std::to_string(p->size()));
       m.places = o.strings_or("places");
       if (!o.has("places")) (void)o.require("places");
       if (m.places.empty()) detail::fail(o.path("places"), code::bad_value, "a patrol visits at least one place");
       m.rounds = static_cast<int>(o.integer_or("rounds", 1));
       if (m.rounds < 1) detail::fail(o.path("rounds"), code::bad_value, "rounds must be at least 1");
+      // each round is planned as moves: the rounds bound the planner's work and memory
+      if (m.rounds > limits::max_rounds)
+        detail::fail(o.path("rounds"), code::bad_value,
+                     "rounds must be at most " + std::to_string(limits::max_rounds) + ", not " + std::to_string(m.rounds));
+      if (m.places.size() * static_cast<std::size_t>(m.rounds) > limits::max_patrol_visits)
+        detail::fail(o.path("rounds"), code::bad_value,
+                     "a patrol makes at most " + std::to_string(limits::max_patrol_visits) +
+                         " visits (places x rounds), not " + std::to_string(m.places.size() * static_cast<std::size_t>(m.rounds)));
       break;
     }
     case core::MissionType::charging:
@@ -116,6 +134,10 @@ std::vector<core::MissionSpec> missions_from_json(const json& j) {
                  std::string("expected a mission, an array of missions or {\"missions\": [...]}, got ") +
                      detail::type_name(j));
   }
+  if (list->size() > limits::max_missions)
+    detail::fail("missions", code::bad_value,
+                 "a document has at most " + std::to_string(limits::max_missions) + " missions, not " +
+                     std::to_string(list->size()));
   std::unordered_map<std::string, std::size_t> ids;
   for (std::size_t i = 0; i < list->size(); ++i) {
     const auto path = index("missions", i);

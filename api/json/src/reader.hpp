@@ -28,6 +28,10 @@ using nlohmann::json;
 /// Seconds (JSON) to milliseconds (core), rounded to the nearest ms; rejects non-finite or absurd values.
 [[nodiscard]] core::Millis seconds_to_ms(double s, const std::string& field);
 [[nodiscard]] double ms_to_seconds(core::Millis ms);
+/// A limit as people write it: 1000000, 0.001.
+[[nodiscard]] std::string number_text(double v);
+/// Fails with bad_name at `field` if `name` cannot be an id.
+void check_name(std::string_view name, const std::string& field);
 
 /// A JSON object at `path` whose keys must all be in `known`; accessors fail with the field's path.
 class Object {
@@ -43,6 +47,8 @@ class Object {
 
   [[nodiscard]] std::string string(std::string_view key) const;  // required
   [[nodiscard]] std::string string_or(std::string_view key, std::string fallback) const;
+  /// A required string that is an id (fleetd::json::name_problem); empty is left to core's missing_id.
+  [[nodiscard]] std::string name(std::string_view key) const;
   [[nodiscard]] double number(std::string_view key) const;  // required
   [[nodiscard]] double number_or(std::string_view key, double fallback) const;
   [[nodiscard]] std::int64_t integer_or(std::string_view key, std::int64_t fallback) const;

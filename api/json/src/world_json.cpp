@@ -2,6 +2,8 @@
 
 #include "reader.hpp"
 
+#include <fleetd/json/limits.hpp>
+
 #include <cmath>
 #include <fstream>
 #include <optional>
@@ -23,11 +25,15 @@ namespace {
 core::PlaceSpec read_place(const json& j, const std::string& path) {
   Object o(j, path, {"name", "type", "position", "inside", "requires", "blocked"}, "a place");
   core::PlaceSpec p;
-  p.name = o.string("name");
-  p.type = o.string("type");
+  p.name = o.name("name");
+  p.type = o.name("type");
   if (const json* pos = o.find("position")) {
     Object po(*pos, o.path("position"), {"x", "y"}, "a position {\"x\": .., \"y\": ..}");
     p.position = {po.number("x"), po.number("y")};
+    for (auto [key, v] : {std::pair{"x", p.position.x}, {"y", p.position.y}})
+      if (!(std::fabs(v) <= limits::max_coordinate))
+        detail::fail(po.path(key), "bad_position",
+                     "a coordinate is at most " + detail::number_text(limits::max_coordinate) + " m from the origin");
   }
   if (const json* in = o.find("inside")) {
     // a leaf is inside exactly one stem: a string, or an array of at most one (the TOSM relation's form)
@@ -55,6 +61,9 @@ core::ConnectionSpec read_connection(const json& j, const std::string& path) {
   c.from = o.string("from");
   c.to = o.string("to");
   c.distance = o.number("distance");
+  if (c.distance > limits::max_distance)
+    detail::fail(o.path("distance"), "bad_distance",
+                 "a connection is at most " + detail::number_text(limits::max_distance) + " m long");
   c.blocked = o.boolean_or("blocked", false);
   return c;
 }
@@ -65,12 +74,24 @@ core::RobotSpec read_robot(const json& j, const std::string& path) {
             "place", "status"},
            "a robot");
   core::RobotSpec r;
-  r.name = o.string("name");
+  r.name = o.name("name");
   r.speed = o.number_or("speed", r.speed);
+  // a speed far from a robot's makes travel times that overflow the planner's integer milliseconds
+  // (zero and below are core's bad_speed)
+  if (r.speed > 0 && !(r.speed >= limits::min_speed && r.speed <= limits::max_speed))
+    throw JsonError(o.path("speed"), "bad_speed",
+                    "speed must be in " + detail::number_text(limits::min_speed) + ".." +
+                        detail::number_text(limits::max_speed) + " m/s",
+                    "robot " + r.name);
   r.can_go_through = o.strings_or("can_go_through");
   r.can_use = o.strings_or("can_use");
   auto time = [&](std::string_view key, core::Millis& out) {
-    if (o.has(key)) out = detail::seconds_to_ms(o.number(key), o.path(key));
+    if (!o.has(key)) return;
+    const double s = o.number(key);
+    if (!(s <= limits::max_action_seconds))
+      detail::fail(o.path(key), code::bad_value,
+                   "an action takes at most " + detail::number_text(limits::max_action_seconds) + " s");
+    out = detail::seconds_to_ms(s, o.path(key));
   };
   time("pick_up_s", r.times.pick_up);
   time("drop_off_s", r.times.drop_off);
@@ -92,8 +113,8 @@ core::RobotSpec read_robot(const json& j, const std::string& path) {
 core::ObjectSpec read_object(const json& j, const std::string& path) {
   Object o(j, path, {"name", "class", "place", "used_by", "used_from"}, "an object");
   core::ObjectSpec ob;
-  ob.name = o.string("name");
-  ob.cls = o.string("class");
+  ob.name = o.name("name");
+  ob.cls = o.name("class");
   ob.place = o.string_or("place", "");
   ob.used_by = o.string_or("used_by", "");
   ob.used_from = o.strings_or("used_from");
@@ -307,6 +328,11 @@ core::WorldSpec world_spec_from_json(const json& j) {
   Object o(j, "", {"name", "places", "connections", "robots", "objects"}, "a world");
   core::WorldSpec s;
   s.name = o.string_or("name", "");
+  if (s.name.size() > limits::max_text_length)
+    detail::fail("name", code::bad_value, "a world's name has at most " + std::to_string(limits::max_text_length) + " bytes");
+  for (char c : s.name)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+      detail::fail("name", code::bad_value, "a world's name has no control characters");
   const json& places = o.array("places");
   for (std::size_t i = 0; i < places.size(); ++i) s.places.push_back(read_place(places[i], index("places", i)));
   if (const json* a = o.array_or_null("connections"))

@@ -23,7 +23,7 @@ enum class Method { get, head, post, put, patch, del, options, other };
 struct Request {
   Method method = Method::get;
   std::string target;                              // as received: path and query
-  std::string path;                                // percent-decoded path, no query
+  std::string path;                                // path as received, no query (the router decodes parameters)
   std::map<std::string, std::string> query;        // decoded query parameters
   std::string content_type;                        // media type only, lower case, parameters stripped
   std::string body;

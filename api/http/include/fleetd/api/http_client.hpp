@@ -30,6 +30,8 @@ class HttpClient {
                          const std::string& content_type = "application/json");
   ClientResponse get(const std::string& target) { return request("GET", target); }
   ClientResponse post(const std::string& target, const std::string& body = {}) { return request("POST", target, body); }
+  /// A header sent with every later request (an empty value removes it): Authorization, Origin.
+  void set_header(const std::string& name, const std::string& value);
   /// Writes `bytes` as they are and reads one response (malformed or oversized requests in tests).
   ClientResponse raw(const std::string& bytes);
 
@@ -43,12 +45,15 @@ class WsClient {
   /// Connects and performs the handshake on `target`; throws std::runtime_error with the HTTP status
   /// (e.g. "websocket handshake: 404") when the server refuses.
   WsClient(const std::string& host, std::uint16_t port, const std::string& target,
-           std::chrono::milliseconds timeout = std::chrono::seconds(10));
+           std::chrono::milliseconds timeout = std::chrono::seconds(10),
+           const std::map<std::string, std::string>& headers = {});
   ~WsClient();
   WsClient(const WsClient&) = delete;
   WsClient& operator=(const WsClient&) = delete;
 
   void send(const std::string& text);
+  /// A binary frame (fleetd refuses them; for tests).
+  void send_binary(const std::string& bytes);
   /// The next message, or nullopt on timeout or once the connection is closed and drained.
   std::optional<std::string> receive(std::chrono::milliseconds timeout);
   /// Sends a close frame and waits (bounded) for the server's.

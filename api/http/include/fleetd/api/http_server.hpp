@@ -23,6 +23,8 @@ struct ServerOptions {
   std::size_t ws_message_limit = 64 * 1024;        // bytes per WebSocket message
   std::size_t ws_queue_limit = 4096;               // frames queued for one client before it is dropped
   std::chrono::milliseconds shutdown_grace{3'000}; // time for close handshakes at stop()
+  /// Told about an exception that escaped a handler (the session it came from is closed; the server runs on).
+  std::function<void(const std::string&)> on_error;
 };
 
 /// Called after every HTTP response: the request, the matched route pattern, status and handling time.
