@@ -6,6 +6,7 @@ add_library(fleetd_server
   src/logging.cpp
   src/worker_pool.cpp
   src/dispatcher.cpp
+  src/report_checks.cpp
   src/fleet.cpp
   src/routes.cpp
   src/daemon.cpp

@@ -10,6 +10,7 @@
 #include <fleetd/json/mission_json.hpp>
 #include <fleetd/json/world_json.hpp>
 #include <fleetd/server/dispatcher.hpp>
+#include <fleetd/server/report_checks.hpp>
 #include <fleetd/server/worker_pool.hpp>
 #include <fleetd/storage/records.hpp>
 #include <fleetd/storage/sqlite.hpp>  // storage::Error
@@ -1195,6 +1196,9 @@ struct Fleet::Impl {
         pump();
       }
     } else if (auto* f = std::get_if<api::robot::ActionFailed>(&msg)) {
+      // believed only if the plan and the map make it possible (report_checks.hpp)
+      if (auto bad = check_failure_report(*plan_world, dispatcher.actions(), dispatcher.states(), *index, spec, *f))
+        return (void)conn->send(api::robot::error(bad->code, bad->message, bad->field));
       refusal = dispatcher.failed(robot, *index);
       if (refusal == Dispatcher::Refusal::none) {
         set_action_state(*index, ActionState::failed);

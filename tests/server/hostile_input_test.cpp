@@ -188,6 +188,33 @@ TEST(HostileInput, AnActionCannotBeCompletedBeforeItStarted) {
   }));
 }
 
+TEST(HostileInput, ABlockedReportMustNameSomethingOnTheRobotsRoute) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  auto ws = hello(d, "robot1");
+  auto c = d.client();
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  auto a = next_of(*ws, "action", 20s);
+  ASSERT_TRUE(a);
+  const auto id = (*a)["id"].get<std::string>();
+  ws->send(json{{"type", "action_started"}, {"action_id", id}}.dump());
+  auto fail = [&](json what) {
+    json m = {{"type", "action_failed"}, {"action_id", id}, {"reason", "blocked"}};
+    m.update(what);
+    ws->send(m.dump());
+    auto e = next_of(*ws, "error");
+    return e ? (*e)["code"].get<std::string>() + " " + (*e)["field"].get<std::string>() : std::string("no error");
+  };
+  // each of these blocked something and re-planned the fleet before
+  EXPECT_EQ(fail({{"connection", {{"from", "corridor504"}, {"to", "corridor2601"}}}}), "unknown_connection connection");
+  EXPECT_EQ(fail({{"connection", {{"from", "corridor2601"}, {"to", "corridor2603"}}}}), "not_on_route connection");
+  EXPECT_EQ(fail({{"place", "nowhere"}}), "unknown_place place");
+  EXPECT_EQ(fail({{"place", "corridor2603"}}), "not_on_route place");
+  EXPECT_FALSE(body(c.get("/api/v1/world/connections/corridor2601/corridor2603")).value("blocked", false));
+  EXPECT_FALSE(body(c.get("/api/v1/world/places/corridor2603")).value("blocked", false));
+  EXPECT_EQ(body(c.get("/api/v1/robots/robot1"))["current_action"]["state"], "started") << "the action carries on";
+}
+
 TEST(HostileInput, ListenTakesAnAddressWithAPort) {
   auto parse = [](std::vector<std::string> args) {
     std::vector<char*> argv;
