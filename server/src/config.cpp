@@ -83,6 +83,28 @@ void set_listen(Config& c, const std::string& text) {
   c.listen_address = host;
 }
 
+/// "https://a.example, http://localhost:3000": origins as browsers send them (scheme://host[:port], no path).
+std::vector<std::string> split_origins(const std::string& key, const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  while (i <= text.size()) {
+    auto j = text.find(',', i);
+    if (j == std::string::npos) j = text.size();
+    auto o = text.substr(i, j - i);
+    while (!o.empty() && o.front() == ' ') o.erase(0, 1);
+    while (!o.empty() && o.back() == ' ') o.pop_back();
+    if (!o.empty()) out.push_back(o);
+    i = j + 1;
+  }
+  for (const auto& o : out) {
+    const auto scheme = o.find("://");
+    if ((o.rfind("http://", 0) != 0 && o.rfind("https://", 0) != 0) || o.find('/', scheme + 3) != std::string::npos ||
+        o.size() == scheme + 3)
+      throw ConfigError(key, "'" + o + "' is not an origin (scheme://host[:port], e.g. https://ops.example:8443)");
+  }
+  return out;
+}
+
 const std::vector<Field>& fields() {
   static const std::vector<Field> f = {
       {"listen_address", "FLEETD_LISTEN_ADDRESS", "--listen", "address to listen on (ADDR, ADDR:PORT or [V6]:PORT)",
@@ -97,6 +119,22 @@ const std::vector<Field>& fields() {
       int_field("read_timeout_ms", "FLEETD_READ_TIMEOUT_MS", "--read-timeout-ms", "time for a request to arrive", &Config::read_timeout_ms),
       int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit", "largest WebSocket message in bytes", &Config::ws_message_limit),
       int_field("ws_queue_limit", "FLEETD_WS_QUEUE_LIMIT", "--ws-queue-limit", "frames queued per WebSocket client", &Config::ws_queue_limit),
+      {"allowed_origins", "FLEETD_ALLOWED_ORIGINS", "--allowed-origins",
+       "browser origins allowed to use the API, comma-separated (CORS, WebSocket Origin)",
+       [](Config& c, const std::string& t) { c.allowed_origins = split_origins("allowed_origins", t); },
+       [](Config& c, const json& j) {
+         if (j.is_string()) {
+           c.allowed_origins = split_origins("allowed_origins", j.get<std::string>());
+           return;
+         }
+         if (!j.is_array()) throw ConfigError("allowed_origins", "expected an array of origins");
+         std::string all;
+         for (const auto& o : j) {
+           if (!o.is_string()) throw ConfigError("allowed_origins", "expected an array of strings");
+           all += o.get<std::string>() + ",";
+         }
+         c.allowed_origins = split_origins("allowed_origins", all);
+       }},
       string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
       string_field("durability", "FLEETD_DURABILITY", "--durability", "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
       string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),

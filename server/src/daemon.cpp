@@ -47,6 +47,7 @@ void Daemon::start() {
   im.metrics.describe("fleetd_http_requests_total", api::Metrics::Kind::counter, "HTTP requests by route, method and status");
   im.metrics.describe("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram, "HTTP handling time by route");
   add_routes(im.router, *im.fleet, im.metrics);
+  im.router.set_allowed_origins(im.cfg.allowed_origins);
   im.router.on_internal_error([](const api::Request& req, std::string_view what) {
     spdlog::error("500 on {} {}: {}", api::to_string(req.method), req.path, what);
   });

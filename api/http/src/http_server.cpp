@@ -61,6 +61,8 @@ Request to_request(const http::request<http::string_body>& req, std::string body
   media = media.substr(0, media.find(';'));
   while (!media.empty() && media.back() == ' ') media.remove_suffix(1);
   r.content_type = lower(media);
+  r.origin = std::string(req[http::field::origin]);
+  r.authorization = std::string(req[http::field::authorization]);
   r.body = std::move(body);
   return r;
 }
@@ -396,6 +398,10 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     auto m = srv_->router.match_websocket(r);
     if (!m) return reply(error_response(404, "not_found", "no WebSocket route for " + r.path), req.version(), false);
     if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
+    if (auto refused = srv_->router.admit_upgrade(r, m->route)) {
+      if (srv_->observer) srv_->observer(r, m->route, refused->status, 0.0);
+      return reply(*refused, req.version(), false);
+    }
     if (auto refused = (*m->check)(r)) return reply(*refused, req.version(), false);
     stream_.expires_never();
     auto ws = std::make_shared<WsSession>(stream_.release_socket(), srv_, *m->open, std::move(r));

@@ -35,6 +35,12 @@ std::size_t literal_count(std::string_view pattern) {
 }
 
 bool wants_body(Method m) { return m == Method::post || m == Method::put || m == Method::patch; }
+bool mutates(Method m) { return wants_body(m) || m == Method::del; }
+
+Response origin_refused(const Request& req) {
+  return error_response(403, "origin_not_allowed",
+                        "requests from pages of origin '" + req.origin + "' are not allowed (allowed_origins)", "Origin");
+}
 
 }  // namespace
 
@@ -52,6 +58,23 @@ std::optional<std::map<std::string, std::string>> Router::match(std::string_view
     }
   }
   return params;
+}
+
+bool Router::origin_allowed(std::string_view origin) const {
+  return std::find(origins_.begin(), origins_.end(), origin) != origins_.end();
+}
+
+std::optional<Response> Router::admit_upgrade(const Request& req, const std::string& /*route*/) const {
+  // a page of any site can open a WebSocket to fleetd (browsers do not apply CORS to upgrades): only the
+  // allowed ones may
+  if (!req.origin.empty() && !origin_allowed(req.origin)) return origin_refused(req);
+  return std::nullopt;
+}
+
+void Router::decorate(const Request& req, Response& r) const {
+  if (req.origin.empty() || !origin_allowed(req.origin)) return;
+  r.headers.emplace_back("Access-Control-Allow-Origin", req.origin);
+  r.headers.emplace_back("Vary", "Origin");
 }
 
 Router& Router::add_entry(Entry e) {
@@ -115,6 +138,30 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
     return nullptr;
   }
 
+  if (req.method == Method::options) {
+    // a CORS preflight: answered for the allowed origins only
+    std::string allowed;
+    for (const auto& e : entries_)
+      if (e.info.pattern == *best && !e.info.websocket) allowed += (allowed.empty() ? "" : ", ") + std::string(to_string(e.info.method));
+    if (req.origin.empty() || !origin_allowed(req.origin)) {
+      refused = {req.origin.empty() ? error_response(405, "method_not_allowed", "OPTIONS is a CORS preflight; send an Origin")
+                                    : origin_refused(req),
+                 *best};
+      return nullptr;
+    }
+    Response r;
+    r.status = 204;
+    r.headers = {{"Access-Control-Allow-Methods", allowed},
+                 {"Access-Control-Allow-Headers", "Authorization, Content-Type"},
+                 {"Access-Control-Max-Age", "600"}};
+    refused = {std::move(r), *best};
+    return nullptr;
+  }
+  if (mutates(req.method) && !req.origin.empty() && !origin_allowed(req.origin)) {
+    refused = {origin_refused(req), *best};
+    return nullptr;
+  }
+
   const Entry* entry = nullptr;
   std::set<std::string> allow;
   for (const auto& e : entries_) {
@@ -138,7 +185,8 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   }
   req.params = *match(entry->info.pattern, req.path);
 
-  if (entry->info.json_body && wants_body(req.method) && !req.body.empty() && req.content_type != "application/json") {
+  // no form posts: a mutation's body, or its declared type, is JSON (a cross-site form can send neither)
+  if (mutates(req.method) && (!req.body.empty() || !req.content_type.empty()) && req.content_type != "application/json") {
     refused = {error_response(415, "unsupported_media_type",
                               "the body must be application/json, got '" +
                                   (req.content_type.empty() ? std::string("none") : req.content_type) + "'",
@@ -167,40 +215,56 @@ Response Router::error_for(const Request& req, std::exception_ptr e) const {
 Router::Result Router::dispatch(Request& req) const {
   Result refused;
   const Entry* entry = resolve(req, refused);
-  if (!entry) return refused;
+  if (!entry) {
+    decorate(req, refused.response);
+    return refused;
+  }
   if (entry->async) {
     std::promise<Result> answer;
     auto future = answer.get_future();
     dispatch_async(req, [&answer](Result r) { answer.set_value(std::move(r)); });
     return future.get();
   }
+  Result out;
   try {
     auto r = entry->handler(req);
     if (req.method == Method::head) r.body.clear();
-    return {std::move(r), entry->info.pattern};
+    out = {std::move(r), entry->info.pattern};
   } catch (...) {
-    return {error_for(req, std::current_exception()), entry->info.pattern};
+    out = {error_for(req, std::current_exception()), entry->info.pattern};
   }
+  decorate(req, out.response);
+  return out;
 }
 
 void Router::dispatch_async(Request& req, std::function<void(Result)> done) const {
   Result refused;
   const Entry* entry = resolve(req, refused);
-  if (!entry) return done(std::move(refused));
+  if (!entry) {
+    decorate(req, refused.response);
+    return done(std::move(refused));
+  }
   if (!entry->async) return done(dispatch(req));
   struct Once {
     std::atomic<bool> answered{false};
     std::function<void(Result)> done;
     std::string route;
     bool head = false;
+    std::vector<std::pair<std::string, std::string>> cors;
   };
   auto once = std::make_shared<Once>();
   once->done = std::move(done);
   once->route = entry->info.pattern;
   once->head = req.method == Method::head;
+  {
+    Response probe;
+    decorate(req, probe);
+    once->cors = std::move(probe.headers);
+  }
   auto respond = [once](Response r) {
     if (once->answered.exchange(true)) return;
     if (once->head) r.body.clear();
+    for (auto& h : once->cors) r.headers.push_back(h);
     once->done({std::move(r), once->route});
   };
   try {

@@ -21,6 +21,8 @@ struct Config {
   std::int64_t read_timeout_ms = 30'000;
   std::size_t ws_message_limit = 64 * 1024;     // bytes per WebSocket message
   std::size_t ws_queue_limit = 4096;            // frames queued per client before it is dropped
+  // browsers: the origins whose pages may call the API (CORS) and open WebSockets; empty = none
+  std::vector<std::string> allowed_origins;
   // storage and world
   std::string db_path = "fleetd.db";
   /// "process_crash": a 201 survives kill -9 (WAL, synchronous=NORMAL: no fsync per commit);

@@ -26,6 +26,8 @@ struct Request {
   std::string path;                                // path as received, no query (the router decodes parameters)
   std::map<std::string, std::string> query;        // decoded query parameters
   std::string content_type;                        // media type only, lower case, parameters stripped
+  std::string origin;                              // the Origin header (browsers send it), empty if none
+  std::string authorization;                       // the Authorization header, empty if none
   std::string body;
   std::map<std::string, std::string> params;       // path parameters, filled in by the router
   /// Runs a function on the server's I/O threads after the work already queued there (the other requests

@@ -74,6 +74,15 @@ class Router {
 
   [[nodiscard]] std::vector<RouteInfo> routes() const;
 
+  /// The browser origins ("https://ops.example:8443") whose pages may use the API: they get CORS headers and
+  /// preflight answers, and their mutations and WebSocket upgrades are admitted. A request with another
+  /// Origin is refused 403 origin_not_allowed when it changes something or upgrades; one without Origin (not
+  /// a browser) is not affected. Set before serving.
+  void set_allowed_origins(std::vector<std::string> origins) { origins_ = std::move(origins); }
+  [[nodiscard]] bool origin_allowed(std::string_view origin) const;
+  /// The refusal of a WebSocket upgrade on `route` (Origin not allowed), if any.
+  [[nodiscard]] std::optional<Response> admit_upgrade(const Request& req, const std::string& route) const;
+
   /// Called with the exception text of a 500 (the response itself says only "internal error").
   void on_internal_error(std::function<void(const Request&, std::string_view)> f) { internal_error_ = std::move(f); }
 
@@ -95,8 +104,11 @@ class Router {
   /// The entry for req (params filled in), or none with the error result in `refused`.
   const Entry* resolve(Request& req, Result& refused) const;
   [[nodiscard]] Response error_for(const Request& req, std::exception_ptr e) const;
+  /// CORS headers for an allowed Origin (none otherwise).
+  void decorate(const Request& req, Response& r) const;
   std::vector<Entry> entries_;
   std::function<void(const Request&, std::string_view)> internal_error_;
+  std::vector<std::string> origins_;
 };
 
 }  // namespace fleetd::api
