@@ -43,6 +43,7 @@ find_package(SQLite3 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Boost 1.81 REQUIRED)
+find_package(OpenSSL REQUIRED)  # libssl-dev: HMAC-SHA256 of tokens, TLS
 find_package(CLI11 CONFIG REQUIRED)
 find_package(GTest REQUIRED)
 # fleetd allocates many small short-lived objects per request (JSON values, strings, handlers); mimalloc

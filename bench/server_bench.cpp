@@ -290,7 +290,7 @@ struct Fleetd {
 Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::string& world, const fs::path& log,
                     unsigned io_threads) {
   if (!fs::exists(binary)) throw std::runtime_error("no fleetd at " + binary + " (build it, or pass --fleetd)");
-  std::vector<std::string> argv{binary, "--listen", "127.0.0.1", "--port", "0", "--db", db.string(),
+  std::vector<std::string> argv{binary, "--listen", "127.0.0.1", "--insecure-no-auth", "--port", "0", "--db", db.string(),
                                 "--io-threads", std::to_string(io_threads), "--log-level", "info"};
   if (!world.empty()) argv.insert(argv.end(), {"--world", world});
   Fleetd f;

@@ -2,7 +2,7 @@
 FROM debian:bookworm AS build
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       g++ cmake ninja-build ccache libboost1.81-dev nlohmann-json3-dev libsqlite3-dev libspdlog-dev \
-      libmimalloc-dev libcli11-dev googletest libgtest-dev libgmock-dev ca-certificates && rm -rf /var/lib/apt/lists/*
+      libmimalloc-dev libcli11-dev libssl-dev googletest libgtest-dev libgmock-dev ca-certificates && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF \
@@ -10,7 +10,7 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF
 
 FROM debian:bookworm-slim
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
-      libsqlite3-0 libspdlog1.10 libfmt9 libmimalloc2.0 curl && rm -rf /var/lib/apt/lists/*
+      libsqlite3-0 libspdlog1.10 libfmt9 libmimalloc2.0 libssl3 curl && rm -rf /var/lib/apt/lists/*
 COPY --from=build /build/server/fleetd /build/clients/fleetctl /build/clients/fleetsim /usr/local/bin/
 COPY config /etc/fleetd
 RUN useradd --system --home /var/lib/fleetd fleetd && mkdir -p /var/lib/fleetd && chown fleetd /var/lib/fleetd

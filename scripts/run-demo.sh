@@ -21,7 +21,7 @@ pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap cleanup EXIT INT TERM
 
-"$fleetd" --listen 127.0.0.1 --port "$port" --db "$state/fleetd.db" --world config/worlds/paper-6x6.json \
+"$fleetd" --listen 127.0.0.1 --port "$port" --insecure-no-auth --db "$state/fleetd.db" --world config/worlds/paper-6x6.json \
   --log-level info >"$state/fleetd.log" 2>&1 &
 pids+=($!)
 for _ in $(seq 100); do curl -fs "$url/healthz" >/dev/null 2>&1 && break; sleep 0.1; done

@@ -7,6 +7,7 @@ add_library(fleetd_server
   src/worker_pool.cpp
   src/dispatcher.cpp
   src/report_checks.cpp
+  src/tokens.cpp
   src/fleet.cpp
   src/routes.cpp
   src/daemon.cpp

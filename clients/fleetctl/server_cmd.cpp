@@ -16,6 +16,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <cstdlib>
 #include <map>
 #include <set>
 #include <sstream>
@@ -64,7 +65,9 @@ std::string url_encode(const std::string& s) {
 /// One keep-alive connection to fleetd, opened on first use.
 class Server {
  public:
-  explicit Server(const std::string& flag) {
+  explicit Server(const std::string& flag, std::string token = {}) : token_(std::move(token)) {
+    if (token_.empty())
+      if (const char* t = std::getenv("FLEETD_TOKEN")) token_ = t;
     try {
       url_ = fleetd::clients::parse_server_url(fleetd::clients::server_from_env(flag));
     } catch (const std::invalid_argument& e) {
@@ -72,6 +75,11 @@ class Server {
     }
   }
   [[nodiscard]] const fleetd::clients::ServerUrl& url() const { return url_; }
+  /// Headers for a WebSocket upgrade: the token, if any.
+  [[nodiscard]] std::map<std::string, std::string> ws_headers() const {
+    if (token_.empty()) return {};
+    return {{"Authorization", "Bearer " + token_}};
+  }
 
   /// Any answer; throws Failed(unreachable) when fleetd cannot be reached or drops the connection.
   fleetd::api::ClientResponse call(const std::string& method, const std::string& target, const std::string& body = {},
@@ -79,6 +87,7 @@ class Server {
     if (!http_) {
       try {
         http_ = std::make_unique<fleetd::api::HttpClient>(url_.host, url_.port, 15s);
+        if (!token_.empty()) http_->set_header("Authorization", "Bearer " + token_);
       } catch (const std::exception& e) {
         throw Failed(unreachable, "cannot reach fleetd at " + url_.text + ": " + reason_of(e));
       }
@@ -127,6 +136,7 @@ class Server {
     }
   }
   fleetd::clients::ServerUrl url_;
+  std::string token_;
   std::unique_ptr<fleetd::api::HttpClient> http_;
 };
 
@@ -443,12 +453,35 @@ std::string event_line(const json& e) {
   return out.str();
 }
 
+int token_list(Server& s) {
+  for (const auto& t : s.get_json("/api/v1/tokens").value("tokens", json::array()))
+    std::cout << t.value("name", "") << "\t" << t.value("role", "") << (t.contains("robot") ? "\t" + t.value("robot", "") : "")
+              << "\n";
+  return ok;
+}
+
+int token_create(Server& s, const std::string& name, const std::string& role, const std::string& robot) {
+  json b = {{"name", name}, {"role", role}};
+  if (!robot.empty()) b["robot"] = robot;
+  auto j = s.send_json("POST", "/api/v1/tokens", b.dump());
+  // the token itself, alone on stdout (shown once: fleetd keeps only its hash)
+  std::cout << j.value("token", "") << "\n";
+  std::cerr << "token '" << name << "' (" << role << ") issued; fleetd keeps only its hash\n";
+  return ok;
+}
+
+int token_revoke(Server& s, const std::string& name) {
+  (void)s.send_json("DELETE", "/api/v1/tokens/" + url_encode(name));
+  std::cout << "token '" << name << "' revoked\n";
+  return ok;
+}
+
 int events(Server& s, const std::string& kinds, int count, double timeout_s, bool raw) {
   const auto& u = s.url();
   std::string target = "/ws/events" + (kinds.empty() ? std::string{} : "?kinds=" + url_encode(kinds));
   std::unique_ptr<fleetd::api::WsClient> ws;
   try {
-    ws = std::make_unique<fleetd::api::WsClient>(u.host, u.port, target, 10s);
+    ws = std::make_unique<fleetd::api::WsClient>(u.host, u.port, target, 10s, s.ws_headers());
   } catch (const boost::system::system_error& e) {
     throw Failed(unreachable, "cannot reach fleetd at " + u.text + ": " + lower_first(e.code().message()));
   } catch (const std::exception& e) {
@@ -511,11 +544,13 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
 
 void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   auto server = std::make_shared<std::string>();
+  auto token = std::make_shared<std::string>();
   app.add_option("--server", *server, "fleetd's address for the server commands (default $FLEETD_URL, else http://127.0.0.1:8080)");
-  auto run = [server, result](auto body) {
-    return [server, result, body] {
+  app.add_option("--token", *token, "bearer token for fleetd (default $FLEETD_TOKEN; docs/security.md)");
+  auto run = [server, token, result](auto body) {
+    return [server, token, result, body] {
       result->code = guarded([&] {
-        Server s(*server);
+        Server s(*server, *token);
         return body(s);
       });
     };
@@ -627,6 +662,21 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
                                     : "Unblock a connection or place (`unblock connection A B`, `unblock place P`)");
     c->add_option("what", *what, "connection A B | place P")->required()->expected(2, 3);
     c->callback(run([on, what](Server& s) { return block(s, on, *what); }));
+  }
+  {
+    auto* tok = app.add_subcommand("token", "Tokens on fleetd (admin): list, create, revoke");
+    tok->require_subcommand(1);
+    tok->add_subcommand("list", "Names, roles and robots of the tokens")->callback(run([](Server& s) { return token_list(s); }));
+    auto name = std::make_shared<std::string>(), role = std::make_shared<std::string>(), robot = std::make_shared<std::string>();
+    auto* c = tok->add_subcommand("create", "Issue a token; it is printed once on stdout");
+    c->add_option("name", *name, "a unique name")->required();
+    c->add_option("role", *role, "viewer | operator | admin | robot")->required();
+    c->add_option("--robot", *robot, "robot tokens: the robot id it is bound to");
+    c->callback(run([=](Server& s) { return token_create(s, *name, *role, *robot); }));
+    auto gone = std::make_shared<std::string>();
+    auto* r = tok->add_subcommand("revoke", "Revoke a token: its next request is refused");
+    r->add_option("name", *gone, "the token's name")->required();
+    r->callback(run([=](Server& s) { return token_revoke(s, *gone); }));
   }
   {
     auto* c = app.add_subcommand("replan", "Ask fleetd for a fleet re-plan (the POST .../replan route of its /openapi.json)");

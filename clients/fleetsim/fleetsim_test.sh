@@ -39,7 +39,7 @@ lacks() {  # lacks FILE TEXT DESCRIPTION
 start_fleetd() {
   stop_fleetd
   mkdir -p "$T/$1"
-  "$FLEETD" --listen 127.0.0.1 --port "${4:-0}" --db "$T/$1/fleetd.db" --world "$2" --log-level info \
+  "$FLEETD" --listen 127.0.0.1 --insecure-no-auth --port "${4:-0}" --db "$T/$1/fleetd.db" --world "$2" --log-level info \
     --heartbeat-timeout-ms "${3:-5000}" >"$T/$1/fleetd.log" 2>&1 &
   FPID=$!
   PORT=

@@ -28,6 +28,7 @@ struct Field {
   const char* help;
   std::function<void(Config&, const std::string&)> set;   // from text (env, flags)
   std::function<void(Config&, const json&)> set_json;
+  bool is_flag = false;  // a command-line flag without a value (sets "true")
 };
 
 template <class T>
@@ -52,6 +53,24 @@ Field int_field(const char* key, const char* env, const char* flag, const char* 
             if (static_cast<std::int64_t>(static_cast<T>(v)) != v) throw ConfigError(key, "out of range");
             c.*member = static_cast<T>(v);
           }};
+}
+
+Field bool_flag(const char* key, const char* env, const char* flag, const char* help, bool Config::*member) {
+  return {key, env, flag, help,
+          [=](Config& c, const std::string& t) {
+            if (t == "1" || t == "true") {
+              c.*member = true;
+            } else if (t == "0" || t == "false" || t.empty()) {
+              c.*member = false;
+            } else {
+              throw ConfigError(key, "expected true or false, got '" + t + "'");
+            }
+          },
+          [=](Config& c, const json& j) {
+            if (!j.is_boolean()) throw ConfigError(key, "expected true or false");
+            c.*member = j.get<bool>();
+          },
+          true};
 }
 
 Field string_field(const char* key, const char* env, const char* flag, const char* help, std::string Config::*member) {
@@ -135,6 +154,12 @@ const std::vector<Field>& fields() {
          }
          c.allowed_origins = split_origins("allowed_origins", all);
        }},
+      string_field("tokens_file", "FLEETD_TOKENS_FILE", "--tokens-file",
+                   "token hashes and the HMAC secret (default: the database path + .tokens.json)", &Config::tokens_file),
+      string_field("auth_secret", "FLEETD_AUTH_SECRET", "--auth-secret",
+                   "HMAC secret for token hashes (default: generated into the tokens file)", &Config::auth_secret),
+      bool_flag("insecure_no_auth", "FLEETD_INSECURE_NO_AUTH", "--insecure-no-auth",
+                "serve everyone without tokens (local experiments only)", &Config::insecure_no_auth),
       string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
       string_field("durability", "FLEETD_DURABILITY", "--durability", "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
       string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
@@ -204,6 +229,7 @@ void validate(const Config& c) {
   if (c.planning_deadline_ms < 1) throw ConfigError("planning_deadline_ms", "must be positive");
   if (c.batch_window_ms < 0) throw ConfigError("batch_window_ms", "must not be negative");
   if (c.db_path.empty()) throw ConfigError("db_path", "must not be empty");
+  if (!c.auth_secret.empty() && c.auth_secret.size() < 16) throw ConfigError("auth_secret", "must have at least 16 bytes");
   if (c.durability != "process_crash" && c.durability != "power_loss")
     throw ConfigError("durability", "must be process_crash or power_loss, got '" + c.durability + "'");
   if (c.planner != "hierarchical" && c.planner != "flat") throw ConfigError("planner", "must be hierarchical or flat");
@@ -221,7 +247,11 @@ CommandLine parse_command_line(int argc, char** argv, const std::function<const 
   flags.reserve(fields().size());
   for (const auto& f : fields()) {
     flags.emplace_back(&f, std::string{});
-    app.add_option(f.flag, flags.back().second, std::string(f.help) + " [env " + f.env + "]");
+    if (f.is_flag) {
+      app.add_flag_callback(f.flag, [&v = flags.back().second] { v = "true"; }, std::string(f.help) + " [env " + f.env + "]");
+    } else {
+      app.add_option(f.flag, flags.back().second, std::string(f.help) + " [env " + f.env + "]");
+    }
   }
   CommandLine out;
   try {

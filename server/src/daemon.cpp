@@ -4,6 +4,7 @@
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/router.hpp>
 #include <fleetd/server/fleet.hpp>
+#include <fleetd/server/tokens.hpp>
 #include <fleetd/server/worker_pool.hpp>
 #include <fleetd/storage/sqlite_store.hpp>
 
@@ -23,6 +24,7 @@ struct Daemon::Impl {
   std::unique_ptr<storage::Store> store;
   std::unique_ptr<WorkerPool> pool;
   std::unique_ptr<Fleet> fleet;
+  std::unique_ptr<TokenRegistry> tokens;
   api::Router router;
   std::unique_ptr<api::HttpServer> http;
   bool running = false;
@@ -48,6 +50,22 @@ void Daemon::start() {
   im.metrics.describe("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram, "HTTP handling time by route");
   add_routes(im.router, *im.fleet, im.metrics);
   im.router.set_allowed_origins(im.cfg.allowed_origins);
+  im.metrics.describe("fleetd_auth_refusals_total", api::Metrics::Kind::counter,
+                      "Requests and upgrades refused for want of a valid token (401) or of a role (403)");
+  if (im.cfg.insecure_no_auth) {
+    spdlog::warn("AUTHENTICATION IS OFF (--insecure-no-auth): anyone who reaches {} may submit, cancel, pause, "
+                 "replace the world and connect as any robot. For local experiments only.",
+                 im.cfg.listen_address);
+  } else {
+    const auto file = im.cfg.tokens_file.empty() ? im.cfg.db_path + ".tokens.json" : im.cfg.tokens_file;
+    im.tokens = std::make_unique<TokenRegistry>(file, im.cfg.auth_secret);
+    if (auto admin = im.tokens->bootstrap(); !admin.empty())
+      spdlog::warn("no tokens yet: issued token 'admin' (role admin) into {} (mode 0600); use it to issue the others "
+                   "(fleetctl token create, docs/security.md) and keep it safe", admin);
+    im.router.set_tokens(&im.tokens->store());
+    add_token_routes(im.router, *im.tokens);
+    spdlog::info("authentication on: {} token(s) from {}", im.tokens->store().records().size(), file);
+  }
   im.router.on_internal_error([](const api::Request& req, std::string_view what) {
     spdlog::error("500 on {} {}: {}", api::to_string(req.method), req.path, what);
   });
@@ -89,6 +107,8 @@ void Daemon::start() {
     }
     refs.first.add();
     refs.second.observe(seconds);
+    if (status == 401 || status == 403)
+      metrics->add("fleetd_auth_refusals_total", {{"status", std::to_string(status)}});
     spdlog::debug("{} {} -> {} ({:.2f} ms)", api::to_string(req.method), req.target, status, seconds * 1000);
   });
   im.http->start();
@@ -109,6 +129,7 @@ void Daemon::stop() {
   im.fleet.reset();
   im.pool.reset();
   im.store.reset();   // every write was committed; closing checkpoints the WAL
+  im.tokens.reset();
   spdlog::info("fleetd stopped");
   spdlog::default_logger()->flush();
 }

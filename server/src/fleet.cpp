@@ -1307,7 +1307,10 @@ struct Fleet::Impl {
       return;
     }
     auto& r = live[name];
-    if (r.conn && r.conn != conn) r.conn->close(1008, "replaced by a new connection");
+    if (r.conn && r.conn != conn) {
+      spdlog::warn("robot {}: a second session from {} replaces the one from {}", name, conn->remote(), r.conn->remote());
+      r.conn->close(1008, "replaced by a new connection");
+    }
     r.conn = conn;
     r.last_seen = Clock::now();
     bool was_lost = r.lost;

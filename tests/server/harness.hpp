@@ -49,6 +49,7 @@ inline server::Config test_config(const std::string& db, const std::string& worl
   c.worker_threads = 2;
   c.batch_window_ms = 5;
   c.heartbeat_timeout_ms = 60'000;
+  c.insecure_no_auth = true;  // on loopback; tests/server/auth_test.cpp turns it on
   c.log_level = std::getenv("FLEETD_TEST_LOG") ? std::getenv("FLEETD_TEST_LOG") : "warn";
   return c;
 }

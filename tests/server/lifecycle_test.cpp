@@ -271,6 +271,7 @@ struct Binary {
     env.push_back("FLEETD_DB_PATH=" + db);
     env.push_back("FLEETD_PORT=0");
     env.push_back("FLEETD_LOG_FORMAT=json");
+    env.push_back("FLEETD_INSECURE_NO_AUTH=1");
     std::vector<char*> envp;
     for (auto& e : env) envp.push_back(e.data());
     envp.push_back(nullptr);

@@ -64,10 +64,52 @@ bool Router::origin_allowed(std::string_view origin) const {
   return std::find(origins_.begin(), origins_.end(), origin) != origins_.end();
 }
 
-std::optional<Response> Router::admit_upgrade(const Request& req, const std::string& /*route*/) const {
+std::optional<Response> Router::admit_upgrade(const Request& req, const std::string& route) const {
   // a page of any site can open a WebSocket to fleetd (browsers do not apply CORS to upgrades): only the
   // allowed ones may
   if (!req.origin.empty() && !origin_allowed(req.origin)) return origin_refused(req);
+  return authorize(req, Method::get, route);
+}
+
+std::optional<Role> Router::needed_role(Method method, std::string_view pattern) {
+  auto starts = [&](std::string_view p) { return pattern.substr(0, p.size()) == p; };
+  auto ends = [&](std::string_view s) { return pattern.size() >= s.size() && pattern.substr(pattern.size() - s.size()) == s; };
+  if (pattern == "/healthz") return std::nullopt;  // liveness probes carry no secrets
+  if (starts("/ws/robots/")) return Role::robot;
+  if (starts("/api/v1/tokens")) return Role::admin;
+  const bool read = method == Method::get || method == Method::head;
+  if (starts("/api/v1/world") && !read && !ends("/block") && !ends("/unblock")) return Role::admin;
+  return read ? Role::viewer : Role::operator_;
+}
+
+std::optional<Response> Router::authorize(const Request& req, Method method, const std::string& pattern) const {
+  if (!tokens_) return std::nullopt;
+  const auto need = needed_role(method, pattern);
+  if (!need) return std::nullopt;
+  auto unauthorized = [](std::string message) {
+    auto r = error_response(401, "unauthorized", message, "Authorization");
+    r.headers.emplace_back("WWW-Authenticate", "Bearer");
+    return r;
+  };
+  const auto token = bearer_token(req.authorization);
+  if (token.empty())
+    return unauthorized(std::string(to_string(req.method)) + " " + pattern + " needs a token (Authorization: Bearer ...)");
+  const auto who = tokens_->authenticate(token);
+  if (!who) return unauthorized("the token is not valid (unknown or revoked)");
+  if (*need == Role::robot) {
+    const auto& robot = req.param("robot_id");
+    if (who->role != Role::robot)
+      return error_response(403, "forbidden", "only a robot's own token opens its session; '" + who->name + "' is not a robot token", "Authorization");
+    if (who->robot != robot)
+      return error_response(403, "forbidden", "this token is robot '" + who->robot + "''s; it cannot connect as '" + robot + "'",
+                            "Authorization");
+    return std::nullopt;
+  }
+  if (!role_covers(who->role, *need))
+    return error_response(403, "forbidden",
+                          std::string(who->role == Role::viewer ? "a " : "an ") + std::string(to_string(who->role)) + " token may not " + std::string(to_string(req.method)) +
+                              " " + pattern + " (needs " + std::string(to_string(*need)) + ")",
+                          "Authorization");
   return std::nullopt;
 }
 
@@ -184,6 +226,10 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
     return nullptr;
   }
   req.params = *match(entry->info.pattern, req.path);
+  if (auto no = authorize(req, entry->info.method, entry->info.pattern)) {
+    refused = {std::move(*no), *best};
+    return nullptr;
+  }
 
   // no form posts: a mutation's body, or its declared type, is JSON (a cross-site form can send neither)
   if (mutates(req.method) && (!req.body.empty() || !req.content_type.empty()) && req.content_type != "application/json") {

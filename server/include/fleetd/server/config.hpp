@@ -23,6 +23,10 @@ struct Config {
   std::size_t ws_queue_limit = 4096;            // frames queued per client before it is dropped
   // browsers: the origins whose pages may call the API (CORS) and open WebSockets; empty = none
   std::vector<std::string> allowed_origins;
+  // who may do what (docs/security.md)
+  bool insecure_no_auth = false;                // serve everyone without tokens (loud in the log)
+  std::string tokens_file;                      // token hashes + secret; empty: db_path + ".tokens.json"
+  std::string auth_secret;                      // HMAC secret; empty: the tokens file's (generated once)
   // storage and world
   std::string db_path = "fleetd.db";
   /// "process_crash": a 201 survives kill -9 (WAL, synchronous=NORMAL: no fsync per commit);

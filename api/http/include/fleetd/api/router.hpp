@@ -4,6 +4,7 @@
 // JSON, and turns exceptions into JSON errors (500 never carries the exception's text).
 #pragma once
 
+#include <fleetd/api/auth.hpp>
 #include <fleetd/api/http.hpp>
 #include <fleetd/api/websocket.hpp>
 
@@ -79,6 +80,14 @@ class Router {
   /// Origin is refused 403 origin_not_allowed when it changes something or upgrades; one without Origin (not
   /// a browser) is not affected. Set before serving.
   void set_allowed_origins(std::vector<std::string> origins) { origins_ = std::move(origins); }
+
+  /// Turns authentication on: every route but /healthz needs a bearer token from `tokens` whose role covers
+  /// the route's (needed_role). Null (the default) serves everyone. Set before serving; `tokens` outlives it.
+  void set_tokens(const TokenStore* tokens) { tokens_ = tokens; }
+  /// The role a request needs, by route pattern and method (docs/security.md): none for /healthz; robot for
+  /// /ws/robots/{robot_id} (and only that robot's token); admin for the world's edits (not block/unblock) and
+  /// tokens; viewer for other reads and the event stream; operator for the other mutations.
+  [[nodiscard]] static std::optional<Role> needed_role(Method method, std::string_view pattern);
   [[nodiscard]] bool origin_allowed(std::string_view origin) const;
   /// The refusal of a WebSocket upgrade on `route` (Origin not allowed), if any.
   [[nodiscard]] std::optional<Response> admit_upgrade(const Request& req, const std::string& route) const;
@@ -104,11 +113,14 @@ class Router {
   /// The entry for req (params filled in), or none with the error result in `refused`.
   const Entry* resolve(Request& req, Result& refused) const;
   [[nodiscard]] Response error_for(const Request& req, std::exception_ptr e) const;
+  /// 401 without a valid token, 403 when its role does not cover the route's; none when admitted.
+  [[nodiscard]] std::optional<Response> authorize(const Request& req, Method method, const std::string& pattern) const;
   /// CORS headers for an allowed Origin (none otherwise).
   void decorate(const Request& req, Response& r) const;
   std::vector<Entry> entries_;
   std::function<void(const Request&, std::string_view)> internal_error_;
   std::vector<std::string> origins_;
+  const TokenStore* tokens_ = nullptr;
 };
 
 }  // namespace fleetd::api

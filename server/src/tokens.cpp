@@ -1,0 +1,179 @@
+#include <fleetd/server/tokens.hpp>
+
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/limits.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <sys/stat.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace fleetd::server {
+
+using nlohmann::json;
+
+namespace {
+
+void write_private(const std::string& path, const std::string& text) {
+  const auto tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("cannot write '" + tmp + "'");
+    ::chmod(tmp.c_str(), 0600);
+    out << text;
+    out.flush();
+    if (!out) throw std::runtime_error("cannot write '" + tmp + "'");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+}  // namespace
+
+TokenRegistry::TokenRegistry(std::string path, const std::string& secret) : path_(std::move(path)) {
+  json doc = json::object();
+  if (std::ifstream in(path_, std::ios::binary); in) {
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    try {
+      doc = fleetd::json::parse_document(ss.str());
+    } catch (const fleetd::json::JsonError& e) {
+      throw std::runtime_error("tokens file '" + path_ + "': " + e.what());
+    }
+    if (!doc.is_object()) throw std::runtime_error("tokens file '" + path_ + "': not a JSON object");
+  }
+  secret_in_file_ = secret.empty();
+  secret_ = !secret.empty() ? secret : doc.value("secret", std::string{});
+  const bool fresh = secret_.empty();
+  if (fresh) secret_ = api::TokenStore::random_hex(32);
+  store_ = std::make_unique<api::TokenStore>(secret_);
+  if (doc.contains("tokens")) {
+    if (!doc["tokens"].is_array()) throw std::runtime_error("tokens file '" + path_ + "': 'tokens' is not an array");
+    for (const auto& t : doc["tokens"]) {
+      api::TokenRecord r;
+      try {
+        r.name = t.at("name").get<std::string>();
+        auto role = api::role_from_string(t.at("role").get<std::string>());
+        if (!role) throw std::runtime_error("unknown role");
+        r.role = *role;
+        r.robot = t.value("robot", "");
+        r.hash = t.at("hash").get<std::string>();
+      } catch (const std::exception& e) {
+        throw std::runtime_error("tokens file '" + path_ + "': a token entry is wrong: " + e.what());
+      }
+      store_->put(std::move(r));
+    }
+  }
+  if (fresh && secret.empty()) save();
+}
+
+void TokenRegistry::save() const {
+  json tokens = json::array();
+  for (const auto& r : store_->records()) {
+    json t = {{"name", r.name}, {"role", api::to_string(r.role)}, {"hash", r.hash}};
+    if (!r.robot.empty()) t["robot"] = r.robot;
+    tokens.push_back(t);
+  }
+  json doc = {{"tokens", tokens}};
+  if (secret_in_file_) doc["secret"] = secret_;
+  write_private(path_, doc.dump(2) + "\n");
+}
+
+std::string TokenRegistry::issue(const std::string& name, api::Role role, const std::string& robot) {
+  auto token = store_->issue(name, role, robot);
+  save();
+  return token;
+}
+
+bool TokenRegistry::revoke(const std::string& name) {
+  if (!store_->remove(name)) return false;
+  save();
+  return true;
+}
+
+std::string TokenRegistry::bootstrap() {
+  if (!store_->empty()) return {};
+  const auto token = issue("admin", api::Role::admin, "");
+  const auto file = path_ + ".admin-token";
+  write_private(file, token + "\n");
+  return file;
+}
+
+void add_token_routes(api::Router& router, TokenRegistry& tokens) {
+  using api::ApiError;
+  using api::Method;
+  using api::Request;
+  auto info = [](Method m, std::string pattern, std::string summary, std::vector<int> statuses, bool body) {
+    api::RouteInfo r;
+    r.method = m;
+    r.pattern = std::move(pattern);
+    r.summary = std::move(summary);
+    r.tag = "tokens";
+    r.statuses = std::move(statuses);
+    r.json_body = body;
+    return r;
+  };
+  router.add(info(Method::get, "/api/v1/tokens", "The tokens: name, role, robot (never a token or its hash)", {200}, false),
+             [&tokens](const Request&) {
+               json out = json::array();
+               for (const auto& r : tokens.store().records()) {
+                 json t = {{"name", r.name}, {"role", api::to_string(r.role)}};
+                 if (!r.robot.empty()) t["robot"] = r.robot;
+                 out.push_back(t);
+               }
+               return api::json_response(200, {{"tokens", out}});
+             });
+  router.add(info(Method::post, "/api/v1/tokens",
+                  "Issue a token {name, role: viewer|operator|admin|robot, robot}; the answer shows it once", {201, 409}, true),
+             [&tokens](const Request& req) {
+               auto b = api::parse_json_body(req);
+               if (!b.is_object()) throw ApiError(400, "wrong_type", "the body is a JSON object {name, role, robot}");
+               for (const auto& [k, v] : b.items())
+                 if (k != "name" && k != "role" && k != "robot")
+                   throw ApiError(400, "unknown_field", "unknown field '" + k + "' (known: name, role, robot)", k);
+               auto str = [&](const char* k) -> std::string {
+                 if (!b.contains(k)) return {};
+                 if (!b[k].is_string()) throw ApiError(400, "wrong_type", std::string("'") + k + "' must be a string", k);
+                 return b[k].get<std::string>();
+               };
+               const auto name = str("name"), role_text = str("role"), robot = str("robot");
+               if (name.empty()) throw ApiError(400, "missing_field", "'name' is required", "name");
+               if (auto why = fleetd::json::name_problem(name); !why.empty())
+                 throw ApiError(400, "bad_name", "'name' " + why, "name");
+               const auto role = api::role_from_string(role_text);
+               if (!role) throw ApiError(400, "bad_value", "'role' is viewer, operator, admin or robot", "role");
+               if ((*role == api::Role::robot) != !robot.empty())
+                 throw ApiError(400, "bad_value", "a robot token names its 'robot', and only a robot token does", "robot");
+               for (const auto& r : tokens.store().records())
+                 if (r.name == name)
+                   throw ApiError(409, "duplicate_id", "a token named '" + name + "' exists (revoke it first to rotate)", "name");
+               auto token = tokens.issue(name, *role, robot);
+               json out = {{"name", name}, {"role", api::to_string(*role)}, {"token", token}};
+               if (!robot.empty()) out["robot"] = robot;
+               return api::json_response(201, out);
+             });
+  router.add(info(Method::del, "/api/v1/tokens/{name}", "Revoke a token (at once: its next request is 401)", {204, 409}, false),
+             [&tokens](const Request& req) {
+               const auto& name = req.param("name");
+               std::size_t admins = 0;
+               bool is_admin = false, known = false;
+               for (const auto& r : tokens.store().records()) {
+                 admins += r.role == api::Role::admin;
+                 if (r.name == name) {
+                   known = true;
+                   is_admin = r.role == api::Role::admin;
+                 }
+               }
+               if (!known) throw ApiError(404, "not_found", "no token named '" + name + "'");
+               if (is_admin && admins == 1)
+                 throw ApiError(409, "last_admin", "'" + name + "' is the last admin token; issue another admin token first");
+               tokens.revoke(name);
+               return api::text_response(204, "", "application/json");
+             });
+}
+
+}  // namespace fleetd::server
