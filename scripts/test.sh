@@ -26,6 +26,18 @@ scripts/build.sh build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLEETD_TSAN=ON -
 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
   ctest --test-dir build-tsan --output-on-failure -j 2 --timeout 900 -R 'Deterministic|Concurrency|Daemon|Lifecycle|Dispatcher|WorkerPool|Events|Durability|Replan'
 
+echo "== fuzzing (libFuzzer + ASan + UBSan, clang): each target for a bounded time from its seed corpus"
+scripts/build.sh build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
+  -DFLEETD_FUZZ=ON -DBUILD_TESTING=OFF -DFLEETD_WERROR=ON
+for t in world_reader mission_reader robot_frame router; do
+  work=$(mktemp -d)  # new inputs go here: the corpus in the repository stays as it is
+  # a crash leaves crash-* in $work and fails the run; -max_len keeps the executions per second up
+  (cd "$work" && "$root/build-fuzz/fuzz/fuzz_$t" -max_total_time="${FLEETD_FUZZ_SECONDS:-30}" -max_len=4096 \
+     -print_final_stats=1 "$work" "$root/fuzz/corpus/$t" 2>&1 | grep -E "^stat::number_of_executed_units|ERROR|SUMMARY" || true)
+  if ls "$work"/crash-* "$work"/leak-* "$work"/timeout-* >/dev/null 2>&1; then echo "fuzz_$t found a crash: $work"; exit 1; fi
+  rm -rf "$work"
+done
+
 echo "== benchmarks (smoke run; figures only)"
 build/bench/fleet-bench table5 --repeat 3 | tail -3
 build/bench/fleet-bench scale --repeat 1 --max-side 20
