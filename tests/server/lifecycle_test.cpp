@@ -5,6 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <iostream>
+#include <mutex>
+#include <set>
 #include <csignal>
 #include <cstdio>
 #include <optional>
@@ -357,6 +361,73 @@ TEST(Lifecycle, MissionsAnsweredWith201SurviveKill9) {
   auto c = d.client();
   for (const auto& id : ids) EXPECT_EQ(c.get("/api/v1/missions/" + id).status, 200) << id;
   EXPECT_EQ(body(c.get("/api/v1/missions"))["total"], 20);
+}
+
+TEST(Lifecycle, Kill9DuringASubmissionBurstKeepsExactlyTheAcknowledgedMissions) {
+  // issue 12, item 8: a bounded burst from 4 clients, kill -9 in the middle of it, restart; every 201 is
+  // stored, nothing is stored twice, and what is stored beyond the 201s is only what was in flight
+  ASSERT_TRUE(have_binary()) << "the fleetd binary is not built";
+  TempDir dir;
+  std::mutex mu;
+  std::set<std::string> sent, acked;
+  {
+    Binary b(dir.file("burst.db"), {"FLEETD_WORLD_FILE=" + kIntersection});
+    ASSERT_GT(b.port, 0);
+    {
+      api::HttpClient c("127.0.0.1", static_cast<std::uint16_t>(b.port));
+      ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);  // nothing but the submissions writes
+    }
+    std::atomic<bool> killed{false};
+    std::vector<std::thread> clients;
+    for (int t = 0; t < 4; ++t)
+      clients.emplace_back([&, t] {
+        try {
+          api::HttpClient c("127.0.0.1", static_cast<std::uint16_t>(b.port), 10s);
+          for (int i = 0; i < 300 && !killed; ++i) {
+            const auto id = "k" + std::to_string(t) + "-" + std::to_string(i);
+            {
+              std::lock_guard lk(mu);
+              sent.insert(id);
+            }
+            auto r = c.post("/api/v1/missions", R"({"id":")" + id + R"(","type":"goto","robot":"robot1","place":"corridor503"})");
+            if (r.status != 201) return;
+            std::lock_guard lk(mu);
+            acked.insert(id);
+          }
+        } catch (const std::exception&) {
+          // the connection died with the process
+        }
+      });
+    ASSERT_TRUE(wait_until([&] {
+      std::lock_guard lk(mu);
+      return acked.size() >= 200;
+    }, 60s));
+    EXPECT_NE(b.stop(SIGKILL), -1);
+    killed = true;
+    for (auto& th : clients) th.join();
+  }
+  TestDaemon d(test_config(dir.file("burst.db"), kIntersection));
+  auto c = d.client();
+  std::set<std::string> stored;
+  std::size_t rows = 0;
+  for (int offset = 0;; offset += 1000) {
+    auto page = body(c.get("/api/v1/missions?limit=1000&offset=" + std::to_string(offset)));
+    for (const auto& m : page["missions"]) {
+      stored.insert(m["id"].get<std::string>());
+      ++rows;
+    }
+    if (page["missions"].size() < 1000) break;
+  }
+  EXPECT_EQ(rows, stored.size()) << "a mission stored twice";
+  for (const auto& id : acked) EXPECT_TRUE(stored.count(id)) << "acknowledged but lost: " << id;
+  std::size_t extra = 0;
+  for (const auto& id : stored) {
+    EXPECT_TRUE(sent.count(id)) << "stored but never sent: " << id;
+    extra += acked.count(id) == 0;
+  }
+  EXPECT_LE(extra, 4u) << "only the requests in flight at the kill may be stored without their 201";
+  std::cout << "kill -9 burst: " << acked.size() << " acknowledged, " << stored.size() << " stored, " << extra
+            << " stored without their 201 (in flight)\n";
 }
 
 }  // namespace
