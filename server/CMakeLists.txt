@@ -19,6 +19,8 @@ add_library(fleetd_server
   src/mission_intake.cpp
   src/kernel.cpp
   src/robot_reports.cpp
+  src/report_checks.cpp
+  src/tokens.cpp
   src/routes.cpp
   src/daemon.cpp
 )

@@ -1,8 +1,15 @@
 #include <fleetd/server/config.hpp>
 
+#include <fleetd/json/error.hpp>
+#include <fleetd/json/limits.hpp>
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+
+#include <algorithm>
 #include <charconv>
 #include <fstream>
 #include <sstream>
@@ -21,6 +28,7 @@ struct Field {
   const char* help;
   std::function<void(Config&, const std::string&)> set;   // from text (env, flags)
   std::function<void(Config&, const json&)> set_json;
+  bool is_flag = false;  // a command-line flag without a value (sets "true")
 };
 
 template <class T>
@@ -47,6 +55,24 @@ Field int_field(const char* key, const char* env, const char* flag, const char* 
           }};
 }
 
+Field bool_flag(const char* key, const char* env, const char* flag, const char* help, bool Config::*member) {
+  return {key, env, flag, help,
+          [=](Config& c, const std::string& t) {
+            if (t == "1" || t == "true") {
+              c.*member = true;
+            } else if (t == "0" || t == "false" || t.empty()) {
+              c.*member = false;
+            } else {
+              throw ConfigError(key, "expected true or false, got '" + t + "'");
+            }
+          },
+          [=](Config& c, const json& j) {
+            if (!j.is_boolean()) throw ConfigError(key, "expected true or false");
+            c.*member = j.get<bool>();
+          },
+          true};
+}
+
 Field string_field(const char* key, const char* env, const char* flag, const char* help, std::string Config::*member) {
   return {key, env, flag, help, [=](Config& c, const std::string& t) { c.*member = t; },
           [=](Config& c, const json& j) {
@@ -55,15 +81,85 @@ Field string_field(const char* key, const char* env, const char* flag, const cha
           }};
 }
 
+/// "ADDR", "ADDR:PORT" or "[V6]:PORT": a port given with the address sets `port` too (a later --port wins).
+void set_listen(Config& c, const std::string& text) {
+  std::string host = text;
+  std::optional<std::string> port;
+  if (!text.empty() && text.front() == '[') {
+    const auto close = text.find(']');
+    if (close == std::string::npos) throw ConfigError("listen_address", "'" + text + "' has '[' without ']'");
+    host = text.substr(1, close - 1);
+    const auto rest = text.substr(close + 1);
+    if (!rest.empty()) {
+      if (rest.front() != ':') throw ConfigError("listen_address", "expected [ADDRESS]:PORT, got '" + text + "'");
+      port = rest.substr(1);
+    }
+  } else if (std::count(text.begin(), text.end(), ':') == 1) {  // IPv4 with a port (IPv6 has two or more)
+    host = text.substr(0, text.find(':'));
+    port = text.substr(text.find(':') + 1);
+  }
+  if (port) c.port = parse_int<std::uint16_t>("listen_address", *port);
+  c.listen_address = host;
+}
+
+/// "https://a.example, http://localhost:3000": origins as browsers send them (scheme://host[:port], no path).
+std::vector<std::string> split_origins(const std::string& key, const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  while (i <= text.size()) {
+    auto j = text.find(',', i);
+    if (j == std::string::npos) j = text.size();
+    auto o = text.substr(i, j - i);
+    while (!o.empty() && o.front() == ' ') o.erase(0, 1);
+    while (!o.empty() && o.back() == ' ') o.pop_back();
+    if (!o.empty()) out.push_back(o);
+    i = j + 1;
+  }
+  for (const auto& o : out) {
+    const auto scheme = o.find("://");
+    if ((o.rfind("http://", 0) != 0 && o.rfind("https://", 0) != 0) || o.find('/', scheme + 3) != std::string::npos ||
+        o.size() == scheme + 3)
+      throw ConfigError(key, "'" + o + "' is not an origin (scheme://host[:port], e.g. https://ops.example:8443)");
+  }
+  return out;
+}
+
 const std::vector<Field>& fields() {
   static const std::vector<Field> f = {
-      string_field("listen_address", "FLEETD_LISTEN_ADDRESS", "--listen", "address to listen on", &Config::listen_address),
+      {"listen_address", "FLEETD_LISTEN_ADDRESS", "--listen", "address to listen on (ADDR, ADDR:PORT or [V6]:PORT)",
+       set_listen,
+       [](Config& c, const json& j) {
+         if (!j.is_string()) throw ConfigError("listen_address", "expected a string");
+         set_listen(c, j.get<std::string>());
+       }},
       int_field("port", "FLEETD_PORT", "--port", "TCP port (0: ephemeral)", &Config::port),
       int_field("io_threads", "FLEETD_IO_THREADS", "--io-threads", "network I/O threads", &Config::io_threads),
       int_field("body_limit", "FLEETD_BODY_LIMIT", "--body-limit", "largest request body in bytes (413 above)", &Config::body_limit),
       int_field("read_timeout_ms", "FLEETD_READ_TIMEOUT_MS", "--read-timeout-ms", "time for a request to arrive", &Config::read_timeout_ms),
       int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit", "largest WebSocket message in bytes", &Config::ws_message_limit),
       int_field("ws_queue_limit", "FLEETD_WS_QUEUE_LIMIT", "--ws-queue-limit", "frames queued per WebSocket client", &Config::ws_queue_limit),
+      {"allowed_origins", "FLEETD_ALLOWED_ORIGINS", "--allowed-origins",
+       "browser origins allowed to use the API, comma-separated (CORS, WebSocket Origin)",
+       [](Config& c, const std::string& t) { c.allowed_origins = split_origins("allowed_origins", t); },
+       [](Config& c, const json& j) {
+         if (j.is_string()) {
+           c.allowed_origins = split_origins("allowed_origins", j.get<std::string>());
+           return;
+         }
+         if (!j.is_array()) throw ConfigError("allowed_origins", "expected an array of origins");
+         std::string all;
+         for (const auto& o : j) {
+           if (!o.is_string()) throw ConfigError("allowed_origins", "expected an array of strings");
+           all += o.get<std::string>() + ",";
+         }
+         c.allowed_origins = split_origins("allowed_origins", all);
+       }},
+      string_field("tokens_file", "FLEETD_TOKENS_FILE", "--tokens-file",
+                   "token hashes and the HMAC secret (default: the database path + .tokens.json)", &Config::tokens_file),
+      string_field("auth_secret", "FLEETD_AUTH_SECRET", "--auth-secret",
+                   "HMAC secret for token hashes (default: generated into the tokens file)", &Config::auth_secret),
+      bool_flag("insecure_no_auth", "FLEETD_INSECURE_NO_AUTH", "--insecure-no-auth",
+                "serve everyone without tokens (local experiments only)", &Config::insecure_no_auth),
       string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
       string_field("durability", "FLEETD_DURABILITY", "--durability", "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
       string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
@@ -84,9 +180,9 @@ const std::vector<Field>& fields() {
 void apply_json(Config& config, const std::string& text) {
   json j;
   try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw ConfigError("(file)", std::string("not valid JSON: ") + e.what());
+    j = fleetd::json::parse_document(text);
+  } catch (const fleetd::json::JsonError& e) {
+    throw ConfigError(e.field.empty() ? "(file)" : e.field, std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object()) throw ConfigError("(file)", "the configuration is a JSON object");
   for (const auto& [k, v] : j.items()) {
@@ -118,6 +214,11 @@ void apply_env(Config& config, const std::function<const char*(const char*)>& ge
 
 void validate(const Config& c) {
   if (c.listen_address.empty()) throw ConfigError("listen_address", "must not be empty");
+  {
+    unsigned char buf[sizeof(in6_addr)];
+    if (inet_pton(AF_INET, c.listen_address.c_str(), buf) != 1 && inet_pton(AF_INET6, c.listen_address.c_str(), buf) != 1)
+      throw ConfigError("listen_address", "'" + c.listen_address + "' is not an IPv4 or IPv6 address (a port goes after a colon: 127.0.0.1:8080)");
+  }
   if (c.io_threads < 1 || c.io_threads > 256) throw ConfigError("io_threads", "must be 1..256");
   if (c.worker_threads < 1 || c.worker_threads > 256) throw ConfigError("worker_threads", "must be 1..256");
   if (c.body_limit < 1024) throw ConfigError("body_limit", "must be at least 1024 bytes");
@@ -128,6 +229,7 @@ void validate(const Config& c) {
   if (c.planning_deadline_ms < 1) throw ConfigError("planning_deadline_ms", "must be positive");
   if (c.batch_window_ms < 0) throw ConfigError("batch_window_ms", "must not be negative");
   if (c.db_path.empty()) throw ConfigError("db_path", "must not be empty");
+  if (!c.auth_secret.empty() && c.auth_secret.size() < 16) throw ConfigError("auth_secret", "must have at least 16 bytes");
   if (c.durability != "process_crash" && c.durability != "power_loss")
     throw ConfigError("durability", "must be process_crash or power_loss, got '" + c.durability + "'");
   if (c.planner != "hierarchical" && c.planner != "flat") throw ConfigError("planner", "must be hierarchical or flat");
@@ -145,7 +247,11 @@ CommandLine parse_command_line(int argc, char** argv, const std::function<const 
   flags.reserve(fields().size());
   for (const auto& f : fields()) {
     flags.emplace_back(&f, std::string{});
-    app.add_option(f.flag, flags.back().second, std::string(f.help) + " [env " + f.env + "]");
+    if (f.is_flag) {
+      app.add_flag_callback(f.flag, [&v = flags.back().second] { v = "true"; }, std::string(f.help) + " [env " + f.env + "]");
+    } else {
+      app.add_option(f.flag, flags.back().second, std::string(f.help) + " [env " + f.env + "]");
+    }
   }
   CommandLine out;
   try {

@@ -5,6 +5,7 @@
 #include <fleetd/server/logging.hpp>
 
 #include <fleetd/core/error.hpp>
+#include <fleetd/server/report_checks.hpp>
 
 #include <spdlog/spdlog.h>
 
@@ -143,6 +144,12 @@ void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<a
   } else if (std::holds_alternative<api::robot::ActionCompleted>(msg)) {
     refusal = exec.completed(name, index);
   } else if (auto* f = std::get_if<api::robot::ActionFailed>(&msg)) {
+    // believed only if the plan and the map make it possible (report_checks.hpp)
+    const auto& d = exec.dispatcher();
+    if (auto bad = check_failure_report(*exec.world(), d.actions(), d.states(), index, world.spec(), *f)) {
+      outbox.send(conn, api::robot::error(bad->code, bad->message, bad->field));
+      return;
+    }
     json detail = {{"reason", api::robot::to_string(f->reason)}};
     if (!f->message.empty()) detail["message"] = f->message;
     refusal = exec.failed(name, index, detail);

@@ -1,5 +1,7 @@
 #include "robot_sessions.hpp"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 
 namespace fleetd::server {
@@ -35,7 +37,10 @@ bool RobotSessions::active(const std::string& name, const std::shared_ptr<api::W
 
 void RobotSessions::attach(const std::string& name, std::shared_ptr<api::WsConnection> conn) {
   auto& r = live_[name];
-  if (r.conn && r.conn != conn) r.conn->close(1008, "replaced by a new connection");
+  if (r.conn && r.conn != conn) {
+    spdlog::warn("robot {}: a second session from {} replaces the one from {}", name, conn->remote(), r.conn->remote());
+    r.conn->close(1008, "replaced by a new connection");
+  }
   r.conn = std::move(conn);
   r.ever_connected = true;
   r.last_seen = clock_.steady_now();

@@ -35,6 +35,12 @@ std::size_t literal_count(std::string_view pattern) {
 }
 
 bool wants_body(Method m) { return m == Method::post || m == Method::put || m == Method::patch; }
+bool mutates(Method m) { return wants_body(m) || m == Method::del; }
+
+Response origin_refused(const Request& req) {
+  return error_response(403, "origin_not_allowed",
+                        "requests from pages of origin '" + req.origin + "' are not allowed (allowed_origins)", "Origin");
+}
 
 }  // namespace
 
@@ -45,12 +51,72 @@ std::optional<std::map<std::string, std::string>> Router::match(std::string_view
   std::map<std::string, std::string> params;
   for (std::size_t i = 0; i < ps.size(); ++i) {
     if (is_param(ps[i])) {
-      params.emplace(std::string(ps[i].substr(1, ps[i].size() - 2)), std::string(xs[i]));
+      // matched on the raw segment, decoded after: "corridor101%2Fblock" is one parameter, not two segments
+      params.emplace(std::string(ps[i].substr(1, ps[i].size() - 2)), percent_decode(xs[i]));
     } else if (ps[i] != xs[i]) {
       return std::nullopt;
     }
   }
   return params;
+}
+
+bool Router::origin_allowed(std::string_view origin) const {
+  return std::find(origins_.begin(), origins_.end(), origin) != origins_.end();
+}
+
+std::optional<Response> Router::admit_upgrade(const Request& req, const std::string& route) const {
+  // a page of any site can open a WebSocket to fleetd (browsers do not apply CORS to upgrades): only the
+  // allowed ones may
+  if (!req.origin.empty() && !origin_allowed(req.origin)) return origin_refused(req);
+  return authorize(req, Method::get, route);
+}
+
+std::optional<Role> Router::needed_role(Method method, std::string_view pattern) {
+  auto starts = [&](std::string_view p) { return pattern.substr(0, p.size()) == p; };
+  auto ends = [&](std::string_view s) { return pattern.size() >= s.size() && pattern.substr(pattern.size() - s.size()) == s; };
+  if (pattern == "/healthz") return std::nullopt;  // liveness probes carry no secrets
+  if (starts("/ws/robots/")) return Role::robot;
+  if (starts("/api/v1/tokens")) return Role::admin;
+  const bool read = method == Method::get || method == Method::head;
+  if (starts("/api/v1/world") && !read && !ends("/block") && !ends("/unblock")) return Role::admin;
+  return read ? Role::viewer : Role::operator_;
+}
+
+std::optional<Response> Router::authorize(const Request& req, Method method, const std::string& pattern) const {
+  if (!tokens_) return std::nullopt;
+  const auto need = needed_role(method, pattern);
+  if (!need) return std::nullopt;
+  auto unauthorized = [](std::string message) {
+    auto r = error_response(401, "unauthorized", message, "Authorization");
+    r.headers.emplace_back("WWW-Authenticate", "Bearer");
+    return r;
+  };
+  const auto token = bearer_token(req.authorization);
+  if (token.empty())
+    return unauthorized(std::string(to_string(req.method)) + " " + pattern + " needs a token (Authorization: Bearer ...)");
+  const auto who = tokens_->authenticate(token);
+  if (!who) return unauthorized("the token is not valid (unknown or revoked)");
+  if (*need == Role::robot) {
+    const auto& robot = req.param("robot_id");
+    if (who->role != Role::robot)
+      return error_response(403, "forbidden", "only a robot's own token opens its session; '" + who->name + "' is not a robot token", "Authorization");
+    if (who->robot != robot)
+      return error_response(403, "forbidden", "this token is robot '" + who->robot + "''s; it cannot connect as '" + robot + "'",
+                            "Authorization");
+    return std::nullopt;
+  }
+  if (!role_covers(who->role, *need))
+    return error_response(403, "forbidden",
+                          std::string(who->role == Role::viewer ? "a " : "an ") + std::string(to_string(who->role)) + " token may not " + std::string(to_string(req.method)) +
+                              " " + pattern + " (needs " + std::string(to_string(*need)) + ")",
+                          "Authorization");
+  return std::nullopt;
+}
+
+void Router::decorate(const Request& req, Response& r) const {
+  if (req.origin.empty() || !origin_allowed(req.origin)) return;
+  r.headers.emplace_back("Access-Control-Allow-Origin", req.origin);
+  r.headers.emplace_back("Vary", "Origin");
 }
 
 Router& Router::add_entry(Entry e) {
@@ -114,6 +180,30 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
     return nullptr;
   }
 
+  if (req.method == Method::options) {
+    // a CORS preflight: answered for the allowed origins only
+    std::string allowed;
+    for (const auto& e : entries_)
+      if (e.info.pattern == *best && !e.info.websocket) allowed += (allowed.empty() ? "" : ", ") + std::string(to_string(e.info.method));
+    if (req.origin.empty() || !origin_allowed(req.origin)) {
+      refused = {req.origin.empty() ? error_response(405, "method_not_allowed", "OPTIONS is a CORS preflight; send an Origin")
+                                    : origin_refused(req),
+                 *best};
+      return nullptr;
+    }
+    Response r;
+    r.status = 204;
+    r.headers = {{"Access-Control-Allow-Methods", allowed},
+                 {"Access-Control-Allow-Headers", "Authorization, Content-Type"},
+                 {"Access-Control-Max-Age", "600"}};
+    refused = {std::move(r), *best};
+    return nullptr;
+  }
+  if (mutates(req.method) && !req.origin.empty() && !origin_allowed(req.origin)) {
+    refused = {origin_refused(req), *best};
+    return nullptr;
+  }
+
   const Entry* entry = nullptr;
   std::set<std::string> allow;
   for (const auto& e : entries_) {
@@ -139,8 +229,13 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
     return nullptr;
   }
   req.params = *match(entry->info.pattern, req.path);
+  if (auto no = authorize(req, entry->info.method, entry->info.pattern)) {
+    refused = {std::move(*no), *best};
+    return nullptr;
+  }
 
-  if (entry->info.json_body && wants_body(req.method) && !req.body.empty() && req.content_type != "application/json") {
+  // no form posts: a mutation's body, or its declared type, is JSON (a cross-site form can send neither)
+  if (mutates(req.method) && (!req.body.empty() || !req.content_type.empty()) && req.content_type != "application/json") {
     refused = {error_response(415, "unsupported_media_type",
                               "the body must be application/json, got '" +
                                   (req.content_type.empty() ? std::string("none") : req.content_type) + "'",
@@ -169,40 +264,56 @@ Response Router::error_for(const Request& req, std::exception_ptr e) const {
 Router::Result Router::dispatch(Request& req) const {
   Result refused;
   const Entry* entry = resolve(req, refused);
-  if (!entry) return refused;
+  if (!entry) {
+    decorate(req, refused.response);
+    return refused;
+  }
   if (entry->async) {
     std::promise<Result> answer;
     auto future = answer.get_future();
     dispatch_async(req, [&answer](Result r) { answer.set_value(std::move(r)); });
     return future.get();
   }
+  Result out;
   try {
     auto r = entry->handler(req);
     if (req.method == Method::head) r.body.clear();
-    return {std::move(r), entry->info.pattern};
+    out = {std::move(r), entry->info.pattern};
   } catch (...) {
-    return {error_for(req, std::current_exception()), entry->info.pattern};
+    out = {error_for(req, std::current_exception()), entry->info.pattern};
   }
+  decorate(req, out.response);
+  return out;
 }
 
 void Router::dispatch_async(Request& req, std::function<void(Result)> done) const {
   Result refused;
   const Entry* entry = resolve(req, refused);
-  if (!entry) return done(std::move(refused));
+  if (!entry) {
+    decorate(req, refused.response);
+    return done(std::move(refused));
+  }
   if (!entry->async) return done(dispatch(req));
   struct Once {
     std::atomic<bool> answered{false};
     std::function<void(Result)> done;
     std::string route;
     bool head = false;
+    std::vector<std::pair<std::string, std::string>> cors;
   };
   auto once = std::make_shared<Once>();
   once->done = std::move(done);
   once->route = entry->info.pattern;
   once->head = req.method == Method::head;
+  {
+    Response probe;
+    decorate(req, probe);
+    once->cors = std::move(probe.headers);
+  }
   auto respond = [once](Response r) {
     if (once->answered.exchange(true)) return;
     if (once->head) r.body.clear();
+    for (auto& h : once->cors) r.headers.push_back(h);
     once->done({std::move(r), once->route});
   };
   try {
