@@ -1189,11 +1189,14 @@ std::vector<PddlProblem> fine_pddl(const World& world, const std::vector<Mission
     std::set<PlaceId> stems;
     for (auto r : group)
       if (member[r.v]) stems.insert(world.stem_of(world.robot_place(r)));
-    for (const auto& a : plan.coarse) {
-      if (!a.robot.valid() || a.robot.v >= world.robot_count() || !member[a.robot.v]) continue;
-      for (auto p : {a.from, a.place})
-        if (p.valid() && p.v < world.place_count()) stems.insert(world.stem_of(p));
-    }
+    // and the stems its fine actions use: a group the planner gave more room (rings of neighbouring stems)
+    // plans outside its coarse stems, and its problem must have those leaves too
+    for (const auto* level : {&plan.coarse, &plan.actions})
+      for (const auto& a : *level) {
+        if (!a.robot.valid() || a.robot.v >= world.robot_count() || !member[a.robot.v]) continue;
+        for (auto p : {a.from, a.place})
+          if (p.valid() && p.v < world.place_count()) stems.insert(world.stem_of(p));
+      }
     const auto places = world.submap({stems.begin(), stems.end()});
     // the group's missions: assigned to a member, or acted on by one in the coarse plan
     std::set<std::size_t> ids;

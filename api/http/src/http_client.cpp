@@ -58,6 +58,19 @@ struct HttpClient::Impl {
   std::string host;
   std::map<std::string, std::string> headers;  // sent with every request
 
+  /// A server may answer before it has read the whole request (413 for a body over its limit, 431 for huge
+  /// headers) and close: the write then fails with a broken pipe or a reset, but the answer is there to read.
+  ClientResponse after_write(boost::system::error_code ec) {
+    if (!ec) return read_response();
+    if (ec != net::error::broken_pipe && ec != net::error::connection_reset)
+      throw std::runtime_error("http write: " + ec.message());
+    try {
+      return read_response();
+    } catch (const std::exception&) {
+      throw std::runtime_error("http write: " + ec.message());
+    }
+  }
+
   ClientResponse read_response() {
     http::response_parser<http::string_body> parser;
     parser.body_limit(64 * 1024 * 1024);
@@ -101,8 +114,7 @@ ClientResponse HttpClient::request(const std::string& method, const std::string&
   req.keep_alive(true);
   req.prepare_payload();
   auto ec = run_bounded(impl_->ioc, impl_->stream, impl_->timeout, [&](auto h) { http::async_write(impl_->stream, req, h); });
-  if (ec) throw std::runtime_error("http write: " + ec.message());
-  return impl_->read_response();
+  return impl_->after_write(ec);
 }
 
 void HttpClient::set_header(const std::string& name, const std::string& value) {
@@ -116,8 +128,7 @@ void HttpClient::set_header(const std::string& name, const std::string& value) {
 ClientResponse HttpClient::raw(const std::string& bytes) {
   auto ec = run_bounded(impl_->ioc, impl_->stream, impl_->timeout,
                         [&](auto h) { net::async_write(impl_->stream, net::buffer(bytes), h); });
-  if (ec) throw std::runtime_error("http write: " + ec.message());
-  return impl_->read_response();
+  return impl_->after_write(ec);
 }
 
 // ---------------------------------------------------------------- WebSocket

@@ -252,6 +252,8 @@ Response Router::error_for(const Request& req, std::exception_ptr e) const {
       std::rethrow_exception(e);
     } catch (const ApiError&) {
     } catch (const nlohmann::json::exception&) {
+    } catch (const core::DomainError& d) {  // the caller's or the state's: not a bug, unless it says so
+      if (d.kind() == core::ErrorKind::internal) internal_error_(req, d.what());
     } catch (const std::exception& x) {
       internal_error_(req, x.what());
     } catch (...) {
