@@ -16,8 +16,10 @@ void KernelLoop::start(UnitHooks hooks) {
   hooks_ = std::move(hooks);
   started_ = true;
   stopping_ = false;
-  thread_ = std::thread([this] { run(); });
-  thread_id_ = thread_.get_id();
+  thread_ = std::thread([this] {
+    thread_id_ = std::this_thread::get_id();  // before anything runs on it: a task may ask on_loop_thread()
+    run();
+  });
 }
 
 void KernelLoop::stop() {

@@ -13,6 +13,7 @@
 
 #include <fleetd/core/clock.hpp>
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <exception>
@@ -91,7 +92,7 @@ class KernelLoop {
   /// Looks at the timers again (a fake clock moved).
   void wake();
 
-  [[nodiscard]] bool on_loop_thread() const { return std::this_thread::get_id() == thread_id_; }
+  [[nodiscard]] bool on_loop_thread() const { return std::this_thread::get_id() == thread_id_.load(); }
   /// Batches run so far (tests wait for the loop to be idle through this).
   [[nodiscard]] std::uint64_t batches() const;
   /// Waits until every task queued before the call has run and its unit committed.
@@ -116,7 +117,7 @@ class KernelLoop {
   std::uint64_t batches_ = 0;
   bool started_ = false, stopping_ = false;
   std::thread thread_;
-  std::thread::id thread_id_;
+  std::atomic<std::thread::id> thread_id_{};  // written by the loop thread as it starts, read by every caller
 };
 
 }  // namespace fleetd::server
