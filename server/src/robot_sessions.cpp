@@ -69,7 +69,9 @@ std::vector<std::string> RobotSessions::overdue(const std::function<bool(const s
   std::vector<std::string> out;
   const auto now = clock_.steady_now();
   for (auto& [name, r] : live_) {
-    if (r.lost || now - r.last_seen < timeout_) continue;
+    // a robot that has not connected since fleetd started gets longer to do so (it may be starting too)
+    const auto allowed = r.ever_connected ? timeout_ : std::max(timeout_, kFirstConnectGrace);
+    if (r.lost || now - r.last_seen < allowed) continue;
     // lost: silent on an open session, or away with work to do; merely offline with nothing to do is not
     if (!r.conn && !has_work(name)) continue;
     r.lost = true;

@@ -30,6 +30,10 @@ struct RobotLive {
 
 class RobotSessions {
  public:
+  /// How long a robot that has not connected since fleetd started has before it counts as lost (when it has
+  /// work): at least this, or the heartbeat timeout if that is longer.
+  static constexpr std::chrono::milliseconds kFirstConnectGrace{10'000};
+
   RobotSessions(const core::Clock& clock, std::chrono::milliseconds heartbeat_timeout, Outbox& outbox)
       : clock_(clock), timeout_(heartbeat_timeout), outbox_(outbox) {}
 
@@ -52,7 +56,8 @@ class RobotSessions {
   void send(const std::string& name, std::string text);
 
   /// Robots whose heartbeat is overdue now and that count as lost: an open session gone silent, or an
-  /// offline robot that `has_work`. They are marked lost and returned.
+  /// offline robot that `has_work` (one that never connected: after kFirstConnectGrace at least). They are
+  /// marked lost and returned.
   std::vector<std::string> overdue(const std::function<bool(const std::string&)>& has_work);
   /// When the next robot could become overdue (for the kernel's timer).
   [[nodiscard]] core::Clock::SteadyTime next_deadline() const;

@@ -211,9 +211,13 @@ TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
   clock.advance(999ms);
   EXPECT_TRUE(sessions.overdue(has_work).empty());
   clock.advance(1ms);
-  auto lost = sessions.overdue(has_work);
-  // a: silent on an open session; b: never connected but has work; c: offline with nothing to do
-  EXPECT_EQ(lost, (std::vector<std::string>{"a", "b"}));
+  // a: silent on an open session; c: offline with nothing to do
+  EXPECT_EQ(sessions.overdue(has_work), (std::vector<std::string>{"a"}));
+  // b: never connected but has work: lost once the first-connect grace has passed too
+  clock.advance(RobotSessions::kFirstConnectGrace - 1000ms - 1ms);
+  EXPECT_TRUE(sessions.overdue(has_work).empty());
+  clock.advance(1ms);
+  EXPECT_EQ(sessions.overdue(has_work), (std::vector<std::string>{"b"}));
   EXPECT_FALSE(sessions.ready("a"));
   EXPECT_TRUE(sessions.overdue(has_work).empty()) << "each is lost once";
   EXPECT_TRUE(sessions.seen("a")) << "heard again: back";
