@@ -1,12 +1,32 @@
 #include "kernel_loop.hpp"
 
 #include <fleetd/core/error.hpp>
+#include <fleetd/storage/error.hpp>
+
+#include <nlohmann/json.hpp>
 
 #include <spdlog/spdlog.h>
 
 namespace fleetd::server {
 
 KernelLoop::KernelLoop(const core::Clock& clock) : clock_(clock) {}
+
+core::DomainError KernelLoop::as_domain_error(const std::exception_ptr& e) {
+  try {
+    std::rethrow_exception(e);
+  } catch (const core::DomainError& d) {
+    // a new message, not a copy: libstdc++'s exception text is a shared, refcounted string
+    return {d.kind(), d.code(), std::string(d.what()), d.field()};
+  } catch (const storage::StoreError& x) {
+    return {core::ErrorKind::unavailable, "storage_failed", std::string("the store failed: ") + x.what()};
+  } catch (const nlohmann::json::exception& x) {
+    return {core::ErrorKind::bad_input, "bad_field", x.what()};
+  } catch (const std::exception& x) {
+    return {core::ErrorKind::internal, "internal", x.what()};
+  } catch (...) {
+    return {core::ErrorKind::internal, "internal", "unknown exception"};
+  }
+}
 
 KernelLoop::~KernelLoop() { stop(); }
 

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <fleetd/core/clock.hpp>
+#include <fleetd/core/error.hpp>
 
 #include <atomic>
 #include <condition_variable>
@@ -64,6 +65,9 @@ class KernelLoop {
     using R = std::invoke_result_t<F&>;
     if (on_loop_thread()) return f();
     auto result = std::make_shared<std::conditional_t<std::is_void_v<R>, char, std::optional<R>>>();
+    // the error travels as data and is thrown anew on this thread: the loop's exception object stays on the
+    // loop's thread (an exception_ptr shared across threads is refcounted where ThreadSanitizer cannot see)
+    std::optional<core::DomainError> error;
     std::promise<void> finished;
     auto future = finished.get_future();
     post(
@@ -74,16 +78,17 @@ class KernelLoop {
             result->emplace(f());
           }
         },
-        [&finished](std::exception_ptr e) {
-          if (e) {
-            finished.set_exception(e);
-          } else {
-            finished.set_value();
-          }
+        [&finished, &error](std::exception_ptr e) {
+          if (e) error = as_domain_error(e);
+          finished.set_value();
         });
     future.get();
+    if (error) throw *error;
     if constexpr (!std::is_void_v<R>) return std::move(**result);
   }
+  /// What an exception of a task means to its caller: a DomainError as it is, a store failure as unavailable,
+  /// a JSON type error as bad input, anything else as internal.
+  static core::DomainError as_domain_error(const std::exception_ptr& e);
 
   /// Runs `task` on the loop once the clock reaches `at` (or at once if it has).
   TimerId at(core::Clock::SteadyTime at, Task task);
