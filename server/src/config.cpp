@@ -187,7 +187,8 @@ void apply_json(Config& config, const std::string& text) {
   if (!j.is_object()) throw ConfigError("(file)", "the configuration is a JSON object");
   for (const auto& [k, v] : j.items()) {
     if (!k.empty() && k[0] == '$') continue;  // "$comment", "$schema"
-    auto it = std::find_if(fields().begin(), fields().end(), [&](const Field& f) { return k == f.key; });
+    const std::string& key = k;  // clang 14 (the fuzz build) cannot capture a structured binding
+    auto it = std::find_if(fields().begin(), fields().end(), [&](const Field& f) { return key == f.key; });
     if (it == fields().end()) throw ConfigError(k, "unknown configuration key");
     it->set_json(config, v);
   }
