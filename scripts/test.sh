@@ -24,7 +24,7 @@ TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
 
 echo "== fuzzing (libFuzzer + ASan + UBSan, clang): each target for a bounded time from its seed corpus"
 scripts/build.sh build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
-  -DFLEETD_FUZZ=ON -DBUILD_TESTING=OFF -DFLEETD_WERROR=ON
+  -DFLEETD_FUZZ=ON -DBUILD_TESTING=OFF -DFLEETD_WERROR=ON -- fuzz_world_reader fuzz_mission_reader fuzz_robot_frame fuzz_router
 for t in world_reader mission_reader robot_frame router; do
   work=$(mktemp -d)  # new inputs go here: the corpus in the repository stays as it is
   # a crash leaves crash-* in $work and fails the run; -max_len keeps the executions per second up
