@@ -9,6 +9,7 @@
 #include <fleetd/core/replan.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <map>
 #include <numeric>
@@ -24,13 +25,14 @@ std::string_view to_string(ReportKind k) {
     case ReportKind::breakdown: return "breakdown";
     case ReportKind::lost: return "lost";
     case ReportKind::operator_request: return "operator_request";
+    case ReportKind::mission_cancelled: return "mission_cancelled";
   }
   return "blocked_connection";
 }
 
 std::optional<ReportKind> report_kind_from_string(std::string_view s) {
   for (auto k : {ReportKind::blocked_connection, ReportKind::blocked_place, ReportKind::breakdown, ReportKind::lost,
-                 ReportKind::operator_request})
+                 ReportKind::operator_request, ReportKind::mission_cancelled})
     if (to_string(k) == s) return k;
   return std::nullopt;
 }
@@ -40,11 +42,20 @@ std::string_view to_string(Trouble t) {
     case Trouble::blocked: return "blocked";
     case Trouble::breakdown: return "breakdown";
     case Trouble::requested: return "requested";
+    case Trouble::cancelled: return "cancelled";
+    case Trouble::arrival: return "arrival";
   }
   return "blocked";
 }
 
-std::string_view to_string(ReplanScope s) { return s == ReplanScope::group ? "group" : "fleet"; }
+std::string_view to_string(ReplanScope s) {
+  switch (s) {
+    case ReplanScope::group: return "group";
+    case ReplanScope::fleet: return "fleet";
+    case ReplanScope::incremental: return "incremental";
+  }
+  return "group";
+}
 
 std::string_view to_string(WorldChange::Kind k) {
   switch (k) {
@@ -171,7 +182,7 @@ class Replanner {
     build_state_at_now();
     if (!state_error_.empty()) return finish(rejected(state_error_), t_start);
 
-    const bool fleet = opt_.always_fleet || trouble_ != Trouble::blocked;
+    const bool fleet = opt_.always_fleet || trouble_ == Trouble::breakdown || trouble_ == Trouble::requested;
     auto out = attempt(fleet ? ReplanScope::fleet : ReplanScope::group);
     if (out.scope == ReplanScope::group && opt_.escalate && !escalate_why_.empty()) {
       const std::string why = escalate_why_;
@@ -180,6 +191,17 @@ class Replanner {
       out.reason = "group re-plan widened to the fleet: " + why + "; " + out.reason;
     }
     return finish(std::move(out), t_start);
+  }
+
+  /// ReplanPolicy::add_missions.
+  ReplanOutcome run_arrivals(const std::vector<MissionSpec>& arrivals, const ArrivalOptions& aopt) {
+    const auto t_start = std::chrono::steady_clock::now();
+    if (auto why = read_state()) return finish(rejected(*why), t_start);
+    broken_.assign(w_.robot_count(), 0);
+    trouble_ = Trouble::arrival;
+    build_state_at_now();
+    if (!state_error_.empty()) return finish(rejected(state_error_), t_start);
+    return finish(arrive(arrivals, aopt), t_start);
   }
 
  private:
@@ -214,8 +236,20 @@ class Replanner {
   std::optional<std::string> read_reports() {
     if (in_.reports.empty()) return "no failure report";
     broken_.assign(w_.robot_count(), 0);
-    bool any_breakdown = false, any_request = false;
+    bool any_breakdown = false, any_request = false, any_cancel = false;
     for (const auto& rep : in_.reports) {
+      if (rep.kind == ReportKind::mission_cancelled) {
+        // the group of the robot that was to do it is re-planned without it
+        auto it = std::find_if(missions_.begin(), missions_.end(), [&](const MissionSpec& m) { return m.id == rep.mission; });
+        if (it == missions_.end()) return "a cancellation names mission '" + rep.mission + "', which is not in the plan";
+        const auto m = static_cast<std::size_t>(it - missions_.begin());
+        cancelled_.insert(m);
+        if (m < plan_.assignment.size() && plan_.assignment[m] >= 0 &&
+            static_cast<std::uint32_t>(plan_.assignment[m]) < w_.robot_count())
+          troubled_.insert(static_cast<std::uint32_t>(plan_.assignment[m]));
+        any_cancel = true;
+        continue;
+      }
       std::optional<RobotId> r;
       // an operator's request, or an operator's block, has no reporter: its scope is the robots it concerns
       const bool blocked_kind = rep.kind == ReportKind::blocked_connection || rep.kind == ReportKind::blocked_place;
@@ -258,9 +292,13 @@ class Replanner {
           break;
         }
         case ReportKind::operator_request: any_request = true; break;
+        case ReportKind::mission_cancelled: break;  // handled above
       }
     }
-    trouble_ = any_breakdown ? Trouble::breakdown : any_request ? Trouble::requested : Trouble::blocked;
+    trouble_ = any_breakdown ? Trouble::breakdown
+               : any_request ? Trouble::requested
+               : any_cancel && blocked_connections_.empty() && blocked_places_.empty() ? Trouble::cancelled
+                                                                                       : Trouble::blocked;
     return std::nullopt;
   }
 
@@ -328,7 +366,7 @@ class Replanner {
       running_new_.push_back(a);
     }
     // missions: completed (every action but the marker done), settled (the rest is running), or open
-    mission_state_.assign(missions_.size(), 0);  // 0 open, 1 settled, 2 completed
+    mission_state_.assign(missions_.size(), 0);  // 0 open, 1 settled, 2 completed, 3 cancelled
     std::vector<std::vector<std::uint32_t>> of_mission(missions_.size());
     for (std::uint32_t i = 0; i < plan_.actions.size(); ++i) {
       const auto m = plan_.actions[i].mission;
@@ -351,11 +389,13 @@ class Replanner {
       }
       mission_state_[m] = done ? 2 : settled ? 1 : 0;
     }
+    for (auto m : cancelled_)
+      if (mission_state_[m] != 2) mission_state_[m] = 3;  // left out of the new plan (a done one stays done)
     remaining_index_.assign(missions_.size(), -1);
     for (std::size_t m = 0; m < missions_.size(); ++m) {
       if (mission_state_[m] == 2) {
         completed_ids_.push_back(missions_[m].id);
-      } else {
+      } else if (mission_state_[m] != 3) {
         remaining_index_[m] = static_cast<std::int32_t>(remaining_.size());
         remaining_.push_back(missions_[m]);
       }
@@ -735,10 +775,273 @@ class Replanner {
     }
     out.status = ReplanStatus::replanned;
     out.reason = scope == ReplanScope::group
-                     ? "blocked path: only the group of the robots in trouble is re-planned; the other groups keep their plans"
+                     ? (trouble_ == Trouble::cancelled
+                            ? "mission cancelled: only the group of its robot is re-planned; the other groups keep their plans"
+                            : "blocked path: only the group of the robots in trouble is re-planned; the other groups keep their plans")
                      : trouble_ == Trouble::breakdown ? "breakdown: every remaining robot and mission is re-planned"
                                                       : "the whole fleet is re-planned";
     return out;
+  }
+
+
+  // ---- continuous operation: new missions into the plan in execution
+  ReplanOutcome arrive(const std::vector<MissionSpec>& arrivals, const ArrivalOptions& aopt) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ReplanOutcome out;
+    out.trouble = Trouble::arrival;
+    out.scope = ReplanScope::incremental;
+    out.completed_missions = completed_ids_;
+    out.world = spec_start_;
+    const auto n = w_.robot_count();
+    const Millis eps = opt_.plan.epsilon;
+
+    // every robot keeps its remaining actions, delayed alike when one of them runs late (as in attempt())
+    Millis lag = 0;
+    for (std::uint32_t r = 0; r < n; ++r) {
+      const auto& list = by_robot_[r];
+      if (running_[r] >= 0) {
+        const auto& a = plan_.actions[static_cast<std::size_t>(running_[r])];
+        const auto it = std::find_if(running_new_.begin(), running_new_.end(), [&](const Action& x) { return x.robot.v == r; });
+        lag = std::max(lag, it->end() - (a.end() - now_));
+      } else if (completed_[r] < list.size()) {
+        lag = std::max(lag, now_ - plan_.actions[list[completed_[r]]].start);
+      }
+    }
+    std::vector<Action> kept;
+    for (std::uint32_t r = 0; r < n; ++r) {
+      const auto& list = by_robot_[r];
+      for (std::size_t k = completed_[r] + (running_[r] >= 0 ? 1 : 0); k < list.size(); ++k) {
+        Action a = plan_.actions[list[k]];
+        const bool tagged = a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size();
+        if (tagged && remaining_index_[a.mission] < 0) continue;  // the marker of a completed mission
+        a.start = a.start - now_ + lag;
+        a.mission = tagged ? remaining_index_[a.mission] : -1;
+        kept.push_back(a);
+      }
+    }
+
+    // which arrivals can be planned now: not already in the plan, and their object not moved by it any more
+    std::set<std::string> known;
+    for (const auto& m : missions_) known.insert(m.id);
+    std::set<std::uint32_t> moving;
+    for (const auto* list : {&running_new_, &kept})
+      for (const auto& a : *list)
+        if (a.object.valid() && (a.type == ActionType::pick_up || a.type == ActionType::drop_off)) moving.insert(a.object.v);
+    std::vector<MissionSpec> accepted;
+    std::vector<MissionFailure> refused;
+    for (const auto& m : arrivals) {
+      if (known.count(m.id)) {
+        refused.push_back({m.id, "mission '" + m.id + "' is in the plan in execution already"});
+        continue;
+      }
+      if (m.type == MissionType::delivery)
+        if (auto o = w_.find_object(m.object); o && moving.count(o->v)) {
+          out.deferred.push_back(m.id);
+          continue;
+        }
+      known.insert(m.id);
+      accepted.push_back(m);
+    }
+
+    // the frame: t = 0 is now; the world as the committed work leaves it; that work as fixed reservations
+    WorldSpec frame = spec_now_;
+    std::vector<Action> committed = running_new_;
+    committed.insert(committed.end(), kept.begin(), kept.end());
+    std::stable_sort(committed.begin(), committed.end(), by_start_then_robot);
+    for (const auto& a : committed) apply_effect(frame, w_, a);
+    std::vector<Millis> ready(n, 0);
+    std::vector<Action> fixed;
+    for (auto c : committed) {
+      if (c.start < 0) {  // running: from now on
+        c.duration = c.end();
+        c.start = 0;
+      }
+      c.mission = -1;
+      ready[c.robot.v] = std::max(ready[c.robot.v], c.end() + eps);
+      fixed.push_back(c);
+    }
+    std::optional<World> frame_world;
+    try {
+      frame_world.emplace(frame);
+    } catch (const WorldError& e) {
+      out.status = ReplanStatus::failed;
+      out.reason = "the state after the plan in execution is not a valid world (" + e.element() + ": " + e.rule() + ")";
+      return out;
+    }
+    const World& fw = *frame_world;
+    std::set<std::string> unavailable(aopt.unavailable.begin(), aopt.unavailable.end());
+    std::vector<RobotId> free_robots;
+    for (std::uint32_t r = 0; r < n; ++r)
+      if (fw.robot_available(RobotId{r}) && !unavailable.count(fw.robot(RobotId{r}).name)) free_robots.push_back(RobotId{r});
+
+    // candidates: per mission, the robots that can be at its first place soonest (straight line), and the
+    // robot it names
+    std::vector<RobotId> candidates;
+    {
+      std::set<std::uint32_t> chosen;
+      const auto dec = decompose(fw, accepted);
+      for (const auto& t : dec.tasks) {
+        const auto& m = accepted[t.mission];
+        if (!m.robot.empty())
+          if (auto r = fw.find_robot(m.robot)) chosen.insert(r->v);
+        if (t.steps.empty()) continue;
+        std::vector<std::pair<double, std::uint32_t>> soonest;
+        for (auto r : t.capable) {
+          if (std::find(free_robots.begin(), free_robots.end(), r) == free_robots.end()) continue;
+          const auto& at = fw.place(fw.robot_place(r)).position;
+          double metres = INFINITY;
+          for (const auto& sp : t.steps.front().spots) {
+            const auto& p = fw.place(sp.place).position;
+            metres = std::min(metres, std::hypot(p.x - at.x, p.y - at.y));
+          }
+          soonest.push_back({static_cast<double>(ready[r.v]) + metres / fw.robot(r).speed * 1000.0, r.v});
+        }
+        std::sort(soonest.begin(), soonest.end());
+        const auto k = aopt.candidates == 0 ? soonest.size() : std::min(soonest.size(), aopt.candidates);
+        for (std::size_t i = 0; i < k; ++i) chosen.insert(soonest[i].second);
+      }
+      for (auto r : chosen) candidates.push_back(RobotId{r});
+    }
+    out.times.state_ms = ms_since(t0);
+
+    auto solve = [&](const std::vector<RobotId>& robots) {
+      PlanRequest req;
+      req.world = &fw;
+      req.missions = accepted;
+      req.robots = robots;
+      req.fixed = fixed;
+      req.ready_at = ready;
+      req.options = opt_.plan;
+      req.options.true_bound = false;
+      req.options.improve = false;
+      Plan sub;
+      if (accepted.empty()) return sub;
+      if (robots.empty()) {
+        sub.status = PlanStatus::failed;
+        sub.assignment.assign(accepted.size(), -1);
+        for (const auto& m : accepted) sub.failures.push_back({m.id, "no robot is available to do it"});
+        return sub;
+      }
+      return planner_.solve(req, ex_);
+    };
+    auto t1 = std::chrono::steady_clock::now();
+    Plan sub = solve(candidates);
+    bool widened = false;
+    auto merge_and_check = [&](const Plan& part) {
+      auto t2 = std::chrono::steady_clock::now();
+      ReplanOutcome o = out;
+      merge_arrivals(o, kept, accepted, refused, part);
+      o.check = validate_running(o.world, w_, o.missions, o.plan, o.running);
+      o.times.merge_ms = ms_since(t2);
+      return o;
+    };
+    auto result = merge_and_check(sub);
+    if ((!sub.failures.empty() || !result.check.ok()) && candidates.size() < free_robots.size()) {
+      // the nearest robots could not do it all (boxed in, or parked robots in the way): every robot
+      sub = solve(free_robots);
+      result = merge_and_check(sub);
+      widened = true;
+    }
+    result.times.planner_ms = ms_since(t1) - result.times.merge_ms;
+    const auto& st = sub.stats.times;
+    result.times.coarse_ms = st.goals_ms + st.allocation_ms + st.coarse_ms + st.grouping_ms;
+    result.times.fine_ms = st.fine_ms + st.merge_ms;
+    if (!result.check.ok()) {
+      const auto& v = *result.check.violation;
+      result.status = ReplanStatus::failed;
+      result.reason = "the merged plan does not validate: " + v.rule + ": " + v.message;
+      return result;
+    }
+    result.status = ReplanStatus::replanned;
+    result.reason = std::to_string(accepted.size()) + " new missions planned into the plan in execution" +
+                    (widened ? " (every available robot considered)" : "") + "; nothing of it changed";
+    return result;
+  }
+
+  /// The merged plan of add_missions: the kept actions, the new ones, and the missions of both.
+  void merge_arrivals(ReplanOutcome& out, const std::vector<Action>& kept, const std::vector<MissionSpec>& accepted,
+                      const std::vector<MissionFailure>& refused, const Plan& sub) {
+    out.missions = remaining_;
+    const auto base = static_cast<std::int32_t>(remaining_.size());
+    out.missions.insert(out.missions.end(), accepted.begin(), accepted.end());
+    Plan& p = out.plan;
+    p = Plan{};
+    p.assignment.assign(out.missions.size(), -1);
+    for (std::size_t m = 0; m < missions_.size(); ++m)
+      if (remaining_index_[m] >= 0 && m < plan_.assignment.size())
+        p.assignment[static_cast<std::size_t>(remaining_index_[m])] = plan_.assignment[m];
+    for (std::size_t i = 0; i < sub.assignment.size() && i < accepted.size(); ++i)
+      p.assignment[static_cast<std::size_t>(base) + i] = sub.assignment[i];
+    p.actions = kept;
+    std::set<std::string> given;
+    for (auto a : sub.actions) {
+      if (a.mission >= 0) a.mission += base;
+      given.insert(w_.robot(a.robot).name);
+      p.actions.push_back(a);
+    }
+    for (const auto& a : plan_.coarse) {
+      if (a.start < now_) continue;
+      Action c = a;
+      c.start -= now_;
+      const bool tagged = c.mission >= 0 && static_cast<std::size_t>(c.mission) < missions_.size();
+      c.mission = tagged ? remaining_index_[c.mission] : -1;
+      p.coarse.push_back(c);
+    }
+    for (auto a : sub.coarse) {
+      if (a.mission >= 0) a.mission += base;
+      p.coarse.push_back(a);
+    }
+    std::stable_sort(p.actions.begin(), p.actions.end(), by_start_then_robot);
+    std::stable_sort(p.coarse.begin(), p.coarse.end(), by_start_then_robot);
+    // groups: robots planned together in either plan stay together (a later group re-plan takes them all)
+    {
+      const auto n = w_.robot_count();
+      std::vector<std::uint32_t> parent(n);
+      std::iota(parent.begin(), parent.end(), 0u);
+      auto find = [&](std::uint32_t x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+      };
+      std::vector<char> in(n, 0);
+      for (const auto* gs : {&plan_.groups, &sub.groups})
+        for (const auto& g : *gs)
+          for (auto r : g) {
+            if (r.v >= n) continue;
+            in[r.v] = 1;
+            parent[find(r.v)] = find(g.front().v);
+          }
+      std::map<std::uint32_t, std::vector<RobotId>> by_root;
+      for (std::uint32_t r = 0; r < n; ++r)
+        if (in[r]) by_root[find(r)].push_back(RobotId{r});
+      for (auto& [root, g] : by_root) p.groups.push_back(std::move(g));
+      std::sort(p.groups.begin(), p.groups.end());
+    }
+    for (const auto& f : plan_.failures)
+      if (std::any_of(remaining_.begin(), remaining_.end(), [&](const MissionSpec& m) { return m.id == f.mission; }))
+        p.failures.push_back(f);
+    p.failures.insert(p.failures.end(), sub.failures.begin(), sub.failures.end());
+    p.failures.insert(p.failures.end(), refused.begin(), refused.end());
+    p.stats = sub.stats;
+    p.stats.makespan = 0;
+    p.stats.total_duration = 0;
+    std::map<std::uint32_t, Millis> finish;
+    for (const auto& a : p.actions) {
+      p.stats.makespan = std::max(p.stats.makespan, a.end());
+      finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
+    }
+    for (const auto& [r, t] : finish) p.stats.total_duration += t;
+    std::size_t planned_missions = 0;
+    for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
+    p.status = p.failures.empty() ? PlanStatus::complete : planned_missions > 0 ? PlanStatus::partial : PlanStatus::failed;
+    out.running.clear();
+    for (auto a : running_new_) {
+      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) a.mission = remaining_index_[a.mission];
+      out.running.push_back(a);
+    }
+    std::stable_sort(out.running.begin(), out.running.end(), by_start_then_robot);
+    out.replanned_robots.clear();
+    for (std::uint32_t r = 0; r < w_.robot_count(); ++r)
+      if (given.count(w_.robot(RobotId{r}).name)) out.replanned_robots.push_back(w_.robot(RobotId{r}).name);
   }
 
   const ReplanInput& in_;
@@ -759,6 +1062,7 @@ class Replanner {
 
   Trouble trouble_ = Trouble::blocked;
   std::set<std::uint32_t> troubled_;
+  std::set<std::size_t> cancelled_;  // missions cancelled by an operator (indices)
   std::vector<char> broken_;  // 1 out of service, 2 lost
   std::map<std::uint32_t, PlaceId> stop_place_;
   std::vector<std::pair<std::size_t, std::optional<Millis>>> blocked_connections_;
@@ -866,6 +1170,13 @@ ReplanOutcome ReplanPolicy::replan(const ReplanInput& input, Executor& executor)
   if (!input.world || !input.plan || !input.missions)
     throw std::invalid_argument("ReplanInput needs a world, a plan and its missions");
   return Replanner(input, *planner_, options_, executor).run();
+}
+
+ReplanOutcome ReplanPolicy::add_missions(const ReplanInput& input, const std::vector<MissionSpec>& arrivals,
+                                         const ArrivalOptions& arrival, Executor& executor) {
+  if (!input.world || !input.plan || !input.missions)
+    throw std::invalid_argument("ReplanInput needs a world, a plan and its missions");
+  return Replanner(input, *planner_, options_, executor).run_arrivals(arrivals, arrival);
 }
 
 }  // namespace fleetd::core

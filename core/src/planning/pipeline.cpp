@@ -208,10 +208,12 @@ struct Allocation {
 
 class Allocator {
  public:
+  /// `ready` (by index into `robots`, or empty): when each robot is free to start.
   Allocator(const World& w, const std::vector<Task>& tasks, const std::vector<RobotId>& robots,
-            const std::vector<MissionSpec>& missions, const PlanOptions& opt)
+            const std::vector<MissionSpec>& missions, const PlanOptions& opt, std::vector<Millis> ready = {})
       : w_(w), tasks_(tasks), robots_(robots), missions_(missions), opt_(opt),
-        oracle_(w, robots, sources(w, tasks, robots)) {
+        oracle_(w, robots, sources(w, tasks, robots)), ready_(std::move(ready)) {
+    ready_.resize(robots_.size(), 0);
     for (const auto& t : tasks_) is_goto_.push_back(missions_[t.mission].type == MissionType::go_to);
   }
 
@@ -337,7 +339,7 @@ class Allocator {
       Millis time;
     };
     std::vector<RobotState> st(robots_.size());
-    for (std::size_t r = 0; r < robots_.size(); ++r) st[r] = {w_.robot_place(robots_[r]), 0};
+    for (std::size_t r = 0; r < robots_.size(); ++r) st[r] = {w_.robot_place(robots_[r]), ready_[r]};
     std::vector<char> used(tasks_.size(), 0);
     std::vector<std::vector<std::size_t>> seq(robots_.size());
     // the kBest best distinct allocations, best first (ties: the first found first, as before)
@@ -353,10 +355,12 @@ class Allocator {
     };
     std::size_t left = open.size();
     auto recurse = [&](auto&& self) -> void {
+      // robots given nothing count as done (a busy robot's own commitment is not this plan's makespan)
       Millis make = 0, total = 0;
-      for (const auto& s : st) {
-        make = std::max(make, s.time);
-        total += s.time;
+      for (std::size_t r = 0; r < st.size(); ++r) {
+        const Millis t = seq[r].empty() ? 0 : st[r].time;
+        make = std::max(make, t);
+        total += t;
       }
       if (worse_than_kth(make, total)) return;
       if (left == 0) {
@@ -395,7 +399,7 @@ class Allocator {
   /// Robot r's time for a sequence of tasks alone, from its start (kInf when a task cannot be done).
   Millis sequence_ms(std::size_t r, const std::vector<std::size_t>& seq) {
     PlaceId place = w_.robot_place(robots_[r]);
-    Millis time = 0;
+    Millis time = ready_[r];
     for (auto t : seq) {
       ++evaluated_;
       std::tie(place, time) = run_task(r, place, time, t);
@@ -511,7 +515,7 @@ class Allocator {
       return is_goto_[x] < is_goto_[y];
     });
     std::vector<PlaceId> place(robots_.size());
-    std::vector<Millis> time(robots_.size(), 0);
+    std::vector<Millis> time = ready_;
     for (std::size_t r = 0; r < robots_.size(); ++r) place[r] = w_.robot_place(robots_[r]);
     // Each task goes to the robot that would finish it first (the first in capable order on a tie). The
     // robots are tried in the order of a lower bound of that time, so that with many robots only the few
@@ -582,6 +586,7 @@ class Allocator {
   const PlanOptions& opt_;
   DistanceOracle oracle_;
   std::vector<char> is_goto_;
+  std::vector<Millis> ready_;  // by robot index
   std::vector<std::vector<std::size_t>> capable_;
   bool local_search_ = true;
   std::size_t evaluated_ = 0;
@@ -624,12 +629,12 @@ class CoarsePlanner {
   /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
   /// robot's best leaf route alone (A*), so coarse times match what the fine level can achieve.
   CoarseRoute route(RobotId r, const std::vector<Stage>& stages,
-                    std::unordered_map<std::uint32_t, std::vector<Interval>>& object_use) {
+                    std::unordered_map<std::uint32_t, std::vector<Interval>>& object_use, Millis t0 = 0) {
     CoarseRoute out;
     const auto& rs = w_.robot(r);
     PlaceId here = w_.robot_place(r);
     PlaceId stem = w_.stem_of(here);
-    Millis t = 0, entered = 0;
+    Millis t = t0, entered = t0;
     for (const auto& st : stages) {
       // choose the spot that completes first: travel + waiting for an exclusive object
       Millis best_done = kInf, best_start = 0;
@@ -840,7 +845,9 @@ struct WorldReservations {
   std::vector<std::pair<std::uint32_t, Interval>> object;
 };
 
-void occupancy_of(const World& w, RobotId r, const std::vector<Action>& acts, Millis eps, WorldReservations& out) {
+/// `until`: the robot leaves its last place then (it is planned from there); kForever: it parks there.
+void occupancy_of(const World& w, RobotId r, const std::vector<Action>& acts, Millis eps, WorldReservations& out,
+                  Millis until = kForever) {
   PlaceId where = w.robot_place(r);
   for (const auto& a : acts)
     if (is_move(a.type)) {
@@ -857,7 +864,7 @@ void occupancy_of(const World& w, RobotId r, const std::vector<Action>& acts, Mi
       out.object.push_back({a.object.v, {a.start, a.end() + eps, static_cast<std::int32_t>(r.v)}});
     }
   }
-  out.place.push_back({where.v, {entered, kForever, static_cast<std::int32_t>(r.v)}});
+  if (until > entered) out.place.push_back({where.v, {entered, until, static_cast<std::int32_t>(r.v)}});
 }
 
 Reservations localise(const World& w, const FineGraph& g, const WorldReservations& wr) {
@@ -943,7 +950,9 @@ class Pipeline {
     std::stable_sort(tasks.begin(), tasks.end(), [&](const Task& a, const Task& b) {
       return (req_.missions[a.mission].type == MissionType::go_to) < (req_.missions[b.mission].type == MissionType::go_to);
     });
-    Allocator alloc(w_, tasks, robots_, req_.missions, req_.options);
+    std::vector<Millis> ready(robots_.size(), 0);
+    for (std::size_t r = 0; r < robots_.size(); ++r) ready[r] = ready_at(robots_[r]);
+    Allocator alloc(w_, tasks, robots_, req_.missions, req_.options, ready);
     alloc.set_local_search(req_.options.allocation_local_search);
     auto allocation = alloc.run(req_.missions);
     if (variant_.allocation) allocation.sequence = *variant_.allocation;
@@ -953,6 +962,7 @@ class Pipeline {
     for (std::size_t r = 0; r < robots_.size(); ++r) {
       jobs_[r].robot = robots_[r];
       jobs_[r].start = w_.robot_place(robots_[r]);
+      jobs_[r].t0 = ready[r];
       for (auto t : allocation.sequence[r]) {
         auto st = stages_for(w_, robots_[r], tasks[t], req_.missions, req_.options);
         jobs_[r].stages.insert(jobs_[r].stages.end(), st.begin(), st.end());
@@ -1041,8 +1051,9 @@ class Pipeline {
     std::stable_sort(plan.actions.begin(), plan.actions.end(), by_time);
     std::stable_sort(plan.coarse.begin(), plan.coarse.end(), by_time);
 
-    // the last gate: the independent validator
-    auto verdict = validate(w_, req_.missions, plan, req_.fixed);
+    // the last gate: the independent validator (with committed work of planned robots, the caller checks
+    // the merge: the world here is the one after that work, which the fixed actions start before)
+    auto verdict = has_commitments() ? ValidationResult{} : validate(w_, req_.missions, plan, req_.fixed);
     if (!verdict.ok()) {
       const auto& v = *verdict.violation;
       Plan bad;
@@ -1121,14 +1132,27 @@ class Pipeline {
     missions_of_.assign(robots_.size(), {});
   }
 
+  [[nodiscard]] Millis ready_at(RobotId r) const {
+    return r.v < req_.ready_at.size() ? std::max<Millis>(0, req_.ready_at[r.v]) : 0;
+  }
+
+  /// Does a robot being planned have committed work before it is free (continuous operation)?
+  [[nodiscard]] bool has_commitments() const {
+    for (const auto& a : req_.fixed)
+      if (std::binary_search(robots_.begin(), robots_.end(), a.robot)) return true;
+    return false;
+  }
+
   void build_fixed() {
     std::map<std::uint32_t, std::vector<Action>> by_robot;
     for (const auto& a : req_.fixed) by_robot[a.robot.v].push_back(a);
     for (std::uint32_t r = 0; r < w_.robot_count(); ++r) {
-      if (std::binary_search(robots_.begin(), robots_.end(), RobotId{r})) continue;
+      const bool planned = std::binary_search(robots_.begin(), robots_.end(), RobotId{r});
       auto& acts = by_robot[r];
+      if (planned && acts.empty()) continue;
       std::stable_sort(acts.begin(), acts.end(), [](const Action& a, const Action& b) { return a.start < b.start; });
-      occupancy_of(w_, RobotId{r}, acts, req_.options.epsilon, fixed_);
+      // a planned robot's committed work: it holds its places until it is free, then its new plan takes over
+      occupancy_of(w_, RobotId{r}, acts, req_.options.epsilon, fixed_, planned ? ready_at(RobotId{r}) : kForever);
     }
   }
 
@@ -1153,12 +1177,12 @@ class Pipeline {
           CoarsePlanner mine(cp);
           std::unordered_map<std::uint32_t, std::vector<Interval>> unused;  // never read without a charger
           for (std::size_t r = c; r < robots_.size(); r += kChunks)
-            if (!exclusive(r)) routes[r] = mine.route(robots_[r], jobs_[r].stages, unused);
+            if (!exclusive(r)) routes[r] = mine.route(robots_[r], jobs_[r].stages, unused, jobs_[r].t0);
         });
       ex_.run_all(work);
     }
     for (std::size_t r = 0; r < robots_.size(); ++r) {
-      if (!parallel || exclusive(r)) routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use);
+      if (!parallel || exclusive(r)) routes[r] = cp.route(robots_[r], jobs_[r].stages, object_use, jobs_[r].t0);
       jobs_[r].route = routes[r].leaves;
       for (const auto& a : routes[r].actions) estimate_[r] = std::max(estimate_[r], a.end());
     }

@@ -71,6 +71,12 @@ struct PlanRequest {
   std::vector<RobotId> robots;
   /// Actions that must stay as they are (other groups' plans when one group is re-planned).
   std::vector<Action> fixed;
+  /// Continuous operation (ReplanPolicy::add_missions): per world robot, when it is free. A robot listed in
+  /// `robots` may have fixed actions too: they are its committed work, which ends by this time, and the world
+  /// gives the place and objects as that work leaves them. Its new actions start at or after this time.
+  /// Empty: every robot is free at t = 0. Then the plan is valid on its own; with committed work it is valid
+  /// only after that work, so the planner leaves the check of the merge to its caller (add_missions does it).
+  std::vector<Millis> ready_at;
   PlanOptions options;
 };
 

@@ -43,6 +43,7 @@ enum class ReportKind {
   breakdown,           // the robot cannot go on; `place` (optional): where it stopped
   lost,                // no heartbeat within the configured time; `place` (optional): last known place
   operator_request,    // an operator asks for a fleet re-plan
+  mission_cancelled,   // an operator cancelled `mission`: its robot's group is re-planned without it
 };
 [[nodiscard]] std::string_view to_string(ReportKind k);
 [[nodiscard]] std::optional<ReportKind> report_kind_from_string(std::string_view s);
@@ -53,12 +54,15 @@ struct FailureReport {
   std::string from, to;  // blocked_connection
   std::string place;     // blocked_place: the place; breakdown / lost: where the robot is (optional)
   std::optional<Millis> expires_in;  // blocked_*: the block lifts after this many ms (the caller unblocks)
+  std::string mission = {};          // mission_cancelled: its id
 };
 
-/// The classification of a batch of reports. A breakdown dominates: it needs the whole fleet.
-enum class Trouble { blocked, breakdown, requested };
+/// The classification of a batch of reports. A breakdown dominates: it needs the whole fleet. `cancelled`
+/// (a mission was cancelled) re-plans a group like a block; `arrival` is ReplanPolicy::add_missions.
+enum class Trouble { blocked, breakdown, requested, cancelled, arrival };
 [[nodiscard]] std::string_view to_string(Trouble t);
-enum class ReplanScope { group, fleet };
+/// `incremental`: new missions planned into the plan in execution, which stays as it is (add_missions).
+enum class ReplanScope { group, fleet, incremental };
 [[nodiscard]] std::string_view to_string(ReplanScope s);
 
 // ---- the execution state at time `now`
@@ -139,6 +143,9 @@ struct ReplanOutcome {
   /// The validator's verdict on the merged plan with the running actions (validate_with_running).
   ValidationResult check;
   ReplanTimes times;
+  /// add_missions: new missions left out of this plan because the plan in execution still moves their
+  /// object (they can be planned once that delivery is done); ids, in arrival order.
+  std::vector<std::string> deferred;
 };
 
 /// Checks a plan that starts while some actions are still running: `start` is the world when the running
@@ -187,6 +194,16 @@ struct ReplanOptions {
   bool fetch_from_neighbours = true;
 };
 
+/// How missions that arrive during execution are planned into it (ReplanPolicy::add_missions).
+struct ArrivalOptions {
+  /// Robots considered per new mission: those that can be at its first place soonest (when their committed
+  /// work ends, plus the straight-line drive from where it leaves them). When the missions cannot all be
+  /// planned with these, every available robot is tried. 0: every available robot at once.
+  std::size_t candidates = 6;
+  /// Robots that may not take new work (not connected, lost), unless a mission names them.
+  std::vector<std::string> unavailable;
+};
+
 /// The inputs of one re-plan. The pointers must stay valid for the call.
 struct ReplanInput {
   const World* world = nullptr;                     // the world the plan was made for (its t = 0)
@@ -207,6 +224,13 @@ class ReplanPolicy {
   /// Classifies the reports, chooses the scope, and re-plans. Expected outcomes (bad reports, a plan that
   /// cannot be made) come back as a status; a null pointer in `input` throws std::invalid_argument.
   [[nodiscard]] ReplanOutcome replan(const ReplanInput& input, Executor& executor);
+  /// Continuous operation: plans `arrivals` into the plan in execution. Nothing of that plan changes (every
+  /// robot keeps its remaining actions, which are fixed reservations for the new ones); each robot is free
+  /// for new work when its committed work ends, where that work leaves it. `input.reports` is not read. The
+  /// outcome has scope `incremental`, the merged plan (remaining + new actions) and its validator verdict;
+  /// new missions whose object the plan still moves come back in `deferred`.
+  [[nodiscard]] ReplanOutcome add_missions(const ReplanInput& input, const std::vector<MissionSpec>& arrivals,
+                                           const ArrivalOptions& arrival, Executor& executor);
 
  private:
   std::unique_ptr<Planner> planner_;
