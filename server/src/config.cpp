@@ -167,6 +167,9 @@ const std::vector<Field>& fields() {
       string_field("planner", "FLEETD_PLANNER", "--planner", "hierarchical | flat", &Config::planner),
       int_field("planning_deadline_ms", "FLEETD_PLANNING_DEADLINE_MS", "--planning-deadline-ms", "wall-clock budget of one planning round", &Config::planning_deadline_ms),
       int_field("batch_window_ms", "FLEETD_BATCH_WINDOW_MS", "--batch-window-ms", "missions arriving within this window are planned together", &Config::batch_window_ms),
+      string_field("arrivals", "FLEETD_ARRIVALS", "--arrivals",
+                   "incremental | drain: missions arriving during execution are planned into the running plan, or the fleet is drained",
+                   &Config::arrivals),
       int_field("seed", "FLEETD_SEED", "--seed", "planner seed", &Config::seed),
       int_field("heartbeat_timeout_ms", "FLEETD_HEARTBEAT_TIMEOUT_MS", "--heartbeat-timeout-ms", "a silent robot is lost after this", &Config::heartbeat_timeout_ms),
       string_field("log_level", "FLEETD_LOG_LEVEL", "--log-level", "trace|debug|info|warn|error|critical|off", &Config::log_level),
@@ -234,6 +237,8 @@ void validate(const Config& c) {
   if (c.durability != "process_crash" && c.durability != "power_loss")
     throw ConfigError("durability", "must be process_crash or power_loss, got '" + c.durability + "'");
   if (c.planner != "hierarchical" && c.planner != "flat") throw ConfigError("planner", "must be hierarchical or flat");
+  if (c.arrivals != "incremental" && c.arrivals != "drain")
+    throw ConfigError("arrivals", "must be incremental or drain, got '" + c.arrivals + "'");
   if (c.log_format != "text" && c.log_format != "json") throw ConfigError("log_format", "must be text or json");
   static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
   if (std::none_of(std::begin(levels), std::end(levels), [&](const char* l) { return c.log_level == l; }))

@@ -36,6 +36,20 @@ Fleet::Impl::Impl(const Config& c, storage::Store& s, WorkerPool& p, api::Metric
   exec.requeue = [this](const std::string& id, const std::string& reason) { planning.requeue(id, reason); };
   exec.closed = [this] { planning.request(); };
   replans.plan_instead = [this] { planning.request(); };
+  replans.take_queued = [this] { return planning.take_queue(); };
+  replans.requeue = [this](const std::string& id, const std::string& reason) { planning.requeue(id, reason); };
+  replans.unavailable = [this] {
+    std::vector<std::string> out;
+    for (const auto& r : world.spec().robots) {
+      const auto* live = sessions.find(r.name);
+      if (!live || !live->conn || live->lost || live->paused) out.push_back(r.name);
+    }
+    return out;
+  };
+  // a delivery done may free an object that a waiting mission needs
+  exec.progressed = [this] {
+    if (incremental() && planning.queue_size() > 0) replans.arrivals();
+  };
   replans.busy = [this](bool b) {
     planning.set_busy(b);
     set_busy(true, b);
@@ -87,9 +101,12 @@ void Fleet::Impl::stored(std::vector<storage::MissionRecord> records, std::vecto
   }
   if (queued == 0) return;
   metrics.mission_status(status::queued, static_cast<double>(queued));
-  // new missions are planned together with what the fleet is doing: running actions finish, the rest of
-  // the current plan is planned again with them (rather than waiting behind a long plan)
-  if (exec.open() && !exec.draining()) exec.drain("new missions submitted");
+  // new missions are planned into the plan in execution (arrivals: incremental), or with it: running
+  // actions finish, the rest of the plan is planned again with them (arrivals: drain)
+  if (exec.open() && !exec.draining()) {
+    if (incremental()) return replans.arrivals();
+    exec.drain("new missions submitted");
+  }
   planning.request();
 }
 
@@ -178,7 +195,10 @@ void Fleet::Impl::recover() {
     ledger.remember(m.spec.id, m.status);
     planning.enqueue(m);
   }
-  if (exec.open() && planning.queue_size() > 0 && !exec.draining()) exec.drain("missions were queued at restart");
+  if (exec.open() && planning.queue_size() > 0 && !exec.draining()) {
+    if (incremental()) replans.arrivals();
+    else exec.drain("missions were queued at restart");
+  }
   ledger.load_counts();
   planning.request();
   arm_heartbeat();
@@ -359,8 +379,19 @@ storage::MissionRecord Fleet::cancel(const std::string& id) {
     const auto now = im.ledger.status(id);
     if (is_terminal(now)) throw DomainError(ErrorKind::conflict, "mission_finished", "mission '" + id + "' is already " + now);
     im.planning.cancel(id);
+    im.replans.cancel_arrival(id);
     im.ledger.set(id, status::cancelled, "cancelled by an operator");
-    if (im.exec.open() && im.exec.serves(id) && !im.exec.draining()) im.exec.drain("mission " + id + " cancelled");
+    if (im.exec.open() && im.exec.serves(id) && !im.exec.draining()) {
+      if (im.incremental()) {
+        // only the robots it concerns are re-planned (its robot's group); the rest keeps going
+        core::FailureReport rep;
+        rep.kind = core::ReportKind::mission_cancelled;
+        rep.mission = id;
+        im.replans.report(std::move(rep));
+      } else {
+        im.exec.drain("mission " + id + " cancelled");
+      }
+    }
     return *im.store.get_mission(id);
   });
 }

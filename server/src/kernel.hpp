@@ -59,6 +59,8 @@ struct Fleet::Impl {
   void arm_expiry();
   void after_unit();
   void set_busy(bool replan, bool busy);
+  /// arrivals: incremental (missions that arrive during execution are planned into the plan).
+  [[nodiscard]] bool incremental() const { return cfg.arrivals == "incremental"; }
 
   // ---- robots (robot_reports.cpp)
   void robot_message(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const std::string& text,

@@ -209,6 +209,7 @@ void PlanExecution::build_spans() {
 }
 
 void PlanExecution::track_missions() {
+  bool done = false;
   for (const auto& s : spans_) {
     auto st = ledger_.status(s.id);
     if (is_terminal(st)) continue;
@@ -220,10 +221,12 @@ void PlanExecution::track_missions() {
     }
     if (all_done) {
       ledger_.set(s.id, status::completed);
+      done = true;
     } else if (any_started && st == status::planned) {
       ledger_.set(s.id, status::executing);
     }
   }
+  if (done && progressed) progressed();
 }
 
 void PlanExecution::settle() {

@@ -37,6 +37,8 @@ class PlanExecution {
   std::function<void(const std::string& mission, const std::string& reason)> requeue;
   /// Called when the plan closed: the next planning round may start.
   std::function<void()> closed;
+  /// Called when a mission of the open plan completed (a mission that waits for its object may go now).
+  std::function<void()> progressed;
 
   /// Makes `actions` (with `states`, or all pending) of stored plan `id` the plan in execution.
   void install(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,

@@ -20,6 +20,11 @@ void PlanningService::requeue(const std::string& id, const std::string& reason) 
   if (auto rec = store_.get_mission(id)) queue_.push_back(*rec);
 }
 
+std::vector<storage::MissionRecord> PlanningService::take_queue() {
+  std::stable_sort(queue_.begin(), queue_.end(), [](const auto& a, const auto& b) { return a.spec.priority > b.spec.priority; });
+  return std::exchange(queue_, {});
+}
+
 bool PlanningService::queued(const std::string& id) const {
   return std::any_of(queue_.begin(), queue_.end(), [&](auto& r) { return r.spec.id == id; });
 }

@@ -43,6 +43,8 @@ class PlanningService {
   void requeue(const std::string& id, const std::string& reason);
   /// Asks for a round: it starts after the batch window, when nothing is executing or being planned.
   void request();
+  /// Empties the queue (highest priority first, then oldest): missions planned into the running plan.
+  std::vector<storage::MissionRecord> take_queue();
   /// Takes a mission out of the queue or of the round being planned. True if it was there.
   bool cancel(const std::string& id);
   [[nodiscard]] bool queued(const std::string& id) const;

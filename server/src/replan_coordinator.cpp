@@ -25,6 +25,10 @@ struct ReplanCoordinator::Job {
   std::set<std::string> broken;
   core::ReplanOutcome outcome;
   std::shared_ptr<core::ReplanPolicy> policy;
+  // arrivals (continuous operation): the new missions planned into the plan
+  bool arrival = false;
+  std::vector<core::MissionSpec> arrivals;
+  core::ArrivalOptions arrival_options;
 };
 
 namespace {
@@ -39,7 +43,9 @@ json replan_event_json(const core::ReplanOutcome& out) {
     if (c.expires_in) j["expires_in_ms"] = *c.expires_in;
     changes.push_back(j);
   }
-  return {{"status", e.status}, {"trouble", e.trouble}, {"scope", e.scope}, {"mode", "policy"}, {"reason", e.reason},
+  const bool incremental = out.scope == core::ReplanScope::incremental;
+  return {{"status", e.status}, {"trouble", e.trouble}, {"scope", e.scope}, {"mode", incremental ? "incremental" : "policy"},
+          {"reason", e.reason}, {"deferred_missions", out.deferred},
           {"escalated", e.escalated}, {"valid", e.valid}, {"troubled_robots", e.troubled_robots},
           {"replanned_robots", e.replanned_robots}, {"failed_missions", e.failed_missions},
           {"completed_missions", e.completed_missions}, {"changes", changes}, {"epoch_ms", e.epoch},
@@ -72,8 +78,20 @@ void ReplanCoordinator::report(core::FailureReport rep) {
   schedule();
 }
 
+void ReplanCoordinator::arrivals() {
+  if (stopping_) return;
+  arrivals_wanted_ = true;
+  schedule();
+}
+
+bool ReplanCoordinator::cancel_arrival(const std::string& id) {
+  if (!in_flight_arrivals_.count(id)) return false;
+  cancelled_arrivals_.insert(id);
+  return true;
+}
+
 void ReplanCoordinator::schedule() {
-  if (scheduled_ || in_flight_ || pending_.empty()) return;
+  if (scheduled_ || in_flight_ || (pending_.empty() && !arrivals_wanted_)) return;
   scheduled_ = true;
   // reports arriving within the window share one re-plan; those arriving while it runs make the next one
   loop_.after(std::chrono::milliseconds(std::max<std::int64_t>(cfg_.batch_window_ms, 50)), [this] {
@@ -83,8 +101,9 @@ void ReplanCoordinator::schedule() {
 }
 
 void ReplanCoordinator::fire() {
-  if (in_flight_ || pending_.empty() || stopping_) return;
-  start(std::exchange(pending_, {}));
+  if (in_flight_ || stopping_) return;
+  if (!pending_.empty()) return start(std::exchange(pending_, {}));  // trouble first; arrivals wait their turn
+  if (arrivals_wanted_) start_arrivals();
 }
 
 void ReplanCoordinator::fallback(const std::vector<core::FailureReport>& reports, const std::string& trouble,
@@ -93,6 +112,74 @@ void ReplanCoordinator::fallback(const std::vector<core::FailureReport>& reports
   spdlog::warn("policy re-plan of plan {} not used ({}): {}; the whole fleet is re-planned", exec_.id(), status, why);
   exec_.abandon(reports);
   exec_.drain(trouble + ": " + why);
+}
+
+bool ReplanCoordinator::snapshot(Job& job) {
+  const auto& d = exec_.dispatcher();
+  const auto& acts = d.actions();
+  if (exec_.plan().actions.size() != acts.size()) return false;
+  job.plan_id = exec_.id();
+  job.world = exec_.world();
+  job.plan = exec_.plan();
+  job.missions = exec_.missions();
+  const auto& w = *job.world;
+  const auto n = w.robot_count();
+  // per robot: its actions in start order (as the policy and the dependency graph order them)
+  std::vector<std::vector<std::size_t>> by_robot(n);
+  {
+    std::vector<std::size_t> order(acts.size());
+    for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
+    for (auto i : order)
+      if (acts[i].robot.valid() && acts[i].robot.v < n) by_robot[acts[i].robot.v].push_back(i);
+  }
+  std::set<std::string> blocked_reporters, cancelled;
+  for (const auto& r : job.reports) {
+    if (r.kind == core::ReportKind::mission_cancelled) cancelled.insert(r.mission);
+    if (r.kind == core::ReportKind::breakdown || r.kind == core::ReportKind::lost) job.broken.insert(r.robot);
+    if (r.kind == core::ReportKind::blocked_connection || r.kind == core::ReportKind::blocked_place)
+      blocked_reporters.insert(r.robot);
+  }
+  job.carried.assign(n, std::nullopt);
+  job.state = {};
+  core::Millis now = 0;
+  for (std::uint32_t r = 0; r < n; ++r) {
+    const auto& list = by_robot[r];
+    const auto& name = w.robot(core::RobotId{r}).name;
+    core::RobotProgress p;
+    p.robot = name;
+    while (p.completed < list.size() && d.state(list[p.completed]) == ActionState::completed) ++p.completed;
+    if (p.completed < list.size()) {
+      const auto i = list[p.completed];
+      const auto st = d.state(i);
+      // released counts as running: the robot may be starting it, so it is kept rather than cancelled
+      // the mission an action serves: the next one tagged in the robot's list (moves are not tagged)
+      std::int32_t m = -1;
+      for (std::size_t k = p.completed; k < list.size() && m < 0; ++k) m = acts[list[k]].mission;
+      const bool of_cancelled = m >= 0 && static_cast<std::size_t>(m) < job.missions.size() &&
+                                cancelled.count(job.missions[static_cast<std::size_t>(m)].id);
+      if (st == ActionState::released && of_cancelled) {
+        // given for a mission an operator cancelled, and not started: it is cancelled (the robot is told),
+        // and the robot is planned from where it stands
+      } else if (st == ActionState::released || st == ActionState::started) {
+        p.in_progress = true;
+        if (!job.broken.count(name)) job.carried[r] = i;
+      } else if (st == ActionState::failed) {
+        // a blocked move never happened (the robot is planned from where it started); a broken robot's
+        // action is abandoned where it stopped
+        p.in_progress = !blocked_reporters.count(name) || job.broken.count(name);
+      }
+    }
+    for (std::size_t k = 0; k < p.completed; ++k) now = std::max(now, acts[list[k]].end());
+    if (p.in_progress) now = std::max(now, acts[list[p.completed]].start);
+    job.state.robots.push_back(p);
+  }
+  job.state.now = now;
+  core::ReplanOptions opt;
+  opt.plan.seed = cfg_.seed;
+  opt.plan.deadline_ms = cfg_.planning_deadline_ms;
+  job.policy = std::make_shared<core::ReplanPolicy>(core::make_planner(cfg_.planner), opt);
+  return true;
 }
 
 void ReplanCoordinator::start(std::vector<core::FailureReport> reports) {
@@ -105,73 +192,50 @@ void ReplanCoordinator::start(std::vector<core::FailureReport> reports) {
     exec_.settle();
     return;
   }
-  const auto trouble = describe(reports);
-  const auto& d = exec_.dispatcher();
-  const auto& acts = d.actions();
-  if (exec_.plan().actions.size() != acts.size()) {
-    exec_.abandon(reports);
+  auto job = std::make_shared<Job>();
+  job->trouble = describe(reports);
+  job->reports = std::move(reports);
+  if (!snapshot(*job)) {
+    exec_.abandon(job->reports);
     exec_.drain("the plan in execution cannot be re-planned in part");
     return;
   }
-  auto job = std::make_shared<Job>();
-  job->reports = std::move(reports);
-  job->trouble = trouble;
-  job->plan_id = exec_.id();
-  job->world = exec_.world();
-  job->plan = exec_.plan();
-  job->missions = exec_.missions();
-  const auto& w = *job->world;
-  const auto n = w.robot_count();
-  // per robot: its actions in start order (as the policy and the dependency graph order them)
-  std::vector<std::vector<std::size_t>> by_robot(n);
-  {
-    std::vector<std::size_t> order(acts.size());
-    for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
-    for (auto i : order)
-      if (acts[i].robot.valid() && acts[i].robot.v < n) by_robot[acts[i].robot.v].push_back(i);
-  }
-  std::set<std::string> blocked_reporters;
-  for (const auto& r : job->reports) {
-    if (r.kind == core::ReportKind::breakdown || r.kind == core::ReportKind::lost) job->broken.insert(r.robot);
-    if (r.kind == core::ReportKind::blocked_connection || r.kind == core::ReportKind::blocked_place)
-      blocked_reporters.insert(r.robot);
-  }
-  job->carried.resize(n);
-  core::Millis now = 0;
-  for (std::uint32_t r = 0; r < n; ++r) {
-    const auto& list = by_robot[r];
-    const auto& name = w.robot(core::RobotId{r}).name;
-    core::RobotProgress p;
-    p.robot = name;
-    while (p.completed < list.size() && d.state(list[p.completed]) == ActionState::completed) ++p.completed;
-    if (p.completed < list.size()) {
-      const auto i = list[p.completed];
-      const auto st = d.state(i);
-      // released counts as running: the robot may be starting it, so it is kept rather than cancelled
-      if (st == ActionState::released || st == ActionState::started) {
-        p.in_progress = true;
-        if (!job->broken.count(name)) job->carried[r] = i;
-      } else if (st == ActionState::failed) {
-        // a blocked move never happened (the robot is planned from where it started); a broken robot's
-        // action is abandoned where it stopped
-        p.in_progress = !blocked_reporters.count(name) || job->broken.count(name);
-      }
-    }
-    for (std::size_t k = 0; k < p.completed; ++k) now = std::max(now, acts[list[k]].end());
-    if (p.in_progress) now = std::max(now, acts[list[p.completed]].start);
-    job->state.robots.push_back(p);
-  }
-  job->state.now = now;
-  core::ReplanOptions opt;
-  opt.plan.seed = cfg_.seed;
-  opt.plan.deadline_ms = cfg_.planning_deadline_ms;
-  job->policy = std::make_shared<core::ReplanPolicy>(core::make_planner(cfg_.planner), opt);
+  run(job);
+}
 
+void ReplanCoordinator::start_arrivals() {
+  arrivals_wanted_ = false;
+  if (!exec_.open() || !exec_.world() || exec_.draining()) {
+    if (plan_instead) plan_instead();  // nothing executes (any more): a planning round takes them
+    return;
+  }
+  auto records = take_queued ? take_queued() : std::vector<storage::MissionRecord>{};
+  if (records.empty()) return;
+  auto job = std::make_shared<Job>();
+  job->arrival = true;
+  for (auto& r : records) {
+    job->arrivals.push_back(r.spec);
+    in_flight_arrivals_.insert(r.spec.id);
+    ledger_.set(r.spec.id, status::planning);
+  }
+  job->trouble = std::to_string(job->arrivals.size()) + " missions arrived";
+  if (unavailable) job->arrival_options.unavailable = unavailable();
+  if (!snapshot(*job)) {
+    for (const auto& m : job->arrivals) {
+      in_flight_arrivals_.erase(m.id);
+      if (requeue) requeue(m.id, "");
+    }
+    exec_.drain("the plan in execution cannot take new missions in part");
+    return;
+  }
+  run(job);
+}
+
+void ReplanCoordinator::run(const std::shared_ptr<Job>& job) {
   in_flight_ = true;
   exec_.hold(true);  // nothing new is released while the policy plans from this state
   if (busy) busy(true);
-  auto run = [this, job] {
+  auto work = [this, job] {
     core::ReplanInput in;
     in.world = job->world.get();
     in.plan = &job->plan;
@@ -180,7 +244,8 @@ void ReplanCoordinator::start(std::vector<core::FailureReport> reports) {
     in.reports = job->reports;
     try {
       PoolExecutor exec(pool_);
-      job->outcome = job->policy->replan(in, exec);
+      job->outcome = job->arrival ? job->policy->add_missions(in, job->arrivals, job->arrival_options, exec)
+                                  : job->policy->replan(in, exec);
     } catch (const std::exception& e) {
       job->outcome = {};
       job->outcome.status = core::ReplanStatus::rejected;
@@ -188,13 +253,15 @@ void ReplanCoordinator::start(std::vector<core::FailureReport> reports) {
     }
     loop_.post([this, job] { finish(job); });
   };
-  if (!pool_.submit(run)) run();
+  if (!pool_.submit(work)) work();
 }
 
 std::string ReplanCoordinator::stale(const Job& job) const {
   if (stopping_) return "fleetd is stopping";
   if (!exec_.open() || exec_.id() != job.plan_id) return "the plan was replaced meanwhile";
   if (exec_.draining()) return "the plan is being drained";
+  for (const auto& m : job.arrivals)
+    if (cancelled_arrivals_.count(m.id)) return "mission " + m.id + " was cancelled meanwhile";
   const auto& d = exec_.dispatcher();
   for (const auto& c : job.carried) {
     if (!c) continue;
@@ -209,13 +276,45 @@ void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
   in_flight_ = false;
   exec_.hold(false);
   if (busy) busy(false);
-  if (stopping_) return;  // the plan stays as it is; the next start resumes it
+  // arrivals that are not planned by this outcome go back to the queue (cancelled ones stay cancelled)
+  auto give_back = [&](const std::string& reason) {
+    for (const auto& m : job->arrivals)
+      if (!cancelled_arrivals_.count(m.id) && requeue) requeue(m.id, reason);
+  };
+  struct Clear {
+    ReplanCoordinator& c;
+    const Job& j;
+    ~Clear() {
+      for (const auto& m : j.arrivals) {
+        c.in_flight_arrivals_.erase(m.id);
+        c.cancelled_arrivals_.erase(m.id);
+      }
+    }
+  } clear{*this, *job};
+  if (stopping_) {  // the plan stays as it is; the next start resumes it
+    give_back("fleetd stopped while planning");
+    return;
+  }
   if (auto why = stale(*job); !why.empty()) {
     ++reruns_;
     LogScope scope(LogFields::of_plan(std::to_string(job->plan_id)));
     spdlog::info("re-plan of plan {} is stale ({}): planned again from the state now", job->plan_id, why);
     pending_.insert(pending_.begin(), job->reports.begin(), job->reports.end());
+    if (job->arrival) {
+      give_back("");
+      arrivals_wanted_ = true;
+    }
     fire();  // at once: the window has passed for these reports
+    return;
+  }
+  if (job->arrival && job->outcome.status != core::ReplanStatus::replanned) {
+    // the missions could not be planned into the plan: the old way, drain and plan everything again
+    give_back("");
+    exec_.pump();
+    LogScope scope(LogFields::of_plan(std::to_string(exec_.id())));
+    spdlog::warn("new missions not planned into plan {} ({}): {}; the fleet is drained", exec_.id(),
+                 core::to_string(job->outcome.status), job->outcome.reason);
+    exec_.drain("new missions submitted (" + job->outcome.reason + ")");
     return;
   }
   apply(*job);
@@ -302,9 +401,11 @@ void ReplanCoordinator::apply(Job& job) {
       for (const auto& f : failures)
         if (f.mission == m.id && st != status::failed) ledger_.set(m.id, status::failed, f.reason);
     } else if (st == status::failed || st == status::queued || st == status::planning) {
-      ledger_.set(m.id, status::planned, "re-planned: " + job.trouble);
+      ledger_.set(m.id, status::planned, job.arrival ? "" : "re-planned: " + job.trouble);
     }
   }
+  for (const auto& d : out.deferred)
+    if (requeue) requeue(d, "waits until the plan in execution has delivered its object");
   auto ev = replan_event_json(out);
   ev["plan"] = id;
   ev["previous_plan"] = old_id;

@@ -24,6 +24,7 @@
 #include <fleetd/core/clock.hpp>
 #include <fleetd/core/replan.hpp>
 #include <fleetd/server/config.hpp>
+#include <fleetd/storage/records.hpp>
 #include <fleetd/storage/store.hpp>
 
 #include <functional>
@@ -51,6 +52,17 @@ class ReplanCoordinator {
 
   /// Queues a failure for the next re-plan (coalesced with those within the window).
   void report(core::FailureReport report);
+  /// Missions wait in the planning queue while a plan executes: plan them into it (after the window).
+  void arrivals();
+  /// Takes a mission out of the arrivals being planned (its outcome is then planned again without it).
+  /// True if it was among them.
+  bool cancel_arrival(const std::string& id);
+
+  /// The planning queue, for arrivals: takes every queued mission (oldest first) / gives missions back.
+  std::function<std::vector<storage::MissionRecord>()> take_queued;
+  std::function<void(const std::string& mission, const std::string& reason)> requeue;
+  /// Robots that may not be given new missions now (not connected, lost, paused).
+  std::function<std::vector<std::string>()> unavailable;
   [[nodiscard]] bool in_flight() const { return in_flight_; }
   [[nodiscard]] bool pending() const { return !pending_.empty(); }
   /// Outcomes that arrive from now on are dropped (the plan stays as it is); no new re-plan starts.
@@ -63,6 +75,10 @@ class ReplanCoordinator {
   void schedule();
   void fire();
   void start(std::vector<core::FailureReport> reports);
+  void start_arrivals();
+  /// The job's snapshot of the plan in execution (what both kinds of re-plan start from); false: none.
+  bool snapshot(Job& job);
+  void run(const std::shared_ptr<Job>& job);
   void finish(const std::shared_ptr<Job>& job);
   /// Why the outcome no longer fits the state, or empty.
   [[nodiscard]] std::string stale(const Job& job) const;
@@ -82,6 +98,8 @@ class ReplanCoordinator {
   FleetMetrics& metrics_;
 
   std::vector<core::FailureReport> pending_;
+  bool arrivals_wanted_ = false;
+  std::set<std::string> in_flight_arrivals_, cancelled_arrivals_;
   bool scheduled_ = false, in_flight_ = false, stopping_ = false;
   std::size_t reruns_ = 0;
 };

@@ -228,10 +228,12 @@ TEST(Lifecycle, CancellingAnExecutingMissionCancelsItsActions) {
   EXPECT_EQ(body(c.get("/api/v1/missions?status=queued"))["total"], 0);
 }
 
+// Continuous operation (arrivals: incremental): b is planned into the plan in execution; a, which robot1 is
+// doing, is not touched (no drain, nothing cancelled).
 TEST(Lifecycle, MissionsSubmittedDuringExecutionArePlannedWithoutWaitingForThePlanToEnd) {
   TempDir dir;
   TestDaemon d(test_config(dir.file("f.db"), kIntersection));
-  auto events = d.ws("/ws/events?kinds=mission_status,replan");
+  auto events = d.ws("/ws/events?kinds=mission_status,replan,action_cancelled");
   ASSERT_TRUE(next_of(*events, "snapshot"));
   ScriptedRobot r1(d, "robot1", 60ms), r2(d, "robot2", 60ms);
   ASSERT_TRUE(wait_until([&] { return r1.welcomed() && r2.welcomed(); }));
@@ -246,13 +248,16 @@ TEST(Lifecycle, MissionsSubmittedDuringExecutionArePlannedWithoutWaitingForThePl
     auto m = events->receive(500ms);
     if (!m) continue;
     auto j = json::parse(*m);
-    if (j["kind"] == "replan") order.push_back("replan");
+    if (j["kind"] == "replan") order.push_back("replan:" + j["data"].value("mode", std::string("?")));
+    if (j["kind"] == "action_cancelled") order.push_back("cancelled");
     if (j["kind"] == "mission_status") order.push_back(j["data"]["mission"].get<std::string>() + ":" + j["data"]["status"].get<std::string>());
   }
   auto at = [&](const std::string& e) { return std::find(order.begin(), order.end(), e) - order.begin(); };
   ASSERT_LT(at("a:completed"), static_cast<long>(order.size()));
   ASSERT_LT(at("b:completed"), static_cast<long>(order.size()));
-  EXPECT_LT(at("replan"), at("b:planned"));
+  EXPECT_LT(at("replan:incremental"), static_cast<long>(order.size()));
+  EXPECT_EQ(at("replan:drain"), static_cast<long>(order.size())) << "no drain";
+  EXPECT_EQ(at("cancelled"), static_cast<long>(order.size())) << "nothing robots were given is cancelled";
   EXPECT_LT(at("b:planned"), at("a:completed")) << "b was planned while a was still under way";
   EXPECT_EQ(body(c.get("/api/v1/robots/robot1"))["place"], "corridor401");
   EXPECT_EQ(body(c.get("/api/v1/robots/robot2"))["place"], "corridor501");

@@ -38,6 +38,9 @@ struct Config {
   std::string planner = "hierarchical";
   std::int64_t planning_deadline_ms = 10'000;
   std::int64_t batch_window_ms = 50;            // missions arriving within this window share a round
+  /// Missions that arrive while a plan executes: "incremental" plans them into it (nothing robots were
+  /// given is cancelled); "drain" cancels what has not started and re-plans everything with them.
+  std::string arrivals = "incremental";
   std::uint64_t seed = 1;
   // robots
   std::int64_t heartbeat_timeout_ms = 5'000;    // a robot silent for this long is marked lost
