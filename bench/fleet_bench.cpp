@@ -4,9 +4,11 @@
 //   quality seeded random grids: makespan / true lower bound, missions given up, planning time, for the
 //           allocation before issue 13, today's planner, and an explicitly given assignment
 //   replan  the paper's Table 6: re-planning after a blocked path or a breakdown (replan_bench.cpp)
+//   lifelong  continuous operation on a simulated clock: incremental arrivals vs drain (lifelong_bench.cpp)
 //   http    fleetd's mission submissions vs a minimal Beast server answering the same bytes (server_bench.cpp)
 //   robots  N robot WebSockets sending heartbeats and reports: reply latency, fleetd's RSS (server_bench.cpp)
 // A table by default, JSON with --json. Times are medians over --repeat runs (the machine is shared).
+#include "lifelong_bench.hpp"
 #include "replan_bench.hpp"
 #ifdef FLEETD_SERVER_BENCH
 #include "server_bench.hpp"
@@ -424,6 +426,14 @@ int main(int argc, char** argv) {
     s->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
     s->add_option("--threads", threads, "worker threads for the fine plans")->check(CLI::Range(1, 64));
   }
+  fleetd::bench::LifelongOptions ll;
+  auto* lf = app.add_subcommand("lifelong", "continuous operation on a simulated clock: missions planned into the running plan vs drain");
+  lf->add_option("--worlds", ll.worlds, "paper (6x6, 8 robots), grid20 (20x20, 50), grid50 (50x50, 500)");
+  lf->add_option("--loads", ll.loads, "loads in % of the capacity bound")->check(CLI::Range(1, 1000));
+  lf->add_option("--minutes", ll.minutes, "simulated minutes per run (default: 60, 30, 10 by world)");
+  lf->add_option("--noise", ll.noise, "moves take up to this fraction longer")->check(CLI::Range(0.0, 5.0));
+  lf->add_option("--seed", ll.seed, "seed of the worlds and the arrivals");
+  lf->add_flag("--json", ll.as_json, "print JSON instead of a table");
 #ifdef FLEETD_SERVER_BENCH
   auto server_bench = fleetd::bench::add_server_benches(app);
 #endif
@@ -434,6 +444,7 @@ int main(int argc, char** argv) {
 #endif
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
     if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);
+    if (lf->parsed()) return fleetd::bench::lifelong(ll);
     if (qu->parsed()) return quality(q_instances, threads, as_json, q_max_side, q_seed);
     if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots, scale_seed);
   } catch (const std::exception& e) {

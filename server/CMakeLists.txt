@@ -2,11 +2,15 @@
 # routes, the daemon's wiring) and
 # the fleetd executable. Its link interface carries everything the integration tests need (api, json,
 # storage, core), so tests/server links fleetd_server alone.
+# the dispatcher is pure logic over core's plans: fleet-bench lifelong drives it without the server
+add_library(fleetd_dispatch STATIC src/dispatcher.cpp)
+target_include_directories(fleetd_dispatch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(fleetd_dispatch PUBLIC fleetd_core PRIVATE fleetd_warnings)
+
 add_library(fleetd_server
   src/config.cpp
   src/logging.cpp
   src/worker_pool.cpp
-  src/dispatcher.cpp
   src/kernel_loop.cpp
   src/events.cpp
   src/fleet_metrics.cpp
@@ -26,7 +30,8 @@ add_library(fleetd_server
 )
 target_include_directories(fleetd_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_server
-  PUBLIC fleetd_api fleetd_json fleetd_storage fleetd_core nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads
+  PUBLIC fleetd_dispatch fleetd_api fleetd_json fleetd_storage fleetd_core nlohmann_json::nlohmann_json spdlog::spdlog
+         Threads::Threads
   PRIVATE CLI11::CLI11 fleetd_warnings)
 
 # fleetd_build_info's labels (only this file sees them, so a new version recompiles one file)
