@@ -58,6 +58,11 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
       COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetsim/fleetsim_test.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
               $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
     set_tests_properties(fleetsim_e2e PROPERTIES TIMEOUT 900 LABELS clients-threads)
+    # continuous operation: a stream of missions planned into the running plan (tests/scripts/continuous_test.sh)
+    add_test(NAME continuous_e2e
+      COMMAND sh ${PROJECT_SOURCE_DIR}/tests/scripts/continuous_test.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
+              $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
+    set_tests_properties(continuous_e2e PROPERTIES TIMEOUT 900 LABELS clients-threads)
     # README's first command on this build (tests/scripts/demo_test.sh)
     add_test(NAME demo_e2e COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/demo_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
     set_tests_properties(demo_e2e PROPERTIES TIMEOUT 600 LABELS clients-threads)
