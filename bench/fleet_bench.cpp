@@ -433,6 +433,7 @@ int main(int argc, char** argv) {
   lf->add_option("--minutes", ll.minutes, "simulated minutes per run (default: 60, 30, 10 by world)");
   lf->add_option("--noise", ll.noise, "moves take up to this fraction longer")->check(CLI::Range(0.0, 5.0));
   lf->add_option("--seed", ll.seed, "seed of the worlds and the arrivals");
+  lf->add_option("--policies", ll.policies, "both | incremental | drain")->check(CLI::IsMember({"both", "incremental", "drain"}));
   lf->add_flag("--json", ll.as_json, "print JSON instead of a table");
 #ifdef FLEETD_SERVER_BENCH
   auto server_bench = fleetd::bench::add_server_benches(app);

@@ -247,7 +247,7 @@ class Sim {
   void round() {
     if (queue_.empty()) return;
     auto missions = take_queue();
-    auto world = std::make_shared<const World>(live_);
+    auto world = std::make_shared<const World>(*names_, live_);
     PlanRequest req;
     req.world = world.get();
     req.missions = missions;
@@ -326,7 +326,7 @@ class Sim {
     for (const auto& id : out.deferred) queue_.push_back(id);
     Plan next = out.plan;
     next.actions = actions;
-    install(std::make_shared<const World>(start_spec), std::move(next), out.missions, now_ + base, carried);
+    install(std::make_shared<const World>(*plan_world_, start_spec), std::move(next), out.missions, now_ + base, carried);
   }
 
   void drain() {
@@ -530,12 +530,14 @@ int lifelong(const LifelongOptions& opt) {
     for (int load : opt.loads) {
       Result r[2];
       for (int k = 0; k < 2; ++k) {
+        if ((k == 0 && opt.policies == "drain") || (k == 1 && opt.policies == "incremental")) continue;
         Sim sim(sc->spec, k == 0, load, service, minutes, opt.noise, opt.seed * 1000 + static_cast<std::uint64_t>(load));
         r[k] = sim.run();
         r[k].bound_h = bound_h;
         bad = bad || r[k].invalid > 0;
       }
       for (const auto& x : r) {
+        if (x.policy.empty()) continue;
         const double ratio = x.throughput_h / bound_h;
         if (opt.as_json) {
           rows.push_back({{"world", sc->name}, {"load_pct", load}, {"policy", x.policy}, {"minutes", minutes},

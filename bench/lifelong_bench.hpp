@@ -16,6 +16,7 @@ struct LifelongOptions {
   double minutes = 0;      // simulated time per run; 0: the world's default (60, 30, 10 minutes)
   double noise = 0;        // moves take up to this fraction longer (uniform), as fleetsim's --noise
   std::uint64_t seed = 1;
+  std::string policies = "both";  // both | incremental | drain
   bool as_json = false;
 };
 

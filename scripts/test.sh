@@ -37,6 +37,7 @@ done
 echo "== benchmarks (smoke run; figures only)"
 build/bench/fleet-bench table5 --repeat 3 | tail -3
 build/bench/fleet-bench scale --repeat 1 --max-side 20
+build/bench/fleet-bench lifelong --worlds paper --loads 50 125 --minutes 10  # exits 1 if a merged plan fails the validator
 
 echo "== the main job (README's first command), bounded: fleetd + fleetsim + Case 2 delivery until completed"
 FLEETD_PORT=0 FLEETD_DEMO_EXIT=1 FLEETD_DEMO_DIR="$root/build/demo" \

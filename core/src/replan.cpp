@@ -594,7 +594,7 @@ class Replanner {
     PlanRequest req;
     std::optional<World> frame_world;
     try {
-      frame_world.emplace(frame);
+      frame_world.emplace(w_, frame);
     } catch (const WorldError& e) {
       out.status = ReplanStatus::failed;
       out.reason = "the state at the epoch is not a valid world (" + e.element() + ": " + e.rule() + ")";
@@ -791,7 +791,7 @@ class Replanner {
     out.trouble = Trouble::arrival;
     out.scope = ReplanScope::incremental;
     out.completed_missions = completed_ids_;
-    out.world = spec_start_;
+    // out.world (spec_start_) is set once, on the result (a world is large: copied once)
     const auto n = w_.robot_count();
     const Millis eps = opt_.plan.epsilon;
 
@@ -862,7 +862,7 @@ class Replanner {
     }
     std::optional<World> frame_world;
     try {
-      frame_world.emplace(frame);
+      frame_world.emplace(w_, frame);
     } catch (const WorldError& e) {
       out.status = ReplanStatus::failed;
       out.reason = "the state after the plan in execution is not a valid world (" + e.element() + ": " + e.rule() + ")";
@@ -931,7 +931,7 @@ class Replanner {
       auto t2 = std::chrono::steady_clock::now();
       ReplanOutcome o = out;
       merge_arrivals(o, kept, accepted, refused, part);
-      o.check = validate_running(o.world, w_, o.missions, o.plan, o.running);
+      o.check = validate_running(spec_start_, w_, o.missions, o.plan, o.running);
       o.times.merge_ms = ms_since(t2);
       return o;
     };
@@ -942,6 +942,7 @@ class Replanner {
       result = merge_and_check(sub);
       widened = true;
     }
+    result.world = std::move(spec_start_);
     result.times.planner_ms = ms_since(t1) - result.times.merge_ms;
     const auto& st = sub.stats.times;
     result.times.coarse_ms = st.goals_ms + st.allocation_ms + st.coarse_ms + st.grouping_ms;
@@ -1117,7 +1118,7 @@ ValidationResult validate_running(const WorldSpec& start, const World& names, co
   }
   std::optional<World> w;
   try {
-    w.emplace(before);
+    w.emplace(names, std::move(before));
   } catch (const WorldError& e) {
     ValidationResult r;
     r.violation = Violation{"bad_state", "", 0, "",

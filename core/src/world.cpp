@@ -38,6 +38,57 @@ bool finite_positive(double v) { return std::isfinite(v) && v > 0; }
 }  // namespace
 
 World::World(WorldSpec spec) : spec_(std::move(spec)) {
+  auto t = std::make_shared<Topology>();
+  build_topology(*t);
+  topo_ = std::move(t);
+  place_state();
+}
+
+namespace {
+/// Do two specs describe the same site, robots and objects, whatever their state?
+bool same_site(const WorldSpec& a, const WorldSpec& b) {
+  if (a.places != b.places || a.connections != b.connections || a.robots.size() != b.robots.size() ||
+      a.objects.size() != b.objects.size())
+    return false;
+  for (std::size_t r = 0; r < a.robots.size(); ++r) {
+    const auto& x = a.robots[r];
+    const auto& y = b.robots[r];
+    if (x.name != y.name || x.speed != y.speed || x.can_go_through != y.can_go_through || x.can_use != y.can_use ||
+        !(x.times == y.times))
+      return false;
+  }
+  for (std::size_t o = 0; o < a.objects.size(); ++o)
+    if (a.objects[o].name != b.objects[o].name || a.objects[o].cls != b.objects[o].cls) return false;
+  return true;
+}
+}  // namespace
+
+World::World(const World& base, WorldSpec spec) : spec_(std::move(spec)) {
+  if (same_site(base.spec_, spec_)) {
+    topo_ = base.topo_;
+  } else {
+    auto t = std::make_shared<Topology>();
+    build_topology(*t);
+    topo_ = std::move(t);
+  }
+  place_state();
+}
+
+void World::build_topology(Topology& T) {
+  auto& place_index_ = T.place_index_;
+  auto& robot_index_ = T.robot_index_;
+  auto& object_index_ = T.object_index_;
+  auto& stem_of_ = T.stem_of_;
+  auto& stems_ = T.stems_;
+  auto& leaves_ = T.leaves_;
+  auto& leaves_in_ = T.leaves_in_;
+  auto& adjacency_ = T.adjacency_;
+  auto& stem_adjacency_ = T.stem_adjacency_;
+  auto& can_enter_ = T.can_enter_;
+  auto& open_to_all_ = T.open_to_all_;
+  auto& object_class_ = T.object_class_;
+  auto& can_use_class_ = T.can_use_class_;
+  auto& can_use_named_ = T.can_use_named_;
   // ---- ids: one namespace for places, robots and objects (PDDL objects share one, too)
   std::unordered_set<std::string> names;
   auto claim = [&](const std::string& kind, const std::string& name) {
@@ -145,12 +196,10 @@ World::World(WorldSpec spec) : spec_(std::move(spec)) {
     stem_adjacency_[s.v] = std::move(out);
   }
 
-  // ---- robots: abilities and start places
+  // ---- robots: abilities
   std::unordered_set<std::string> place_types;
   for (const auto& p : spec_.places) place_types.insert(p.type);
   can_enter_.assign(spec_.robots.size(), std::vector<char>(n, 0));
-  robot_place_.assign(spec_.robots.size(), PlaceId{});
-  std::unordered_map<std::uint32_t, std::string> occupied;
   for (std::uint32_t r = 0; r < spec_.robots.size(); ++r) {
     const auto& rs = spec_.robots[r];
     const std::string el = "robot " + rs.name;
@@ -174,6 +223,45 @@ World::World(WorldSpec spec) : spec_(std::move(spec)) {
       if (ok && !req.empty()) ok = std::find(rs.can_use.begin(), rs.can_use.end(), req) != rs.can_use.end();
       can_enter_[r][p] = ok ? 1 : 0;
     }
+  }
+
+  open_to_all_.assign(n, 1);
+  for (const auto& row : can_enter_)
+    for (std::uint32_t p = 0; p < n; ++p) open_to_all_[p] = open_to_all_[p] && row[p];
+
+  // ---- canUse, indexed
+  std::unordered_map<std::string, std::uint32_t> classes;
+  object_class_.resize(spec_.objects.size());
+  for (std::uint32_t o = 0; o < spec_.objects.size(); ++o)
+    object_class_[o] = classes.emplace(spec_.objects[o].cls, static_cast<std::uint32_t>(classes.size())).first->second;
+  can_use_class_.assign(spec_.robots.size(), std::vector<char>(classes.size(), 0));
+  can_use_named_.assign(spec_.robots.size(), {});
+  for (std::uint32_t r = 0; r < spec_.robots.size(); ++r)
+    for (const auto& u : spec_.robots[r].can_use) {
+      if (auto c = classes.find(u); c != classes.end()) can_use_class_[r][c->second] = 1;
+      if (auto o = object_index_.find(u); o != object_index_.end()) can_use_named_[r].push_back(o->second);
+    }
+  for (auto& v : can_use_named_) {
+    std::sort(v.begin(), v.end());
+    v.erase(std::unique(v.begin(), v.end()), v.end());
+  }
+  (void)robot_index_;
+  (void)object_index_;
+}
+
+void World::place_state() {
+  const auto& T = *topo_;
+  const auto& place_index_ = T.place_index_;
+  const auto& robot_index_ = T.robot_index_;
+  const auto& stem_of_ = T.stem_of_;
+  const auto& leaves_in_ = T.leaves_in_;
+  const auto& can_enter_ = T.can_enter_;
+  // ---- robots: where they start
+  robot_place_.assign(spec_.robots.size(), PlaceId{});
+  std::unordered_map<std::uint32_t, std::string> occupied;
+  for (std::uint32_t r = 0; r < spec_.robots.size(); ++r) {
+    const auto& rs = spec_.robots[r];
+    const std::string el = "robot " + rs.name;
     auto it = place_index_.find(rs.place);
     if (it == place_index_.end()) fail(el, "unknown_reference", "starts in unknown place '" + rs.place + "'");
     if (stem_of_[it->second].v == it->second && !leaves_in_[it->second].empty())
@@ -184,10 +272,6 @@ World::World(WorldSpec spec) : spec_(std::move(spec)) {
       fail(el, "place_occupied", "starts in '" + rs.place + "', which robot " + o->second + " occupies");
     robot_place_[r] = PlaceId{it->second};
   }
-
-  open_to_all_.assign(n, 1);
-  for (const auto& row : can_enter_)
-    for (std::uint32_t p = 0; p < n; ++p) open_to_all_[p] = open_to_all_[p] && row[p];
 
   // ---- objects: inside a place, or used by a robot; used from leaf places
   use_places_.assign(spec_.objects.size(), {});
@@ -215,42 +299,26 @@ World::World(WorldSpec spec) : spec_(std::move(spec)) {
     }
   }
 
-  // ---- canUse, indexed
-  std::unordered_map<std::string, std::uint32_t> classes;
-  object_class_.resize(spec_.objects.size());
-  for (std::uint32_t o = 0; o < spec_.objects.size(); ++o)
-    object_class_[o] = classes.emplace(spec_.objects[o].cls, static_cast<std::uint32_t>(classes.size())).first->second;
-  can_use_class_.assign(spec_.robots.size(), std::vector<char>(classes.size(), 0));
-  can_use_named_.assign(spec_.robots.size(), {});
-  for (std::uint32_t r = 0; r < spec_.robots.size(); ++r)
-    for (const auto& u : spec_.robots[r].can_use) {
-      if (auto c = classes.find(u); c != classes.end()) can_use_class_[r][c->second] = 1;
-      if (auto o = object_index_.find(u); o != object_index_.end()) can_use_named_[r].push_back(o->second);
-    }
-  for (auto& v : can_use_named_) {
-    std::sort(v.begin(), v.end());
-    v.erase(std::unique(v.begin(), v.end()), v.end());
-  }
 }
 
 std::optional<PlaceId> World::find_place(std::string_view name) const {
-  auto it = place_index_.find(std::string(name));
-  if (it == place_index_.end()) return std::nullopt;
+  auto it = topo_->place_index_.find(std::string(name));
+  if (it == topo_->place_index_.end()) return std::nullopt;
   return PlaceId{it->second};
 }
 std::optional<RobotId> World::find_robot(std::string_view name) const {
-  auto it = robot_index_.find(std::string(name));
-  if (it == robot_index_.end()) return std::nullopt;
+  auto it = topo_->robot_index_.find(std::string(name));
+  if (it == topo_->robot_index_.end()) return std::nullopt;
   return RobotId{it->second};
 }
 std::optional<ObjectId> World::find_object(std::string_view name) const {
-  auto it = object_index_.find(std::string(name));
-  if (it == object_index_.end()) return std::nullopt;
+  auto it = topo_->object_index_.find(std::string(name));
+  if (it == topo_->object_index_.end()) return std::nullopt;
   return ObjectId{it->second};
 }
 
 std::optional<double> World::distance(PlaceId a, PlaceId b) const {
-  for (const auto& nb : adjacency_[a.v])
+  for (const auto& nb : topo_->adjacency_[a.v])
     if (nb.place == b) return nb.distance;
   return std::nullopt;
 }
@@ -258,15 +326,15 @@ std::optional<double> World::distance(PlaceId a, PlaceId b) const {
 std::vector<PlaceId> World::submap(const std::vector<PlaceId>& stems) const {
   std::vector<PlaceId> out;
   for (auto s : stems)
-    for (auto l : leaves_in_[s.v]) out.push_back(l);
+    for (auto l : topo_->leaves_in_[s.v]) out.push_back(l);
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
   return out;
 }
 
 bool World::can_use(RobotId r, ObjectId o) const {
-  if (can_use_class_[r.v][object_class_[o.v]]) return true;
-  const auto& named = can_use_named_[r.v];
+  if (topo_->can_use_class_[r.v][topo_->object_class_[o.v]]) return true;
+  const auto& named = topo_->can_use_named_[r.v];
   return std::binary_search(named.begin(), named.end(), o.v);
 }
 

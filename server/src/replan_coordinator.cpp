@@ -365,7 +365,7 @@ void ReplanCoordinator::apply(Job& job) {
   std::shared_ptr<const core::World> next_world;
   storage::PlanRecord record;
   try {
-    next_world = std::make_shared<const core::World>(start_spec);
+    next_world = std::make_shared<const core::World>(w, start_spec);
     record = storage::to_record(*next_world, next, out.missions);
   } catch (const std::exception& e) {
     exec_.pump();

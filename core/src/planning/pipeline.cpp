@@ -1136,12 +1136,9 @@ class Pipeline {
     return r.v < req_.ready_at.size() ? std::max<Millis>(0, req_.ready_at[r.v]) : 0;
   }
 
-  /// Does a robot being planned have committed work before it is free (continuous operation)?
-  [[nodiscard]] bool has_commitments() const {
-    for (const auto& a : req_.fixed)
-      if (std::binary_search(robots_.begin(), robots_.end(), a.robot)) return true;
-    return false;
-  }
+  /// Continuous operation: the world is the one after the committed work, which the fixed actions start
+  /// before, so they cannot be checked against it here.
+  [[nodiscard]] bool has_commitments() const { return !req_.ready_at.empty() && !req_.fixed.empty(); }
 
   void build_fixed() {
     std::map<std::uint32_t, std::vector<Action>> by_robot;

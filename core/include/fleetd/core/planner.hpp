@@ -74,8 +74,9 @@ struct PlanRequest {
   /// Continuous operation (ReplanPolicy::add_missions): per world robot, when it is free. A robot listed in
   /// `robots` may have fixed actions too: they are its committed work, which ends by this time, and the world
   /// gives the place and objects as that work leaves them. Its new actions start at or after this time.
-  /// Empty: every robot is free at t = 0. Then the plan is valid on its own; with committed work it is valid
-  /// only after that work, so the planner leaves the check of the merge to its caller (add_missions does it).
+  /// Empty: every robot is free at t = 0, and the plan is valid on its own. Given (with fixed actions), the
+  /// world is the one after the committed work and the plan is valid only after it, so the planner leaves the
+  /// check of the merge to its caller (add_missions does it).
   std::vector<Millis> ready_at;
   PlanOptions options;
 };

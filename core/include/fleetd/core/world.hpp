@@ -9,6 +9,7 @@
 
 #include <fleetd/core/types.hpp>
 
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -110,6 +111,11 @@ class World {
  public:
   /// Validates and indexes. Throws WorldError naming the element and the rule it breaks.
   explicit World(WorldSpec spec);
+  /// The same world in another state: `spec` differs from `base`'s only in where robots are and their status,
+  /// and where objects are or who holds them (what executing a plan changes). The indexes, the connectivity
+  /// and the abilities are shared with `base` instead of built again (continuous operation builds a world per
+  /// arrival); the state is validated as the other constructor does. Any other difference: built in full.
+  World(const World& base, WorldSpec spec);
 
   [[nodiscard]] const WorldSpec& spec() const { return spec_; }
   [[nodiscard]] const std::string& name() const { return spec_.name; }
@@ -129,17 +135,17 @@ class World {
   [[nodiscard]] std::optional<ObjectId> find_object(std::string_view name) const;
 
   // ---- hierarchy (isInsideOf / isStemPlace)
-  [[nodiscard]] bool is_stem(PlaceId p) const { return stem_of_[p.v] == p; }
+  [[nodiscard]] bool is_stem(PlaceId p) const { return topo_->stem_of_[p.v] == p; }
   /// The stem place a place is inside of; a stem is its own stem.
-  [[nodiscard]] PlaceId stem_of(PlaceId p) const { return stem_of_[p.v]; }
-  [[nodiscard]] const std::vector<PlaceId>& stems() const { return stems_; }
-  [[nodiscard]] const std::vector<PlaceId>& leaves() const { return leaves_; }
-  [[nodiscard]] const std::vector<PlaceId>& leaves_in(PlaceId stem) const { return leaves_in_[stem.v]; }
+  [[nodiscard]] PlaceId stem_of(PlaceId p) const { return topo_->stem_of_[p.v]; }
+  [[nodiscard]] const std::vector<PlaceId>& stems() const { return topo_->stems_; }
+  [[nodiscard]] const std::vector<PlaceId>& leaves() const { return topo_->leaves_; }
+  [[nodiscard]] const std::vector<PlaceId>& leaves_in(PlaceId stem) const { return topo_->leaves_in_[stem.v]; }
 
   // ---- connectivity (isConnectedTo). Blocked connections and places are left out of neighbours().
-  [[nodiscard]] const std::vector<Neighbour>& neighbours(PlaceId p) const { return adjacency_[p.v]; }
+  [[nodiscard]] const std::vector<Neighbour>& neighbours(PlaceId p) const { return topo_->adjacency_[p.v]; }
   /// The stem graph: stems are connected where any of their leaves are; distance between stem positions.
-  [[nodiscard]] const std::vector<Neighbour>& stem_neighbours(PlaceId stem) const { return stem_adjacency_[stem.v]; }
+  [[nodiscard]] const std::vector<Neighbour>& stem_neighbours(PlaceId stem) const { return topo_->stem_adjacency_[stem.v]; }
   [[nodiscard]] std::optional<double> distance(PlaceId a, PlaceId b) const;
 
   /// The on-demand sub-map for fine planning: the leaves inside the chosen stems (sorted by id).
@@ -148,7 +154,7 @@ class World {
   // ---- robots' abilities
   /// canGoThrough: may robot r enter place p (by name or type, and the place's required object class)?
   [[nodiscard]] bool can_go_through(RobotId r, PlaceId p) const {
-    return open_to_all_[p.v] != 0 || can_enter_[r.v][p.v] != 0;
+    return topo_->open_to_all_[p.v] != 0 || topo_->can_enter_[r.v][p.v] != 0;
   }
   /// canUse: may robot r use object o (by class or name)?
   [[nodiscard]] bool can_use(RobotId r, ObjectId o) const;
@@ -165,19 +171,28 @@ class World {
   [[nodiscard]] std::vector<ObjectId> objects_of_class(std::string_view cls) const;
 
  private:
+  /// What does not change while robots work: indexes, hierarchy, connectivity, abilities. Shared by the
+  /// worlds of one site in different states (World(const World&, WorldSpec)).
+  struct Topology {
+    std::unordered_map<std::string, std::uint32_t> place_index_, robot_index_, object_index_;
+    std::vector<PlaceId> stem_of_;
+    std::vector<PlaceId> stems_, leaves_;
+    std::vector<std::vector<PlaceId>> leaves_in_;
+    std::vector<std::vector<Neighbour>> adjacency_, stem_adjacency_;
+    std::vector<std::vector<char>> can_enter_;  // [robot][place]
+    std::vector<char> open_to_all_;             // [place]: every robot may enter (one row, stays in cache)
+    // canUse without string compares (allocation asks it robots x tasks times): object -> its class index,
+    // [robot][class index], and per robot the objects its canUse names, sorted
+    std::vector<std::uint32_t> object_class_;
+    std::vector<std::vector<char>> can_use_class_;
+    std::vector<std::vector<std::uint32_t>> can_use_named_;
+  };
+  void build_topology(Topology& t);
+  /// Robots' places and objects' places, checked against the topology.
+  void place_state();
+
   WorldSpec spec_;
-  std::unordered_map<std::string, std::uint32_t> place_index_, robot_index_, object_index_;
-  std::vector<PlaceId> stem_of_;
-  std::vector<PlaceId> stems_, leaves_;
-  std::vector<std::vector<PlaceId>> leaves_in_;
-  std::vector<std::vector<Neighbour>> adjacency_, stem_adjacency_;
-  std::vector<std::vector<char>> can_enter_;  // [robot][place]
-  std::vector<char> open_to_all_;             // [place]: every robot may enter (one row, stays in cache)
-  // canUse without string compares (allocation asks it robots x tasks times): object -> its class index,
-  // [robot][class index], and per robot the objects its canUse names, sorted
-  std::vector<std::uint32_t> object_class_;
-  std::vector<std::vector<char>> can_use_class_;
-  std::vector<std::vector<std::uint32_t>> can_use_named_;
+  std::shared_ptr<const Topology> topo_;
   std::vector<PlaceId> robot_place_;
   std::vector<std::vector<PlaceId>> use_places_;
 };
