@@ -20,7 +20,7 @@ class FleetMetrics {
   void mission_status(std::string_view status, double n = 1);
   void action(std::string_view event);  // released | completed | failed
   void replan(std::string_view scope);  // group | fleet | drain
-  void round(std::string_view outcome);  // started | complete | partial | failed | error
+  void round(std::string_view outcome);  // started | complete | partial | failed | error | cancelled
   void planning_seconds(std::string_view stage, double seconds);
   void robot_message(double seconds);
   /// The gauges of missions by status and robots by status (kernel thread, after a unit of work that may

@@ -87,7 +87,7 @@ void PlanningService::start_round() {
   WorkerPool& pool = pool_;
   const core::Clock& clock = clock_;
   auto job = [this, shared, &cfg, &pool, &clock] {
-    auto outcome = run_round(cfg, pool, clock, *shared);
+    auto outcome = run_round(cfg, pool, clock, *shared, &cancel_);
     auto out = std::make_shared<Outcome>(std::move(outcome));
     // back to the kernel; if it is stopping, the round's missions stay "planning" in the store and are
     // queued again at the next start (the start-up recovery does that)
@@ -97,7 +97,7 @@ void PlanningService::start_round() {
 }
 
 PlanningService::Outcome PlanningService::run_round(const Config& cfg, WorkerPool& pool, const core::Clock& clock,
-                                                    const Round& round) {
+                                                    const Round& round, const std::atomic<bool>* cancel) {
   const auto started = clock.steady_now();
   Outcome out;
   try {
@@ -107,6 +107,7 @@ PlanningService::Outcome PlanningService::run_round(const Config& cfg, WorkerPoo
     req.missions = round.missions;
     req.options.seed = cfg.seed;
     req.options.deadline_ms = cfg.planning_deadline_ms;
+    req.options.cancel = cancel;  // stop() ends the round at the planner's next check
     PoolExecutor exec(pool);
     auto plan = planner->solve(req, exec);
     auto check = core::validate(*round.world, round.missions, plan);
@@ -123,6 +124,16 @@ PlanningService::Outcome PlanningService::run_round(const Config& cfg, WorkerPoo
   return out;
 }
 
+namespace {
+/// The planner saw PlanOptions::cancel: the missions it had not planned failed with "planning was cancelled".
+bool was_cancelled(const auto& outcome) {
+  if (outcome.error.find("cancelled") != std::string::npos) return true;
+  if (!outcome.plan) return false;
+  return std::any_of(outcome.plan->failures.begin(), outcome.plan->failures.end(),
+                     [](const auto& f) { return f.reason.find("cancelled") != std::string::npos; });
+}
+}  // namespace
+
 void PlanningService::finish_round(const Round& round, Outcome outcome) {
   struct Idle {
     PlanningService& s;
@@ -132,8 +143,10 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
   } idle{*this};
   planning_ = false;
   metrics_.planning_seconds("round", outcome.seconds);
-  if (!cancelled_in_round_.empty() || (stopping_ && outcome.plan)) {
-    // a mission of the round was cancelled meanwhile (or we are stopping): plan the rest again later
+  if (stopping_ && was_cancelled(outcome)) metrics_.round("cancelled");  // stop() cut the planner short
+  if (!cancelled_in_round_.empty() || stopping_) {
+    // a mission of the round was cancelled meanwhile (or we are stopping, and the planner was cancelled):
+    // plan the rest again later
     for (const auto& m : round.missions)
       if (!cancelled_in_round_.count(m.id)) requeue(m.id, stopping_ ? "fleetd stopped while planning" : "");
     round_missions_.clear();

@@ -54,8 +54,11 @@ class PlanningService {
   void set_halted(bool halted) { halted_ = halted; }
   /// Something else (a re-plan) is being computed: rounds wait for it.
   void set_busy(bool busy) { busy_ = busy; }
-  /// No new rounds; a round in flight is finished and stored, or its missions are queued again.
-  void stop() { stopping_ = true; }
+  /// No new rounds; a round in flight is cancelled (PlanOptions::cancel) and its missions are queued again.
+  void stop() {
+    stopping_ = true;
+    cancel_ = true;
+  }
 
  private:
   struct Outcome {
@@ -69,7 +72,8 @@ class PlanningService {
   };
   void start_round();
   void finish_round(const Round& round, Outcome outcome);
-  static Outcome run_round(const Config& cfg, WorkerPool& pool, const core::Clock& clock, const Round& round);
+  static Outcome run_round(const Config& cfg, WorkerPool& pool, const core::Clock& clock, const Round& round,
+                           const std::atomic<bool>* cancel);
 
   const Config& cfg_;
   storage::Store& store_;
@@ -86,6 +90,7 @@ class PlanningService {
   std::vector<storage::MissionRecord> queue_;  // oldest first
   std::set<std::string> round_missions_, cancelled_in_round_;
   bool wanted_ = false, scheduled_ = false, planning_ = false, halted_ = false, busy_ = false, stopping_ = false;
+  std::atomic<bool> cancel_{false};  // the planner of a round in flight reads it (set by stop())
 };
 
 }  // namespace fleetd::server

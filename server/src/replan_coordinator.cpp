@@ -166,6 +166,7 @@ void ReplanCoordinator::start(std::vector<core::FailureReport> reports) {
   core::ReplanOptions opt;
   opt.plan.seed = cfg_.seed;
   opt.plan.deadline_ms = cfg_.planning_deadline_ms;
+  opt.plan.cancel = &cancel_;
   job->policy = std::make_shared<core::ReplanPolicy>(core::make_planner(cfg_.planner), opt);
 
   in_flight_ = true;

@@ -26,6 +26,7 @@
 #include <fleetd/server/config.hpp>
 #include <fleetd/storage/store.hpp>
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <set>
@@ -54,7 +55,10 @@ class ReplanCoordinator {
   [[nodiscard]] bool in_flight() const { return in_flight_; }
   [[nodiscard]] bool pending() const { return !pending_.empty(); }
   /// Outcomes that arrive from now on are dropped (the plan stays as it is); no new re-plan starts.
-  void stop() { stopping_ = true; }
+  void stop() {
+    stopping_ = true;
+    cancel_ = true;  // a policy running on the pool stops at its planner's next check
+  }
   /// How many outcomes were dropped as stale and re-run (tests, logs).
   [[nodiscard]] std::size_t reruns() const { return reruns_; }
 
@@ -83,6 +87,7 @@ class ReplanCoordinator {
 
   std::vector<core::FailureReport> pending_;
   bool scheduled_ = false, in_flight_ = false, stopping_ = false;
+  std::atomic<bool> cancel_{false};  // PlanOptions::cancel of the re-plan in flight
   std::size_t reruns_ = 0;
 };
 
