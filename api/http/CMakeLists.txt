@@ -14,5 +14,5 @@ add_library(fleetd_api
 target_include_directories(fleetd_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_api
   PUBLIC fleetd_core fleetd_json nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE Boost::headers OpenSSL::Crypto fleetd_warnings)
+  PRIVATE Boost::headers OpenSSL::SSL OpenSSL::Crypto fleetd_warnings)
 target_compile_definitions(fleetd_api PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_BEAST_USE_STD_STRING_VIEW)

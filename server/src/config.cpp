@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -158,6 +159,11 @@ const std::vector<Field>& fields() {
                    "token hashes and the HMAC secret (default: the database path + .tokens.json)", &Config::tokens_file),
       string_field("auth_secret", "FLEETD_AUTH_SECRET", "--auth-secret",
                    "HMAC secret for token hashes (default: generated into the tokens file)", &Config::auth_secret),
+      string_field("tls_cert_file", "FLEETD_TLS_CERT_FILE", "--tls-cert",
+                   "TLS certificate chain (PEM): the port speaks HTTPS and WSS only (with tls_key_file)",
+                   &Config::tls_cert_file),
+      string_field("tls_key_file", "FLEETD_TLS_KEY_FILE", "--tls-key", "the TLS certificate's private key (PEM)",
+                   &Config::tls_key_file),
       bool_flag("insecure_no_auth", "FLEETD_INSECURE_NO_AUTH", "--insecure-no-auth",
                 "serve everyone without tokens (local experiments only)", &Config::insecure_no_auth),
       string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
@@ -177,7 +183,9 @@ const std::vector<Field>& fields() {
 
 }  // namespace
 
-void apply_json(Config& config, const std::string& text) {
+namespace {
+/// The file's keys, applied; returns the document.
+json apply_document(Config& config, const std::string& text) {
   json j;
   try {
     j = fleetd::json::parse_document(text);
@@ -192,14 +200,26 @@ void apply_json(Config& config, const std::string& text) {
     if (it == fields().end()) throw ConfigError(k, "unknown configuration key");
     it->set_json(config, v);
   }
+  return j;
 }
+}  // namespace
+
+void apply_json(Config& config, const std::string& text) { (void)apply_document(config, text); }
 
 void apply_file(Config& config, const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError("config", "cannot read '" + path + "'");
   std::ostringstream ss;
   ss << in.rdbuf();
-  apply_json(config, ss.str());
+  const auto j = apply_document(config, ss.str());
+  // the file's own paths to TLS material are relative to the file's folder (a config folder with its
+  // certificate beside it works from any working directory); from the environment or flags, to the cwd
+  const auto base = std::filesystem::path(path).parent_path();
+  for (auto [key, member] : {std::pair{"tls_cert_file", &Config::tls_cert_file}, {"tls_key_file", &Config::tls_key_file}}) {
+    auto& value = config.*member;
+    if (j.contains(key) && !value.empty() && std::filesystem::path(value).is_relative())
+      value = (base / value).lexically_normal().string();
+  }
 }
 
 void apply_env(Config& config, const std::function<const char*(const char*)>& getenv) {
@@ -230,6 +250,9 @@ void validate(const Config& c) {
   if (c.planning_deadline_ms < 1) throw ConfigError("planning_deadline_ms", "must be positive");
   if (c.batch_window_ms < 0) throw ConfigError("batch_window_ms", "must not be negative");
   if (c.db_path.empty()) throw ConfigError("db_path", "must not be empty");
+  if (c.tls_cert_file.empty() != c.tls_key_file.empty())
+    throw ConfigError(c.tls_cert_file.empty() ? "tls_cert_file" : "tls_key_file",
+                      "TLS needs both tls_cert_file and tls_key_file");
   if (!c.auth_secret.empty() && c.auth_secret.size() < 16) throw ConfigError("auth_secret", "must have at least 16 bytes");
   if (c.durability != "process_crash" && c.durability != "power_loss")
     throw ConfigError("durability", "must be process_crash or power_loss, got '" + c.durability + "'");

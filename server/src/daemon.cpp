@@ -78,6 +78,8 @@ void Daemon::start() {
   opt.read_timeout = std::chrono::milliseconds(im.cfg.read_timeout_ms);
   opt.ws_message_limit = im.cfg.ws_message_limit;
   opt.ws_queue_limit = im.cfg.ws_queue_limit;
+  opt.tls_cert_file = im.cfg.tls_cert_file;
+  opt.tls_key_file = im.cfg.tls_key_file;
   opt.on_error = [](const std::string& what) { spdlog::error("{}", what); };
   // The request counters' series, found once per (route, method, status): rendering their labels for every
   // request cost about a twentieth of a mission submission.
@@ -115,6 +117,12 @@ void Daemon::start() {
   im.running = true;
   spdlog::info("fleetd listening on {}:{} (db {}, {} planning workers)", im.cfg.listen_address, im.http->port(),
                im.cfg.db_path, im.cfg.worker_threads);
+  if (!im.cfg.tls_cert_file.empty()) {
+    spdlog::info("TLS on: HTTPS and WSS only, certificate {}", im.cfg.tls_cert_file);
+  } else if (im.cfg.listen_address != "127.0.0.1" && im.cfg.listen_address != "::1") {
+    spdlog::warn("TLS is off on {}: tokens and data cross the network in clear text (tls_cert_file, "
+                 "docs/security.md)", im.cfg.listen_address);
+  }
 }
 
 void Daemon::stop() {

@@ -2,11 +2,16 @@
 
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/ip/address.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/ssl/context.hpp>
+#include <boost/asio/ssl/host_name_verification.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 
 #include <condition_variable>
 #include <deque>
@@ -23,6 +28,7 @@ namespace http = beast::http;
 namespace websocket = beast::websocket;
 namespace net = boost::asio;
 using tcp = net::ip::tcp;
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
 
 std::string ClientResponse::header(const std::string& lower_name) const {
   auto it = headers.find(lower_name);
@@ -34,6 +40,40 @@ std::string lower(std::string_view s) {
   std::string out(s);
   for (auto& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return out;
+}
+
+/// The client side of TLS: TLS 1.2 or later, the peer checked against the CA file (or the system's CAs) and
+/// the host name, unless insecure.
+net::ssl::context client_context(const ClientTls& tls, const std::string& host) {
+  net::ssl::context ctx(net::ssl::context::tls_client);
+  ctx.set_options(net::ssl::context::default_workarounds | net::ssl::context::no_sslv2 | net::ssl::context::no_sslv3 |
+                  net::ssl::context::no_tlsv1 | net::ssl::context::no_tlsv1_1);
+  if (tls.insecure) {
+    ctx.set_verify_mode(net::ssl::verify_none);
+    return ctx;
+  }
+  beast::error_code ec;
+  if (tls.ca_file.empty()) {
+    ctx.set_default_verify_paths(ec);
+  } else {
+    ctx.load_verify_file(tls.ca_file, ec);
+  }
+  if (ec) throw std::runtime_error("tls: cannot read the CA file '" + tls.ca_file + "': " + ec.message());
+  ctx.set_verify_mode(net::ssl::verify_peer);
+  ctx.set_verify_callback(net::ssl::host_name_verification(host));
+  return ctx;
+}
+
+/// SNI for a host name (not for an address: RFC 6066 forbids it).
+void set_sni(TlsStream& s, const std::string& host) {
+  beast::error_code ec;
+  (void)net::ip::make_address(host, ec);
+  if (ec) SSL_set_tlsext_host_name(s.native_handle(), host.c_str());
+}
+
+std::string tls_error(const std::string& what, const beast::error_code& ec) {
+  // OpenSSL's reason ("certificate verify failed", "wrong version number") says more than the category
+  return what + ": " + ec.message();
 }
 
 /// Runs one async operation on `ioc` for at most `timeout`; closes the stream on timeout.
@@ -52,7 +92,9 @@ beast::error_code run_bounded(net::io_context& ioc, beast::tcp_stream& stream, s
 // ---------------------------------------------------------------- HTTP
 struct HttpClient::Impl {
   net::io_context ioc;
-  beast::tcp_stream stream{ioc};
+  std::optional<net::ssl::context> ctx;
+  beast::tcp_stream plain{ioc};
+  std::optional<TlsStream> tls;  // with TLS: over a stream of its own (plain is unused)
   beast::flat_buffer buffer;
   std::chrono::milliseconds timeout;
   std::string host;
@@ -71,10 +113,20 @@ struct HttpClient::Impl {
     }
   }
 
+  beast::tcp_stream& lowest() { return tls ? beast::get_lowest_layer(*tls) : plain; }
+  /// Calls f with the stream requests go over (TLS or plain).
+  template <class F>
+  auto with(F&& f) {
+    if (tls) return f(*tls);
+    return f(plain);
+  }
+
   ClientResponse read_response() {
     http::response_parser<http::string_body> parser;
     parser.body_limit(64 * 1024 * 1024);
-    auto ec = run_bounded(ioc, stream, timeout, [&](auto h) { http::async_read(stream, buffer, parser, h); });
+    auto ec = with([&](auto& s) {
+      return run_bounded(ioc, lowest(), timeout, [&](auto h) { http::async_read(s, buffer, parser, h); });
+    });
     if (ec) throw std::runtime_error("http read: " + ec.message());
     auto res = parser.release();
     ClientResponse out;
@@ -85,19 +137,31 @@ struct HttpClient::Impl {
   }
 };
 
-HttpClient::HttpClient(const std::string& host, std::uint16_t port, std::chrono::milliseconds timeout)
+HttpClient::HttpClient(const std::string& host, std::uint16_t port, std::chrono::milliseconds timeout,
+                       const ClientTls& tls)
     : impl_(std::make_unique<Impl>()) {
-  impl_->timeout = timeout;
-  impl_->host = host;
-  tcp::resolver resolver(impl_->ioc);
+  auto& im = *impl_;
+  im.timeout = timeout;
+  im.host = host;
+  if (tls.enabled) {
+    im.ctx.emplace(client_context(tls, host));
+    im.tls.emplace(im.ioc, *im.ctx);
+    set_sni(*im.tls, host);
+  }
+  tcp::resolver resolver(im.ioc);
   auto results = resolver.resolve(host, std::to_string(port));
-  impl_->stream.expires_after(timeout);
-  impl_->stream.connect(results);
+  im.lowest().expires_after(timeout);
+  im.lowest().connect(results);
+  if (im.tls) {
+    auto ec = run_bounded(im.ioc, im.lowest(), timeout,
+                          [&](auto h) { im.tls->async_handshake(net::ssl::stream_base::client, h); });
+    if (ec) throw std::runtime_error(tls_error("tls handshake", ec));
+  }
 }
 
 HttpClient::~HttpClient() {
   beast::error_code ec;
-  impl_->stream.socket().shutdown(tcp::socket::shutdown_both, ec);
+  impl_->lowest().socket().shutdown(tcp::socket::shutdown_both, ec);
 }
 
 ClientResponse HttpClient::request(const std::string& method, const std::string& target, const std::string& body,
@@ -113,8 +177,11 @@ ClientResponse HttpClient::request(const std::string& method, const std::string&
   }
   req.keep_alive(true);
   req.prepare_payload();
-  auto ec = run_bounded(impl_->ioc, impl_->stream, impl_->timeout, [&](auto h) { http::async_write(impl_->stream, req, h); });
-  return impl_->after_write(ec);
+  auto& im = *impl_;
+  auto ec = im.with([&](auto& s) {
+    return run_bounded(im.ioc, im.lowest(), im.timeout, [&](auto h) { http::async_write(s, req, h); });
+  });
+  return im.after_write(ec);
 }
 
 void HttpClient::set_header(const std::string& name, const std::string& value) {
@@ -126,15 +193,20 @@ void HttpClient::set_header(const std::string& name, const std::string& value) {
 }
 
 ClientResponse HttpClient::raw(const std::string& bytes) {
-  auto ec = run_bounded(impl_->ioc, impl_->stream, impl_->timeout,
-                        [&](auto h) { net::async_write(impl_->stream, net::buffer(bytes), h); });
-  return impl_->after_write(ec);
+  auto& im = *impl_;
+  auto ec = im.with([&](auto& s) {
+    return run_bounded(im.ioc, im.lowest(), im.timeout, [&](auto h) { net::async_write(s, net::buffer(bytes), h); });
+  });
+  return im.after_write(ec);
 }
 
 // ---------------------------------------------------------------- WebSocket
 struct WsClient::Impl : std::enable_shared_from_this<WsClient::Impl> {
   net::io_context ioc;
-  websocket::stream<beast::tcp_stream> ws{net::make_strand(ioc)};
+  net::strand<net::io_context::executor_type> strand{net::make_strand(ioc)};
+  std::optional<net::ssl::context> ctx;
+  std::optional<websocket::stream<beast::tcp_stream>> plain;  // one of the two is set
+  std::optional<websocket::stream<TlsStream>> tls;
   beast::flat_buffer buffer;
   std::thread thread;
   std::mutex mu;
@@ -147,48 +219,79 @@ struct WsClient::Impl : std::enable_shared_from_this<WsClient::Impl> {
   // keeps the I/O thread alive after the peer has closed, so send()/close() posted later still run
   std::optional<net::executor_work_guard<net::io_context::executor_type>> work;
 
+  /// Calls f with the WebSocket stream (over TLS or plain TCP).
+  template <class F>
+  auto with(F&& f) {
+    if (tls) return f(*tls);
+    return f(*plain);
+  }
+  beast::tcp_stream& lowest() { return tls ? beast::get_lowest_layer(*tls) : beast::get_lowest_layer(*plain); }
+
   void do_read() {
-    ws.async_read(buffer, [self = shared_from_this()](beast::error_code ec, std::size_t) {
-      std::lock_guard lk(self->mu);
-      if (ec) {
-        self->done = true;
-        if (self->ws.reason().code != websocket::close_code::none || ec == websocket::error::closed)
-          self->close_code = static_cast<int>(self->ws.reason().code);
+    with([&](auto& ws) {
+      ws.async_read(buffer, [self = shared_from_this(), &ws](beast::error_code ec, std::size_t) {
+        std::lock_guard lk(self->mu);
+        if (ec) {
+          self->done = true;
+          if (ws.reason().code != websocket::close_code::none || ec == websocket::error::closed)
+            self->close_code = static_cast<int>(ws.reason().code);
+          self->cv.notify_all();
+          return;
+        }
+        self->inbox.push_back(beast::buffers_to_string(self->buffer.data()));
+        self->buffer.consume(self->buffer.size());
         self->cv.notify_all();
-        return;
-      }
-      self->inbox.push_back(beast::buffers_to_string(self->buffer.data()));
-      self->buffer.consume(self->buffer.size());
-      self->cv.notify_all();
-      net::post(self->ws.get_executor(), [self] { self->do_read(); });
+        net::post(self->strand, [self] { self->do_read(); });
+      });
     });
   }
   void do_write() {
     writing = true;
-    ws.binary(outbox.front().second);
-    ws.async_write(net::buffer(outbox.front().first), [self = shared_from_this()](beast::error_code ec, std::size_t) {
-      self->outbox.pop_front();
-      self->writing = false;
-      if (!ec && !self->outbox.empty()) self->do_write();
+    with([&](auto& ws) {
+      ws.binary(outbox.front().second);
+      ws.async_write(net::buffer(outbox.front().first), [self = shared_from_this()](beast::error_code ec, std::size_t) {
+        self->outbox.pop_front();
+        self->writing = false;
+        if (!ec && !self->outbox.empty()) self->do_write();
+      });
     });
   }
 };
 
 WsClient::WsClient(const std::string& host, std::uint16_t port, const std::string& target,
-                   std::chrono::milliseconds timeout, const std::map<std::string, std::string>& headers)
+                   std::chrono::milliseconds timeout, const std::map<std::string, std::string>& headers,
+                   const ClientTls& tls)
     : impl_(std::make_shared<Impl>()) {
   auto& im = *impl_;
-  im.ws.set_option(websocket::stream_base::decorator([headers](websocket::request_type& req) {
-    for (const auto& [k, v] : headers) req.set(k, v);
-  }));
+  if (tls.enabled) {
+    im.ctx.emplace(client_context(tls, host));
+    im.tls.emplace(im.strand, *im.ctx);
+    set_sni(im.tls->next_layer(), host);
+  } else {
+    im.plain.emplace(im.strand);
+  }
+  im.with([&](auto& ws) {
+    ws.set_option(websocket::stream_base::decorator([headers](websocket::request_type& req) {
+      for (const auto& [k, v] : headers) req.set(k, v);
+    }));
+  });
   tcp::resolver resolver(im.ioc);
   auto results = resolver.resolve(host, std::to_string(port));
-  auto& tcp_layer = beast::get_lowest_layer(im.ws);
+  auto& tcp_layer = im.lowest();
   tcp_layer.expires_after(timeout);
   tcp_layer.connect(results);
+  if (im.tls) {
+    beast::error_code hs = net::error::would_block;
+    im.tls->next_layer().async_handshake(net::ssl::stream_base::client, [&](beast::error_code ec) { hs = ec; });
+    im.ioc.run();
+    im.ioc.restart();
+    if (hs) throw std::runtime_error(tls_error("tls handshake", hs));
+  }
   websocket::response_type res;
   beast::error_code result = net::error::would_block;
-  im.ws.async_handshake(res, host + ":" + std::to_string(port), target, [&](beast::error_code ec) { result = ec; });
+  im.with([&](auto& ws) {
+    ws.async_handshake(res, host + ":" + std::to_string(port), target, [&](beast::error_code ec) { result = ec; });
+  });
   im.ioc.run();
   if (result) {
     if (result == websocket::error::upgrade_declined)
@@ -196,7 +299,7 @@ WsClient::WsClient(const std::string& host, std::uint16_t port, const std::strin
     throw std::runtime_error("websocket handshake: " + result.message());
   }
   tcp_layer.expires_never();
-  im.ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
+  im.with([&](auto& ws) { ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client)); });
   im.ioc.restart();
   im.work.emplace(im.ioc.get_executor());
   im.do_read();
@@ -212,23 +315,23 @@ WsClient::~WsClient() {
       close();
     }
   }
-  net::post(im.ws.get_executor(), [self = impl_] {
+  net::post(im.strand, [self = impl_] {
     beast::error_code ec;
-    beast::get_lowest_layer(self->ws).socket().close(ec);
+    self->lowest().socket().close(ec);
     self->work.reset();
   });
   if (im.thread.joinable()) im.thread.join();
 }
 
 void WsClient::send(const std::string& text) {
-  net::post(impl_->ws.get_executor(), [self = impl_, text] {
+  net::post(impl_->strand, [self = impl_, text] {
     self->outbox.emplace_back(text, false);
     if (!self->writing) self->do_write();
   });
 }
 
 void WsClient::send_binary(const std::string& bytes) {
-  net::post(impl_->ws.get_executor(), [self = impl_, bytes] {
+  net::post(impl_->strand, [self = impl_, bytes] {
     self->outbox.emplace_back(bytes, true);
     if (!self->writing) self->do_write();
   });
@@ -246,13 +349,15 @@ std::optional<std::string> WsClient::receive(std::chrono::milliseconds timeout) 
 void WsClient::close() {
   auto p = std::make_shared<std::promise<void>>();
   auto f = p->get_future();
-  net::post(impl_->ws.get_executor(), [self = impl_, p] {
+  net::post(impl_->strand, [self = impl_, p] {
     auto finish = [self, p](beast::error_code) { p->set_value(); };
-    if (self->writing || !self->ws.is_open()) {
-      p->set_value();
-      return;
-    }
-    self->ws.async_close(websocket::close_code::normal, finish);
+    self->with([&](auto& ws) {
+      if (self->writing || !ws.is_open()) {
+        p->set_value();
+        return;
+      }
+      ws.async_close(websocket::close_code::normal, finish);
+    });
   });
   f.wait_for(std::chrono::seconds(5));
   std::unique_lock lk(impl_->mu);

@@ -1,15 +1,21 @@
 // Beast server: listener -> http_session (keep-alive loop) -> websocket_session on upgrade. Callback style
-// with do_x/on_x pairs, every session on its own strand, as in Beast's example/advanced/server.
+// with do_x/on_x pairs, every session on its own strand, as in Beast's example/advanced/server. With TLS
+// configured the sessions run over beast::ssl_stream (after example/advanced/server-flex): the same session
+// templates over the plain or the TLS stream, so OpenSSL's headers stay in this file.
 #include <fleetd/api/http_server.hpp>
 
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/ssl/context.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
+#include <boost/beast/core/detect_ssl.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 
 #include <algorithm>
 #include <atomic>
@@ -17,7 +23,9 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
+#include <stdexcept>
 #include <thread>
+#include <type_traits>
 #include <unordered_map>
 
 namespace fleetd::api {
@@ -30,6 +38,11 @@ using tcp = net::ip::tcp;
 using beast::error_code;
 
 namespace {
+
+using PlainStream = beast::tcp_stream;
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
+template <class S>
+constexpr bool is_tls = std::is_same_v<S, TlsStream>;
 
 /// A live connection the server can ask to end at shutdown.
 class Session {
@@ -89,6 +102,7 @@ struct HttpServer::Impl {
   std::condition_variable cv;
   std::unordered_map<std::uint64_t, std::weak_ptr<Session>> sessions;
   net::io_context ioc;
+  std::optional<net::ssl::context> ssl;  // set by start() when TLS is configured
   tcp::acceptor acceptor{net::make_strand(ioc)};
   std::vector<std::thread> threads;
   std::optional<net::executor_work_guard<net::io_context::executor_type>> work;
@@ -158,10 +172,13 @@ struct HttpServer::Impl {
 namespace {
 
 // ---------------------------------------------------------------- WebSocket session
-class WsSession final : public Session, public WsConnection, public std::enable_shared_from_this<WsSession> {
+template <class Stream>
+class WsSession final : public Session, public WsConnection, public std::enable_shared_from_this<WsSession<Stream>> {
+  using std::enable_shared_from_this<WsSession<Stream>>::shared_from_this;
+
  public:
-  WsSession(tcp::socket&& socket, HttpServer::Impl* srv, const WsOpen& open, Request req)
-      : ws_(std::move(socket)), srv_(srv), open_(open), req_(std::move(req)) {
+  WsSession(Stream&& stream, HttpServer::Impl* srv, const WsOpen& open, Request req)
+      : ws_(std::move(stream)), srv_(srv), open_(open), req_(std::move(req)) {
     remote_ = endpoint_text();
   }
 
@@ -289,7 +306,7 @@ class WsSession final : public Session, public WsConnection, public std::enable_
     handlers_ = {};
   }
 
-  websocket::stream<beast::tcp_stream> ws_;
+  websocket::stream<Stream> ws_;
   beast::flat_buffer buffer_;
   HttpServer::Impl* srv_;
   const WsOpen& open_;
@@ -306,43 +323,99 @@ class WsSession final : public Session, public WsConnection, public std::enable_
 };
 
 // ---------------------------------------------------------------- HTTP session
-class HttpSession final : public Session, public std::enable_shared_from_this<HttpSession> {
+template <class Stream>
+class HttpSession final : public Session, public std::enable_shared_from_this<HttpSession<Stream>> {
+  using std::enable_shared_from_this<HttpSession<Stream>>::shared_from_this;
+
  public:
-  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv) : stream_(std::move(socket)), srv_(srv) {}
+  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv)
+    requires(!is_tls<Stream>)
+      : stream_(std::move(socket)), ex_(stream_.get_executor()), srv_(srv) {}
+  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv)
+    requires(is_tls<Stream>)
+      : stream_(std::move(socket), *srv->ssl), ex_(stream_.get_executor()), srv_(srv) {}
 
   void run() {
     id_ = srv_->enrol(shared_from_this());
-    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::do_read, shared_from_this()));
+    if constexpr (is_tls<Stream>) {
+      net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::do_detect, shared_from_this()));
+    } else {
+      net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::do_read, shared_from_this()));
+    }
   }
 
   void shutdown() override {
-    net::post(stream_.get_executor(), [self = shared_from_this()] {
+    net::post(ex_, [self = shared_from_this()] {
+      if (self->upgraded_) return;
       if (self->writing_ || self->awaiting_) {  // the answer in flight still goes out, then the socket closes
         self->close_after_write_ = true;
         return;
       }
       error_code ec;
-      self->stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
-      self->stream_.close();
+      self->lowest().socket().shutdown(tcp::socket::shutdown_both, ec);
+      self->lowest().close();
     });
   }
 
   void force_close() override {
-    net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
+    net::post(ex_, [self = shared_from_this()] {
+      if (!self->upgraded_) self->lowest().close();
+    });
   }
 
   void sweep(std::chrono::steady_clock::time_point now) override {
     if (!expired(now)) return;
-    net::post(stream_.get_executor(), [self = shared_from_this()] {
-      if (!self->expired(std::chrono::steady_clock::now())) return;  // it read or wrote meanwhile
+    net::post(ex_, [self = shared_from_this()] {
+      if (self->upgraded_ || !self->expired(std::chrono::steady_clock::now())) return;  // it read or wrote meanwhile
       error_code ec;
-      self->stream_.socket().close(ec);  // the pending read or write ends with operation_aborted
+      self->lowest().socket().close(ec);  // the pending read or write ends with operation_aborted
     });
   }
 
   ~HttpSession() override { srv_->leave(id_); }
 
  private:
+  beast::tcp_stream& lowest() { return beast::get_lowest_layer(stream_); }
+
+  // ---- TLS: what arrives first must be a TLS handshake; both steps are bounded by the read deadline
+  void do_detect() {
+    arm_deadline();
+    beast::async_detect_ssl(lowest(), buffer_, beast::bind_front_handler(&HttpSession::on_detect, shared_from_this()));
+  }
+
+  void on_detect(error_code ec, bool tls) {
+    deadline_.store(0);
+    if (ec) return;  // closed, or the sweep closed a client that sent nothing
+    if (!tls) {
+      // plain HTTP on the TLS port: a plain answer says so, then the connection ends (nothing is routed)
+      auto res = to_beast(error_response(400, "tls_required",
+                                         "this port speaks HTTPS only: use https:// (wss:// for WebSockets)"),
+                          11, false);
+      response_ = std::make_shared<http::response<http::string_body>>(std::move(res));
+      writing_ = true;
+      arm_deadline();
+      http::async_write(lowest(), *response_, [self = shared_from_this()](error_code, std::size_t) {
+        self->writing_ = false;
+        self->deadline_.store(0);
+        error_code ignored;
+        self->lowest().socket().shutdown(tcp::socket::shutdown_send, ignored);
+      });
+      return;
+    }
+    if constexpr (is_tls<Stream>) {
+      arm_deadline();
+      stream_.async_handshake(net::ssl::stream_base::server, buffer_.data(),
+                              beast::bind_front_handler(&HttpSession::on_handshake, shared_from_this()));
+    }
+  }
+
+  void on_handshake(error_code ec, std::size_t used) {
+    deadline_.store(0);
+    if (ec) return;  // a failed or abandoned handshake: the connection ends, nothing was read
+    buffer_.consume(used);
+    do_read();
+  }
+
   void do_read() {
     if (srv_->stopping) return close_send();
     parser_.emplace();
@@ -368,7 +441,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
                    h.version(), false);
     }
     if (ec == beast::error::timeout || ec == net::error::operation_aborted || ec == net::error::connection_reset ||
-        ec == net::error::eof)
+        ec == net::error::eof || ec == net::ssl::error::stream_truncated)
       return;
     if (ec) return reply(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()), 11, false);
 
@@ -384,7 +457,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     srv_->router.dispatch_async(*r, [self = shared_from_this(), r, started, version = req.version(),
                                      keep = req.keep_alive()](Router::Result result) mutable {
       // inline when already on the session's strand (a synchronous route), else queued to it
-      net::dispatch(self->stream_.get_executor(), [self, r, started, version, keep, res = std::move(result)]() mutable {
+      net::dispatch(self->ex_, [self, r, started, version, keep, res = std::move(result)]() mutable {
         self->awaiting_ = false;
         double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
         if (self->srv_->observer) self->srv_->observer(*r, res.route, res.response.status, secs);
@@ -403,8 +476,9 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
       return reply(*refused, req.version(), false);
     }
     if (auto refused = (*m->check)(r)) return reply(*refused, req.version(), false);
-    stream_.expires_never();
-    auto ws = std::make_shared<WsSession>(stream_.release_socket(), srv_, *m->open, std::move(r));
+    lowest().expires_never();
+    upgraded_ = true;  // the stream moves to the WebSocket session; this one only waits to be destroyed
+    auto ws = std::make_shared<WsSession<Stream>>(std::move(stream_), srv_, *m->open, std::move(r));
     ws->run(std::move(req));
   }
 
@@ -426,8 +500,18 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   }
 
   void close_send() {
-    error_code ec;
-    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    if constexpr (is_tls<Stream>) {
+      // close_notify first; the peer's answer (or the sweep, at the read deadline) ends the connection
+      arm_deadline();
+      stream_.async_shutdown([self = shared_from_this()](error_code) {
+        self->deadline_.store(0);
+        error_code ignored;
+        self->lowest().socket().close(ignored);
+      });
+    } else {
+      error_code ec;
+      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    }
   }
 
   void arm_deadline() {
@@ -438,7 +522,8 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     return d != 0 && now.time_since_epoch().count() > d;
   }
 
-  beast::tcp_stream stream_;
+  Stream stream_;
+  net::any_io_executor ex_;  // the session's strand (stream_ is moved out at an upgrade)
   beast::flat_buffer buffer_{8192};
   HttpServer::Impl* srv_;
   // steady_clock ticks after which the read or write in progress is abandoned; 0: none in progress. Set on
@@ -446,7 +531,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   std::atomic<std::chrono::steady_clock::rep> deadline_{0};
   std::optional<http::request_parser<http::string_body>> parser_;
   std::shared_ptr<http::response<http::string_body>> response_;
-  bool writing_ = false, awaiting_ = false, close_after_write_ = false;
+  bool writing_ = false, awaiting_ = false, close_after_write_ = false, upgraded_ = false;
   std::uint64_t id_ = 0;
 };
 
@@ -458,7 +543,13 @@ void HttpServer::Impl::do_accept() {
 
 void HttpServer::Impl::on_accept(error_code ec, tcp::socket socket) {
   if (stopping || !acceptor.is_open()) return;
-  if (!ec) std::make_shared<HttpSession>(std::move(socket), this)->run();
+  if (!ec) {
+    if (ssl) {
+      std::make_shared<HttpSession<TlsStream>>(std::move(socket), this)->run();
+    } else {
+      std::make_shared<HttpSession<PlainStream>>(std::move(socket), this)->run();
+    }
+  }
   do_accept();
 }
 
@@ -469,6 +560,22 @@ HttpServer::~HttpServer() { stop(); }
 
 void HttpServer::start() {
   auto& im = *impl_;
+  if (im.opt.tls_cert_file.empty() != im.opt.tls_key_file.empty())
+    throw std::runtime_error("TLS needs both a certificate file and a key file");
+  if (!im.opt.tls_cert_file.empty()) {
+    im.ssl.emplace(net::ssl::context::tls_server);
+    im.ssl->set_options(net::ssl::context::default_workarounds | net::ssl::context::no_sslv2 |
+                        net::ssl::context::no_sslv3 | net::ssl::context::no_tlsv1 | net::ssl::context::no_tlsv1_1 |
+                        net::ssl::context::single_dh_use);
+    error_code ec;
+    im.ssl->use_certificate_chain_file(im.opt.tls_cert_file, ec);
+    if (ec) throw std::runtime_error("TLS certificate '" + im.opt.tls_cert_file + "': " + ec.message());
+    im.ssl->use_private_key_file(im.opt.tls_key_file, net::ssl::context::pem, ec);
+    if (ec) throw std::runtime_error("TLS key '" + im.opt.tls_key_file + "': " + ec.message());
+    if (SSL_CTX_check_private_key(im.ssl->native_handle()) != 1)
+      throw std::runtime_error("TLS key '" + im.opt.tls_key_file + "' does not match the certificate '" +
+                               im.opt.tls_cert_file + "'");
+  }
   auto address = net::ip::make_address(im.opt.address);
   tcp::endpoint ep{address, im.opt.port};
   im.acceptor.open(ep.protocol());

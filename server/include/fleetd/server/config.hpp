@@ -23,6 +23,10 @@ struct Config {
   std::size_t ws_queue_limit = 4096;            // frames queued per client before it is dropped
   // browsers: the origins whose pages may call the API (CORS) and open WebSockets; empty = none
   std::vector<std::string> allowed_origins;
+  // TLS (docs/security.md): with both, the one port speaks HTTPS and WSS only. In a config file, relative
+  // paths are taken from the file's folder; from the environment or flags, from the working directory.
+  std::string tls_cert_file;                    // PEM: the server's certificate, then any intermediates
+  std::string tls_key_file;                     // PEM: its private key
   // who may do what (docs/security.md)
   bool insecure_no_auth = false;                // serve everyone without tokens (loud in the log)
   std::string tokens_file;                      // token hashes + secret; empty: db_path + ".tokens.json"

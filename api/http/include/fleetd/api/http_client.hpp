@@ -1,5 +1,6 @@
 // Small blocking HTTP and WebSocket clients over Beast, for tests, fleetctl and fleetsim. The WebSocket
-// client reads on its own I/O thread and queues messages, so receive() can wait with a timeout.
+// client reads on its own I/O thread and queues messages, so receive() can wait with a timeout. Both speak
+// TLS (https, wss) when given ClientTls{.enabled = true}; OpenSSL stays inside the .cpp.
 #pragma once
 
 #include <chrono>
@@ -18,10 +19,21 @@ struct ClientResponse {
   [[nodiscard]] std::string header(const std::string& lower_name) const;
 };
 
+/// TLS for a client. The server's certificate must chain to `ca_file` (PEM: a CA, or the server's
+/// self-signed certificate itself), or to the system's CAs when `ca_file` is empty, and must name the host
+/// (DNS name or IP address). `insecure` checks nothing (self-signed certificates in experiments only).
+struct ClientTls {
+  bool enabled = false;
+  std::string ca_file;
+  bool insecure = false;
+};
+
 class HttpClient {
  public:
-  /// Connects (keep-alive). Every call below is bounded by `timeout`; a timeout throws std::runtime_error.
-  HttpClient(const std::string& host, std::uint16_t port, std::chrono::milliseconds timeout = std::chrono::seconds(10));
+  /// Connects (keep-alive; with TLS, also the handshake). Every call below is bounded by `timeout`; a timeout
+  /// throws std::runtime_error, as does a TLS handshake that fails ("tls handshake: certificate verify failed").
+  HttpClient(const std::string& host, std::uint16_t port, std::chrono::milliseconds timeout = std::chrono::seconds(10),
+             const ClientTls& tls = {});
   ~HttpClient();
   HttpClient(const HttpClient&) = delete;
   HttpClient& operator=(const HttpClient&) = delete;
@@ -46,7 +58,7 @@ class WsClient {
   /// (e.g. "websocket handshake: 404") when the server refuses.
   WsClient(const std::string& host, std::uint16_t port, const std::string& target,
            std::chrono::milliseconds timeout = std::chrono::seconds(10),
-           const std::map<std::string, std::string>& headers = {});
+           const std::map<std::string, std::string>& headers = {}, const ClientTls& tls = {});
   ~WsClient();
   WsClient(const WsClient&) = delete;
   WsClient& operator=(const WsClient&) = delete;

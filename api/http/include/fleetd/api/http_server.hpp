@@ -23,6 +23,11 @@ struct ServerOptions {
   std::size_t ws_message_limit = 64 * 1024;        // bytes per WebSocket message
   std::size_t ws_queue_limit = 4096;               // frames queued for one client before it is dropped
   std::chrono::milliseconds shutdown_grace{3'000}; // time for close handshakes at stop()
+  /// TLS: with a certificate (PEM, the server's first, then any intermediates) and its private key (PEM), the
+  /// listener speaks HTTPS and WSS only (TLS 1.2 or later); a client that does not start a TLS handshake is
+  /// answered 400 `tls_required` in plain text and closed. Empty: plain HTTP and WS. Both or neither.
+  std::string tls_cert_file;
+  std::string tls_key_file;
   /// Told about an exception that escaped a handler (the session it came from is closed; the server runs on).
   std::function<void(const std::string&)> on_error;
 };
@@ -37,7 +42,8 @@ class HttpServer {
   HttpServer(const HttpServer&) = delete;
   HttpServer& operator=(const HttpServer&) = delete;
 
-  /// Binds, listens and starts the I/O threads. Throws std::system_error when the address cannot be bound.
+  /// Binds, listens and starts the I/O threads. Throws std::system_error when the address cannot be bound,
+  /// std::runtime_error when the TLS certificate or key cannot be read or do not match.
   void start();
   /// Stops accepting, sends WebSocket close frames (1001 going away), closes HTTP connections, waits up to
   /// shutdown_grace for the handshakes, then joins the threads. Idempotent.
