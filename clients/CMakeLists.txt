@@ -31,10 +31,10 @@ else()
   message(STATUS "fleetctl: no fleetd_api (FLEETD_SKIP_HTTP?); building without the server commands")
 endif()
 
-# fleetsim: one io_context, a strand and a few coroutines per robot; Beast only in sim.cpp.
+# fleetsim: one io_context, a strand and a few coroutines per robot; Beast (and OpenSSL, for wss) only in sim.cpp.
 add_executable(fleetsim fleetsim/main.cpp fleetsim/options.cpp fleetsim/occupancy.cpp fleetsim/sim.cpp)
 target_include_directories(fleetsim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(fleetsim PRIVATE fleetd_json fleetd_core nlohmann_json::nlohmann_json Boost::headers CLI11::CLI11
+target_link_libraries(fleetsim PRIVATE fleetd_json fleetd_core nlohmann_json::nlohmann_json Boost::headers OpenSSL::SSL CLI11::CLI11
                                        Threads::Threads fleetd_warnings)
 target_compile_definitions(fleetsim PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_BEAST_USE_STD_STRING_VIEW)
 
@@ -58,6 +58,11 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
       COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fleetsim/fleetsim_test.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
               $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
     set_tests_properties(fleetsim_e2e PROPERTIES TIMEOUT 900 LABELS clients-threads)
+    # fleetctl (https) and fleetsim (wss) against a fleetd with TLS and tokens (tests/scripts/tls_e2e.sh)
+    add_test(NAME tls_e2e
+      COMMAND sh ${PROJECT_SOURCE_DIR}/tests/scripts/tls_e2e.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
+              $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
+    set_tests_properties(tls_e2e PROPERTIES TIMEOUT 300 LABELS clients-threads)
     # README's first command on this build (tests/scripts/demo_test.sh)
     add_test(NAME demo_e2e COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/demo_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
     set_tests_properties(demo_e2e PROPERTIES TIMEOUT 600 LABELS clients-threads)

@@ -65,7 +65,8 @@ std::string url_encode(const std::string& s) {
 /// One keep-alive connection to fleetd, opened on first use.
 class Server {
  public:
-  explicit Server(const std::string& flag, std::string token = {}) : token_(std::move(token)) {
+  explicit Server(const std::string& flag, std::string token = {}, const std::string& cacert = {}, bool insecure = false)
+      : token_(std::move(token)) {
     if (token_.empty())
       if (const char* t = std::getenv("FLEETD_TOKEN")) token_ = t;
     try {
@@ -73,8 +74,14 @@ class Server {
     } catch (const std::invalid_argument& e) {
       throw Failed(input_error, std::string("--server: ") + e.what());
     }
+    // https:// (docs/security.md): the server's certificate is checked unless --tls-insecure
+    tls_.enabled = url_.tls;
+    tls_.ca_file = fleetd::clients::from_env(cacert, "FLEETD_CACERT");
+    tls_.insecure = insecure;
+    if (insecure && url_.tls) std::cerr << "fleetctl: --tls-insecure: fleetd's certificate is not checked\n";
   }
   [[nodiscard]] const fleetd::clients::ServerUrl& url() const { return url_; }
+  [[nodiscard]] const fleetd::api::ClientTls& tls() const { return tls_; }
   /// Headers for a WebSocket upgrade: the token, if any.
   [[nodiscard]] std::map<std::string, std::string> ws_headers() const {
     if (token_.empty()) return {};
@@ -86,7 +93,7 @@ class Server {
                                    const std::string& content_type = "application/json") {
     if (!http_) {
       try {
-        http_ = std::make_unique<fleetd::api::HttpClient>(url_.host, url_.port, 15s);
+        http_ = std::make_unique<fleetd::api::HttpClient>(url_.host, url_.port, 15s, tls_);
         if (!token_.empty()) http_->set_header("Authorization", "Bearer " + token_);
       } catch (const std::exception& e) {
         throw Failed(unreachable, "cannot reach fleetd at " + url_.text + ": " + reason_of(e));
@@ -136,6 +143,7 @@ class Server {
     }
   }
   fleetd::clients::ServerUrl url_;
+  fleetd::api::ClientTls tls_;
   std::string token_;
   std::unique_ptr<fleetd::api::HttpClient> http_;
 };
@@ -485,7 +493,7 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
   std::string target = "/ws/events" + (kinds.empty() ? std::string{} : "?kinds=" + url_encode(kinds));
   std::unique_ptr<fleetd::api::WsClient> ws;
   try {
-    ws = std::make_unique<fleetd::api::WsClient>(u.host, u.port, target, 10s, s.ws_headers());
+    ws = std::make_unique<fleetd::api::WsClient>(u.host, u.port, target, 10s, s.ws_headers(), s.tls());
   } catch (const boost::system::system_error& e) {
     throw Failed(unreachable, "cannot reach fleetd at " + u.text + ": " + lower_first(e.code().message()));
   } catch (const std::exception& e) {
@@ -549,12 +557,16 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
 void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   auto server = std::make_shared<std::string>();
   auto token = std::make_shared<std::string>();
-  app.add_option("--server", *server, "fleetd's address for the server commands (default $FLEETD_URL, else http://127.0.0.1:8080)");
+  auto cacert = std::make_shared<std::string>();
+  auto insecure = std::make_shared<bool>(false);
+  app.add_option("--server", *server, "fleetd's address for the server commands (default $FLEETD_URL, else http://127.0.0.1:8080; https://HOST:PORT for TLS)");
   app.add_option("--token", *token, "bearer token for fleetd (default $FLEETD_TOKEN; docs/security.md)");
-  auto run = [server, token, result](auto body) {
-    return [server, token, result, body] {
+  app.add_option("--cacert", *cacert, "https: trust this CA or self-signed certificate (PEM; default $FLEETD_CACERT, else the system's CAs)");
+  app.add_flag("--tls-insecure", *insecure, "https: do not check fleetd's certificate (experiments with a self-signed one only)");
+  auto run = [server, token, cacert, insecure, result](auto body) {
+    return [server, token, cacert, insecure, result, body] {
       result->code = guarded([&] {
-        Server s(*server, *token);
+        Server s(*server, *token, *cacert, *insecure);
         return body(s);
       });
     };

@@ -3,10 +3,14 @@
 #include "sim.hpp"
 
 #include <common/server_url.hpp>
+#include <fleetd/json/limits.hpp>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
+#include <fstream>
 #include <iostream>
+#include <iterator>
 
 namespace {
 
@@ -52,11 +56,18 @@ int main(int argc, char** argv) {
   app.footer(kFooter);
   fleetsim::Options opt;
   std::string server, scenario, robots_csv;
-  std::vector<std::string> delays, blocks, breaks;
+  std::vector<std::string> delays, blocks, breaks, robot_tokens;
+  std::string token, robot_tokens_file, cacert;
   std::optional<double> speedup, noise, timeout;
   std::optional<std::uint64_t> seed;
   bool until_complete = false;
   app.add_option("--server", server, "fleetd's address (default $FLEETD_URL, else http://127.0.0.1:8080)");
+  app.add_option("--token", token, "bearer token for fleetd's REST reads, a viewer's is enough (default $FLEETD_TOKEN)");
+  app.add_option("--robot-token", robot_tokens, "ROBOT=TOKEN: the robot token robot ROBOT connects with (repeatable)");
+  app.add_option("--robot-tokens", robot_tokens_file,
+                 "JSON file {\"robot1\": \"TOKEN\", ...}: each robot's token (--robot-token wins)");
+  app.add_option("--cacert", cacert, "https: trust this CA or self-signed certificate (PEM; default $FLEETD_CACERT)");
+  app.add_flag("--tls-insecure", opt.tls_insecure, "https: do not check fleetd's certificate (experiments only)");
   app.add_option("--world", opt.world_file, "world file to simulate (default: GET /api/v1/world from fleetd)");
   app.add_option("--robots", robots_csv, "comma-separated robots to simulate (default: every robot of the world)");
   app.add_option("--speedup", speedup, "sim seconds per wall second (default 1)")->check(CLI::PositiveNumber);
@@ -83,7 +94,27 @@ int main(int argc, char** argv) {
   try {
     if (!scenario.empty()) fleetsim::load_scenario(scenario, opt);
     opt.server = fleetd::clients::server_from_env(server);
-    (void)fleetd::clients::parse_server_url(opt.server);
+    if (fleetd::clients::parse_server_url(opt.server).tls && opt.tls_insecure)
+      std::cerr << "fleetsim: --tls-insecure: fleetd's certificate is not checked\n";
+    opt.token = fleetd::clients::from_env(token, "FLEETD_TOKEN");
+    opt.cacert = fleetd::clients::from_env(cacert, "FLEETD_CACERT");
+    if (!robot_tokens_file.empty()) {
+      std::ifstream in(robot_tokens_file);
+      if (!in) throw std::runtime_error("--robot-tokens: cannot read '" + robot_tokens_file + "'");
+      std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      auto j = fleetd::json::parse_document(text);  // depth-limited, no duplicate keys; throws with the place
+      if (!j.is_object()) throw std::runtime_error("--robot-tokens: '" + robot_tokens_file + "' is not a JSON object of robot: token");
+      for (const auto& [robot, t] : j.items()) {
+        if (!t.is_string()) throw std::runtime_error("--robot-tokens: the token of '" + robot + "' is not a string");
+        opt.robot_tokens[robot] = t.get<std::string>();
+      }
+    }
+    for (const auto& rt : robot_tokens) {
+      const auto eq = rt.find('=');
+      if (eq == std::string::npos || eq == 0 || eq + 1 == rt.size())
+        throw std::runtime_error("--robot-token: expected ROBOT=TOKEN, got '" + rt.substr(0, rt.find('=')) + "=...'");
+      opt.robot_tokens[rt.substr(0, eq)] = rt.substr(eq + 1);
+    }
     if (speedup) opt.speedup = *speedup;
     if (noise) opt.noise = *noise;
     if (seed) opt.seed = *seed;

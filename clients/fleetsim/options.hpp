@@ -27,7 +27,11 @@ struct Failure {
 };
 
 struct Options {
-  std::string server;              // http://host:port
+  std::string server;              // http://host:port or https://host:port (wss for the robots)
+  std::string token;               // bearer token for the REST reads (world, missions, plans): a viewer's
+  std::map<std::string, std::string> robot_tokens;  // robot -> its robot token, sent on /ws/robots/{id}
+  std::string cacert;              // https: trust this CA / self-signed certificate (PEM); empty: the system's
+  bool tls_insecure = false;       // https: do not check fleetd's certificate
   std::string world_file;          // empty: GET /api/v1/world
   std::vector<std::string> robots; // empty: every robot of the world
   double speedup = 1.0;

@@ -17,8 +17,13 @@
 #include <boost/asio/strand.hpp>
 #include <boost/asio/use_awaitable.hpp>
 #include <boost/beast/core.hpp>
+#include <boost/asio/ip/address.hpp>
+#include <boost/asio/ssl/context.hpp>
+#include <boost/asio/ssl/host_name_verification.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -44,6 +49,7 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 namespace websocket = beast::websocket;
 using tcp = net::ip::tcp;
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
 using net::awaitable;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
@@ -84,21 +90,65 @@ struct HttpError : std::runtime_error {
   HttpError(int s, const std::string& m) : std::runtime_error(m), status(s) {}
 };
 
+/// How fleetsim reaches fleetd: TLS (a context when the URL is https://) and the bearer tokens.
+struct Access {
+  net::ssl::context* tls = nullptr;
+  std::string token;                          // REST reads (a viewer's token is enough)
+  std::map<std::string, std::string> robots;  // robot -> its robot token (/ws/robots/{id})
+};
+
+/// The client's TLS context: fleetd's certificate checked against the CA file (or the system's CAs) and
+/// the host name, unless insecure.
+std::optional<net::ssl::context> tls_context(const fleetd::clients::ServerUrl& url, const Options& opt) {
+  if (!url.tls) return std::nullopt;
+  std::optional<net::ssl::context> ctx(std::in_place, net::ssl::context::tls_client);
+  ctx->set_options(net::ssl::context::default_workarounds | net::ssl::context::no_sslv2 | net::ssl::context::no_sslv3 |
+                   net::ssl::context::no_tlsv1 | net::ssl::context::no_tlsv1_1);
+  if (opt.tls_insecure) {
+    ctx->set_verify_mode(net::ssl::verify_none);
+    return ctx;
+  }
+  beast::error_code ec;
+  if (opt.cacert.empty()) {
+    ctx->set_default_verify_paths(ec);
+  } else {
+    ctx->load_verify_file(opt.cacert, ec);
+  }
+  if (ec) throw std::invalid_argument("--cacert '" + opt.cacert + "': " + ec.message());
+  ctx->set_verify_mode(net::ssl::verify_peer);
+  ctx->set_verify_callback(net::ssl::host_name_verification(url.host));
+  return ctx;
+}
+
+void set_sni(TlsStream& s, const std::string& host) {
+  beast::error_code ec;
+  (void)net::ip::make_address(host, ec);
+  if (ec) SSL_set_tlsext_host_name(s.native_handle(), host.c_str());
+}
+
 /// GET `target` on its own connection, bounded by kHttpTimeout. Throws Unreachable or HttpError.
-awaitable<std::string> http_get(const fleetd::clients::ServerUrl& url, std::string target) {
+template <class Stream>
+awaitable<std::string> http_get_on(Stream& stream, const fleetd::clients::ServerUrl& url, const Access& access,
+                                   std::string target) {
   auto ex = co_await net::this_coro::executor;
   tcp::resolver resolver(ex);
-  beast::tcp_stream stream(ex);
+  auto& layer = beast::get_lowest_layer(stream);
   auto [rec, results] = co_await resolver.async_resolve(url.host, std::to_string(url.port), tuple_awaitable);
   if (rec) throw Unreachable("cannot reach fleetd at " + url.text + ": " + lower_first(rec.message()));
-  stream.expires_after(kHttpTimeout);
-  auto [cec, ep] = co_await stream.async_connect(results, tuple_awaitable);
+  layer.expires_after(kHttpTimeout);
+  auto [cec, ep] = co_await layer.async_connect(results, tuple_awaitable);
   (void)ep;
   if (cec) throw Unreachable("cannot reach fleetd at " + url.text + ": " + lower_first(cec.message()));
+  if constexpr (std::is_same_v<Stream, TlsStream>) {
+    set_sni(stream, url.host);
+    auto [hec] = co_await stream.async_handshake(net::ssl::stream_base::client, tuple_awaitable);
+    if (hec) throw Unreachable("cannot reach fleetd at " + url.text + ": tls handshake: " + lower_first(hec.message()));
+  }
   http::request<http::empty_body> req{http::verb::get, target, 11};
   req.set(http::field::host, url.host + ":" + std::to_string(url.port));
   req.set(http::field::user_agent, "fleetsim");
   req.set(http::field::accept, "application/json");
+  if (!access.token.empty()) req.set(http::field::authorization, "Bearer " + access.token);
   auto [wec, wn] = co_await http::async_write(stream, req, tuple_awaitable);
   (void)wn;
   if (wec) throw Unreachable("lost fleetd at " + url.text + " (GET " + target + "): " + lower_first(wec.message()));
@@ -109,7 +159,7 @@ awaitable<std::string> http_get(const fleetd::clients::ServerUrl& url, std::stri
   (void)rn;
   if (ren) throw Unreachable("lost fleetd at " + url.text + " (GET " + target + "): " + lower_first(ren.message()));
   beast::error_code ignored;
-  stream.socket().shutdown(tcp::socket::shutdown_both, ignored);
+  layer.socket().shutdown(tcp::socket::shutdown_both, ignored);
   auto res = parser.release();
   if (res.result_int() / 100 != 2) {
     std::string msg = "GET " + target + ": HTTP " + std::to_string(res.result_int());
@@ -122,6 +172,16 @@ awaitable<std::string> http_get(const fleetd::clients::ServerUrl& url, std::stri
     throw HttpError(static_cast<int>(res.result_int()), msg);
   }
   co_return res.body();
+}
+
+awaitable<std::string> http_get(const fleetd::clients::ServerUrl& url, const Access& access, std::string target) {
+  auto ex = co_await net::this_coro::executor;
+  if (access.tls) {
+    TlsStream stream(ex, *access.tls);
+    co_return co_await http_get_on(stream, url, access, std::move(target));
+  }
+  beast::tcp_stream stream(ex);
+  co_return co_await http_get_on(stream, url, access, std::move(target));
 }
 
 /// A released action as fleetd sends it (docs/robot-protocol.md).
@@ -179,9 +239,24 @@ class Robot {
 
  private:
   struct Conn {
-    explicit Conn(const Strand& s) : ws(s) {}
-    websocket::stream<beast::tcp_stream> ws;
+    Conn(const Strand& s, net::ssl::context* ctx) {
+      if (ctx) {
+        tls.emplace(s, *ctx);
+      } else {
+        plain.emplace(s);
+      }
+    }
+    std::optional<websocket::stream<beast::tcp_stream>> plain;  // one of the two
+    std::optional<websocket::stream<TlsStream>> tls;
     bool open = true;
+    /// Calls f with the WebSocket stream (over TLS or plain TCP); both give the same awaitable types.
+    template <class F>
+    auto with(F&& f) {
+      if (tls) return f(*tls);
+      return f(*plain);
+    }
+    beast::tcp_stream& lowest() { return tls ? beast::get_lowest_layer(*tls) : beast::get_lowest_layer(*plain); }
+    const websocket::close_reason& reason() { return tls ? tls->reason() : plain->reason(); }
   };
   struct Trigger {
     Failure f;
@@ -228,8 +303,14 @@ class Robot {
 // ============================================================================ the simulation
 class Sim {
  public:
-  explicit Sim(Options o) : opt(std::move(o)), url(fleetd::clients::parse_server_url(opt.server)), signals_(ioc_, SIGINT, SIGTERM),
-                            main_(net::make_strand(ioc_)), timeout_timer_(main_), poll_timer_(main_), guard_timer_(main_) {}
+  explicit Sim(Options o)
+      : opt(std::move(o)), url(fleetd::clients::parse_server_url(opt.server)), tls_(tls_context(url, opt)),
+        signals_(ioc_, SIGINT, SIGTERM), main_(net::make_strand(ioc_)), timeout_timer_(main_), poll_timer_(main_),
+        guard_timer_(main_) {
+    access.tls = tls_ ? &*tls_ : nullptr;
+    access.token = opt.token;
+    access.robots = opt.robot_tokens;
+  }
 
   int run();
 
@@ -265,6 +346,12 @@ class Sim {
 
   const Options opt;
   const fleetd::clients::ServerUrl url;
+
+ private:
+  std::optional<net::ssl::context> tls_;  // https:// and wss://
+
+ public:
+  Access access;  // set once, before any robot runs
   std::mutex mu;  // occupancy, output
   Occupancy occupancy;
   net::io_context ioc_{1};
@@ -301,24 +388,39 @@ awaitable<std::string> Robot::connect(Conn& c, bool& fatal) {
   tcp::resolver resolver(strand);
   auto [rec, results] = co_await resolver.async_resolve(url.host, std::to_string(url.port), tuple_awaitable);
   if (rec) co_return lower_first(rec.message());
-  auto& layer = beast::get_lowest_layer(c.ws);
+  auto& layer = c.lowest();
   layer.expires_after(kConnectTimeout);
   auto [cec, ep] = co_await layer.async_connect(results, tuple_awaitable);
   (void)ep;
   if (cec) co_return lower_first(cec.message());
+  if (c.tls) {  // wss: the TLS handshake within the connect timeout
+    set_sni(c.tls->next_layer(), url.host);
+    auto [tec] = co_await c.tls->next_layer().async_handshake(net::ssl::stream_base::client, tuple_awaitable);
+    if (tec) co_return "tls handshake: " + lower_first(tec.message());
+  }
   layer.expires_never();
   websocket::stream_base::timeout t{};
   t.handshake_timeout = 5s;  // also bounds the close handshake
   t.idle_timeout = 10s;      // with pings at half of it: a silent, dead fleetd is noticed
   t.keep_alive_pings = true;
-  c.ws.set_option(t);
-  c.ws.read_message_max(kMessageLimit);
-  c.ws.set_option(websocket::stream_base::decorator([](websocket::request_type& r) { r.set(http::field::user_agent, "fleetsim"); }));
+  std::string token;
+  if (auto it = sim_.access.robots.find(name); it != sim_.access.robots.end()) token = it->second;
+  c.with([&](auto& ws) {
+    ws.set_option(t);
+    ws.read_message_max(kMessageLimit);
+    ws.set_option(websocket::stream_base::decorator([token](websocket::request_type& r) {
+      r.set(http::field::user_agent, "fleetsim");
+      if (!token.empty()) r.set(http::field::authorization, "Bearer " + token);
+    }));
+  });
   websocket::response_type res;
-  auto [hec] = co_await c.ws.async_handshake(res, url.host + ":" + std::to_string(url.port), "/ws/robots/" + name, tuple_awaitable);
+  // named: the operation starts at the co_await, after the lambda has returned
+  const std::string host = url.host + ":" + std::to_string(url.port), target = "/ws/robots/" + name;
+  auto [hec] = co_await c.with([&](auto& ws) { return ws.async_handshake(res, host, target, tuple_awaitable); });
   if (hec) {
     if (hec == websocket::error::upgrade_declined) {
-      fatal = res.result_int() / 100 == 4;  // 404: fleetd's world has no such robot; retrying will not help
+      // 404: fleetd's world has no such robot, 401/403: no or the wrong token; retrying will not help
+      fatal = res.result_int() / 100 == 4;
       std::string body = res.body();
       try {
         auto e = json::parse(body).at("error");
@@ -331,7 +433,7 @@ awaitable<std::string> Robot::connect(Conn& c, bool& fatal) {
   }
   // hello goes before anything queued while disconnected
   auto hello = dump({{"type", "hello"}, {"robot", name}, {"protocol", 1}, {"place", place_}});
-  auto [wec, wn] = co_await c.ws.async_write(net::buffer(hello), tuple_awaitable);
+  auto [wec, wn] = co_await c.with([&](auto& ws) { return ws.async_write(net::buffer(hello), tuple_awaitable); });
   (void)wn;
   if (wec) co_return "hello: " + lower_first(wec.message());
   co_return std::string{};
@@ -341,7 +443,7 @@ awaitable<void> Robot::run() {
   auto backoff = 100ms;
   int attempts = 0;
   while (!stopping_) {
-    auto c = std::make_shared<Conn>(strand);
+    auto c = std::make_shared<Conn>(strand, sim_.access.tls);
     bool fatal = false;
     auto err = co_await connect(*c, fatal);
     if (stopping_) break;
@@ -365,7 +467,7 @@ awaitable<void> Robot::run() {
     c->open = false;
     if (conn_ == c) conn_.reset();
     beast::error_code ignored;
-    beast::get_lowest_layer(c->ws).socket().close(ignored);
+    c->lowest().socket().close(ignored);
     writer_wake_.cancel();
     heartbeat_timer_.cancel();
     if (stopping_) break;
@@ -383,16 +485,16 @@ awaitable<void> Robot::run() {
 awaitable<void> Robot::reader(std::shared_ptr<Conn> c) {
   beast::flat_buffer buffer;
   while (c->open) {
-    auto [ec, n] = co_await c->ws.async_read(buffer, tuple_awaitable);
+    auto [ec, n] = co_await c->with([&](auto& ws) { return ws.async_read(buffer, tuple_awaitable); });
     (void)n;
     if (ec) {
       if (!stopping_ && ec != websocket::error::closed && ec != net::error::operation_aborted)
         sim_.note(name + ": read: " + lower_first(ec.message()));
       if (ec == websocket::error::closed && !stopping_) {
-        const std::string why(c->ws.reason().reason.c_str());
-        sim_.note(name + ": fleetd closed the session (" + std::to_string(c->ws.reason().code) + " " + why + ")");
+        const std::string why(c->reason().reason.c_str());
+        sim_.note(name + ": fleetd closed the session (" + std::to_string(c->reason().code) + " " + why + ")");
         // another client took over this robot: reconnecting would only take it back and forth
-        if (c->ws.reason().code == websocket::close_code::policy_error && why.find("replaced") != std::string::npos)
+        if (c->reason().code == websocket::close_code::policy_error && why.find("replaced") != std::string::npos)
           replaced_ = true;
       }
       co_return;
@@ -413,19 +515,19 @@ awaitable<void> Robot::writer(std::shared_ptr<Conn> c) {
     }
     auto msg = std::move(outbox_.front());
     outbox_.pop_front();
-    auto [ec, n] = co_await c->ws.async_write(net::buffer(msg), tuple_awaitable);
+    auto [ec, n] = co_await c->with([&](auto& ws) { return ws.async_write(net::buffer(msg), tuple_awaitable); });
     (void)n;
     if (ec) {
       // kept for the next session unless it is a heartbeat (stale by then)
       if (msg.find("\"heartbeat\"") == std::string::npos) outbox_.push_front(std::move(msg));
       c->open = false;
       beast::error_code ignored;
-      beast::get_lowest_layer(c->ws).socket().close(ignored);
+      c->lowest().socket().close(ignored);
       co_return;
     }
   }
   if (c->open && stopping_) {
-    auto [ec] = co_await c->ws.async_close(websocket::close_code::normal, tuple_awaitable);
+    auto [ec] = co_await c->with([&](auto& ws) { return ws.async_close(websocket::close_code::normal, tuple_awaitable); });
     (void)ec;  // the reader sees the end
   }
 }
@@ -446,7 +548,7 @@ void Robot::send(json j) {
     if (conn_) {
       conn_->open = false;
       beast::error_code ignored;
-      beast::get_lowest_layer(conn_->ws).socket().close(ignored);
+      conn_->lowest().socket().close(ignored);
     }
     return;
   }
@@ -573,7 +675,7 @@ awaitable<void> Robot::resolve_percent(const ActionMsg& a) {
   if (!need || a.plan < 0) co_return;
   double span_start = 0, span_end = -1;
   try {
-    auto body = co_await http_get(sim_.url, "/api/v1/plans/" + std::to_string(a.plan));
+    auto body = co_await http_get(sim_.url, sim_.access, "/api/v1/plans/" + std::to_string(a.plan));
     auto j = json::parse(body);
     const auto& robots = j.at("robots");
     if (robots.contains(name)) {
@@ -720,7 +822,7 @@ void Robot::force_close() {
   if (!conn_) return;
   conn_->open = false;
   beast::error_code ignored;
-  beast::get_lowest_layer(conn_->ws).socket().close(ignored);
+  conn_->lowest().socket().close(ignored);
 }
 
 // ---------------------------------------------------------------------------- Sim
@@ -802,7 +904,7 @@ awaitable<void> Sim::start() {
     if (!opt.world_file.empty()) {
       spec = fleetd::json::load_world_file(opt.world_file).spec();
     } else {
-      auto body = co_await http_get(url, "/api/v1/world");
+      auto body = co_await http_get(url, access, "/api/v1/world");
       spec = fleetd::json::world_from_json(body);
     }
   } catch (const Unreachable& e) {
@@ -881,7 +983,7 @@ awaitable<void> Sim::poll_missions() {
     try {
       std::int64_t offset = 0;
       for (;;) {
-        auto j = json::parse(co_await http_get(url, "/api/v1/missions?limit=1000&offset=" + std::to_string(offset)));
+        auto j = json::parse(co_await http_get(url, access, "/api/v1/missions?limit=1000&offset=" + std::to_string(offset)));
         total = j.at("total").get<std::int64_t>();
         const auto& ms = j.at("missions");
         for (const auto& m : ms) {
