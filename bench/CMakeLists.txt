@@ -7,8 +7,8 @@ target_compile_definitions(fleet-bench PRIVATE FLEETD_SOURCE_DIR="${PROJECT_SOUR
 # http / robots (server_bench.cpp) run the real fleetd as a child process and load it from another process;
 # they need the HTTP layer's small client, Beast for the load and the ceiling server, and SQLite to count rows.
 if(TARGET fleetd_api)
-  target_sources(fleet-bench PRIVATE server_bench.cpp)
-  target_link_libraries(fleet-bench PRIVATE fleetd_api Boost::headers SQLite::SQLite3)
+  target_sources(fleet-bench PRIVATE server_bench.cpp stall_bench.cpp)
+  target_link_libraries(fleet-bench PRIVATE fleetd_api Boost::headers OpenSSL::SSL SQLite::SQLite3)
   target_compile_definitions(fleet-bench PRIVATE FLEETD_SERVER_BENCH=1 BOOST_ASIO_NO_DEPRECATED
                                                  BOOST_BEAST_USE_STD_STRING_VIEW)
   if(TARGET fleetd)

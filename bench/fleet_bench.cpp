@@ -6,10 +6,12 @@
 //   replan  the paper's Table 6: re-planning after a blocked path or a breakdown (replan_bench.cpp)
 //   http    fleetd's mission submissions vs a minimal Beast server answering the same bytes (server_bench.cpp)
 //   robots  N robot WebSockets sending heartbeats and reports: reply latency, fleetd's RSS (server_bench.cpp)
+//   stall   issue 12's worst inputs against a live fleetd: the longest I/O-thread stall (stall_bench.cpp)
 // A table by default, JSON with --json. Times are medians over --repeat runs (the machine is shared).
 #include "replan_bench.hpp"
 #ifdef FLEETD_SERVER_BENCH
 #include "server_bench.hpp"
+#include "stall_bench.hpp"
 #endif
 
 #include <fleetd/core/generators.hpp>
@@ -426,11 +428,13 @@ int main(int argc, char** argv) {
   }
 #ifdef FLEETD_SERVER_BENCH
   auto server_bench = fleetd::bench::add_server_benches(app);
+  auto stall_bench = fleetd::bench::add_stall_bench(app);
 #endif
   CLI11_PARSE(app, argc, argv);
   try {
 #ifdef FLEETD_SERVER_BENCH
     if (auto rc = server_bench()) return *rc;
+    if (auto rc = stall_bench()) return *rc;
 #endif
     if (t5->parsed()) return table5(cases, repeat, threads, as_json);
     if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);

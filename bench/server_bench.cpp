@@ -18,8 +18,11 @@
 #include <boost/asio/strand.hpp>
 #include <boost/asio/use_awaitable.hpp>
 #include <boost/beast/core.hpp>
+#include <boost/asio/ssl/context.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <sqlite3.h>
@@ -285,13 +288,48 @@ struct Fleetd {
   fs::path log;
 };
 
+/// `http --auth --tls`, `robots --auth --tls`: fleetd with authentication on (else --insecure-no-auth) and/or
+/// TLS (a certificate made with the openssl command); the bench's own clients then send the bootstrap admin
+/// token and speak TLS, and the load helpers get the token(s) and --tls (they do not check the certificate:
+/// it is the bench's own, and the check is once per connection).
+struct Security {
+  bool auth = false, tls = false;
+  std::string admin;
+  api::ClientTls client;
+};
+Security g_sec;
+
+std::unique_ptr<api::HttpClient> bench_client(std::uint16_t port, std::chrono::milliseconds timeout) {
+  auto c = std::make_unique<api::HttpClient>("127.0.0.1", port, timeout, g_sec.client);
+  if (!g_sec.admin.empty()) c->set_header("Authorization", "Bearer " + g_sec.admin);
+  return c;
+}
+
+/// The load helpers' TLS context (--tls): TLS 1.2+, no certificate check (see Security).
+std::optional<net::ssl::context> load_tls(bool tls) {
+  if (!tls) return std::nullopt;
+  std::optional<net::ssl::context> ctx(std::in_place, net::ssl::context::tls_client);
+  ctx->set_verify_mode(net::ssl::verify_none);
+  return ctx;
+}
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
+
 /// Starts fleetd on 127.0.0.1, port 0; reads the port from its "fleetd listening on ADDR:PORT" log line and
 /// waits for GET /healthz to answer 200.
 Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::string& world, const fs::path& log,
                     unsigned io_threads) {
   if (!fs::exists(binary)) throw std::runtime_error("no fleetd at " + binary + " (build it, or pass --fleetd)");
-  std::vector<std::string> argv{binary, "--listen", "127.0.0.1", "--insecure-no-auth", "--port", "0", "--db", db.string(),
+  std::vector<std::string> argv{binary, "--listen", "127.0.0.1", "--port", "0", "--db", db.string(),
                                 "--io-threads", std::to_string(io_threads), "--log-level", "info"};
+  if (!g_sec.auth) argv.emplace_back("--insecure-no-auth");
+  if (g_sec.tls) {
+    const auto cert = (db.parent_path() / "cert.pem").string(), key = (db.parent_path() / "key.pem").string();
+    const auto cmd = "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 1 -subj /CN=localhost "
+                     "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " + key + " -out " + cert + " 2>/dev/null";
+    if (std::system(cmd.c_str()) != 0) throw std::runtime_error("openssl req failed (is the openssl package installed?)");
+    argv.insert(argv.end(), {"--tls-cert", cert, "--tls-key", key});
+    g_sec.client = {true, cert, false};
+  }
   if (!world.empty()) argv.insert(argv.end(), {"--world", world});
   Fleetd f;
   f.log = log;
@@ -309,10 +347,13 @@ Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::st
       f.port = static_cast<std::uint16_t>(std::stoi(addr.substr(addr.rfind(':') + 1)));
     }
   }
+  if (g_sec.auth) {  // written before fleetd listens
+    g_sec.admin = read_text(db.string() + ".tokens.json.admin-token");
+    while (!g_sec.admin.empty() && std::isspace(static_cast<unsigned char>(g_sec.admin.back()))) g_sec.admin.pop_back();
+  }
   for (;;) {
     try {
-      api::HttpClient c("127.0.0.1", f.port, 2s);
-      if (c.get("/healthz").status == 200) return f;
+      if (bench_client(f.port, 2s)->get("/healthz").status == 200) return f;
     } catch (const std::exception&) {
     }
     if (Clock::now() > deadline) throw std::runtime_error("fleetd /healthz did not answer 200:\n" + tail_of(log));
@@ -322,8 +363,7 @@ Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::st
 
 /// A counter or gauge from /metrics (summed over its labels), -1 if absent.
 double metric(std::uint16_t port, const std::string& name) {
-  api::HttpClient c("127.0.0.1", port, 5s);
-  std::istringstream in(c.get("/metrics").body);
+  std::istringstream in(bench_client(port, 5s)->get("/metrics").body);
   double sum = -1;
   for (std::string line; std::getline(in, line);)
     if (line.rfind(name, 0) == 0 && line.size() > name.size() && (line[name.size()] == ' ' || line[name.size()] == '{'))
@@ -333,8 +373,7 @@ double metric(std::uint16_t port, const std::string& name) {
 
 /// A histogram's cumulative buckets from /metrics (upper bound in seconds -> count), summed over its series.
 std::map<double, double> histogram_buckets(std::uint16_t port, const std::string& name) {
-  api::HttpClient c("127.0.0.1", port, 5s);
-  std::istringstream in(c.get("/metrics").body);
+  std::istringstream in(bench_client(port, 5s)->get("/metrics").body);
   std::map<double, double> out;
   const std::string prefix = name + "_bucket{";
   for (std::string line; std::getline(in, line);) {
@@ -403,21 +442,32 @@ struct HttpLoad {
   std::atomic<long> next{0};
   long max_requests = 0;
   Clock::time_point deadline;
+  std::string token;                   // --token: sent as a bearer token
+  net::ssl::context* tls = nullptr;    // --tls
 };
 
-awaitable<void> http_connection(HttpLoad& load, HttpConnStats& st) {
-  beast::tcp_stream s(co_await net::this_coro::executor);
-  s.expires_after(kIoTimeout);
-  if (auto [ec] = co_await s.async_connect(load.ep, tuple_awaitable); ec) {
+template <class Stream>
+awaitable<void> http_connection_on(Stream& s, HttpLoad& load, HttpConnStats& st) {
+  auto& layer = beast::get_lowest_layer(s);
+  layer.expires_after(kIoTimeout);
+  if (auto [ec] = co_await layer.async_connect(load.ep, tuple_awaitable); ec) {
     ++st.errors;
     st.first_error = "connect: " + ec.message();
     co_return;
   }
-  s.socket().set_option(tcp::no_delay(true));
+  layer.socket().set_option(tcp::no_delay(true));
+  if constexpr (std::is_same_v<Stream, TlsStream>) {
+    if (auto [ec] = co_await s.async_handshake(net::ssl::stream_base::client, tuple_awaitable); ec) {
+      ++st.errors;
+      st.first_error = "tls handshake: " + ec.message();
+      co_return;
+    }
+  }
   beast::flat_buffer buf;
   http::request<http::string_body> req{http::verb::post, "/api/v1/missions", 11};
   req.set(http::field::host, "127.0.0.1");
   req.set(http::field::content_type, "application/json");
+  if (!load.token.empty()) req.set(http::field::authorization, "Bearer " + load.token);
   req.keep_alive(true);
   for (;;) {
     long n = load.next.fetch_add(1);
@@ -425,7 +475,7 @@ awaitable<void> http_connection(HttpLoad& load, HttpConnStats& st) {
     req.body() = load.bodies[static_cast<std::size_t>(n) % load.bodies.size()];
     req.prepare_payload();
     auto t0 = Clock::now();
-    s.expires_after(kIoTimeout);
+    layer.expires_after(kIoTimeout);
     auto [wec, wn] = co_await http::async_write(s, req, tuple_awaitable);
     http::response_parser<http::string_body> p;
     p.body_limit(1 << 20);
@@ -441,12 +491,26 @@ awaitable<void> http_connection(HttpLoad& load, HttpConnStats& st) {
     if (!p.get().keep_alive()) break;
   }
   beast::error_code ignored;
-  s.socket().shutdown(tcp::socket::shutdown_both, ignored);
+  layer.socket().shutdown(tcp::socket::shutdown_both, ignored);
+}
+
+awaitable<void> http_connection(HttpLoad& load, HttpConnStats& st) {
+  auto ex = co_await net::this_coro::executor;
+  if (load.tls) {
+    TlsStream s(ex, *load.tls);
+    co_await http_connection_on(s, load, st);
+  } else {
+    beast::tcp_stream s(ex);
+    co_await http_connection_on(s, load, st);
+  }
 }
 
 int http_load_main(std::uint16_t port, int connections, double duration_s, long max_requests, unsigned threads,
-                   const std::string& bodies_file) {
+                   const std::string& bodies_file, const std::string& token, bool tls) {
   HttpLoad load;
+  auto ctx = load_tls(tls);
+  load.tls = ctx ? &*ctx : nullptr;
+  load.token = token;
   load.ep = tcp::endpoint(net::ip::make_address("127.0.0.1"), port);
   std::ifstream in(bodies_file);
   for (std::string line; std::getline(in, line);)
@@ -671,6 +735,7 @@ struct HttpOptions {
   bool pin = false;
   bool keep = false;
   bool as_json = false;
+  bool auth = false, tls = false;  // fleetd with tokens on / with TLS (the ceiling and floor stay plain)
 };
 
 /// Goto missions spread over the world's robots and corridors, one JSON per line, without ids (fleetd
@@ -703,14 +768,18 @@ int http_bench(const HttpOptions& o) {
   const auto log = tmp.path() / "fleetd.log";
   json result = {{"bench", "http"}, {"loadavg_before", loadavg()}, {"nproc", std::thread::hardware_concurrency()},
                  {"connections", o.connections}, {"duration_s", o.duration_s}, {"max_requests", o.max_requests},
-                 {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}, {"planning", o.with_planning}};
+                 {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}, {"planning", o.with_planning},
+                 {"auth", o.auth}, {"tls", o.tls}};
 
+  g_sec.auth = o.auth;
+  g_sec.tls = o.tls;
   auto fd = start_fleetd(o.fleetd, db, o.world, log, o.io_threads);
   if (o.pin && !pin_to_cpu(fd.proc->pid(), 0)) throw std::runtime_error("cannot pin fleetd to CPU 0");
   long warmup_created = 0;
   json answer;
   {
-    api::HttpClient c("127.0.0.1", fd.port, 10s);
+    auto cp = bench_client(fd.port, 10s);
+    auto& c = *cp;
     // paused, the submissions are committed but not planned: the bench measures the API and the store
     if (!o.with_planning && c.post("/api/v1/fleet/pause").status / 100 != 2) throw std::runtime_error("fleet pause refused");
     auto bodies = mission_bodies(json::parse(read_text(o.world)));
@@ -725,16 +794,19 @@ int http_bench(const HttpOptions& o) {
     answer = {{"status", r.status}, {"headers", r.headers}, {"body", r.body}};
     std::ofstream(tmp.path() / "answer.json") << answer.dump();
   }
-  auto load_args = [&](std::uint16_t port) {
-    return std::vector<std::string>{"_http-load", "--port", std::to_string(port), "--connections",
-                                    std::to_string(o.connections), "--duration", std::to_string(o.duration_s),
-                                    "--max-requests", std::to_string(o.max_requests), "--threads",
-                                    std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string(),
-                                    "--cpu", o.pin ? "1" : "-1"};
+  auto load_args = [&](std::uint16_t port, bool to_fleetd = false) {
+    auto a = std::vector<std::string>{"_http-load", "--port", std::to_string(port), "--connections",
+                                      std::to_string(o.connections), "--duration", std::to_string(o.duration_s),
+                                      "--max-requests", std::to_string(o.max_requests), "--threads",
+                                      std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string(),
+                                      "--cpu", o.pin ? "1" : "-1"};
+    if (to_fleetd && o.auth) a.insert(a.end(), {"--token", g_sec.admin});
+    if (to_fleetd && o.tls) a.emplace_back("--tls");
+    return a;
   };
   const auto helper_timeout = std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 60'000);
   double cpu0 = proc_cpu_s(fd.proc->pid());
-  auto fleetd_run = run_helper(load_args(fd.port), tmp.path() / "load.log", helper_timeout);
+  auto fleetd_run = run_helper(load_args(fd.port, true), tmp.path() / "load.log", helper_timeout);
   result["fleetd_cpu_s"] = proc_cpu_s(fd.proc->pid()) - cpu0;
   result["fleetd_peak_rss_mib"] = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmHWM")) / 1024.0;
 
@@ -784,8 +856,10 @@ int http_bench(const HttpOptions& o) {
   if (o.as_json) {
     std::cout << result.dump(1) << "\n";
   } else {
-    std::printf("POST /api/v1/missions, keep-alive, %d connections, %.1f s (at most %ld requests), fleet %s\n",
-                o.connections, o.duration_s, o.max_requests, o.with_planning ? "planning" : "paused (no planning)");
+    std::printf("POST /api/v1/missions, keep-alive, %d connections, %.1f s (at most %ld requests), fleet %s; fleetd with "
+                "auth %s, TLS %s (the ceiling and floor: plain, no auth)\n",
+                o.connections, o.duration_s, o.max_requests, o.with_planning ? "planning" : "paused (no planning)",
+                o.auth ? "on" : "off", o.tls ? "on" : "off");
     std::printf("%-14s %5s %9s %8s %7s %10s %8s %8s %8s %8s\n", "server", "conns", "requests", "201", "errors",
                 "req/s", "p50_ms", "p90_ms", "p99_ms", "max_ms");
     print_http_row("fleetd", fleetd_run);
@@ -833,11 +907,21 @@ struct RobotLoad {
   std::atomic<int> welcomed{0}, failed{0}, finished{0};
   std::atomic<bool> go{false};
   Clock::time_point start, end;
+  std::map<std::string, std::string> tokens;  // --tokens: robot -> its robot token
 };
 
 struct Bot {
   std::string name, place;
-  websocket::stream<beast::tcp_stream> ws;
+  net::any_io_executor ex;
+  std::optional<websocket::stream<beast::tcp_stream>> plain;  // one of the two (--tls)
+  std::optional<websocket::stream<TlsStream>> tls;
+  /// Calls f with the WebSocket stream; both give the same awaitable types.
+  template <class F>
+  auto with(F&& f) {
+    if (tls) return f(*tls);
+    return f(*plain);
+  }
+  beast::tcp_stream& lowest() { return tls ? beast::get_lowest_layer(*tls) : beast::get_lowest_layer(*plain); }
   std::deque<std::pair<std::uint64_t, Clock::time_point>> pending;  // reports sent, waiting for their error
   std::vector<double> latency_ms;
   std::vector<double> pong_ms;                         // WebSocket ping -> pong: the transport alone
@@ -848,7 +932,14 @@ struct Bot {
   long heartbeats = 0, reports = 0, replies = 0, unmatched = 0, other = 0;
   bool reading = false;
   std::string first_error;
-  Bot(net::any_io_executor ex, std::string n, std::string p) : name(std::move(n)), place(std::move(p)), ws(ex) {}
+  Bot(net::any_io_executor e, std::string n, std::string p, net::ssl::context* ctx)
+      : name(std::move(n)), place(std::move(p)), ex(e) {
+    if (ctx) {
+      tls.emplace(ex, *ctx);
+    } else {
+      plain.emplace(ex);
+    }
+  }
 };
 
 /// Reports carry action ids "bench.<seq>", which name no plan: fleetd answers each with an `unknown_action`
@@ -857,7 +948,7 @@ awaitable<void> bot_reader(Bot& b) {
   b.reading = true;
   for (;;) {
     beast::flat_buffer buf;
-    auto [ec, n] = co_await b.ws.async_read(buf, tuple_awaitable);
+    auto [ec, n] = co_await b.with([&](auto& ws) { return ws.async_read(buf, tuple_awaitable); });
     if (ec) break;
     auto now = Clock::now();
     auto text = beast::buffers_to_string(buf.data());
@@ -892,27 +983,42 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
     b.first_error = std::string(what) + ": " + ec.message();
     ++load.failed;
   };
-  auto& sock = beast::get_lowest_layer(b.ws);
+  auto& sock = b.lowest();
   sock.expires_after(30s);
   if (auto [ec] = co_await sock.async_connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), load.port), tuple_awaitable); ec)
     co_return fail("connect", ec);
   sock.socket().set_option(tcp::no_delay(true));  // a small frame must not wait for the last one's ACK (Nagle)
-  if (auto [ec] = co_await b.ws.async_handshake("127.0.0.1:" + std::to_string(load.port), "/ws/robots/" + b.name, tuple_awaitable); ec)
+  if (b.tls)
+    if (auto [ec] = co_await b.tls->next_layer().async_handshake(net::ssl::stream_base::client, tuple_awaitable); ec)
+      co_return fail("tls handshake", ec);
+  std::string token;
+  if (auto it = load.tokens.find(b.name); it != load.tokens.end()) token = it->second;
+  b.with([&](auto& ws) {
+    ws.set_option(websocket::stream_base::decorator([token](websocket::request_type& r) {
+      if (!token.empty()) r.set(http::field::authorization, "Bearer " + token);
+    }));
+  });
+  // named: the operation starts at the co_await, after the lambda has returned
+  const std::string host = "127.0.0.1:" + std::to_string(load.port), target = "/ws/robots/" + b.name;
+  if (auto [ec] = co_await b.with([&](auto& ws) { return ws.async_handshake(host, target, tuple_awaitable); }); ec)
     co_return fail("handshake", ec);
   sock.expires_never();
-  b.ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
-  b.ws.read_message_max(4 << 20);
-  b.ws.text(true);
-  b.ws.control_callback([&b](websocket::frame_type kind, std::string_view) {
-    if (kind != websocket::frame_type::pong || !b.ping_out) return;
-    b.pong_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - b.ping_sent).count());
-    b.ping_out = false;
+  b.with([&](auto& ws) {
+    ws.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
+    ws.read_message_max(4 << 20);
+    ws.text(true);
+    ws.control_callback([&b](websocket::frame_type kind, std::string_view) {
+      if (kind != websocket::frame_type::pong || !b.ping_out) return;
+      b.pong_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - b.ping_sent).count());
+      b.ping_out = false;
+    });
   });
   std::string hello = json{{"type", "hello"}, {"robot", b.name}, {"protocol", 1}, {"place", b.place}}.dump();
-  if (auto [ec, n] = co_await b.ws.async_write(net::buffer(hello), tuple_awaitable); ec) co_return fail("hello", ec);
+  if (auto [ec, n] = co_await b.with([&](auto& ws) { return ws.async_write(net::buffer(hello), tuple_awaitable); }); ec)
+    co_return fail("hello", ec);
   {
     beast::flat_buffer buf;
-    auto [ec, n] = co_await b.ws.async_read(buf, tuple_awaitable);
+    auto [ec, n] = co_await b.with([&](auto& ws) { return ws.async_read(buf, tuple_awaitable); });
     if (ec) co_return fail("welcome", ec);
     if (beast::buffers_to_string(buf.data()).find("\"welcome\"") == std::string::npos) {
       b.first_error = "no welcome: " + beast::buffers_to_string(buf.data()).substr(0, 200);
@@ -945,13 +1051,15 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
       msg = heartbeat;
       ++b.heartbeats;
     }
-    if (auto [ec, n] = co_await b.ws.async_write(net::buffer(msg), tuple_awaitable); ec) co_return fail("send", ec);
+    if (auto [ec, n] = co_await b.with([&](auto& ws) { return ws.async_write(net::buffer(msg), tuple_awaitable); }); ec)
+      co_return fail("send", ec);
     // beside each report a ping: fleetd's Beast layer answers it on the same socket and thread, without the
     // fleet's handler, so pong times are the floor that the machine and the transport set
     if (load.ping && !b.ping_out && msg != heartbeat) {
       b.ping_out = true;
       b.ping_sent = Clock::now();
-      if (auto [ec] = co_await b.ws.async_ping({}, tuple_awaitable); ec) co_return fail("ping", ec);
+      if (auto [ec] = co_await b.with([&](auto& ws) { return ws.async_ping({}, tuple_awaitable); }); ec)
+        co_return fail("ping", ec);
     }
   }
   for (int i = 0; i < 300 && !b.pending.empty() && b.reading; ++i) {  // the last replies, at most 3 s
@@ -960,13 +1068,18 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
   }
   b.unmatched += static_cast<long>(b.pending.size());
   b.pending.clear();
-  co_await b.ws.async_close(websocket::close_code::normal, tuple_awaitable);
+  co_await b.with([&](auto& ws) { return ws.async_close(websocket::close_code::normal, tuple_awaitable); });
 }
 
 int robots_load_main(std::uint16_t port, const std::string& world_file, int robots, double rate, double duration_s,
-                     int report_every, unsigned threads, double connect_s) {
+                     int report_every, unsigned threads, double connect_s, const std::string& tokens_file, bool tls) {
   auto world = json::parse(read_text(world_file));
   RobotLoad load;
+  auto ctx = load_tls(tls);
+  if (!tokens_file.empty()) {
+    const auto tokens = json::parse(read_text(tokens_file));  // named: items() refers to it
+    for (const auto& [robot, t] : tokens.items()) load.tokens[robot] = t.get<std::string>();
+  }
   load.port = port;
   load.rate = rate;
   load.report_every = std::max(1, report_every);
@@ -974,11 +1087,12 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
   std::vector<std::unique_ptr<Bot>> bots;
   for (const auto& r : world.at("robots")) {
     if (static_cast<int>(bots.size()) >= robots) break;
-    bots.push_back(std::make_unique<Bot>(net::make_strand(ioc), r.at("name").get<std::string>(), r.value("place", "")));
+    bots.push_back(std::make_unique<Bot>(net::make_strand(ioc), r.at("name").get<std::string>(), r.value("place", ""),
+                                         ctx ? &*ctx : nullptr));
   }
   auto t0 = Clock::now();
   for (std::size_t i = 0; i < bots.size(); ++i)
-    net::co_spawn(bots[i]->ws.get_executor(), bot_run(*bots[i], load, 1000 + i), net::detached);
+    net::co_spawn(bots[i]->ex, bot_run(*bots[i], load, 1000 + i), net::detached);
   std::vector<std::thread> ts;
   for (unsigned i = 0; i < threads; ++i) ts.emplace_back([&] { ioc.run(); });
   const int n = static_cast<int>(bots.size());
@@ -1041,6 +1155,7 @@ struct RobotsOptions {
   bool pin = false;
   bool keep = false;
   bool as_json = false;
+  bool auth = false, tls = false;  // fleetd with tokens on (a robot token each) / with TLS (wss)
 };
 
 int robots_bench(const RobotsOptions& o) {
@@ -1049,7 +1164,10 @@ int robots_bench(const RobotsOptions& o) {
   const auto world = tmp.path() / "world.json";
   json result = {{"bench", "robots"}, {"loadavg_before", loadavg()}, {"nproc", std::thread::hardware_concurrency()},
                  {"robots", o.robots}, {"rate_per_robot", o.rate}, {"duration_s", o.duration_s},
-                 {"report_every", o.report_every}, {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}};
+                 {"report_every", o.report_every}, {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads},
+                 {"auth", o.auth}, {"tls", o.tls}};
+  g_sec.auth = o.auth;
+  g_sec.tls = o.tls;
   {
     if (!fs::exists(o.fleetctl)) throw std::runtime_error("no fleetctl at " + o.fleetctl + " (build it, or pass --fleetctl)");
     Child gen({o.fleetctl, "world", "generate", "grid", "--stems-x", "30", "--stems-y", "30", "--robots",
@@ -1060,15 +1178,33 @@ int robots_bench(const RobotsOptions& o) {
   }
   auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world.string(), tmp.path() / "fleetd.log", o.io_threads);
   if (o.pin && !pin_to_cpu(fd.proc->pid(), 0)) throw std::runtime_error("cannot pin fleetd to CPU 0");
+  std::vector<std::string> secure_args;
+  if (o.auth) {  // a robot token for each robot, bound to it
+    json tokens = json::object();
+    auto c = bench_client(fd.port, 30s);
+    const auto w = json::parse(read_text(world));
+    for (const auto& r : w.at("robots")) {
+      if (static_cast<int>(tokens.size()) >= o.robots) break;
+      const auto name = r.at("name").get<std::string>();
+      auto res = c->post("/api/v1/tokens", json{{"name", "bench-" + name}, {"role", "robot"}, {"robot", name}}.dump());
+      if (res.status != 201) throw std::runtime_error("cannot issue a robot token: " + res.body);
+      tokens[name] = json::parse(res.body).at("token");
+    }
+    std::ofstream(tmp.path() / "robot-tokens.json") << tokens.dump();
+    secure_args.insert(secure_args.end(), {"--tokens", (tmp.path() / "robot-tokens.json").string()});
+  }
+  if (o.tls) secure_args.emplace_back("--tls");
   double rss_idle = static_cast<double>(proc_status_kib(fd.proc->pid(), "VmRSS")) / 1024.0;
   double msgs_before = metric(fd.port, "fleetd_robot_messages_total");
   auto handling_before = histogram_buckets(fd.port, "fleetd_robot_message_seconds");
   auto t0 = Clock::now();
   double cpu0 = proc_cpu_s(fd.proc->pid());
-  auto load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world.string(), "--robots",
+  std::vector<std::string> load_args{"_robots-load", "--port", std::to_string(fd.port), "--world", world.string(), "--robots",
                           std::to_string(o.robots), "--rate", std::to_string(o.rate), "--duration",
                           std::to_string(o.duration_s), "--report-every", std::to_string(o.report_every), "--threads",
-                          std::to_string(o.load_threads), "--cpu", o.pin ? "1" : "-1"},
+                          std::to_string(o.load_threads), "--cpu", o.pin ? "1" : "-1"};
+  load_args.insert(load_args.end(), secure_args.begin(), secure_args.end());
+  auto load = run_helper(load_args,
                          tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
   double wall_s = ms_since(t0) / 1000.0;
   double cpu_s = proc_cpu_s(fd.proc->pid()) - cpu0;
@@ -1101,8 +1237,10 @@ int robots_bench(const RobotsOptions& o) {
   if (o.as_json) {
     std::cout << result.dump(1) << "\n";
   } else {
-    std::printf("%d robots on /ws/robots/{id}, %.1f msg/s each (1 in %d an action report, the rest heartbeats), %.1f s\n",
-                o.robots, o.rate, o.report_every, o.duration_s);
+    std::printf("%d robots on /ws/robots/{id}, %.1f msg/s each (1 in %d an action report, the rest heartbeats), %.1f s; "
+                "auth %s, TLS %s\n",
+                o.robots, o.rate, o.report_every, o.duration_s, o.auth ? "on (a robot token each)" : "off",
+                o.tls ? "on (wss)" : "off");
     std::printf("%7s %8s %9s %9s %9s %8s %9s | %8s %8s %8s %8s | %8s %8s\n", "robots", "welcomed", "connect_s", "sent",
                 "sent/s", "replies", "unanswrd", "p50_ms", "p90_ms", "p99_ms", "max_ms", "rss_MiB", "idle_MiB");
     std::printf("%7d %8d %9.2f %9ld %9.0f %8ld %9ld | %8.3f %8.3f %8.3f %8.3f | %8.1f %8.1f\n", o.robots,
@@ -1312,6 +1450,8 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   h->add_flag("--pin", ho->pin, "fleetd and the ceiling on CPU 0, the load on CPU 1");
   h->add_flag("--keep", ho->keep, "keep the temporary directory (fleetd's log and database)");
   h->add_flag("--json", ho->as_json, "print JSON instead of a table");
+  h->add_flag("--auth", ho->auth, "fleetd with authentication on (the load sends a token)");
+  h->add_flag("--tls", ho->tls, "fleetd with TLS (a certificate made with the openssl command; the load speaks https)");
 
   auto ro = std::make_shared<RobotsOptions>();
   auto* r = app.add_subcommand("robots", "N robot WebSockets with heartbeats and reports: reply latency, fleetd RSS");
@@ -1327,6 +1467,8 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   r->add_flag("--pin", ro->pin, "fleetd on CPU 0, the load on CPU 1");
   r->add_flag("--keep", ro->keep, "keep the temporary directory (fleetd's log and database)");
   r->add_flag("--json", ro->as_json, "print JSON instead of a table");
+  r->add_flag("--auth", ro->auth, "fleetd with authentication on (each robot connects with its own robot token)");
+  r->add_flag("--tls", ro->tls, "fleetd with TLS (the robots speak wss)");
 
   // hidden helpers (group "" hides them from --help): the load and the ceiling, each in its own process
   struct Hidden {
@@ -1336,7 +1478,8 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     long max_requests = 1'000'000;
     unsigned threads = 1;
     int cpu = -1;
-    std::string bodies, answer, world, db;
+    std::string bodies, answer, world, db, token, tokens;
+    bool tls = false;
   };
   auto hd = std::make_shared<Hidden>();
   auto* hl = app.add_subcommand("_http-load", "")->group("");
@@ -1347,6 +1490,8 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   hl->add_option("--threads", hd->threads);
   hl->add_option("--bodies", hd->bodies)->required();
   hl->add_option("--cpu", hd->cpu);
+  hl->add_option("--token", hd->token);
+  hl->add_flag("--tls", hd->tls);
   auto* hs = app.add_subcommand("_http-serve", "")->group("");
   hs->add_option("--answer", hd->answer)->required();
   hs->add_option("--threads", hd->threads);
@@ -1365,6 +1510,8 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   rl->add_option("--threads", hd->threads);
   rl->add_option("--connect-seconds", hd->connect_s);
   rl->add_option("--cpu", hd->cpu);
+  rl->add_option("--tokens", hd->tokens);
+  rl->add_flag("--tls", hd->tls);
 
   return [=]() -> std::optional<int> {
     if ((hl->parsed() || rl->parsed()) && hd->cpu >= 0 && !pin_to_cpu(0, hd->cpu))
@@ -1373,12 +1520,13 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     if (h->parsed()) return http_bench(*ho);
     if (r->parsed()) return robots_bench(*ro);
     if (hl->parsed())
-      return http_load_main(hd->port, hd->connections, hd->duration_s, hd->max_requests, std::max(1u, hd->threads), hd->bodies);
+      return http_load_main(hd->port, hd->connections, hd->duration_s, hd->max_requests, std::max(1u, hd->threads), hd->bodies,
+                            hd->token, hd->tls);
     if (hs->parsed()) return http_serve_main(hd->answer, std::max(1u, hd->threads), hd->max_s);
     if (hf->parsed()) return http_durable_main(hd->answer, hd->db, hd->max_s);
     if (rl->parsed())
       return robots_load_main(hd->port, hd->world, hd->robots, hd->rate, hd->duration_s, hd->report_every,
-                              std::max(1u, hd->threads), hd->connect_s);
+                              std::max(1u, hd->threads), hd->connect_s, hd->tokens, hd->tls);
     return std::nullopt;
   };
 }
