@@ -16,6 +16,7 @@ COPY config /etc/fleetd
 RUN useradd --system --home /var/lib/fleetd fleetd && mkdir -p /var/lib/fleetd && chown fleetd /var/lib/fleetd
 USER fleetd
 EXPOSE 8080
-HEALTHCHECK CMD curl -fs http://127.0.0.1:8080/healthz || exit 1
+# with TLS configured (tls_cert_file) the port answers https only; -k: the check is on loopback
+HEALTHCHECK CMD curl -fs http://127.0.0.1:8080/healthz || curl -fsk https://127.0.0.1:8080/healthz || exit 1
 ENTRYPOINT ["fleetd", "--listen", "0.0.0.0", "--port", "8080", "--db", "/var/lib/fleetd/fleetd.db", \
             "--world", "/etc/fleetd/worlds/paper-6x6.json"]
