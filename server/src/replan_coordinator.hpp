@@ -27,6 +27,7 @@
 #include <fleetd/storage/records.hpp>
 #include <fleetd/storage/store.hpp>
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <set>
@@ -66,7 +67,10 @@ class ReplanCoordinator {
   [[nodiscard]] bool in_flight() const { return in_flight_; }
   [[nodiscard]] bool pending() const { return !pending_.empty(); }
   /// Outcomes that arrive from now on are dropped (the plan stays as it is); no new re-plan starts.
-  void stop() { stopping_ = true; }
+  void stop() {
+    stopping_ = true;
+    cancel_ = true;  // a policy running on the pool stops at its planner's next check
+  }
   /// How many outcomes were dropped as stale and re-run (tests, logs).
   [[nodiscard]] std::size_t reruns() const { return reruns_; }
 
@@ -101,6 +105,7 @@ class ReplanCoordinator {
   bool arrivals_wanted_ = false;
   std::set<std::string> in_flight_arrivals_, cancelled_arrivals_;
   bool scheduled_ = false, in_flight_ = false, stopping_ = false;
+  std::atomic<bool> cancel_{false};  // PlanOptions::cancel of the re-plan in flight
   std::size_t reruns_ = 0;
 };
 
