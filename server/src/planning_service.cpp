@@ -82,6 +82,28 @@ void PlanningService::start_round() {
     round.missions.push_back(m.spec);
     round_missions_.insert(m.spec.id);
   }
+  // A robot that has not connected since fleetd started gets no mission that does not name it, once some
+  // robot has connected (before that, every robot is planned: robots usually connect after the first
+  // submissions). It would be declared lost only after kFirstConnectGrace, and its missions re-planned.
+  {
+    const auto& w = *round.world;
+    bool any_connected = false;
+    for (const auto& [name, live] : sessions_.all()) any_connected = any_connected || live.ever_connected;
+    std::set<std::string> named;
+    for (const auto& m : round.missions)
+      if (!m.robot.empty()) named.insert(m.robot);
+    bool left_out = false;
+    for (std::uint32_t r = 0; r < w.robot_count(); ++r) {
+      const auto& name = w.robot(core::RobotId{r}).name;
+      const auto* live = sessions_.find(name);
+      if (any_connected && (!live || !live->ever_connected) && !named.count(name)) {
+        left_out = true;
+        continue;
+      }
+      round.robots.push_back(core::RobotId{r});
+    }
+    if (!left_out) round.robots.clear();  // every available robot, as the planner takes them by default
+  }
   queue_.clear();
   for (const auto& m : round.missions) ledger_.set(m.id, status::planning);
   metrics_.round("started");
@@ -110,6 +132,7 @@ PlanningService::Outcome PlanningService::run_round(const Config& cfg, WorkerPoo
     core::PlanRequest req;
     req.world = round.world.get();
     req.missions = round.missions;
+    req.robots = round.robots;
     req.options.seed = cfg.seed;
     req.options.deadline_ms = cfg.planning_deadline_ms;
     req.options.cancel = cancel;  // stop() ends the round at the planner's next check

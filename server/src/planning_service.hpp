@@ -71,6 +71,7 @@ class PlanningService {
   struct Round {
     std::shared_ptr<const core::World> world;
     std::vector<core::MissionSpec> missions;
+    std::vector<core::RobotId> robots;  // the robots planned (empty: every available one)
   };
   void start_round();
   void finish_round(const Round& round, Outcome outcome);

@@ -435,5 +435,21 @@ TEST(Lifecycle, Kill9DuringASubmissionBurstKeepsExactlyTheAcknowledgedMissions) 
             << " stored without their 201 (in flight)\n";
 }
 
+// Issue 11, item 4: once robots have connected, a mission that names no robot is not given to a robot that
+// has never connected (here robot2, the nearer one to corridor401): the one plan gives it to robot1, and no
+// re-plan for a lost robot2 is needed.
+TEST(Lifecycle, AMissionIsNotGivenToARobotThatNeverConnected) {
+  TempDir dir;
+  TestDaemon d(test_config(dir.file("f.db"), kIntersection));
+  ScriptedRobot r1(d, "robot1", 5ms);
+  ASSERT_TRUE(wait_until([&] { return r1.welcomed(); }));
+  auto c = d.client();
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g","type":"goto","place":"corridor401"})").status, 201);
+  ASSERT_TRUE(wait_until([&] { return status_of(c, "g") == "completed" || status_of(c, "g") == "failed"; }));
+  EXPECT_EQ(status_of(c, "g"), "completed");
+  EXPECT_EQ(body(c.get("/api/v1/robots/robot1"))["place"], "corridor401") << "robot1, the connected one, went";
+  EXPECT_EQ(body(c.get("/api/v1/plans"))["total"], 1) << "one plan, no re-plan: " << c.get("/api/v1/plans").body;
+}
+
 }  // namespace
 }  // namespace fleetd::test
