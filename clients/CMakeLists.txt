@@ -61,5 +61,18 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
     # README's first command on this build (tests/scripts/demo_test.sh)
     add_test(NAME demo_e2e COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/demo_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
     set_tests_properties(demo_e2e PROPERTIES TIMEOUT 600 LABELS clients-threads)
+    # the marked command examples of README.md and docs/ (tests/scripts/docs_examples_test.sh)
+    add_test(NAME docs_examples COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/docs_examples_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+    set_tests_properties(docs_examples PROPERTIES TIMEOUT 900 LABELS clients)
+    # The OpenAPI contract: redocly lint, openapi-typescript + tsc --strict, and fleetd's real answers over
+    # every route validated against the document (tools/openapi/check.mjs; npm ci by scripts/install-deps.sh)
+    find_program(FLEETD_NODE node)
+    if(NOT FLEETD_NODE)
+      set(FLEETD_NODE node)
+    endif()
+    add_test(NAME openapi_contract
+      COMMAND ${FLEETD_NODE} ${PROJECT_SOURCE_DIR}/tools/openapi/check.mjs $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
+              ${PROJECT_SOURCE_DIR})
+    set_tests_properties(openapi_contract PROPERTIES TIMEOUT 600 LABELS clients)
   endif()
 endif()

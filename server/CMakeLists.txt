@@ -21,6 +21,7 @@ add_library(fleetd_server
   src/robot_reports.cpp
   src/report_checks.cpp
   src/tokens.cpp
+  src/mission_assignments.cpp
   src/routes.cpp
   src/daemon.cpp
 )

@@ -16,3 +16,11 @@ target_link_libraries(fleetd_api
   PUBLIC fleetd_core fleetd_json nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE Boost::headers OpenSSL::Crypto fleetd_warnings)
 target_compile_definitions(fleetd_api PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_BEAST_USE_STD_STRING_VIEW)
+
+# The OpenAPI document's component schemas (api/openapi/components.json), compiled in as a string
+# (openapi_components() in openapi.cpp); editing the JSON file re-runs this step.
+set(FLEETD_OPENAPI_COMPONENTS ${PROJECT_SOURCE_DIR}/api/openapi/components.json)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${FLEETD_OPENAPI_COMPONENTS})
+file(READ ${FLEETD_OPENAPI_COMPONENTS} FLEETD_OPENAPI_COMPONENTS_TEXT)
+configure_file(src/openapi_components.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/openapi_components.cpp @ONLY)
+target_sources(fleetd_api PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/openapi_components.cpp)

@@ -888,7 +888,7 @@ awaitable<void> Sim::poll_missions() {
           auto st = m.value("status", std::string{});
           ++counts[st];
           if (st == "failed" || st == "cancelled")
-            unfinished_why.push_back(m.value("id", std::string{}) + " " + st + (m.contains("reason") ? ": " + m.value("reason", std::string{}) : ""));
+            unfinished_why.push_back(m.value("id", std::string{}) + " " + st + (m.contains("reason") && m["reason"].is_string() ? ": " + m["reason"].get<std::string>() : ""));
         }
         offset += static_cast<std::int64_t>(ms.size());
         if (ms.empty() || offset >= total) break;

@@ -1,6 +1,7 @@
 // Fleet: the kernel's wiring, start-up recovery, shutdown, and the calls of the REST routes, each run on the
 // kernel loop (fleet.hpp). Robot sessions and their reports are in robot_reports.cpp.
 #include "kernel.hpp"
+#include "mission_assignments.hpp"
 
 #include <fleetd/core/error.hpp>
 #include <fleetd/core/pddl.hpp>
@@ -186,7 +187,8 @@ void Fleet::Impl::recover() {
 
 // ============================================================================ Fleet
 Fleet::Fleet(const Config& config, storage::Store& store, WorkerPool& pool, api::Metrics& metrics, const core::Clock& clock)
-    : impl_(std::make_unique<Impl>(config, store, pool, metrics, clock)) {}
+    : impl_(std::make_unique<Impl>(config, store, pool, metrics, clock)),
+      assignments_(std::make_unique<MissionAssignments>(store)) {}
 
 Fleet::~Fleet() { stop(); }
 
@@ -333,7 +335,11 @@ std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
 json Fleet::mission_json(const storage::MissionRecord& m) const {
   auto j = fleetd::json::mission_to_json_value(m.spec);
   j["status"] = m.status;
-  if (!m.reason.empty()) j["reason"] = m.reason;
+  // the record's keys are always there, null when unknown (mission_text writes the same)
+  j["robot"] = m.spec.robot.empty() ? json(nullptr) : json(m.spec.robot);
+  j["reason"] = m.reason.empty() ? json(nullptr) : json(m.reason);
+  auto given = m.status == "queued" ? std::nullopt : assignments_->robot_of(m.spec.id);
+  j["assigned_robot"] = given ? json(*given) : json(nullptr);
   j["created_at_ms"] = m.created_at_ms;
   j["updated_at_ms"] = m.updated_at_ms;
   return j;

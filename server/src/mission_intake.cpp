@@ -224,6 +224,8 @@ std::string MissionIntake::mission_text(const storage::MissionRecord& m) {
     append_json_string(out, v);
   };
   const bool has_duration = s.type == core::MissionType::surveillance || s.type == core::MissionType::charging;
+  key("assigned_robot");  // a new mission has none yet
+  out += "null";
   key("created_at_ms");
   out += std::to_string(m.created_at_ms);
   if (has_duration) {
@@ -245,8 +247,18 @@ std::string MissionIntake::mission_text(const storage::MissionRecord& m) {
   }
   key("priority");
   out += std::to_string(s.priority);
-  if (!m.reason.empty()) text("reason", m.reason);
-  if (!s.robot.empty()) text("robot", s.robot);
+  if (m.reason.empty()) {
+    key("reason");
+    out += "null";
+  } else {
+    text("reason", m.reason);
+  }
+  if (s.robot.empty()) {
+    key("robot");
+    out += "null";
+  } else {
+    text("robot", s.robot);
+  }
   if (s.type == core::MissionType::patrol) {
     key("rounds");
     out += std::to_string(s.rounds);

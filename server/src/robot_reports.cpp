@@ -31,7 +31,9 @@ json Fleet::Impl::robot_view(const core::RobotSpec& r) const {
   const auto* live = sessions.find(r.name);
   j["connected"] = live && live->conn;
   j["paused"] = live && live->paused;
-  if (live && live->position) j["position"] = {{"x", live->position->x}, {"y", live->position->y}};
+  // always there: null until the robot has said
+  j["position"] = live && live->position ? json{{"x", live->position->x}, {"y", live->position->y}} : json(nullptr);
+  j["reported_place"] = live && !live->reported_place.empty() ? json(live->reported_place) : json(nullptr);
   j["current_action"] = nullptr;
   if (auto cur = exec.current(r.name)) {
     auto a = api::robot::action_json(exec.action_out(*cur));
@@ -114,6 +116,7 @@ void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<a
   if (auto* hb = std::get_if<api::robot::Heartbeat>(&msg)) {
     auto& live = sessions.at(name);
     if (hb->x && hb->y) live.position = core::Position{*hb->x, *hb->y};
+    if (!hb->place.empty()) live.reported_place = hb->place;
     json d = {{"robot", name}};
     if (!hb->place.empty()) d["reported_place"] = hb->place;
     if (const auto* rs = world.robot(name)) d["place"] = rs->place;
@@ -222,9 +225,26 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
   sessions.seen(name);
   if (const auto* rs = world.robot(name); rs && rs->status == core::RobotStatus::lost)
     world.set_robot_status(name, sessions.at(name).paused ? core::RobotStatus::paused : core::RobotStatus::idle);
+  if (!h.place.empty()) sessions.at(name).reported_place = h.place;
   const auto* rs = world.robot(name);
-  if (rs && !h.place.empty() && h.place != rs->place)
-    spdlog::warn("robot {} says it is in {}, fleetd has it in {}", name, h.place, rs->place);
+  if (rs && !h.place.empty() && h.place != rs->place) {
+    // A robot with nothing of the plan left (none in flight, none to come) is where it says, if the world
+    // allows it there: the next plan starts from that place. With work left, the plan's place stands (its
+    // routes were planned from it) and the claim is only shown (reported_place).
+    const auto had = rs->place;
+    if (exec.in_flight(name).empty() && !exec.has_work(name)) {
+      try {
+        world.patch("robots", name, json{{"place", h.place}});
+        after_world_edit();
+        spdlog::info("robot {} says it is in {}: fleetd moves it there from {}", name, h.place, had);
+      } catch (const std::exception& e) {
+        spdlog::warn("robot {} says it is in {}, which fleetd cannot take ({}); it stays in {}", name, h.place, e.what(), had);
+      }
+    } else {
+      spdlog::warn("robot {} says it is in {}, fleetd has it in {} (its plan goes on from there)", name, h.place, had);
+    }
+    rs = world.robot(name);
+  }
   std::vector<api::robot::ActionOut> in_flight;
   for (auto i : exec.in_flight(name)) {
     in_flight.push_back(exec.action_out(i));

@@ -26,6 +26,7 @@ struct RobotLive {
   bool ever_connected = false;  // since fleetd started
   core::Clock::SteadyTime last_seen{};
   std::optional<core::Position> position;
+  std::string reported_place;  // the place the robot last said it is in (hello, heartbeat); "" if none
 };
 
 class RobotSessions {

@@ -10,12 +10,15 @@
 #include <fleetd/server/logging.hpp>
 #include <fleetd/storage/records.hpp>
 
+#include "request_id.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <charconv>
+#include <functional>
 #include <cstdio>
 #include <random>
 
@@ -40,14 +43,40 @@ std::int64_t int_param(const Request& req, const std::string& name, std::int64_t
   return out;
 }
 
-json action_record_json(const storage::ActionRecord& a) {
-  json j = {{"seq", a.seq}, {"robot", a.robot}, {"type", core::to_string(a.type)}, {"start_ms", a.start_ms},
-            {"duration_ms", a.duration_ms}, {"state", a.state}};
+/// A plan's action in the robot protocol's shape (docs/robot-protocol.md: id, action, args, planned_start_ms,
+/// duration_ms, mission, state) with its robot and seq. `plan` is 0 for a coarse action, which is never sent
+/// and has no id. The keys before API 1.1 (type, from, place, object, start_ms) are kept one version,
+/// deprecated (docs/rest-api.md, "Versions").
+json action_record_json(const storage::ActionRecord& a, std::int64_t plan) {
+  json args = json::object();
+  if (!a.from_place.empty()) args["from"] = a.from_place;
+  if (!a.place.empty()) args[a.from_place.empty() ? "place" : "to"] = a.place;
+  if (!a.object.empty()) args["object"] = a.object;
+  json j = {{"id", plan ? json(std::to_string(plan) + "." + std::to_string(a.seq)) : json(nullptr)},
+            {"seq", a.seq}, {"robot", a.robot}, {"action", core::to_string(a.type)}, {"args", std::move(args)},
+            {"planned_start_ms", a.start_ms}, {"duration_ms", a.duration_ms},
+            {"mission", a.mission.empty() ? json(nullptr) : json(a.mission)}, {"state", a.state},
+            // deprecated since API 1.1
+            {"type", core::to_string(a.type)}, {"start_ms", a.start_ms}};
   if (!a.from_place.empty()) j["from"] = a.from_place;
   if (!a.place.empty()) j["place"] = a.place;
   if (!a.object.empty()) j["object"] = a.object;
-  if (!a.mission.empty()) j["mission"] = a.mission;
   return j;
+}
+
+/// Where a plan's execution is, from its actions' states (components.json, PlanExecution): the planning
+/// outcome is `status`, this is what became of the plan since.
+std::string plan_execution(const storage::PlanRecord& p) {
+  if (p.superseded_by) return "superseded";
+  bool moved = false, open = false, all_done = true;
+  for (const auto& a : p.actions) {
+    moved = moved || a.state != "pending";
+    open = open || a.state == "pending" || a.state == "released" || a.state == "started";
+    all_done = all_done && a.state == "completed";
+  }
+  if (all_done) return "completed";
+  if (!open) return "stopped";
+  return moved ? "executing" : "waiting";
 }
 
 json stats_json(const core::PlanStats& s) {
@@ -63,23 +92,26 @@ json stats_json(const core::PlanStats& s) {
 
 json plan_json(const storage::PlanRecord& p) {
   json robots = json::object();
-  for (const auto& a : p.actions) robots[a.robot].push_back(action_record_json(a));
+  for (const auto& a : p.actions) robots[a.robot].push_back(action_record_json(a, p.id));
   json coarse = json::array();
-  for (const auto& a : p.coarse) coarse.push_back(action_record_json(a));
+  for (const auto& a : p.coarse) coarse.push_back(action_record_json(a, 0));
   json missions = json::array();
   for (std::size_t i = 0; i < p.missions.size(); ++i)
     missions.push_back({{"id", p.missions[i]}, {"robot", i < p.assignment.size() && !p.assignment[i].empty() ? json(p.assignment[i]) : json(nullptr)}});
   json failures = json::array();
   for (const auto& f : p.failures) failures.push_back({{"mission", f.mission}, {"reason", f.reason}});
   json j = {{"id", p.id}, {"created_at_ms", p.created_at_ms}, {"status", core::to_string(p.status)},
+            {"execution", plan_execution(p)},
             {"groups", p.groups}, {"missions", missions}, {"failures", failures}, {"robots", robots},
             {"coarse", coarse}, {"stats", stats_json(p.stats)}, {"action_count", p.actions.size()}};
   j["superseded_by"] = p.superseded_by ? json(*p.superseded_by) : json(nullptr);
   return j;
 }
 
-json plan_summary_json(const storage::PlanSummary& p) {
+/// `execution` of a summary: superseded without a look at the actions, else that of the whole plan
+json plan_summary_json(const storage::PlanSummary& p, const std::function<std::string()>& execution) {
   json j = {{"id", p.id}, {"created_at_ms", p.created_at_ms}, {"status", core::to_string(p.status)},
+            {"execution", p.superseded_by ? std::string("superseded") : execution()},
             {"action_count", p.action_count}, {"stats", stats_json(p.stats)}};
   j["superseded_by"] = p.superseded_by ? json(*p.superseded_by) : json(nullptr);
   return j;
@@ -113,9 +145,18 @@ RouteInfo info(Method m, std::string pattern, std::string summary, std::string t
   return r;
 }
 
+/// The route with the component schemas (api/openapi/components.json) of its request and response bodies.
+RouteInfo bodies(RouteInfo r, std::string request, std::string response) {
+  r.request_schema = std::move(request);
+  r.response_schema = std::move(response);
+  return r;
+}
+
+}  // namespace
+
 /// A request's id: in the X-Request-Id header of its answer and in the log lines written while it is handled
 /// (LogScope's request_id). Unique within a run of fleetd: a random prefix chosen at start, then a count.
-std::string next_request_id() {
+static std::string next_request_id() {
   static const auto prefix = [] {
     std::random_device rd;
     char buf[16];
@@ -164,8 +205,6 @@ api::AsyncHandler with_request_id(api::AsyncHandler h) {
   };
 }
 
-}  // namespace
-
 void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   auto ok = [](const json& j) { return api::json_response(200, j); };
   auto add = [&router](RouteInfo r, api::Handler h) { router.add(std::move(r), with_request_id(std::move(h))); };
@@ -175,7 +214,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   const std::string v1 = "/api/v1";
 
   // ---- operations
-  add(info(Method::get, "/healthz", "Liveness and a short status", "operations"),
+  add(bodies(info(Method::get, "/healthz", "Liveness and a short status", "operations"), "", "Health"),
              [&fleet, ok](const Request&) { return ok(fleet.health()); });
   {
     auto r = info(Method::get, "/metrics", "Prometheus metrics (text exposition format)", "operations");
@@ -185,12 +224,12 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
     });
   }
   add(info(Method::get, "/openapi.json", "This API as an OpenAPI 3 document", "operations"),
-             [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.0.0")); });
+             [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.1.0")); });
 
   // ---- world
-  add(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"),
+  add(bodies(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"), "", "World"),
              [&fleet, ok](const Request&) { return ok(fleet.world_json()); });
-  add(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true),
+  add(bodies(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true), "World", "World"),
              [&fleet, ok](const Request& req) {
                core::WorldSpec spec;
                try {
@@ -204,16 +243,25 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   for (std::string kind : {"places", "connections", "robots", "objects"}) {
     const std::string base = v1 + "/world/" + kind;
     const std::string item = kind == "connections" ? base + "/{from}/{to}" : base + "/{name}";
+    const std::string schema = kind == "places"        ? "Place"
+                               : kind == "connections" ? "Connection"
+                               : kind == "robots"      ? "WorldRobot"
+                                                       : "WorldObject";
+    const std::string list_schema = kind == "places"        ? "PlaceList"
+                                    : kind == "connections" ? "ConnectionList"
+                                    : kind == "robots"      ? "WorldRobotList"
+                                                            : "WorldObjectList";
     auto name_of = [kind](const Request& req) {
       return kind == "connections" ? req.param("from") + "/" + req.param("to") : req.param("name");
     };
-    add(info(Method::get, base, "List the world's " + kind, "world"),
+    add(bodies(info(Method::get, base, "List the world's " + kind, "world"), "", list_schema),
                [&fleet, ok, kind](const Request&) { return ok(fleet.elements_json(kind)); });
-    add(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true),
+    add(bodies(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true), schema, schema),
                [&fleet, kind](const Request& req) { return api::json_response(201, fleet.add_element(kind, api::parse_json_body(req))); });
-    add(info(Method::get, item, "One of the world's " + kind, "world"),
+    add(bodies(info(Method::get, item, "One of the world's " + kind, "world"), "", schema),
                [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.element_json(kind, name_of(req))); });
-    add(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world", {200, 409}, true),
+    add(bodies(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world", {200, 409}, true),
+                 schema + "Patch", schema),
                [&fleet, ok, kind, name_of](const Request& req) {
                  return ok(fleet.patch_element(kind, name_of(req), api::parse_json_body(req)));
                });
@@ -223,9 +271,12 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                  return api::text_response(204, "", "application/json");
                });
     if (kind == "places" || kind == "connections") {
-      add(info(Method::post, item + "/block",
-                      "Block it (closed for planning; re-plans the groups whose routes use it); optional body {\"expires_in_s\": N}: it lifts by itself then",
-                      "world", {200}, true),
+      auto block = bodies(info(Method::post, item + "/block",
+                               "Block it (closed for planning; re-plans the groups whose routes use it); optional body {\"expires_in_s\": N}: it lifts by itself then",
+                               "world", {200}, true),
+                          "BlockRequest", schema);
+      block.body_optional = true;
+      add(block,
                  [&fleet, ok, kind, name_of](const Request& req) {
                    std::optional<double> expires;
                    if (!req.body.empty()) {
@@ -241,14 +292,15 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                    }
                    return ok(fleet.set_blocked(kind, name_of(req), true, expires));
                  });
-      add(info(Method::post, item + "/unblock", "Unblock it", "world"),
+      add(bodies(info(Method::post, item + "/unblock", "Unblock it", "world"), "", schema),
                  [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
     }
   }
 
   // ---- missions
-  add_async(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
-                  {201, 409}, true),
+  add_async(bodies(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
+                       {201, 409}, true),
+                  "MissionSubmission", "MissionsCreated"),
              // answered after the group commit that makes it durable (fleet.hpp, submit_async)
              [&fleet](const Request& req, api::Respond respond) {
                auto done = [&fleet, respond](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
@@ -265,12 +317,13 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                };
                fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
              });
-  add(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
+  add(bodies(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
                   {{"status", "queued|planning|planned|executing|completed|failed|cancelled"},
                    {"robot", "the robot the mission names"},
                    {"type", "delivery|guidance|surveillance|patrol|charging|goto"},
                    {"limit", "page size, 1..1000 (100)", "integer"},
                    {"offset", "missions to skip (0)", "integer"}}),
+             "", "MissionPage"),
              [&fleet, ok](const Request& req) {
                storage::MissionFilter f;
                if (auto s = req.query_value("status")) {
@@ -289,46 +342,48 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                for (const auto& m : page.missions) out.push_back(fleet.mission_json(m));
                return ok({{"missions", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
              });
-  add(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"),
+  add(bodies(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"), "", "Mission"),
              [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.mission(req.param("id")))); });
-  add(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
-                  "missions", {200, 409}),
+  add(bodies(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
+                  "missions", {200, 409}), "", "Mission"),
              [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.cancel(req.param("id")))); });
 
   // ---- plans
   const std::vector<api::QueryParam> fmt = {{"format", "json (default) or pddl (the plan text)"}};
-  add(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt),
+  add(bodies(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt), "", "Plan"),
              [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(std::nullopt)); });
-  add(info(Method::get, v1 + "/plans", "Plan history, newest first", "plans", {200}, false,
+  add(bodies(info(Method::get, v1 + "/plans", "Plan history, newest first", "plans", {200}, false,
                   {{"limit", "page size, 1..1000 (50)", "integer"}, {"offset", "plans to skip (0)", "integer"}}),
+             "", "PlanPage"),
              [&fleet, ok](const Request& req) {
                auto limit = int_param(req, "limit", 50, 1, 1000);
                auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
                auto page = fleet.plans(limit, offset);
                json out = json::array();
-               for (const auto& p : page.plans) out.push_back(plan_summary_json(p));
+               for (const auto& p : page.plans)
+                 out.push_back(plan_summary_json(p, [&fleet, &p] { return plan_execution(fleet.plan(p.id)); }));
                return ok({{"plans", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
              });
-  add(info(Method::post, v1 + "/plans/replan",
+  add(bodies(info(Method::post, v1 + "/plans/replan",
                   "Re-plan the fleet from the current state (docs/replanning.md); 202, coalesced with failures", "plans",
-                  {202}),
+                  {202}), "", "ReplanRequested"),
              [&fleet](const Request&) { return api::json_response(202, fleet.request_replan()); });
-  add(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
-                  {200, 409}, false, fmt),
+  add(bodies(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
+                  {200, 409}, false, fmt), "", "Plan"),
              [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(plan_id(req))); });
 
   // ---- robots (runtime) and the fleet
-  add(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"),
+  add(bodies(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"), "", "RobotStateList"),
              [&fleet, ok](const Request&) { return ok(fleet.robots_json()); });
-  add(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"),
+  add(bodies(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"), "", "RobotState"),
              [&fleet, ok](const Request& req) { return ok(fleet.robot_json(req.param("id"))); });
-  add(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
+  add(bodies(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"), "", "RobotState"),
              [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });
-  add(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"),
+  add(bodies(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"), "", "RobotState"),
              [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), false)); });
-  add(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released", "robots"),
+  add(bodies(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released", "robots"), "", "FleetPaused"),
              [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(true)); });
-  add(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"),
+  add(bodies(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"), "", "FleetPaused"),
              [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(false)); });
 
   // ---- WebSockets
@@ -341,8 +396,9 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                        [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
                          return fleet.open_robot(req.param("robot_id"), std::move(c));
                        });
-  router.add_websocket(info(Method::get, "/ws/events", "Operator event stream: a snapshot, then events", "websocket",
-                            {101, 400}, false, {{"kinds", "comma-separated event kinds (default: all)"}}),
+  router.add_websocket(bodies(info(Method::get, "/ws/events", "Operator event stream: a snapshot, then events", "websocket",
+                                   {101, 400}, false, {{"kinds", "comma-separated event kinds (default: all)"}}),
+                              "", "OperatorMessage"),
                        [](const Request& req) -> std::optional<Response> {
                          try {
                            Fleet::check_kinds(req.query_value("kinds").value_or(""));

@@ -1,5 +1,7 @@
 #include <fleetd/server/tokens.hpp>
 
+#include "request_id.hpp"
+
 #include <fleetd/json/error.hpp>
 #include <fleetd/json/limits.hpp>
 
@@ -107,8 +109,11 @@ void add_token_routes(api::Router& router, TokenRegistry& tokens) {
   using api::ApiError;
   using api::Method;
   using api::Request;
-  auto info = [](Method m, std::string pattern, std::string summary, std::vector<int> statuses, bool body) {
+  auto info = [](Method m, std::string pattern, std::string summary, std::vector<int> statuses, bool body,
+                 std::string request_schema = "", std::string response_schema = "") {
     api::RouteInfo r;
+    r.request_schema = std::move(request_schema);
+    r.response_schema = std::move(response_schema);
     r.method = m;
     r.pattern = std::move(pattern);
     r.summary = std::move(summary);
@@ -117,7 +122,8 @@ void add_token_routes(api::Router& router, TokenRegistry& tokens) {
     r.json_body = body;
     return r;
   };
-  router.add(info(Method::get, "/api/v1/tokens", "The tokens: name, role, robot (never a token or its hash)", {200}, false),
+  auto add = [&router](api::RouteInfo r, api::Handler h) { router.add(std::move(r), with_request_id(std::move(h))); };
+  add(info(Method::get, "/api/v1/tokens", "The tokens: name, role, robot (never a token or its hash)", {200}, false, "", "TokenList"),
              [&tokens](const Request&) {
                json out = json::array();
                for (const auto& r : tokens.store().records()) {
@@ -127,8 +133,9 @@ void add_token_routes(api::Router& router, TokenRegistry& tokens) {
                }
                return api::json_response(200, {{"tokens", out}});
              });
-  router.add(info(Method::post, "/api/v1/tokens",
-                  "Issue a token {name, role: viewer|operator|admin|robot, robot}; the answer shows it once", {201, 409}, true),
+  add(info(Method::post, "/api/v1/tokens",
+                  "Issue a token {name, role: viewer|operator|admin|robot, robot}; the answer shows it once", {201, 409}, true,
+                  "TokenRequest", "TokenIssued"),
              [&tokens](const Request& req) {
                auto b = api::parse_json_body(req);
                if (!b.is_object()) throw ApiError(400, "wrong_type", "the body is a JSON object {name, role, robot}");
@@ -156,7 +163,7 @@ void add_token_routes(api::Router& router, TokenRegistry& tokens) {
                if (!robot.empty()) out["robot"] = robot;
                return api::json_response(201, out);
              });
-  router.add(info(Method::del, "/api/v1/tokens/{name}", "Revoke a token (at once: its next request is 401)", {204, 409}, false),
+  add(info(Method::del, "/api/v1/tokens/{name}", "Revoke a token (at once: its next request is 401)", {204, 409}, false),
              [&tokens](const Request& req) {
                const auto& name = req.param("name");
                std::size_t admins = 0;

@@ -492,7 +492,7 @@ TEST(Daemon, OpenApiDocumentsEveryRouteAndEveryDocumentedRouteIsServed) {
   TestDaemon d(test_config(dir.file("f.db"), kPaper));
   auto c = d.client();
   auto doc = body(c.get("/openapi.json"));
-  EXPECT_EQ(doc["openapi"], "3.0.3");
+  EXPECT_EQ(doc["openapi"], "3.1.0");
   std::set<std::pair<std::string, std::string>> documented;
   for (const auto& [path, ops] : doc["paths"].items())
     for (const auto& [method, op] : ops.items()) {

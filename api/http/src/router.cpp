@@ -235,7 +235,10 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   }
 
   // no form posts: a mutation's body, or its declared type, is JSON (a cross-site form can send neither)
-  if (mutates(req.method) && (!req.body.empty() || !req.content_type.empty()) && req.content_type != "application/json") {
+  // (PATCH is a JSON merge patch, RFC 7396: its own media type is JSON too)
+  const bool json_type = req.content_type == "application/json" ||
+                         (req.method == Method::patch && req.content_type == "application/merge-patch+json");
+  if (mutates(req.method) && (!req.body.empty() || !req.content_type.empty()) && !json_type) {
     refused = {error_response(415, "unsupported_media_type",
                               "the body must be application/json, got '" +
                                   (req.content_type.empty() ? std::string("none") : req.content_type) + "'",

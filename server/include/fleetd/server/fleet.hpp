@@ -34,6 +34,7 @@
 namespace fleetd::server {
 
 class WorkerPool;
+class MissionAssignments;
 
 class Fleet {
  public:
@@ -112,6 +113,7 @@ class Fleet {
 
  private:
   std::unique_ptr<Impl> impl_;
+  std::unique_ptr<MissionAssignments> assignments_;  // mission_json's assigned_robot
 };
 
 }  // namespace fleetd::server

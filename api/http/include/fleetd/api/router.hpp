@@ -34,6 +34,10 @@ struct RouteInfo {
   std::vector<QueryParam> query;
   bool websocket = false;         // an upgrade route (GET only)
   std::string produces = "application/json";
+  // component schemas (api/openapi/components.json) of the bodies, by name: "" is a bare object
+  std::string request_schema;
+  std::string response_schema;
+  bool body_optional = false;     // the JSON body may be left out (block's {"expires_in_s"})
 };
 
 using Handler = std::function<Response(const Request&)>;
