@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -199,7 +200,18 @@ void apply_file(Config& config, const std::string& path) {
   if (!in) throw ConfigError("config", "cannot read '" + path + "'");
   std::ostringstream ss;
   ss << in.rdbuf();
-  apply_json(config, ss.str());
+  const auto text = ss.str();
+  apply_json(config, text);
+  // A relative path in the file means a path beside the file, wherever fleetd is started from (flags and
+  // FLEETD_* variables stay relative to the working directory, as a shell user expects).
+  const auto doc = fleetd::json::parse_document(text);
+  const auto dir = std::filesystem::path(path).parent_path();
+  for (auto [key, value] : {std::pair{"world_file", &config.world_file}, std::pair{"db_path", &config.db_path},
+                            std::pair{"tokens_file", &config.tokens_file}}) {
+    if (!doc.contains(key) || value->empty() || *value == ":memory:") continue;
+    std::filesystem::path p(*value);
+    if (p.is_relative()) *value = (dir / p).lexically_normal().string();
+  }
 }
 
 void apply_env(Config& config, const std::function<const char*(const char*)>& getenv) {

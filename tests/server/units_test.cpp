@@ -12,9 +12,13 @@
 
 #include <gtest/gtest.h>
 
+#include "server/harness.hpp"
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <filesystem>
+#include <fstream>
 #include <future>
 #include <map>
 #include <mutex>
@@ -75,6 +79,33 @@ TEST(Config, RejectsTyposBadTypesAndRanges) {
   Config example;
   EXPECT_NO_THROW(apply_file(example, std::string(FLEETD_SOURCE_DIR) + "/config/fleetd.example.json"));
   EXPECT_NO_THROW(validate(example));
+  // its world file is found from any working directory: relative paths are beside the file
+  EXPECT_EQ(example.world_file, std::string(FLEETD_SOURCE_DIR) + "/config/worlds/paper-6x6.json");
+  EXPECT_TRUE(std::filesystem::exists(example.world_file)) << example.world_file;
+  EXPECT_EQ(example.db_path, std::string(FLEETD_SOURCE_DIR) + "/config/fleetd.db");
+}
+
+TEST(Config, RelativePathsInAFileAreResolvedFromItsFolder) {
+  fleetd::test::TempDir dir;
+  std::filesystem::create_directories(dir.file("etc/sub"));
+  {
+    std::ofstream f(dir.file("etc/fleetd.json"));
+    f << R"({"world_file": "sub/world.json", "db_path": "../var/fleet.db", "tokens_file": "/abs/tokens.json"})";
+  }
+  Config c;
+  apply_file(c, dir.file("etc/fleetd.json"));
+  EXPECT_EQ(c.world_file, dir.file("etc/sub/world.json"));
+  EXPECT_EQ(c.db_path, dir.file("var/fleet.db"));
+  EXPECT_EQ(c.tokens_file, "/abs/tokens.json");  // absolute paths stay
+  // a key the file does not set keeps its value (a flag's or the default, relative to the working directory)
+  Config d;
+  d.world_file = "mine.json";
+  {
+    std::ofstream f(dir.file("etc/other.json"));
+    f << R"({"port": 9000})";
+  }
+  apply_file(d, dir.file("etc/other.json"));
+  EXPECT_EQ(d.world_file, "mine.json");
 }
 
 api::Request request(api::Method m, const std::string& path, std::string body = {}, std::string ct = "application/json") {
