@@ -31,9 +31,9 @@ int main(int argc, char** argv) {
       "Against a running fleetd (--server URL, or $FLEETD_URL, default http://127.0.0.1:8080):\n"
       "  world export [--out F] | world import F\n"
       "  mission submit FILE | mission submit --type delivery --object water --target corridor2101 [--robot R]\n"
-      "  mission list [--status S --robot R --type T] | mission show ID | mission cancel ID | mission watch\n"
+      "  mission list [--status S --robot R --type T] | mission show ID | mission cancel ID | mission watch [ID...]\n"
       "  plan show [--pddl] [ID] | robots [ID] | block|unblock connection A B | block|unblock place P\n"
-      "  replan | events [--kinds a,b]\n"
+      "  replan | events [--kinds a,b] [--positions]\n"
       "Exit codes: 0 ok, 1 internal error (or fleetd answered 5xx), 2 input error (flags, files, or fleetd\n"
       "answered 4xx), 3 cannot plan (partial or failed; mission watch: some mission failed), 4 invalid plan,\n"
       "5 cannot reach fleetd, 6 timed out. Formats: docs/world-format.md, docs/mission-format.md; docs/fleetctl.md.",

@@ -280,7 +280,8 @@ int mission_submit(Server& s, const MissionFlags& f) {
 void mission_table(const std::vector<json>& ms) {
   std::cout << pad("ID", 22) << pad("TYPE", 13) << pad("ROBOT", 10) << pad("PRIO", 5) << pad("STATUS", 11) << "REASON\n";
   for (const auto& m : ms)
-    std::cout << pad(str(m, "id"), 22) << pad(str(m, "type"), 13) << pad(str(m, "robot", "-"), 10)
+    // the robot its plan gave it; before that, the one it asks for
+    std::cout << pad(str(m, "id"), 22) << pad(str(m, "type"), 13) << pad(str(m, "assigned_robot", str(m, "robot", "-")), 10)
               << pad(str(m, "priority", "0"), 5) << pad(str(m, "status"), 11) << str(m, "reason") << "\n";
 }
 
@@ -310,36 +311,73 @@ int mission_cancel(Server& s, const std::string& id) {
   return ok;
 }
 
-int mission_watch(Server& s, double interval_s, double timeout_s) {
+/// Watches the missions `ids` (none given: those not yet done when the watch starts, and those submitted
+/// after it), printing each status change, until all of them are done. Names each mission that did not
+/// complete, with its reason. Exit: 0 all completed, 3 some failed or were cancelled, 6 on --timeout.
+int mission_watch(Server& s, const std::vector<std::string>& ids, double interval_s, double timeout_s) {
   std::map<std::string, std::string> seen;
+  std::set<std::string> watched(ids.begin(), ids.end());
+  std::set<std::string> ignored;  // done before an id-less watch started
+  bool first = true;
   const auto end = Clock::now() + std::chrono::milliseconds(static_cast<std::int64_t>(timeout_s * 1000));
   for (;;) {
-    auto ms = all_missions(s, "");
-    int done = 0, completed = 0;
+    std::vector<json> ms;
+    if (!ids.empty()) {
+      for (const auto& id : ids) ms.push_back(s.get_json("/api/v1/missions/" + url_encode(id)));
+    } else {
+      for (auto& m : all_missions(s, "")) {
+        const auto id = str(m, "id");
+        if (first && terminal(str(m, "status"))) ignored.insert(id);
+        if (!ignored.count(id)) ms.push_back(std::move(m));
+      }
+    }
+    if (first && ids.empty() && ms.empty()) {
+      std::cout << "no mission is open\n";
+      return ok;
+    }
+    first = false;
+    std::size_t done = 0, completed = 0;
+    std::vector<std::string> not_completed;
     for (const auto& m : ms) {
       auto id = str(m, "id"), st = str(m, "status");
       if (seen[id] != st) {
         std::cout << clock_text(std::chrono::duration_cast<std::chrono::milliseconds>(
                                     std::chrono::system_clock::now().time_since_epoch()).count())
                   << "  " << pad(id, 22) << (seen[id].empty() ? "" : seen[id] + " -> ") << st
-                  << (m.contains("reason") ? "  (" + str(m, "reason") + ")" : "") << std::endl;
+                  << (str(m, "assigned_robot").empty() ? "" : "  robot " + str(m, "assigned_robot"))
+                  << (str(m, "reason").empty() ? "" : "  (" + str(m, "reason") + ")") << std::endl;
         seen[id] = st;
       }
       if (terminal(st)) ++done;
       if (st == "completed") ++completed;
+      if (terminal(st) && st != "completed") not_completed.push_back(id + " " + st + (str(m, "reason").empty() ? "" : ": " + str(m, "reason")));
     }
-    if (!ms.empty() && done == static_cast<int>(ms.size())) {
+    if (!ms.empty() && done == ms.size()) {
       std::cout << completed << " of " << ms.size() << " mission(s) completed\n";
-      return completed == static_cast<int>(ms.size()) ? ok : cannot_plan;
+      for (const auto& n : not_completed) std::cout << "  not completed: " << n << "\n";
+      return completed == ms.size() ? ok : cannot_plan;
     }
     if (timeout_s > 0 && Clock::now() >= end)
-      throw Failed(timed_out, "timeout: " + std::to_string(ms.size() - static_cast<std::size_t>(done)) + " mission(s) not done");
+      throw Failed(timed_out, "timeout: " + std::to_string(ms.size() - done) + " mission(s) not done");
     std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<std::int64_t>(interval_s * 1000)));
   }
 }
 
-int plan_show(Server& s, const std::string& id, bool pddl, bool as_json) {
+/// Waits (at most wait_s) while fleetd has no plan yet but missions queued or being planned: `plan show`
+/// right after a submission shows the plan that submission starts, not a 404 of the batch window.
+void wait_for_first_plan(Server& s, double wait_s) {
+  const auto end = Clock::now() + std::chrono::milliseconds(static_cast<std::int64_t>(wait_s * 1000));
+  while (Clock::now() < end) {
+    auto h = s.get_json("/healthz");
+    if (!h.value("plan", json()).is_null()) return;
+    if (h.value("queued", 0) == 0 && !h.value("planning", false)) return;  // nothing coming: the 404 stands
+    std::this_thread::sleep_for(100ms);
+  }
+}
+
+int plan_show(Server& s, const std::string& id, bool pddl, bool as_json, double wait_s) {
   const std::string target = "/api/v1/plans/" + (id.empty() ? std::string("current") : url_encode(id));
+  if (id.empty() && wait_s > 0) wait_for_first_plan(s, wait_s);
   if (pddl) {
     std::cout << s.ok("GET", target + "?format=pddl").body;
     return ok;
@@ -350,7 +388,8 @@ int plan_show(Server& s, const std::string& id, bool pddl, bool as_json) {
     return ok;
   }
   const auto& st = p.value("stats", json::object());
-  std::cout << "plan " << str(p, "id") << " (" << str(p, "status") << "): " << str(p, "action_count") << " actions, makespan "
+  std::cout << "plan " << str(p, "id") << " (" << str(p, "status") << (str(p, "execution").empty() ? "" : ", " + str(p, "execution"))
+            << "): " << str(p, "action_count") << " actions, makespan "
             << seconds(st.value("makespan_ms", 0.0)) << " s, "
             << (st.contains("true_lower_bound_ms")
                     ? "true lower bound " + seconds(st.value("true_lower_bound_ms", 0.0)) + " s, solo time of the assignment "
@@ -369,9 +408,10 @@ int plan_show(Server& s, const std::string& id, bool pddl, bool as_json) {
     std::cout << "\n" << robot << "\n";
     std::cout << "  " << pad("START_S", 10) << pad("DUR_S", 8) << pad("STATE", 10) << pad("ACTION", 12) << "ARGS\n";
     for (const auto& a : actions) {
-      std::cout << "  " << pad(seconds(a.value("start_ms", 0.0)), 10) << pad(seconds(a.value("duration_ms", 0.0)), 8)
-                << pad(str(a, "state"), 10) << pad(str(a, "type"), 12) << args_text(a);
-      if (a.contains("mission")) std::cout << "  (" << str(a, "mission") << ")";
+      std::cout << "  " << pad(seconds(a.value("planned_start_ms", a.value("start_ms", 0.0))), 10)
+                << pad(seconds(a.value("duration_ms", 0.0)), 8) << pad(str(a, "state"), 10)
+                << pad(str(a, "action", str(a, "type")), 12) << args_text(a);
+      if (!str(a, "mission").empty()) std::cout << "  (" << str(a, "mission") << ")";
       std::cout << "\n";
     }
   }
@@ -437,11 +477,40 @@ int replan(Server& s) {
   return ok;
 }
 
+/// A replan event, readably: what, why, the robots and missions it touched, the changes and the time.
+std::string replan_text(const json& d) {
+  std::ostringstream out;
+  auto names = [](const json& a) {
+    std::string t;
+    for (const auto& x : a) t += (t.empty() ? "" : ",") + (x.is_string() ? x.get<std::string>() : x.dump());
+    return t;
+  };
+  out << "plan " << str(d, "previous_plan", "?") << " -> " << str(d, "plan", "?") << "  " << str(d, "scope") << " "
+      << str(d, "mode");
+  if (!str(d, "trouble").empty()) out << " (" << str(d, "trouble") << ")";
+  if (!str(d, "status").empty()) out << " " << str(d, "status");
+  out << ": " << str(d, "reason");
+  if (d.contains("replanned_robots") && !d["replanned_robots"].empty()) out << "\n    re-planned robots: " << names(d["replanned_robots"]);
+  if (d.contains("failed_missions") && !d["failed_missions"].empty()) out << "\n    failed missions: " << names(d["failed_missions"]);
+  if (d.contains("changes"))
+    for (const auto& c : d["changes"]) {
+      out << "\n    change: " << str(c, "kind");
+      for (const char* k : {"robot", "object", "place", "from", "to"})
+        if (!str(c, k).empty()) out << " " << k << "=" << str(c, k);
+    }
+  if (d.contains("makespan_ms")) out << "\n    makespan " << seconds(d.value("makespan_ms", 0.0)) << " s";
+  if (d.contains("times") && d["times"].is_object() && d["times"].contains("total"))
+    out << ", planned in " << seconds(d["times"].value("total", 0.0) * 1000.0) << " ms";
+  return out.str();
+}
+
 std::string event_line(const json& e) {
   std::ostringstream out;
   out << clock_text(e.value("at_ms", std::int64_t{0})) << "  " << pad(str(e, "kind"), 17);
   const auto& d = e.value("data", json::object());
-  if (d.is_object()) {
+  if (str(e, "kind") == "replan" && d.is_object()) {
+    out << replan_text(d);
+  } else if (d.is_object()) {
     bool first = true;
     for (const auto& [k, v] : d.items()) {
       if (k == "args") {
@@ -480,7 +549,7 @@ int token_revoke(Server& s, const std::string& name) {
   return ok;
 }
 
-int events(Server& s, const std::string& kinds, int count, double timeout_s, bool raw) {
+int events(Server& s, const std::string& kinds, int count, double timeout_s, bool raw, bool positions) {
   const auto& u = s.url();
   std::string target = "/ws/events" + (kinds.empty() ? std::string{} : "?kinds=" + url_encode(kinds));
   std::unique_ptr<fleetd::api::WsClient> ws;
@@ -536,6 +605,8 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
         std::cerr << "fleetd: " << str(j, "code") << ": " << str(j, "message") << "\n";
         continue;
       }
+      // positions come with every heartbeat: shown only when asked for (--positions, or --kinds naming them)
+      if (str(j, "kind") == "robot_position" && !positions && kinds.find("robot_position") == std::string::npos) continue;
       std::cout << event_line(j) << std::endl;
     }
     if (count > 0 && ++printed >= count) break;
@@ -630,12 +701,14 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   }
   {
     auto interval = std::make_shared<double>(0.5), timeout = std::make_shared<double>(0);
+    auto ids = std::make_shared<std::vector<std::string>>();
     auto* c = mission->add_subcommand(
-        "watch", "Print every mission status change until all missions are done: exit 0 if all completed, 3 if some "
-                 "failed or were cancelled, 6 on --timeout");
+        "watch", "Print the status changes of the missions given (default: those not done yet, and new ones) until "
+                 "they are done: exit 0 if all completed, 3 if some failed or were cancelled (named), 6 on --timeout");
+    c->add_option("ids", *ids, "mission ids (e.g. what mission submit printed)");
     c->add_option("--interval", *interval, "seconds between polls")->capture_default_str()->check(CLI::Range(0.05, 60.0));
     c->add_option("--timeout", *timeout, "give up after this many seconds (0: never)")->check(CLI::NonNegativeNumber);
-    c->callback(run([=](Server& s) { return mission_watch(s, *interval, *timeout); }));
+    c->callback(run([=](Server& s) { return mission_watch(s, *ids, *interval, *timeout); }));
   }
 
   // ---- plans
@@ -643,11 +716,14 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   {
     auto id = std::make_shared<std::string>();
     auto pddl = std::make_shared<bool>(false), as_json = std::make_shared<bool>(false);
+    auto wait = std::make_shared<double>(30);
     auto* c = plan->add_subcommand("show", "fleetd's current plan (or plan ID): a table per robot, or the PDDL plan text");
+    c->add_option("--wait", *wait, "without a plan yet but with missions queued or planning, wait this many seconds for it")
+        ->capture_default_str()->check(CLI::NonNegativeNumber);
     c->add_option("id", *id, "plan id (default: the current plan)");
     c->add_flag("--pddl", *pddl, "print the plan text (GET ...?format=pddl)");
     c->add_flag("--json", *as_json, "print the plan as fleetd's JSON");
-    c->callback(run([=](Server& s) { return plan_show(s, *id, *pddl, *as_json); }));
+    c->callback(run([=](Server& s) { return plan_show(s, *id, *pddl, *as_json, *wait); }));
   }
 
   // ---- robots, blocks, re-plan, events
@@ -695,8 +771,10 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     c->add_option("--kinds", *kinds, "comma-separated event kinds (default: all), e.g. mission_status,replan");
     c->add_option("--count", *count, "stop after this many events (0: never)")->check(CLI::NonNegativeNumber);
     c->add_option("--timeout", *timeout, "stop after this many seconds (0: never)")->check(CLI::NonNegativeNumber);
+    auto positions = std::make_shared<bool>(false);
     c->add_flag("--raw", *raw, "print the messages as JSON lines");
-    c->callback(run([=](Server& s) { return events(s, *kinds, *count, *timeout, *raw); }));
+    c->add_flag("--positions", *positions, "also print robot_position events (left out by default: one per heartbeat)");
+    c->callback(run([=](Server& s) { return events(s, *kinds, *count, *timeout, *raw, *positions); }));
   }
 }
 
