@@ -113,8 +113,13 @@ expect 0 "plan show" -- "$CTL" plan show
 contains "$T/out" "pick_up" "plan table has pick-ups"
 expect 0 "plan show --pddl" -- "$CTL" plan show --pddl
 contains "$T/out" "(goto_place robot1" "plan text"
-expect 0 "mission watch (all done)" -- "$CTL" mission watch --timeout 10
+expect 0 "mission watch of the three ids (all done)" -- "$CTL" mission watch deliver-water deliver-drink deliver-coffee --timeout 10
 contains "$T/out" "3 of 3 mission(s) completed" "watch summary"
+contains "$T/out" "deliver-water  *completed  robot robot" "watch names the robot each mission was given"
+expect 0 "mission watch without ids, nothing open" -- "$CTL" mission watch --timeout 10
+contains "$T/out" "no mission is open" "an id-less watch follows open missions only"
+expect 0 "mission list" -- "$CTL" mission list
+lacks "$T/out" "deliver-water  *delivery  *- " "mission list shows the assigned robot"
 expect 0 "events (snapshot)" -- "$CTL" events --timeout 1
 contains "$T/out" "snapshot: world paper-6x6" "event stream snapshot"
 expect 2 "events with a bad kind (400)" -- "$CTL" events --kinds nonsense --timeout 1
@@ -202,6 +207,17 @@ if [ "${FLEETSIM_TEST_LOST:-1}" = 1 ]; then
 else
   say "skipped: lost robot (set FLEETSIM_TEST_LOST=1 once fleetd re-plans on a lost robot)"
 fi
+
+# ---- beside a real robot: robot2 is driven by another process, as a real robot would be; this fleetsim
+# simulates robot1 and robot3 and follows robot2 through fleetd's events (not taken as parked)
+start_fleetd beside "$PAPER"
+expect 0 "submit case 2-1 (beside a real robot)" -- "$CTL" mission submit "$CASE"
+timeout 120 "$SIM" -q --speedup 20 --robots robot2 >"$T/real-robot2.out" 2>&1 &
+RPID=$!
+sim_ok "case 2-1 with robot2 in another process completes" --speedup 20 --robots robot1,robot3
+contains "$T/err" "following 1 robot" "fleetsim follows the robot it does not simulate"
+kill "$RPID" 2>/dev/null
+wait "$RPID" 2>/dev/null
 
 stop_fleetd
 [ "$fails" = 0 ] && echo "all fleetsim end-to-end checks passed" || echo "$fails fleetsim end-to-end check(s) failed"

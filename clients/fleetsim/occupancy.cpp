@@ -21,20 +21,37 @@ std::optional<std::string> Occupancy::start_move(const std::string& robot, const
   auto& held = held_[robot];
   if (note && !held.count(from)) *note = robot + " starts a move from " + from + " but was in " + join(held);
   std::optional<std::string> violation;
-  std::set<std::string> others;
-  for (const auto& r : occupants_[to])
-    if (r != robot) others.insert(r);
+  std::set<std::string> others, later;
+  for (const auto& r : occupants_[to]) {
+    if (r == robot) continue;
+    // a followed robot on either side: judged at the end of the move (its events may lag)
+    if (followed(r) || followed(robot)) later.insert(r);
+    else others.insert(r);
+  }
   if (!others.empty()) {
     violation = robot + " moves into " + to + " (from " + from + ") while " + join(others) + " is there";
     violations_.push_back(*violation);
   }
+  if (!later.empty()) pending_[robot] = {from, to, later};
   held.insert(to);
   occupants_[to].insert(robot);
   return violation;
 }
 
-void Occupancy::end_move(const std::string& robot, const std::string& from, const std::string& to) {
-  if (from == to) return;
+std::optional<std::string> Occupancy::end_move(const std::string& robot, const std::string& from, const std::string& to) {
+  std::optional<std::string> violation;
+  if (auto it = pending_.find(robot); it != pending_.end()) {
+    std::set<std::string> still;
+    for (const auto& r : it->second.others)
+      if (occupants_[to].count(r)) still.insert(r);
+    if (it->second.to == to && !still.empty()) {
+      violation = robot + " moves into " + to + " (from " + it->second.from + ") while " + join(still) +
+                  " is there (and stays for the whole move)";
+      violations_.push_back(*violation);
+    }
+    pending_.erase(it);
+  }
+  if (from == to) return violation;
   held_[robot].erase(from);
   occupants_[from].erase(robot);
   // a robot that had strayed (see start_move's note) is now only where it arrived
@@ -46,9 +63,11 @@ void Occupancy::end_move(const std::string& robot, const std::string& from, cons
       ++it;
     }
   }
+  return violation;
 }
 
 void Occupancy::abort_move(const std::string& robot, const std::string& from, const std::string& to) {
+  pending_.erase(robot);
   if (from == to) return;
   held_[robot].erase(to);
   occupants_[to].erase(robot);

@@ -273,6 +273,10 @@ class Sim {
   static std::string fmt_s(double s) { return fmt3(s); }
   awaitable<void> start();
   awaitable<void> poll_missions();
+  /// The robots of the world fleetsim does not simulate: their moves, from fleetd's event stream, keep the
+  /// occupancy check true beside real robots (instead of taking them as parked).
+  awaitable<void> follow_others(std::set<std::string> others);
+  awaitable<std::string> follow_once(const std::set<std::string>& others);
 
   net::signal_set signals_;
   Strand main_;
@@ -286,6 +290,7 @@ class Sim {
   std::atomic<int> live_robots_{0};
   std::optional<std::ofstream> timeline_;
   std::string last_progress_;
+  websocket::stream<beast::tcp_stream>* follow_ws_ = nullptr;  // the event stream while it is open (main_)
 };
 
 // ---------------------------------------------------------------------------- Robot
@@ -698,9 +703,13 @@ awaitable<void> Robot::execute(ActionMsg a) {
     co_return;
   }
   if (a.move()) {
-    std::lock_guard lk(sim_.mu);
-    sim_.occupancy.end_move(name, a.from, a.to);
-    place_ = a.to;
+    std::optional<std::string> violation;
+    {
+      std::lock_guard lk(sim_.mu);
+      violation = sim_.occupancy.end_move(name, a.from, a.to);
+      place_ = a.to;
+    }
+    if (violation) sim_.violation(*violation);
   }
   sim_.event(name, "end", &a);
   send_final(a.id, {{"type", "action_completed"}, {"action_id", a.id}});
@@ -776,6 +785,10 @@ void Sim::finish(int code, const std::string& why) {
     signals_.cancel(ignored);
     timeout_timer_.cancel();
     poll_timer_.cancel();
+    if (follow_ws_) {
+      boost::system::error_code ec;
+      beast::get_lowest_layer(*follow_ws_).socket().close(ec);
+    }
     for (auto& r : robots_) net::post(r->strand, [r] { r->shutdown(); });
     if (live_robots_ == 0) return;
     // bounded: close frames get 2 s, then sockets are closed
@@ -866,7 +879,90 @@ awaitable<void> Sim::start() {
     net::co_spawn(r->strand, r->run(), report);
     net::co_spawn(r->strand, r->executor(), report);
   }
+  std::set<std::string> others;
+  for (const auto& r : spec.robots)
+    if (std::none_of(robots_.begin(), robots_.end(), [&](const auto& x) { return x->name == r.name; })) others.insert(r.name);
+  if (!others.empty()) {
+    {
+      std::lock_guard lk(mu);
+      for (const auto& r : others) occupancy.follow(r);
+    }
+    note("following " + std::to_string(others.size()) + " robot(s) fleetsim does not simulate through fleetd's events");
+    net::co_spawn(main_, follow_others(std::move(others)), net::detached);
+  }
   if (opt.until_complete) net::co_spawn(main_, poll_missions(), net::detached);
+}
+
+awaitable<void> Sim::follow_others(std::set<std::string> others) {
+  auto backoff = 100ms;
+  while (!finished_) {
+    auto err = co_await follow_once(others);
+    if (finished_) break;
+    note("event stream: " + (err.empty() ? std::string("closed") : err) + " (reconnecting; moves of followed robots meanwhile are missed)");
+    net::steady_timer timer(main_);
+    timer.expires_after(backoff);
+    co_await timer.async_wait(tuple_awaitable);
+    backoff = std::min<std::chrono::milliseconds>(backoff * 2, 2s);
+  }
+}
+
+awaitable<std::string> Sim::follow_once(const std::set<std::string>& others) {
+  websocket::stream<beast::tcp_stream> ws(main_);
+  follow_ws_ = &ws;
+  struct Forget {
+    websocket::stream<beast::tcp_stream>*& p;
+    ~Forget() { p = nullptr; }
+  } forget{follow_ws_};
+  if (finished_) co_return std::string{};
+  tcp::resolver resolver(main_);
+  auto [rec, results] = co_await resolver.async_resolve(url.host, std::to_string(url.port), tuple_awaitable);
+  if (rec) co_return lower_first(rec.message());
+  auto& layer = beast::get_lowest_layer(ws);
+  layer.expires_after(kConnectTimeout);
+  auto [cec, ep] = co_await layer.async_connect(results, tuple_awaitable);
+  (void)ep;
+  if (cec) co_return lower_first(cec.message());
+  layer.expires_never();
+  websocket::stream_base::timeout t{};
+  t.handshake_timeout = 5s;
+  t.idle_timeout = 10s;
+  t.keep_alive_pings = true;
+  ws.set_option(t);
+  ws.read_message_max(kMessageLimit);
+  ws.set_option(websocket::stream_base::decorator([](websocket::request_type& r) { r.set(http::field::user_agent, "fleetsim"); }));
+  auto [hec] = co_await ws.async_handshake(url.host + ":" + std::to_string(url.port),
+                                           "/ws/events?kinds=action_started,action_completed,action_failed", tuple_awaitable);
+  if (hec) co_return "handshake: " + lower_first(hec.message());
+  beast::flat_buffer buffer;
+  while (!finished_) {
+    auto [ec, n] = co_await ws.async_read(buffer, tuple_awaitable);
+    (void)n;
+    if (ec) co_return lower_first(ec.message());
+    json j;
+    try {
+      j = json::parse(beast::buffers_to_string(buffer.data()));
+    } catch (const std::exception&) {
+      j = json::object();
+    }
+    buffer.consume(buffer.size());
+    if (j.value("type", std::string{}) != "event" || !j.contains("data") || !j["data"].is_object()) continue;
+    const auto& d = j["data"];
+    const auto robot = d.value("robot", std::string{});
+    if (!others.count(robot) || !d.contains("args") || !d["args"].is_object()) continue;
+    const auto& args = d["args"];
+    if (!args.contains("from") || !args.contains("to") || !args["from"].is_string() || !args["to"].is_string()) continue;
+    const auto from = args["from"].get<std::string>(), to = args["to"].get<std::string>();
+    const auto kind = j.value("kind", std::string{});
+    std::optional<std::string> violation;
+    {
+      std::lock_guard lk(mu);
+      if (kind == "action_started") violation = occupancy.start_move(robot, from, to);
+      else if (kind == "action_completed") violation = occupancy.end_move(robot, from, to);
+      else if (kind == "action_failed") occupancy.abort_move(robot, from, to);
+    }
+    if (violation) this->violation(*violation);
+  }
+  co_return std::string{};
 }
 
 awaitable<void> Sim::poll_missions() {

@@ -25,6 +25,41 @@ TEST(Occupancy, FollowingIntoAPlaceJustLeftIsSafe) {
   EXPECT_EQ(o.occupants("a"), std::set<std::string>{});
 }
 
+// A robot fleetsim does not simulate is followed through fleetd's events, which may arrive a little after
+// the action of a simulated robot that depends on them: a move into its place is judged when the move ends.
+TEST(Occupancy, AFollowedRobotThatLeavesDuringTheMoveIsNoViolation) {
+  Occupancy o;
+  o.place("sim1", "a");
+  o.place("real", "b");
+  o.follow("real");
+  EXPECT_FALSE(o.start_move("sim1", "a", "b"));  // real's action_completed out of b has not arrived yet
+  EXPECT_FALSE(o.start_move("real", "b", "c"));
+  EXPECT_FALSE(o.end_move("real", "b", "c"));
+  EXPECT_FALSE(o.end_move("sim1", "a", "b"));
+  EXPECT_TRUE(o.violations().empty());
+  EXPECT_EQ(o.occupants("b"), std::set<std::string>{"sim1"});
+}
+
+TEST(Occupancy, AFollowedRobotThatStaysForTheWholeMoveIsAViolation) {
+  Occupancy o;
+  o.place("sim1", "a");
+  o.place("real", "b");
+  o.follow("real");
+  EXPECT_FALSE(o.start_move("sim1", "a", "b"));
+  auto v = o.end_move("sim1", "a", "b");
+  ASSERT_TRUE(v);
+  EXPECT_NE(v->find("sim1 moves into b"), std::string::npos) << *v;
+  EXPECT_NE(v->find("real"), std::string::npos) << *v;
+  EXPECT_EQ(o.violations().size(), 1U);
+  // and the other way round: the followed robot's move into a simulated robot's place
+  Occupancy p;
+  p.place("sim1", "b");
+  p.place("real", "a");
+  p.follow("real");
+  EXPECT_FALSE(p.start_move("real", "a", "b"));
+  EXPECT_TRUE(p.end_move("real", "a", "b"));
+}
+
 TEST(Occupancy, EnteringBeforeTheOtherHasLeftIsAViolation) {
   Occupancy o;
   o.place("r1", "a");
