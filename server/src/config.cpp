@@ -178,7 +178,9 @@ const std::vector<Field>& fields() {
 
 }  // namespace
 
-void apply_json(Config& config, const std::string& text) {
+namespace {
+/// The file's keys, applied; returns the document.
+json apply_document(Config& config, const std::string& text) {
   json j;
   try {
     j = fleetd::json::parse_document(text);
@@ -193,24 +195,26 @@ void apply_json(Config& config, const std::string& text) {
     if (it == fields().end()) throw ConfigError(k, "unknown configuration key");
     it->set_json(config, v);
   }
+  return j;
 }
+}  // namespace
+
+void apply_json(Config& config, const std::string& text) { (void)apply_document(config, text); }
 
 void apply_file(Config& config, const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError("config", "cannot read '" + path + "'");
   std::ostringstream ss;
   ss << in.rdbuf();
-  const auto text = ss.str();
-  apply_json(config, text);
-  // A relative path in the file means a path beside the file, wherever fleetd is started from (flags and
-  // FLEETD_* variables stay relative to the working directory, as a shell user expects).
-  const auto doc = fleetd::json::parse_document(text);
-  const auto dir = std::filesystem::path(path).parent_path();
-  for (auto [key, value] : {std::pair{"world_file", &config.world_file}, std::pair{"db_path", &config.db_path},
-                            std::pair{"tokens_file", &config.tokens_file}}) {
-    if (!doc.contains(key) || value->empty() || *value == ":memory:") continue;
-    std::filesystem::path p(*value);
-    if (p.is_relative()) *value = (dir / p).lexically_normal().string();
+  const auto j = apply_document(config, ss.str());
+  // the file's own paths are relative to the file's folder (fleetd --config finds the world beside its
+  // configuration from any working directory); from the environment or flags, to the cwd
+  const auto base = std::filesystem::path(path).parent_path();
+  for (auto [key, member] : {std::pair{"world_file", &Config::world_file}, {"db_path", &Config::db_path},
+                             {"tokens_file", &Config::tokens_file}}) {
+    auto& value = config.*member;
+    if (j.contains(key) && !value.empty() && value != ":memory:" && std::filesystem::path(value).is_relative())
+      value = (base / value).lexically_normal().string();
   }
 }
 
