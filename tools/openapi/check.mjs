@@ -6,7 +6,8 @@
 //     reads a plan) and rejects each mission body of ts/invalid.ts;
 //  4. every answer fleetd gives to a run of requests over every route (a second fleetd, fleetsim's robots
 //     carrying the plan out) is validated against the document: the status must be listed for that
-//     operation and the body must match its schema (ajv, JSON Schema 2020-12 as OpenAPI 3.1 has it);
+//     operation and the body must match its schema (ajv, JSON Schema 2020-12 as OpenAPI 3.1 has it); so must
+//     every message of an operator's /ws/events stream during the run (OperatorMessage);
 //  5. the JSON examples of docs/mission-format.md (submitted too), docs/world-format.md and docs/rest-api.md,
 //     and the files of config/missions and config/worlds, match their schemas.
 // Usage: node check.mjs FLEETD FLEETSIM SOURCE_DIR. Ports are ephemeral, on 127.0.0.1; waits are for states,
@@ -23,6 +24,7 @@ if (!fs.existsSync(path.join(here, "node_modules/ajv"))) {
   process.exit(1);
 }
 const { default: Ajv2020 } = await import("ajv/dist/2020.js");
+const { default: WebSocket } = await import("ws");
 const [FLEETD, FLEETSIM, SRC] = process.argv.slice(2);
 if (!FLEETD || !FLEETSIM || !SRC) {
   console.error("usage: node check.mjs FLEETD FLEETSIM SOURCE_DIR");
@@ -394,6 +396,12 @@ const c = { url: f.url };
   const edit = await call(c, "POST", "/api/v1/world/objects", { body: { name: "parcel2", class: "box", place: "corridor102" } });
   expect(edit.status === 409, "a world edit while a plan runs: 409", edit.text);
 
+  // an operator's event stream while robots carry it out: every message must match OperatorMessage
+  const streamed = [];
+  const ws = new WebSocket(f.url.replace("http:", "ws:") + "/ws/events");
+  ws.on("message", (m) => streamed.push(String(m)));
+  await waitFor("the event stream opens with its snapshot", async () => streamed.length > 0, 30);
+
   // robots carry it out
   const simLog = fs.openSync(path.join(tmp, "fleetsim.log"), "w");
   const sim = spawn(FLEETSIM, ["--server", f.url, "--speedup", "40", "--quiet", "--timeout", "300"], { stdio: ["ignore", simLog, simLog] });
@@ -430,6 +438,20 @@ const c = { url: f.url };
     const older = (hist.json?.plans ?? []).filter((p) => p.superseded_by !== null);
     expect(older.every((p) => p.execution === "superseded"), "replaced plans say superseded",
            JSON.stringify((hist.json?.plans ?? []).map((p) => [p.id, p.execution, p.superseded_by])));
+  }
+  ws.close();
+  {
+    const kinds = new Set();
+    let bad = 0;
+    for (const [i, text] of streamed.entries()) {
+      const m = JSON.parse(text);
+      if (i === 0) expect(m.type === "snapshot", "the event stream starts with a snapshot", text.slice(0, 200));
+      if (m.kind) kinds.add(m.kind);
+      if (!validateBody({ $ref: "#/components/schemas/OperatorMessage" }, m, `/ws/events message ${i}`)) bad++;
+    }
+    expect(streamed.length > 1 && bad === 0, `every /ws/events message (${streamed.length}) matches OperatorMessage`);
+    for (const k of ["action_released", "action_started", "action_completed", "mission_status"])
+      expect(kinds.has(k), `the event stream carried ${k}`, [...kinds].join(", "));
   }
   const idle = await call(c, "POST", "/api/v1/plans/replan", { what: "POST /api/v1/plans/replan with nothing executing" });
   expect(idle.json?.requested === false, "a re-plan with nothing executing is not requested", idle.text);
