@@ -5,7 +5,7 @@
 #
 # Each line of a block is one command, run from the source folder, and must exit 0 (or the code a trailing
 # `# exit N` gives). A line ending in `&` runs in the background until the block is done. Rewritten on the
-# way: `build/` is the build folder; `fleetctl`, `fleetsim` at the start of a line are the built clients;
+# way: `build/` is the build folder; `fleetd`, `fleetctl`, `fleetsim` at the start of a line are the built ones;
 # http://127.0.0.1:8080 is the test's fleetd (on a port the test picks); `build/server/fleetd` runs with
 # FLEETD_PORT=0 and its database in a temporary folder; /tmp/ is that folder. Lines running benchmarks
 # (build/bench/) are skipped: scripts/test.sh runs them in its benchmark stage.
@@ -49,6 +49,7 @@ run_line() {  # run_line FILE LINE
   [[ "$cmd" == *'&' ]] && { bg=1; cmd=${cmd%&}; }
   cmd=${cmd//http:\/\/127.0.0.1:8080/$url}
   cmd=${cmd//\/tmp\//$T/}
+  [[ "$cmd" == fleetd\ * ]] && cmd="build/server/$cmd"
   if [[ "$cmd" == build/server/fleetd* ]]; then
     n=$((n + 1))
     cmd="FLEETD_PORT=0 FLEETD_DB_PATH=$T/docs-$n.db ${cmd/build\//$bin/}"
