@@ -215,12 +215,15 @@ void apply_file(Config& config, const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   const auto j = apply_document(config, ss.str());
-  // the file's own paths to TLS material are relative to the file's folder (a config folder with its
-  // certificate beside it works from any working directory); from the environment or flags, to the cwd
+  // the file's own paths are relative to the file's folder (fleetd --config finds the world, the database and
+  // the TLS material beside its configuration from any working directory); from the environment or flags, to
+  // the cwd
   const auto base = std::filesystem::path(path).parent_path();
-  for (auto [key, member] : {std::pair{"tls_cert_file", &Config::tls_cert_file}, {"tls_key_file", &Config::tls_key_file}}) {
+  for (auto [key, member] : {std::pair{"world_file", &Config::world_file}, {"db_path", &Config::db_path},
+                             {"tokens_file", &Config::tokens_file}, {"tls_cert_file", &Config::tls_cert_file},
+                             {"tls_key_file", &Config::tls_key_file}}) {
     auto& value = config.*member;
-    if (j.contains(key) && !value.empty() && std::filesystem::path(value).is_relative())
+    if (j.contains(key) && !value.empty() && value != ":memory:" && std::filesystem::path(value).is_relative())
       value = (base / value).lexically_normal().string();
   }
 }
