@@ -88,7 +88,7 @@ for m in json.load(sys.stdin)['missions']: print('  failed:', m['id'], '-', m.ge
 
 # ---- incremental (the default)
 run incremental
-[ "$done_n" = $N ] && say "ok: every mission completed" || fail "incremental: $done_n of $N missions completed"
+[ "$done_n" = $N ] && say "ok: every mission completed" || { fail "incremental: $done_n of $N missions completed"; cat "$T/incremental/failed.txt"; }
 if grep -q "SAFETY VIOLATION" "$T/incremental/sim.out" "$T/incremental/sim.err"; then
   fail "incremental: fleetsim saw a safety violation"; grep "SAFETY" "$T/incremental/sim.out" | head
 else
