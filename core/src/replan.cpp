@@ -161,6 +161,22 @@ bool by_start_then_robot(const Action& a, const Action& b) {
   return a.robot < b.robot;
 }
 
+/// A merged plan's stats (the sub-plan's, with makespan and total duration of the whole) and status.
+void summarise_merged(Plan& p, const PlanStats& sub) {
+  p.stats = sub;
+  p.stats.makespan = 0;
+  p.stats.total_duration = 0;
+  std::map<std::uint32_t, Millis> finish;
+  for (const auto& a : p.actions) {
+    p.stats.makespan = std::max(p.stats.makespan, a.end());
+    finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
+  }
+  for (const auto& [r, t] : finish) p.stats.total_duration += t;
+  std::size_t planned_missions = 0;
+  for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
+  p.status = p.failures.empty() ? PlanStatus::complete : planned_missions > 0 ? PlanStatus::partial : PlanStatus::failed;
+}
+
 /// A rejected outcome: nothing changes.
 ReplanOutcome rejected(std::string why) {
   ReplanOutcome o;
@@ -744,18 +760,7 @@ class Replanner {
         auto it = std::find_if(remaining_.begin(), remaining_.end(), [&](const MissionSpec& m) { return m.id == f.mission; });
         if (it != remaining_.end()) p.failures.push_back(f);
       }
-    p.stats = sub.stats;
-    p.stats.makespan = 0;
-    p.stats.total_duration = 0;
-    std::map<std::uint32_t, Millis> finish;
-    for (const auto& a : p.actions) {
-      p.stats.makespan = std::max(p.stats.makespan, a.end());
-      finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
-    }
-    for (const auto& [r, t] : finish) p.stats.total_duration += t;
-    std::size_t planned_missions = 0;
-    for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
-    p.status = p.failures.empty() ? PlanStatus::complete : planned_missions > 0 ? PlanStatus::partial : PlanStatus::failed;
+    summarise_merged(p, sub.stats);
 
     for (auto a : running_new_) {
       if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) a.mission = remaining_index_[a.mission];
@@ -1022,18 +1027,7 @@ class Replanner {
         p.failures.push_back(f);
     p.failures.insert(p.failures.end(), sub.failures.begin(), sub.failures.end());
     p.failures.insert(p.failures.end(), refused.begin(), refused.end());
-    p.stats = sub.stats;
-    p.stats.makespan = 0;
-    p.stats.total_duration = 0;
-    std::map<std::uint32_t, Millis> finish;
-    for (const auto& a : p.actions) {
-      p.stats.makespan = std::max(p.stats.makespan, a.end());
-      finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
-    }
-    for (const auto& [r, t] : finish) p.stats.total_duration += t;
-    std::size_t planned_missions = 0;
-    for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
-    p.status = p.failures.empty() ? PlanStatus::complete : planned_missions > 0 ? PlanStatus::partial : PlanStatus::failed;
+    summarise_merged(p, sub.stats);
     out.running.clear();
     for (auto a : running_new_) {
       if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) a.mission = remaining_index_[a.mission];
