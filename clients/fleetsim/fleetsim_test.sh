@@ -160,7 +160,7 @@ sed 's/"place":"corridor802","status"/"place":"corridor2901","status"/' "$PAPER"
 expect 4 "a robot driven into a parked one is a safety violation (exit 4)" -- \
   "$SIM" --speedup 50 --robots robot1,robot2 --world "$T/shifted.json" --timeout 5
 contains "$T/out" "SAFETY VIOLATION" "violation printed"
-contains "$T/out" "robot1 moves into corridor2901" "violation names the robot and place"
+contains "$T/out" "robot[12] moves into corridor2901 .* while robot3 is there" "violation names the robot, the place and the parked robot"
 
 # ---- fleetd restarted mid-mission on the same port and database: the robots reconnect, get their state
 # back, and the missions complete
