@@ -74,8 +74,19 @@ void MissionIntake::submit(json doc, Done done, const std::function<void(std::fu
   }
   // a client's own ids: taken by a stored mission? (asked before the lock: the store has its own)
   std::vector<bool> stored(specs.size(), false);
-  for (std::size_t i = 0; i < specs.size(); ++i)
-    if (!ours.count(specs[i].id)) stored[i] = store_.get_mission(specs[i].id).has_value();
+  {
+    std::vector<std::string> theirs;
+    std::vector<std::size_t> at;
+    for (std::size_t i = 0; i < specs.size(); ++i)
+      if (!ours.count(specs[i].id)) {
+        theirs.push_back(specs[i].id);
+        at.push_back(i);
+      }
+    if (!theirs.empty()) {
+      const auto found = store_.missions_exist(theirs);
+      for (std::size_t k = 0; k < at.size() && k < found.size(); ++k) stored[at[k]] = found[k];
+    }
+  }
 
   Submission sub;
   const auto now = clock_.system_ms();
@@ -83,9 +94,9 @@ void MissionIntake::submit(json doc, Done done, const std::function<void(std::fu
   {
     std::lock_guard lk(mu_);
     if (!taking_) throw DomainError(ErrorKind::unavailable, "shutting_down", "fleetd is shutting down");
+    std::set<std::string_view> seen;
     for (std::size_t i = 0; i < specs.size(); ++i) {
-      bool twice = false;
-      for (std::size_t j = 0; j < i; ++j) twice = twice || specs[j].id == specs[i].id;
+      const bool twice = !seen.insert(specs[i].id).second;
       if (twice || pending_ids_.count(specs[i].id) || stored[i])
         throw DomainError(ErrorKind::conflict, "duplicate_id", "a mission with id '" + specs[i].id + "' exists already",
                           path(i, "id"));

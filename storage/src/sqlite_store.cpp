@@ -263,6 +263,19 @@ class SqliteStore final : public Store {
     return read_mission(st);
   }
 
+  std::vector<bool> missions_exist(const std::vector<std::string>& ids) override {
+    std::lock_guard lock(mu_);
+    std::vector<bool> out;
+    out.reserve(ids.size());
+    auto st = db_.cached("SELECT 1 FROM missions WHERE id = ?");
+    for (const auto& id : ids) {
+      st.reset();
+      st.bind(1, id);
+      out.push_back(st.step());
+    }
+    return out;
+  }
+
   MissionPage list_missions(const MissionFilter& filter, std::int64_t limit, std::int64_t offset) override {
     std::lock_guard lock(mu_);
     // Only the set filters go into the WHERE clause, so each query can use its index.

@@ -114,6 +114,12 @@ TEST_P(MissionStoreTest, BatchWithADuplicateInsertsNothing) {
   for (const char* id : {"a", "b", "c", "d", "e"}) EXPECT_EQ(store->get_mission(id), std::nullopt) << id;
 }
 
+TEST_P(MissionStoreTest, MissionsExistAnswersPerIdInOrder) {
+  store->insert_missions({record(delivery("x"), 1), record(delivery("y"), 1)});
+  EXPECT_EQ(store->missions_exist({"y", "nope", "x", "x", ""}), (std::vector<bool>{true, false, true, true, false}));
+  EXPECT_TRUE(store->missions_exist({}).empty());
+}
+
 TEST_P(MissionStoreTest, EmptyBatchIsFine) {
   store->insert_missions({});
   EXPECT_EQ(store->list_missions({}, 10, 0).total, 0);

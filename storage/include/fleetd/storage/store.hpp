@@ -58,6 +58,14 @@ class Store {
   /// Several status changes, all or nothing: an unknown id or a bad status throws and changes none.
   virtual void update_mission_statuses(const std::vector<MissionStatusUpdate>& updates) = 0;
   [[nodiscard]] virtual std::optional<MissionRecord> get_mission(std::string_view id) = 0;
+  /// For each id, whether a stored mission has it (the intake's duplicate check of a batch: one lock, no
+  /// records decoded).
+  [[nodiscard]] virtual std::vector<bool> missions_exist(const std::vector<std::string>& ids) {
+    std::vector<bool> out;
+    out.reserve(ids.size());
+    for (const auto& id : ids) out.push_back(get_mission(id).has_value());
+    return out;
+  }
   [[nodiscard]] virtual MissionPage list_missions(const MissionFilter& filter, std::int64_t limit,
                                                   std::int64_t offset) = 0;
   /// Every mission in one of `statuses`, in the order they were stored (e.g. the queued and planning ones at start-up).
