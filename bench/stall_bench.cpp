@@ -37,6 +37,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 extern char** environ;
@@ -283,6 +284,7 @@ int run(const Options& o) {
 
   json rows = json::array();
   std::map<std::string, std::vector<std::string>> answers;
+  std::vector<std::tuple<Clock::time_point, Clock::time_point, std::string>> windows;  // each send's window
   for (const auto& in : inputs) {
     double worst = 0, worst_kernel = 0;
     std::vector<std::string> seen;
@@ -296,6 +298,7 @@ int run(const Options& o) {
       }
       std::this_thread::sleep_for(30ms);  // the probe's round trip in flight at the end completes
       const auto t1 = Clock::now();
+      windows.emplace_back(t0, t1, in.name);
       if (std::find(seen.begin(), seen.end(), a) == seen.end()) seen.push_back(a);
       std::lock_guard lk(mu);
       // round trips that ended while this input was in flight (or just after); a probe request that started
@@ -317,10 +320,22 @@ int run(const Options& o) {
 
   std::vector<double> all;
   double longest = 0, quiet_longest = 0;
+  Clock::time_point longest_end = quiet_from;
   for (const auto& [end, rt] : rtts) {
     all.push_back(rt);
+    if (rt > longest) longest_end = end;
     longest = std::max(longest, rt);
     if (end >= quiet_from && end <= quiet_to) quiet_longest = std::max(quiet_longest, rt);
+  }
+  // when the longest io round trip ended: in which input's window, or how long after the last one (a stall
+  // after the inputs is the planning of what they left accepted, with --with-planning)
+  std::string longest_when = "in the quiet 2 s before the inputs";
+  if (longest_end > quiet_to) {
+    longest_when = "between inputs";
+    for (const auto& [t0, t1, name] : windows)
+      if (longest_end >= t0 && longest_end <= t1) longest_when = "during: " + name;
+    if (!windows.empty() && longest_end > std::get<1>(windows.back()))
+      longest_when = std::to_string(static_cast<long>(ms(longest_end - std::get<1>(windows.back())))) + " ms after the last input";
   }
   double kernel_longest = 0;
   std::vector<double> kall;
@@ -336,7 +351,7 @@ int run(const Options& o) {
   const int rc = fleetd.wait(30s);
   json result = {{"bench", "stall"}, {"tls", o.tls}, {"auth", true}, {"repeat", o.repeat}, {"inputs", rows},
                  {"probe_round_trips", all.size()}, {"probe_p50_ms", quantile(all, 0.5)},
-                 {"probe_p99_ms", quantile(all, 0.99)}, {"longest_stall_ms", longest},
+                 {"probe_p99_ms", quantile(all, 0.99)}, {"longest_stall_ms", longest}, {"longest_stall_when", longest_when},
                  {"quiet_longest_ms", quiet_longest}, {"kernel_probe_p50_ms", quantile(kall, 0.5)},
                  {"kernel_probe_longest_ms", kernel_longest}, {"planning", o.with_planning}, {"robot_lost", lost},
                  {"fleetd_alive", alive}, {"fleetd_exit_code", rc}, {"target_ms", 50},
@@ -355,6 +370,7 @@ int run(const Options& o) {
     std::printf("\nio probe: %zu round trips, p50 %.3f ms, p99 %.3f ms, longest %.2f ms (target: no I/O-thread stall over "
                 "50 ms) -> %s\n",
                 all.size(), quantile(all, 0.5), quantile(all, 0.99), longest, longest <= 50 ? "met" : "NOT met");
+    std::printf("the longest io round trip ended %s\n", longest_when.c_str());
     std::printf("kernel probe (/healthz): %zu round trips, p50 %.3f ms, longest %.2f ms\n", kall.size(),
                 quantile(kall, 0.5), kernel_longest);
     std::printf("longest probe round trip in the 2 s before any input (the machine's own noise): %.2f ms\n",

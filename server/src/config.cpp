@@ -135,6 +135,9 @@ const std::vector<Field>& fields() {
        }},
       int_field("port", "FLEETD_PORT", "--port", "TCP port (0: ephemeral)", &Config::port),
       int_field("io_threads", "FLEETD_IO_THREADS", "--io-threads", "network I/O threads", &Config::io_threads),
+      int_field("handler_threads", "FLEETD_HANDLER_THREADS", "--handler-threads",
+                "threads that run REST handlers, so the I/O threads never wait for the kernel (0: the I/O threads run them)",
+                &Config::handler_threads),
       int_field("body_limit", "FLEETD_BODY_LIMIT", "--body-limit", "largest request body in bytes (413 above)", &Config::body_limit),
       int_field("read_timeout_ms", "FLEETD_READ_TIMEOUT_MS", "--read-timeout-ms", "time for a request to arrive", &Config::read_timeout_ms),
       int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit", "largest WebSocket message in bytes", &Config::ws_message_limit),
@@ -170,6 +173,9 @@ const std::vector<Field>& fields() {
       string_field("durability", "FLEETD_DURABILITY", "--durability", "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
       string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
       int_field("worker_threads", "FLEETD_WORKER_THREADS", "--workers", "planning worker threads", &Config::worker_threads),
+      int_field("planner_nice", "FLEETD_PLANNER_NICE", "--planner-nice",
+                "nice value of the planning threads, 0..19 (above 0 they also run as SCHED_BATCH): planning yields to I/O",
+                &Config::planner_nice),
       string_field("planner", "FLEETD_PLANNER", "--planner", "hierarchical | flat", &Config::planner),
       int_field("planning_deadline_ms", "FLEETD_PLANNING_DEADLINE_MS", "--planning-deadline-ms", "wall-clock budget of one planning round", &Config::planning_deadline_ms),
       int_field("batch_window_ms", "FLEETD_BATCH_WINDOW_MS", "--batch-window-ms", "missions arriving within this window are planned together", &Config::batch_window_ms),
@@ -247,7 +253,9 @@ void validate(const Config& c) {
       throw ConfigError("listen_address", "'" + c.listen_address + "' is not an IPv4 or IPv6 address (a port goes after a colon: 127.0.0.1:8080)");
   }
   if (c.io_threads < 1 || c.io_threads > 256) throw ConfigError("io_threads", "must be 1..256");
+  if (c.handler_threads > 256) throw ConfigError("handler_threads", "must be 0..256");
   if (c.worker_threads < 1 || c.worker_threads > 256) throw ConfigError("worker_threads", "must be 1..256");
+  if (c.planner_nice < 0 || c.planner_nice > 19) throw ConfigError("planner_nice", "must be 0..19");
   if (c.body_limit < 1024) throw ConfigError("body_limit", "must be at least 1024 bytes");
   if (c.ws_message_limit < 1024) throw ConfigError("ws_message_limit", "must be at least 1024 bytes");
   if (c.ws_queue_limit < 1) throw ConfigError("ws_queue_limit", "must be at least 1");

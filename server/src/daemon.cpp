@@ -42,7 +42,7 @@ void Daemon::start() {
   store_config.path = im.cfg.db_path;
   store_config.power_loss = im.cfg.durability == "power_loss";
   im.store = storage::open_store(store_config);
-  im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads);
+  im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads, static_cast<int>(im.cfg.planner_nice));
   im.fleet = std::make_unique<Fleet>(im.cfg, *im.store, *im.pool, im.metrics);
   im.fleet->start();
 
@@ -74,6 +74,7 @@ void Daemon::start() {
   opt.address = im.cfg.listen_address;
   opt.port = im.cfg.port;
   opt.threads = im.cfg.io_threads;
+  opt.handler_threads = im.cfg.handler_threads;
   opt.body_limit = im.cfg.body_limit;
   opt.read_timeout = std::chrono::milliseconds(im.cfg.read_timeout_ms);
   opt.ws_message_limit = im.cfg.ws_message_limit;

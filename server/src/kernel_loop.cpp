@@ -7,6 +7,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <pthread.h>
+
 namespace fleetd::server {
 
 KernelLoop::KernelLoop(const core::Clock& clock) : clock_(clock) {}
@@ -38,6 +40,7 @@ void KernelLoop::start(UnitHooks hooks) {
   stopping_ = false;
   thread_ = std::thread([this] {
     thread_id_ = std::this_thread::get_id();  // before anything runs on it: a task may ask on_loop_thread()
+    pthread_setname_np(pthread_self(), "fleetd-kernel");
     run();
   });
 }

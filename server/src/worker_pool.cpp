@@ -1,15 +1,55 @@
 #include <fleetd/server/worker_pool.hpp>
 
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <exception>
 #include <memory>
+#include <string>
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 namespace fleetd::server {
+namespace {
 
-WorkerPool::WorkerPool(std::size_t threads) {
+// On the calling thread: its name, and with nice > 0 a lower priority and SCHED_BATCH (the scheduler then
+// treats it as CPU-bound and does not let it preempt a thread that wakes up). Only lowers priority, which
+// needs no privilege.
+void set_up_thread(const std::string& name, int nice) {
+  pthread_setname_np(pthread_self(), name.substr(0, 15).c_str());  // the kernel keeps 15 characters
+  if (nice <= 0) return;
+  static std::atomic<bool> warned{false};
+  sched_param param{};
+  param.sched_priority = 0;
+  if (const int e = pthread_setschedparam(pthread_self(), SCHED_BATCH, &param); e != 0 && !warned.exchange(true))
+    spdlog::warn("planning threads: SCHED_BATCH refused ({}); they keep the default scheduling class", std::strerror(e));
+  // relative to the thread's inherited nice (the daemon may itself run under nice): always a lowering
+  const auto tid = static_cast<id_t>(::syscall(SYS_gettid));
+  errno = 0;
+  const int inherited = ::getpriority(PRIO_PROCESS, tid);
+  const int target = std::min(19, (errno == 0 ? inherited : 0) + nice);
+  if (::setpriority(PRIO_PROCESS, tid, target) != 0 && !warned.exchange(true))
+    spdlog::warn("planning threads: nice {} refused ({}); they plan at the I/O threads' priority", target,
+                 std::strerror(errno));
+}
+
+}  // namespace
+
+WorkerPool::WorkerPool(std::size_t threads, int nice, const char* name) : nice_(nice) {
   if (threads == 0) threads = 1;
   threads_.reserve(threads);
-  for (std::size_t i = 0; i < threads; ++i) threads_.emplace_back([this] { loop(); });
+  for (std::size_t i = 0; i < threads; ++i)
+    threads_.emplace_back([this, n = std::string(name) + "-" + std::to_string(i)] {
+      set_up_thread(n, nice_);
+      loop();
+    });
 }
 
 WorkerPool::~WorkerPool() { stop(); }

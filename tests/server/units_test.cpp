@@ -14,7 +14,9 @@
 
 #include "server/harness.hpp"
 
+#include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <condition_variable>
 #include <filesystem>
@@ -25,6 +27,12 @@
 #include <optional>
 #include <set>
 #include <thread>
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 namespace fleetd::server {
 namespace {
@@ -73,6 +81,11 @@ TEST(Config, RejectsTyposBadTypesAndRanges) {
   EXPECT_THROW(validate(bad), ConfigError);
   bad = Config{};
   bad.worker_threads = 0;
+  EXPECT_THROW(validate(bad), ConfigError);
+  bad = Config{};
+  bad.planner_nice = 20;
+  EXPECT_THROW(validate(bad), ConfigError);
+  bad.planner_nice = -1;  // raising priority would need privileges fleetd should not have
   EXPECT_THROW(validate(bad), ConfigError);
   EXPECT_NO_THROW(validate(Config{}));
   // the example configuration shipped with fleetd is valid
@@ -262,6 +275,40 @@ TEST(WorkerPool, RunsEveryJobInParallelAndNestsWithoutDeadlock) {
 
   std::vector<std::function<void()>> failing = {[] {}, [] { throw std::runtime_error("job failed"); }, [] {}};
   EXPECT_THROW(exec.run_all(failing), std::runtime_error);
+}
+
+TEST(WorkerPool, PlanningThreadsAreNamedAndYieldToLatencyBoundThreads) {
+  struct Seen {
+    std::string name;
+    int nice = -100;
+    int policy = -1;
+  };
+  auto seen_on = [](WorkerPool& pool) {
+    std::promise<Seen> p;
+    pool.submit([&] {
+      Seen s;
+      char buf[16] = {};
+      pthread_getname_np(pthread_self(), buf, sizeof buf);
+      s.name = buf;
+      errno = 0;
+      s.nice = getpriority(PRIO_PROCESS, static_cast<id_t>(::syscall(SYS_gettid)));
+      sched_param param{};
+      pthread_getschedparam(pthread_self(), &s.policy, &param);
+      p.set_value(s);
+    });
+    return p.get_future().get();
+  };
+  const int base = getpriority(PRIO_PROCESS, 0);  // this process's own nice (a test may run under nice)
+  WorkerPool low(1, 5);
+  const auto l = seen_on(low);
+  EXPECT_EQ(l.name, "fleetd-plan-0");
+  EXPECT_EQ(l.nice, std::min(19, base + 5)) << "5 below the process's own priority";
+  EXPECT_EQ(l.policy, SCHED_BATCH);
+  WorkerPool plain(1, 0, "x-worker");
+  const auto p = seen_on(plain);
+  EXPECT_EQ(p.name, "x-worker-0");
+  EXPECT_EQ(p.nice, base) << "nice 0 leaves the thread as the process is";
+  EXPECT_EQ(p.policy, SCHED_OTHER);
 }
 
 TEST(Metrics, RendersPrometheusText) {

@@ -10,6 +10,7 @@
 #include <boost/asio/ssl/context.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/core/detect_ssl.hpp>
 #include <boost/beast/http.hpp>
@@ -27,6 +28,8 @@
 #include <thread>
 #include <type_traits>
 #include <unordered_map>
+
+#include <pthread.h>
 
 namespace fleetd::api {
 
@@ -102,6 +105,9 @@ struct HttpServer::Impl {
   std::condition_variable cv;
   std::unordered_map<std::uint64_t, std::weak_ptr<Session>> sessions;
   net::io_context ioc;
+  // after the io_context: destroyed (joined) before it; stop() joins it before it stops the io_context
+  std::optional<net::thread_pool> handlers;
+  Router::Offload offload;  // onto `handlers`; empty when the I/O threads run the handlers
   std::optional<net::ssl::context> ssl;  // set by start() when TLS is configured
   tcp::acceptor acceptor{net::make_strand(ioc)};
   std::vector<std::thread> threads;
@@ -141,6 +147,7 @@ struct HttpServer::Impl {
 
   /// One I/O thread: an exception that escapes a handler is reported and the thread carries on.
   void run_thread() {
+    pthread_setname_np(pthread_self(), "fleetd-io");
     for (;;) {
       try {
         ioc.run();
@@ -463,7 +470,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
         if (self->srv_->observer) self->srv_->observer(*r, res.route, res.response.status, secs);
         self->reply(std::move(res.response), version, keep && !self->srv_->stopping && !self->close_after_write_);
       });
-    });
+    }, srv_->offload);
   }
 
   void upgrade(http::request<http::string_body> req) {
@@ -582,6 +589,10 @@ void HttpServer::start() {
   im.acceptor.set_option(net::socket_base::reuse_address(true));
   im.acceptor.bind(ep);
   im.acceptor.listen(net::socket_base::max_listen_connections);
+  if (im.opt.handler_threads > 0) {
+    im.handlers.emplace(im.opt.handler_threads);
+    im.offload = [&im](std::function<void()> job) { net::post(*im.handlers, std::move(job)); };
+  }
   im.work.emplace(im.ioc.get_executor());
   im.do_accept();
   im.arm_sweep();
@@ -630,6 +641,7 @@ void HttpServer::stop() {
     live.clear();
     drained(std::chrono::milliseconds(500));
   }
+  if (im.handlers) im.handlers->join();  // handlers still running answer (their sessions are closed by now)
   im.work.reset();
   im.ioc.stop();
   for (auto& t : im.threads)

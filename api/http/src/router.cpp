@@ -267,38 +267,36 @@ Response Router::error_for(const Request& req, std::exception_ptr e) const {
 }
 
 Router::Result Router::dispatch(Request& req) const {
-  Result refused;
-  const Entry* entry = resolve(req, refused);
-  if (!entry) {
-    decorate(req, refused.response);
-    return refused;
-  }
-  if (entry->async) {
-    std::promise<Result> answer;
-    auto future = answer.get_future();
-    dispatch_async(req, [&answer](Result r) { answer.set_value(std::move(r)); });
-    return future.get();
-  }
-  Result out;
-  try {
-    auto r = entry->handler(req);
-    if (req.method == Method::head) r.body.clear();
-    out = {std::move(r), entry->info.pattern};
-  } catch (...) {
-    out = {error_for(req, std::current_exception()), entry->info.pattern};
-  }
-  decorate(req, out.response);
-  return out;
+  std::promise<Result> answer;
+  auto future = answer.get_future();
+  dispatch_async(req, [&answer](Result r) { answer.set_value(std::move(r)); });
+  return future.get();
 }
 
-void Router::dispatch_async(Request& req, std::function<void(Result)> done) const {
+void Router::dispatch_async(Request& req, std::function<void(Result)> done, const Offload& offload) const {
   Result refused;
   const Entry* entry = resolve(req, refused);
   if (!entry) {
     decorate(req, refused.response);
     return done(std::move(refused));
   }
-  if (!entry->async) return done(dispatch(req));
+  if (offload) return offload([this, &req, entry, done = std::move(done)]() mutable { run(req, *entry, std::move(done)); });
+  run(req, *entry, std::move(done));
+}
+
+void Router::run(Request& req, const Entry& entry, std::function<void(Result)> done) const {
+  if (!entry.async) {
+    Result out;
+    try {
+      auto r = entry.handler(req);
+      if (req.method == Method::head) r.body.clear();
+      out = {std::move(r), entry.info.pattern};
+    } catch (...) {
+      out = {error_for(req, std::current_exception()), entry.info.pattern};
+    }
+    decorate(req, out.response);
+    return done(std::move(out));
+  }
   struct Once {
     std::atomic<bool> answered{false};
     std::function<void(Result)> done;
@@ -308,7 +306,7 @@ void Router::dispatch_async(Request& req, std::function<void(Result)> done) cons
   };
   auto once = std::make_shared<Once>();
   once->done = std::move(done);
-  once->route = entry->info.pattern;
+  once->route = entry.info.pattern;
   once->head = req.method == Method::head;
   {
     Response probe;
@@ -322,7 +320,7 @@ void Router::dispatch_async(Request& req, std::function<void(Result)> done) cons
     once->done({std::move(r), once->route});
   };
   try {
-    entry->async(req, respond);
+    entry.async(req, respond);
   } catch (...) {
     respond(error_for(req, std::current_exception()));
   }

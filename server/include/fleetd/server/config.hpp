@@ -17,6 +17,8 @@ struct Config {
   std::string listen_address = "127.0.0.1";
   std::uint16_t port = 8080;
   std::size_t io_threads = 1;
+  /// Threads that run REST handlers, which wait for the kernel loop: the I/O threads never do (0: they do).
+  std::size_t handler_threads = 2;
   std::size_t body_limit = 1 << 20;             // bytes
   std::int64_t read_timeout_ms = 30'000;
   std::size_t ws_message_limit = 64 * 1024;     // bytes per WebSocket message
@@ -39,6 +41,10 @@ struct Config {
   std::string world_file;                       // imported when the database has no world yet
   // planning
   std::size_t worker_threads = 2;
+  /// How much nicer than the daemon the planning threads run (0..19; Linux: nice is per thread), and with
+  /// more than 0 in scheduling class SCHED_BATCH: a long round then yields the cores to the I/O and kernel threads, so robots' reports and
+  /// operators' requests are answered within milliseconds while it plans (docs/architecture.md).
+  std::int64_t planner_nice = 10;
   std::string planner = "hierarchical";
   std::int64_t planning_deadline_ms = 10'000;
   std::int64_t batch_window_ms = 50;            // missions arriving within this window share a round

@@ -17,7 +17,11 @@ namespace fleetd::server {
 
 class WorkerPool {
  public:
-  explicit WorkerPool(std::size_t threads);
+  /// `nice` above 0 lowers the threads' priority by that much (Linux: the nice value is per thread; the
+  /// result is capped at 19) and puts them in
+  /// SCHED_BATCH, so their long CPU-bound jobs yield the cores to latency-bound threads. Threads are named
+  /// "<name>-<i>" (top -H, gdb). A refusal by the system is logged once and ignored.
+  explicit WorkerPool(std::size_t threads, int nice = 0, const char* name = "fleetd-plan");
   ~WorkerPool();  // stop(): queued jobs are still run
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
@@ -31,6 +35,7 @@ class WorkerPool {
 
  private:
   void loop();
+  int nice_ = 0;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::deque<std::function<void()>> jobs_;

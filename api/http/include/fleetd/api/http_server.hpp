@@ -18,6 +18,9 @@ struct ServerOptions {
   std::string address = "127.0.0.1";
   std::uint16_t port = 0;                          // 0: an ephemeral port (read it back with port())
   std::size_t threads = 1;                         // I/O threads
+  /// Threads that run the routes' handlers (0: the I/O threads run them). A handler may wait for shared
+  /// state (fleetd's kernel loop); on a handler thread that wait holds up no socket.
+  std::size_t handler_threads = 2;
   std::size_t body_limit = 1 << 20;                // bytes; larger bodies get 413
   std::chrono::milliseconds read_timeout{30'000};  // a request (headers and body) must arrive within this
   std::size_t ws_message_limit = 64 * 1024;        // bytes per WebSocket message

@@ -65,9 +65,13 @@ class Router {
   /// Fills req.params and runs the handler. Never throws. For an asynchronous route it waits for the answer,
   /// which must then come from another thread.
   [[nodiscard]] Result dispatch(Request& req) const;
+  /// Runs a job on another thread (a server's handler pool).
+  using Offload = std::function<void(std::function<void()>)>;
   /// The same, without waiting: `done` gets the result exactly once, on this thread for a synchronous route,
-  /// on the answering thread for an asynchronous one. `req` must stay alive until then.
-  void dispatch_async(Request& req, std::function<void(Result)> done) const;
+  /// on the answering thread for an asynchronous one. `req` must stay alive until then. With `offload`, a
+  /// matched route's handler runs through it (a synchronous handler may block on shared state: the calling
+  /// I/O thread does not wait for it); what the router refuses by itself (404, 405, 401...) is answered here.
+  void dispatch_async(Request& req, std::function<void(Result)> done, const Offload& offload = {}) const;
 
   struct WsMatch {
     const WsCheck* check = nullptr;
@@ -114,6 +118,8 @@ class Router {
     std::size_t literals = 0;           // segments that are not {parameters}
   };
   Router& add_entry(Entry e);
+  /// Runs a resolved entry's handler; `done` as dispatch_async's.
+  void run(Request& req, const Entry& entry, std::function<void(Result)> done) const;
   /// The entry for req (params filled in), or none with the error result in `refused`.
   const Entry* resolve(Request& req, Result& refused) const;
   [[nodiscard]] Response error_for(const Request& req, std::exception_ptr e) const;
