@@ -1,6 +1,8 @@
 // Unit tests of the server's parts that need no daemon: configuration precedence and checks, the router's
 // matching and error mapping, the worker pool's executor, and the metrics text.
 #include <fleetd/api/http.hpp>
+#include <fleetd/api/http_client.hpp>
+#include <fleetd/api/http_server.hpp>
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/router.hpp>
 #include <fleetd/server/config.hpp>
@@ -229,6 +231,40 @@ TEST(Router, AsynchronousRoutesAnswerOnceFromAnyThread) {
   auto r4 = request(api::Method::post, "/later/1", "{}", "text/plain");
   EXPECT_EQ(router.dispatch(r4).response.status, 415) << "the checks before the handler apply as for any route";
   for (auto& t : threads) t.join();
+}
+
+// A handler that waits (for fleetd's kernel loop, here for a promise) holds a handler thread, not the I/O
+// thread: another connection's request on the server's one I/O thread is answered meanwhile.
+TEST(HttpServer, AWaitingHandlerHoldsUpNoOtherConnection) {
+  api::Router router;
+  std::promise<void> entered, release;
+  auto released = release.get_future().share();
+  api::RouteInfo slow_route, fast_route;
+  slow_route.pattern = "/slow";
+  fast_route.pattern = "/fast";
+  router.add(slow_route, [&](const api::Request&) {
+    entered.set_value();
+    released.wait();
+    return api::text_response(200, "slow");
+  });
+  router.add(fast_route, [](const api::Request&) { return api::text_response(200, "fast"); });
+  api::ServerOptions opt;
+  opt.threads = 1;
+  opt.handler_threads = 2;
+  api::HttpServer server(opt, router);
+  server.start();
+  const auto port = server.port();
+  auto slow = std::async(std::launch::async, [port] { return api::HttpClient("127.0.0.1", port, 60s).get("/slow").body; });
+  entered.get_future().wait();  // the slow handler runs and waits
+  auto fast = std::async(std::launch::async, [port] { return api::HttpClient("127.0.0.1", port, 60s).get("/fast").body; });
+  const bool answered = fast.wait_for(60s) == std::future_status::ready;
+  release.set_value();
+  EXPECT_TRUE(answered) << "the I/O thread waited for the slow handler";
+  EXPECT_EQ(slow.get(), "slow");
+  if (answered) {
+    EXPECT_EQ(fast.get(), "fast");
+  }
+  server.stop();
 }
 
 TEST(Http, QueryAndPercentDecoding) {
