@@ -81,9 +81,16 @@ std::vector<std::string> RobotSessions::overdue(const std::function<bool(const s
 }
 
 core::Clock::SteadyTime RobotSessions::next_deadline() const {
-  auto next = clock_.steady_now() + timeout_;
-  for (const auto& [name, r] : live_)
-    if (!r.lost) next = std::min(next, r.last_seen + timeout_);
+  const auto now = clock_.steady_now();
+  auto next = now + timeout_;
+  for (const auto& [name, r] : live_) {
+    if (r.lost) continue;
+    const auto allowed = r.ever_connected ? timeout_ : std::max(timeout_, kFirstConnectGrace);
+    // past it and not lost: offline with nothing to do (overdue() passed it over). Looked at again a timeout
+    // from now (it may have been given work meanwhile), not at once: a deadline in the past would fire the
+    // timer again at once, for ever, and spin the kernel while such a robot is away
+    if (const auto at = r.last_seen + allowed; at > now) next = std::min(next, at);
+  }
   return next;
 }
 

@@ -67,16 +67,22 @@ run() {
   # every mission ends (bounded)
   i=0
   while [ $i -lt 1800 ]; do
-    done_n=$(curl -s "$FLEETD_URL/api/v1/missions?status=completed&limit=1" | python3 -c "import json,sys; print(json.load(sys.stdin)['total'])")
-    ended=$(curl -s "$FLEETD_URL/api/v1/missions?limit=100" | python3 -c "import json,sys; print(sum(m['status'] in ('completed','failed','cancelled') for m in json.load(sys.stdin)['missions']))")
-    [ "$ended" -ge $N ] && break
+    # both counts from one answer: read apart, a mission completing between them left the count stale
+    counts=$(curl -s "$FLEETD_URL/api/v1/missions?limit=100" | python3 -c "
+import json, sys
+ms = json.load(sys.stdin)['missions']
+print(sum(m['status'] == 'completed' for m in ms), sum(m['status'] in ('completed', 'failed', 'cancelled') for m in ms))" 2>/dev/null)
+    done_n=${counts% *}
+    ended=${counts#* }
+    [ "${ended:-0}" -ge $N ] && break
     sleep 0.1
     i=$((i + 1))
   done
   curl -s "$FLEETD_URL/metrics" >"$T/$mode/metrics"
-  curl -s "$FLEETD_URL/api/v1/missions?status=failed&limit=100" | python3 -c "
+  curl -s "$FLEETD_URL/api/v1/missions?limit=100" | python3 -c "
 import json, sys
-for m in json.load(sys.stdin)['missions']: print('  failed:', m['id'], '-', m.get('reason', ''))" >"$T/$mode/failed.txt"
+for m in json.load(sys.stdin)['missions']:
+    if m['status'] != 'completed': print('  ' + m['status'] + ':', m['id'], '-', m.get('reason', ''))" >"$T/$mode/failed.txt"
   kill -INT "$SPID" 2>/dev/null
   wait "$SPID"
   SPID=

@@ -15,7 +15,8 @@ src=$1 bin=$2
 T=$(mktemp -d)
 pids=()
 cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
+  # a background line's subshell and what it started: nothing may outlive the test
+  for p in "${pids[@]}"; do pkill -TERM -P "$p" 2>/dev/null; kill "$p" 2>/dev/null; done
   for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
   rm -rf "$T"
 }
@@ -53,7 +54,7 @@ run_line() {  # run_line FILE LINE
   if [[ "$cmd" == build/server/fleetd* ]]; then
     n=$((n + 1))
     cmd="FLEETD_PORT=0 FLEETD_DB_PATH=$T/docs-$n.db ${cmd/build\//$bin/}"
-    (cd "$src" && eval "$cmd") >"$T/fleetd-$n.log" 2>&1 &
+    (cd "$src" && eval "exec env $cmd") >"$T/fleetd-$n.log" 2>&1 &  # $! is fleetd itself
     pids+=($!)
     if port=$(wait_port "$T/fleetd-$n.log"); then
       url=http://127.0.0.1:$port

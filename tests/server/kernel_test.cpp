@@ -227,6 +227,34 @@ TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
   EXPECT_EQ(outbox.take_frames().size(), 1u);
 }
 
+// The kernel's heartbeat timer is armed at next_deadline(): a deadline that is never in the past, whoever is
+// away, or the timer fires again at once for ever (an idle fleetd with an offline robot spun its kernel).
+TEST(RobotSessions, TheNextDeadlineIsNeverInThePast) {
+  core::FakeClock clock;
+  Outbox outbox;
+  RobotSessions sessions(clock, 1000ms, outbox);
+  core::WorldSpec spec;
+  spec.robots.resize(2);
+  spec.robots[0].name = "a";
+  spec.robots[1].name = "never";
+  sessions.sync(spec);
+  auto conn = std::make_shared<FakeConnection>();
+  sessions.attach("a", conn);
+  EXPECT_EQ(sessions.next_deadline(), clock.steady_now() + 1000ms) << "a's silence";
+  sessions.detach("a", conn);  // a leaves with nothing to do; "never" never came
+  auto nothing = [](const std::string&) { return false; };
+  for (int i = 0; i < 30; ++i) {
+    clock.advance(500ms);
+    EXPECT_TRUE(sessions.overdue(nothing).empty()) << "offline with nothing to do is not lost";
+    EXPECT_GT(sessions.next_deadline(), clock.steady_now()) << "after " << (i + 1) * 500 << " ms";
+  }
+  // given work while away: lost at the next look, within a timeout
+  const auto look = sessions.next_deadline();
+  EXPECT_LE(look, clock.steady_now() + 1000ms);
+  clock.advance(std::chrono::ceil<std::chrono::milliseconds>(look - clock.steady_now()));
+  EXPECT_EQ(sessions.overdue([](const std::string& n) { return n == "a"; }), (std::vector<std::string>{"a"}));
+}
+
 struct WorldFixture : ::testing::Test {
   core::FakeClock clock;
   std::unique_ptr<storage::Store> store = storage::open_sqlite_store(":memory:");
