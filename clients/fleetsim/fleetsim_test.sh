@@ -196,10 +196,31 @@ done
 # others complete every mission (FLEETSIM_TEST_LOST=0 leaves it out).
 if [ "${FLEETSIM_TEST_LOST:-1}" = 1 ]; then
   start_fleetd lost "$PAPER" 1000
-  expect 0 "submit case 2-1 (lost robot run)" -- "$CTL" mission submit "$CASE"
-  timeout -s KILL 2 "$SIM" -q --speedup 20 --robots robot2 >"$T/lost-robot2.out" 2>&1 &
+  # robot2 connects before the missions are planned: a round gives nothing to a robot that has never
+  # connected once others have, and robot2 must have work when it is lost
+  timeout -s KILL 3 "$SIM" -q --speedup 20 --robots robot2 >"$T/lost-robot2.out" 2>&1 &
   LPID=$!
-  sim_ok "case 2-1 with robot2's fleetsim killed completes" --speedup 20 --robots robot1,robot3
+  i=0
+  until curl -s "$URL/metrics" | grep -q '^fleetd_robots_connected 1'; do
+    i=$((i + 1)); [ $i -gt 100 ] && { fail "robot2 did not connect"; break; }; sleep 0.05
+  done
+  expect 0 "submit case 2-1 (lost robot run)" -- "$CTL" mission submit "$CASE"
+  # the others complete every mission they still can: not one that robot2 holds the way to (lost during a
+  # move, it may be in either place, and both are closed; with a load on board, that load's delivery may
+  # have no way left) and such a mission fails with a reason that names robot2
+  timeout 120 "$SIM" --until-complete --timeout 60 --speedup 20 --robots robot1,robot3 >"$T/out" 2>"$T/err"
+  got=$?
+  cat "$T/out" "$T/err" >"$T/all"
+  lacks "$T/all" "SAFETY VIOLATION" "lost robot run: no safety violation"
+  contains "$T/err" "no two robots were in one place" "lost robot run: fleetsim's occupancy check ran"
+  "$CTL" mission list >"$T/lost-missions.txt" 2>&1
+  if [ "$got" = 0 ]; then
+    say "ok: lost robot run: every mission completed"
+  elif [ "$got" = 3 ] && ! grep -v -e completed -e '^ID' -e 'mission(s)' "$T/lost-missions.txt" | grep -v -q "failed.*robot2"; then
+    say "ok: lost robot run: every mission completed but those robot2 stands in the way of (their reasons name it)"
+  else
+    fail "lost robot run: fleetsim exit $got: $(cat "$T/lost-missions.txt")"
+  fi
   wait "$LPID" 2>/dev/null
   sqlite3 "$T/lost/fleetd.db" "select payload from events where kind = 'replan'" >"$T/replan-events.txt" 2>&1
   grep -q '"scope":"fleet"' "$T/replan-events.txt" && grep -q 'robot2' "$T/replan-events.txt" \

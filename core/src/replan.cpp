@@ -451,6 +451,19 @@ class Replanner {
       ch.robot = rs.name;
       ch.place = rs.place;
       changes_.push_back(ch);
+      // lost during a move: it may be in the place it was entering as well as the one it left (it said
+      // neither), so that place is blocked too, until an operator unblocks it (docs/replanning.md)
+      if (broken_[r] == 2 && !stop_place_.count(r) && abandoned_[r] >= 0) {
+        const auto& a = plan_.actions[static_cast<std::size_t>(abandoned_[r])];
+        if (a.type == ActionType::goto_place && w_.place(a.place).name != rs.place && !spec_now_.places[a.place.v].blocked) {
+          spec_now_.places[a.place.v].blocked = true;
+          WorldChange bc;
+          bc.kind = WorldChange::Kind::block_place;
+          bc.place = spec_now_.places[a.place.v].name;
+          bc.robot = rs.name;  // who may stand there
+          changes_.push_back(bc);
+        }
+      }
       // what it carries stays where it stopped, and so does an object it was about to pick up there
       for (auto& o : spec_now_.objects) {
         const bool carried = o.used_by == rs.name;

@@ -174,7 +174,7 @@ const std::vector<Field>& fields() {
       string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
       int_field("worker_threads", "FLEETD_WORKER_THREADS", "--workers", "planning worker threads", &Config::worker_threads),
       int_field("planner_nice", "FLEETD_PLANNER_NICE", "--planner-nice",
-                "nice value of the planning threads, 0..19 (above 0 they also run as SCHED_BATCH): planning yields to I/O",
+                "how much nicer than the rest the planning threads (SCHED_BATCH) run, 0..19: a smaller share of busy cores",
                 &Config::planner_nice),
       string_field("planner", "FLEETD_PLANNER", "--planner", "hierarchical | flat", &Config::planner),
       int_field("planning_deadline_ms", "FLEETD_PLANNING_DEADLINE_MS", "--planning-deadline-ms", "wall-clock budget of one planning round", &Config::planning_deadline_ms),

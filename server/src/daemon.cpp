@@ -42,7 +42,8 @@ void Daemon::start() {
   store_config.path = im.cfg.db_path;
   store_config.power_loss = im.cfg.durability == "power_loss";
   im.store = storage::open_store(store_config);
-  im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads, static_cast<int>(im.cfg.planner_nice));
+  im.pool = std::make_unique<WorkerPool>(
+      im.cfg.worker_threads, ThreadPriority{static_cast<int>(im.cfg.planner_nice), /*batch=*/true});
   im.fleet = std::make_unique<Fleet>(im.cfg, *im.store, *im.pool, im.metrics);
   im.fleet->start();
 

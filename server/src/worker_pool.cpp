@@ -19,22 +19,25 @@
 namespace fleetd::server {
 namespace {
 
-// On the calling thread: its name, and with nice > 0 a lower priority and SCHED_BATCH (the scheduler then
-// treats it as CPU-bound and does not let it preempt a thread that wakes up). Only lowers priority, which
-// needs no privilege.
-void set_up_thread(const std::string& name, int nice) {
+// On the calling thread: its name; SCHED_BATCH when asked (the scheduler then treats it as CPU-bound and
+// does not let it preempt a thread that wakes up: the wake-up latency of the others improves, its share of
+// CPU does not shrink); with nice > 0 a lower priority too, which does shrink its share. Only lowers
+// priority, which needs no privilege.
+void set_up_thread(const std::string& name, const ThreadPriority& prio) {
   pthread_setname_np(pthread_self(), name.substr(0, 15).c_str());  // the kernel keeps 15 characters
-  if (nice <= 0) return;
   static std::atomic<bool> warned{false};
-  sched_param param{};
-  param.sched_priority = 0;
-  if (const int e = pthread_setschedparam(pthread_self(), SCHED_BATCH, &param); e != 0 && !warned.exchange(true))
-    spdlog::warn("planning threads: SCHED_BATCH refused ({}); they keep the default scheduling class", std::strerror(e));
+  if (prio.batch) {
+    sched_param param{};
+    param.sched_priority = 0;
+    if (const int e = pthread_setschedparam(pthread_self(), SCHED_BATCH, &param); e != 0 && !warned.exchange(true))
+      spdlog::warn("planning threads: SCHED_BATCH refused ({}); they keep the default scheduling class", std::strerror(e));
+  }
+  if (prio.nice <= 0) return;
   // relative to the thread's inherited nice (the daemon may itself run under nice): always a lowering
   const auto tid = static_cast<id_t>(::syscall(SYS_gettid));
   errno = 0;
   const int inherited = ::getpriority(PRIO_PROCESS, tid);
-  const int target = std::min(19, (errno == 0 ? inherited : 0) + nice);
+  const int target = std::min(19, (errno == 0 ? inherited : 0) + prio.nice);
   if (::setpriority(PRIO_PROCESS, tid, target) != 0 && !warned.exchange(true))
     spdlog::warn("planning threads: nice {} refused ({}); they plan at the I/O threads' priority", target,
                  std::strerror(errno));
@@ -42,12 +45,12 @@ void set_up_thread(const std::string& name, int nice) {
 
 }  // namespace
 
-WorkerPool::WorkerPool(std::size_t threads, int nice, const char* name) : nice_(nice) {
+WorkerPool::WorkerPool(std::size_t threads, ThreadPriority priority, const char* name) : priority_(priority) {
   if (threads == 0) threads = 1;
   threads_.reserve(threads);
   for (std::size_t i = 0; i < threads; ++i)
     threads_.emplace_back([this, n = std::string(name) + "-" + std::to_string(i)] {
-      set_up_thread(n, nice_);
+      set_up_thread(n, priority_);
       loop();
     });
 }

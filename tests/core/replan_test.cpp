@@ -409,6 +409,49 @@ TEST(Replan, ALostRobotIsABreakdown) {
   EXPECT_TRUE(out.check.ok());
 }
 
+// Lost in the middle of a move, a robot may be in either place: the one it was entering is blocked too, and
+// the new plan sends nobody there (fleetsim's follower saw robot3 driven into a lost robot2's destination).
+TEST(Replan, ALostRobotMidMoveBlocksThePlaceItWasEntering) {
+  Delivery d;
+  std::optional<Action> move;
+  for (const auto& a : d.plan.actions)
+    if (a.robot == d.robot(1) && a.type == ActionType::goto_place && a.start > d.at_fraction(0.2)) {
+      move = a;
+      break;
+    }
+  ASSERT_TRUE(move);
+  const Millis now = (move->start + move->end()) / 2;  // robot2 is between the two places
+  FailureReport lost;
+  lost.kind = ReportKind::lost;
+  lost.robot = "robot2";
+  auto out = d.replan(now, {lost});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  const auto dest = d.world.place(move->place).name;
+  const auto block = std::find_if(out.changes.begin(), out.changes.end(),
+                                  [](const WorldChange& c) { return c.kind == WorldChange::Kind::block_place; });
+  ASSERT_NE(block, out.changes.end()) << "the place it was entering is blocked";
+  EXPECT_EQ(block->place, dest);
+  EXPECT_EQ(block->robot, "robot2");
+  EXPECT_EQ(block->expires_in, std::nullopt) << "until an operator unblocks it";
+  EXPECT_TRUE(std::none_of(out.plan.actions.begin(), out.plan.actions.end(), [&](const Action& a) {
+    return a.type == ActionType::goto_place && a.place == move->place;
+  })) << "nobody is sent into " << dest;
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
+
+  // lost while it stood still (between two actions): nothing more is blocked
+  Millis still = -1;
+  for (const auto& a : d.plan.actions)
+    if (a.robot == d.robot(1) && a.type != ActionType::goto_place && a.start > d.at_fraction(0.1)) {
+      still = (a.start + a.end()) / 2;
+      break;
+    }
+  ASSERT_GE(still, 0);
+  auto out2 = d.replan(still, {lost});
+  ASSERT_EQ(out2.status, ReplanStatus::replanned) << out2.reason;
+  EXPECT_TRUE(std::none_of(out2.changes.begin(), out2.changes.end(),
+                           [](const WorldChange& c) { return c.kind == WorldChange::Kind::block_place; }));
+}
+
 TEST(Replan, ABlockedPlaceIsAvoided) {
   Delivery d;
   const Millis now = d.at_fraction(0.3);

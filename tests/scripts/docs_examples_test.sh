@@ -14,9 +14,13 @@ set -uo pipefail
 src=$1 bin=$2
 T=$(mktemp -d)
 pids=()
+# stop_pid PID: a background line's subshell and what it started (nothing may outlive its block)
+stop_pid() {
+  pkill -TERM -P "$1" 2>/dev/null
+  kill "$1" 2>/dev/null
+}
 cleanup() {
-  # a background line's subshell and what it started: nothing may outlive the test
-  for p in "${pids[@]}"; do pkill -TERM -P "$p" 2>/dev/null; kill "$p" 2>/dev/null; done
+  for p in "${pids[@]}"; do stop_pid "$p"; done
   for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
   rm -rf "$T"
 }
@@ -89,7 +93,7 @@ for file in "$src/README.md" "$src"/docs/*.md; do
     if ((inblock)); then
       if [[ "$line" == '```' ]]; then
         inblock=0
-        for p in "${block_pids[@]}"; do kill "$p" 2>/dev/null; wait "$p" 2>/dev/null; done
+        for p in "${block_pids[@]}"; do stop_pid "$p"; wait "$p" 2>/dev/null; done
         pids=("${saved_pids[@]}")
         url=http://127.0.0.1:8080
         continue

@@ -335,16 +335,20 @@ TEST(WorkerPool, PlanningThreadsAreNamedAndYieldToLatencyBoundThreads) {
     return p.get_future().get();
   };
   const int base = getpriority(PRIO_PROCESS, 0);  // this process's own nice (a test may run under nice)
-  WorkerPool low(1, 5);
+  WorkerPool low(1, {5, true});
   const auto l = seen_on(low);
   EXPECT_EQ(l.name, "fleetd-plan-0");
   EXPECT_EQ(l.nice, std::min(19, base + 5)) << "5 below the process's own priority";
   EXPECT_EQ(l.policy, SCHED_BATCH);
-  WorkerPool plain(1, 0, "x-worker");
+  WorkerPool plain(1, {}, "x-worker");
   const auto p = seen_on(plain);
   EXPECT_EQ(p.name, "x-worker-0");
   EXPECT_EQ(p.nice, base) << "nice 0 leaves the thread as the process is";
   EXPECT_EQ(p.policy, SCHED_OTHER);
+  WorkerPool batch_only(1, {0, true});
+  const auto b = seen_on(batch_only);
+  EXPECT_EQ(b.nice, base);
+  EXPECT_EQ(b.policy, SCHED_BATCH);
 }
 
 TEST(Metrics, RendersPrometheusText) {

@@ -250,7 +250,28 @@ class WsSession final : public Session, public WsConnection, public std::enable_
       do_read();
       return;
     }
-    handlers_ = open_(req_, shared_from_this());
+    if (!srv_->offload) return opened(open_(req_, shared_from_this()));
+    // open_ may wait for shared state (fleetd's kernel, for an operator's snapshot): on a handler thread.
+    // Nothing is read until it has returned; what it sends meanwhile is queued on the strand as usual.
+    srv_->offload([self = shared_from_this(), ex = ws_.get_executor()] {
+      WsHandlers h;
+      bool failed = false;
+      try {
+        h = self->open_(self->req_, self);
+      } catch (const std::exception& e) {
+        failed = true;
+        self->srv_->report_error(std::string("exception opening a WebSocket session: ") + e.what());
+      } catch (...) {
+        failed = true;
+        self->srv_->report_error("unknown exception opening a WebSocket session");
+      }
+      if (failed) self->close(1011, "internal error");
+      net::dispatch(ex, [self, h = std::move(h)]() mutable { self->opened(std::move(h)); });
+    });
+  }
+
+  void opened(WsHandlers h) {
+    handlers_ = std::move(h);
     opened_ = true;
     do_read();
   }
@@ -482,10 +503,39 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
       if (srv_->observer) srv_->observer(r, m->route, refused->status, 0.0);
       return reply(*refused, req.version(), false);
     }
-    if (auto refused = (*m->check)(r)) return reply(*refused, req.version(), false);
+    if (!srv_->offload) {
+      auto refused = (*m->check)(r);
+      return upgrade_checked(std::move(req), std::move(r), *m->open, std::move(refused));
+    }
+    // the route's check may wait for shared state (fleetd's kernel: is there such a robot?): on a handler
+    // thread, then back on this session's strand
+    awaiting_ = true;
+    srv_->offload([self = shared_from_this(), req = std::move(req), r = std::move(r), check = m->check,
+                   open = m->open]() mutable {
+      std::optional<Response> refused;
+      try {
+        refused = (*check)(r);
+      } catch (const std::exception& e) {
+        self->srv_->report_error(std::string("exception in a WebSocket route's check: ") + e.what());
+        refused = error_response(503, "unavailable", "the upgrade could not be checked; try again");
+      } catch (...) {
+        self->srv_->report_error("unknown exception in a WebSocket route's check");
+        refused = error_response(503, "unavailable", "the upgrade could not be checked; try again");
+      }
+      net::dispatch(self->ex_, [self, req = std::move(req), r = std::move(r), open, refused = std::move(refused)]() mutable {
+        self->awaiting_ = false;
+        self->upgrade_checked(std::move(req), std::move(r), *open, std::move(refused));
+      });
+    });
+  }
+
+  void upgrade_checked(http::request<http::string_body> req, Request r, const WsOpen& open,
+                       std::optional<Response> refused) {
+    if (refused) return reply(*refused, req.version(), false);
+    if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
     lowest().expires_never();
     upgraded_ = true;  // the stream moves to the WebSocket session; this one only waits to be destroyed
-    auto ws = std::make_shared<WsSession<Stream>>(std::move(stream_), srv_, *m->open, std::move(r));
+    auto ws = std::make_shared<WsSession<Stream>>(std::move(stream_), srv_, open, std::move(r));
     ws->run(std::move(req));
   }
 

@@ -95,7 +95,7 @@ struct WorldChange {
   Kind kind = Kind::block_connection;
   std::string from, to;   // block_connection
   std::string place;      // block_place; robot_*: where it stays; object_left: where the object now is
-  std::string robot;      // robot_*; object_left: who carried it
+  std::string robot;      // robot_*; object_left: who carried it; block_place: the lost robot that may be there
   std::string object;     // object_left
   std::optional<Millis> expires_in;  // block_*
   bool operator==(const WorldChange&) const = default;

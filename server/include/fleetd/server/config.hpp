@@ -41,10 +41,10 @@ struct Config {
   std::string world_file;                       // imported when the database has no world yet
   // planning
   std::size_t worker_threads = 2;
-  /// How much nicer than the daemon the planning threads run (0..19; Linux: nice is per thread), and with
-  /// more than 0 in scheduling class SCHED_BATCH: a long round then yields the cores to the I/O and kernel threads, so robots' reports and
-  /// operators' requests are answered within milliseconds while it plans (docs/architecture.md).
-  std::int64_t planner_nice = 10;
+  /// How much nicer than the daemon the planning threads run (0..19; Linux: nice is per thread). They are
+  /// SCHED_BATCH whatever this is (they do not delay others' wake-ups); a nice value above 0 also gives them
+  /// a smaller share of busy cores: for a machine where fleetd's answers matter more than planning time.
+  std::int64_t planner_nice = 0;
   std::string planner = "hierarchical";
   std::int64_t planning_deadline_ms = 10'000;
   std::int64_t batch_window_ms = 50;            // missions arriving within this window share a round

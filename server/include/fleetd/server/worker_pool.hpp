@@ -15,13 +15,18 @@
 
 namespace fleetd::server {
 
+/// How a pool's threads are scheduled (Linux; per thread). `batch`: SCHED_BATCH, so long CPU-bound jobs do
+/// not delay the wake-ups of latency-bound threads. `nice` above 0: that much lower priority (capped at 19),
+/// a smaller share of busy cores. A refusal by the system is logged once and ignored.
+struct ThreadPriority {
+  int nice = 0;
+  bool batch = false;
+};
+
 class WorkerPool {
  public:
-  /// `nice` above 0 lowers the threads' priority by that much (Linux: the nice value is per thread; the
-  /// result is capped at 19) and puts them in
-  /// SCHED_BATCH, so their long CPU-bound jobs yield the cores to latency-bound threads. Threads are named
-  /// "<name>-<i>" (top -H, gdb). A refusal by the system is logged once and ignored.
-  explicit WorkerPool(std::size_t threads, int nice = 0, const char* name = "fleetd-plan");
+  /// Threads are named "<name>-<i>" (top -H, gdb, perf).
+  explicit WorkerPool(std::size_t threads, ThreadPriority priority = {}, const char* name = "fleetd-plan");
   ~WorkerPool();  // stop(): queued jobs are still run
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
@@ -35,7 +40,7 @@ class WorkerPool {
 
  private:
   void loop();
-  int nice_ = 0;
+  ThreadPriority priority_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::deque<std::function<void()>> jobs_;
