@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
       "Against a running fleetd (--server URL, or $FLEETD_URL, default http://127.0.0.1:8080):\n"
       "  world export [--out F] | world import F\n"
       "  mission submit FILE | mission submit --type delivery --object water --target corridor2101 [--robot R]\n"
+      "    (either with --watch: then follow them until done, as mission watch)\n"
       "  mission list [--status S --robot R --type T] | mission show ID | mission cancel ID | mission watch [ID...]\n"
       "  plan show [--pddl] [ID] | robots [ID] | block|unblock connection A B | block|unblock place P\n"
       "  replan | events [--kinds a,b] [--positions]\n"

@@ -247,7 +247,11 @@ struct MissionFlags {
   std::string file, type, id, robot, object, target, from, to, place, places;
   std::optional<int> priority, rounds;
   std::optional<double> duration_s;
+  bool watch = false;         // then follow what was submitted until it is done (mission watch)
+  double watch_timeout_s = 0;
 };
+
+int mission_watch(Server& s, const std::vector<std::string>& ids, double interval_s, double timeout_s);
 
 int mission_submit(Server& s, const MissionFlags& f) {
   std::string body;
@@ -280,9 +284,14 @@ int mission_submit(Server& s, const MissionFlags& f) {
     body = m.dump();
   }
   auto j = s.send_json("POST", "/api/v1/missions", body);
-  for (const auto& m : j.value("missions", json::array()))
+  std::vector<std::string> ids;
+  for (const auto& m : j.value("missions", json::array())) {
     std::cout << str(m, "id") << " " << str(m, "status") << " (" << str(m, "type") << ")\n";
-  return ok;
+    ids.push_back(str(m, "id"));
+  }
+  if (!f.watch || ids.empty()) return ok;
+  std::cout.flush();
+  return mission_watch(s, ids, 0.5, f.watch_timeout_s);
 }
 
 void mission_table(const std::vector<json>& ms) {
@@ -687,6 +696,10 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     c->add_option("--places", f->places, "patrol: comma-separated places");
     c->add_option("--rounds", f->rounds, "patrol: rounds (default 1)");
     c->add_option("--duration", f->duration_s, "surveillance, charging: seconds");
+    c->add_flag("--watch", f->watch,
+                "then follow the submitted missions until they are done, as mission watch does (its exit codes)");
+    c->add_option("--timeout", f->watch_timeout_s, "with --watch: give up after this many seconds (0: never; exit 6)")
+        ->check(CLI::NonNegativeNumber);
     c->callback(run([f](Server& s) { return mission_submit(s, *f); }));
   }
   {
