@@ -452,7 +452,8 @@ class Replanner {
       ch.place = rs.place;
       changes_.push_back(ch);
       // lost during a move: it may be in the place it was entering as well as the one it left (it said
-      // neither), so that place is blocked too, until an operator unblocks it (docs/replanning.md)
+      // neither), so that place is blocked too, until it says where it is or an operator unblocks it
+      // (docs/replanning.md)
       if (broken_[r] == 2 && !stop_place_.count(r) && abandoned_[r] >= 0) {
         const auto& a = plan_.actions[static_cast<std::size_t>(abandoned_[r])];
         if (a.type == ActionType::goto_place && w_.place(a.place).name != rs.place && !spec_now_.places[a.place.v].blocked) {

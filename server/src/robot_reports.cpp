@@ -226,6 +226,8 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
   if (const auto* rs = world.robot(name); rs && rs->status == core::RobotStatus::lost)
     world.set_robot_status(name, sessions.at(name).paused ? core::RobotStatus::paused : core::RobotStatus::idle);
   if (!h.place.empty()) sessions.at(name).reported_place = h.place;
+  // lost while entering a place, it was taken to be in either: now it says where it is
+  if (!h.place.empty() && world.release_lost_hold(name)) after_world_edit();
   const auto* rs = world.robot(name);
   if (rs && !h.place.empty() && h.place != rs->place) {
     // A robot with nothing of the plan left (none in flight, none to come) is where it says, if the world

@@ -355,6 +355,22 @@ void WorldService::set_robot_status(const std::string& name, core::RobotStatus s
   store_.set_robot_state(name, r->place, r->status);
 }
 
+bool WorldService::release_lost_hold(const std::string& robot) {
+  auto it = lost_holds_.find(robot);
+  if (it == lost_holds_.end()) return false;
+  const auto place = it->second;
+  lost_holds_.erase(it);
+  spdlog::info("robot {} says where it is: the place held for it, {}, is unblocked", robot, place);
+  auto i = find_element(spec_, "places", place);
+  if (!i || !spec_.places[*i].blocked) return false;  // gone, or an operator unblocked it already
+  spec_.places[*i].blocked = false;
+  store_.set_place_blocked(place, false);
+  (void)set_expiry({place, {}, {}}, std::nullopt);
+  bus_.publish(EventKind::world_changed,
+               {{"reason", "place " + place + " unblocked: robot " + robot + ", lost while entering it, says where it is"}});
+  return true;
+}
+
 void WorldService::apply_changes(const std::vector<core::WorldChange>& changes) {
   for (const auto& c : changes) {
     using K = core::WorldChange::Kind;
@@ -366,6 +382,11 @@ void WorldService::apply_changes(const std::vector<core::WorldChange>& changes) 
       for (auto& sp : spec_.places)
         if (sp.name == c.place) sp.blocked = true;
       store_.set_place_blocked(c.place, true);
+      if (!c.robot.empty()) {
+        lost_holds_[c.robot] = c.place;
+        spdlog::warn("place {} blocked: robot {} was lost while entering it and may be there (unblocked when it says "
+                     "where it is, or by an operator)", c.place, c.robot);
+      }
     } else if (c.kind == K::robot_out_of_service || c.kind == K::robot_lost) {
       set_robot_status(c.robot, c.kind == K::robot_lost ? core::RobotStatus::lost : core::RobotStatus::out_of_service,
                        c.place);

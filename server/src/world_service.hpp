@@ -64,10 +64,15 @@ class WorldService {
   /// The effect of a completed action on robots and objects (stored; a move is announced as a position).
   void apply_completion(const core::World& w, const core::Action& a);
   void set_robot_status(const std::string& name, core::RobotStatus status, const std::string& place = {});
-  /// The world changes a re-plan decided (blocks, broken and lost robots, objects left behind).
+  /// The world changes a re-plan decided (blocks, broken and lost robots, objects left behind). A place
+  /// blocked because a robot was lost while entering it (a block_place naming the robot) is held for it.
   void apply_changes(const std::vector<core::WorldChange>& changes);
+  /// The robot says where it is again (its hello names a place): the place held for it is unblocked (an
+  /// event says so). False when none was held. In memory, like expiries: after a restart the block stays.
+  bool release_lost_hold(const std::string& robot);
 
  private:
+  std::map<std::string, std::string> lost_holds_;  // robot -> the place blocked while it may be there
   struct BlockKey {
     std::string place, from, to;  // place set, or from and to (in the world's order)
     auto operator<=>(const BlockKey&) const = default;

@@ -415,6 +415,26 @@ TEST(Replan, LostRobotIsABreakdownAfterTheHeartbeatTimeout) {
   EXPECT_EQ(body(c.get("/api/v1/robots/robot3"))["status"], "lost");
   expect_no_duplicates(r1, "robot1");
   expect_no_duplicates(r2, "robot2");
+
+  // it went silent having started a move: the place it was entering is blocked, held for it
+  std::string held;
+  for (const auto& ch : e["changes"])
+    if (ch["kind"] == "block_place" && ch.value("robot", "") == "robot3") held = ch["place"];
+  ASSERT_FALSE(held.empty()) << "no block for the place robot3 was entering: " << e["changes"].dump();
+  EXPECT_EQ(body(c.get("/api/v1/world/places/" + held))["blocked"], true);
+  // back, saying where it is: the place is open again
+  const std::string here = body(c.get("/api/v1/robots/robot3"))["place"];
+  ASSERT_FALSE(here.empty());
+  r3.stop();
+  auto back = d.ws("/ws/robots/robot3");
+  back->send(json{{"type", "hello"}, {"robot", "robot3"}, {"protocol", 1}, {"place", here}}.dump());
+  ASSERT_TRUE(wait_until([&] { return !body(c.get("/api/v1/world/places/" + held)).value("blocked", false); }, 20s))
+      << held << " is still blocked after robot3's hello";
+  EXPECT_TRUE(wait_until([&] {
+    for (const auto& w : events.of("world_changed"))
+      if (w["data"].value("reason", "").find("robot robot3, lost while entering it") != std::string::npos) return true;
+    return false;
+  })) << "the unblock is announced";
 }
 
 TEST(Replan, TwoFailuresAtOnceMakeOneReplan) {
