@@ -62,9 +62,8 @@ if(NOT DEFINED BUILD_TESTING OR BUILD_TESTING)
     add_test(NAME continuous_e2e
       COMMAND sh ${PROJECT_SOURCE_DIR}/tests/scripts/continuous_test.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
               $<TARGET_FILE:fleetctl> ${PROJECT_SOURCE_DIR})
-    # label clients, not clients-threads: under TSan one of the 16 missions ended failed (session 5, cause not
-    # yet found; the release and ASan runs complete all 16); fleetsim_e2e covers the daemon under TSan
-    set_tests_properties(continuous_e2e PROPERTIES TIMEOUT 900 LABELS clients)
+    # under TSan too (session 5's "15 of 16" there was the script reading two counts apart, since mended)
+    set_tests_properties(continuous_e2e PROPERTIES TIMEOUT 900 LABELS clients-threads)
     # fleetctl (https) and fleetsim (wss) against a fleetd with TLS and tokens (tests/scripts/tls_e2e.sh)
     add_test(NAME tls_e2e
       COMMAND sh ${PROJECT_SOURCE_DIR}/tests/scripts/tls_e2e.sh $<TARGET_FILE:fleetd> $<TARGET_FILE:fleetsim>
