@@ -156,7 +156,10 @@ TEST(Daemon, RestartKeepsMissionsPlansAndInFlightActions) {
   TestDaemon d(cfg);
   auto c = d.client();
   EXPECT_EQ(mission_status(c, "m1"), "executing");
-  EXPECT_EQ(mission_status(c, "m2"), "queued");
+  // m2 survived the restart, not yet done: queued, or already being planned into the running plan (arrivals
+  // are planned incrementally; how far that has got when this asks depends on the machine)
+  const auto m2 = mission_status(c, "m2");
+  EXPECT_TRUE(m2 == "queued" || m2 == "planning" || m2 == "planned") << m2;
   auto plan = body(c.get("/api/v1/plans/current"));
   EXPECT_EQ(plan["robots"]["robot1"][0]["state"], "started");
   // the robot reconnects and gets its action back in the welcome
