@@ -143,6 +143,7 @@ void WorldService::replace(core::WorldSpec next) {
     throw_json_error(e, ErrorKind::bad_input);
   }
   expiry_.clear();
+  lost_holds_.clear();  // a new world: its blocks are its own
   save(std::move(next));
 }
 
@@ -226,6 +227,11 @@ std::optional<core::Millis> WorldService::set_expiry(const BlockKey& key, std::o
 
 WorldService::BlockResult WorldService::set_blocked(const std::string& kind, const std::string& name, bool blocked,
                                                     std::optional<double> expires_in_s) {
+  return set_blocked(kind, name, blocked, expires_in_s, " by an operator");
+}
+
+WorldService::BlockResult WorldService::set_blocked(const std::string& kind, const std::string& name, bool blocked,
+                                                    std::optional<double> expires_in_s, const std::string& why) {
   const auto& array = kind_of(kind);
   if (array != "places" && array != "connections")
     throw DomainError(ErrorKind::not_found, "not_found", "only places and connections can be blocked");
@@ -242,6 +248,8 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
     auto& p = spec_.places[*i];
     p.blocked = blocked;
     store_.set_place_blocked(p.name, blocked);
+    // whoever blocks or unblocks it now decides: a lost robot's hello no longer lifts it
+    std::erase_if(lost_holds_, [&](const auto& hold) { return hold.second == p.name; });
     expires = set_expiry({p.name, {}, {}}, blocked ? expires_in_s : std::nullopt);
     rep.kind = core::ReportKind::blocked_place;
     rep.place = p.name;
@@ -255,7 +263,7 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
     rep.to = c.to;
   }
   std::string what = (array == "places" ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
-  json changed = {{"reason", what + " by an operator"}};
+  json changed = {{"reason", what + why}};
   if (expires) changed["expires_in_s"] = static_cast<double>(*expires) / 1000.0;
   bus_.publish(EventKind::world_changed, changed);
   if (blocked) {
@@ -360,14 +368,9 @@ bool WorldService::release_lost_hold(const std::string& robot) {
   if (it == lost_holds_.end()) return false;
   const auto place = it->second;
   lost_holds_.erase(it);
+  if (!find_element(spec_, "places", place)) return false;  // the place is gone (the world was edited)
   spdlog::info("robot {} says where it is: the place held for it, {}, is unblocked", robot, place);
-  auto i = find_element(spec_, "places", place);
-  if (!i || !spec_.places[*i].blocked) return false;  // gone, or an operator unblocked it already
-  spec_.places[*i].blocked = false;
-  store_.set_place_blocked(place, false);
-  (void)set_expiry({place, {}, {}}, std::nullopt);
-  bus_.publish(EventKind::world_changed,
-               {{"reason", "place " + place + " unblocked: robot " + robot + ", lost while entering it, says where it is"}});
+  (void)set_blocked("places", place, false, std::nullopt, ": robot " + robot + ", lost while entering it, says where it is");
   return true;
 }
 

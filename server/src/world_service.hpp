@@ -73,6 +73,9 @@ class WorldService {
 
  private:
   std::map<std::string, std::string> lost_holds_;  // robot -> the place blocked while it may be there
+  /// set_blocked, with the event's reason after "place X unblocked" (" by an operator" for set_blocked).
+  BlockResult set_blocked(const std::string& kind, const std::string& name, bool blocked,
+                          std::optional<double> expires_in_s, const std::string& why);
   struct BlockKey {
     std::string place, from, to;  // place set, or from and to (in the world's order)
     auto operator<=>(const BlockKey&) const = default;
