@@ -420,8 +420,14 @@ int plan_show(Server& s, const std::string& id, bool pddl, bool as_json, double 
   for (const auto& f : p.value("failures", json::array()))
     std::cout << "  failed  " << pad(str(f, "mission"), 22) << str(f, "reason") << "\n";
   if (p.contains("groups") && !p["groups"].empty()) std::cout << "  groups: " << p["groups"].dump() << "\n";
-  const json per_robot = p.value("robots", json::object());
-  for (const auto& [robot, actions] : per_robot.items()) {
+  // API 1.2: [{robot, actions}]; a fleetd before it answers an object keyed by robot name
+  std::vector<std::pair<std::string, json>> per_robot;
+  const json robots = p.value("robots", json::array());
+  if (robots.is_array())
+    for (const auto& r : robots) per_robot.emplace_back(str(r, "robot"), r.value("actions", json::array()));
+  else if (robots.is_object())
+    for (const auto& [robot, actions] : robots.items()) per_robot.emplace_back(robot, actions);
+  for (const auto& [robot, actions] : per_robot) {
     std::cout << "\n" << robot << "\n";
     std::cout << "  " << pad("START_S", 10) << pad("DUR_S", 8) << pad("STATE", 10) << pad("ACTION", 12) << "ARGS\n";
     for (const auto& a : actions) {

@@ -682,11 +682,17 @@ awaitable<void> Robot::resolve_percent(const ActionMsg& a) {
   try {
     auto body = co_await http_get(sim_.url, sim_.access, "/api/v1/plans/" + std::to_string(a.plan));
     auto j = json::parse(body);
+    const json* mine = nullptr;  // API 1.2: [{robot, actions}]; before it, an object keyed by robot name
     const auto& robots = j.at("robots");
-    if (robots.contains(name)) {
+    if (robots.is_object() && robots.contains(name)) mine = &robots.at(name);
+    if (robots.is_array())
+      for (const auto& r : robots)
+        if (r.value("robot", "") == name) mine = &r.at("actions");
+    if (mine) {
       bool first = true;
-      for (const auto& x : robots.at(name)) {
-        double s = x.at("start_ms").get<double>(), e = s + x.at("duration_ms").get<double>();
+      for (const auto& x : *mine) {
+        double s = x.at(x.contains("planned_start_ms") ? "planned_start_ms" : "start_ms").get<double>(),
+               e = s + x.at("duration_ms").get<double>();
         if (first || s < span_start) span_start = s;
         if (first || e > span_end) span_end = e;
         first = false;

@@ -19,6 +19,7 @@
 #include <atomic>
 #include <charconv>
 #include <functional>
+#include <map>
 #include <cstdio>
 #include <random>
 
@@ -90,9 +91,22 @@ json stats_json(const core::PlanStats& s) {
                         {"grouping", t.grouping_ms}, {"fine", t.fine_ms}, {"merge", t.merge_ms}, {"total", t.total_ms}}}};
 }
 
+/// A plan's `robots` (API 1.2): one `{robot, actions}` per robot with leaf actions, by robot name; each robot's
+/// actions in plan order. (1.1 had an object keyed by robot name, the one object-keyed list of the API.)
+json plan_robots_json(const storage::PlanRecord& p) {
+  std::map<std::string, json> by_robot;
+  for (const auto& a : p.actions) {
+    auto& actions = by_robot[a.robot];
+    if (actions.is_null()) actions = json::array();
+    actions.push_back(action_record_json(a, p.id));
+  }
+  json robots = json::array();
+  for (auto& [robot, actions] : by_robot) robots.push_back({{"robot", robot}, {"actions", std::move(actions)}});
+  return robots;
+}
+
 json plan_json(const storage::PlanRecord& p) {
-  json robots = json::object();
-  for (const auto& a : p.actions) robots[a.robot].push_back(action_record_json(a, p.id));
+  json robots = plan_robots_json(p);
   json coarse = json::array();
   for (const auto& a : p.coarse) coarse.push_back(action_record_json(a, 0));
   json missions = json::array();
@@ -224,7 +238,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
     });
   }
   add(info(Method::get, "/openapi.json", "This API as an OpenAPI 3 document", "operations"),
-             [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.1.0")); });
+             [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.2.0")); });
 
   // ---- world
   add(bodies(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"), "", "World"),

@@ -4,7 +4,8 @@
 # README.md and docs/*.md. So an example that stops working fails this test instead of a newcomer.
 #
 # Each line of a block is one command, run from the source folder, and must exit 0 (or the code a trailing
-# `# exit N` gives). A line ending in `&` runs in the background until the block is done. Rewritten on the
+# `# exit N` gives); a trailing `# expect "TEXT"` also wants TEXT in what it printed. A line ending in `&` runs in
+# the background until the block is done. Rewritten on the
 # way: `build/` is the build folder; `fleetd`, `fleetctl`, `fleetsim` at the start of a line are the built ones;
 # http://127.0.0.1:8080 is the test's fleetd (on a port the test picks); `build/server/fleetd` runs with
 # FLEETD_PORT=0 and its database in a temporary folder; /tmp/ is that folder. Lines running benchmarks
@@ -46,8 +47,9 @@ wait_port() {
 
 url=http://127.0.0.1:8080
 run_line() {  # run_line FILE LINE
-  local file=$1 line=$2 want=0 cmd bg=0
+  local file=$1 line=$2 want=0 cmd bg=0 expect=
   [[ "$line" =~ \#\ exit\ ([0-9]+) ]] && want=${BASH_REMATCH[1]}
+  [[ "$line" =~ \#\ expect\ \"([^\"]*)\" ]] && expect=${BASH_REMATCH[1]}
   cmd=$(sed -E 's/[[:space:]]+#.*$//' <<<"$line")
   [[ -z "${cmd// /}" || "$cmd" == \#* ]] && return
   [[ "$cmd" == build/bench/* ]] && { echo "skipped (benchmark): $cmd"; return; }
@@ -77,7 +79,9 @@ run_line() {  # run_line FILE LINE
   fi
   (cd "$src" && FLEETD_URL=$url timeout 180 bash -c "$cmd") >"$T/out" 2>&1
   local got=$?
-  if [[ $got == "$want" ]]; then
+  if [[ $got == "$want" && -n "$expect" ]] && ! grep -qF -- "$expect" "$T/out"; then
+    fail "$file: $line: exit $got as expected, but it did not print \"$expect\""; tail -20 "$T/out"
+  elif [[ $got == "$want" ]]; then
     ok "$file: $line"
   else
     fail "$file: $line: exit $got, expected $want"; tail -20 "$T/out"

@@ -57,7 +57,7 @@ TEST(RobotContract, ARestartedRobotResumesFromTheWelcomeAndMayRepeatActionStarte
   third->send(json{{"type", "action_completed"}, {"action_id", id}}.dump());
   ASSERT_TRUE(wait_until([&] {
     auto plan = body(c.get("/api/v1/plans/current"));
-    for (const auto& a : plan["robots"]["robot1"])
+    for (const auto& a : plan_actions(plan, "robot1"))
       if (a["state"] == "completed") return true;
     return false;
   }));

@@ -76,7 +76,7 @@ TEST(Daemon, MissionRoundTripThroughEveryStatusWithScriptedRobots) {
   // the store followed the robot: it is where the mission sent it
   EXPECT_EQ(body(c.get("/api/v1/robots/robot1"))["place"], "corridor401");
   auto plan = body(c.get("/api/v1/plans/current"));
-  for (const auto& a : plan["robots"]["robot1"]) EXPECT_EQ(a["state"], "completed") << a.dump();
+  for (const auto& a : plan_actions(plan, "robot1")) EXPECT_EQ(a["state"], "completed") << a.dump();
   auto metrics = c.get("/metrics").body;
   EXPECT_NE(metrics.find("fleetd_actions_total{event=\"completed\"}"), std::string::npos);
   EXPECT_NE(metrics.find("fleetd_http_request_duration_seconds_bucket{route=\"/api/v1/missions\""), std::string::npos);
@@ -161,7 +161,7 @@ TEST(Daemon, RestartKeepsMissionsPlansAndInFlightActions) {
   const auto m2 = mission_status(c, "m2");
   EXPECT_TRUE(m2 == "queued" || m2 == "planning" || m2 == "planned") << m2;
   auto plan = body(c.get("/api/v1/plans/current"));
-  EXPECT_EQ(plan["robots"]["robot1"][0]["state"], "started");
+  EXPECT_EQ(plan_actions(plan, "robot1")[0]["state"], "started");
   // the robot reconnects and gets its action back in the welcome
   auto ws = d.ws("/ws/robots/robot1");
   ws->send(R"({"type":"hello","robot":"robot1","protocol":1})");
@@ -449,7 +449,7 @@ TEST(Daemon, RobotProtocolRefusesMalformedAndForeignReports) {
   ASSERT_TRUE(a1);
   // robot2's actions cannot be reported by robot1, and completing out of order is refused
   auto plan = body(c.get("/api/v1/plans/current"));
-  auto id2 = std::to_string(plan["id"].get<int>()) + "." + std::to_string(plan["robots"]["robot2"][0]["seq"].get<int>());
+  auto id2 = std::to_string(plan["id"].get<int>()) + "." + std::to_string(plan_actions(plan, "robot2")[0]["seq"].get<int>());
   r1->send(json{{"type", "action_completed"}, {"action_id", id2}}.dump());
   EXPECT_EQ((*next_of(*r1, "error"))["code"], "not_your_action");
   r1->send(json{{"type", "action_completed"}, {"action_id", "999.0"}}.dump());

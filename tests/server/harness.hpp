@@ -90,6 +90,13 @@ struct TestDaemon {
 
 inline json body(const api::ClientResponse& r) { return json::parse(r.body); }
 
+/// One robot's actions in a plan (API 1.2: `robots` is [{robot, actions}]); an empty array when it has none.
+inline json plan_actions(const json& plan, const std::string& robot) {
+  for (const auto& r : plan.at("robots"))
+    if (r.at("robot") == robot) return r.at("actions");
+  return json::array();
+}
+
 /// Reads messages until one of `type` arrives (others are handed to `other` if set), bounded by `timeout`.
 inline std::optional<json> next_of(api::WsClient& ws, const std::string& type, std::chrono::milliseconds timeout = 10s,
                                    const std::function<void(const json&)>& other = {}) {

@@ -180,7 +180,7 @@ TEST(Lifecycle, AnOperatorsBlockReplansOnlyTheRobotsWhoseRoutesUseIt) {
   auto plan = body(c.get("/api/v1/plans/current"));
   std::string from, to;
   int moves = 0;
-  for (const auto& act : plan["robots"]["robot1"])
+  for (const auto& act : plan_actions(plan, "robot1"))
     if (act["type"] == "goto_place" && ++moves == 2) {
       from = act["from"].get<std::string>();
       to = act["place"].get<std::string>();

@@ -374,7 +374,7 @@ const c = { url: f.url };
   });
   if (plan) {
     expect(plan.execution === "waiting", "a plan no robot has started is waiting", plan.execution);
-    const first = Object.values(plan.robots)[0]?.[0];
+    const first = plan.robots[0]?.actions[0];
     expect(first && first.id === `${plan.id}.${first.seq}` && typeof first.action === "string" && first.args,
            "a plan's action has the robot protocol's id, action and args", JSON.stringify(first));
     await call(c, "GET", "/api/v1/plans/{id}", { params: { id: String(plan.id) } });
@@ -404,7 +404,9 @@ const c = { url: f.url };
 
   // robots carry it out
   const simLog = fs.openSync(path.join(tmp, "fleetsim.log"), "w");
-  const sim = spawn(FLEETSIM, ["--server", f.url, "--speedup", "40", "--quiet", "--timeout", "300"], { stdio: ["ignore", simLog, simLog] });
+  // robot1 reports its path blocked part way: action_failed, world_changed and a group re-plan are streamed too
+  const sim = spawn(FLEETSIM, ["--server", f.url, "--speedup", "40", "--quiet", "--timeout", "300", "--block", "robot1@40%"],
+                    { stdio: ["ignore", simLog, simLog] });
   children.push(sim);
   const executing = await waitFor("the plan executes", async () => {
     const r = await call(c, "GET", "/api/v1/plans/current", { what: "GET /api/v1/plans/current (executing)" });
@@ -450,7 +452,8 @@ const c = { url: f.url };
       if (!validateBody({ $ref: "#/components/schemas/OperatorMessage" }, m, `/ws/events message ${i}`)) bad++;
     }
     expect(streamed.length > 1 && bad === 0, `every /ws/events message (${streamed.length}) matches OperatorMessage`);
-    for (const k of ["action_released", "action_started", "action_completed", "mission_status"])
+    for (const k of ["action_released", "action_started", "action_completed", "action_failed", "mission_status", "replan",
+                     "world_changed", "plan_created"])
       expect(kinds.has(k), `the event stream carried ${k}`, [...kinds].join(", "));
   }
   const idle = await call(c, "POST", "/api/v1/plans/replan", { what: "POST /api/v1/plans/replan with nothing executing" });

@@ -37,8 +37,8 @@ export async function main(base: string): Promise<string[]> {
   const robot: string | null = first.assigned_robot;
   const plan = await currentPlan(base);
   const lines: string[] = [`${first.id} ${first.status} ${robot ?? "-"}`, `plan ${plan.id} ${plan.status} ${plan.execution}`];
-  for (const [name, actions] of Object.entries(plan.robots)) {
-    for (const a of actions) lines.push(`${name} ${a.id ?? "-"} ${a.action} ${a.args.to ?? a.args.place ?? ""} ${a.state}`);
+  for (const r of plan.robots) {
+    for (const a of r.actions) lines.push(`${r.robot} ${a.id ?? "-"} ${a.action} ${a.args.to ?? a.args.place ?? ""} ${a.state}`);
   }
   return lines;
 }
