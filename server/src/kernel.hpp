@@ -8,6 +8,7 @@
 #include "mission_ledger.hpp"
 #include "plan_execution.hpp"
 #include "planning_service.hpp"
+#include "read_snapshot.hpp"
 #include "replan_coordinator.hpp"
 #include "robot_sessions.hpp"
 #include "world_service.hpp"
@@ -38,6 +39,7 @@ struct Fleet::Impl {
   PlanningService planning;
   ReplanCoordinator replans;
   MissionIntake intake;
+  ReadSnapshots reads;  // what reads answer while a heavy unit runs (publish_reads, before it)
 
   bool started = false;  // under life_mu
   bool stopping = false;  // kernel thread only
@@ -59,6 +61,8 @@ struct Fleet::Impl {
   void arm_expiry();
   void after_unit();
   void set_busy(bool replan, bool busy);
+  /// Publishes the robots' views and the world for the reads that come during the heavy unit about to run.
+  void publish_reads();
   /// arrivals: incremental (missions that arrive during execution are planned into the plan).
   [[nodiscard]] bool incremental() const { return cfg.arrivals == "incremental"; }
 

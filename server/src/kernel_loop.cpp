@@ -9,6 +9,8 @@
 
 #include <pthread.h>
 
+#include <algorithm>
+
 namespace fleetd::server {
 
 KernelLoop::KernelLoop(const core::Clock& clock) : clock_(clock) {}
@@ -60,17 +62,21 @@ bool KernelLoop::running() const {
   return started_ && !stopping_;
 }
 
-bool KernelLoop::post(Task task, Done done) {
+bool KernelLoop::post(Task task, Done done) { return enqueue({std::move(task), std::move(done), false}); }
+
+bool KernelLoop::post_heavy(Task task, Done done) { return enqueue({std::move(task), std::move(done), true}); }
+
+bool KernelLoop::enqueue(Item item) {
   {
     std::lock_guard lk(mu_);
     if (started_ && !stopping_) {
-      queue_.push_back({std::move(task), std::move(done)});
+      queue_.push_back(std::move(item));
       if (queue_.size() == 1) cv_.notify_all();
       return true;
     }
   }
-  if (done)
-    done(std::make_exception_ptr(core::DomainError(core::ErrorKind::unavailable, "shutting_down", "fleetd is shutting down")));
+  if (item.done)
+    item.done(std::make_exception_ptr(core::DomainError(core::ErrorKind::unavailable, "shutting_down", "fleetd is shutting down")));
   return false;
 }
 
@@ -142,11 +148,39 @@ void KernelLoop::run() {
     }
     if (items.empty()) continue;
     lk.unlock();
-    run_batch(items);
+    run_items(items);
     lk.lock();
     ++batches_;
   }
   timers_.clear();
+}
+
+void KernelLoop::run_items(std::vector<Item>& items) {
+  if (std::none_of(items.begin(), items.end(), [](const Item& i) { return i.heavy; })) return run_batch(items);
+  std::vector<Item> light;
+  for (auto& item : items) {
+    if (!item.heavy) {
+      light.push_back(std::move(item));
+      continue;
+    }
+    if (!light.empty()) run_batch(light);
+    light.clear();
+    try {
+      if (hooks_.before_heavy) hooks_.before_heavy();
+    } catch (const std::exception& e) {
+      spdlog::error("publishing the reads before a long unit of work failed: {}", e.what());
+    }
+    {
+      std::lock_guard lk(reads_mu_);
+      heavy_.store(true, std::memory_order_release);
+    }
+    reads_cv_.notify_all();  // reads waiting in call_unless_heavy answer from what was just published
+    std::vector<Item> one;
+    one.push_back(std::move(item));
+    run_batch(one);
+    heavy_.store(false, std::memory_order_release);
+  }
+  if (!light.empty()) run_batch(light);
 }
 
 void KernelLoop::run_batch(std::vector<Item>& items) {

@@ -118,7 +118,7 @@ void PlanningService::start_round() {
     auto out = std::make_shared<Outcome>(std::move(outcome));
     // back to the kernel; if it is stopping, the round's missions stay "planning" in the store and are
     // queued again at the next start (the start-up recovery does that)
-    loop_.post([this, shared, out] { finish_round(*shared, std::move(*out)); });
+    loop_.post_heavy([this, shared, out] { finish_round(*shared, std::move(*out)); });
   };
   if (!pool_.submit(job)) job();  // the pool is stopping: plan on this thread
 }

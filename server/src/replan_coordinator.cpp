@@ -252,7 +252,7 @@ void ReplanCoordinator::run(const std::shared_ptr<Job>& job) {
       job->outcome.status = core::ReplanStatus::rejected;
       job->outcome.reason = std::string("re-planning error: ") + e.what();
     }
-    loop_.post([this, job] { finish(job); });
+    loop_.post_heavy([this, job] { finish(job); });
   };
   if (!pool_.submit(work)) work();
 }

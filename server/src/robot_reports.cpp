@@ -270,20 +270,44 @@ void Fleet::Impl::robot_closed(const std::string& name, const std::shared_ptr<ap
 }
 
 // ============================================================================ Fleet: robots and sessions
+void Fleet::Impl::publish_reads() {
+  auto s = std::make_shared<ReadSnapshot>();
+  for (const auto& r : world.spec().robots) {
+    s->robot_index.emplace(r.name, s->robots.size());
+    s->robots.push_back(robot_view(r));
+  }
+  s->paused = halted;
+  s->world = world.spec();
+  reads.publish(std::move(s));
+}
+
 json Fleet::robots_json() const {
-  return impl_->loop.call([this] {
-    json out = json::array();
-    for (const auto& r : impl_->world.spec().robots) out.push_back(impl_->robot_view(r));
-    return json{{"robots", out}, {"paused", impl_->halted}};
-  });
+  return impl_->loop.call_unless_heavy(
+      [this] {
+        json out = json::array();
+        for (const auto& r : impl_->world.spec().robots) out.push_back(impl_->robot_view(r));
+        return json{{"robots", out}, {"paused", impl_->halted}};
+      },
+      [this] {
+        auto s = impl_->reads.get();
+        return json{{"robots", s->robots}, {"paused", s->paused}};
+      });
 }
 
 json Fleet::robot_json(const std::string& name) const {
-  return impl_->loop.call([&] {
-    const auto* r = impl_->world.robot(name);
-    if (!r) throw DomainError(ErrorKind::not_found, "not_found", "no robot '" + name + "'");
-    return impl_->robot_view(*r);
-  });
+  auto unknown = [name] { return DomainError(ErrorKind::not_found, "not_found", "no robot '" + name + "'"); };
+  return impl_->loop.call_unless_heavy(
+      [this, name, unknown] {
+        const auto* r = impl_->world.robot(name);
+        if (!r) throw unknown();
+        return impl_->robot_view(*r);
+      },
+      [&] {
+        auto s = impl_->reads.get();
+        auto it = s->robot_index.find(name);
+        if (it == s->robot_index.end()) throw unknown();
+        return s->robots[it->second];
+      });
 }
 
 json Fleet::pause_robot(const std::string& name, bool paused) {
@@ -330,7 +354,8 @@ json Fleet::pause_fleet(bool paused) {
 }
 
 bool Fleet::has_robot(const std::string& name) const {
-  return impl_->loop.call([&] { return impl_->world.robot(name) != nullptr; });
+  return impl_->loop.call_unless_heavy([this, name] { return impl_->world.robot(name) != nullptr; },
+                                       [&] { return impl_->reads.get()->robot_index.count(name) > 0; });
 }
 
 api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::WsConnection> conn) {

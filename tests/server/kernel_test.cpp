@@ -168,6 +168,51 @@ TEST(KernelLoop, ATaskThatThrowsHasWhatItQueuedForgottenAndTheOthersGoOn) {
   EXPECT_EQ(loop.call([] { return 7; }), 7);
 }
 
+TEST(KernelLoop, AHeavyUnitRunsAloneAndReadsAnswerFromWhatWasPublishedBeforeIt) {
+  core::FakeClock clock;
+  KernelLoop loop(clock);
+  Recorder r;
+  std::atomic<bool> fail{false};
+  int state = 1;                   // the kernel's own state: touched on the loop thread only
+  std::atomic<int> published{0};  // what before_heavy published for the reads
+  auto hooks = recording_hooks(r, fail);
+  hooks.before_heavy = [&] {
+    r.add("publish");
+    published = state;
+  };
+  loop.start(std::move(hooks));
+  std::promise<void> entered, release;
+  auto released = release.get_future().share();
+  loop.post([&] {
+    r.add("light");
+    state = 2;
+  });
+  loop.post_heavy([&, released] {
+    r.add("heavy");
+    entered.set_value();
+    released.wait();
+    state = 3;
+  });
+  entered.get_future().wait();
+  EXPECT_TRUE(loop.heavy());
+  // a read, from another thread, while the heavy unit runs: answered from what was published, not queued
+  // behind it (whether it asks before or after the unit began)
+  auto read = std::async(std::launch::async, [&] {
+    return loop.call_unless_heavy([&] { return state; }, [&] { return published.load(); });
+  });
+  ASSERT_EQ(read.wait_for(60s), std::future_status::ready) << "the read waited for the heavy unit";
+  EXPECT_EQ(read.get(), 2) << "the state the light task had committed";
+  release.set_value();
+  loop.drain();
+  EXPECT_FALSE(loop.heavy());
+  EXPECT_EQ(loop.call_unless_heavy([&] { return state; }, [] { return -1; }), 3) << "afterwards, from the kernel";
+  auto log = r.get();
+  const std::vector<std::string> first = {"begin", "light", "commit", "flush", "publish", "begin", "heavy", "commit", "flush"};
+  ASSERT_GE(log.size(), first.size());
+  EXPECT_EQ(std::vector<std::string>(log.begin(), log.begin() + static_cast<std::ptrdiff_t>(first.size())), first)
+      << "the heavy task in a unit of its own, after the light one committed and the reads were published";
+}
+
 TEST(KernelLoop, TimersFireWhenTheFakeClockReachesThem) {
   core::FakeClock clock;
   KernelLoop loop(clock);
