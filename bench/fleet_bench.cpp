@@ -143,8 +143,8 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
   json rows = json::array();
   if (!as_json)
     std::printf("%-5s %6s | %8s %8s %8s %8s %6s %6s %4s %9s %9s %9s %6s | %9s %6s %9s | %7s | %8s %8s | %s\n", "case",
-                "robots", "h_first", "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "solo_asg", "true_lb",
-                "m/tlb", "f_total", "f_pl", "f_mkspan", "ratio", "paper_h", "paper_f", "valid");
+                "robots", "h_first", "h_total", "h_coarse", "h_fine", "p_crs", "p_fine", "grp", "makespan", "solo_asg",
+                "true_lb", "m/tlb", "f_total", "f_pl", "f_mkspan", "ratio", "paper_h", "paper_f", "valid");
   std::vector<double> ratios, h_totals, h_firsts, quality, truth;
   for (const auto& [c, paper] : load_cases(cases_path)) {
     World w(paper_case_world(c));
@@ -158,35 +158,40 @@ int table5(const std::string& cases_path, int repeat, unsigned threads, bool as_
     if (h.plan.stats.assignment_solo > 0)
       quality.push_back(static_cast<double>(h.plan.stats.makespan) / static_cast<double>(h.plan.stats.assignment_solo));
     if (h.plan.stats.true_lower_bound > 0) truth.push_back(over_bound(h.plan.stats));
-    json row = {{"case", c.case_no},           {"instance", c.instance},
-                {"robots", c.robots.size()},   {"hierarchical", row_of(h)},
-                {"flat", row_of(f)},           {"flat_over_hierarchical", ratio},
+    json row = {{"case", c.case_no},
+                {"instance", c.instance},
+                {"robots", c.robots.size()},
+                {"hierarchical", row_of(h)},
+                {"flat", row_of(f)},
+                {"flat_over_hierarchical", ratio},
                 {"paper", paper}};
     rows.push_back(row);
     if (!as_json) {
       auto pd = [&](const char* k) { return paper.contains(k) && !paper[k].is_null() ? paper[k].get<double>() : -1.0; };
-      std::printf("%d.%-3d %6zu | %8.3f %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f %9.3f %6.3f | %9.3f %6zu %9.3f | %6.1fx | %8.2f %8s | %s\n",
-                  c.case_no, c.instance, c.robots.size(), h.first_ms, h.total_ms, h.coarse_ms, h.fine_ms,
-                  h.plan.stats.places_coarse, h.plan.stats.places_fine, h.plan.groups.size(),
-                  static_cast<double>(h.plan.stats.makespan) / 1000.0,
-                  static_cast<double>(h.plan.stats.assignment_solo) / 1000.0,
-                  static_cast<double>(h.plan.stats.true_lower_bound) / 1000.0, over_bound(h.plan.stats), f.total_ms,
-                  f.plan.stats.places_fine,
-                  static_cast<double>(f.plan.stats.makespan) / 1000.0, ratio, pd("seconds_total"),
-                  pd("seconds_previous") < 0 ? ">180" : std::to_string(pd("seconds_previous")).substr(0, 6).c_str(),
-                  h.valid && f.valid ? "yes" : "NO");
+      std::printf(
+          "%d.%-3d %6zu | %8.3f %8.3f %8.3f %8.3f %6zu %6zu %4zu %9.3f %9.3f %9.3f %6.3f | %9.3f %6zu %9.3f | %6.1fx | "
+          "%8.2f %8s | %s\n",
+          c.case_no, c.instance, c.robots.size(), h.first_ms, h.total_ms, h.coarse_ms, h.fine_ms,
+          h.plan.stats.places_coarse, h.plan.stats.places_fine, h.plan.groups.size(),
+          static_cast<double>(h.plan.stats.makespan) / 1000.0,
+          static_cast<double>(h.plan.stats.assignment_solo) / 1000.0,
+          static_cast<double>(h.plan.stats.true_lower_bound) / 1000.0, over_bound(h.plan.stats), f.total_ms,
+          f.plan.stats.places_fine, static_cast<double>(f.plan.stats.makespan) / 1000.0, ratio, pd("seconds_total"),
+          pd("seconds_previous") < 0 ? ">180" : std::to_string(pd("seconds_previous")).substr(0, 6).c_str(),
+          h.valid && f.valid ? "yes" : "NO");
     }
   }
   if (as_json) {
     std::cout << rows.dump(1) << "\n";
   } else {
-    std::printf("\nhierarchical total: median %.3f ms, max %.3f ms over %zu cases (median of %d runs each, %u threads)\n",
-                median(h_totals), *std::max_element(h_totals.begin(), h_totals.end()), h_totals.size(), repeat,
-                threads);
+    std::printf(
+        "\nhierarchical total: median %.3f ms, max %.3f ms over %zu cases (median of %d runs each, %u threads)\n",
+        median(h_totals), *std::max_element(h_totals.begin(), h_totals.end()), h_totals.size(), repeat, threads);
     std::printf("hierarchical first plan: median %.3f ms, max %.3f ms (h_total adds the anytime improvement)\n",
                 median(h_firsts), *std::max_element(h_firsts.begin(), h_firsts.end()));
-    std::printf("flat / hierarchical time: median %.2fx; makespan / solo time of the assignment: median %.3f, max %.3f\n",
-                median(ratios), median(quality), *std::max_element(quality.begin(), quality.end()));
+    std::printf(
+        "flat / hierarchical time: median %.2fx; makespan / solo time of the assignment: median %.3f, max %.3f\n",
+        median(ratios), median(quality), *std::max_element(quality.begin(), quality.end()));
     std::printf("makespan / true lower bound: median %.3f, max %.3f\n", median(truth),
                 *std::max_element(truth.begin(), truth.end()));
   }
@@ -238,30 +243,42 @@ int scale(int repeat, unsigned threads, bool as_json, int max_side, int max_robo
     double validate_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     std::size_t failed = plan.failures.size();
     const auto& st = plan.stats;
-    double ratio =
-        st.assignment_solo ? static_cast<double>(st.makespan) / static_cast<double>(st.assignment_solo) : 0;
+    double ratio = st.assignment_solo ? static_cast<double>(st.makespan) / static_cast<double>(st.assignment_solo) : 0;
     double rss = static_cast<double>(peak_rss_kib()) / 1024.0;
-    json row = {{"stems", side * side}, {"side", side}, {"robots", robots}, {"leaves", w.leaves().size()},
-                {"missions", ms.size()}, {"failed_missions", failed}, {"total_ms", median(total)},
-                {"allocation_ms", st.times.allocation_ms}, {"coarse_ms", st.times.coarse_ms},
-                {"grouping_ms", st.times.grouping_ms}, {"fine_ms", st.times.fine_ms}, {"merge_ms", st.times.merge_ms},
-                {"validate_ms", validate_ms}, {"groups", plan.groups.size()}, {"merge_rounds", st.merge_rounds},
+    json row = {{"stems", side * side},
+                {"side", side},
+                {"robots", robots},
+                {"leaves", w.leaves().size()},
+                {"missions", ms.size()},
+                {"failed_missions", failed},
+                {"total_ms", median(total)},
+                {"allocation_ms", st.times.allocation_ms},
+                {"coarse_ms", st.times.coarse_ms},
+                {"grouping_ms", st.times.grouping_ms},
+                {"fine_ms", st.times.fine_ms},
+                {"merge_ms", st.times.merge_ms},
+                {"validate_ms", validate_ms},
+                {"groups", plan.groups.size()},
+                {"merge_rounds", st.merge_rounds},
                 {"fine_expansions", st.fine_expansions},
                 {"makespan_s", static_cast<double>(st.makespan) / 1000.0},
-                {"lower_bound_s", static_cast<double>(st.assignment_solo) / 1000.0}, {"makespan_over_lower_bound", ratio},
+                {"lower_bound_s", static_cast<double>(st.assignment_solo) / 1000.0},
+                {"makespan_over_lower_bound", ratio},
                 {"assignment_solo_s", static_cast<double>(st.assignment_solo) / 1000.0},
                 {"true_lower_bound_s", static_cast<double>(st.true_lower_bound) / 1000.0},
                 {"makespan_over_true_bound", over_bound(st)},
-                {"peak_rss_mib", rss}, {"valid", valid},
+                {"peak_rss_mib", rss},
+                {"valid", valid},
                 {"first_failure", plan.failures.empty() ? "" : plan.failures.front().reason}};
     rows.push_back(row);
     if (!as_json)
-      std::printf("%3dx%-3d %6d %7zu | %9.2f %8.2f %8.2f %8.2f %8.2f | %9.1f %9.1f %6.3f %9.1f %6.3f | %6zu %8.1f | %s%s\n",
-                  side, side, robots, w.leaves().size(), median(total), st.times.allocation_ms, st.times.coarse_ms,
-                  st.times.grouping_ms, st.times.fine_ms, static_cast<double>(st.makespan) / 1000.0,
-                  static_cast<double>(st.assignment_solo) / 1000.0, ratio,
-                  static_cast<double>(st.true_lower_bound) / 1000.0, over_bound(st), plan.groups.size(), rss,
-                  valid ? "yes" : "NO", failed ? (" (" + std::to_string(failed) + " missions failed)").c_str() : "");
+      std::printf(
+          "%3dx%-3d %6d %7zu | %9.2f %8.2f %8.2f %8.2f %8.2f | %9.1f %9.1f %6.3f %9.1f %6.3f | %6zu %8.1f | %s%s\n",
+          side, side, robots, w.leaves().size(), median(total), st.times.allocation_ms, st.times.coarse_ms,
+          st.times.grouping_ms, st.times.fine_ms, static_cast<double>(st.makespan) / 1000.0,
+          static_cast<double>(st.assignment_solo) / 1000.0, ratio, static_cast<double>(st.true_lower_bound) / 1000.0,
+          over_bound(st), plan.groups.size(), rss, valid ? "yes" : "NO",
+          failed ? (" (" + std::to_string(failed) + " missions failed)").c_str() : "");
     if (!as_json && failed) std::printf("        first failure: %s\n", plan.failures.front().reason.c_str());
     std::fflush(stdout);
   }
@@ -354,7 +371,8 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
         }
         const auto t0 = std::chrono::steady_clock::now();
         auto p = make_hierarchical_planner()->solve(req, ex);
-        const double ms_total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        const double ms_total =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
         if (v == 1) {
           bound = p.stats.true_lower_bound;
           exact = p.stats.true_lower_bound_exact;
@@ -373,18 +391,24 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
     }
     for (int v = 0; v < 3; ++v) {
       const auto& a = acc[v];
-      json row = {{"class", c.name}, {"variant", variants[v]}, {"instances", a.planned},
-                  {"complete", a.ratio.size()}, {"ratio_median", median(a.ratio)},
+      json row = {{"class", c.name},
+                  {"variant", variants[v]},
+                  {"instances", a.planned},
+                  {"complete", a.ratio.size()},
+                  {"ratio_median", median(a.ratio)},
                   {"ratio_p90", percentile(a.ratio, 0.9)},
                   {"ratio_max", a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end())},
-                  {"exact_bounds", acc[1].exact}, {"missions_given_up", a.given_up}, {"unsafe_plans", a.unsafe},
-                  {"first_plan_ms_median", median(a.first)}, {"total_ms_median", median(a.total)}};
+                  {"exact_bounds", acc[1].exact},
+                  {"missions_given_up", a.given_up},
+                  {"unsafe_plans", a.unsafe},
+                  {"first_plan_ms_median", median(a.first)},
+                  {"total_ms_median", median(a.total)}};
       rows.push_back(row);
       if (!as_json)
-        std::printf("%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %8zu %6zu | %9.2f %9.2f |\n", c.name.c_str(), variants[v],
-                    a.planned, median(a.ratio), percentile(a.ratio, 0.9),
-                    a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact,
-                    a.given_up, a.unsafe, median(a.first), median(a.total));
+        std::printf("%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %8zu %6zu | %9.2f %9.2f |\n", c.name.c_str(),
+                    variants[v], a.planned, median(a.ratio), percentile(a.ratio, 0.9),
+                    a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact, a.given_up,
+                    a.unsafe, median(a.first), median(a.total));
     }
     std::fflush(stdout);
   }
@@ -412,15 +436,18 @@ int main(int argc, char** argv) {
   sc->add_option("--seed", scale_seed, "seed of the grid worlds and their deliveries");
   int q_instances = 30, q_max_side = 50;
   std::uint64_t q_seed = 1;
-  auto* qu = app.add_subcommand("quality", "seeded random grids: makespan / true lower bound, before vs today vs a given assignment");
+  auto* qu = app.add_subcommand(
+      "quality", "seeded random grids: makespan / true lower bound, before vs today vs a given assignment");
   qu->add_option("--instances", q_instances, "random instances per size class")->check(CLI::Range(1, 10000));
   qu->add_option("--seed", q_seed, "seed of the first instance");
   qu->add_option("--max-side", q_max_side, "30: add 30x30/300; 50: also 50x50/1000");
   qu->add_flag("--json", as_json, "print JSON instead of a table");
   qu->add_option("--threads", threads, "worker threads for the fine plans")->check(CLI::Range(1, 64));
   double replan_at = 0.3;
-  auto* rp = app.add_subcommand("replan", "the paper's Table 6: each robot blocked / broken down mid-delivery (re-planning)");
-  rp->add_option("--at", replan_at, "when the trouble happens, as a fraction of the makespan")->check(CLI::Range(0.0, 1.0));
+  auto* rp =
+      app.add_subcommand("replan", "the paper's Table 6: each robot blocked / broken down mid-delivery (re-planning)");
+  rp->add_option("--at", replan_at, "when the trouble happens, as a fraction of the makespan")
+      ->check(CLI::Range(0.0, 1.0));
   rp->add_flag("--json", as_json, "print JSON instead of a table");
   rp->add_option("--repeat", repeat, "runs per measurement (the median is reported)")->check(CLI::Range(1, 1000));
   for (auto* s : {t5, sc}) {
@@ -429,13 +456,15 @@ int main(int argc, char** argv) {
     s->add_option("--threads", threads, "worker threads for the fine plans")->check(CLI::Range(1, 64));
   }
   fleetd::bench::LifelongOptions ll;
-  auto* lf = app.add_subcommand("lifelong", "continuous operation on a simulated clock: missions planned into the running plan vs drain");
+  auto* lf = app.add_subcommand(
+      "lifelong", "continuous operation on a simulated clock: missions planned into the running plan vs drain");
   lf->add_option("--worlds", ll.worlds, "paper (6x6, 8 robots), grid20 (20x20, 50), grid50 (50x50, 500)");
   lf->add_option("--loads", ll.loads, "loads in % of the capacity bound")->check(CLI::Range(1, 1000));
   lf->add_option("--minutes", ll.minutes, "simulated minutes per run (default: 60, 30, 10 by world)");
   lf->add_option("--noise", ll.noise, "moves take up to this fraction longer")->check(CLI::Range(0.0, 5.0));
   lf->add_option("--seed", ll.seed, "seed of the worlds and the arrivals");
-  lf->add_option("--policies", ll.policies, "both | incremental | drain")->check(CLI::IsMember({"both", "incremental", "drain"}));
+  lf->add_option("--policies", ll.policies, "both | incremental | drain")
+      ->check(CLI::IsMember({"both", "incremental", "drain"}));
   lf->add_flag("--json", ll.as_json, "print JSON instead of a table");
 #ifdef FLEETD_SERVER_BENCH
   auto server_bench = fleetd::bench::add_server_benches(app);
@@ -451,7 +480,8 @@ int main(int argc, char** argv) {
     if (rp->parsed()) return fleetd::bench::replan_table6(repeat, replan_at, as_json);
     if (lf->parsed()) return fleetd::bench::lifelong(ll);
     if (qu->parsed()) return quality(q_instances, threads, as_json, q_max_side, q_seed);
-    if (sc->parsed()) return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots, scale_seed);
+    if (sc->parsed())
+      return scale(std::max(1, repeat / 5), threads, as_json, max_side, max_robots, min_robots, scale_seed);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fleet-bench: %s\n", e.what());
     return 2;

@@ -187,7 +187,8 @@ class Sim {
   void arrive() {
     std::vector<std::uint32_t> free;
     for (std::uint32_t o = 0; o < live_.objects.size(); ++o)
-      if (live_.objects[o].cls == "box" && !busy_objects_.count(live_.objects[o].name) && !live_.objects[o].place.empty())
+      if (live_.objects[o].cls == "box" && !busy_objects_.count(live_.objects[o].name) &&
+          !live_.objects[o].place.empty())
         free.push_back(o);
     if (free.empty()) return;  // every box has a delivery open: this arrival is lost to the generator
     const auto& obj = live_.objects[free[std::uniform_int_distribution<std::size_t>(0, free.size() - 1)(rng_)]];
@@ -322,11 +323,13 @@ class Sim {
     std::set<std::string> deferred(out.deferred.begin(), out.deferred.end());
     const auto first_new = out.missions.size() - (arrivals.size() - deferred.size());
     for (std::size_t i = first_new; i < out.missions.size(); ++i)
-      if (out.plan.assignment[i] < 0 && !missions_[out.missions[i].id].failed) finish_mission(out.missions[i].id, false);
+      if (out.plan.assignment[i] < 0 && !missions_[out.missions[i].id].failed)
+        finish_mission(out.missions[i].id, false);
     for (const auto& id : out.deferred) queue_.push_back(id);
     Plan next = out.plan;
     next.actions = actions;
-    install(std::make_shared<const World>(*plan_world_, start_spec), std::move(next), out.missions, now_ + base, carried);
+    install(std::make_shared<const World>(*plan_world_, start_spec), std::move(next), out.missions, now_ + base,
+            carried);
   }
 
   void drain() {
@@ -383,7 +386,8 @@ class Sim {
       (void)d_.started(a.robot, i);
       Millis dur = a.duration;
       if (a.type == ActionType::goto_place && noise_ > 0)
-        dur = static_cast<Millis>(std::llround(static_cast<double>(dur) * (1 + std::uniform_real_distribution<double>(0, noise_)(rng_))));
+        dur = static_cast<Millis>(
+            std::llround(static_cast<double>(dur) * (1 + std::uniform_real_distribution<double>(0, noise_)(rng_))));
       started_at_[i] = now_;
       inflight_[a.robot.v] = i;
       inflight_end_[a.robot.v] = now_ + dur;
@@ -398,8 +402,9 @@ class Sim {
     (void)d_.completed(a.robot, i);
     busy_ms_ += static_cast<double>(now_ - started_at_[i]);
     apply_effect(live_, *plan_world_, a);
-    const std::string* mission =
-        a.mission >= 0 && static_cast<std::size_t>(a.mission) < plan_missions_.size() ? &plan_missions_[a.mission].id : nullptr;
+    const std::string* mission = a.mission >= 0 && static_cast<std::size_t>(a.mission) < plan_missions_.size()
+                                     ? &plan_missions_[a.mission].id
+                                     : nullptr;
     // a move undone: straight back along the previous move, with nothing done in between (leaving a
     // dead-end leaf after a pick-up there is not one)
     if (a.type == ActionType::goto_place) {
@@ -515,9 +520,9 @@ int lifelong(const LifelongOptions& opt) {
   nlohmann::json rows = nlohmann::json::array();
   bool bad = false;
   if (!opt.as_json)
-    std::printf("%-24s %5s %-11s %5s %5s %6s %7s %22s %9s %5s %9s %9s %19s %4s %4s\n", "world", "load", "policy", "subm",
-                "done", "per h", "x bound", "latency p50/p95/max s", "p95/lone", "busy", "reversed", "extra p/d",
-                "plan ms p50/p99/max", "inv", "drn");
+    std::printf("%-24s %5s %-11s %5s %5s %6s %7s %22s %9s %5s %9s %9s %19s %4s %4s\n", "world", "load", "policy",
+                "subm", "done", "per h", "x bound", "latency p50/p95/max s", "p95/lone", "busy", "reversed",
+                "extra p/d", "plan ms p50/p99/max", "inv", "drn");
   for (const auto& name : opt.worlds) {
     auto sc = scenario(name, opt.seed);
     if (!sc) {
@@ -531,7 +536,8 @@ int lifelong(const LifelongOptions& opt) {
       Result r[2];
       for (int k = 0; k < 2; ++k) {
         if ((k == 0 && opt.policies == "drain") || (k == 1 && opt.policies == "incremental")) continue;
-        Sim sim(sc->spec, k == 0, load, service, minutes, opt.noise, opt.seed * 1000 + static_cast<std::uint64_t>(load));
+        Sim sim(sc->spec, k == 0, load, service, minutes, opt.noise,
+                opt.seed * 1000 + static_cast<std::uint64_t>(load));
         r[k] = sim.run();
         r[k].bound_h = bound_h;
         bad = bad || r[k].invalid > 0;
@@ -540,17 +546,29 @@ int lifelong(const LifelongOptions& opt) {
         if (x.policy.empty()) continue;
         const double ratio = x.throughput_h / bound_h;
         if (opt.as_json) {
-          rows.push_back({{"world", sc->name}, {"load_pct", load}, {"policy", x.policy}, {"minutes", minutes},
-                          {"submitted", x.submitted}, {"completed", x.completed}, {"failed", x.failed},
-                          {"per_hour", x.throughput_h}, {"bound_per_hour", bound_h}, {"ratio_to_bound", ratio},
+          rows.push_back({{"world", sc->name},
+                          {"load_pct", load},
+                          {"policy", x.policy},
+                          {"minutes", minutes},
+                          {"submitted", x.submitted},
+                          {"completed", x.completed},
+                          {"failed", x.failed},
+                          {"per_hour", x.throughput_h},
+                          {"bound_per_hour", bound_h},
+                          {"ratio_to_bound", ratio},
                           {"throughput_vs_drain", r[1].throughput_h > 0 ? x.throughput_h / r[1].throughput_h : 0.0},
                           {"latency_s", {{"p50", x.lat_p50}, {"p95", x.lat_p95}, {"max", x.lat_max}}},
                           {"lone_service_s", {{"p50", x.lone_p50}, {"p95", x.lone_p95}}},
                           {"latency_p95_over_lone_p95", x.lone_p95 > 0 ? x.lat_p95 / x.lone_p95 : 0.0},
-                          {"busy_share", x.busy}, {"moves", x.moves}, {"reversed_moves", x.reversed},
-                          {"extra_pickups", x.extra_pickups}, {"extra_dropoffs", x.extra_dropoffs},
+                          {"busy_share", x.busy},
+                          {"moves", x.moves},
+                          {"reversed_moves", x.reversed},
+                          {"extra_pickups", x.extra_pickups},
+                          {"extra_dropoffs", x.extra_dropoffs},
                           {"planning_ms_per_arrival", {{"p50", x.plan_p50}, {"p99", x.plan_p99}, {"max", x.plan_max}}},
-                          {"invalid_plans", x.invalid}, {"drains", x.drains}, {"fallbacks_to_drain", x.fallbacks}});
+                          {"invalid_plans", x.invalid},
+                          {"drains", x.drains},
+                          {"fallbacks_to_drain", x.fallbacks}});
         } else {
           char lat[64], plan[64], rev[32], extra[32];
           std::snprintf(lat, sizeof lat, "%.0f/%.0f/%.0f", x.lat_p50, x.lat_p95, x.lat_max);
@@ -559,7 +577,8 @@ int lifelong(const LifelongOptions& opt) {
           std::snprintf(extra, sizeof extra, "%zu/%zu", x.extra_pickups, x.extra_dropoffs);
           std::printf("%-24s %4d%% %-11s %5zu %5zu %6.1f %7.2f %22s %9.2f %4.0f%% %9s %9s %19s %4zu %4zu\n",
                       sc->name.c_str(), load, x.policy.c_str(), x.submitted, x.completed, x.throughput_h, ratio, lat,
-                      x.lone_p95 > 0 ? x.lat_p95 / x.lone_p95 : 0.0, 100 * x.busy, rev, extra, plan, x.invalid, x.drains);
+                      x.lone_p95 > 0 ? x.lat_p95 / x.lone_p95 : 0.0, 100 * x.busy, rev, extra, plan, x.invalid,
+                      x.drains);
         }
       }
       std::fflush(stdout);

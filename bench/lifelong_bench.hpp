@@ -11,10 +11,11 @@
 namespace fleetd::bench {
 
 struct LifelongOptions {
-  std::vector<std::string> worlds = {"paper", "grid20", "grid50"};  // paper: 6x6/8 robots; grid20: 20x20/50; grid50: 50x50/500
+  std::vector<std::string> worlds = {"paper", "grid20",
+                                     "grid50"};     // paper: 6x6/8 robots; grid20: 20x20/50; grid50: 50x50/500
   std::vector<int> loads = {25, 50, 75, 100, 125};  // % of the capacity bound
-  double minutes = 0;      // simulated time per run; 0: the world's default (60, 30, 10 minutes)
-  double noise = 0;        // moves take up to this fraction longer (uniform), as fleetsim's --noise
+  double minutes = 0;  // simulated time per run; 0: the world's default (60, 30, 10 minutes)
+  double noise = 0;    // moves take up to this fraction longer (uniform), as fleetsim's --noise
   std::uint64_t seed = 1;
   std::string policies = "both";  // both | incremental | drain
   bool as_json = false;

@@ -83,8 +83,7 @@ Measured measure(const ReplanInput& in, bool flat, int repeat) {
   m.total_ms = median(total);
   // the merged plan passes the validator on the policy's own world and on the running actions
   const auto& o = m.first;
-  m.valid = o.status == ReplanStatus::replanned && o.check.ok() &&
-            validate(World(o.world), o.missions, o.plan).ok();
+  m.valid = o.status == ReplanStatus::replanned && o.check.ok() && validate(World(o.world), o.missions, o.plan).ok();
   return m;
 }
 
@@ -119,10 +118,11 @@ int replan_table6(int repeat, double at, bool as_json) {
 
   json rows = json::array();
   if (!as_json) {
-    std::printf("Case 2 instance 1, groups %s, trouble at %.0f %% of the %.3f s makespan (t = %.3f s); "
-                "medians of %d runs\n",
-                groups.c_str(), at * 100, static_cast<double>(plan.stats.makespan) / 1000.0,
-                static_cast<double>(now) / 1000.0, repeat);
+    std::printf(
+        "Case 2 instance 1, groups %s, trouble at %.0f %% of the %.3f s makespan (t = %.3f s); "
+        "medians of %d runs\n",
+        groups.c_str(), at * 100, static_cast<double>(plan.stats.makespan) / 1000.0, static_cast<double>(now) / 1000.0,
+        repeat);
     std::printf("%-5s %-9s | %-5s %-8s %8s %8s %8s %5s | %-8s %8s %5s | %-6s %6s %6s %6s %7s\n", "robot", "trouble",
                 "scope", "replan", "coarse", "fine", "total", "valid", "flat", "f_total", "valid", "paper", "coarse",
                 "fine", "total", "previous");
@@ -185,8 +185,10 @@ int replan_table6(int repeat, double at, bool as_json) {
       rows.push_back(row);
       if (!as_json) {
         char pc[16];
-        if (paper.coarse_s < 0) std::snprintf(pc, sizeof pc, "-");
-        else std::snprintf(pc, sizeof pc, "%.2f", paper.coarse_s);
+        if (paper.coarse_s < 0)
+          std::snprintf(pc, sizeof pc, "-");
+        else
+          std::snprintf(pc, sizeof pc, "%.2f", paper.coarse_s);
         std::printf("%-5s %-9s | %-5s %-8s %8.3f %8.3f %8.3f %5s | %-8s %8.3f %5s | %-6s %6s %6.2f %6.2f %7.2f\n",
                     rep.robot.substr(5).c_str(), trouble == 0 ? "blocked" : "breakdown",
                     std::string(to_string(o.scope)).c_str(), joined(o.replanned_robots).c_str(), ours.coarse_ms,
@@ -199,9 +201,10 @@ int replan_table6(int repeat, double at, bool as_json) {
   if (as_json) {
     std::cout << rows.dump(1) << "\n";
   } else {
-    std::printf("\ntotal = the whole policy call (state, planner, merge, validation); coarse/fine = the planner's "
-                "stages.\npaper: Table 6 \"Case 1\" (this instance, groups {1}{2,3}); previous = the paper's flat "
-                "method. The JSON also has Table 6 \"Case 2\".\n");
+    std::printf(
+        "\ntotal = the whole policy call (state, planner, merge, validation); coarse/fine = the planner's "
+        "stages.\npaper: Table 6 \"Case 1\" (this instance, groups {1}{2,3}); previous = the paper's flat "
+        "method. The JSON also has Table 6 \"Case 2\".\n");
     std::printf("targets: group re-plan <= 1 ms: worst %.3f ms (%s); fleet re-plan <= 5 ms: worst %.3f ms (%s)\n",
                 worst_group, worst_group <= 1.0 ? "met" : "MISSED", worst_fleet, worst_fleet <= 5.0 ? "met" : "MISSED");
   }

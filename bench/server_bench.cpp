@@ -95,7 +95,9 @@ double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std
 json latency_summary(std::vector<double> v) {
   if (v.empty()) return {{"count", 0}, {"p50_ms", 0}, {"p90_ms", 0}, {"p99_ms", 0}, {"max_ms", 0}};
   std::sort(v.begin(), v.end());
-  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))]; };
+  auto at = [&](double q) {
+    return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
+  };
   return {{"count", v.size()}, {"p50_ms", at(0.50)}, {"p90_ms", at(0.90)}, {"p99_ms", at(0.99)}, {"max_ms", v.back()}};
 }
 
@@ -176,8 +178,10 @@ class TempDir {
   }
   ~TempDir() {
     std::error_code ec;
-    if (keep_) std::fprintf(stderr, "fleet-bench: kept %s\n", path_.c_str());
-    else fs::remove_all(path_, ec);
+    if (keep_)
+      std::fprintf(stderr, "fleet-bench: kept %s\n", path_.c_str());
+    else
+      fs::remove_all(path_, ec);
   }
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
@@ -198,8 +202,10 @@ class Child {
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
     posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    if (pipe_stdout) posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
-    else posix_spawn_file_actions_adddup2(&fa, 2, 1);
+    if (pipe_stdout)
+      posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
+    else
+      posix_spawn_file_actions_adddup2(&fa, 2, 1);
     std::vector<char*> args;
     for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
@@ -319,14 +325,26 @@ using TlsStream = beast::ssl_stream<beast::tcp_stream>;
 Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::string& world, const fs::path& log,
                     unsigned io_threads) {
   if (!fs::exists(binary)) throw std::runtime_error("no fleetd at " + binary + " (build it, or pass --fleetd)");
-  std::vector<std::string> argv{binary, "--listen", "127.0.0.1", "--port", "0", "--db", db.string(),
-                                "--io-threads", std::to_string(io_threads), "--log-level", "info"};
+  std::vector<std::string> argv{binary,
+                                "--listen",
+                                "127.0.0.1",
+                                "--port",
+                                "0",
+                                "--db",
+                                db.string(),
+                                "--io-threads",
+                                std::to_string(io_threads),
+                                "--log-level",
+                                "info"};
   if (!g_sec.auth) argv.emplace_back("--insecure-no-auth");
   if (g_sec.tls) {
     const auto cert = (db.parent_path() / "cert.pem").string(), key = (db.parent_path() / "key.pem").string();
-    const auto cmd = "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 1 -subj /CN=localhost "
-                     "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " + key + " -out " + cert + " 2>/dev/null";
-    if (std::system(cmd.c_str()) != 0) throw std::runtime_error("openssl req failed (is the openssl package installed?)");
+    const auto cmd =
+        "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 1 -subj /CN=localhost "
+        "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " +
+        key + " -out " + cert + " 2>/dev/null";
+    if (std::system(cmd.c_str()) != 0)
+      throw std::runtime_error("openssl req failed (is the openssl package installed?)");
     argv.insert(argv.end(), {"--tls-cert", cert, "--tls-key", key});
     g_sec.client = {true, cert, false};
   }
@@ -338,7 +356,8 @@ Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::st
   const std::string mark = "fleetd listening on ";
   auto deadline = Clock::now() + 60s;
   while (!f.port) {
-    if (auto rc = f.proc->wait_for(20ms)) throw std::runtime_error("fleetd exited with " + std::to_string(*rc) + ":\n" + tail_of(log));
+    if (auto rc = f.proc->wait_for(20ms))
+      throw std::runtime_error("fleetd exited with " + std::to_string(*rc) + ":\n" + tail_of(log));
     if (Clock::now() > deadline) throw std::runtime_error("fleetd did not report its port in 60 s:\n" + tail_of(log));
     auto text = read_text(log).substr(skip);
     if (auto at = text.find(mark); at != std::string::npos) {
@@ -354,8 +373,7 @@ Fleetd start_fleetd(const std::string& binary, const fs::path& db, const std::st
   for (;;) {
     try {
       if (bench_client(f.port, 2s)->get("/healthz").status == 200) return f;
-    } catch (const std::exception&) {
-    }
+    } catch (const std::exception&) {}
     if (Clock::now() > deadline) throw std::runtime_error("fleetd /healthz did not answer 200:\n" + tail_of(log));
     std::this_thread::sleep_for(50ms);
   }
@@ -407,7 +425,8 @@ long long stored_missions(const fs::path& db) {
   long long n = -1;
   if (sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
     sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(h, "SELECT count(*) FROM missions", -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
+    if (sqlite3_prepare_v2(h, "SELECT count(*) FROM missions", -1, &st, nullptr) == SQLITE_OK &&
+        sqlite3_step(st) == SQLITE_ROW)
       n = sqlite3_column_int64(st, 0);
     sqlite3_finalize(st);
   }
@@ -423,7 +442,8 @@ json run_helper(const std::vector<std::string>& args, const fs::path& log, std::
   auto out = c.read_all(timeout);
   auto rc = c.wait_for(5s);
   if (!rc) rc = c.stop(1s);
-  if (*rc != 0 || out.empty()) throw std::runtime_error(args[0] + " failed (" + std::to_string(*rc) + "):\n" + tail_of(log));
+  if (*rc != 0 || out.empty())
+    throw std::runtime_error(args[0] + " failed (" + std::to_string(*rc) + "):\n" + tail_of(log));
   return json::parse(out);
 }
 
@@ -442,8 +462,8 @@ struct HttpLoad {
   std::atomic<long> next{0};
   long max_requests = 0;
   Clock::time_point deadline;
-  std::string token;                   // --token: sent as a bearer token
-  net::ssl::context* tls = nullptr;    // --tls
+  std::string token;                 // --token: sent as a bearer token
+  net::ssl::context* tls = nullptr;  // --tls
 };
 
 template <class Stream>
@@ -539,8 +559,13 @@ int http_load_main(std::uint16_t port, int connections, double duration_s, long 
   }
   json sj = json::object();
   for (auto [k, v] : status) sj[std::to_string(k)] = v;
-  json out = {{"load_cpu_s", self_cpu_s()}, {"connections", connections}, {"requests", all.size()}, {"status", sj}, {"errors", errors},
-              {"first_error", first_error}, {"elapsed_s", elapsed},
+  json out = {{"load_cpu_s", self_cpu_s()},
+              {"connections", connections},
+              {"requests", all.size()},
+              {"status", sj},
+              {"errors", errors},
+              {"first_error", first_error},
+              {"elapsed_s", elapsed},
               {"requests_per_s", elapsed > 0 ? static_cast<double>(all.size()) / elapsed : 0},
               {"latency", latency_summary(std::move(all))}};
   std::cout << out.dump() << "\n";
@@ -607,7 +632,8 @@ int http_serve_main(const std::string& response_file, unsigned threads, double m
   const auto answer = load_answer(response_file);
   net::io_context ioc(static_cast<int>(threads));
   tcp::acceptor acc(ioc, tcp::endpoint(net::ip::make_address("127.0.0.1"), 0));
-  net::co_spawn(ioc, listener(acc, ioc, [&answer](tcp::socket sock) { return ceiling_session(std::move(sock), answer); }),
+  net::co_spawn(ioc,
+                listener(acc, ioc, [&answer](tcp::socket sock) { return ceiling_session(std::move(sock), answer); }),
                 net::detached);
   serve(ioc, acc, threads, max_s);
   return 0;
@@ -748,7 +774,9 @@ std::vector<std::string> mission_bodies(const json& world) {
   if (robots.empty() || places.empty()) throw std::runtime_error("the world has no robots or corridors");
   std::vector<std::string> out;
   for (std::size_t i = 0; i < 64; ++i)
-    out.push_back(json{{"type", "goto"}, {"robot", robots[i % robots.size()]}, {"place", places[(i * 7) % places.size()]}}.dump());
+    out.push_back(
+        json{{"type", "goto"}, {"robot", robots[i % robots.size()]}, {"place", places[(i * 7) % places.size()]}}
+            .dump());
   return out;
 }
 
@@ -766,10 +794,17 @@ int http_bench(const HttpOptions& o) {
   TempDir tmp(o.keep);
   const auto db = tmp.path() / "fleetd.db";
   const auto log = tmp.path() / "fleetd.log";
-  json result = {{"bench", "http"}, {"loadavg_before", loadavg()}, {"nproc", std::thread::hardware_concurrency()},
-                 {"connections", o.connections}, {"duration_s", o.duration_s}, {"max_requests", o.max_requests},
-                 {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads}, {"planning", o.with_planning},
-                 {"auth", o.auth}, {"tls", o.tls}};
+  json result = {{"bench", "http"},
+                 {"loadavg_before", loadavg()},
+                 {"nproc", std::thread::hardware_concurrency()},
+                 {"connections", o.connections},
+                 {"duration_s", o.duration_s},
+                 {"max_requests", o.max_requests},
+                 {"fleetd_io_threads", o.io_threads},
+                 {"load_threads", o.load_threads},
+                 {"planning", o.with_planning},
+                 {"auth", o.auth},
+                 {"tls", o.tls}};
 
   g_sec.auth = o.auth;
   g_sec.tls = o.tls;
@@ -781,7 +816,8 @@ int http_bench(const HttpOptions& o) {
     auto cp = bench_client(fd.port, 10s);
     auto& c = *cp;
     // paused, the submissions are committed but not planned: the bench measures the API and the store
-    if (!o.with_planning && c.post("/api/v1/fleet/pause").status / 100 != 2) throw std::runtime_error("fleet pause refused");
+    if (!o.with_planning && c.post("/api/v1/fleet/pause").status / 100 != 2)
+      throw std::runtime_error("fleet pause refused");
     auto bodies = mission_bodies(json::parse(read_text(o.world)));
     std::ofstream(tmp.path() / "bodies.jsonl") << [&] {
       std::string s;
@@ -795,11 +831,21 @@ int http_bench(const HttpOptions& o) {
     std::ofstream(tmp.path() / "answer.json") << answer.dump();
   }
   auto load_args = [&](std::uint16_t port, bool to_fleetd = false) {
-    auto a = std::vector<std::string>{"_http-load", "--port", std::to_string(port), "--connections",
-                                      std::to_string(o.connections), "--duration", std::to_string(o.duration_s),
-                                      "--max-requests", std::to_string(o.max_requests), "--threads",
-                                      std::to_string(o.load_threads), "--bodies", (tmp.path() / "bodies.jsonl").string(),
-                                      "--cpu", o.pin ? "1" : "-1"};
+    auto a = std::vector<std::string>{"_http-load",
+                                      "--port",
+                                      std::to_string(port),
+                                      "--connections",
+                                      std::to_string(o.connections),
+                                      "--duration",
+                                      std::to_string(o.duration_s),
+                                      "--max-requests",
+                                      std::to_string(o.max_requests),
+                                      "--threads",
+                                      std::to_string(o.load_threads),
+                                      "--bodies",
+                                      (tmp.path() / "bodies.jsonl").string(),
+                                      "--cpu",
+                                      o.pin ? "1" : "-1"};
     if (to_fleetd && o.auth) a.insert(a.end(), {"--token", g_sec.admin});
     if (to_fleetd && o.tls) a.emplace_back("--tls");
     return a;
@@ -819,20 +865,23 @@ int http_bench(const HttpOptions& o) {
     if (o.pin && !pin_to_cpu(server.pid(), 0)) throw std::runtime_error("cannot pin the " + what + " to CPU 0");
     if (port_line.empty()) throw std::runtime_error("the " + what + " did not start:\n" + tail_of(tmp.path() / log));
     const double cpu_before = proc_cpu_s(server.pid());
-    auto run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log", helper_timeout);
+    auto run = run_helper(load_args(static_cast<std::uint16_t>(std::stoi(port_line))), tmp.path() / "load.log",
+                          helper_timeout);
     run["server_cpu_s"] = proc_cpu_s(server.pid()) - cpu_before;
     server.stop(5s);
     return run;
   };
   const auto answer_file = (tmp.path() / "answer.json").string();
   const auto max_seconds = std::to_string(o.duration_s + 120);
-  json ceiling_run = reference_run("ceiling", {"_http-serve", "--answer", answer_file, "--threads",
-                                               std::to_string(o.io_threads), "--max-seconds", max_seconds},
-                                   "ceiling.log");
+  json ceiling_run = reference_run(
+      "ceiling",
+      {"_http-serve", "--answer", answer_file, "--threads", std::to_string(o.io_threads), "--max-seconds", max_seconds},
+      "ceiling.log");
   json floor_run;  // the floor has one I/O thread: compared only when fleetd and the ceiling have one too
   if (o.io_threads == 1)
-    floor_run = reference_run("durable floor", {"_http-durable", "--answer", answer_file, "--db",
-                                                (tmp.path() / "floor.db").string(), "--max-seconds", max_seconds},
+    floor_run = reference_run("durable floor",
+                              {"_http-durable", "--answer", answer_file, "--db", (tmp.path() / "floor.db").string(),
+                               "--max-seconds", max_seconds},
                               "floor.log");
 
   // durability: every 201 must be a row once fleetd has stopped
@@ -856,36 +905,43 @@ int http_bench(const HttpOptions& o) {
   if (o.as_json) {
     std::cout << result.dump(1) << "\n";
   } else {
-    std::printf("POST /api/v1/missions, keep-alive, %d connections, %.1f s (at most %ld requests), fleet %s; fleetd with "
-                "auth %s, TLS %s (the ceiling and floor: plain, no auth)\n",
-                o.connections, o.duration_s, o.max_requests, o.with_planning ? "planning" : "paused (no planning)",
-                o.auth ? "on" : "off", o.tls ? "on" : "off");
-    std::printf("%-14s %5s %9s %8s %7s %10s %8s %8s %8s %8s\n", "server", "conns", "requests", "201", "errors",
-                "req/s", "p50_ms", "p90_ms", "p99_ms", "max_ms");
+    std::printf(
+        "POST /api/v1/missions, keep-alive, %d connections, %.1f s (at most %ld requests), fleet %s; fleetd with "
+        "auth %s, TLS %s (the ceiling and floor: plain, no auth)\n",
+        o.connections, o.duration_s, o.max_requests, o.with_planning ? "planning" : "paused (no planning)",
+        o.auth ? "on" : "off", o.tls ? "on" : "off");
+    std::printf("%-14s %5s %9s %8s %7s %10s %8s %8s %8s %8s\n", "server", "conns", "requests", "201", "errors", "req/s",
+                "p50_ms", "p90_ms", "p99_ms", "max_ms");
     print_http_row("fleetd", fleetd_run);
     print_http_row("beast ceiling", ceiling_run);
     if (!floor_run.is_null()) print_http_row("durable floor", floor_run);
     std::printf("\nfleetd / ceiling: %.3f (target >= 0.5: %s)\n", result["ratio"].get<double>(),
                 result["ratio"].get<double>() >= 0.5 ? "met" : "NOT met");
     if (!floor_run.is_null())
-      std::printf("durable floor / ceiling: %.3f (Beast + a one-table SQLite group commit, nothing else: the most a server\n"
-                  "  that commits before it answers reaches here); fleetd / durable floor: %.3f\n",
-                  result["floor_ratio"].get<double>(),
-                  floor_run.at("requests_per_s").get<double>() > 0 ? f_rps / floor_run.at("requests_per_s").get<double>() : 0.0);
+      std::printf(
+          "durable floor / ceiling: %.3f (Beast + a one-table SQLite group commit, nothing else: the most a server\n"
+          "  that commits before it answers reaches here); fleetd / durable floor: %.3f\n",
+          result["floor_ratio"].get<double>(),
+          floor_run.at("requests_per_s").get<double>() > 0 ? f_rps / floor_run.at("requests_per_s").get<double>()
+                                                           : 0.0);
     auto per_request_us = [](const json& run) {
-      return run.at("requests").get<double>() > 0 ? 1e6 * run.at("server_cpu_s").get<double>() / run.at("requests").get<double>()
-                                                  : 0.0;
+      return run.at("requests").get<double>() > 0
+                 ? 1e6 * run.at("server_cpu_s").get<double>() / run.at("requests").get<double>()
+                 : 0.0;
     };
     std::printf("CPU per request: the ceiling %.1f us", per_request_us(ceiling_run));
     if (!floor_run.is_null()) std::printf(", the durable floor %.1f us", per_request_us(floor_run));
     std::printf("\n");
     std::printf("durable: %lld missions stored after SIGTERM (exit %d) for %ld 201s incl. 1 warm-up: %s\n", stored, rc,
                 created, stored >= created ? "yes" : "NO");
-    std::printf("fleetd used %.2f s of CPU under its load (%.0f us per request); the load process %.2f s (fleetd run) and %.2f s (ceiling run)\n",
-                result["fleetd_cpu_s"].get<double>(),
-                fleetd_run.at("requests").get<double>() > 0
-                    ? 1e6 * result["fleetd_cpu_s"].get<double>() / fleetd_run.at("requests").get<double>() : 0.0,
-                fleetd_run.at("load_cpu_s").get<double>(), ceiling_run.at("load_cpu_s").get<double>());
+    std::printf(
+        "fleetd used %.2f s of CPU under its load (%.0f us per request); the load process %.2f s (fleetd run) and %.2f "
+        "s (ceiling run)\n",
+        result["fleetd_cpu_s"].get<double>(),
+        fleetd_run.at("requests").get<double>() > 0
+            ? 1e6 * result["fleetd_cpu_s"].get<double>() / fleetd_run.at("requests").get<double>()
+            : 0.0,
+        fleetd_run.at("load_cpu_s").get<double>(), ceiling_run.at("load_cpu_s").get<double>());
     std::printf("fleetd peak RSS %.1f MiB; %u io thread(s); load %u thread(s); loadavg %s -> %s (%u cpus)\n",
                 result["fleetd_peak_rss_mib"].get<double>(), o.io_threads, o.load_threads,
                 result["loadavg_before"].get<std::string>().c_str(), result["loadavg_after"].get<std::string>().c_str(),
@@ -924,7 +980,7 @@ struct Bot {
   beast::tcp_stream& lowest() { return tls ? beast::get_lowest_layer(*tls) : beast::get_lowest_layer(*plain); }
   std::deque<std::pair<std::uint64_t, Clock::time_point>> pending;  // reports sent, waiting for their error
   std::vector<double> latency_ms;
-  std::vector<double> pong_ms;                         // WebSocket ping -> pong: the transport alone
+  std::vector<double> pong_ms;  // WebSocket ping -> pong: the transport alone
   Clock::time_point ping_sent;
   bool ping_out = false;
   std::vector<std::int64_t> slow_at;  // send time (10 ms windows since the start) of reports over 5 ms
@@ -965,7 +1021,9 @@ awaitable<void> bot_reader(Bot& b) {
     if (!b.pending.empty() && b.pending.front().first == seq) {
       double ms = std::chrono::duration<double, std::milli>(now - b.pending.front().second).count();
       b.latency_ms.push_back(ms);
-      if (ms > 5.0) b.slow_at.push_back(std::chrono::duration_cast<std::chrono::milliseconds>(b.pending.front().second - b.start).count() / 10);
+      if (ms > 5.0)
+        b.slow_at.push_back(
+            std::chrono::duration_cast<std::chrono::milliseconds>(b.pending.front().second - b.start).count() / 10);
       b.pending.pop_front();
       ++b.replies;
     }
@@ -985,7 +1043,9 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
   };
   auto& sock = b.lowest();
   sock.expires_after(30s);
-  if (auto [ec] = co_await sock.async_connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), load.port), tuple_awaitable); ec)
+  if (auto [ec] =
+          co_await sock.async_connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), load.port), tuple_awaitable);
+      ec)
     co_return fail("connect", ec);
   sock.socket().set_option(tcp::no_delay(true));  // a small frame must not wait for the last one's ACK (Nagle)
   if (b.tls)
@@ -1044,7 +1104,8 @@ awaitable<void> bot_run(Bot& b, RobotLoad& load, std::uint64_t seed) {
     co_await timer.async_wait(tuple_awaitable);
     std::string msg;
     if (k % load.report_every == load.report_every - 1) {
-      msg = R"({"type":"action_completed","action_id":"bench.)" + std::to_string(++seq) + "\"}";  // no JSON library on the hot path
+      msg = R"({"type":"action_completed","action_id":"bench.)" + std::to_string(++seq) +
+            "\"}";  // no JSON library on the hot path
       b.pending.emplace_back(seq, Clock::now());
       ++b.reports;
     } else {
@@ -1127,12 +1188,23 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
   const auto slow_reports = static_cast<long>(slow.size());
   std::sort(slow.begin(), slow.end());
   const auto slow_windows = static_cast<long>(std::unique(slow.begin(), slow.end()) - slow.begin());
-  json out = {{"robots", n}, {"welcomed", load.welcomed.load()}, {"failed", load.failed.load()},
-              {"connect_ms", connect_ms}, {"rate_per_robot", rate}, {"elapsed_s", elapsed},
-              {"heartbeats", hb}, {"reports", rep}, {"replies", replies}, {"unanswered", unmatched},
-              {"other_messages", other}, {"sent_per_s", elapsed > 0 ? sent / elapsed : 0},
-              {"load_cpu_s", self_cpu_s()}, {"slow_reports", slow_reports}, {"slow_windows", slow_windows},
-              {"first_error", first_error}, {"latency", latency_summary(std::move(all))},
+  json out = {{"robots", n},
+              {"welcomed", load.welcomed.load()},
+              {"failed", load.failed.load()},
+              {"connect_ms", connect_ms},
+              {"rate_per_robot", rate},
+              {"elapsed_s", elapsed},
+              {"heartbeats", hb},
+              {"reports", rep},
+              {"replies", replies},
+              {"unanswered", unmatched},
+              {"other_messages", other},
+              {"sent_per_s", elapsed > 0 ? sent / elapsed : 0},
+              {"load_cpu_s", self_cpu_s()},
+              {"slow_reports", slow_reports},
+              {"slow_windows", slow_windows},
+              {"first_error", first_error},
+              {"latency", latency_summary(std::move(all))},
               {"pong_latency", latency_summary(std::move(pongs))}};
   std::cout << out.dump() << std::endl;
   // robots abandoned at the hard end still have coroutine frames in `ioc` that refer to them: keep them alive
@@ -1162,19 +1234,28 @@ int robots_bench(const RobotsOptions& o) {
   raise_fd_limit();
   TempDir tmp(o.keep);
   const auto world = tmp.path() / "world.json";
-  json result = {{"bench", "robots"}, {"loadavg_before", loadavg()}, {"nproc", std::thread::hardware_concurrency()},
-                 {"robots", o.robots}, {"rate_per_robot", o.rate}, {"duration_s", o.duration_s},
-                 {"report_every", o.report_every}, {"fleetd_io_threads", o.io_threads}, {"load_threads", o.load_threads},
-                 {"auth", o.auth}, {"tls", o.tls}};
+  json result = {{"bench", "robots"},
+                 {"loadavg_before", loadavg()},
+                 {"nproc", std::thread::hardware_concurrency()},
+                 {"robots", o.robots},
+                 {"rate_per_robot", o.rate},
+                 {"duration_s", o.duration_s},
+                 {"report_every", o.report_every},
+                 {"fleetd_io_threads", o.io_threads},
+                 {"load_threads", o.load_threads},
+                 {"auth", o.auth},
+                 {"tls", o.tls}};
   g_sec.auth = o.auth;
   g_sec.tls = o.tls;
   {
-    if (!fs::exists(o.fleetctl)) throw std::runtime_error("no fleetctl at " + o.fleetctl + " (build it, or pass --fleetctl)");
+    if (!fs::exists(o.fleetctl))
+      throw std::runtime_error("no fleetctl at " + o.fleetctl + " (build it, or pass --fleetctl)");
     Child gen({o.fleetctl, "world", "generate", "grid", "--stems-x", "30", "--stems-y", "30", "--robots",
                std::to_string(o.robots), "--seed", "7", "--out", world.string()},
               tmp.path() / "fleetctl.log", false);
     auto rc = gen.wait_for(60s);
-    if (rc.value_or(-1) != 0) throw std::runtime_error("fleetctl world generate failed:\n" + tail_of(tmp.path() / "fleetctl.log"));
+    if (rc.value_or(-1) != 0)
+      throw std::runtime_error("fleetctl world generate failed:\n" + tail_of(tmp.path() / "fleetctl.log"));
   }
   auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world.string(), tmp.path() / "fleetd.log", o.io_threads);
   if (o.pin && !pin_to_cpu(fd.proc->pid(), 0)) throw std::runtime_error("cannot pin fleetd to CPU 0");
@@ -1199,13 +1280,26 @@ int robots_bench(const RobotsOptions& o) {
   auto handling_before = histogram_buckets(fd.port, "fleetd_robot_message_seconds");
   auto t0 = Clock::now();
   double cpu0 = proc_cpu_s(fd.proc->pid());
-  std::vector<std::string> load_args{"_robots-load", "--port", std::to_string(fd.port), "--world", world.string(), "--robots",
-                          std::to_string(o.robots), "--rate", std::to_string(o.rate), "--duration",
-                          std::to_string(o.duration_s), "--report-every", std::to_string(o.report_every), "--threads",
-                          std::to_string(o.load_threads), "--cpu", o.pin ? "1" : "-1"};
+  std::vector<std::string> load_args{"_robots-load",
+                                     "--port",
+                                     std::to_string(fd.port),
+                                     "--world",
+                                     world.string(),
+                                     "--robots",
+                                     std::to_string(o.robots),
+                                     "--rate",
+                                     std::to_string(o.rate),
+                                     "--duration",
+                                     std::to_string(o.duration_s),
+                                     "--report-every",
+                                     std::to_string(o.report_every),
+                                     "--threads",
+                                     std::to_string(o.load_threads),
+                                     "--cpu",
+                                     o.pin ? "1" : "-1"};
   load_args.insert(load_args.end(), secure_args.begin(), secure_args.end());
-  auto load = run_helper(load_args,
-                         tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
+  auto load = run_helper(load_args, tmp.path() / "load.log",
+                         std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
   double wall_s = ms_since(t0) / 1000.0;
   double cpu_s = proc_cpu_s(fd.proc->pid()) - cpu0;
   double msgs_after = metric(fd.port, "fleetd_robot_messages_total");
@@ -1237,32 +1331,38 @@ int robots_bench(const RobotsOptions& o) {
   if (o.as_json) {
     std::cout << result.dump(1) << "\n";
   } else {
-    std::printf("%d robots on /ws/robots/{id}, %.1f msg/s each (1 in %d an action report, the rest heartbeats), %.1f s; "
-                "auth %s, TLS %s\n",
-                o.robots, o.rate, o.report_every, o.duration_s, o.auth ? "on (a robot token each)" : "off",
-                o.tls ? "on (wss)" : "off");
+    std::printf(
+        "%d robots on /ws/robots/{id}, %.1f msg/s each (1 in %d an action report, the rest heartbeats), %.1f s; "
+        "auth %s, TLS %s\n",
+        o.robots, o.rate, o.report_every, o.duration_s, o.auth ? "on (a robot token each)" : "off",
+        o.tls ? "on (wss)" : "off");
     std::printf("%7s %8s %9s %9s %9s %8s %9s | %8s %8s %8s %8s | %8s %8s\n", "robots", "welcomed", "connect_s", "sent",
                 "sent/s", "replies", "unanswrd", "p50_ms", "p90_ms", "p99_ms", "max_ms", "rss_MiB", "idle_MiB");
     std::printf("%7d %8d %9.2f %9ld %9.0f %8ld %9ld | %8.3f %8.3f %8.3f %8.3f | %8.1f %8.1f\n", o.robots,
                 load.at("welcomed").get<int>(), load.at("connect_ms").get<double>() / 1000.0,
                 load.at("heartbeats").get<long>() + load.at("reports").get<long>(), load.at("sent_per_s").get<double>(),
                 load.at("replies").get<long>(), load.at("unanswered").get<long>(), l.at("p50_ms").get<double>(),
-                l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(), l.at("max_ms").get<double>(), hwm, rss_idle);
+                l.at("p90_ms").get<double>(), l.at("p99_ms").get<double>(), l.at("max_ms").get<double>(), hwm,
+                rss_idle);
     const auto& pl = load.at("pong_latency");
-    std::printf("%7s %8s %9s %9s %9s %8ld %9s | %8.3f %8.3f %8.3f %8.3f |   (ping -> pong, the transport floor)\n", "", "", "",
-                "", "", pl.at("count").get<long>(), "", pl.at("p50_ms").get<double>(), pl.at("p90_ms").get<double>(),
-                pl.at("p99_ms").get<double>(), pl.at("max_ms").get<double>());
-    std::printf("\nfleetd counted %.0f robot messages (fleetd_robot_messages_total) and used %.2f s of CPU (%.1f us each)\n",
-                handled, cpu_s, handled > 0 ? 1e6 * cpu_s / handled : 0.0);
-    std::printf("fleetd's own handling time per message (fleetd_robot_message_seconds, bucket bounds): p50 <= %.3f ms, p99 <= %.3f ms\n",
-                handling_p50, handling_p99);
+    std::printf("%7s %8s %9s %9s %9s %8ld %9s | %8.3f %8.3f %8.3f %8.3f |   (ping -> pong, the transport floor)\n", "",
+                "", "", "", "", pl.at("count").get<long>(), "", pl.at("p50_ms").get<double>(),
+                pl.at("p90_ms").get<double>(), pl.at("p99_ms").get<double>(), pl.at("max_ms").get<double>());
+    std::printf(
+        "\nfleetd counted %.0f robot messages (fleetd_robot_messages_total) and used %.2f s of CPU (%.1f us each)\n",
+        handled, cpu_s, handled > 0 ? 1e6 * cpu_s / handled : 0.0);
+    std::printf(
+        "fleetd's own handling time per message (fleetd_robot_message_seconds, bucket bounds): p50 <= %.3f ms, p99 <= "
+        "%.3f ms\n",
+        handling_p50, handling_p99);
     std::printf("the load process used %.2f s of CPU over %.1f s\n", load.at("load_cpu_s").get<double>(),
                 load.at("elapsed_s").get<double>());
     std::printf("reports slower than 5 ms: %ld, in %ld distinct 10 ms windows of send time (few windows: stalls)\n",
                 load.at("slow_reports").get<long>(), load.at("slow_windows").get<long>());
-    std::printf("targets (1,000 robots x 10 msg/s: p99 handling < 5 ms, fleetd < 256 MiB): fleetd's handling p99 %s, "
-                "round-trip p99 %s, RSS %s, all connected %s\n",
-                p99_ok ? "met" : "NOT met", rtt_ok ? "met" : "NOT met", rss_ok ? "met" : "NOT met", all_up ? "yes" : "NO");
+    std::printf(
+        "targets (1,000 robots x 10 msg/s: p99 handling < 5 ms, fleetd < 256 MiB): fleetd's handling p99 %s, "
+        "round-trip p99 %s, RSS %s, all connected %s\n",
+        p99_ok ? "met" : "NOT met", rtt_ok ? "met" : "NOT met", rss_ok ? "met" : "NOT met", all_up ? "yes" : "NO");
     std::printf("fleetd %u io thread(s), exit %d; load %u thread(s); loadavg %s -> %s (%u cpus)\n", o.io_threads, rc,
                 o.load_threads, result["loadavg_before"].get<std::string>().c_str(),
                 result["loadavg_after"].get<std::string>().c_str(), std::thread::hardware_concurrency());
@@ -1299,7 +1399,8 @@ json live_missions(const json& world) {
     if (o.value("class", "") == "box") boxes.push_back(o.at("name").get<std::string>());
   std::mt19937_64 rng(11);
   json missions = json::array();
-  for (const auto& b : boxes) missions.push_back({{"type", "delivery"}, {"object", b}, {"target", leaves[rng() % leaves.size()]}});
+  for (const auto& b : boxes)
+    missions.push_back({{"type", "delivery"}, {"object", b}, {"target", leaves[rng() % leaves.size()]}});
   return {{"missions", missions}};
 }
 
@@ -1330,7 +1431,8 @@ int live_bench(const LiveOptions& o) {
   auto fd = start_fleetd(o.fleetd, tmp.path() / "fleetd.db", world_file.string(), tmp.path() / "fleetd.log", 1);
   api::HttpClient control("127.0.0.1", fd.port, 120s);
   auto submitted = control.post("/api/v1/missions", live_missions(world).dump());
-  if (submitted.status != 201) throw std::runtime_error("mission submission answered " + std::to_string(submitted.status));
+  if (submitted.status != 201)
+    throw std::runtime_error("mission submission answered " + std::to_string(submitted.status));
   // the first plan: wait for it to execute (open) before re-planning
   const auto plan_deadline = Clock::now() + 120s;
   std::int64_t first = 0;
@@ -1377,7 +1479,8 @@ int live_bench(const LiveOptions& o) {
     load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world_file.string(), "--robots",
                        std::to_string(o.ws_robots), "--rate", std::to_string(o.rate), "--duration",
                        std::to_string(o.duration_s), "--report-every", "2", "--threads", "1"},
-                      tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
+                      tmp.path() / "load.log",
+                      std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
   } catch (...) {
     stop = true;
     reader.join();
@@ -1389,24 +1492,31 @@ int live_bench(const LiveOptions& o) {
   reader.join();
   replanner.join();
   const int rc = fd.proc->stop(60s);
-  json result = {{"bench", "live"}, {"side", o.side}, {"robots", o.robots}, {"ws_robots", o.ws_robots},
-                 {"rate_per_robot", o.rate}, {"duration_s", o.duration_s}, {"replans", replan_s.size()},
+  json result = {{"bench", "live"},
+                 {"side", o.side},
+                 {"robots", o.robots},
+                 {"ws_robots", o.ws_robots},
+                 {"rate_per_robot", o.rate},
+                 {"duration_s", o.duration_s},
+                 {"replans", replan_s.size()},
                  {"replan_s", latency_summary([&] {
                     std::vector<double> ms;
                     for (double s : replan_s) ms.push_back(s * 1000);
                     return ms;
                   }())},
-                 {"rest_get", latency_summary(get_ms)}, {"robot_round_trip", load.at("latency")},
+                 {"rest_get", latency_summary(get_ms)},
+                 {"robot_round_trip", load.at("latency")},
                  {"fleetd_handling_p99_ms_at_most", quantile_bound_ms(handling_before, handling_after, 0.99)},
-                 {"fleetd_exit_code", rc}, {"loadavg", loadavg()}};
+                 {"fleetd_exit_code", rc},
+                 {"loadavg", loadavg()}};
   const double get_p99 = result["rest_get"].at("p99_ms").get<double>();
   const double ws_p99 = load.at("latency").at("p99_ms").get<double>();
   result["target_p99_5ms_met"] = get_p99 <= 5.0 && ws_p99 <= 5.0 && !replan_s.empty();
   if (o.as_json) {
     std::cout << result.dump(1) << "\n";
   } else {
-    std::printf("%dx%d stems, %d robots executing %d deliveries; fleet re-plans back to back for %.1f s\n", o.side, o.side,
-                o.robots, o.robots, o.duration_s);
+    std::printf("%dx%d stems, %d robots executing %d deliveries; fleet re-plans back to back for %.1f s\n", o.side,
+                o.side, o.robots, o.robots, o.duration_s);
     std::printf("%-22s %8s %8s %8s %8s %8s\n", "", "count", "p50_ms", "p90_ms", "p99_ms", "max_ms");
     auto row = [](const char* name, const json& l) {
       std::printf("%-22s %8ld %8.3f %8.3f %8.3f %8.3f\n", name, l.at("count").get<long>(), l.at("p50_ms").get<double>(),
@@ -1416,7 +1526,8 @@ int live_bench(const LiveOptions& o) {
     row("GET /robots/{id}", result["rest_get"]);
     row("robot msg round trip", load.at("latency"));
     std::printf("fleetd's own handling p99 <= %.3f ms; target (p99 <= 5 ms while re-plans run): %s; loadavg %s\n",
-                result["fleetd_handling_p99_ms_at_most"].get<double>(), result["target_p99_5ms_met"].get<bool>() ? "met" : "NOT met",
+                result["fleetd_handling_p99_ms_at_most"].get<double>(),
+                result["target_p99_5ms_met"].get<bool>() ? "met" : "NOT met",
                 result["loadavg"].get<std::string>().c_str());
   }
   return rc == 0 && !replan_s.empty() ? 0 : 1;
@@ -1430,23 +1541,43 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   lv->add_option("--fleetd", lo->fleetd, "the fleetd binary")->capture_default_str();
   lv->add_option("--fleetctl", lo->fleetctl, "the fleetctl binary (generates the world)")->capture_default_str();
   lv->add_option("--side", lo->side, "grid stems per side")->capture_default_str()->check(CLI::Range(2, 100));
-  lv->add_option("-n,--robots", lo->robots, "robots (and as many deliveries)")->capture_default_str()->check(CLI::Range(1, 4000));
-  lv->add_option("--ws-robots", lo->ws_robots, "robots that send messages")->capture_default_str()->check(CLI::Range(1, 4000));
-  lv->add_option("--rate", lo->rate, "messages per second per sending robot")->capture_default_str()->check(CLI::Range(0.1, 1000.0));
-  lv->add_option("-d,--duration", lo->duration_s, "seconds of load")->capture_default_str()->check(CLI::Range(0.5, 600.0));
+  lv->add_option("-n,--robots", lo->robots, "robots (and as many deliveries)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 4000));
+  lv->add_option("--ws-robots", lo->ws_robots, "robots that send messages")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 4000));
+  lv->add_option("--rate", lo->rate, "messages per second per sending robot")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 1000.0));
+  lv->add_option("-d,--duration", lo->duration_s, "seconds of load")
+      ->capture_default_str()
+      ->check(CLI::Range(0.5, 600.0));
   lv->add_flag("--keep", lo->keep, "keep the temporary directory (fleetd's log and database)");
   lv->add_flag("--json", lo->as_json, "print JSON instead of a table");
 
   auto ho = std::make_shared<HttpOptions>();
-  auto* h = app.add_subcommand("http", "fleetd's mission submissions vs a minimal Beast server answering the same bytes");
+  auto* h =
+      app.add_subcommand("http", "fleetd's mission submissions vs a minimal Beast server answering the same bytes");
   h->add_option("--fleetd", ho->fleetd, "the fleetd binary")->capture_default_str();
   h->add_option("--world", ho->world, "world file imported by fleetd")->capture_default_str();
-  h->add_option("-c,--connections", ho->connections, "keep-alive connections")->capture_default_str()->check(CLI::Range(1, 1000));
-  h->add_option("-d,--duration", ho->duration_s, "seconds of load per server")->capture_default_str()->check(CLI::Range(0.1, 600.0));
-  h->add_option("--max-requests", ho->max_requests, "requests per server at most")->capture_default_str()->check(CLI::Range(1L, 100'000'000L));
-  h->add_option("--io-threads", ho->io_threads, "fleetd's (and the ceiling's) I/O threads")->capture_default_str()->check(CLI::Range(1, 64));
-  h->add_option("--load-threads", ho->load_threads, "threads of the load process")->capture_default_str()->check(CLI::Range(1, 64));
-  h->add_flag("--with-planning", ho->with_planning, "leave the fleet running, so fleetd plans the missions as they come");
+  h->add_option("-c,--connections", ho->connections, "keep-alive connections")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  h->add_option("-d,--duration", ho->duration_s, "seconds of load per server")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 600.0));
+  h->add_option("--max-requests", ho->max_requests, "requests per server at most")
+      ->capture_default_str()
+      ->check(CLI::Range(1L, 100'000'000L));
+  h->add_option("--io-threads", ho->io_threads, "fleetd's (and the ceiling's) I/O threads")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
+  h->add_option("--load-threads", ho->load_threads, "threads of the load process")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
+  h->add_flag("--with-planning", ho->with_planning,
+              "leave the fleet running, so fleetd plans the missions as they come");
   h->add_flag("--pin", ho->pin, "fleetd and the ceiling on CPU 0, the load on CPU 1");
   h->add_flag("--keep", ho->keep, "keep the temporary directory (fleetd's log and database)");
   h->add_flag("--json", ho->as_json, "print JSON instead of a table");
@@ -1458,12 +1589,22 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   r->add_option("--fleetd", ro->fleetd, "the fleetd binary")->capture_default_str();
   r->add_option("--fleetctl", ro->fleetctl, "the fleetctl binary (generates the world)")->capture_default_str();
   r->add_option("-n,--robots", ro->robots, "robot connections")->capture_default_str()->check(CLI::Range(1, 4000));
-  r->add_option("--rate", ro->rate, "messages per second per robot")->capture_default_str()->check(CLI::Range(0.1, 1000.0));
-  r->add_option("-d,--duration", ro->duration_s, "seconds of load")->capture_default_str()->check(CLI::Range(0.1, 600.0));
-  r->add_option("--report-every", ro->report_every, "every k-th message is an action report (timed), the rest heartbeats")
-      ->capture_default_str()->check(CLI::Range(1, 1000));
-  r->add_option("--io-threads", ro->io_threads, "fleetd's I/O threads")->capture_default_str()->check(CLI::Range(1, 64));
-  r->add_option("--load-threads", ro->load_threads, "threads of the load process's io_context")->capture_default_str()->check(CLI::Range(1, 64));
+  r->add_option("--rate", ro->rate, "messages per second per robot")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 1000.0));
+  r->add_option("-d,--duration", ro->duration_s, "seconds of load")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 600.0));
+  r->add_option("--report-every", ro->report_every,
+                "every k-th message is an action report (timed), the rest heartbeats")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  r->add_option("--io-threads", ro->io_threads, "fleetd's I/O threads")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
+  r->add_option("--load-threads", ro->load_threads, "threads of the load process's io_context")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
   r->add_flag("--pin", ro->pin, "fleetd on CPU 0, the load on CPU 1");
   r->add_flag("--keep", ro->keep, "keep the temporary directory (fleetd's log and database)");
   r->add_flag("--json", ro->as_json, "print JSON instead of a table");
@@ -1520,8 +1661,8 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
     if (h->parsed()) return http_bench(*ho);
     if (r->parsed()) return robots_bench(*ro);
     if (hl->parsed())
-      return http_load_main(hd->port, hd->connections, hd->duration_s, hd->max_requests, std::max(1u, hd->threads), hd->bodies,
-                            hd->token, hd->tls);
+      return http_load_main(hd->port, hd->connections, hd->duration_s, hd->max_requests, std::max(1u, hd->threads),
+                            hd->bodies, hd->token, hd->tls);
     if (hs->parsed()) return http_serve_main(hd->answer, std::max(1u, hd->threads), hd->max_s);
     if (hf->parsed()) return http_durable_main(hd->answer, hd->db, hd->max_s);
     if (rl->parsed())

@@ -139,21 +139,39 @@ int run(const Options& o) {
     bool keep;
     ~Cleanup() {
       std::error_code ec;
-      if (keep) std::fprintf(stderr, "fleet-bench: kept %s\n", d.c_str());
-      else fs::remove_all(d, ec);
+      if (keep)
+        std::fprintf(stderr, "fleet-bench: kept %s\n", d.c_str());
+      else
+        fs::remove_all(d, ec);
     }
   } cleanup{dir, o.keep};
 
   api::ClientTls tls;
-  std::vector<std::string> argv{o.fleetd, "--listen", "127.0.0.1", "--port", "0", "--db", (dir / "f.db").string(),
-                                "--world", FLEETD_SOURCE_DIR "/config/worlds/paper-6x6.json", "--tokens-file",
-                                (dir / "tokens.json").string(), "--heartbeat-timeout-ms", "1000", "--io-threads", "1",
-                                "--log-level", "info"};
+  std::vector<std::string> argv{o.fleetd,
+                                "--listen",
+                                "127.0.0.1",
+                                "--port",
+                                "0",
+                                "--db",
+                                (dir / "f.db").string(),
+                                "--world",
+                                FLEETD_SOURCE_DIR "/config/worlds/paper-6x6.json",
+                                "--tokens-file",
+                                (dir / "tokens.json").string(),
+                                "--heartbeat-timeout-ms",
+                                "1000",
+                                "--io-threads",
+                                "1",
+                                "--log-level",
+                                "info"};
   if (o.tls) {
     const auto cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
-    const auto cmd = "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 1 -subj /CN=localhost "
-                     "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " + key + " -out " + cert + " 2>/dev/null";
-    if (std::system(cmd.c_str()) != 0) throw std::runtime_error("openssl req failed (is the openssl package installed?)");
+    const auto cmd =
+        "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -days 1 -subj /CN=localhost "
+        "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " +
+        key + " -out " + cert + " 2>/dev/null";
+    if (std::system(cmd.c_str()) != 0)
+      throw std::runtime_error("openssl req failed (is the openssl package installed?)");
     argv.insert(argv.end(), {"--tls-cert", cert, "--tls-key", key});
     tls.enabled = true;
     tls.ca_file = cert;
@@ -163,7 +181,8 @@ int run(const Options& o) {
   std::uint16_t port = 0;
   const std::string mark = "fleetd listening on ";
   for (auto end = Clock::now() + 60s; !port;) {
-    if (Clock::now() > end || fleetd.wait(20ms) >= 0) throw std::runtime_error("fleetd did not start:\n" + read_text(log));
+    if (Clock::now() > end || fleetd.wait(20ms) >= 0)
+      throw std::runtime_error("fleetd did not start:\n" + read_text(log));
     auto text = read_text(log);
     if (auto at = text.find(mark); at != std::string::npos) {
       auto addr = text.substr(at + mark.size(), text.find_first_of(" \n", at + mark.size()) - at - mark.size());
@@ -195,8 +214,7 @@ int run(const Options& o) {
   std::thread beat([&] {
     while (!stop) {
       robot.send(R"({"type":"heartbeat"})");
-      while (robot.receive(0ms)) {
-      }
+      while (robot.receive(0ms)) {}
       std::this_thread::sleep_for(100ms);
     }
   });
@@ -257,20 +275,24 @@ int run(const Options& o) {
   json patrol_places = json::array();
   for (int i = 0; i < 100; ++i) patrol_places.push_back(i % 2 ? "corridor101" : "corridor3405");
   json batch = json::array();
-  for (int i = 0; i < 1000; ++i) batch.push_back({{"id", "g" + std::to_string(i)}, {"type", "goto"}, {"place", "corridor3405"}});
+  for (int i = 0; i < 1000; ++i)
+    batch.push_back({{"id", "g" + std::to_string(i)}, {"type", "goto"}, {"place", "corridor3405"}});
   std::vector<Input> inputs = {
       {"10^5 nested arrays in a place (POST places)",
-       post("POST", "/api/v1/world/places", R"({"name":"x","type":"corridor","position":)" + deep(100'000, "[", "]", "0") + "}")},
+       post("POST", "/api/v1/world/places",
+            R"({"name":"x","type":"corridor","position":)" + deep(100'000, "[", "]", "0") + "}")},
       {"10^5 nested objects (PATCH a place)",
        post("PATCH", "/api/v1/world/places/corridor101", deep(100'000, R"({"a":)", "}", "0"))},
       {"duplicate key, 4.5*10^5 deep (PUT world)",
        post("PUT", "/api/v1/world", R"({"name":"w","name":)" + deep(450'000, "[", "]", "0") + "}")},
       {"duplicate keys in POST missions",
        post("POST", "/api/v1/missions", R"({"id":"d","id":"e","type":"goto","place":"corridor101"})")},
-      {"patrol rounds 10^7", post("POST", "/api/v1/missions",
-                                  json{{"id", "p7"}, {"type", "patrol"}, {"places", patrol_places}, {"rounds", 10'000'000}}.dump())},
-      {"patrol rounds 10^8", post("POST", "/api/v1/missions",
-                                  json{{"id", "p8"}, {"type", "patrol"}, {"places", patrol_places}, {"rounds", 100'000'000}}.dump())},
+      {"patrol rounds 10^7",
+       post("POST", "/api/v1/missions",
+            json{{"id", "p7"}, {"type", "patrol"}, {"places", patrol_places}, {"rounds", 10'000'000}}.dump())},
+      {"patrol rounds 10^8",
+       post("POST", "/api/v1/missions",
+            json{{"id", "p8"}, {"type", "patrol"}, {"places", patrol_places}, {"rounds", 100'000'000}}.dump())},
       {"patrol of 100 places x 10 rounds (the largest)",
        post("POST", "/api/v1/missions", json{{"type", "patrol"}, {"places", patrol_places}, {"rounds", 10}}.dump())},
       {"1,000 missions in one POST (the largest)", post("POST", "/api/v1/missions", batch.dump())},
@@ -310,7 +332,8 @@ int run(const Options& o) {
     }
     std::string all;
     for (const auto& s : seen) all += (all.empty() ? "" : " | ") + s;
-    rows.push_back({{"input", in.name}, {"answers", all}, {"worst_probe_ms", worst}, {"worst_kernel_probe_ms", worst_kernel}});
+    rows.push_back(
+        {{"input", in.name}, {"answers", all}, {"worst_probe_ms", worst}, {"worst_kernel_probe_ms", worst_kernel}});
   }
   std::this_thread::sleep_for(1500ms);  // more than the heartbeat timeout: a robot held too long is lost by now
   stop = true;
@@ -335,7 +358,8 @@ int run(const Options& o) {
     for (const auto& [t0, t1, name] : windows)
       if (longest_end >= t0 && longest_end <= t1) longest_when = "during: " + name;
     if (!windows.empty() && longest_end > std::get<1>(windows.back()))
-      longest_when = std::to_string(static_cast<long>(ms(longest_end - std::get<1>(windows.back())))) + " ms after the last input";
+      longest_when =
+          std::to_string(static_cast<long>(ms(longest_end - std::get<1>(windows.back())))) + " ms after the last input";
   }
   double kernel_longest = 0;
   std::vector<double> kall;
@@ -349,27 +373,42 @@ int run(const Options& o) {
   robot.close();
   kill(fleetd.pid, SIGTERM);
   const int rc = fleetd.wait(30s);
-  json result = {{"bench", "stall"}, {"tls", o.tls}, {"auth", true}, {"repeat", o.repeat}, {"inputs", rows},
-                 {"probe_round_trips", all.size()}, {"probe_p50_ms", quantile(all, 0.5)},
-                 {"probe_p99_ms", quantile(all, 0.99)}, {"longest_stall_ms", longest}, {"longest_stall_when", longest_when},
-                 {"quiet_longest_ms", quiet_longest}, {"kernel_probe_p50_ms", quantile(kall, 0.5)},
-                 {"kernel_probe_longest_ms", kernel_longest}, {"planning", o.with_planning}, {"robot_lost", lost},
-                 {"fleetd_alive", alive}, {"fleetd_exit_code", rc}, {"target_ms", 50},
+  json result = {{"bench", "stall"},
+                 {"tls", o.tls},
+                 {"auth", true},
+                 {"repeat", o.repeat},
+                 {"inputs", rows},
+                 {"probe_round_trips", all.size()},
+                 {"probe_p50_ms", quantile(all, 0.5)},
+                 {"probe_p99_ms", quantile(all, 0.99)},
+                 {"longest_stall_ms", longest},
+                 {"longest_stall_when", longest_when},
+                 {"quiet_longest_ms", quiet_longest},
+                 {"kernel_probe_p50_ms", quantile(kall, 0.5)},
+                 {"kernel_probe_longest_ms", kernel_longest},
+                 {"planning", o.with_planning},
+                 {"robot_lost", lost},
+                 {"fleetd_alive", alive},
+                 {"fleetd_exit_code", rc},
+                 {"target_ms", 50},
                  {"target_met", longest <= 50 && !lost && alive}};
   if (o.as_json) {
     std::cout << result.dump(1) << "\n";
   } else {
-    std::printf("fleetd, 1 I/O thread, auth on%s, fleet %s; probes back to back: io = a GET the router answers itself "
-                "(404), kernel = GET /healthz (through the kernel loop); robot1 heartbeats every 100 ms (timeout 1 s); "
-                "each input x%d\n\n",
-                o.tls ? ", TLS" : "", o.with_planning ? "running (planning)" : "paused", o.repeat);
+    std::printf(
+        "fleetd, 1 I/O thread, auth on%s, fleet %s; probes back to back: io = a GET the router answers itself "
+        "(404), kernel = GET /healthz (through the kernel loop); robot1 heartbeats every 100 ms (timeout 1 s); "
+        "each input x%d\n\n",
+        o.tls ? ", TLS" : "", o.with_planning ? "running (planning)" : "paused", o.repeat);
     std::printf("%-50s %10s %12s  %s\n", "input", "io_max", "kernel_max", "answers");
     for (const auto& r : rows)
-      std::printf("%-50s %7.2f ms %9.2f ms  %s\n", r["input"].get<std::string>().c_str(), r["worst_probe_ms"].get<double>(),
-                  r["worst_kernel_probe_ms"].get<double>(), r["answers"].get<std::string>().c_str());
-    std::printf("\nio probe: %zu round trips, p50 %.3f ms, p99 %.3f ms, longest %.2f ms (target: no I/O-thread stall over "
-                "50 ms) -> %s\n",
-                all.size(), quantile(all, 0.5), quantile(all, 0.99), longest, longest <= 50 ? "met" : "NOT met");
+      std::printf("%-50s %7.2f ms %9.2f ms  %s\n", r["input"].get<std::string>().c_str(),
+                  r["worst_probe_ms"].get<double>(), r["worst_kernel_probe_ms"].get<double>(),
+                  r["answers"].get<std::string>().c_str());
+    std::printf(
+        "\nio probe: %zu round trips, p50 %.3f ms, p99 %.3f ms, longest %.2f ms (target: no I/O-thread stall over "
+        "50 ms) -> %s\n",
+        all.size(), quantile(all, 0.5), quantile(all, 0.99), longest, longest <= 50 ? "met" : "NOT met");
     std::printf("the longest io round trip ended %s\n", longest_when.c_str());
     std::printf("kernel probe (/healthz): %zu round trips, p50 %.3f ms, longest %.2f ms\n", kall.size(),
                 quantile(kall, 0.5), kernel_longest);
@@ -385,12 +424,14 @@ int run(const Options& o) {
 
 std::function<std::optional<int>()> add_stall_bench(CLI::App& app) {
   auto o = std::make_shared<Options>();
-  auto* s = app.add_subcommand("stall", "the worst inputs of issue 12 against a live fleetd: the longest I/O-thread stall "
-                                        "(probe round trips) and whether a heartbeating robot was declared lost");
+  auto* s = app.add_subcommand("stall",
+                               "the worst inputs of issue 12 against a live fleetd: the longest I/O-thread stall "
+                               "(probe round trips) and whether a heartbeating robot was declared lost");
   s->add_option("--fleetd", o->fleetd, "the fleetd binary");
   s->add_option("--repeat", o->repeat, "times each input is sent")->check(CLI::Range(1, 1000));
   s->add_flag("--tls", o->tls, "run fleetd with TLS (a certificate made with the openssl command)");
-  s->add_flag("--with-planning", o->with_planning, "leave the fleet running, so accepted missions are planned meanwhile");
+  s->add_flag("--with-planning", o->with_planning,
+              "leave the fleet running, so accepted missions are planned meanwhile");
   s->add_flag("--keep", o->keep, "keep the temporary folder (fleetd's log)");
   s->add_flag("--json", o->as_json, "print JSON instead of a table");
   return [s, o]() -> std::optional<int> {

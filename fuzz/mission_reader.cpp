@@ -11,8 +11,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   try {
     auto missions = fleetd::json::missions_from_json(text);
     const auto written = fleetd::json::missions_to_json(missions);
-    if (fleetd::json::missions_to_json(fleetd::json::missions_from_json(std::string_view(written))) != written) std::abort();
-  } catch (const fleetd::json::JsonError&) {
-  }
+    if (fleetd::json::missions_to_json(fleetd::json::missions_from_json(std::string_view(written))) != written)
+      std::abort();
+  } catch (const fleetd::json::JsonError&) {}
   return 0;
 }

@@ -39,7 +39,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (auto* f = std::get_if<fleetd::api::robot::ActionFailed>(&m))
       (void)fleetd::server::check_failure_report(fx.world, fx.actions, fx.states, 0, fx.world.spec(), *f);
     (void)fleetd::api::robot::error("bad_field", std::string(text.substr(0, 64)), "x");  // echoing input never throws
-  } catch (const fleetd::api::robot::ProtocolError&) {
-  }
+  } catch (const fleetd::api::robot::ProtocolError&) {}
   return 0;
 }

@@ -32,16 +32,28 @@ struct Fixture {
       (void)j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
       return json_response(200, {{"ok", true}});
     };
-    const std::pair<Method, const char*> routes[] = {
-        {Method::get, "/healthz"}, {Method::get, "/metrics"}, {Method::get, "/api/v1/world"},
-        {Method::put, "/api/v1/world"}, {Method::get, "/api/v1/world/places"}, {Method::post, "/api/v1/world/places"},
-        {Method::get, "/api/v1/world/places/{name}"}, {Method::patch, "/api/v1/world/places/{name}"},
-        {Method::del, "/api/v1/world/places/{name}"}, {Method::post, "/api/v1/world/places/{name}/block"},
-        {Method::get, "/api/v1/world/connections/{from}/{to}"}, {Method::post, "/api/v1/world/connections/{from}/{to}/block"},
-        {Method::post, "/api/v1/missions"}, {Method::get, "/api/v1/missions"}, {Method::get, "/api/v1/missions/{id}"},
-        {Method::post, "/api/v1/missions/{id}/cancel"}, {Method::get, "/api/v1/plans/current"},
-        {Method::get, "/api/v1/plans/{id}"}, {Method::post, "/api/v1/fleet/pause"}, {Method::get, "/api/v1/tokens"},
-        {Method::post, "/api/v1/tokens"}, {Method::del, "/api/v1/tokens/{name}"}};
+    const std::pair<Method, const char*> routes[] = {{Method::get, "/healthz"},
+                                                     {Method::get, "/metrics"},
+                                                     {Method::get, "/api/v1/world"},
+                                                     {Method::put, "/api/v1/world"},
+                                                     {Method::get, "/api/v1/world/places"},
+                                                     {Method::post, "/api/v1/world/places"},
+                                                     {Method::get, "/api/v1/world/places/{name}"},
+                                                     {Method::patch, "/api/v1/world/places/{name}"},
+                                                     {Method::del, "/api/v1/world/places/{name}"},
+                                                     {Method::post, "/api/v1/world/places/{name}/block"},
+                                                     {Method::get, "/api/v1/world/connections/{from}/{to}"},
+                                                     {Method::post, "/api/v1/world/connections/{from}/{to}/block"},
+                                                     {Method::post, "/api/v1/missions"},
+                                                     {Method::get, "/api/v1/missions"},
+                                                     {Method::get, "/api/v1/missions/{id}"},
+                                                     {Method::post, "/api/v1/missions/{id}/cancel"},
+                                                     {Method::get, "/api/v1/plans/current"},
+                                                     {Method::get, "/api/v1/plans/{id}"},
+                                                     {Method::post, "/api/v1/fleet/pause"},
+                                                     {Method::get, "/api/v1/tokens"},
+                                                     {Method::post, "/api/v1/tokens"},
+                                                     {Method::del, "/api/v1/tokens/{name}"}};
     for (auto [m, p] : routes) {
       RouteInfo info;
       info.method = m;
@@ -51,8 +63,9 @@ struct Fixture {
     }
     RouteInfo ws;
     ws.pattern = "/ws/robots/{robot_id}";
-    router.add_websocket(ws, [](const Request&) { return std::optional<Response>{}; },
-                         [](const Request&, std::shared_ptr<WsConnection>) { return WsHandlers{}; });
+    router.add_websocket(
+        ws, [](const Request&) { return std::optional<Response>{}; },
+        [](const Request&, std::shared_ptr<WsConnection>) { return WsHandlers{}; });
   }
 };
 

@@ -12,7 +12,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     auto spec = fleetd::json::world_from_json(text);
     auto again = fleetd::json::world_from_json(fleetd::json::world_to_json(spec));
     if (fleetd::json::world_to_json(again) != fleetd::json::world_to_json(spec)) std::abort();  // not a round trip
-  } catch (const fleetd::json::JsonError&) {
-  }
+  } catch (const fleetd::json::JsonError&) {}
   return 0;
 }

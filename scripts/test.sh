@@ -8,6 +8,9 @@ cd "$root"
 scripts/install-deps.sh
 start=$(date +%s)
 
+echo "== the C++ layout (.clang-format; scripts/format.sh reformats)"
+scripts/format.sh --check
+
 echo "== release build (warnings are errors; the configuration scripts/demo.sh shares, scripts/build.sh)"
 scripts/build.sh release
 ctest --test-dir build --output-on-failure -j 2 --timeout 600

@@ -41,7 +41,8 @@ inline ServerUrl parse_server_url(const std::string& text) {
     throw std::invalid_argument("'" + text + "': only http:// and https:// (ws://, wss://) are supported");
   }
   while (!rest.empty() && rest.back() == '/') rest.pop_back();
-  if (rest.find('/') != std::string::npos) throw std::invalid_argument("'" + text + "': give the server root, without a path");
+  if (rest.find('/') != std::string::npos)
+    throw std::invalid_argument("'" + text + "': give the server root, without a path");
   auto colon = rest.rfind(':');
   if (colon != std::string::npos) {
     auto p = rest.substr(colon + 1);

@@ -173,11 +173,13 @@ int pddl(const Inputs& in, const std::string& out_dir) {
     }
     // the plans to check each problem with: the coarse plan in the coarse problem's time model, each group's
     // part of fleetd's plan, and the whole plan (for the flat problem)
-    if (!put("coarse-plan.txt", core::plan_to_text(world, core::coarse_pddl_plan(world, missions, p)))) return input_error;
+    if (!put("coarse-plan.txt", core::plan_to_text(world, core::coarse_pddl_plan(world, missions, p))))
+      return input_error;
     for (std::size_t g = 0; g < p.groups.size(); ++g) {
       const std::string name = "fine-group-" + std::to_string(g + 1);
-      const bool written = std::any_of(problems.begin(), problems.end(),
-                                       [&](const core::PddlProblem& pr) { return pr.name == name && !pr.problem.empty(); });
+      const bool written = std::any_of(problems.begin(), problems.end(), [&](const core::PddlProblem& pr) {
+        return pr.name == name && !pr.problem.empty();
+      });
       if (!written) continue;
       std::vector<core::Action> mine;
       for (const auto& a : p.actions)

@@ -65,7 +65,8 @@ std::string url_encode(const std::string& s) {
 /// One keep-alive connection to fleetd, opened on first use.
 class Server {
  public:
-  explicit Server(const std::string& flag, std::string token = {}, const std::string& cacert = {}, bool insecure = false)
+  explicit Server(const std::string& flag, std::string token = {}, const std::string& cacert = {},
+                  bool insecure = false)
       : token_(std::move(token)) {
     if (token_.empty())
       if (const char* t = std::getenv("FLEETD_TOKEN")) token_ = t;
@@ -100,16 +101,19 @@ class Server {
       }
     }
     try {
-      return http_->request(method, target, body, body.empty() && method != "PUT" && method != "POST" ? "" : content_type);
+      return http_->request(method, target, body,
+                            body.empty() && method != "PUT" && method != "POST" ? "" : content_type);
     } catch (const std::exception& e) {
       http_.reset();
-      throw Failed(unreachable, "lost the connection to fleetd at " + url_.text + " (" + method + " " + target + "): " + reason_of(e));
+      throw Failed(unreachable, "lost the connection to fleetd at " + url_.text + " (" + method + " " + target +
+                                    "): " + reason_of(e));
     }
   }
   /// A 2xx answer, else Failed with the server's error (exit 2 for 4xx, 1 for 5xx).
   fleetd::api::ClientResponse ok(const std::string& method, const std::string& target, const std::string& body = {}) {
     auto r = call(method, target, body);
-    if (r.status / 100 != 2) throw Failed(r.status / 100 == 4 ? input_error : internal_error, describe_error(method, target, r));
+    if (r.status / 100 != 2)
+      throw Failed(r.status / 100 == 4 ? input_error : internal_error, describe_error(method, target, r));
     return r;
   }
   json get_json(const std::string& target) { return parse(ok("GET", target), target); }
@@ -173,7 +177,9 @@ std::string seconds(double ms) {
   return b;
 }
 
-std::string pad(const std::string& s, std::size_t w) { return s.size() >= w ? s + " " : s + std::string(w - s.size(), ' '); }
+std::string pad(const std::string& s, std::size_t w) {
+  return s.size() >= w ? s + " " : s + std::string(w - s.size(), ' ');
+}
 
 std::string clock_text(std::int64_t at_ms) {
   std::time_t t = static_cast<std::time_t>(at_ms / 1000);
@@ -206,12 +212,16 @@ std::string args_text(const json& a) {
   std::string out;
   if (a.contains("args")) {
     const auto& g = a["args"];
-    if (g.contains("from") && g.contains("to")) out = str(g, "from") + " -> " + str(g, "to");
-    else if (g.contains("place")) out = str(g, "place");
+    if (g.contains("from") && g.contains("to"))
+      out = str(g, "from") + " -> " + str(g, "to");
+    else if (g.contains("place"))
+      out = str(g, "place");
     if (g.contains("object")) out += " [" + str(g, "object") + "]";
   } else {
-    if (a.contains("from") && a.contains("place")) out = str(a, "from") + " -> " + str(a, "place");
-    else if (a.contains("place")) out = str(a, "place");
+    if (a.contains("from") && a.contains("place"))
+      out = str(a, "from") + " -> " + str(a, "place");
+    else if (a.contains("place"))
+      out = str(a, "place");
     if (a.contains("object")) out += " [" + str(a, "object") + "]";
   }
   return out;
@@ -247,7 +257,7 @@ struct MissionFlags {
   std::string file, type, id, robot, object, target, from, to, place, places;
   std::optional<int> priority, rounds;
   std::optional<double> duration_s;
-  bool watch = false;         // then follow what was submitted until it is done (mission watch)
+  bool watch = false;  // then follow what was submitted until it is done (mission watch)
   double watch_timeout_s = 0;
 };
 
@@ -295,14 +305,17 @@ int mission_submit(Server& s, const MissionFlags& f) {
 }
 
 void mission_table(const std::vector<json>& ms) {
-  std::cout << pad("ID", 22) << pad("TYPE", 13) << pad("ROBOT", 10) << pad("PRIO", 5) << pad("STATUS", 11) << "REASON\n";
+  std::cout << pad("ID", 22) << pad("TYPE", 13) << pad("ROBOT", 10) << pad("PRIO", 5) << pad("STATUS", 11)
+            << "REASON\n";
   for (const auto& m : ms)
     // the robot its plan gave it; before that, the one it asks for
-    std::cout << pad(str(m, "id"), 22) << pad(str(m, "type"), 13) << pad(str(m, "assigned_robot", str(m, "robot", "-")), 10)
-              << pad(str(m, "priority", "0"), 5) << pad(str(m, "status"), 11) << str(m, "reason") << "\n";
+    std::cout << pad(str(m, "id"), 22) << pad(str(m, "type"), 13)
+              << pad(str(m, "assigned_robot", str(m, "robot", "-")), 10) << pad(str(m, "priority", "0"), 5)
+              << pad(str(m, "status"), 11) << str(m, "reason") << "\n";
 }
 
-int mission_list(Server& s, const std::string& status, const std::string& robot, const std::string& type, bool as_json) {
+int mission_list(Server& s, const std::string& status, const std::string& robot, const std::string& type,
+                 bool as_json) {
   std::string q;
   if (!status.empty()) q += "&status=" + url_encode(status);
   if (!robot.empty()) q += "&robot=" + url_encode(robot);
@@ -359,7 +372,8 @@ int mission_watch(Server& s, const std::vector<std::string>& ids, double interva
       auto id = str(m, "id"), st = str(m, "status");
       if (seen[id] != st) {
         std::cout << clock_text(std::chrono::duration_cast<std::chrono::milliseconds>(
-                                    std::chrono::system_clock::now().time_since_epoch()).count())
+                                    std::chrono::system_clock::now().time_since_epoch())
+                                    .count())
                   << "  " << pad(id, 22) << (seen[id].empty() ? "" : seen[id] + " -> ") << st
                   << (str(m, "assigned_robot").empty() ? "" : "  robot " + str(m, "assigned_robot"))
                   << (str(m, "reason").empty() ? "" : "  (" + str(m, "reason") + ")") << std::endl;
@@ -367,7 +381,8 @@ int mission_watch(Server& s, const std::vector<std::string>& ids, double interva
       }
       if (terminal(st)) ++done;
       if (st == "completed") ++completed;
-      if (terminal(st) && st != "completed") not_completed.push_back(id + " " + st + (str(m, "reason").empty() ? "" : ": " + str(m, "reason")));
+      if (terminal(st) && st != "completed")
+        not_completed.push_back(id + " " + st + (str(m, "reason").empty() ? "" : ": " + str(m, "reason")));
     }
     if (!ms.empty() && done == ms.size()) {
       std::cout << completed << " of " << ms.size() << " mission(s) completed\n";
@@ -405,14 +420,15 @@ int plan_show(Server& s, const std::string& id, bool pddl, bool as_json, double 
     return ok;
   }
   const auto& st = p.value("stats", json::object());
-  std::cout << "plan " << str(p, "id") << " (" << str(p, "status") << (str(p, "execution").empty() ? "" : ", " + str(p, "execution"))
-            << "): " << str(p, "action_count") << " actions, makespan "
-            << seconds(st.value("makespan_ms", 0.0)) << " s, "
+  std::cout << "plan " << str(p, "id") << " (" << str(p, "status")
+            << (str(p, "execution").empty() ? "" : ", " + str(p, "execution")) << "): " << str(p, "action_count")
+            << " actions, makespan " << seconds(st.value("makespan_ms", 0.0)) << " s, "
             << (st.contains("true_lower_bound_ms")
-                    ? "true lower bound " + seconds(st.value("true_lower_bound_ms", 0.0)) + " s, solo time of the assignment "
+                    ? "true lower bound " + seconds(st.value("true_lower_bound_ms", 0.0)) +
+                          " s, solo time of the assignment "
                     : std::string("solo time of the assignment "))
-            << seconds(st.value("assignment_solo_ms", st.value("lower_bound_ms", 0.0)))
-            << " s, planned in " << seconds(st.value("times_ms", json::object()).value("total", 0.0) * 1000.0) << " ms";
+            << seconds(st.value("assignment_solo_ms", st.value("lower_bound_ms", 0.0))) << " s, planned in "
+            << seconds(st.value("times_ms", json::object()).value("total", 0.0) * 1000.0) << " ms";
   if (!p.value("superseded_by", json()).is_null()) std::cout << ", superseded by plan " << str(p, "superseded_by");
   std::cout << "\n";
   for (const auto& m : p.value("missions", json::array()))
@@ -513,8 +529,10 @@ std::string replan_text(const json& d) {
   if (!str(d, "trouble").empty()) out << " (" << str(d, "trouble") << ")";
   if (!str(d, "status").empty()) out << " " << str(d, "status");
   out << ": " << str(d, "reason");
-  if (d.contains("replanned_robots") && !d["replanned_robots"].empty()) out << "\n    re-planned robots: " << names(d["replanned_robots"]);
-  if (d.contains("failed_missions") && !d["failed_missions"].empty()) out << "\n    failed missions: " << names(d["failed_missions"]);
+  if (d.contains("replanned_robots") && !d["replanned_robots"].empty())
+    out << "\n    re-planned robots: " << names(d["replanned_robots"]);
+  if (d.contains("failed_missions") && !d["failed_missions"].empty())
+    out << "\n    failed missions: " << names(d["failed_missions"]);
   if (d.contains("changes"))
     for (const auto& c : d["changes"]) {
       out << "\n    change: " << str(c, "kind");
@@ -551,8 +569,8 @@ std::string event_line(const json& e) {
 
 int token_list(Server& s) {
   for (const auto& t : s.get_json("/api/v1/tokens").value("tokens", json::array()))
-    std::cout << t.value("name", "") << "\t" << t.value("role", "") << (t.contains("robot") ? "\t" + t.value("robot", "") : "")
-              << "\n";
+    std::cout << t.value("name", "") << "\t" << t.value("role", "")
+              << (t.contains("robot") ? "\t" + t.value("robot", "") : "") << "\n";
   return ok;
 }
 
@@ -618,8 +636,8 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
       }
       auto type = str(j, "type");
       if (type == "snapshot") {
-        std::cout << "snapshot: world " << str(j, "world") << ", " << j.value("robots", json::array()).size() << " robots, "
-                  << j.value("missions", json::array()).size() << " open missions, plan "
+        std::cout << "snapshot: world " << str(j, "world") << ", " << j.value("robots", json::array()).size()
+                  << " robots, " << j.value("missions", json::array()).size() << " open missions, plan "
                   << (j.value("plan", json()).is_object() ? str(j["plan"], "id") : std::string("none"))
                   << (j.value("paused", false) ? ", paused" : "") << std::endl;
         continue;
@@ -629,7 +647,8 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
         continue;
       }
       // positions come with every heartbeat: shown only when asked for (--positions, or --kinds naming them)
-      if (str(j, "kind") == "robot_position" && !positions && kinds.find("robot_position") == std::string::npos) continue;
+      if (str(j, "kind") == "robot_position" && !positions && kinds.find("robot_position") == std::string::npos)
+        continue;
       std::cout << event_line(j) << std::endl;
     }
     if (count > 0 && ++printed >= count) break;
@@ -645,10 +664,15 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   auto token = std::make_shared<std::string>();
   auto cacert = std::make_shared<std::string>();
   auto insecure = std::make_shared<bool>(false);
-  app.add_option("--server", *server, "fleetd's address for the server commands (default $FLEETD_URL, else http://127.0.0.1:8080; https://HOST:PORT for TLS)");
+  app.add_option("--server", *server,
+                 "fleetd's address for the server commands (default $FLEETD_URL, else http://127.0.0.1:8080; "
+                 "https://HOST:PORT for TLS)");
   app.add_option("--token", *token, "bearer token for fleetd (default $FLEETD_TOKEN; docs/security.md)");
-  app.add_option("--cacert", *cacert, "https: trust this CA or self-signed certificate (PEM; default $FLEETD_CACERT, else the system's CAs)");
-  app.add_flag("--tls-insecure", *insecure, "https: do not check fleetd's certificate (experiments with a self-signed one only)");
+  app.add_option(
+      "--cacert", *cacert,
+      "https: trust this CA or self-signed certificate (PEM; default $FLEETD_CACERT, else the system's CAs)");
+  app.add_flag("--tls-insecure", *insecure,
+               "https: do not check fleetd's certificate (experiments with a self-signed one only)");
   auto run = [server, token, cacert, insecure, result](auto body) {
     return [server, token, cacert, insecure, result, body] {
       result->code = guarded([&] {
@@ -677,7 +701,8 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   }
   {
     auto file = std::make_shared<std::string>();
-    auto* c = world->add_subcommand("import", "Replace fleetd's world with a world file (PUT /api/v1/world); checked here first");
+    auto* c = world->add_subcommand("import",
+                                    "Replace fleetd's world with a world file (PUT /api/v1/world); checked here first");
     c->add_option("file", *file, "world JSON file")->required();
     c->callback(run([file](Server& s) { return world_import(s, *file); }));
   }
@@ -688,7 +713,8 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   {
     auto f = std::make_shared<MissionFlags>();
     auto* c = mission->add_subcommand(
-        "submit", "Submit missions from a FILE (docs/mission-format.md: one, a list or {missions: [...]}) or one from flags");
+        "submit",
+        "Submit missions from a FILE (docs/mission-format.md: one, a list or {missions: [...]}) or one from flags");
     c->add_option("file", f->file, "mission JSON file");
     c->add_option("--type", f->type, "delivery | guidance | surveillance | patrol | charging | goto");
     c->add_option("--id", f->id, "mission id (default: fleetd gives one)");
@@ -709,7 +735,8 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     c->callback(run([f](Server& s) { return mission_submit(s, *f); }));
   }
   {
-    auto status = std::make_shared<std::string>(), robot = std::make_shared<std::string>(), type = std::make_shared<std::string>();
+    auto status = std::make_shared<std::string>(), robot = std::make_shared<std::string>(),
+         type = std::make_shared<std::string>();
     auto as_json = std::make_shared<bool>(false);
     auto* c = mission->add_subcommand("list", "List missions (oldest first) as a table");
     c->add_option("--status", *status, "queued | planning | planned | executing | completed | failed | cancelled");
@@ -734,10 +761,13 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     auto interval = std::make_shared<double>(0.5), timeout = std::make_shared<double>(0);
     auto ids = std::make_shared<std::vector<std::string>>();
     auto* c = mission->add_subcommand(
-        "watch", "Print the status changes of the missions given (default: those not done yet, and new ones) until "
-                 "they are done: exit 0 if all completed, 3 if some failed or were cancelled (named), 6 on --timeout");
+        "watch",
+        "Print the status changes of the missions given (default: those not done yet, and new ones) until "
+        "they are done: exit 0 if all completed, 3 if some failed or were cancelled (named), 6 on --timeout");
     c->add_option("ids", *ids, "mission ids (e.g. what mission submit printed)");
-    c->add_option("--interval", *interval, "seconds between polls")->capture_default_str()->check(CLI::Range(0.05, 60.0));
+    c->add_option("--interval", *interval, "seconds between polls")
+        ->capture_default_str()
+        ->check(CLI::Range(0.05, 60.0));
     c->add_option("--timeout", *timeout, "give up after this many seconds (0: never)")->check(CLI::NonNegativeNumber);
     c->callback(run([=](Server& s) { return mission_watch(s, *ids, *interval, *timeout); }));
   }
@@ -748,9 +778,12 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     auto id = std::make_shared<std::string>();
     auto pddl = std::make_shared<bool>(false), as_json = std::make_shared<bool>(false);
     auto wait = std::make_shared<double>(30);
-    auto* c = plan->add_subcommand("show", "fleetd's current plan (or plan ID): a table per robot, or the PDDL plan text");
-    c->add_option("--wait", *wait, "without a plan yet but with missions queued or planning, wait this many seconds for it")
-        ->capture_default_str()->check(CLI::NonNegativeNumber);
+    auto* c =
+        plan->add_subcommand("show", "fleetd's current plan (or plan ID): a table per robot, or the PDDL plan text");
+    c->add_option("--wait", *wait,
+                  "without a plan yet but with missions queued or planning, wait this many seconds for it")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
     c->add_option("id", *id, "plan id (default: the current plan)");
     c->add_flag("--pddl", *pddl, "print the plan text (GET ...?format=pddl)");
     c->add_flag("--json", *as_json, "print the plan as fleetd's JSON");
@@ -761,24 +794,29 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
   {
     auto id = std::make_shared<std::string>();
     auto as_json = std::make_shared<bool>(false);
-    auto* c = app.add_subcommand("robots", "Robots on fleetd: status, place, connection, current action (or one robot as JSON)");
+    auto* c = app.add_subcommand("robots",
+                                 "Robots on fleetd: status, place, connection, current action (or one robot as JSON)");
     c->add_option("id", *id, "robot name");
     c->add_flag("--json", *as_json, "print as JSON");
     c->callback(run([=](Server& s) { return robots(s, *id, *as_json); }));
   }
   for (bool on : {true, false}) {
     auto what = std::make_shared<std::vector<std::string>>();
-    auto* c = app.add_subcommand(on ? "block" : "unblock",
-                                 on ? "Block a connection or place on fleetd (`block connection A B`, `block place P`); fleetd re-plans"
-                                    : "Unblock a connection or place (`unblock connection A B`, `unblock place P`)");
+    auto* c = app.add_subcommand(
+        on ? "block" : "unblock",
+        on ? "Block a connection or place on fleetd (`block connection A B`, `block place P`); fleetd re-plans"
+           : "Unblock a connection or place (`unblock connection A B`, `unblock place P`)");
     c->add_option("what", *what, "connection A B | place P")->required()->expected(2, 3);
     c->callback(run([on, what](Server& s) { return block(s, on, *what); }));
   }
   {
     auto* tok = app.add_subcommand("token", "Tokens on fleetd (admin): list, create, revoke");
     tok->require_subcommand(1);
-    tok->add_subcommand("list", "Names, roles and robots of the tokens")->callback(run([](Server& s) { return token_list(s); }));
-    auto name = std::make_shared<std::string>(), role = std::make_shared<std::string>(), robot = std::make_shared<std::string>();
+    tok->add_subcommand("list", "Names, roles and robots of the tokens")->callback(run([](Server& s) {
+      return token_list(s);
+    }));
+    auto name = std::make_shared<std::string>(), role = std::make_shared<std::string>(),
+         robot = std::make_shared<std::string>();
     auto* c = tok->add_subcommand("create", "Issue a token; it is printed once on stdout");
     c->add_option("name", *name, "a unique name")->required();
     c->add_option("role", *role, "viewer | operator | admin | robot")->required();
@@ -790,7 +828,8 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     r->callback(run([=](Server& s) { return token_revoke(s, *gone); }));
   }
   {
-    auto* c = app.add_subcommand("replan", "Ask fleetd for a fleet re-plan (the POST .../replan route of its /openapi.json)");
+    auto* c =
+        app.add_subcommand("replan", "Ask fleetd for a fleet re-plan (the POST .../replan route of its /openapi.json)");
     c->callback(run([](Server& s) { return replan(s); }));
   }
   {
@@ -798,7 +837,8 @@ void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
     auto count = std::make_shared<int>(0);
     auto timeout = std::make_shared<double>(0);
     auto raw = std::make_shared<bool>(false);
-    auto* c = app.add_subcommand("events", "Follow fleetd's event stream (/ws/events): the snapshot, then one line per event");
+    auto* c = app.add_subcommand("events",
+                                 "Follow fleetd's event stream (/ws/events): the snapshot, then one line per event");
     c->add_option("--kinds", *kinds, "comma-separated event kinds (default: all), e.g. mission_status,replan");
     c->add_option("--count", *count, "stop after this many events (0: never)")->check(CLI::NonNegativeNumber);
     c->add_option("--timeout", *timeout, "stop after this many seconds (0: never)")->check(CLI::NonNegativeNumber);

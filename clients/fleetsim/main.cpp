@@ -38,7 +38,8 @@ constexpr const char* kFooter =
     "  Percentages are of the robot's planned span in the plan it is executing (GET /api/v1/plans/{id}); if\n"
     "  that plan is replaced first, the point is taken in the new plan.\n"
     "Scenario file (--scenario, JSON; flags given as well win):\n"
-    "  {\"speedup\": 20, \"noise\": 0.1, \"seed\": 7, \"robots\": [\"robot1\", \"robot2\"], \"delays\": {\"robot1\": 2.5},\n"
+    "  {\"speedup\": 20, \"noise\": 0.1, \"seed\": 7, \"robots\": [\"robot1\", \"robot2\"], \"delays\": {\"robot1\": "
+    "2.5},\n"
     "   \"timeout_s\": 60, \"until_complete\": true,\n"
     "   \"failures\": [{\"kind\": \"block\", \"robot\": \"robot1\", \"at_percent\": 30},\n"
     "                {\"kind\": \"block\", \"connection\": [\"corridor1803\", \"corridor1805\"], \"at_s\": 12.0},\n"
@@ -62,7 +63,8 @@ int main(int argc, char** argv) {
   std::optional<std::uint64_t> seed;
   bool until_complete = false;
   app.add_option("--server", server, "fleetd's address (default $FLEETD_URL, else http://127.0.0.1:8080)");
-  app.add_option("--token", token, "bearer token for fleetd's REST reads, a viewer's is enough (default $FLEETD_TOKEN)");
+  app.add_option("--token", token,
+                 "bearer token for fleetd's REST reads, a viewer's is enough (default $FLEETD_TOKEN)");
   app.add_option("--robot-token", robot_tokens, "ROBOT=TOKEN: the robot token robot ROBOT connects with (repeatable)");
   app.add_option("--robot-tokens", robot_tokens_file,
                  "JSON file {\"robot1\": \"TOKEN\", ...}: each robot's token (--robot-token wins)");
@@ -78,8 +80,10 @@ int main(int argc, char** argv) {
   app.add_option("--block", blocks, "inject a blocked path: ROBOT@P%, ROBOT@S, FROM-TO@S or PLACE@S (repeatable)");
   app.add_option("--break", breaks, "inject a breakdown: ROBOT@P% or ROBOT@S (repeatable)");
   app.add_option("--scenario", scenario, "JSON scenario file (see below and docs/fleetsim.md)");
-  app.add_flag("--until-complete", until_complete, "exit 0 once every mission fleetd has is completed (polls GET /api/v1/missions)");
-  app.add_option("--timeout", timeout, "bound the run to this many wall seconds (0: none)")->check(CLI::NonNegativeNumber);
+  app.add_flag("--until-complete", until_complete,
+               "exit 0 once every mission fleetd has is completed (polls GET /api/v1/missions)");
+  app.add_option("--timeout", timeout, "bound the run to this many wall seconds (0: none)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--threads", opt.threads, "threads running the one io_context (default 1)")->check(CLI::Range(1, 64));
   app.add_option("--timeline", opt.timeline_file, "also write the timeline as JSON lines to this file");
   app.add_flag("-q,--quiet", opt.quiet, "do not print the timeline (summary, progress and violations still print)");
@@ -103,7 +107,8 @@ int main(int argc, char** argv) {
       if (!in) throw std::runtime_error("--robot-tokens: cannot read '" + robot_tokens_file + "'");
       std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
       auto j = fleetd::json::parse_document(text);  // depth-limited, no duplicate keys; throws with the place
-      if (!j.is_object()) throw std::runtime_error("--robot-tokens: '" + robot_tokens_file + "' is not a JSON object of robot: token");
+      if (!j.is_object())
+        throw std::runtime_error("--robot-tokens: '" + robot_tokens_file + "' is not a JSON object of robot: token");
       for (const auto& [robot, t] : j.items()) {
         if (!t.is_string()) throw std::runtime_error("--robot-tokens: the token of '" + robot + "' is not a string");
         opt.robot_tokens[robot] = t.get<std::string>();
@@ -134,8 +139,10 @@ int main(int argc, char** argv) {
       auto [robot, s] = fleetsim::parse_delay_flag(d);
       opt.delays[robot] = s;
     }
-    for (const auto& b : blocks) opt.failures.push_back(fleetsim::parse_failure_flag(fleetsim::Failure::Kind::block, b));
-    for (const auto& b : breaks) opt.failures.push_back(fleetsim::parse_failure_flag(fleetsim::Failure::Kind::breakdown, b));
+    for (const auto& b : blocks)
+      opt.failures.push_back(fleetsim::parse_failure_flag(fleetsim::Failure::Kind::block, b));
+    for (const auto& b : breaks)
+      opt.failures.push_back(fleetsim::parse_failure_flag(fleetsim::Failure::Kind::breakdown, b));
   } catch (const std::exception& e) {
     std::cerr << "fleetsim: " << e.what() << "\n";
     return fleetsim::input_error;

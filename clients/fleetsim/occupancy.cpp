@@ -16,8 +16,8 @@ void Occupancy::place(const std::string& robot, const std::string& at) {
   occupants_[at].insert(robot);
 }
 
-std::optional<std::string> Occupancy::start_move(const std::string& robot, const std::string& from, const std::string& to,
-                                                 std::string* note) {
+std::optional<std::string> Occupancy::start_move(const std::string& robot, const std::string& from,
+                                                 const std::string& to, std::string* note) {
   auto& held = held_[robot];
   if (note && !held.count(from)) *note = robot + " starts a move from " + from + " but was in " + join(held);
   std::optional<std::string> violation;
@@ -25,8 +25,10 @@ std::optional<std::string> Occupancy::start_move(const std::string& robot, const
   for (const auto& r : occupants_[to]) {
     if (r == robot) continue;
     // a followed robot on either side: judged at the end of the move (its events may lag)
-    if (followed(r) || followed(robot)) later.insert(r);
-    else others.insert(r);
+    if (followed(r) || followed(robot))
+      later.insert(r);
+    else
+      others.insert(r);
   }
   if (!others.empty()) {
     violation = robot + " moves into " + to + " (from " + from + ") while " + join(others) + " is there";
@@ -38,7 +40,8 @@ std::optional<std::string> Occupancy::start_move(const std::string& robot, const
   return violation;
 }
 
-std::optional<std::string> Occupancy::end_move(const std::string& robot, const std::string& from, const std::string& to) {
+std::optional<std::string> Occupancy::end_move(const std::string& robot, const std::string& from,
+                                               const std::string& to) {
   std::optional<std::string> violation;
   if (auto it = pending_.find(robot); it != pending_.end()) {
     std::set<std::string> still;

@@ -25,7 +25,9 @@ double parse_number(const std::string& text, const std::string& what) {
 
 const char* kind_name(Failure::Kind k) { return k == Failure::Kind::block ? "block" : "break"; }
 
-bool contains(const std::vector<std::string>& v, const std::string& s) { return std::find(v.begin(), v.end(), s) != v.end(); }
+bool contains(const std::vector<std::string>& v, const std::string& s) {
+  return std::find(v.begin(), v.end(), s) != v.end();
+}
 
 }  // namespace
 
@@ -52,7 +54,8 @@ Failure parse_failure_flag(Failure::Kind kind, const std::string& text) {
 
 std::pair<std::string, double> parse_delay_flag(const std::string& text) {
   auto eq = text.find('=');
-  if (eq == std::string::npos || eq == 0) throw OptionError("--delay " + text + ": expected ROBOT=SECONDS (e.g. robot1=2.5)");
+  if (eq == std::string::npos || eq == 0)
+    throw OptionError("--delay " + text + ": expected ROBOT=SECONDS (e.g. robot1=2.5)");
   return {text.substr(0, eq), parse_number(text.substr(eq + 1), "--delay " + text)};
 }
 
@@ -62,7 +65,8 @@ namespace {
   throw OptionError("scenario " + path + ": " + (field.empty() ? std::string("(document)") : field) + ": " + msg);
 }
 
-void only_keys(const std::string& path, const std::string& where, const json& j, std::initializer_list<const char*> keys) {
+void only_keys(const std::string& path, const std::string& where, const json& j,
+               std::initializer_list<const char*> keys) {
   for (const auto& [k, v] : j.items()) {
     (void)v;
     if (!k.empty() && k[0] == '$') continue;
@@ -74,7 +78,8 @@ void only_keys(const std::string& path, const std::string& where, const json& j,
 double number(const std::string& path, const std::string& field, const json& v, double lo, double hi) {
   if (!v.is_number()) bad(path, field, "must be a number");
   double d = v.get<double>();
-  if (!std::isfinite(d) || d < lo || d > hi) bad(path, field, "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
+  if (!std::isfinite(d) || d < lo || d > hi)
+    bad(path, field, "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
   return d;
 }
 
@@ -113,7 +118,8 @@ void load_scenario(const std::string& path, Options& out) {
     const auto& r = j["robots"];
     if (!r.is_array()) bad(path, "robots", "must be an array of robot names");
     out.robots.clear();
-    for (std::size_t i = 0; i < r.size(); ++i) out.robots.push_back(string(path, "robots[" + std::to_string(i) + "]", r[i]));
+    for (std::size_t i = 0; i < r.size(); ++i)
+      out.robots.push_back(string(path, "robots[" + std::to_string(i) + "]", r[i]));
   }
   if (j.contains("delays")) {
     const auto& d = j["delays"];
@@ -132,10 +138,14 @@ void load_scenario(const std::string& path, Options& out) {
       f.source = "scenario " + path + " " + p;
       if (!x.contains("kind")) bad(path, p + ".kind", "is required (block or break)");
       auto kind = string(path, p + ".kind", x["kind"]);
-      if (kind == "block") f.kind = Failure::Kind::block;
-      else if (kind == "break" || kind == "breakdown") f.kind = Failure::Kind::breakdown;
-      else bad(path, p + ".kind", "must be block or break");
-      int targets = static_cast<int>(x.contains("robot")) + static_cast<int>(x.contains("connection")) + static_cast<int>(x.contains("place"));
+      if (kind == "block")
+        f.kind = Failure::Kind::block;
+      else if (kind == "break" || kind == "breakdown")
+        f.kind = Failure::Kind::breakdown;
+      else
+        bad(path, p + ".kind", "must be block or break");
+      int targets = static_cast<int>(x.contains("robot")) + static_cast<int>(x.contains("connection")) +
+                    static_cast<int>(x.contains("place"));
       if (targets != 1) bad(path, p, "give exactly one of robot, connection, place");
       if (x.contains("robot")) {
         f.target = Failure::Target::robot;
@@ -157,8 +167,10 @@ void load_scenario(const std::string& path, Options& out) {
       } else {
         f.at = number(path, p + ".at_s", x["at_s"], 0, 1e7);
       }
-      if (f.kind == Failure::Kind::breakdown && f.target != Failure::Target::robot) bad(path, p, "a breakdown names a robot");
-      if (f.percent && f.target != Failure::Target::robot) bad(path, p + ".at_percent", "a percentage needs a robot (places and connections take at_s)");
+      if (f.kind == Failure::Kind::breakdown && f.target != Failure::Target::robot)
+        bad(path, p, "a breakdown names a robot");
+      if (f.percent && f.target != Failure::Target::robot)
+        bad(path, p + ".at_percent", "a percentage needs a robot (places and connections take at_s)");
       // marks it as already resolved for resolve_failures
       if (f.target != Failure::Target::robot) f.robot.clear();
       out.failures.push_back(std::move(f));
@@ -174,8 +186,9 @@ void resolve_failures(Options& opt, const WorldNames& world) {
     if (!contains(world.robots, r)) throw OptionError("--delay: the world has no robot '" + r + "'");
   }
   auto has_connection = [&](const std::string& a, const std::string& b) {
-    return std::any_of(world.connections.begin(), world.connections.end(),
-                       [&](const auto& c) { return (c.first == a && c.second == b) || (c.first == b && c.second == a); });
+    return std::any_of(world.connections.begin(), world.connections.end(), [&](const auto& c) {
+      return (c.first == a && c.second == b) || (c.first == b && c.second == a);
+    });
   };
   for (auto& f : opt.failures) {
     const bool from_flag = f.source.rfind("--", 0) == 0;
@@ -199,7 +212,8 @@ void resolve_failures(Options& opt, const WorldNames& world) {
             found = true;
           }
         }
-        if (!found) throw OptionError(f.source + ": '" + name + "' is no robot, place or connection (A-B) of the world");
+        if (!found)
+          throw OptionError(f.source + ": '" + name + "' is no robot, place or connection (A-B) of the world");
         f.robot.clear();
         f.place.clear();
       }

@@ -23,27 +23,27 @@ struct Failure {
   std::string place;     // Target::place
   bool percent = false;  // at is a percentage (0..100) of the robot's planned span, else sim seconds
   double at = 0;
-  std::string source;    // how it was given ("--block robot1@30%", "scenario failures[2]"), for messages
+  std::string source;  // how it was given ("--block robot1@30%", "scenario failures[2]"), for messages
 };
 
 struct Options {
-  std::string server;              // http://host:port or https://host:port (wss for the robots)
-  std::string token;               // bearer token for the REST reads (world, missions, plans): a viewer's
+  std::string server;  // http://host:port or https://host:port (wss for the robots)
+  std::string token;   // bearer token for the REST reads (world, missions, plans): a viewer's
   std::map<std::string, std::string> robot_tokens;  // robot -> its robot token, sent on /ws/robots/{id}
-  std::string cacert;              // https: trust this CA / self-signed certificate (PEM); empty: the system's
-  bool tls_insecure = false;       // https: do not check fleetd's certificate
-  std::string world_file;          // empty: GET /api/v1/world
-  std::vector<std::string> robots; // empty: every robot of the world
+  std::string cacert;               // https: trust this CA / self-signed certificate (PEM); empty: the system's
+  bool tls_insecure = false;        // https: do not check fleetd's certificate
+  std::string world_file;           // empty: GET /api/v1/world
+  std::vector<std::string> robots;  // empty: every robot of the world
   double speedup = 1.0;
   std::map<std::string, double> delays;  // robot -> sim seconds before its first action starts
   double noise = 0.0;                    // speed noise: a move's speed is scaled by U(1-noise, 1+noise)
   std::uint64_t seed = 1;
   std::vector<Failure> failures;
   bool until_complete = false;
-  double timeout_s = 0;            // 0: no bound
-  int threads = 1;                 // threads running the one io_context
-  bool quiet = false;              // no timeline lines (the summary and violations still print)
-  std::string timeline_file;       // also write the timeline as JSON lines here
+  double timeout_s = 0;       // 0: no bound
+  int threads = 1;            // threads running the one io_context
+  bool quiet = false;         // no timeline lines (the summary and violations still print)
+  std::string timeline_file;  // also write the timeline as JSON lines here
 };
 
 /// A bad flag value or scenario file: the message says what and where.

@@ -58,10 +58,10 @@ using namespace std::chrono_literals;
 namespace {
 
 constexpr auto tuple_awaitable = net::as_tuple(net::use_awaitable);
-constexpr std::size_t kOutboxLimit = 1024;       // messages waiting for the socket, per robot
-constexpr std::size_t kQueueLimit = 100'000;     // released actions waiting to run, per robot
-constexpr std::size_t kMessageLimit = 4 << 20;   // largest message fleetd may send
-constexpr std::size_t kFinalKept = 4096;         // finished actions' reports kept for a resend, per robot
+constexpr std::size_t kOutboxLimit = 1024;      // messages waiting for the socket, per robot
+constexpr std::size_t kQueueLimit = 100'000;    // released actions waiting to run, per robot
+constexpr std::size_t kMessageLimit = 4 << 20;  // largest message fleetd may send
+constexpr std::size_t kFinalKept = 4096;        // finished actions' reports kept for a resend, per robot
 constexpr auto kHttpTimeout = 5s;
 constexpr auto kConnectTimeout = 5s;
 
@@ -226,7 +226,8 @@ class Sim;
 // ============================================================================ a simulated robot
 class Robot {
  public:
-  Robot(Sim& sim, std::string name, std::string place, double delay_s, std::vector<Failure> triggers, std::uint64_t seed);
+  Robot(Sim& sim, std::string name, std::string place, double delay_s, std::vector<Failure> triggers,
+        std::uint64_t seed);
 
   awaitable<void> run();       // connect, read; reconnects until shutdown
   awaitable<void> executor();  // runs released actions one at a time
@@ -336,7 +337,9 @@ class Sim {
   void violation(const std::string& text) {
     std::lock_guard lk(mu);
     std::cout << "SAFETY VIOLATION at sim " << fmt_s(sim_s()) << " s: " << text << std::endl;
-    if (timeline_) *timeline_ << dump({{"wall_s", wall_s()}, {"sim_s", sim_s()}, {"event", "safety_violation"}, {"detail", text}}) << "\n";
+    if (timeline_)
+      *timeline_ << dump({{"wall_s", wall_s()}, {"sim_s", sim_s()}, {"event", "safety_violation"}, {"detail", text}})
+                 << "\n";
   }
   /// Global blocks (places, connections) active at this sim time for a move from->to.
   [[nodiscard]] std::optional<json> global_block(const std::string& from, const std::string& to, double now_s) const;
@@ -381,7 +384,8 @@ class Sim {
 };
 
 // ---------------------------------------------------------------------------- Robot
-Robot::Robot(Sim& sim, std::string n, std::string place, double delay_s, std::vector<Failure> triggers, std::uint64_t seed)
+Robot::Robot(Sim& sim, std::string n, std::string place, double delay_s, std::vector<Failure> triggers,
+             std::uint64_t seed)
     : strand(net::make_strand(sim.ioc_)), name(std::move(n)), sim_(sim), place_(std::move(place)), delay_s_(delay_s),
       rng_(seed ^ std::hash<std::string>{}(name)), changed_(strand), writer_wake_(strand), action_timer_(strand),
       heartbeat_timer_(strand), backoff_timer_(strand) {
@@ -430,8 +434,7 @@ awaitable<std::string> Robot::connect(Conn& c, bool& fatal) {
       try {
         auto e = json::parse(body).at("error");
         body = e.value("code", "") + ": " + e.value("message", "");
-      } catch (const std::exception&) {
-      }
+      } catch (const std::exception&) {}
       co_return "handshake refused with HTTP " + std::to_string(res.result_int()) + " " + body;
     }
     co_return "handshake: " + lower_first(hec.message());
@@ -532,7 +535,8 @@ awaitable<void> Robot::writer(std::shared_ptr<Conn> c) {
     }
   }
   if (c->open && stopping_) {
-    auto [ec] = co_await c->with([&](auto& ws) { return ws.async_close(websocket::close_code::normal, tuple_awaitable); });
+    auto [ec] =
+        co_await c->with([&](auto& ws) { return ws.async_close(websocket::close_code::normal, tuple_awaitable); });
     (void)ec;  // the reader sees the end
   }
 }
@@ -600,8 +604,10 @@ void Robot::handle(const std::string& text) {
     }
     changed_now();
   } else if (type == "action") {
-    if (auto m = parse_action(j)) enqueue(*m);
-    else sim_.note(name + ": unreadable action: " + text.substr(0, 200));
+    if (auto m = parse_action(j))
+      enqueue(*m);
+    else
+      sim_.note(name + ": unreadable action: " + text.substr(0, 200));
   } else if (type == "cancel") {
     auto id = j.value("action_id", std::string{});
     auto it = std::find_if(queue_.begin(), queue_.end(), [&](const ActionMsg& a) { return a.id == id; });
@@ -657,7 +663,8 @@ awaitable<bool> Robot::run_for(std::chrono::microseconds d) {
     action_timer_.expires_at(deadline);
     auto [ec] = co_await action_timer_.async_wait(tuple_awaitable);
     if (!ec) co_return !stopping_;
-    remaining = std::max(std::chrono::microseconds(0), std::chrono::duration_cast<std::chrono::microseconds>(deadline - Clock::now()));
+    remaining = std::max(std::chrono::microseconds(0),
+                         std::chrono::duration_cast<std::chrono::microseconds>(deadline - Clock::now()));
   }
 }
 
@@ -719,7 +726,8 @@ awaitable<void> Robot::execute(ActionMsg a) {
     delay_done_ = true;
     if (delay_s_ > 0) {
       sim_.event(name, "delay", &a, "starts " + fmt3(delay_s_) + " s late");
-      if (!co_await run_for(std::chrono::microseconds(static_cast<std::int64_t>(delay_s_ * 1e6 / sim_.opt.speedup)))) co_return;
+      if (!co_await run_for(std::chrono::microseconds(static_cast<std::int64_t>(delay_s_ * 1e6 / sim_.opt.speedup))))
+        co_return;
     }
   }
   co_await resolve_percent(a);
@@ -727,7 +735,8 @@ awaitable<void> Robot::execute(ActionMsg a) {
 
   // speed noise scales a move's speed; the sim length of this run of it
   double factor = 1.0;
-  if (a.move() && sim_.opt.noise > 0) factor = std::uniform_real_distribution<double>(1 - sim_.opt.noise, 1 + sim_.opt.noise)(rng_);
+  if (a.move() && sim_.opt.noise > 0)
+    factor = std::uniform_real_distribution<double>(1 - sim_.opt.noise, 1 + sim_.opt.noise)(rng_);
   const double sim_len_s = static_cast<double>(a.duration_ms) / 1000.0 / factor;
   const double now_s = sim_.sim_s();
 
@@ -737,7 +746,8 @@ awaitable<void> Robot::execute(ActionMsg a) {
     std::string because;
     for (auto& t : triggers_) {
       if (blocked || t.fired || t.f.kind != Failure::Kind::block) continue;
-      bool hit = t.f.percent ? (t.plan == a.plan && t.at_ms >= 0 && static_cast<double>(a.planned_start_ms + a.duration_ms) > t.at_ms)
+      bool hit = t.f.percent ? (t.plan == a.plan && t.at_ms >= 0 &&
+                                static_cast<double>(a.planned_start_ms + a.duration_ms) > t.at_ms)
                              : now_s >= t.f.at;
       if (hit) {
         t.fired = true;
@@ -748,9 +758,10 @@ awaitable<void> Robot::execute(ActionMsg a) {
     if (blocked) {
       json msg = {{"type", "action_failed"}, {"action_id", a.id}, {"reason", "blocked"}};
       msg.update(*blocked);
-      std::string what = blocked->contains("place") ? "place " + (*blocked)["place"].get<std::string>()
-                                                    : "connection " + (*blocked)["connection"]["from"].get<std::string>() + "-" +
-                                                          (*blocked)["connection"]["to"].get<std::string>();
+      std::string what = blocked->contains("place")
+                             ? "place " + (*blocked)["place"].get<std::string>()
+                             : "connection " + (*blocked)["connection"]["from"].get<std::string>() + "-" +
+                                   (*blocked)["connection"]["to"].get<std::string>();
       msg["message"] = what + " blocked (fleetsim" + (because.empty() ? std::string{} : ": " + because) + ")";
       sim_.event(name, "blocked", &a, what);
       send_final(a.id, msg);
@@ -766,7 +777,9 @@ awaitable<void> Robot::execute(ActionMsg a) {
     if (breaks_at || t.fired || t.f.kind != Failure::Kind::breakdown) continue;
     if (t.f.percent) {
       if (t.plan == a.plan && t.at_ms >= 0 && static_cast<double>(a.planned_start_ms + a.duration_ms) > t.at_ms) {
-        double f = a.duration_ms > 0 ? (t.at_ms - static_cast<double>(a.planned_start_ms)) / static_cast<double>(a.duration_ms) : 0;
+        double f = a.duration_ms > 0
+                       ? (t.at_ms - static_cast<double>(a.planned_start_ms)) / static_cast<double>(a.duration_ms)
+                       : 0;
         breaks_at = std::clamp(f, 0.0, 1.0);
       }
     } else if (now_s >= t.f.at) {
@@ -786,8 +799,10 @@ awaitable<void> Robot::execute(ActionMsg a) {
     {
       std::lock_guard lk(sim_.mu);
       std::string note;
-      if (a.move()) violation = sim_.occupancy.start_move(name, a.from, a.to, &note);
-      else if (!a.place.empty()) remark = sim_.occupancy.check_at(name, a.place);
+      if (a.move())
+        violation = sim_.occupancy.start_move(name, a.from, a.to, &note);
+      else if (!a.place.empty())
+        remark = sim_.occupancy.check_at(name, a.place);
       if (!note.empty()) remark = note;
     }
     sim_.event(name, "start", &a);
@@ -805,7 +820,9 @@ awaitable<void> Robot::execute(ActionMsg a) {
     }
     broken_ = true;
     sim_.event(name, "breakdown", &a, break_source);
-    send_final(a.id, {{"type", "action_failed"}, {"action_id", a.id}, {"reason", "breakdown"},
+    send_final(a.id, {{"type", "action_failed"},
+                      {"action_id", a.id},
+                      {"reason", "breakdown"},
                       {"message", "simulated breakdown (fleetsim: " + break_source + ")"}});
     ++failed;
     co_return;
@@ -970,8 +987,8 @@ awaitable<void> Sim::start() {
   }
   {
     std::lock_guard lk(mu);
-    std::cerr << "fleetsim: world '" << spec.name << "', " << robots_.size() << " robot(s) against " << url.text << ", speedup "
-              << opt.speedup << (opt.noise > 0 ? ", noise " + fmt_s(opt.noise) : std::string{}) << "\n";
+    std::cerr << "fleetsim: world '" << spec.name << "', " << robots_.size() << " robot(s) against " << url.text
+              << ", speedup " << opt.speedup << (opt.noise > 0 ? ", noise " + fmt_s(opt.noise) : std::string{}) << "\n";
     if (!opt.quiet) std::cout << "   wall_s     sim_s  robot      event      action    what\n" << std::flush;
   }
   live_robots_ = static_cast<int>(robots_.size());
@@ -989,7 +1006,8 @@ awaitable<void> Sim::start() {
   }
   std::set<std::string> others;
   for (const auto& r : spec.robots)
-    if (std::none_of(robots_.begin(), robots_.end(), [&](const auto& x) { return x->name == r.name; })) others.insert(r.name);
+    if (std::none_of(robots_.begin(), robots_.end(), [&](const auto& x) { return x->name == r.name; }))
+      others.insert(r.name);
   if (!others.empty()) {
     {
       std::lock_guard lk(mu);
@@ -1006,7 +1024,8 @@ awaitable<void> Sim::follow_others(std::set<std::string> others) {
   while (!finished_) {
     auto err = co_await follow_once(others);
     if (finished_) break;
-    note("event stream: " + (err.empty() ? std::string("closed") : err) + " (reconnecting; moves of followed robots meanwhile are missed)");
+    note("event stream: " + (err.empty() ? std::string("closed") : err) +
+         " (reconnecting; moves of followed robots meanwhile are missed)");
     net::steady_timer timer(main_);
     timer.expires_after(backoff);
     co_await timer.async_wait(tuple_awaitable);
@@ -1037,9 +1056,11 @@ awaitable<std::string> Sim::follow_once(const std::set<std::string>& others) {
   t.keep_alive_pings = true;
   ws.set_option(t);
   ws.read_message_max(kMessageLimit);
-  ws.set_option(websocket::stream_base::decorator([](websocket::request_type& r) { r.set(http::field::user_agent, "fleetsim"); }));
-  auto [hec] = co_await ws.async_handshake(url.host + ":" + std::to_string(url.port),
-                                           "/ws/events?kinds=action_started,action_completed,action_failed", tuple_awaitable);
+  ws.set_option(websocket::stream_base::decorator(
+      [](websocket::request_type& r) { r.set(http::field::user_agent, "fleetsim"); }));
+  auto [hec] =
+      co_await ws.async_handshake(url.host + ":" + std::to_string(url.port),
+                                  "/ws/events?kinds=action_started,action_completed,action_failed", tuple_awaitable);
   if (hec) co_return "handshake: " + lower_first(hec.message());
   beast::flat_buffer buffer;
   while (!finished_) {
@@ -1058,15 +1079,19 @@ awaitable<std::string> Sim::follow_once(const std::set<std::string>& others) {
     const auto robot = d.value("robot", std::string{});
     if (!others.count(robot) || !d.contains("args") || !d["args"].is_object()) continue;
     const auto& args = d["args"];
-    if (!args.contains("from") || !args.contains("to") || !args["from"].is_string() || !args["to"].is_string()) continue;
+    if (!args.contains("from") || !args.contains("to") || !args["from"].is_string() || !args["to"].is_string())
+      continue;
     const auto from = args["from"].get<std::string>(), to = args["to"].get<std::string>();
     const auto kind = j.value("kind", std::string{});
     std::optional<std::string> violation;
     {
       std::lock_guard lk(mu);
-      if (kind == "action_started") violation = occupancy.start_move(robot, from, to);
-      else if (kind == "action_completed") violation = occupancy.end_move(robot, from, to);
-      else if (kind == "action_failed") occupancy.abort_move(robot, from, to);
+      if (kind == "action_started")
+        violation = occupancy.start_move(robot, from, to);
+      else if (kind == "action_completed")
+        violation = occupancy.end_move(robot, from, to);
+      else if (kind == "action_failed")
+        occupancy.abort_move(robot, from, to);
     }
     if (violation) this->violation(*violation);
   }
@@ -1085,14 +1110,17 @@ awaitable<void> Sim::poll_missions() {
     try {
       std::int64_t offset = 0;
       for (;;) {
-        auto j = json::parse(co_await http_get(url, access, "/api/v1/missions?limit=1000&offset=" + std::to_string(offset)));
+        auto j =
+            json::parse(co_await http_get(url, access, "/api/v1/missions?limit=1000&offset=" + std::to_string(offset)));
         total = j.at("total").get<std::int64_t>();
         const auto& ms = j.at("missions");
         for (const auto& m : ms) {
           auto st = m.value("status", std::string{});
           ++counts[st];
           if (st == "failed" || st == "cancelled")
-            unfinished_why.push_back(m.value("id", std::string{}) + " " + st + (m.contains("reason") && m["reason"].is_string() ? ": " + m["reason"].get<std::string>() : ""));
+            unfinished_why.push_back(
+                m.value("id", std::string{}) + " " + st +
+                (m.contains("reason") && m["reason"].is_string() ? ": " + m["reason"].get<std::string>() : ""));
         }
         offset += static_cast<std::int64_t>(ms.size());
         if (ms.empty() || offset >= total) break;
@@ -1119,7 +1147,8 @@ awaitable<void> Sim::poll_missions() {
     } else {
       std::string list;
       for (const auto& w : unfinished_why) list += "\n  " + w;
-      finish(missions_failed, "every mission ended, " + std::to_string(total - counts["completed"]) + " not completed:" + list);
+      finish(missions_failed,
+             "every mission ended, " + std::to_string(total - counts["completed"]) + " not completed:" + list);
     }
   }
 }
@@ -1141,7 +1170,8 @@ int Sim::run() {
     timeout_timer_.async_wait([this](boost::system::error_code ec) {
       if (ec) return;
       finish(opt.until_complete ? timed_out : ok,
-             "timeout after " + fmt_s(opt.timeout_s) + " s" + (opt.until_complete ? " before every mission was completed" : ""));
+             "timeout after " + fmt_s(opt.timeout_s) + " s" +
+                 (opt.until_complete ? " before every mission was completed" : ""));
     });
   }
   net::co_spawn(main_, start(), [this](std::exception_ptr e) {
@@ -1167,8 +1197,10 @@ int Sim::run() {
     std::cerr << "fleetsim: summary after " << fmt_s(wall_s()) << " s wall, " << fmt_s(sim_s()) << " s sim:\n";
     for (const auto& r : robots_)
       std::cerr << "  " << r->name << ": " << r->completed << " action(s) completed, " << r->failed << " failed\n";
-    if (violations == 0) std::cerr << "  safety: no two robots were in one place\n";
-    else std::cerr << "  safety: " << violations << " SAFETY VIOLATION(s) (see above)\n";
+    if (violations == 0)
+      std::cerr << "  safety: no two robots were in one place\n";
+    else
+      std::cerr << "  safety: " << violations << " SAFETY VIOLATION(s) (see above)\n";
   }
   if (violations > 0 && code != input_error && code != unreachable && code != internal_error) code = safety_violation;
   if (timeline_) timeline_->flush();

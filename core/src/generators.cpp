@@ -71,14 +71,14 @@ WorldSpec paper_map() {
     w.places.push_back({"area" + std::to_string(a), "area", at(c.x, c.y), "", "", false});
   }
   // leaf 01 east, 02 north, 03 centre, 04 south, 05 west (y grows south, so north is -y)
-  const std::array<std::array<double, 2>, 5> offset{{{kPaperArm, 0}, {0, -kPaperArm}, {0, 0}, {0, kPaperArm},
-                                                     {-kPaperArm, 0}}};
+  const std::array<std::array<double, 2>, 5> offset{
+      {{kPaperArm, 0}, {0, -kPaperArm}, {0, 0}, {0, kPaperArm}, {-kPaperArm, 0}}};
   for (int a = 1; a <= n; ++a) {
     const auto c = centre(a);
     for (int l = 1; l <= 5; ++l) {
       const auto& d = offset[static_cast<std::size_t>(l - 1)];
-      w.places.push_back({paper_leaf(a, l), "corridor", at(c.x + d[0], c.y + d[1]), "area" + std::to_string(a), "",
-                          false});
+      w.places.push_back(
+          {paper_leaf(a, l), "corridor", at(c.x + d[0], c.y + d[1]), "area" + std::to_string(a), "", false});
     }
   }
   for (int a = 1; a <= n; ++a) {
@@ -175,8 +175,8 @@ WorldSpec grid_world(const GridParams& p) {
   std::mt19937_64 rng(p.seed);
   WorldSpec w;
   w.name = !p.name.empty() ? p.name
-                           : "grid-" + std::to_string(nx) + "x" + std::to_string(ny) + "-l" + std::to_string(L) +
-                                 "-s" + std::to_string(p.seed);
+                           : "grid-" + std::to_string(nx) + "x" + std::to_string(ny) + "-l" + std::to_string(L) + "-s" +
+                                 std::to_string(p.seed);
   const double d = p.distance, spacing = 3 * d;
   const int arms = std::min(L - 1, 4);
 
@@ -244,8 +244,8 @@ WorldSpec grid_world(const GridParams& p) {
     if (x + 1 < static_cast<std::size_t>(nx))
       links.push_back({static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(s + 1), true});
     if (y + 1 < static_cast<std::size_t>(ny))
-      links.push_back({static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(s + static_cast<std::size_t>(nx)),
-                       false});
+      links.push_back(
+          {static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(s + static_cast<std::size_t>(nx)), false});
   }
   std::vector<char> keep(links.size(), 1);
   if (p.dead_end_ratio > 0) {

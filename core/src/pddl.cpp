@@ -38,7 +38,9 @@ std::optional<Millis> parse_secs(std::string_view s) {
   const auto frac = dot == std::string_view::npos ? std::string_view{} : s.substr(dot + 1);
   if (whole.empty() || whole.size() > 12 || (dot != std::string_view::npos && (frac.empty() || frac.size() > 3)))
     return std::nullopt;
-  auto digits = [](std::string_view d) { return std::all_of(d.begin(), d.end(), [](char c) { return c >= '0' && c <= '9'; }); };
+  auto digits = [](std::string_view d) {
+    return std::all_of(d.begin(), d.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
   if (!digits(whole) || !digits(frac)) return std::nullopt;
   Millis w = 0;
   std::from_chars(whole.data(), whole.data() + whole.size(), w);
@@ -91,8 +93,7 @@ std::string body(const World& w, const Action& a) {
     case ActionType::surveil:
     case ActionType::meet:
     case ActionType::guide:
-    case ActionType::visit:
-      return name + " " + need_robot(w, a) + " " + need_place(w, a.place, a);
+    case ActionType::visit: return name + " " + need_robot(w, a) + " " + need_place(w, a.place, a);
     case ActionType::complete:
       // a marker that carries an object is the paper's delivery_complete (place, object); any other is ours
       if (a.object.valid()) return "delivery_complete " + need_place(w, a.place, a) + " " + need_object(w, a);
@@ -160,8 +161,8 @@ std::optional<Shape> shape_of(const std::string& name) {
 /// Bookkeeping actions of the generated domains (they lift a leaf fact to its stem); a plan line naming one
 /// is skipped, since it does nothing a robot does.
 bool is_credit_action(const std::string& name) {
-  static const std::set<std::string> k = {"delivered_in", "surveilled_in", "visited_in", "met_in", "guided_in",
-                                          "located_in"};
+  static const std::set<std::string> k = {"delivered_in", "surveilled_in", "visited_in",
+                                          "met_in",       "guided_in",     "located_in"};
   return k.count(name) != 0;
 }
 
@@ -211,8 +212,7 @@ std::int32_t recover_mission(const World& w, const std::vector<MissionSpec>& ms,
   switch (a.type) {
     case ActionType::goto_place:
     case ActionType::move:
-    case ActionType::move_same:
-      return -1;
+    case ActionType::move_same: return -1;
     case ActionType::pick_up:
     case ActionType::drop_off:
     case ActionType::take:
@@ -238,7 +238,8 @@ std::int32_t recover_mission(const World& w, const std::vector<MissionSpec>& ms,
       return pick_mission(w, ms, a.robot, [&](const MissionSpec& m) {
         if (m.type == MissionType::go_to) return names_place(w, m.place, a.place);
         if (m.type != MissionType::patrol) return false;
-        return std::any_of(m.places.begin(), m.places.end(), [&](const std::string& p) { return names_place(w, p, a.place); });
+        return std::any_of(m.places.begin(), m.places.end(),
+                           [&](const std::string& p) { return names_place(w, p, a.place); });
       });
     case ActionType::complete:
       if (a.object.valid()) {
@@ -287,8 +288,9 @@ bool allowed_by_name(const World& w, RobotId r, PlaceId p) {
   if (list.empty()) return true;
   const auto& ps = w.place(p);
   const auto& st = w.place(w.stem_of(p));
-  return std::any_of(list.begin(), list.end(),
-                     [&](const std::string& g) { return g == ps.name || g == ps.type || g == st.name || g == st.type; });
+  return std::any_of(list.begin(), list.end(), [&](const std::string& g) {
+    return g == ps.name || g == ps.type || g == st.name || g == st.type;
+  });
 }
 
 bool portable(const World& w, ObjectId o) {
@@ -333,8 +335,7 @@ std::string fine_domain(const std::vector<std::string>& world_classes, bool time
     (charged ?r - robot)
     (in_area ?r - robot ?s - area)
 )";
-  for (const auto& c : classes)
-    d += "    (requires_" + c + " ?p - place)\n    (can_use_" + c + " ?r - robot)\n";
+  for (const auto& c : classes) d += "    (requires_" + c + " ?p - place)\n    (can_use_" + c + " ?r - robot)\n";
   if (!classes.empty()) d += "    (can_enter ?r - robot ?p - place)\n";
   d += R"(  )
   (:functions
@@ -663,7 +664,7 @@ struct ProblemText {
   std::vector<std::string> robots, places, areas, items;
   std::vector<std::string> init;
   std::vector<std::string> goals;
-  std::vector<std::string> notes;  // comments: goals left out and why
+  std::vector<std::string> notes;                     // comments: goals left out and why
   std::vector<std::pair<Millis, std::string>> timed;  // timed initial literals: (at t fact)
 
   std::string render(const std::string& name, const std::string& domain) const {
@@ -754,8 +755,7 @@ ProblemText leaf_problem(const World& w, const std::vector<MissionSpec>& mission
     pt.init.push_back("(= (meet-time " + R(r) + ") " + dur(rs.times.meet) + ")");
     Millis charge = 0;
     for (auto i : mission_ids)
-      if (missions[i].type == MissionType::charging &&
-          (missions[i].robot.empty() || missions[i].robot == rs.name))
+      if (missions[i].type == MissionType::charging && (missions[i].robot.empty() || missions[i].robot == rs.name))
         charge = std::max(charge, missions[i].duration_ms);
     pt.init.push_back("(= (charge-time " + R(r) + ") " + dur(charge) + ")");
     for (const auto& cls : classes)
@@ -774,8 +774,10 @@ ProblemText leaf_problem(const World& w, const std::vector<MissionSpec>& mission
       std::stable_sort(ms.begin(), ms.end(), [](const Action* x, const Action* y) { return x->start < y->start; });
       for (const auto* a : ms) {
         if (in_set[a->place.v]) {
-          if (a->start <= 0) occupied[a->place.v] = 1;
-          else pt.timed.emplace_back(a->start, "(not (free " + P(a->place) + "))");
+          if (a->start <= 0)
+            occupied[a->place.v] = 1;
+          else
+            pt.timed.emplace_back(a->start, "(not (free " + P(a->place) + "))");
         }
         if (in_set[a->from.v]) pt.timed.emplace_back(a->end(), "(free " + P(a->from) + ")");
       }
@@ -815,8 +817,10 @@ ProblemText leaf_problem(const World& w, const std::vector<MissionSpec>& mission
       pt.init.push_back("(not_used " + O(o) + ")");
       auto at = *w.object_place(o);
       const auto& up = w.use_places(o);
-      if (up.size() == 1 && up.front() == at && in_set[at.v]) pt.init.push_back("(inside_of " + O(o) + " " + P(at) + ")");
-      else pt.init.push_back("(at_home " + O(o) + ")");
+      if (up.size() == 1 && up.front() == at && in_set[at.v])
+        pt.init.push_back("(inside_of " + O(o) + " " + P(at) + ")");
+      else
+        pt.init.push_back("(at_home " + O(o) + ")");
     }
   }
 
@@ -947,8 +951,8 @@ std::string plan_to_text(const World& world, const std::vector<Action>& actions)
 bool looks_like_plan_line(std::string_view line) {
   if (line.front() == '(') return true;
   std::size_t i = 0;
-  while (i < line.size() && (std::isdigit(static_cast<unsigned char>(line[i])) || line[i] == '.' || line[i] == '-' ||
-                             line[i] == '+'))
+  while (i < line.size() &&
+         (std::isdigit(static_cast<unsigned char>(line[i])) || line[i] == '.' || line[i] == '-' || line[i] == '+'))
     ++i;
   if (i == 0) return false;
   while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
@@ -1044,13 +1048,14 @@ std::vector<Action> plan_from_text(const World& world, const std::vector<Mission
     out.push_back(a);
   }
   if (out.empty() && first_other != 0)
-    throw PlanParseError(first_other, "no plan line ('start: (action args...) [duration]') in the text; it starts '" +
-                                          other + "'");
+    throw PlanParseError(first_other,
+                         "no plan line ('start: (action args...) [duration]') in the text; it starts '" + other + "'");
 
   // missions (and the robot of a delivery_complete line) from what came before, in start order
   std::vector<std::size_t> order(out.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return out[x].start < out[y].start; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t x, std::size_t y) { return out[x].start < out[y].start; });
   std::vector<std::int32_t> robot_last(world.robot_count(), -1);
   std::unordered_map<std::uint32_t, RobotId> dropped_by;  // object -> robot of its latest drop_off / give
   for (auto i : order) {
@@ -1221,7 +1226,8 @@ std::vector<PddlProblem> fine_pddl(const World& world, const std::vector<Mission
     if (pt.goals.empty()) {
       std::string who;
       for (auto r : robots) who += (who.empty() ? "" : ", ") + world.robot(r).name;
-      out.push_back({name, fine_domain(classes), "", "no goal: no mission of this group's robots (" + who + ") is planned"});
+      out.push_back(
+          {name, fine_domain(classes), "", "no goal: no mission of this group's robots (" + who + ") is planned"});
       continue;
     }
     out.push_back({name, fine_domain(classes, !pt.timed.empty()), pt.render(site + "-" + name, "fleetd-fine"), ""});
@@ -1274,7 +1280,8 @@ std::vector<Action> coarse_pddl_plan(const World& world, const std::vector<Missi
   for (const auto& a : plan.actions)
     if (a.robot.valid() && a.robot.v < world.robot_count() &&
         (a.type == ActionType::surveil || a.type == ActionType::visit || a.type == ActionType::meet ||
-         a.type == ActionType::guide) && a.place.valid())
+         a.type == ActionType::guide) &&
+        a.place.valid())
       fine[a.robot.v].push_back(&a);
   const auto by_start = [](const Action* x, const Action* y) { return x->start < y->start; };
   for (std::uint32_t r = 0; r < world.robot_count(); ++r) {
@@ -1319,11 +1326,8 @@ std::vector<Action> coarse_pddl_plan(const World& world, const std::vector<Missi
             a.duration = fixed_ms(world.robot(rid).times.take);
           }
           break;
-        case ActionType::give:
-          a.duration = fixed_ms(world.robot(rid).times.give);
-          break;
-        default:
-          break;
+        case ActionType::give: a.duration = fixed_ms(world.robot(rid).times.give); break;
+        default: break;
       }
       a.place = stem;
       seq[r].push_back(a);
@@ -1352,21 +1356,14 @@ std::vector<Action> coarse_pddl_plan(const World& world, const std::vector<Missi
         t.push_back({0, a.place.v, false});
         t.push_back({0, a.from.v, true});
         break;
-      case ActionType::take:
-        t.push_back({1, a.object.v, false});
-        break;
-      case ActionType::give:
-        t.push_back({1, a.object.v, true});
-        break;
+      case ActionType::take: t.push_back({1, a.object.v, false}); break;
+      case ActionType::give: t.push_back({1, a.object.v, true}); break;
       case ActionType::charge:
         t.push_back({1, a.object.v, false});
         t.push_back({1, a.object.v, true});
         break;
-      case ActionType::complete:
-        t.push_back({1, a.object.v, false});
-        break;
-      default:
-        break;
+      case ActionType::complete: t.push_back({1, a.object.v, false}); break;
+      default: break;
     }
     return t;
   };

@@ -174,7 +174,9 @@ void summarise_merged(Plan& p, const PlanStats& sub) {
   for (const auto& [r, t] : finish) p.stats.total_duration += t;
   std::size_t planned_missions = 0;
   for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
-  p.status = p.failures.empty() ? PlanStatus::complete : planned_missions > 0 ? PlanStatus::partial : PlanStatus::failed;
+  p.status = p.failures.empty()     ? PlanStatus::complete
+             : planned_missions > 0 ? PlanStatus::partial
+                                    : PlanStatus::failed;
 }
 
 /// A rejected outcome: nothing changes.
@@ -239,8 +241,9 @@ class Replanner {
       if (!r) return "the execution state names unknown robot '" + p.robot + "'";
       const auto& list = by_robot_[r->v];
       if (p.completed + (p.in_progress ? 1 : 0) > list.size())
-        return "robot " + p.robot + " has " + std::to_string(list.size()) + " actions in the plan, but the state says " +
-               std::to_string(p.completed) + " are completed" + (p.in_progress ? " and one more is running" : "");
+        return "robot " + p.robot + " has " + std::to_string(list.size()) +
+               " actions in the plan, but the state says " + std::to_string(p.completed) + " are completed" +
+               (p.in_progress ? " and one more is running" : "");
       completed_[r->v] = p.completed;
       if (p.in_progress) running_[r->v] = static_cast<std::int64_t>(list[p.completed]);
       started_[r->v] = p.started;
@@ -256,8 +259,10 @@ class Replanner {
     for (const auto& rep : in_.reports) {
       if (rep.kind == ReportKind::mission_cancelled) {
         // the group of the robot that was to do it is re-planned without it
-        auto it = std::find_if(missions_.begin(), missions_.end(), [&](const MissionSpec& m) { return m.id == rep.mission; });
-        if (it == missions_.end()) return "a cancellation names mission '" + rep.mission + "', which is not in the plan";
+        auto it =
+            std::find_if(missions_.begin(), missions_.end(), [&](const MissionSpec& m) { return m.id == rep.mission; });
+        if (it == missions_.end())
+          return "a cancellation names mission '" + rep.mission + "', which is not in the plan";
         const auto m = static_cast<std::size_t>(it - missions_.begin());
         cancelled_.insert(m);
         if (m < plan_.assignment.size() && plan_.assignment[m] >= 0 &&
@@ -311,8 +316,8 @@ class Replanner {
         case ReportKind::mission_cancelled: break;  // handled above
       }
     }
-    trouble_ = any_breakdown ? Trouble::breakdown
-               : any_request ? Trouble::requested
+    trouble_ = any_breakdown                                                           ? Trouble::breakdown
+               : any_request                                                           ? Trouble::requested
                : any_cancel && blocked_connections_.empty() && blocked_places_.empty() ? Trouble::cancelled
                                                                                        : Trouble::blocked;
     return std::nullopt;
@@ -348,10 +353,10 @@ class Replanner {
     // a broken robot stopped where it was, or where its running move was taking it
     for (const auto& [r, p] : stop_place_) {
       const auto& here = spec_now_.robots[r].place;
-      const auto dest = abandoned_[r] >= 0 && plan_.actions[static_cast<std::size_t>(abandoned_[r])].type ==
-                                                  ActionType::goto_place
-                            ? plan_.actions[static_cast<std::size_t>(abandoned_[r])].place
-                            : PlaceId{};
+      const auto dest =
+          abandoned_[r] >= 0 && plan_.actions[static_cast<std::size_t>(abandoned_[r])].type == ActionType::goto_place
+              ? plan_.actions[static_cast<std::size_t>(abandoned_[r])].place
+              : PlaceId{};
       if (w_.place(p).name != here && p != dest) {
         state_error_ = "robot " + w_.robot(RobotId{r}).name + " reports that it stopped in " + w_.place(p).name +
                        ", but by the state it is in " + here;
@@ -362,13 +367,13 @@ class Replanner {
     for (std::uint32_t r = 0; r < n; ++r) {
       const auto& said = reported_place_[r];
       if (said.empty()) continue;
-      std::string dest = running_[r] >= 0 && plan_.actions[static_cast<std::size_t>(running_[r])].type ==
-                                                 ActionType::goto_place
-                             ? w_.place(plan_.actions[static_cast<std::size_t>(running_[r])].place).name
-                             : std::string();
+      std::string dest =
+          running_[r] >= 0 && plan_.actions[static_cast<std::size_t>(running_[r])].type == ActionType::goto_place
+              ? w_.place(plan_.actions[static_cast<std::size_t>(running_[r])].place).name
+              : std::string();
       if (said != spec_now_.robots[r].place && said != dest) {
-        state_error_ = "robot " + w_.robot(RobotId{r}).name + " says it is in " + said + ", but by the state it is in " +
-                       spec_now_.robots[r].place;
+        state_error_ = "robot " + w_.robot(RobotId{r}).name + " says it is in " + said +
+                       ", but by the state it is in " + spec_now_.robots[r].place;
         return;
       }
     }
@@ -456,7 +461,8 @@ class Replanner {
       // (docs/replanning.md)
       if (broken_[r] == 2 && !stop_place_.count(r) && abandoned_[r] >= 0) {
         const auto& a = plan_.actions[static_cast<std::size_t>(abandoned_[r])];
-        if (a.type == ActionType::goto_place && w_.place(a.place).name != rs.place && !spec_now_.places[a.place.v].blocked) {
+        if (a.type == ActionType::goto_place && w_.place(a.place).name != rs.place &&
+            !spec_now_.places[a.place.v].blocked) {
           spec_now_.places[a.place.v].blocked = true;
           WorldChange bc;
           bc.kind = WorldChange::Kind::block_place;
@@ -565,7 +571,8 @@ class Replanner {
       std::size_t next = completed_[r];
       if (running_[r] >= 0) {
         const auto& a = plan_.actions[static_cast<std::size_t>(running_[r])];
-        const auto it = std::find_if(running_new_.begin(), running_new_.end(), [&](const Action& x) { return x.robot.v == r; });
+        const auto it =
+            std::find_if(running_new_.begin(), running_new_.end(), [&](const Action& x) { return x.robot.v == r; });
         lag = std::max(lag, it->end() - (a.end() - now_));
         ++next;
       } else if (next < list.size()) {
@@ -578,11 +585,11 @@ class Replanner {
       const auto& list = by_robot_[r];
       for (std::size_t k = completed_[r] + (running_[r] >= 0 ? 1 : 0); k < list.size(); ++k) {
         Action a = plan_.actions[list[k]];
-        if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size() &&
-            remaining_index_[a.mission] < 0)
+        if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size() && remaining_index_[a.mission] < 0)
           continue;  // the marker of a completed mission
         a.start = a.start - now_ + lag;
-        a.mission = a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size() ? remaining_index_[a.mission] : -1;
+        a.mission =
+            a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size() ? remaining_index_[a.mission] : -1;
         kept.push_back(a);
       }
     }
@@ -669,8 +676,10 @@ class Replanner {
             bool taken = !step.spots.empty(), reachable = false;
             for (const auto& sp : step.spots) {
               auto it = parked.find(sp.place.v);
-              if (it == parked.end()) taken = false;
-              else who.insert(it->second);
+              if (it == parked.end())
+                taken = false;
+              else
+                who.insert(it->second);
               reachable = reachable || reach[sp.place.v];
             }
             if (!taken && reachable) continue;
@@ -678,9 +687,10 @@ class Replanner {
             for (const auto& x : who) names += (names.empty() ? "" : ", ") + x;
             const std::string act(to_string(step.action));
             hopeless.push_back({candidates[t.mission].id,
-                                taken ? "every place to " + act + " is taken by a robot that cannot move (" + names + ")"
-                                      : "no robot can reach a place to " + act +
-                                            " any more: robots that cannot move stand in the way (" + all_parked + ")"});
+                                taken
+                                    ? "every place to " + act + " is taken by a robot that cannot move (" + names + ")"
+                                    : "no robot can reach a place to " + act +
+                                          " any more: robots that cannot move stand in the way (" + all_parked + ")"});
             drop[t.mission] = 1;
             break;
           }
@@ -735,7 +745,8 @@ class Replanner {
       if (in[a.robot.v] || broken_[a.robot.v] || a.start < now_) continue;
       Action c = a;
       c.start = c.start - now_ + lag;
-      c.mission = c.mission >= 0 && static_cast<std::size_t>(c.mission) < missions_.size() ? remaining_index_[c.mission] : -1;
+      c.mission =
+          c.mission >= 0 && static_cast<std::size_t>(c.mission) < missions_.size() ? remaining_index_[c.mission] : -1;
       p.coarse.push_back(c);
     }
     for (auto a : sub.coarse) {
@@ -771,13 +782,15 @@ class Replanner {
     }
     if (scope == ReplanScope::group)
       for (const auto& f : plan_.failures) {
-        auto it = std::find_if(remaining_.begin(), remaining_.end(), [&](const MissionSpec& m) { return m.id == f.mission; });
+        auto it =
+            std::find_if(remaining_.begin(), remaining_.end(), [&](const MissionSpec& m) { return m.id == f.mission; });
         if (it != remaining_.end()) p.failures.push_back(f);
       }
     summarise_merged(p, sub.stats);
 
     for (auto a : running_new_) {
-      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) a.mission = remaining_index_[a.mission];
+      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size())
+        a.mission = remaining_index_[a.mission];
       out.running.push_back(a);
     }
     std::stable_sort(out.running.begin(), out.running.end(), by_start_then_robot);
@@ -793,15 +806,16 @@ class Replanner {
       return out;
     }
     out.status = ReplanStatus::replanned;
-    out.reason = scope == ReplanScope::group
-                     ? (trouble_ == Trouble::cancelled
-                            ? "mission cancelled: only the group of its robot is re-planned; the other groups keep their plans"
-                            : "blocked path: only the group of the robots in trouble is re-planned; the other groups keep their plans")
-                     : trouble_ == Trouble::breakdown ? "breakdown: every remaining robot and mission is re-planned"
-                                                      : "the whole fleet is re-planned";
+    out.reason =
+        scope == ReplanScope::group
+            ? (trouble_ == Trouble::cancelled
+                   ? "mission cancelled: only the group of its robot is re-planned; the other groups keep their plans"
+                   : "blocked path: only the group of the robots in trouble is re-planned; the other groups keep their "
+                     "plans")
+        : trouble_ == Trouble::breakdown ? "breakdown: every remaining robot and mission is re-planned"
+                                         : "the whole fleet is re-planned";
     return out;
   }
-
 
   // ---- continuous operation: new missions into the plan in execution
   ReplanOutcome arrive(const std::vector<MissionSpec>& arrivals, const ArrivalOptions& aopt) {
@@ -820,7 +834,8 @@ class Replanner {
       const auto& list = by_robot_[r];
       if (running_[r] >= 0) {
         const auto& a = plan_.actions[static_cast<std::size_t>(running_[r])];
-        const auto it = std::find_if(running_new_.begin(), running_new_.end(), [&](const Action& x) { return x.robot.v == r; });
+        const auto it =
+            std::find_if(running_new_.begin(), running_new_.end(), [&](const Action& x) { return x.robot.v == r; });
         lag = std::max(lag, it->end() - (a.end() - now_));
       } else if (completed_[r] < list.size()) {
         lag = std::max(lag, now_ - plan_.actions[list[completed_[r]]].start);
@@ -845,7 +860,8 @@ class Replanner {
     std::set<std::uint32_t> moving;
     for (const auto* list : {&running_new_, &kept})
       for (const auto& a : *list)
-        if (a.object.valid() && (a.type == ActionType::pick_up || a.type == ActionType::drop_off)) moving.insert(a.object.v);
+        if (a.object.valid() && (a.type == ActionType::pick_up || a.type == ActionType::drop_off))
+          moving.insert(a.object.v);
     std::vector<MissionSpec> accepted;
     std::vector<MissionFailure> refused;
     for (const auto& m : arrivals) {
@@ -891,7 +907,8 @@ class Replanner {
     std::set<std::string> unavailable(aopt.unavailable.begin(), aopt.unavailable.end());
     std::vector<RobotId> free_robots;
     for (std::uint32_t r = 0; r < n; ++r)
-      if (fw.robot_available(RobotId{r}) && !unavailable.count(fw.robot(RobotId{r}).name)) free_robots.push_back(RobotId{r});
+      if (fw.robot_available(RobotId{r}) && !unavailable.count(fw.robot(RobotId{r}).name))
+        free_robots.push_back(RobotId{r});
 
     // candidates: per mission, the robots that can be at its first place soonest (straight line), and the
     // robot it names
@@ -1044,7 +1061,8 @@ class Replanner {
     summarise_merged(p, sub.stats);
     out.running.clear();
     for (auto a : running_new_) {
-      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) a.mission = remaining_index_[a.mission];
+      if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size())
+        a.mission = remaining_index_[a.mission];
       out.running.push_back(a);
     }
     std::stable_sort(out.running.begin(), out.running.end(), by_start_then_robot);
@@ -1064,7 +1082,7 @@ class Replanner {
 
   std::vector<std::vector<std::uint32_t>> by_robot_;
   std::vector<std::size_t> completed_;
-  std::vector<std::int64_t> running_;  // index into plan.actions, -1 none
+  std::vector<std::int64_t> running_;    // index into plan.actions, -1 none
   std::vector<std::int64_t> abandoned_;  // a broken robot's running action, -1 none
   std::vector<std::optional<Millis>> started_;
   std::vector<std::string> reported_place_;
@@ -1072,7 +1090,7 @@ class Replanner {
   Trouble trouble_ = Trouble::blocked;
   std::set<std::uint32_t> troubled_;
   std::set<std::size_t> cancelled_;  // missions cancelled by an operator (indices)
-  std::vector<char> broken_;  // 1 out of service, 2 lost
+  std::vector<char> broken_;         // 1 out of service, 2 lost
   std::map<std::uint32_t, PlaceId> stop_place_;
   std::vector<std::pair<std::size_t, std::optional<Millis>>> blocked_connections_;
   std::vector<std::pair<std::uint32_t, std::optional<Millis>>> blocked_places_;
@@ -1129,8 +1147,9 @@ ValidationResult validate_running(const WorldSpec& start, const World& names, co
     w.emplace(names, std::move(before));
   } catch (const WorldError& e) {
     ValidationResult r;
-    r.violation = Violation{"bad_state", "", 0, "",
-                            "the world before the running actions is not valid (" + e.element() + ": " + e.what() + ")"};
+    r.violation =
+        Violation{"bad_state", "", 0, "",
+                  "the world before the running actions is not valid (" + e.element() + ": " + e.what() + ")"};
     return r;
   }
   Plan shifted = plan;

@@ -195,8 +195,7 @@ class Checker {
           }
           if (a.place != pos) report_not_there(r, a, pos);
           break;
-        case ActionType::complete:
-          break;  // a marker: only its place in the robot's time order matters
+        case ActionType::complete: break;  // a marker: only its place in the robot's time order matters
       }
     }
     stays_.push_back({pos.v, r.v, stay_from, kForever, entered});
@@ -228,8 +227,8 @@ class Checker {
     }
     if (!w_.can_go_through(r, a.place)) {
       report("can_go_through", r, a.start, a.place,
-             "robot " + rname(r) + " may not go through " + pname(a.place) + " but enters it at " +
-                 seconds(a.start) + ".");
+             "robot " + rname(r) + " may not go through " + pname(a.place) + " but enters it at " + seconds(a.start) +
+                 ".");
       return;
     }
     const Millis need = travel_ms(*d, w_.robot(r).speed);
@@ -265,8 +264,10 @@ class Checker {
         have_first = have_second = false;
       }
       const Holder* other = nullptr;
-      if (have_first && first.robot != s.robot && first.to > s.from) other = &first;
-      else if (have_second && second.robot != s.robot && second.to > s.from) other = &second;
+      if (have_first && first.robot != s.robot && first.to > s.from)
+        other = &first;
+      else if (have_second && second.robot != s.robot && second.to > s.from)
+        other = &second;
       if (other) {
         const std::string& p = w_.place(PlaceId{s.place}).name;
         report("occupancy", RobotId{s.robot}, s.from, PlaceId{s.place},
@@ -385,8 +386,7 @@ class Checker {
             charger_user = r;
           }
           break;
-        default:
-          break;
+        default: break;
       }
     }
     if (pending) {
@@ -408,7 +408,8 @@ class Checker {
     by_mission_.assign(missions_.size(), {});
     for (std::uint32_t i = 0; i < plan_.actions.size(); ++i) {
       const auto m = plan_.actions[i].mission;
-      if (m >= 0 && static_cast<std::size_t>(m) < missions_.size()) by_mission_[m].push_back(i);
+      if (m >= 0 && static_cast<std::size_t>(m) < missions_.size())
+        by_mission_[m].push_back(i);
       else if (!is_move(plan_.actions[i].type) && plan_.actions[i].type != ActionType::complete)
         untagged_.push_back(i);
     }
@@ -475,12 +476,11 @@ class Checker {
         const auto& fp = final_object_place_[o->v];
         if (final_object_holder_[o->v])
           return unreached(i, *final_object_holder_[o->v], *target,
-                           oname(*o) + " is still held by robot " + rname(*final_object_holder_[o->v]) +
-                               " at the end");
+                           oname(*o) + " is still held by robot " + rname(*final_object_holder_[o->v]) + " at the end");
         if (!fp || !at_target(*fp, *target))
-          return unreached(i, responsible(i), *target,
-                           oname(*o) + " ends in " + (fp ? pname(*fp) : std::string("no place")) + ", not in " +
-                               pname(*target));
+          return unreached(
+              i, responsible(i), *target,
+              oname(*o) + " ends in " + (fp ? pname(*fp) : std::string("no place")) + ", not in " + pname(*target));
         return;
       }
       case MissionType::go_to: {
@@ -490,8 +490,7 @@ class Checker {
         if (!valid_robot(r)) return unreached(i, r, *target, "no robot is sent there");
         if (!at_target(final_place_[r.v], *target))
           return unreached(i, r, *target,
-                           "robot " + rname(r) + " ends in " + pname(final_place_[r.v]) + ", not in " +
-                               pname(*target));
+                           "robot " + rname(r) + " ends in " + pname(final_place_[r.v]) + ", not in " + pname(*target));
         return;
       }
       case MissionType::surveillance:
@@ -508,8 +507,8 @@ class Checker {
         }
         return unreached(i, responsible(i), target.value_or(PlaceId{}),
                          std::string("no ") + (surveil ? "surveil" : "charge") + " action" +
-                             (target ? " at " + pname(*target) : std::string()) + " lasts " +
-                             seconds(m.duration_ms) + (named.valid() ? " by robot " + rname(named) : std::string()));
+                             (target ? " at " + pname(*target) : std::string()) + " lasts " + seconds(m.duration_ms) +
+                             (named.valid() ? " by robot " + rname(named) : std::string()));
       }
       case MissionType::patrol: {
         std::vector<PlaceId> want;

@@ -21,8 +21,8 @@ std::string_view to_string(RobotStatus s) {
 }
 
 std::optional<RobotStatus> robot_status_from_string(std::string_view s) {
-  for (auto st : {RobotStatus::idle, RobotStatus::busy, RobotStatus::paused, RobotStatus::out_of_service,
-                  RobotStatus::lost})
+  for (auto st :
+       {RobotStatus::idle, RobotStatus::busy, RobotStatus::paused, RobotStatus::out_of_service, RobotStatus::lost})
     if (to_string(st) == s) return st;
   return std::nullopt;
 }
@@ -115,7 +115,8 @@ void World::build_topology(Topology& T) {
   for (std::uint32_t i = 0; i < n; ++i) {
     const auto& p = spec_.places[i];
     const std::string el = "place " + p.name;
-    if (!std::isfinite(p.position.x) || !std::isfinite(p.position.y)) fail(el, "bad_position", "position is not finite");
+    if (!std::isfinite(p.position.x) || !std::isfinite(p.position.y))
+      fail(el, "bad_position", "position is not finite");
     if (p.inside.empty()) {
       stem_of_[i] = PlaceId{i};
       continue;
@@ -298,7 +299,6 @@ void World::place_state() {
       use_places_[o].push_back(PlaceId{p});
     }
   }
-
 }
 
 std::optional<PlaceId> World::find_place(std::string_view name) const {
@@ -368,8 +368,8 @@ std::vector<ObjectId> World::objects_of_class(std::string_view cls) const {
 }
 
 WorldCounts counts(const World& w) {
-  return {w.place_count(), w.stems().size(), w.leaves().size(), w.connections().size(), w.robot_count(),
-          w.object_count()};
+  return {w.place_count(),        w.stems().size(), w.leaves().size(),
+          w.connections().size(), w.robot_count(),  w.object_count()};
 }
 
 }  // namespace fleetd::core

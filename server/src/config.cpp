@@ -27,7 +27,7 @@ struct Field {
   const char* env;
   const char* flag;
   const char* help;
-  std::function<void(Config&, const std::string&)> set;   // from text (env, flags)
+  std::function<void(Config&, const std::string&)> set;  // from text (env, flags)
   std::function<void(Config&, const json&)> set_json;
   bool is_flag = false;  // a command-line flag without a value (sets "true")
 };
@@ -43,7 +43,10 @@ T parse_int(const std::string& key, const std::string& text) {
 
 template <class T>
 Field int_field(const char* key, const char* env, const char* flag, const char* help, T Config::*member) {
-  return {key, env, flag, help,
+  return {key,
+          env,
+          flag,
+          help,
           [=](Config& c, const std::string& t) { c.*member = parse_int<T>(key, t); },
           [=](Config& c, const json& j) {
             if (!j.is_number_integer()) throw ConfigError(key, "expected an integer");
@@ -57,7 +60,10 @@ Field int_field(const char* key, const char* env, const char* flag, const char* 
 }
 
 Field bool_flag(const char* key, const char* env, const char* flag, const char* help, bool Config::*member) {
-  return {key, env, flag, help,
+  return {key,
+          env,
+          flag,
+          help,
           [=](Config& c, const std::string& t) {
             if (t == "1" || t == "true") {
               c.*member = true;
@@ -75,7 +81,11 @@ Field bool_flag(const char* key, const char* env, const char* flag, const char* 
 }
 
 Field string_field(const char* key, const char* env, const char* flag, const char* help, std::string Config::*member) {
-  return {key, env, flag, help, [=](Config& c, const std::string& t) { c.*member = t; },
+  return {key,
+          env,
+          flag,
+          help,
+          [=](Config& c, const std::string& t) { c.*member = t; },
           [=](Config& c, const json& j) {
             if (!j.is_string()) throw ConfigError(key, "expected a string");
             c.*member = j.get<std::string>();
@@ -135,13 +145,18 @@ const std::vector<Field>& fields() {
        }},
       int_field("port", "FLEETD_PORT", "--port", "TCP port (0: ephemeral)", &Config::port),
       int_field("io_threads", "FLEETD_IO_THREADS", "--io-threads", "network I/O threads", &Config::io_threads),
-      int_field("handler_threads", "FLEETD_HANDLER_THREADS", "--handler-threads",
-                "threads that run REST handlers, so the I/O threads never wait for the kernel (0: the I/O threads run them)",
-                &Config::handler_threads),
-      int_field("body_limit", "FLEETD_BODY_LIMIT", "--body-limit", "largest request body in bytes (413 above)", &Config::body_limit),
-      int_field("read_timeout_ms", "FLEETD_READ_TIMEOUT_MS", "--read-timeout-ms", "time for a request to arrive", &Config::read_timeout_ms),
-      int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit", "largest WebSocket message in bytes", &Config::ws_message_limit),
-      int_field("ws_queue_limit", "FLEETD_WS_QUEUE_LIMIT", "--ws-queue-limit", "frames queued per WebSocket client", &Config::ws_queue_limit),
+      int_field(
+          "handler_threads", "FLEETD_HANDLER_THREADS", "--handler-threads",
+          "threads that run REST handlers, so the I/O threads never wait for the kernel (0: the I/O threads run them)",
+          &Config::handler_threads),
+      int_field("body_limit", "FLEETD_BODY_LIMIT", "--body-limit", "largest request body in bytes (413 above)",
+                &Config::body_limit),
+      int_field("read_timeout_ms", "FLEETD_READ_TIMEOUT_MS", "--read-timeout-ms", "time for a request to arrive",
+                &Config::read_timeout_ms),
+      int_field("ws_message_limit", "FLEETD_WS_MESSAGE_LIMIT", "--ws-message-limit",
+                "largest WebSocket message in bytes", &Config::ws_message_limit),
+      int_field("ws_queue_limit", "FLEETD_WS_QUEUE_LIMIT", "--ws-queue-limit", "frames queued per WebSocket client",
+                &Config::ws_queue_limit),
       {"allowed_origins", "FLEETD_ALLOWED_ORIGINS", "--allowed-origins",
        "browser origins allowed to use the API, comma-separated (CORS, WebSocket Origin)",
        [](Config& c, const std::string& t) { c.allowed_origins = split_origins("allowed_origins", t); },
@@ -159,7 +174,8 @@ const std::vector<Field>& fields() {
          c.allowed_origins = split_origins("allowed_origins", all);
        }},
       string_field("tokens_file", "FLEETD_TOKENS_FILE", "--tokens-file",
-                   "token hashes and the HMAC secret (default: the database path + .tokens.json)", &Config::tokens_file),
+                   "token hashes and the HMAC secret (default: the database path + .tokens.json)",
+                   &Config::tokens_file),
       string_field("auth_secret", "FLEETD_AUTH_SECRET", "--auth-secret",
                    "HMAC secret for token hashes (default: generated into the tokens file)", &Config::auth_secret),
       string_field("tls_cert_file", "FLEETD_TLS_CERT_FILE", "--tls-cert",
@@ -170,21 +186,30 @@ const std::vector<Field>& fields() {
       bool_flag("insecure_no_auth", "FLEETD_INSECURE_NO_AUTH", "--insecure-no-auth",
                 "serve everyone without tokens (local experiments only)", &Config::insecure_no_auth),
       string_field("db_path", "FLEETD_DB_PATH", "--db", "SQLite database file", &Config::db_path),
-      string_field("durability", "FLEETD_DURABILITY", "--durability", "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
-      string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none", &Config::world_file),
-      int_field("worker_threads", "FLEETD_WORKER_THREADS", "--workers", "planning worker threads", &Config::worker_threads),
-      int_field("planner_nice", "FLEETD_PLANNER_NICE", "--planner-nice",
-                "how much nicer than the rest the planning threads (SCHED_BATCH) run, 0..19: a smaller share of busy cores",
-                &Config::planner_nice),
+      string_field("durability", "FLEETD_DURABILITY", "--durability",
+                   "process_crash | power_loss (what a committed 201 survives)", &Config::durability),
+      string_field("world_file", "FLEETD_WORLD_FILE", "--world", "world file imported when the database has none",
+                   &Config::world_file),
+      int_field("worker_threads", "FLEETD_WORKER_THREADS", "--workers", "planning worker threads",
+                &Config::worker_threads),
+      int_field(
+          "planner_nice", "FLEETD_PLANNER_NICE", "--planner-nice",
+          "how much nicer than the rest the planning threads (SCHED_BATCH) run, 0..19: a smaller share of busy cores",
+          &Config::planner_nice),
       string_field("planner", "FLEETD_PLANNER", "--planner", "hierarchical | flat", &Config::planner),
-      int_field("planning_deadline_ms", "FLEETD_PLANNING_DEADLINE_MS", "--planning-deadline-ms", "wall-clock budget of one planning round", &Config::planning_deadline_ms),
-      int_field("batch_window_ms", "FLEETD_BATCH_WINDOW_MS", "--batch-window-ms", "missions arriving within this window are planned together", &Config::batch_window_ms),
+      int_field("planning_deadline_ms", "FLEETD_PLANNING_DEADLINE_MS", "--planning-deadline-ms",
+                "wall-clock budget of one planning round", &Config::planning_deadline_ms),
+      int_field("batch_window_ms", "FLEETD_BATCH_WINDOW_MS", "--batch-window-ms",
+                "missions arriving within this window are planned together", &Config::batch_window_ms),
       string_field("arrivals", "FLEETD_ARRIVALS", "--arrivals",
-                   "incremental | drain: missions arriving during execution are planned into the running plan, or the fleet is drained",
+                   "incremental | drain: missions arriving during execution are planned into the running plan, or the "
+                   "fleet is drained",
                    &Config::arrivals),
       int_field("seed", "FLEETD_SEED", "--seed", "planner seed", &Config::seed),
-      int_field("heartbeat_timeout_ms", "FLEETD_HEARTBEAT_TIMEOUT_MS", "--heartbeat-timeout-ms", "a silent robot is lost after this", &Config::heartbeat_timeout_ms),
-      string_field("log_level", "FLEETD_LOG_LEVEL", "--log-level", "trace|debug|info|warn|error|critical|off", &Config::log_level),
+      int_field("heartbeat_timeout_ms", "FLEETD_HEARTBEAT_TIMEOUT_MS", "--heartbeat-timeout-ms",
+                "a silent robot is lost after this", &Config::heartbeat_timeout_ms),
+      string_field("log_level", "FLEETD_LOG_LEVEL", "--log-level", "trace|debug|info|warn|error|critical|off",
+                   &Config::log_level),
       string_field("log_format", "FLEETD_LOG_FORMAT", "--log-format", "text | json", &Config::log_format),
   };
   return f;
@@ -204,7 +229,7 @@ json apply_document(Config& config, const std::string& text) {
   if (!j.is_object()) throw ConfigError("(file)", "the configuration is a JSON object");
   for (const auto& [k, v] : j.items()) {
     if (!k.empty() && k[0] == '$') continue;  // "$comment", "$schema"
-    const std::string& key = k;  // clang 14 (the fuzz build) cannot capture a structured binding
+    const std::string& key = k;               // clang 14 (the fuzz build) cannot capture a structured binding
     auto it = std::find_if(fields().begin(), fields().end(), [&](const Field& f) { return key == f.key; });
     if (it == fields().end()) throw ConfigError(k, "unknown configuration key");
     it->set_json(config, v);
@@ -225,8 +250,10 @@ void apply_file(Config& config, const std::string& path) {
   // the TLS material beside its configuration from any working directory); from the environment or flags, to
   // the cwd
   const auto base = std::filesystem::path(path).parent_path();
-  for (auto [key, member] : {std::pair{"world_file", &Config::world_file}, {"db_path", &Config::db_path},
-                             {"tokens_file", &Config::tokens_file}, {"tls_cert_file", &Config::tls_cert_file},
+  for (auto [key, member] : {std::pair{"world_file", &Config::world_file},
+                             {"db_path", &Config::db_path},
+                             {"tokens_file", &Config::tokens_file},
+                             {"tls_cert_file", &Config::tls_cert_file},
                              {"tls_key_file", &Config::tls_key_file}}) {
     auto& value = config.*member;
     if (j.contains(key) && !value.empty() && value != ":memory:" && std::filesystem::path(value).is_relative())
@@ -249,8 +276,11 @@ void validate(const Config& c) {
   if (c.listen_address.empty()) throw ConfigError("listen_address", "must not be empty");
   {
     unsigned char buf[sizeof(in6_addr)];
-    if (inet_pton(AF_INET, c.listen_address.c_str(), buf) != 1 && inet_pton(AF_INET6, c.listen_address.c_str(), buf) != 1)
-      throw ConfigError("listen_address", "'" + c.listen_address + "' is not an IPv4 or IPv6 address (a port goes after a colon: 127.0.0.1:8080)");
+    if (inet_pton(AF_INET, c.listen_address.c_str(), buf) != 1 &&
+        inet_pton(AF_INET6, c.listen_address.c_str(), buf) != 1)
+      throw ConfigError(
+          "listen_address",
+          "'" + c.listen_address + "' is not an IPv4 or IPv6 address (a port goes after a colon: 127.0.0.1:8080)");
   }
   if (c.io_threads < 1 || c.io_threads > 256) throw ConfigError("io_threads", "must be 1..256");
   if (c.handler_threads > 256) throw ConfigError("handler_threads", "must be 0..256");
@@ -267,7 +297,8 @@ void validate(const Config& c) {
   if (c.tls_cert_file.empty() != c.tls_key_file.empty())
     throw ConfigError(c.tls_cert_file.empty() ? "tls_cert_file" : "tls_key_file",
                       "TLS needs both tls_cert_file and tls_key_file");
-  if (!c.auth_secret.empty() && c.auth_secret.size() < 16) throw ConfigError("auth_secret", "must have at least 16 bytes");
+  if (!c.auth_secret.empty() && c.auth_secret.size() < 16)
+    throw ConfigError("auth_secret", "must have at least 16 bytes");
   if (c.durability != "process_crash" && c.durability != "power_loss")
     throw ConfigError("durability", "must be process_crash or power_loss, got '" + c.durability + "'");
   if (c.planner != "hierarchical" && c.planner != "flat") throw ConfigError("planner", "must be hierarchical or flat");
@@ -288,7 +319,8 @@ CommandLine parse_command_line(int argc, char** argv, const std::function<const 
   for (const auto& f : fields()) {
     flags.emplace_back(&f, std::string{});
     if (f.is_flag) {
-      app.add_flag_callback(f.flag, [&v = flags.back().second] { v = "true"; }, std::string(f.help) + " [env " + f.env + "]");
+      app.add_flag_callback(
+          f.flag, [&v = flags.back().second] { v = "true"; }, std::string(f.help) + " [env " + f.env + "]");
     } else {
       app.add_option(f.flag, flags.back().second, std::string(f.help) + " [env " + f.env + "]");
     }

@@ -42,27 +42,32 @@ void Daemon::start() {
   store_config.path = im.cfg.db_path;
   store_config.power_loss = im.cfg.durability == "power_loss";
   im.store = storage::open_store(store_config);
-  im.pool = std::make_unique<WorkerPool>(
-      im.cfg.worker_threads, ThreadPriority{static_cast<int>(im.cfg.planner_nice), /*batch=*/true});
+  im.pool = std::make_unique<WorkerPool>(im.cfg.worker_threads,
+                                         ThreadPriority{static_cast<int>(im.cfg.planner_nice), /*batch=*/true});
   im.fleet = std::make_unique<Fleet>(im.cfg, *im.store, *im.pool, im.metrics);
   im.fleet->start();
 
-  im.metrics.describe("fleetd_http_requests_total", api::Metrics::Kind::counter, "HTTP requests by route, method and status");
-  im.metrics.describe("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram, "HTTP handling time by route");
+  im.metrics.describe("fleetd_http_requests_total", api::Metrics::Kind::counter,
+                      "HTTP requests by route, method and status");
+  im.metrics.describe("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram,
+                      "HTTP handling time by route");
   add_routes(im.router, *im.fleet, im.metrics);
   im.router.set_allowed_origins(im.cfg.allowed_origins);
   im.metrics.describe("fleetd_auth_refusals_total", api::Metrics::Kind::counter,
                       "Requests and upgrades refused for want of a valid token (401) or of a role (403)");
   if (im.cfg.insecure_no_auth) {
-    spdlog::warn("AUTHENTICATION IS OFF (--insecure-no-auth): anyone who reaches {} may submit, cancel, pause, "
-                 "replace the world and connect as any robot. For local experiments only.",
-                 im.cfg.listen_address);
+    spdlog::warn(
+        "AUTHENTICATION IS OFF (--insecure-no-auth): anyone who reaches {} may submit, cancel, pause, "
+        "replace the world and connect as any robot. For local experiments only.",
+        im.cfg.listen_address);
   } else {
     const auto file = im.cfg.tokens_file.empty() ? im.cfg.db_path + ".tokens.json" : im.cfg.tokens_file;
     im.tokens = std::make_unique<TokenRegistry>(file, im.cfg.auth_secret);
     if (auto admin = im.tokens->bootstrap(); !admin.empty())
-      spdlog::warn("no tokens yet: issued token 'admin' (role admin) into {} (mode 0600); use it to issue the others "
-                   "(fleetctl token create, docs/security.md) and keep it safe", admin);
+      spdlog::warn(
+          "no tokens yet: issued token 'admin' (role admin) into {} (mode 0600); use it to issue the others "
+          "(fleetctl token create, docs/security.md) and keep it safe",
+          admin);
     im.router.set_tokens(&im.tokens->store());
     add_token_routes(im.router, *im.tokens);
     spdlog::info("authentication on: {} token(s) from {}", im.tokens->store().records().size(), file);
@@ -93,28 +98,29 @@ void Daemon::start() {
   };
   auto series = std::make_shared<RequestSeries>();
   auto* metrics = &im.metrics;
-  im.http = std::make_unique<api::HttpServer>(opt, im.router, [metrics, series](const api::Request& req, const std::string& route,
-                                                                                int status, double seconds) {
-    std::pair<api::Metrics::SeriesRef, api::Metrics::SeriesRef> refs;
-    {
-      std::lock_guard lk(series->mu);
-      auto it = series->refs.find(std::make_tuple(std::string_view(route), req.method, status));
-      if (it == series->refs.end()) {
-        auto count = metrics->series("fleetd_http_requests_total", api::Metrics::Kind::counter,
-                                     {{"route", route}, {"method", std::string(api::to_string(req.method))},
-                                      {"status", std::to_string(status)}});
-        auto latency =
-            metrics->series("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram, {{"route", route}});
-        it = series->refs.emplace(std::make_tuple(route, req.method, status), std::make_pair(count, latency)).first;
-      }
-      refs = it->second;
-    }
-    refs.first.add();
-    refs.second.observe(seconds);
-    if (status == 401 || status == 403)
-      metrics->add("fleetd_auth_refusals_total", {{"status", std::to_string(status)}});
-    spdlog::debug("{} {} -> {} ({:.2f} ms)", api::to_string(req.method), req.target, status, seconds * 1000);
-  });
+  im.http = std::make_unique<api::HttpServer>(
+      opt, im.router, [metrics, series](const api::Request& req, const std::string& route, int status, double seconds) {
+        std::pair<api::Metrics::SeriesRef, api::Metrics::SeriesRef> refs;
+        {
+          std::lock_guard lk(series->mu);
+          auto it = series->refs.find(std::make_tuple(std::string_view(route), req.method, status));
+          if (it == series->refs.end()) {
+            auto count = metrics->series("fleetd_http_requests_total", api::Metrics::Kind::counter,
+                                         {{"route", route},
+                                          {"method", std::string(api::to_string(req.method))},
+                                          {"status", std::to_string(status)}});
+            auto latency = metrics->series("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram,
+                                           {{"route", route}});
+            it = series->refs.emplace(std::make_tuple(route, req.method, status), std::make_pair(count, latency)).first;
+          }
+          refs = it->second;
+        }
+        refs.first.add();
+        refs.second.observe(seconds);
+        if (status == 401 || status == 403)
+          metrics->add("fleetd_auth_refusals_total", {{"status", std::to_string(status)}});
+        spdlog::debug("{} {} -> {} ({:.2f} ms)", api::to_string(req.method), req.target, status, seconds * 1000);
+      });
   im.http->start();
   im.running = true;
   spdlog::info("fleetd listening on {}:{} (db {}, {} planning workers)", im.cfg.listen_address, im.http->port(),
@@ -122,8 +128,10 @@ void Daemon::start() {
   if (!im.cfg.tls_cert_file.empty()) {
     spdlog::info("TLS on: HTTPS and WSS only, certificate {}", im.cfg.tls_cert_file);
   } else if (im.cfg.listen_address != "127.0.0.1" && im.cfg.listen_address != "::1") {
-    spdlog::warn("TLS is off on {}: tokens and data cross the network in clear text (tls_cert_file, "
-                 "docs/security.md)", im.cfg.listen_address);
+    spdlog::warn(
+        "TLS is off on {}: tokens and data cross the network in clear text (tls_cert_file, "
+        "docs/security.md)",
+        im.cfg.listen_address);
   }
 }
 
@@ -132,13 +140,13 @@ void Daemon::stop() {
   if (!im.running) return;
   im.running = false;
   spdlog::info("fleetd stopping");
-  im.fleet->stop();   // no new rounds; robots and operators get close frames
-  im.http->stop();    // stop accepting, finish the close handshakes, join the I/O threads
-  im.pool->stop();    // runs what is queued, joins
+  im.fleet->stop();  // no new rounds; robots and operators get close frames
+  im.http->stop();   // stop accepting, finish the close handshakes, join the I/O threads
+  im.pool->stop();   // runs what is queued, joins
   im.http.reset();
   im.fleet.reset();
   im.pool.reset();
-  im.store.reset();   // every write was committed; closing checkpoints the WAL
+  im.store.reset();  // every write was committed; closing checkpoints the WAL
   im.tokens.reset();
   spdlog::info("fleetd stopped");
   spdlog::default_logger()->flush();

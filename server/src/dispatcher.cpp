@@ -20,8 +20,8 @@ DependencyGraph build_dependency_graph(const std::vector<Action>& actions) {
   // walking in (start, index) order, remember per robot its last action, per place the moves out of it,
   // per object each robot's last use
   std::map<std::uint32_t, std::size_t> last_of_robot;
-  std::map<std::uint32_t, std::vector<std::size_t>> moves_out_of;               // place -> actions leaving it
-  std::map<std::uint32_t, std::map<std::uint32_t, std::size_t>> last_use_of;    // object -> robot -> action
+  std::map<std::uint32_t, std::vector<std::size_t>> moves_out_of;             // place -> actions leaving it
+  std::map<std::uint32_t, std::map<std::uint32_t, std::size_t>> last_use_of;  // object -> robot -> action
   for (auto i : order) {
     const auto& a = actions[i];
     auto& deps = g.deps[i];
@@ -69,7 +69,8 @@ std::optional<ActionState> action_state_from_string(std::string_view s) {
 void Dispatcher::load(std::vector<Action> actions, std::vector<ActionState> states, std::size_t robot_count) {
   actions_ = std::move(actions);
   graph_ = build_dependency_graph(actions_);
-  states_ = states.size() == actions_.size() ? std::move(states) : std::vector<ActionState>(actions_.size(), ActionState::pending);
+  states_ = states.size() == actions_.size() ? std::move(states)
+                                             : std::vector<ActionState>(actions_.size(), ActionState::pending);
   ready_.resize(std::max(ready_.size(), robot_count), 0);
   waiting_.assign(actions_.size(), 0);
   open_ = 0;
@@ -150,7 +151,9 @@ Dispatcher::Refusal Dispatcher::report(core::RobotId r, std::size_t i, ActionSta
 }
 
 Dispatcher::Refusal Dispatcher::started(core::RobotId r, std::size_t i) { return report(r, i, ActionState::started); }
-Dispatcher::Refusal Dispatcher::completed(core::RobotId r, std::size_t i) { return report(r, i, ActionState::completed); }
+Dispatcher::Refusal Dispatcher::completed(core::RobotId r, std::size_t i) {
+  return report(r, i, ActionState::completed);
+}
 Dispatcher::Refusal Dispatcher::failed(core::RobotId r, std::size_t i) { return report(r, i, ActionState::failed); }
 
 std::vector<std::size_t> Dispatcher::cancel_unstarted() {

@@ -35,9 +35,9 @@ std::string_view to_string(EventKind k) {
 
 const std::vector<EventKind>& all_event_kinds() {
   static const std::vector<EventKind> k = {
-      EventKind::mission_status,   EventKind::plan_created,   EventKind::replan,          EventKind::action_released,
+      EventKind::mission_status,   EventKind::plan_created,     EventKind::replan,        EventKind::action_released,
       EventKind::action_started,   EventKind::action_completed, EventKind::action_failed, EventKind::action_cancelled,
-      EventKind::robot_connection, EventKind::robot_position, EventKind::robot_status,    EventKind::fleet_status,
+      EventKind::robot_connection, EventKind::robot_position,   EventKind::robot_status,  EventKind::fleet_status,
       EventKind::world_changed};
   return k;
 }
@@ -58,8 +58,8 @@ std::set<EventKind> parse_event_kinds(std::string_view csv) {
     if (!name.empty()) {
       auto k = event_kind_from_string(name);
       if (!k)
-        throw core::DomainError(core::ErrorKind::bad_input, "bad_value", "unknown event kind '" + std::string(name) + "'",
-                                "kinds");
+        throw core::DomainError(core::ErrorKind::bad_input, "bad_value",
+                                "unknown event kind '" + std::string(name) + "'", "kinds");
       out.insert(*k);
     }
     i = j + 1;
@@ -100,7 +100,8 @@ void EventBus::fan_out(const std::vector<Outbox::Event>& events) {
         continue;
       }
       if (text.empty())
-        text = dump(json{{"type", "event"}, {"kind", to_string(e.kind)}, {"seq", e.seq}, {"at_ms", e.at_ms}, {"data", e.data}});
+        text = dump(
+            json{{"type", "event"}, {"kind", to_string(e.kind)}, {"seq", e.seq}, {"at_ms", e.at_ms}, {"data", e.data}});
       if (!op.conn->send(text)) {
         it = operators_.erase(it);  // closing or too slow: the transport closes it
         continue;

@@ -24,8 +24,19 @@ namespace fleetd::server {
 
 /// Every kind of event on the operators' stream; each kind has one shape (docs/rest-api.md, "Events").
 enum class EventKind {
-  mission_status, plan_created, replan, action_released, action_started, action_completed, action_failed,
-  action_cancelled, robot_connection, robot_position, robot_status, fleet_status, world_changed,
+  mission_status,
+  plan_created,
+  replan,
+  action_released,
+  action_started,
+  action_completed,
+  action_failed,
+  action_cancelled,
+  robot_connection,
+  robot_position,
+  robot_status,
+  fleet_status,
+  world_changed,
 };
 [[nodiscard]] std::string_view to_string(EventKind k);
 [[nodiscard]] std::optional<EventKind> event_kind_from_string(std::string_view s);
@@ -46,7 +57,9 @@ class Outbox {
     std::int64_t at_ms = 0;
     nlohmann::json data;
   };
-  void send(std::shared_ptr<api::WsConnection> conn, std::string text) { frames_.push_back({std::move(conn), std::move(text)}); }
+  void send(std::shared_ptr<api::WsConnection> conn, std::string text) {
+    frames_.push_back({std::move(conn), std::move(text)});
+  }
   void event(Event e) { events_.push_back(std::move(e)); }
   struct Mark {
     std::size_t frames = 0, events = 0;

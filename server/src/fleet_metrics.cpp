@@ -15,12 +15,15 @@ FleetMetrics::FleetMetrics(api::Metrics& m) : m_(m) {
              {25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 25e-3, 50e-3, 0.1, 0.25, 1});
   m.describe("fleetd_replans_total", K::counter,
              "Re-plans by scope (group, fleet: the policy; drain: the whole fleet after the plan drained)");
-  m.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round", [this] { return queue_depth.load(); });
+  m.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round",
+             [this] { return queue_depth.load(); });
   m.gauge_fn("fleetd_robots_connected", "Robots with an open session", [this] { return robots_connected.load(); });
   m.gauge_fn("fleetd_operators_connected", "Operator event streams", [this] { return operators_connected.load(); });
   m.describe("fleetd_build_info", K::gauge, "Always 1; the labels say which fleetd this is");
-  m.set("fleetd_build_info", {{"version", FLEETD_VERSION}, {"build_type", FLEETD_BUILD_TYPE}, {"compiler", __VERSION__}}, 1);
-  m.describe("fleetd_missions", K::gauge, "Missions by status now (queued, planning, planned, executing, completed, failed, cancelled)");
+  m.set("fleetd_build_info",
+        {{"version", FLEETD_VERSION}, {"build_type", FLEETD_BUILD_TYPE}, {"compiler", __VERSION__}}, 1);
+  m.describe("fleetd_missions", K::gauge,
+             "Missions by status now (queued, planning, planned, executing, completed, failed, cancelled)");
   m.describe("fleetd_robots", K::gauge, "Robots of the world by status now (idle, busy, paused, lost, out_of_service)");
   robot_messages_ = m.series("fleetd_robot_messages_total", K::counter, {});
   robot_message_seconds_ = m.series("fleetd_robot_message_seconds", K::histogram, {});
@@ -43,7 +46,8 @@ void FleetMetrics::robot_message(double seconds) {
 }
 
 namespace {
-void set_changed(api::Metrics& m, const std::string& family, const std::map<std::string, std::int64_t, std::less<>>& counts,
+void set_changed(api::Metrics& m, const std::string& family,
+                 const std::map<std::string, std::int64_t, std::less<>>& counts,
                  std::map<std::string, std::int64_t, std::less<>>& shown) {
   for (auto& [status, n] : shown)  // a status no longer counted reads 0 (the series stays)
     if (!counts.count(status) && n != 0) {

@@ -18,8 +18,8 @@ class FleetMetrics {
   explicit FleetMetrics(api::Metrics& m);
 
   void mission_status(std::string_view status, double n = 1);
-  void action(std::string_view event);  // released | completed | failed
-  void replan(std::string_view scope);  // group | fleet | drain
+  void action(std::string_view event);   // released | completed | failed
+  void replan(std::string_view scope);   // group | fleet | drain
   void round(std::string_view outcome);  // started | complete | partial | failed | error | cancelled
   void planning_seconds(std::string_view stage, double seconds);
   void robot_message(double seconds);

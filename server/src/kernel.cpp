@@ -95,7 +95,8 @@ void Fleet::Impl::stored(std::vector<storage::MissionRecord> records, std::vecto
       ledger.adjust(status::queued, 1);  // its cancel took it from a queued count it was never in
       continue;
     }
-    bus.stored(EventKind::mission_status, k < seqs.size() ? seqs[k] : 0, {{"mission", r.spec.id}, {"status", "queued"}});
+    bus.stored(EventKind::mission_status, k < seqs.size() ? seqs[k] : 0,
+               {{"mission", r.spec.id}, {"status", "queued"}});
     ledger.added(r.spec.id);
     planning.enqueue(std::move(r));
     ++queued;
@@ -113,8 +114,9 @@ void Fleet::Impl::stored(std::vector<storage::MissionRecord> records, std::vecto
 
 void Fleet::Impl::ensure_not_executing(const char* what) const {
   if (exec.open() || planning.planning())
-    throw DomainError(ErrorKind::conflict, "plan_executing",
-                      std::string("cannot ") + what + " while a plan is being planned or executed (pause and cancel first)");
+    throw DomainError(
+        ErrorKind::conflict, "plan_executing",
+        std::string("cannot ") + what + " while a plan is being planned or executed (pause and cancel first)");
 }
 
 void Fleet::Impl::after_world_edit() {
@@ -167,7 +169,8 @@ void Fleet::Impl::recover() {
         auto w = std::make_shared<const core::World>(world.spec());
         auto plan = storage::to_plan(*w, *rec, missions);
         std::vector<ActionState> states;
-        for (const auto& a : rec->actions) states.push_back(action_state_from_string(a.state).value_or(ActionState::pending));
+        for (const auto& a : rec->actions)
+          states.push_back(action_state_from_string(a.state).value_or(ActionState::pending));
         const bool replacing = std::find(states.begin(), states.end(), ActionState::cancelled) != states.end();
         for (const auto& m : missions)
           if (auto r = store.get_mission(m.id)) ledger.remember(m.id, r->status);
@@ -197,8 +200,10 @@ void Fleet::Impl::recover() {
     planning.enqueue(m);
   }
   if (exec.open() && planning.queue_size() > 0 && !exec.draining()) {
-    if (incremental()) replans.arrivals();
-    else exec.drain("missions were queued at restart");
+    if (incremental())
+      replans.arrivals();
+    else
+      exec.drain("missions were queued at restart");
   }
   ledger.load_counts();
   planning.request();
@@ -206,7 +211,8 @@ void Fleet::Impl::recover() {
 }
 
 // ============================================================================ Fleet
-Fleet::Fleet(const Config& config, storage::Store& store, WorkerPool& pool, api::Metrics& metrics, const core::Clock& clock)
+Fleet::Fleet(const Config& config, storage::Store& store, WorkerPool& pool, api::Metrics& metrics,
+             const core::Clock& clock)
     : impl_(std::make_unique<Impl>(config, store, pool, metrics, clock)),
       assignments_(std::make_unique<MissionAssignments>(store)) {}
 
@@ -325,7 +331,8 @@ void Fleet::remove_element(const std::string& kind, const std::string& name) {
   });
 }
 
-json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked, std::optional<double> expires_in_s) {
+json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked,
+                        std::optional<double> expires_in_s) {
   return impl_->loop.call([&] {
     auto& im = *impl_;
     auto out = im.world.set_blocked(kind, name, blocked, expires_in_s);
@@ -387,7 +394,8 @@ storage::MissionRecord Fleet::cancel(const std::string& id) {
     auto m = im.store.get_mission(id);
     if (!m) throw DomainError(ErrorKind::not_found, "not_found", "no mission '" + id + "'");
     const auto now = im.ledger.status(id);
-    if (is_terminal(now)) throw DomainError(ErrorKind::conflict, "mission_finished", "mission '" + id + "' is already " + now);
+    if (is_terminal(now))
+      throw DomainError(ErrorKind::conflict, "mission_finished", "mission '" + id + "' is already " + now);
     im.planning.cancel(id);
     im.replans.cancel_arrival(id);
     im.ledger.set(id, status::cancelled, "cancelled by an operator");
@@ -409,11 +417,15 @@ storage::MissionRecord Fleet::cancel(const std::string& id) {
 // ---- plans
 storage::PlanRecord Fleet::plan(std::optional<std::int64_t> id) const {
   auto p = id ? impl_->store.get_plan(*id) : impl_->store.current_plan();
-  if (!p) throw DomainError(ErrorKind::not_found, "not_found", id ? "no plan " + std::to_string(*id) : std::string("no plan yet"));
+  if (!p)
+    throw DomainError(ErrorKind::not_found, "not_found",
+                      id ? "no plan " + std::to_string(*id) : std::string("no plan yet"));
   return *p;
 }
 
-storage::PlanPage Fleet::plans(std::int64_t limit, std::int64_t offset) const { return impl_->store.list_plans(limit, offset); }
+storage::PlanPage Fleet::plans(std::int64_t limit, std::int64_t offset) const {
+  return impl_->store.list_plans(limit, offset);
+}
 
 std::string Fleet::plan_text(const storage::PlanRecord& record) const {
   std::vector<core::MissionSpec> missions;
@@ -425,7 +437,8 @@ std::string Fleet::plan_text(const storage::PlanRecord& record) const {
     auto plan = storage::to_plan(world, record, missions);
     return core::plan_to_text(world, plan.actions);
   } catch (const std::exception& e) {
-    throw DomainError(ErrorKind::conflict, "world_changed", std::string("the plan no longer matches the world: ") + e.what());
+    throw DomainError(ErrorKind::conflict, "world_changed",
+                      std::string("the plan no longer matches the world: ") + e.what());
   }
 }
 
@@ -435,7 +448,9 @@ json Fleet::request_replan() {
     if (!im.exec.open()) {
       // nothing in execution: queued missions are planned in the next round anyway
       im.planning.request();
-      return json{{"requested", false}, {"reason", "no plan is executing"}, {"plan", im.exec.id() ? json(im.exec.id()) : json(nullptr)}};
+      return json{{"requested", false},
+                  {"reason", "no plan is executing"},
+                  {"plan", im.exec.id() ? json(im.exec.id()) : json(nullptr)}};
     }
     core::FailureReport rep;
     rep.kind = core::ReportKind::operator_request;

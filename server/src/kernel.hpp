@@ -41,7 +41,7 @@ struct Fleet::Impl {
   MissionIntake intake;
   ReadSnapshots reads;  // what reads answer while a heavy unit runs (publish_reads, before it)
 
-  bool started = false;  // under life_mu
+  bool started = false;   // under life_mu
   bool stopping = false;  // kernel thread only
   bool halted = false;    // fleet paused (emergency stop); kernel thread only
   KernelLoop::TimerId heartbeat_timer = 0, expiry_timer = 0;

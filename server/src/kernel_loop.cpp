@@ -76,7 +76,8 @@ bool KernelLoop::enqueue(Item item) {
     }
   }
   if (item.done)
-    item.done(std::make_exception_ptr(core::DomainError(core::ErrorKind::unavailable, "shutting_down", "fleetd is shutting down")));
+    item.done(std::make_exception_ptr(
+        core::DomainError(core::ErrorKind::unavailable, "shutting_down", "fleetd is shutting down")));
   return false;
 }
 
@@ -217,7 +218,8 @@ void KernelLoop::run_batch(std::vector<Item>& items) {
       try {
         std::rethrow_exception(commit_error);
       } catch (const std::exception& e) {
-        spdlog::error("a unit of work of {} tasks was not committed, and nothing of it is announced: {}", items.size(), e.what());
+        spdlog::error("a unit of work of {} tasks was not committed, and nothing of it is announced: {}", items.size(),
+                      e.what());
       }
       if (hooks_.discard) hooks_.discard();
     } else if (hooks_.flush) {
@@ -231,8 +233,9 @@ void KernelLoop::run_batch(std::vector<Item>& items) {
     const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
     const auto now = clock_.steady_now();
     if (now - started > std::chrono::milliseconds(50))
-      spdlog::info("kernel: a unit of {} tasks took {:.1f} ms ({:.1f} running them, {:.1f} committing, {:.1f} announcing)",
-                   items.size(), ms(now - started), ms(committing - started), ms(committed - committing), ms(now - committed));
+      spdlog::info(
+          "kernel: a unit of {} tasks took {:.1f} ms ({:.1f} running them, {:.1f} committing, {:.1f} announcing)",
+          items.size(), ms(now - started), ms(committing - started), ms(committed - committing), ms(now - committed));
   }
   for (std::size_t i = 0; i < items.size(); ++i) {
     if (!items[i].done) continue;
@@ -244,10 +247,9 @@ void KernelLoop::run_batch(std::vector<Item>& items) {
         std::rethrow_exception(e);
       } catch (const std::exception& x) {
         why = x.what();
-      } catch (...) {
-      }
-      e = std::make_exception_ptr(core::DomainError(core::ErrorKind::unavailable, "storage_failed",
-                                                    "the change was not stored: " + why));
+      } catch (...) {}
+      e = std::make_exception_ptr(
+          core::DomainError(core::ErrorKind::unavailable, "storage_failed", "the change was not stored: " + why));
     }
     items[i].done(e);
   }

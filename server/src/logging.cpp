@@ -45,7 +45,9 @@ class JsonMessage final : public spdlog::custom_flag_formatter {
     auto q = json_quote(std::string(msg.payload.data(), msg.payload.size()));
     dest.append(q.data(), q.data() + q.size());
   }
-  [[nodiscard]] std::unique_ptr<custom_flag_formatter> clone() const override { return std::make_unique<JsonMessage>(); }
+  [[nodiscard]] std::unique_ptr<custom_flag_formatter> clone() const override {
+    return std::make_unique<JsonMessage>();
+  }
 };
 }  // namespace
 

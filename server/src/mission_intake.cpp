@@ -22,7 +22,7 @@ std::string MissionIds::next() {
   std::lock_guard lk(mu_);
   if (now > last_ms_) {
     last_ms_ = now;
-    seq_ = gen_() & 0x7ffffULL;  // the lower half: at least half a million ids left in this millisecond
+    seq_ = gen_() & 0x7ffffULL;      // the lower half: at least half a million ids left in this millisecond
   } else if (++seq_ > 0xfffffULL) {  // the clock went back, or a million ids in a millisecond: borrow the next
     ++last_ms_;
     seq_ = 0;
@@ -60,7 +60,9 @@ void MissionIntake::submit(json doc, Done done, const std::function<void(std::fu
   }
   if (specs.empty()) throw DomainError(ErrorKind::bad_input, "bad_value", "no mission in the request", "missions");
   const bool batch = !(doc.is_object() && !doc.contains("missions"));
-  auto path = [&](std::size_t i, const std::string& f) { return batch ? "missions[" + std::to_string(i) + "]." + f : f; };
+  auto path = [&](std::size_t i, const std::string& f) {
+    return batch ? "missions[" + std::to_string(i) + "]." + f : f;
+  };
 
   // names that do not exist in the world are the client's mistake: refuse them now, field by field
   // (availability -- a robot out of service, no charger -- is for planning to weigh)
@@ -71,7 +73,8 @@ void MissionIntake::submit(json doc, Done done, const std::function<void(std::fu
     if (f.field.empty()) continue;
     std::size_t i = 0;
     while (i < specs.size() && specs[i].id != f.mission) ++i;
-    throw DomainError(ErrorKind::bad_input, "bad_reference", "mission '" + f.mission + "': " + f.reason, path(i, f.field));
+    throw DomainError(ErrorKind::bad_input, "bad_reference", "mission '" + f.mission + "': " + f.reason,
+                      path(i, f.field));
   }
   // a client's own ids: taken by a stored mission? (asked before the lock: the store has its own)
   std::vector<bool> stored(specs.size(), false);
@@ -165,9 +168,9 @@ std::vector<std::exception_ptr> MissionIntake::commit(std::vector<Submission>& t
       std::vector<storage::NewEvent> events;
       for (const auto& r : take[i].records) {
         // the text json{{"mission", id}, {"status", "queued"}}.dump() gives, without building the value
-        events.push_back({"mission_status", "{\"mission\":" +
-                                                json(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace) +
-                                                ",\"status\":\"queued\"}"});
+        events.push_back(
+            {"mission_status", "{\"mission\":" + json(r.spec.id).dump(-1, ' ', false, json::error_handler_t::replace) +
+                                   ",\"status\":\"queued\"}"});
       }
       try {
         seqs[i] = store_.insert_missions(take[i].records, events);  // all or nothing, on its own

@@ -17,8 +17,8 @@ void MissionLedger::set(const std::string& id, std::string_view status, const st
 
 void MissionLedger::load_counts() {
   counts_.clear();
-  for (auto s : {status::queued, status::planning, status::planned, status::executing, status::completed, status::failed,
-                 status::cancelled}) {
+  for (auto s : {status::queued, status::planning, status::planned, status::executing, status::completed,
+                 status::failed, status::cancelled}) {
     storage::MissionFilter f;
     f.status = std::string(s);
     counts_[std::string(s)] = store_.list_missions(f, 1, 0).total;

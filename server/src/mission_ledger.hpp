@@ -16,8 +16,9 @@ namespace fleetd::server {
 
 /// The mission statuses (docs/rest-api.md, "Statuses").
 namespace status {
-inline constexpr std::string_view queued = "queued", planning = "planning", planned = "planned", executing = "executing",
-                                  completed = "completed", failed = "failed", cancelled = "cancelled";
+inline constexpr std::string_view queued = "queued", planning = "planning", planned = "planned",
+                                  executing = "executing", completed = "completed", failed = "failed",
+                                  cancelled = "cancelled";
 }  // namespace status
 
 [[nodiscard]] inline bool is_terminal(std::string_view s) {
@@ -26,7 +27,8 @@ inline constexpr std::string_view queued = "queued", planning = "planning", plan
 
 class MissionLedger {
  public:
-  MissionLedger(storage::Store& store, EventBus& bus, FleetMetrics& metrics) : store_(store), bus_(bus), metrics_(metrics) {}
+  MissionLedger(storage::Store& store, EventBus& bus, FleetMetrics& metrics)
+      : store_(store), bus_(bus), metrics_(metrics) {}
 
   void set(const std::string& id, std::string_view status, const std::string& reason = {});
   /// The status as last set here, else as stored ("" for an unknown mission).
@@ -42,7 +44,10 @@ class MissionLedger {
   void added(const std::string& id);
   /// Corrects a count by hand (a mission cancelled between its commit and added(): its cancel un-counted
   /// a queued status that was never counted).
-  void adjust(std::string_view status, std::int64_t n) { counts_[std::string(status)] += n; ++version_; }
+  void adjust(std::string_view status, std::int64_t n) {
+    counts_[std::string(status)] += n;
+    ++version_;
+  }
   [[nodiscard]] const std::map<std::string, std::int64_t, std::less<>>& counts() const { return counts_; }
   /// Changes whenever a count may have changed.
   [[nodiscard]] std::uint64_t version() const { return version_; }

@@ -30,7 +30,8 @@ void PlanExecution::install(std::int64_t id, std::shared_ptr<const core::World> 
 }
 
 void PlanExecution::replace(std::int64_t id, std::shared_ptr<const core::World> world,
-                            std::vector<core::MissionSpec> missions, core::Plan plan, const std::vector<Carried>& carried) {
+                            std::vector<core::MissionSpec> missions, core::Plan plan,
+                            const std::vector<Carried>& carried) {
   std::vector<ActionState> states(plan.actions.size(), ActionState::pending);
   for (std::size_t k = 0; k < carried.size() && k < states.size(); ++k) states[k] = carried[k].state;
   install(id, std::move(world), std::move(missions), std::move(plan), states);
@@ -237,7 +238,8 @@ void PlanExecution::settle() {
   for (const auto& m : missions_) {
     auto st = ledger_.status(m.id);
     if (is_terminal(st)) continue;
-    bool has_work = std::any_of(spans_.begin(), spans_.end(), [&](auto& s) { return s.id == m.id && !s.actions.empty(); });
+    bool has_work =
+        std::any_of(spans_.begin(), spans_.end(), [&](auto& s) { return s.id == m.id && !s.actions.empty(); });
     if (!drain_reason_.empty()) {
       if (requeue) requeue(m.id, "re-planned: " + drain_reason_);
     } else if (!has_work) {

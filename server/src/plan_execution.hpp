@@ -29,8 +29,8 @@ namespace fleetd::server {
 
 class PlanExecution {
  public:
-  PlanExecution(storage::Store& store, EventBus& bus, RobotSessions& sessions, WorldService& world, MissionLedger& ledger,
-                FleetMetrics& metrics)
+  PlanExecution(storage::Store& store, EventBus& bus, RobotSessions& sessions, WorldService& world,
+                MissionLedger& ledger, FleetMetrics& metrics)
       : store_(store), bus_(bus), sessions_(sessions), world_(world), ledger_(ledger), metrics_(metrics) {}
 
   /// Called when a drained plan closed with missions to plan again (they go back to the queue).

@@ -21,7 +21,8 @@ void PlanningService::requeue(const std::string& id, const std::string& reason) 
 }
 
 std::vector<storage::MissionRecord> PlanningService::take_queue() {
-  std::stable_sort(queue_.begin(), queue_.end(), [](const auto& a, const auto& b) { return a.spec.priority > b.spec.priority; });
+  std::stable_sort(queue_.begin(), queue_.end(),
+                   [](const auto& a, const auto& b) { return a.spec.priority > b.spec.priority; });
   return std::exchange(queue_, {});
 }
 
@@ -75,7 +76,8 @@ void PlanningService::start_round() {
     spdlog::error("planning round not started: {}", e.what());
     return;
   }
-  std::stable_sort(queue_.begin(), queue_.end(), [](const auto& a, const auto& b) { return a.spec.priority > b.spec.priority; });
+  std::stable_sort(queue_.begin(), queue_.end(),
+                   [](const auto& a, const auto& b) { return a.spec.priority > b.spec.priority; });
   round_missions_.clear();
   cancelled_in_round_.clear();
   for (const auto& m : queue_) {
@@ -192,8 +194,13 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
   }
   auto& plan = *outcome.plan;
   const auto& t = plan.stats.times;
-  for (auto [stage, ms] : {std::pair{"goals", t.goals_ms}, {"allocation", t.allocation_ms}, {"coarse", t.coarse_ms},
-                           {"grouping", t.grouping_ms}, {"fine", t.fine_ms}, {"merge", t.merge_ms}, {"total", t.total_ms}})
+  for (auto [stage, ms] : {std::pair{"goals", t.goals_ms},
+                           {"allocation", t.allocation_ms},
+                           {"coarse", t.coarse_ms},
+                           {"grouping", t.grouping_ms},
+                           {"fine", t.fine_ms},
+                           {"merge", t.merge_ms},
+                           {"total", t.total_ms}})
     metrics_.planning_seconds(stage, ms / 1000.0);
   auto record = storage::to_record(*round.world, plan, round.missions);
   record.created_at_ms = clock_.system_ms();
@@ -211,8 +218,12 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
   exec_.install(id, round.world, round.missions, std::move(plan));
   for (const auto& m : round.missions)
     if (!failed.count(m.id)) ledger_.set(m.id, status::planned);
-  bus_.publish(EventKind::plan_created, {{"plan", id}, {"status", core::to_string(plan_status)}, {"actions", actions},
-                                         {"makespan_ms", makespan}, {"groups", groups}, {"replan", nullptr}});
+  bus_.publish(EventKind::plan_created, {{"plan", id},
+                                         {"status", core::to_string(plan_status)},
+                                         {"actions", actions},
+                                         {"makespan_ms", makespan},
+                                         {"groups", groups},
+                                         {"replan", nullptr}});
   LogScope scope(LogFields::of_plan(std::to_string(id)));
   spdlog::info("plan {} ({}): {} missions, {} actions, makespan {} ms, planned in {:.1f} ms", id,
                core::to_string(plan_status), round.missions.size(), actions, makespan, outcome.seconds * 1000);

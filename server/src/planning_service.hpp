@@ -28,9 +28,9 @@ class WorkerPool;
 
 class PlanningService {
  public:
-  PlanningService(const Config& cfg, storage::Store& store, WorkerPool& pool, KernelLoop& loop, const core::Clock& clock,
-                  WorldService& world, RobotSessions& sessions, PlanExecution& exec, MissionLedger& ledger,
-                  EventBus& bus, FleetMetrics& metrics)
+  PlanningService(const Config& cfg, storage::Store& store, WorkerPool& pool, KernelLoop& loop,
+                  const core::Clock& clock, WorldService& world, RobotSessions& sessions, PlanExecution& exec,
+                  MissionLedger& ledger, EventBus& bus, FleetMetrics& metrics)
       : cfg_(cfg), store_(store), pool_(pool), loop_(loop), clock_(clock), world_(world), sessions_(sessions),
         exec_(exec), ledger_(ledger), bus_(bus), metrics_(metrics) {}
 

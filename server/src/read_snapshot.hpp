@@ -18,7 +18,7 @@ namespace fleetd::server {
 struct ReadSnapshot {
   nlohmann::json robots = nlohmann::json::array();  // GET /robots's "robots": every robot's view, world order
   std::map<std::string, std::size_t, std::less<>> robot_index;  // name -> position in `robots`
-  bool paused = false;                                           // the fleet is paused (emergency stop)
+  bool paused = false;                                          // the fleet is paused (emergency stop)
   core::WorldSpec world;
 };
 

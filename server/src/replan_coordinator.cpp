@@ -38,20 +38,35 @@ json replan_event_json(const core::ReplanOutcome& out) {
   json changes = json::array();
   for (const auto& c : e.changes) {
     json j = {{"kind", c.kind}};
-    for (auto [k, v] : {std::pair{"from", &c.from}, {"to", &c.to}, {"place", &c.place}, {"robot", &c.robot}, {"object", &c.object}})
+    for (auto [k, v] :
+         {std::pair{"from", &c.from}, {"to", &c.to}, {"place", &c.place}, {"robot", &c.robot}, {"object", &c.object}})
       if (!v->empty()) j[k] = *v;
     if (c.expires_in) j["expires_in_ms"] = *c.expires_in;
     changes.push_back(j);
   }
   const bool incremental = out.scope == core::ReplanScope::incremental;
-  return {{"status", e.status}, {"trouble", e.trouble}, {"scope", e.scope}, {"mode", incremental ? "incremental" : "policy"},
-          {"reason", e.reason}, {"deferred_missions", out.deferred},
-          {"escalated", e.escalated}, {"valid", e.valid}, {"troubled_robots", e.troubled_robots},
-          {"replanned_robots", e.replanned_robots}, {"failed_missions", e.failed_missions},
-          {"completed_missions", e.completed_missions}, {"changes", changes}, {"epoch_ms", e.epoch},
+  return {{"status", e.status},
+          {"trouble", e.trouble},
+          {"scope", e.scope},
+          {"mode", incremental ? "incremental" : "policy"},
+          {"reason", e.reason},
+          {"deferred_missions", out.deferred},
+          {"escalated", e.escalated},
+          {"valid", e.valid},
+          {"troubled_robots", e.troubled_robots},
+          {"replanned_robots", e.replanned_robots},
+          {"failed_missions", e.failed_missions},
+          {"completed_missions", e.completed_missions},
+          {"changes", changes},
+          {"epoch_ms", e.epoch},
           {"makespan_ms", e.makespan},
-          {"times", {{"state_ms", e.times.state_ms}, {"coarse_ms", e.times.coarse_ms}, {"fine_ms", e.times.fine_ms},
-                     {"planner_ms", e.times.planner_ms}, {"merge_ms", e.times.merge_ms}, {"total_ms", e.times.total_ms}}}};
+          {"times",
+           {{"state_ms", e.times.state_ms},
+            {"coarse_ms", e.times.coarse_ms},
+            {"fine_ms", e.times.fine_ms},
+            {"planner_ms", e.times.planner_ms},
+            {"merge_ms", e.times.merge_ms},
+            {"total_ms", e.times.total_ms}}}};
 }
 
 std::string describe(const std::vector<core::FailureReport>& reports) {
@@ -370,7 +385,8 @@ void ReplanCoordinator::apply(Job& job) {
     record = storage::to_record(*next_world, next, out.missions);
   } catch (const std::exception& e) {
     exec_.pump();
-    return fallback(job.reports, job.trouble, std::string("the merged plan cannot be stored: ") + e.what(), "replanned");
+    return fallback(job.reports, job.trouble, std::string("the merged plan cannot be stored: ") + e.what(),
+                    "replanned");
   }
   record.created_at_ms = clock_.system_ms();
 
@@ -413,12 +429,15 @@ void ReplanCoordinator::apply(Job& job) {
   ev["reports"] = job.trouble;
   bus_.publish(EventKind::replan, ev);
   metrics_.replan(core::to_string(out.scope));
-  bus_.publish(EventKind::plan_created, {{"plan", id}, {"status", core::to_string(plan_status)}, {"actions", action_count},
-                                         {"makespan_ms", makespan}, {"groups", groups},
+  bus_.publish(EventKind::plan_created, {{"plan", id},
+                                         {"status", core::to_string(plan_status)},
+                                         {"actions", action_count},
+                                         {"makespan_ms", makespan},
+                                         {"groups", groups},
                                          {"replan", core::to_string(out.scope)}});
   LogScope scope(LogFields::of_plan(std::to_string(id)));
-  spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms, applied in {:.2f} ms", old_id,
-               id, core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
+  spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms, applied in {:.2f} ms",
+               old_id, id, core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
                out.times.total_ms, std::chrono::duration<double, std::milli>(clock_.steady_now() - started).count());
   exec_.pump();
   exec_.settle();

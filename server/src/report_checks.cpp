@@ -17,7 +17,8 @@ std::vector<std::string> remaining_route(const core::World& plan_world, const st
   std::vector<std::size_t> mine;
   for (std::size_t j = 0; j < actions.size(); ++j) {
     if (actions[j].robot != failed.robot) continue;
-    if (j == index || (j < states.size() && !is_final(states[j]) && actions[j].start >= failed.start)) mine.push_back(j);
+    if (j == index || (j < states.size() && !is_final(states[j]) && actions[j].start >= failed.start))
+      mine.push_back(j);
   }
   std::stable_sort(mine.begin(), mine.end(), [&](auto a, auto b) { return actions[a].start < actions[b].start; });
   for (auto j : mine) {
@@ -29,7 +30,9 @@ std::vector<std::string> remaining_route(const core::World& plan_world, const st
 
 namespace {
 
-bool contains(const std::vector<std::string>& v, const std::string& s) { return std::find(v.begin(), v.end(), s) != v.end(); }
+bool contains(const std::vector<std::string>& v, const std::string& s) {
+  return std::find(v.begin(), v.end(), s) != v.end();
+}
 
 std::string route_text(const std::vector<std::string>& route) {
   std::string out;
@@ -40,9 +43,11 @@ std::string route_text(const std::vector<std::string>& route) {
 
 }  // namespace
 
-std::optional<ReportRefusal> check_failure_report(const core::World& plan_world, const std::vector<core::Action>& actions,
+std::optional<ReportRefusal> check_failure_report(const core::World& plan_world,
+                                                  const std::vector<core::Action>& actions,
                                                   const std::vector<ActionState>& states, std::size_t index,
-                                                  const core::WorldSpec& world, const api::robot::ActionFailed& report) {
+                                                  const core::WorldSpec& world,
+                                                  const api::robot::ActionFailed& report) {
   if (report.reason != api::robot::FailureReason::blocked) return std::nullopt;
   const auto route = remaining_route(plan_world, actions, states, index);
   if (!report.connection_from.empty()) {
@@ -54,9 +59,10 @@ std::optional<ReportRefusal> check_failure_report(const core::World& plan_world,
     if (!exists)
       return ReportRefusal{"unknown_connection", "the world has no connection " + from + " - " + to, "connection"};
     if (!contains(route, from) && !contains(route, to))
-      return ReportRefusal{"not_on_route",
-                           "connection " + from + " - " + to + " does not touch this robot's route (" + route_text(route) + ")",
-                           "connection"};
+      return ReportRefusal{
+          "not_on_route",
+          "connection " + from + " - " + to + " does not touch this robot's route (" + route_text(route) + ")",
+          "connection"};
     return std::nullopt;
   }
   const auto& place = report.place;
@@ -65,9 +71,9 @@ std::optional<ReportRefusal> check_failure_report(const core::World& plan_world,
   if (contains(route, place)) return std::nullopt;
   for (const auto& c : world.connections)
     if ((c.from == place && contains(route, c.to)) || (c.to == place && contains(route, c.from))) return std::nullopt;
-  return ReportRefusal{"not_on_route",
-                       "place " + place + " is neither on this robot's route (" + route_text(route) + ") nor next to it",
-                       "place"};
+  return ReportRefusal{
+      "not_on_route", "place " + place + " is neither on this robot's route (" + route_text(route) + ") nor next to it",
+      "place"};
 }
 
 }  // namespace fleetd::server

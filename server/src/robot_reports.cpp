@@ -51,8 +51,8 @@ json Fleet::Impl::snapshot() const {
     missions.push_back({{"id", m.spec.id}, {"type", core::to_string(m.spec.type)}, {"status", m.status}});
   json plan = nullptr;
   if (exec.id()) plan = {{"id", exec.id()}, {"open", exec.open()}, {"actions", exec.dispatcher().actions().size()}};
-  return {{"type", "snapshot"}, {"robots", robots}, {"missions", missions}, {"plan", plan}, {"paused", halted},
-          {"world", world.spec().name}};
+  return {{"type", "snapshot"}, {"robots", robots}, {"missions", missions},
+          {"plan", plan},       {"paused", halted}, {"world", world.spec().name}};
 }
 
 void Fleet::Impl::arm_heartbeat() {
@@ -160,10 +160,11 @@ void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<a
   }
   if (refusal != Dispatcher::Refusal::none) {
     static const char* codes[] = {"", "unknown_action", "not_your_action", "out_of_order"};
-    outbox.send(conn, api::robot::error(codes[static_cast<int>(refusal)],
-                                        "action " + id + " is " + std::string(to_string(exec.dispatcher().state(index))) +
-                                            "; the report is ignored",
-                                        "action_id"));
+    outbox.send(conn,
+                api::robot::error(codes[static_cast<int>(refusal)],
+                                  "action " + id + " is " + std::string(to_string(exec.dispatcher().state(index))) +
+                                      "; the report is ignored",
+                                  "action_id"));
     return;
   }
   exec.settle();
@@ -208,10 +209,11 @@ void Fleet::Impl::action_failed(const std::string& robot, std::size_t index, con
   exec.drain(why);
 }
 
-void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const api::robot::Hello& h) {
+void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsConnection>& conn,
+                        const api::robot::Hello& h) {
   if (h.robot != name) {
-    outbox.send(conn, api::robot::error("robot_mismatch", "this connection is for robot '" + name + "', not '" + h.robot + "'",
-                                        "robot"));
+    outbox.send(conn, api::robot::error("robot_mismatch",
+                                        "this connection is for robot '" + name + "', not '" + h.robot + "'", "robot"));
     return;
   }
   if (h.protocol != api::robot::kProtocolVersion) {
@@ -240,7 +242,8 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
         after_world_edit();
         spdlog::info("robot {} says it is in {}: fleetd moves it there from {}", name, h.place, had);
       } catch (const std::exception& e) {
-        spdlog::warn("robot {} says it is in {}, which fleetd cannot take ({}); it stays in {}", name, h.place, e.what(), had);
+        spdlog::warn("robot {} says it is in {}, which fleetd cannot take ({}); it stays in {}", name, h.place,
+                     e.what(), had);
       }
     } else {
       spdlog::warn("robot {} says it is in {}, fleetd has it in {} (its plan goes on from there)", name, h.place, had);
@@ -252,8 +255,8 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
     in_flight.push_back(exec.action_out(i));
     in_flight.back().state = std::string(to_string(exec.dispatcher().state(i)));
   }
-  outbox.send(conn, api::robot::welcome(name, rs ? rs->place : "", robot_status(name), cfg.heartbeat_timeout_ms, in_flight,
-                                        sessions.at(name).paused || halted));
+  outbox.send(conn, api::robot::welcome(name, rs ? rs->place : "", robot_status(name), cfg.heartbeat_timeout_ms,
+                                        in_flight, sessions.at(name).paused || halted));
   spdlog::info("robot {} connected from {}", name, conn->remote());
   bus.publish(EventKind::robot_connection, {{"robot", name}, {"connected", true}, {"remote", conn->remote()}});
   if (was_lost) bus.publish(EventKind::robot_status, {{"robot", name}, {"status", robot_status(name)}});
@@ -364,10 +367,11 @@ api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::
   h.on_message = [im, name, conn](std::string_view text) {
     const auto received = im->clock.steady_now();
     // handled on the kernel; the frame's handling time, queueing and commit included, once it committed
-    im->loop.post([im, name, conn, text = std::string(text), received] { im->robot_message(name, conn, text, received); },
-                  [im, received](std::exception_ptr) {
-                    im->metrics.robot_message(std::chrono::duration<double>(im->clock.steady_now() - received).count());
-                  });
+    im->loop.post(
+        [im, name, conn, text = std::string(text), received] { im->robot_message(name, conn, text, received); },
+        [im, received](std::exception_ptr) {
+          im->metrics.robot_message(std::chrono::duration<double>(im->clock.steady_now() - received).count());
+        });
   };
   h.on_close = [im, name, conn] { im->loop.post([im, name, conn] { im->robot_closed(name, conn); }); };
   return h;

@@ -15,7 +15,8 @@ void RobotSessions::sync(const core::WorldSpec& spec) {
     }
   }
   for (auto it = live_.begin(); it != live_.end();) {
-    const bool known = std::any_of(spec.robots.begin(), spec.robots.end(), [&](auto& r) { return r.name == it->first; });
+    const bool known =
+        std::any_of(spec.robots.begin(), spec.robots.end(), [&](auto& r) { return r.name == it->first; });
     it = known ? std::next(it) : live_.erase(it);
   }
 }
@@ -95,7 +96,8 @@ core::Clock::SteadyTime RobotSessions::next_deadline() const {
 }
 
 std::size_t RobotSessions::connected() const {
-  return static_cast<std::size_t>(std::count_if(live_.begin(), live_.end(), [](auto& r) { return r.second.conn != nullptr; }));
+  return static_cast<std::size_t>(
+      std::count_if(live_.begin(), live_.end(), [](auto& r) { return r.second.conn != nullptr; }));
 }
 
 void RobotSessions::close_all(std::uint16_t code, const std::string& reason) {

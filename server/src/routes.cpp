@@ -34,13 +34,15 @@ using nlohmann::json;
 
 namespace {
 
-std::int64_t int_param(const Request& req, const std::string& name, std::int64_t def, std::int64_t lo, std::int64_t hi) {
+std::int64_t int_param(const Request& req, const std::string& name, std::int64_t def, std::int64_t lo,
+                       std::int64_t hi) {
   auto v = req.query_value(name);
   if (!v) return def;
   std::int64_t out = 0;
   auto [p, ec] = std::from_chars(v->data(), v->data() + v->size(), out);
   if (ec != std::errc{} || p != v->data() + v->size() || out < lo || out > hi)
-    throw ApiError(400, "bad_value", "'" + name + "' must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi), name);
+    throw ApiError(400, "bad_value",
+                   "'" + name + "' must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi), name);
   return out;
 }
 
@@ -54,11 +56,17 @@ json action_record_json(const storage::ActionRecord& a, std::int64_t plan) {
   if (!a.place.empty()) args[a.from_place.empty() ? "place" : "to"] = a.place;
   if (!a.object.empty()) args["object"] = a.object;
   json j = {{"id", plan ? json(std::to_string(plan) + "." + std::to_string(a.seq)) : json(nullptr)},
-            {"seq", a.seq}, {"robot", a.robot}, {"action", core::to_string(a.type)}, {"args", std::move(args)},
-            {"planned_start_ms", a.start_ms}, {"duration_ms", a.duration_ms},
-            {"mission", a.mission.empty() ? json(nullptr) : json(a.mission)}, {"state", a.state},
+            {"seq", a.seq},
+            {"robot", a.robot},
+            {"action", core::to_string(a.type)},
+            {"args", std::move(args)},
+            {"planned_start_ms", a.start_ms},
+            {"duration_ms", a.duration_ms},
+            {"mission", a.mission.empty() ? json(nullptr) : json(a.mission)},
+            {"state", a.state},
             // deprecated since API 1.1
-            {"type", core::to_string(a.type)}, {"start_ms", a.start_ms}};
+            {"type", core::to_string(a.type)},
+            {"start_ms", a.start_ms}};
   if (!a.from_place.empty()) j["from"] = a.from_place;
   if (!a.place.empty()) j["place"] = a.place;
   if (!a.object.empty()) j["object"] = a.object;
@@ -82,13 +90,24 @@ std::string plan_execution(const storage::PlanRecord& p) {
 
 json stats_json(const core::PlanStats& s) {
   const auto& t = s.times;
-  return {{"places_coarse", s.places_coarse}, {"places_fine", s.places_fine}, {"makespan_ms", s.makespan},
-          {"total_duration_ms", s.total_duration}, {"lower_bound_ms", s.assignment_solo},
-          {"assignment_solo_ms", s.assignment_solo}, {"true_lower_bound_ms", s.true_lower_bound},
+  return {{"places_coarse", s.places_coarse},
+          {"places_fine", s.places_fine},
+          {"makespan_ms", s.makespan},
+          {"total_duration_ms", s.total_duration},
+          {"lower_bound_ms", s.assignment_solo},
+          {"assignment_solo_ms", s.assignment_solo},
+          {"true_lower_bound_ms", s.true_lower_bound},
           {"true_lower_bound_exact", s.true_lower_bound_exact},
-          {"fine_expansions", s.fine_expansions}, {"merge_rounds", s.merge_rounds},
-          {"times_ms", {{"goals", t.goals_ms}, {"allocation", t.allocation_ms}, {"coarse", t.coarse_ms},
-                        {"grouping", t.grouping_ms}, {"fine", t.fine_ms}, {"merge", t.merge_ms}, {"total", t.total_ms}}}};
+          {"fine_expansions", s.fine_expansions},
+          {"merge_rounds", s.merge_rounds},
+          {"times_ms",
+           {{"goals", t.goals_ms},
+            {"allocation", t.allocation_ms},
+            {"coarse", t.coarse_ms},
+            {"grouping", t.grouping_ms},
+            {"fine", t.fine_ms},
+            {"merge", t.merge_ms},
+            {"total", t.total_ms}}}};
 }
 
 /// A plan's `robots` (API 1.2): one `{robot, actions}` per robot with leaf actions, by robot name; each robot's
@@ -111,22 +130,34 @@ json plan_json(const storage::PlanRecord& p) {
   for (const auto& a : p.coarse) coarse.push_back(action_record_json(a, 0));
   json missions = json::array();
   for (std::size_t i = 0; i < p.missions.size(); ++i)
-    missions.push_back({{"id", p.missions[i]}, {"robot", i < p.assignment.size() && !p.assignment[i].empty() ? json(p.assignment[i]) : json(nullptr)}});
+    missions.push_back(
+        {{"id", p.missions[i]},
+         {"robot", i < p.assignment.size() && !p.assignment[i].empty() ? json(p.assignment[i]) : json(nullptr)}});
   json failures = json::array();
   for (const auto& f : p.failures) failures.push_back({{"mission", f.mission}, {"reason", f.reason}});
-  json j = {{"id", p.id}, {"created_at_ms", p.created_at_ms}, {"status", core::to_string(p.status)},
+  json j = {{"id", p.id},
+            {"created_at_ms", p.created_at_ms},
+            {"status", core::to_string(p.status)},
             {"execution", plan_execution(p)},
-            {"groups", p.groups}, {"missions", missions}, {"failures", failures}, {"robots", robots},
-            {"coarse", coarse}, {"stats", stats_json(p.stats)}, {"action_count", p.actions.size()}};
+            {"groups", p.groups},
+            {"missions", missions},
+            {"failures", failures},
+            {"robots", robots},
+            {"coarse", coarse},
+            {"stats", stats_json(p.stats)},
+            {"action_count", p.actions.size()}};
   j["superseded_by"] = p.superseded_by ? json(*p.superseded_by) : json(nullptr);
   return j;
 }
 
 /// `execution` of a summary: superseded without a look at the actions, else that of the whole plan
 json plan_summary_json(const storage::PlanSummary& p, const std::function<std::string()>& execution) {
-  json j = {{"id", p.id}, {"created_at_ms", p.created_at_ms}, {"status", core::to_string(p.status)},
+  json j = {{"id", p.id},
+            {"created_at_ms", p.created_at_ms},
+            {"status", core::to_string(p.status)},
             {"execution", p.superseded_by ? std::string("superseded") : execution()},
-            {"action_count", p.action_count}, {"stats", stats_json(p.stats)}};
+            {"action_count", p.action_count},
+            {"stats", stats_json(p.stats)}};
   j["superseded_by"] = p.superseded_by ? json(*p.superseded_by) : json(nullptr);
   return j;
 }
@@ -198,8 +229,7 @@ api::Handler with_request_id(api::Handler h) {
           throw;
         } catch (const std::exception& e) {
           what = e.what();
-        } catch (...) {
-        }
+        } catch (...) {}
         spdlog::error("500 on {} {}: {}", api::to_string(req.method), req.path, what);
       }
     }
@@ -229,7 +259,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
 
   // ---- operations
   add(bodies(info(Method::get, "/healthz", "Liveness and a short status", "operations"), "", "Health"),
-             [&fleet, ok](const Request&) { return ok(fleet.health()); });
+      [&fleet, ok](const Request&) { return ok(fleet.health()); });
   {
     auto r = info(Method::get, "/metrics", "Prometheus metrics (text exposition format)", "operations");
     r.produces = "text/plain";
@@ -238,22 +268,23 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
     });
   }
   add(info(Method::get, "/openapi.json", "This API as an OpenAPI 3 document", "operations"),
-             [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.2.0")); });
+      [&router, ok](const Request&) { return ok(api::openapi_document(router, "fleetd", "1.2.0")); });
 
   // ---- world
   add(bodies(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"), "", "World"),
-             [&fleet, ok](const Request&) { return ok(fleet.world_json()); });
-  add(bodies(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true), "World", "World"),
-             [&fleet, ok](const Request& req) {
-               core::WorldSpec spec;
-               try {
-                 spec = fleetd::json::world_from_json(req.body);
-               } catch (const fleetd::json::JsonError& e) {
-                 throw ApiError(400, e.code, e.what(), e.field);
-               }
-               fleet.replace_world(std::move(spec));
-               return ok(fleet.world_json());
-             });
+      [&fleet, ok](const Request&) { return ok(fleet.world_json()); });
+  add(bodies(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true), "World",
+             "World"),
+      [&fleet, ok](const Request& req) {
+        core::WorldSpec spec;
+        try {
+          spec = fleetd::json::world_from_json(req.body);
+        } catch (const fleetd::json::JsonError& e) {
+          throw ApiError(400, e.code, e.what(), e.field);
+        }
+        fleet.replace_world(std::move(spec));
+        return ok(fleet.world_json());
+      });
   for (std::string kind : {"places", "connections", "robots", "objects"}) {
     const std::string base = v1 + "/world/" + kind;
     const std::string item = kind == "connections" ? base + "/{from}/{to}" : base + "/{name}";
@@ -269,68 +300,71 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
       return kind == "connections" ? req.param("from") + "/" + req.param("to") : req.param("name");
     };
     add(bodies(info(Method::get, base, "List the world's " + kind, "world"), "", list_schema),
-               [&fleet, ok, kind](const Request&) { return ok(fleet.elements_json(kind)); });
+        [&fleet, ok, kind](const Request&) { return ok(fleet.elements_json(kind)); });
     add(bodies(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true), schema, schema),
-               [&fleet, kind](const Request& req) { return api::json_response(201, fleet.add_element(kind, api::parse_json_body(req))); });
+        [&fleet, kind](const Request& req) {
+          return api::json_response(201, fleet.add_element(kind, api::parse_json_body(req)));
+        });
     add(bodies(info(Method::get, item, "One of the world's " + kind, "world"), "", schema),
-               [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.element_json(kind, name_of(req))); });
-    add(bodies(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world", {200, 409}, true),
-                 schema + "Patch", schema),
-               [&fleet, ok, kind, name_of](const Request& req) {
-                 return ok(fleet.patch_element(kind, name_of(req), api::parse_json_body(req)));
-               });
+        [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.element_json(kind, name_of(req))); });
+    add(bodies(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world",
+                    {200, 409}, true),
+               schema + "Patch", schema),
+        [&fleet, ok, kind, name_of](const Request& req) {
+          return ok(fleet.patch_element(kind, name_of(req), api::parse_json_body(req)));
+        });
     add(info(Method::del, item, "Remove one of the world's " + kind, "world", {204, 409}),
-               [&fleet, kind, name_of](const Request& req) {
-                 fleet.remove_element(kind, name_of(req));
-                 return api::text_response(204, "", "application/json");
-               });
+        [&fleet, kind, name_of](const Request& req) {
+          fleet.remove_element(kind, name_of(req));
+          return api::text_response(204, "", "application/json");
+        });
     if (kind == "places" || kind == "connections") {
       auto block = bodies(info(Method::post, item + "/block",
-                               "Block it (closed for planning; re-plans the groups whose routes use it); optional body {\"expires_in_s\": N}: it lifts by itself then",
+                               "Block it (closed for planning; re-plans the groups whose routes use it); optional body "
+                               "{\"expires_in_s\": N}: it lifts by itself then",
                                "world", {200}, true),
                           "BlockRequest", schema);
       block.body_optional = true;
-      add(block,
-                 [&fleet, ok, kind, name_of](const Request& req) {
-                   std::optional<double> expires;
-                   if (!req.body.empty()) {
-                     auto b = api::parse_json_body(req);
-                     if (!b.is_object()) throw ApiError(400, "wrong_type", "the body is a JSON object", "");
-                     for (const auto& [k, v] : b.items())
-                       if (k != "expires_in_s") throw ApiError(400, "unknown_field", "unknown field '" + k + "'", k);
-                     if (b.contains("expires_in_s")) {
-                       if (!b["expires_in_s"].is_number())
-                         throw ApiError(400, "wrong_type", "'expires_in_s' must be a number", "expires_in_s");
-                       expires = b["expires_in_s"].get<double>();
-                     }
-                   }
-                   return ok(fleet.set_blocked(kind, name_of(req), true, expires));
-                 });
+      add(block, [&fleet, ok, kind, name_of](const Request& req) {
+        std::optional<double> expires;
+        if (!req.body.empty()) {
+          auto b = api::parse_json_body(req);
+          if (!b.is_object()) throw ApiError(400, "wrong_type", "the body is a JSON object", "");
+          for (const auto& [k, v] : b.items())
+            if (k != "expires_in_s") throw ApiError(400, "unknown_field", "unknown field '" + k + "'", k);
+          if (b.contains("expires_in_s")) {
+            if (!b["expires_in_s"].is_number())
+              throw ApiError(400, "wrong_type", "'expires_in_s' must be a number", "expires_in_s");
+            expires = b["expires_in_s"].get<double>();
+          }
+        }
+        return ok(fleet.set_blocked(kind, name_of(req), true, expires));
+      });
       add(bodies(info(Method::post, item + "/unblock", "Unblock it", "world"), "", schema),
-                 [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
+          [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
     }
   }
 
   // ---- missions
-  add_async(bodies(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)", "missions",
-                       {201, 409}, true),
-                  "MissionSubmission", "MissionsCreated"),
-             // answered after the group commit that makes it durable (fleet.hpp, submit_async)
-             [&fleet](const Request& req, api::Respond respond) {
-               auto done = [&fleet, respond](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
-                 if (error) return respond(api::response_for(error));
-                 api::Response created;
-                 created.status = 201;
-                 created.body = "{\"missions\":[";
-                 for (std::size_t i = 0; i < records.size(); ++i) {
-                   if (i) created.body += ',';
-                   created.body += fleet.mission_text(records[i]);
-                 }
-                 created.body += "]}";
-                 respond(std::move(created));
-               };
-               fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
-             });
+  add_async(bodies(info(Method::post, v1 + "/missions", "Submit one mission or a batch (docs/mission-format.md)",
+                        "missions", {201, 409}, true),
+                   "MissionSubmission", "MissionsCreated"),
+            // answered after the group commit that makes it durable (fleet.hpp, submit_async)
+            [&fleet](const Request& req, api::Respond respond) {
+              auto done = [&fleet, respond](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
+                if (error) return respond(api::response_for(error));
+                api::Response created;
+                created.status = 201;
+                created.body = "{\"missions\":[";
+                for (std::size_t i = 0; i < records.size(); ++i) {
+                  if (i) created.body += ',';
+                  created.body += fleet.mission_text(records[i]);
+                }
+                created.body += "]}";
+                respond(std::move(created));
+              };
+              fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
+            });
   add(bodies(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
                   {{"status", "queued|planning|planned|executing|completed|failed|cancelled"},
                    {"robot", "the robot the mission names"},
@@ -338,92 +372,104 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                    {"limit", "page size, 1..1000 (100)", "integer"},
                    {"offset", "missions to skip (0)", "integer"}}),
              "", "MissionPage"),
-             [&fleet, ok](const Request& req) {
-               storage::MissionFilter f;
-               if (auto s = req.query_value("status")) {
-                 if (!storage::is_mission_status(*s)) throw ApiError(400, "bad_value", "unknown status '" + *s + "'", "status");
-                 f.status = *s;
-               }
-               if (auto r = req.query_value("robot")) f.robot = *r;
-               if (auto t = req.query_value("type")) {
-                 f.type = core::mission_type_from_string(*t);
-                 if (!f.type) throw ApiError(400, "bad_value", "unknown mission type '" + *t + "'", "type");
-               }
-               auto limit = int_param(req, "limit", 100, 1, 1000);
-               auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
-               auto page = fleet.missions(f, limit, offset);
-               json out = json::array();
-               for (const auto& m : page.missions) out.push_back(fleet.mission_json(m));
-               return ok({{"missions", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
-             });
+      [&fleet, ok](const Request& req) {
+        storage::MissionFilter f;
+        if (auto s = req.query_value("status")) {
+          if (!storage::is_mission_status(*s))
+            throw ApiError(400, "bad_value", "unknown status '" + *s + "'", "status");
+          f.status = *s;
+        }
+        if (auto r = req.query_value("robot")) f.robot = *r;
+        if (auto t = req.query_value("type")) {
+          f.type = core::mission_type_from_string(*t);
+          if (!f.type) throw ApiError(400, "bad_value", "unknown mission type '" + *t + "'", "type");
+        }
+        auto limit = int_param(req, "limit", 100, 1, 1000);
+        auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
+        auto page = fleet.missions(f, limit, offset);
+        json out = json::array();
+        for (const auto& m : page.missions) out.push_back(fleet.mission_json(m));
+        return ok({{"missions", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
+      });
   add(bodies(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"), "", "Mission"),
-             [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.mission(req.param("id")))); });
+      [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.mission(req.param("id")))); });
   add(bodies(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
-                  "missions", {200, 409}), "", "Mission"),
-             [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.cancel(req.param("id")))); });
+                  "missions", {200, 409}),
+             "", "Mission"),
+      [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.cancel(req.param("id")))); });
 
   // ---- plans
   const std::vector<api::QueryParam> fmt = {{"format", "json (default) or pddl (the plan text)"}};
-  add(bodies(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt), "", "Plan"),
-             [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(std::nullopt)); });
+  add(bodies(info(Method::get, v1 + "/plans/current", "The current fleet plan", "plans", {200, 409}, false, fmt), "",
+             "Plan"),
+      [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(std::nullopt)); });
   add(bodies(info(Method::get, v1 + "/plans", "Plan history, newest first", "plans", {200}, false,
                   {{"limit", "page size, 1..1000 (50)", "integer"}, {"offset", "plans to skip (0)", "integer"}}),
              "", "PlanPage"),
-             [&fleet, ok](const Request& req) {
-               auto limit = int_param(req, "limit", 50, 1, 1000);
-               auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
-               auto page = fleet.plans(limit, offset);
-               json out = json::array();
-               for (const auto& p : page.plans)
-                 out.push_back(plan_summary_json(p, [&fleet, &p] { return plan_execution(fleet.plan(p.id)); }));
-               return ok({{"plans", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
-             });
+      [&fleet, ok](const Request& req) {
+        auto limit = int_param(req, "limit", 50, 1, 1000);
+        auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
+        auto page = fleet.plans(limit, offset);
+        json out = json::array();
+        for (const auto& p : page.plans)
+          out.push_back(plan_summary_json(p, [&fleet, &p] { return plan_execution(fleet.plan(p.id)); }));
+        return ok({{"plans", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
+      });
   add(bodies(info(Method::post, v1 + "/plans/replan",
-                  "Re-plan the fleet from the current state (docs/replanning.md); 202, coalesced with failures", "plans",
-                  {202}), "", "ReplanRequested"),
-             [&fleet](const Request&) { return api::json_response(202, fleet.request_replan()); });
+                  "Re-plan the fleet from the current state (docs/replanning.md); 202, coalesced with failures",
+                  "plans", {202}),
+             "", "ReplanRequested"),
+      [&fleet](const Request&) { return api::json_response(202, fleet.request_replan()); });
   add(bodies(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
-                  {200, 409}, false, fmt), "", "Plan"),
-             [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(plan_id(req))); });
+                  {200, 409}, false, fmt),
+             "", "Plan"),
+      [&fleet](const Request& req) { return plan_response(fleet, req, fleet.plan(plan_id(req))); });
 
   // ---- robots (runtime) and the fleet
-  add(bodies(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"), "", "RobotStateList"),
-             [&fleet, ok](const Request&) { return ok(fleet.robots_json()); });
+  add(bodies(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"), "",
+             "RobotStateList"),
+      [&fleet, ok](const Request&) { return ok(fleet.robots_json()); });
   add(bodies(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"), "", "RobotState"),
-             [&fleet, ok](const Request& req) { return ok(fleet.robot_json(req.param("id"))); });
-  add(bodies(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"), "", "RobotState"),
-             [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });
+      [&fleet, ok](const Request& req) { return ok(fleet.robot_json(req.param("id"))); });
+  add(bodies(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
+             "", "RobotState"),
+      [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });
   add(bodies(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"), "", "RobotState"),
-             [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), false)); });
-  add(bodies(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released", "robots"), "", "FleetPaused"),
-             [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(true)); });
-  add(bodies(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"), "", "FleetPaused"),
-             [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(false)); });
+      [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), false)); });
+  add(bodies(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released",
+                  "robots"),
+             "", "FleetPaused"),
+      [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(true)); });
+  add(bodies(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"), "",
+             "FleetPaused"),
+      [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(false)); });
 
   // ---- WebSockets
-  router.add_websocket(info(Method::get, "/ws/robots/{robot_id}", "Robot session (docs/robot-protocol.md)", "websocket", {101, 404}),
-                       [&fleet](const Request& req) -> std::optional<Response> {
-                         const auto& name = req.param("robot_id");
-                         if (!fleet.has_robot(name)) return api::error_response(404, "not_found", "no robot '" + name + "'");
-                         return std::nullopt;
-                       },
-                       [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
-                         return fleet.open_robot(req.param("robot_id"), std::move(c));
-                       });
-  router.add_websocket(bodies(info(Method::get, "/ws/events", "Operator event stream: a snapshot, then events", "websocket",
-                                   {101, 400}, false, {{"kinds", "comma-separated event kinds (default: all)"}}),
-                              "", "OperatorMessage"),
-                       [](const Request& req) -> std::optional<Response> {
-                         try {
-                           Fleet::check_kinds(req.query_value("kinds").value_or(""));
-                         } catch (...) {
-                           return api::response_for(std::current_exception());
-                         }
-                         return std::nullopt;
-                       },
-                       [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
-                         return fleet.open_operator(req.query_value("kinds").value_or(""), std::move(c));
-                       });
+  router.add_websocket(
+      info(Method::get, "/ws/robots/{robot_id}", "Robot session (docs/robot-protocol.md)", "websocket", {101, 404}),
+      [&fleet](const Request& req) -> std::optional<Response> {
+        const auto& name = req.param("robot_id");
+        if (!fleet.has_robot(name)) return api::error_response(404, "not_found", "no robot '" + name + "'");
+        return std::nullopt;
+      },
+      [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
+        return fleet.open_robot(req.param("robot_id"), std::move(c));
+      });
+  router.add_websocket(
+      bodies(info(Method::get, "/ws/events", "Operator event stream: a snapshot, then events", "websocket", {101, 400},
+                  false, {{"kinds", "comma-separated event kinds (default: all)"}}),
+             "", "OperatorMessage"),
+      [](const Request& req) -> std::optional<Response> {
+        try {
+          Fleet::check_kinds(req.query_value("kinds").value_or(""));
+        } catch (...) {
+          return api::response_for(std::current_exception());
+        }
+        return std::nullopt;
+      },
+      [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
+        return fleet.open_operator(req.query_value("kinds").value_or(""), std::move(c));
+      });
 }
 
 }  // namespace fleetd::server

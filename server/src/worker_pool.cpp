@@ -30,7 +30,8 @@ void set_up_thread(const std::string& name, const ThreadPriority& prio) {
     sched_param param{};
     param.sched_priority = 0;
     if (const int e = pthread_setschedparam(pthread_self(), SCHED_BATCH, &param); e != 0 && !warned.exchange(true))
-      spdlog::warn("planning threads: SCHED_BATCH refused ({}); they keep the default scheduling class", std::strerror(e));
+      spdlog::warn("planning threads: SCHED_BATCH refused ({}); they keep the default scheduling class",
+                   std::strerror(e));
   }
   if (prio.nice <= 0) return;
   // relative to the thread's inherited nice (the daemon may itself run under nice): always a lowering

@@ -165,7 +165,8 @@ json WorldService::add(const std::string& kind, const json& body) {
   auto one = parse_element(array, body);
   auto name = element_name(one, array);
   if (find_element(spec_, array, name))
-    throw DomainError(ErrorKind::conflict, "duplicate_id", "the " + kind + " element '" + name + "' exists already", "name");
+    throw DomainError(ErrorKind::conflict, "duplicate_id", "the " + kind + " element '" + name + "' exists already",
+                      "name");
   auto next = spec_;
   if (array == "places") next.places.push_back(one.places[0]);
   if (array == "robots") next.robots.push_back(one.robots[0]);
@@ -185,8 +186,8 @@ json WorldService::patch(const std::string& kind, const std::string& name, const
   merged.merge_patch(patch);
   auto one = parse_element(array, merged);
   if (element_name(one, array) != element_name(parse_element(array, element_value(spec_, array, *i)), array))
-    throw DomainError(ErrorKind::bad_input, "bad_value", "an element's name cannot be changed; remove it and add a new one",
-                      "name");
+    throw DomainError(ErrorKind::bad_input, "bad_value",
+                      "an element's name cannot be changed; remove it and add a new one", "name");
   auto next = spec_;
   if (array == "places") next.places[*i] = one.places[0];
   if (array == "robots") next.robots[*i] = one.robots[0];
@@ -237,7 +238,8 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
     throw DomainError(ErrorKind::not_found, "not_found", "only places and connections can be blocked");
   auto i = find_element(spec_, array, name);
   if (!i) throw unknown(kind, name);
-  if (expires_in_s && !blocked) throw DomainError(ErrorKind::bad_input, "bad_value", "only a block can expire", "expires_in_s");
+  if (expires_in_s && !blocked)
+    throw DomainError(ErrorKind::bad_input, "bad_value", "only a block can expire", "expires_in_s");
   if (expires_in_s && !(*expires_in_s > 0 && *expires_in_s <= 7 * 24 * 3600))
     throw DomainError(ErrorKind::bad_input, "bad_value", "'expires_in_s' must be > 0 and at most 604800 (a week)",
                       "expires_in_s");
@@ -370,7 +372,8 @@ bool WorldService::release_lost_hold(const std::string& robot) {
   lost_holds_.erase(it);
   if (!find_element(spec_, "places", place)) return false;  // the place is gone (the world was edited)
   spdlog::info("robot {} says where it is: the place held for it, {}, is unblocked", robot, place);
-  (void)set_blocked("places", place, false, std::nullopt, ": robot " + robot + ", lost while entering it, says where it is");
+  (void)set_blocked("places", place, false, std::nullopt,
+                    ": robot " + robot + ", lost while entering it, says where it is");
   return true;
 }
 
@@ -387,8 +390,10 @@ void WorldService::apply_changes(const std::vector<core::WorldChange>& changes) 
       store_.set_place_blocked(c.place, true);
       if (!c.robot.empty()) {
         lost_holds_[c.robot] = c.place;
-        spdlog::warn("place {} blocked: robot {} was lost while entering it and may be there (unblocked when it says "
-                     "where it is, or by an operator)", c.place, c.robot);
+        spdlog::warn(
+            "place {} blocked: robot {} was lost while entering it and may be there (unblocked when it says "
+            "where it is, or by an operator)",
+            c.place, c.robot);
       }
     } else if (c.kind == K::robot_out_of_service || c.kind == K::robot_lost) {
       set_robot_status(c.robot, c.kind == K::robot_lost ? core::RobotStatus::lost : core::RobotStatus::out_of_service,

@@ -25,7 +25,8 @@ namespace fleetd::server {
 
 class WorldService {
  public:
-  WorldService(storage::Store& store, EventBus& bus, const core::Clock& clock) : store_(store), bus_(bus), clock_(clock) {}
+  WorldService(storage::Store& store, EventBus& bus, const core::Clock& clock)
+      : store_(store), bus_(bus), clock_(clock) {}
 
   /// The world at start-up (as stored, or imported from `world_file` into an empty store).
   void load(core::WorldSpec spec);
@@ -37,10 +38,13 @@ class WorldService {
 
   // ---- edits (refused while a plan executes: the caller checks). Throw core::DomainError.
   void replace(core::WorldSpec next);
-  [[nodiscard]] nlohmann::json element(const std::string& kind, const std::string& name) const { return element_of(spec_, kind, name); }
+  [[nodiscard]] nlohmann::json element(const std::string& kind, const std::string& name) const {
+    return element_of(spec_, kind, name);
+  }
   [[nodiscard]] nlohmann::json elements(const std::string& kind) const { return elements_of(spec_, kind); }
   /// The same of a given world (a ReadSnapshot's).
-  [[nodiscard]] static nlohmann::json element_of(const core::WorldSpec& spec, const std::string& kind, const std::string& name);
+  [[nodiscard]] static nlohmann::json element_of(const core::WorldSpec& spec, const std::string& kind,
+                                                 const std::string& name);
   [[nodiscard]] static nlohmann::json elements_of(const core::WorldSpec& spec, const std::string& kind);
   nlohmann::json add(const std::string& kind, const nlohmann::json& body);
   nlohmann::json patch(const std::string& kind, const std::string& name, const nlohmann::json& patch);
@@ -54,7 +58,8 @@ class WorldService {
     std::optional<core::FailureReport> report;  // set for a block: what the plan in execution must avoid
   };
   /// An operator's block or unblock; a block with `expires_in_s` lifts by itself then.
-  BlockResult set_blocked(const std::string& kind, const std::string& name, bool blocked, std::optional<double> expires_in_s);
+  BlockResult set_blocked(const std::string& kind, const std::string& name, bool blocked,
+                          std::optional<double> expires_in_s);
   /// A robot's report of a blocked connection (from, to) or place; returns the expiry in ms if it has one.
   std::optional<core::Millis> block_reported(const std::string& from, const std::string& to, const std::string& place,
                                              std::optional<double> expires_in_s, const std::string& why);

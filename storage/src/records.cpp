@@ -105,7 +105,8 @@ PlanRecord to_record(const core::World& world, const core::Plan& plan, const std
   for (const auto& m : missions) r.missions.push_back(m.id);
   r.assignment.assign(missions.size(), "");
   for (std::size_t m = 0; m < plan.assignment.size() && m < missions.size(); ++m)
-    if (plan.assignment[m] >= 0) r.assignment[m] = world.robot(core::RobotId{static_cast<std::uint32_t>(plan.assignment[m])}).name;
+    if (plan.assignment[m] >= 0)
+      r.assignment[m] = world.robot(core::RobotId{static_cast<std::uint32_t>(plan.assignment[m])}).name;
   r.failures = plan.failures;
   r.stats = plan.stats;
   return r;
@@ -113,7 +114,8 @@ PlanRecord to_record(const core::World& world, const core::Plan& plan, const std
 
 core::Plan to_plan(const core::World& world, const PlanRecord& record, const std::vector<core::MissionSpec>& missions) {
   Resolver res{world, {}};
-  for (std::size_t i = 0; i < missions.size(); ++i) res.mission_index.emplace(missions[i].id, static_cast<std::int32_t>(i));
+  for (std::size_t i = 0; i < missions.size(); ++i)
+    res.mission_index.emplace(missions[i].id, static_cast<std::int32_t>(i));
   core::Plan plan;
   plan.status = record.status;
   for (const auto& a : record.actions) plan.actions.push_back(res.action(a));

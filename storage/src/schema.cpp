@@ -164,7 +164,6 @@ DROP TABLE events;
 ALTER TABLE events_v3 RENAME TO events;
 )sql";
 
-
 // Schema 3, second part. A CHECK (x IN ('a', 'b', 'c')) makes SQLite build an ephemeral table of the list on
 // every INSERT and on every UPDATE of x (EXPLAIN shows OpenEphemeral): a b-tree opened, filled and freed per
 // row, about a quarter of a mission submission's instructions. The same check as (x = 'a' OR x = 'b' ...) is
@@ -185,7 +184,8 @@ void rewrite_in_list_checks(Database& db) {
         std::vector<std::string> values;
         static const std::regex item(R"(\s*('[^']*'|-?\d+)\s*(,|$))");
         const std::string list = m[2].str();
-        for (std::sregex_iterator v(list.begin(), list.end(), item), vend; v != vend; ++v) values.push_back((*v)[1].str());
+        for (std::sregex_iterator v(list.begin(), list.end(), item), vend; v != vend; ++v)
+          values.push_back((*v)[1].str());
         out.append(last, m[0].first);
         if (values.size() <= 2) {
           out += m[0].str();  // SQLite compares two values directly

@@ -149,8 +149,7 @@ bool Statement::step() {
 }
 
 std::int64_t Statement::run() {
-  while (step()) {
-  }
+  while (step()) {}
   return sqlite3_changes64(sqlite3_db_handle(stmt_.get()));
 }
 

@@ -70,8 +70,8 @@ class SqliteStore final : public Store {
     db_.cached("INSERT INTO world_meta (id, name) VALUES (1, ?)").bind(1, w.name).run();
 
     // Places in two passes so a leaf may precede its stem in the spec: rows first, then `inside`.
-    auto ins_place = db_.cached(
-        "INSERT INTO places (name, pos, type, x, y, requires_class, blocked) VALUES (?, ?, ?, ?, ?, ?, ?)");
+    auto ins_place =
+        db_.cached("INSERT INTO places (name, pos, type, x, y, requires_class, blocked) VALUES (?, ?, ?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < w.places.size(); ++i) {
       const auto& p = w.places[i];
       with_context("save_world: place '" + p.name + "'", [&] {
@@ -143,7 +143,8 @@ class SqliteStore final : public Store {
     {
       auto st = db_.cached("SELECT name, type, x, y, inside, requires_class, blocked FROM places ORDER BY pos");
       while (st.step())
-        w.places.push_back({st.text(0), st.text(1), {st.real(2), st.real(3)}, st.text(4), st.text(5), st.int64(6) != 0});
+        w.places.push_back(
+            {st.text(0), st.text(1), {st.real(2), st.real(3)}, st.text(4), st.text(5), st.int64(6) != 0});
     }
     {
       auto st = db_.cached("SELECT from_place, to_place, distance, blocked FROM connections ORDER BY pos");
@@ -224,14 +225,16 @@ class SqliteStore final : public Store {
         "INSERT INTO missions (id, type, spec, robot, priority, status, reason, created_at, updated_at)"
         " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (const auto& m : missions) {
-      with_context([&] { return "insert_missions: mission '" + m.spec.id + "'"; }, [&] {
-        const auto created = m.created_at_ms != 0 ? m.created_at_ms : now;
-        st.reset();
-        st.bind(1, m.spec.id).bind(2, core::to_string(m.spec.type)).bind(3, codec::mission_to_json(m.spec));
-        st.bind_text_or_null(4, m.spec.robot).bind(5, m.spec.priority).bind(6, m.status).bind(7, m.reason);
-        st.bind(8, created).bind(9, m.updated_at_ms != 0 ? m.updated_at_ms : created);
-        st.run();
-      });
+      with_context(
+          [&] { return "insert_missions: mission '" + m.spec.id + "'"; },
+          [&] {
+            const auto created = m.created_at_ms != 0 ? m.created_at_ms : now;
+            st.reset();
+            st.bind(1, m.spec.id).bind(2, core::to_string(m.spec.type)).bind(3, codec::mission_to_json(m.spec));
+            st.bind_text_or_null(4, m.spec.robot).bind(5, m.spec.priority).bind(6, m.status).bind(7, m.reason);
+            st.bind(8, created).bind(9, m.updated_at_ms != 0 ? m.updated_at_ms : created);
+            st.run();
+          });
     }
     std::vector<std::int64_t> seqs;
     for (const auto& e : events) seqs.push_back(insert_event(e.kind, e.payload));
@@ -297,7 +300,7 @@ class SqliteStore final : public Store {
     }
     {
       auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions" + where +
-                            " ORDER BY rowid LIMIT :limit OFFSET :offset");
+                           " ORDER BY rowid LIMIT :limit OFFSET :offset");
       bind_filter(st);
       st.bind(":limit", limit).bind(":offset", offset < 0 ? 0 : offset);
       while (st.step()) page.missions.push_back(read_mission(st));
@@ -313,7 +316,7 @@ class SqliteStore final : public Store {
     std::string in;
     for (std::size_t i = 0; i < statuses.size(); ++i) in += i == 0 ? "?" : ", ?";
     auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE status IN (" + in +
-                          ") ORDER BY rowid");
+                         ") ORDER BY rowid");
     for (std::size_t i = 0; i < statuses.size(); ++i) st.bind(static_cast<int>(i + 1), statuses[i]);
     while (st.step()) out.push_back(read_mission(st));
     return out;
@@ -347,16 +350,16 @@ class SqliteStore final : public Store {
         " mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (std::size_t i = 0; i < plan.actions.size(); ++i) {
       const auto& a = plan.actions[i];
-      with_context("save_plan: action " + std::to_string(i) + " (" + a.robot + " " +
-                       std::string(core::to_string(a.type)) + ")",
-                   [&] {
-                     act.reset();
-                     act.bind(1, id).bind(2, i).bind(3, a.robot).bind(4, core::to_string(a.type));
-                     act.bind_text_or_null(5, a.from_place).bind_text_or_null(6, a.place);
-                     act.bind_text_or_null(7, a.object).bind(8, a.start_ms).bind(9, a.duration_ms);
-                     act.bind_text_or_null(10, a.mission).bind(11, a.state);
-                     act.run();
-                   });
+      with_context(
+          "save_plan: action " + std::to_string(i) + " (" + a.robot + " " + std::string(core::to_string(a.type)) + ")",
+          [&] {
+            act.reset();
+            act.bind(1, id).bind(2, i).bind(3, a.robot).bind(4, core::to_string(a.type));
+            act.bind_text_or_null(5, a.from_place).bind_text_or_null(6, a.place);
+            act.bind_text_or_null(7, a.object).bind(8, a.start_ms).bind(9, a.duration_ms);
+            act.bind_text_or_null(10, a.mission).bind(11, a.state);
+            act.run();
+          });
     }
     apply_status_updates(mission_updates);
     tx.commit();
@@ -572,7 +575,7 @@ class SqliteStore final : public Store {
   // holds it from begin_batch() to commit_batch() while the calls in between take it again
   std::recursive_mutex mu_;
   int batch_depth_ = 0;
-  bool batch_open_ = false;  // the batch's transaction has begun
+  bool batch_open_ = false;    // the batch's transaction has begun
   bool batch_doomed_ = false;  // a nested unit rolled back: the outermost rolls back too
   Database db_;
   std::function<std::int64_t()> now_;

@@ -53,12 +53,11 @@ TEST(Limits, NestingDepthIsCountedOutsideStringsOnly) {
 TEST(Limits, DeepDocumentsAreRefusedBeforeParsing) {
   // 10^5 nested arrays overflowed the stack of a recursive copy (issue 12); refused in linear time now
   for (auto [open, close] : {std::pair{'[', ']'}, {'{', '}'}}) {
-    std::string text = open == '[' ? nested(100'000, '[', ']')
-                                   : [] {
-                                       std::string s;
-                                       for (int i = 0; i < 100'000; ++i) s += "{\"a\":";
-                                       return s + "1" + std::string(100'000, '}');
-                                     }();
+    std::string text = open == '[' ? nested(100'000, '[', ']') : [] {
+      std::string s;
+      for (int i = 0; i < 100'000; ++i) s += "{\"a\":";
+      return s + "1" + std::string(100'000, '}');
+    }();
     // refused by the depth scan before any recursive parse (no time is asserted: machines here are shared)
     auto e = error_of([&] { (void)parse_document(text); });
     EXPECT_EQ(e.code, code::too_deep);
@@ -98,8 +97,8 @@ TEST(Limits, NamesWithSlashesControlCharactersOrTooLongAreRefused) {
   EXPECT_EQ(name_problem("corridor101"), "");
   EXPECT_EQ(name_problem("robot-1_a.b:c@d"), "");
   EXPECT_EQ(name_problem("\xc3\xa9tage"), "") << "UTF-8 letters are fine";
-  for (const std::string& bad : std::vector<std::string>{"a/b", "a b", "a\tb", std::string("a\0b", 3), "a%2Fb", "a?b", "a#b", "a\\b",
-                          std::string(limits::max_name_length + 1, 'x')})
+  for (const std::string& bad : std::vector<std::string>{"a/b", "a b", "a\tb", std::string("a\0b", 3), "a%2Fb", "a?b",
+                                                         "a#b", "a\\b", std::string(limits::max_name_length + 1, 'x')})
     EXPECT_NE(name_problem(bad), "") << bad;
 
   auto w = world();
@@ -112,7 +111,8 @@ TEST(Limits, NamesWithSlashesControlCharactersOrTooLongAreRefused) {
   w = world();
   w["robots"][0]["name"] = "r\x01";
   EXPECT_EQ(error_of([&] { (void)world_from_json(w.dump()); }).field, "robots[0].name");
-  auto m = error_of([] { (void)missions_from_json(std::string_view(R"({"id": "x/y", "type": "goto", "place": "a"})")); });
+  auto m =
+      error_of([] { (void)missions_from_json(std::string_view(R"({"id": "x/y", "type": "goto", "place": "a"})")); });
   EXPECT_EQ(m.code, code::bad_name);
   EXPECT_EQ(m.field, "id");
 }
@@ -146,14 +146,17 @@ TEST(Limits, EveryNumberOfAWorldHasASaneRange) {
 }
 
 TEST(Limits, AMissionDocumentAsksForBoundedWork) {
-  auto err = [](const std::string& text) { return error_of([&] { (void)missions_from_json(std::string_view(text)); }); };
+  auto err = [](const std::string& text) {
+    return error_of([&] { (void)missions_from_json(std::string_view(text)); });
+  };
   // 10^7 rounds stalled fleetd for 24 s at ~1 GB, 10^8 aborted it
   for (const char* rounds : {"10000000", "100000000", "101"}) {
     auto e = err(std::string(R"({"type": "patrol", "places": ["a", "b"], "rounds": )") + rounds + "}");
     EXPECT_EQ(e.code, code::bad_value) << rounds;
     EXPECT_EQ(e.field, "rounds");
   }
-  EXPECT_NO_THROW((void)missions_from_json(std::string_view(R"({"type": "patrol", "places": ["a", "b"], "rounds": 100})")));
+  EXPECT_NO_THROW(
+      (void)missions_from_json(std::string_view(R"({"type": "patrol", "places": ["a", "b"], "rounds": 100})")));
   json places = json::array();
   for (std::size_t i = 0; i <= limits::max_patrol_places; ++i) places.push_back("p");
   EXPECT_EQ(err(json{{"type", "patrol"}, {"places", places}}.dump()).field, "places");

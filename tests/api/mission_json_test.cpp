@@ -64,7 +64,8 @@ TEST(MissionJson, EveryTypeRoundTrips) {
 }
 
 TEST(MissionJson, ThreeDocumentForms) {
-  const std::string m = R"({"id":"m1","type":"delivery","object":"water","target":"corridor2101","robot":"robot1","priority":0})";
+  const std::string m =
+      R"({"id":"m1","type":"delivery","object":"water","target":"corridor2101","robot":"robot1","priority":0})";
   const auto single = missions_from_json(std::string_view(m));
   ASSERT_EQ(single.size(), 1u);
   EXPECT_EQ(single[0].object, "water");

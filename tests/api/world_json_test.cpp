@@ -43,8 +43,7 @@ json small() {
   })");
 }
 
-void expect_error(const json& doc, const std::string& field, const std::string& code,
-                  const std::string& element = "") {
+void expect_error(const json& doc, const std::string& field, const std::string& code, const std::string& element = "") {
   try {
     (void)world_from_json(doc.dump());
     ADD_FAILURE() << "accepted a world that breaks " << code << ": " << doc.dump();
@@ -379,9 +378,7 @@ TEST(WorldJsonCoreRules, ChecksRunOnLoadedFilesToo) {
   std::filesystem::create_directories(dir);
   auto d = small();
   d["robots"][1]["place"] = "a1";
-  {
-    std::ofstream(dir / "bad.json") << d.dump(2);
-  }
+  { std::ofstream(dir / "bad.json") << d.dump(2); }
   try {
     (void)load_world_file(dir / "bad.json");
     ADD_FAILURE();

@@ -183,7 +183,7 @@ TEST(FailureFlags, BadFormsAreRefused) {
     resolve_failures(o, names());
   };
   EXPECT_THROW(check(Failure::Kind::block, "nowhere@3"), OptionError);
-  EXPECT_THROW(check(Failure::Kind::block, "corridor1803@30%"), OptionError);   // percentages need a robot
+  EXPECT_THROW(check(Failure::Kind::block, "corridor1803@30%"), OptionError);    // percentages need a robot
   EXPECT_THROW(check(Failure::Kind::breakdown, "corridor1803@3"), OptionError);  // breakdowns need a robot
   Options o;
   o.robots = {"robot2"};
@@ -244,7 +244,8 @@ TEST(Scenario, ErrorsNameThePath) {
   };
   expect_error(R"({"speed": 2})", "speed: unknown field");
   expect_error(R"({"speedup": "fast"})", "speedup: must be a number");
-  expect_error(R"({"failures": [{"kind": "block", "robot": "robot1"}]})", "failures[0]: give exactly one of at_percent");
+  expect_error(R"({"failures": [{"kind": "block", "robot": "robot1"}]})",
+               "failures[0]: give exactly one of at_percent");
   expect_error(R"({"failures": [{"kind": "melt", "robot": "robot1", "at_s": 1}]})", "failures[0].kind");
   expect_error(R"({"failures": [{"kind": "block", "place": "p", "at_percent": 3}]})", "failures[0].at_percent");
   expect_error(R"({"failures": [{"kind": "block", "robot": "r", "place": "p", "at_s": 3}]})", "exactly one of robot");

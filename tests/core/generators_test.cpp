@@ -71,10 +71,10 @@ TEST(PaperWorldGenerator, PositionsXEastYSouth) {
   EXPECT_EQ(place(s, "area7").position, (Position{0, 10.02}));
   EXPECT_EQ(place(s, "area36").position, (Position{50.1, 50.1}));
   EXPECT_EQ(place(s, "area8").position, place(s, "corridor803").position);  // stems sit on their centre leaf
-  EXPECT_EQ(place(s, "corridor801").position, (Position{13.36, 10.02}));   // east
-  EXPECT_EQ(place(s, "corridor802").position, (Position{10.02, 6.68}));    // north = -y
-  EXPECT_EQ(place(s, "corridor804").position, (Position{10.02, 13.36}));   // south = +y
-  EXPECT_EQ(place(s, "corridor805").position, (Position{6.68, 10.02}));    // west
+  EXPECT_EQ(place(s, "corridor801").position, (Position{13.36, 10.02}));    // east
+  EXPECT_EQ(place(s, "corridor802").position, (Position{10.02, 6.68}));     // north = -y
+  EXPECT_EQ(place(s, "corridor804").position, (Position{10.02, 13.36}));    // south = +y
+  EXPECT_EQ(place(s, "corridor805").position, (Position{6.68, 10.02}));     // west
 }
 
 TEST(PaperWorldGenerator, ConnectionsExactly) {
@@ -226,8 +226,7 @@ TEST(GridGenerator, NarrowCorridorsAreLines) {
     const RobotId id{r};
     EXPECT_EQ(w.robot(id).can_go_through, std::vector<std::string>{"corridor"});
     EXPECT_EQ(w.place(w.robot_place(id)).type, "corridor");
-    for (auto l : w.leaves())
-      EXPECT_EQ(w.can_go_through(id, l), w.place(l).type == "corridor") << w.place(l).name;
+    for (auto l : w.leaves()) EXPECT_EQ(w.can_go_through(id, l), w.place(l).type == "corridor") << w.place(l).name;
   }
   EXPECT_TRUE(w.robot(RobotId{5}).can_go_through.empty());
 }

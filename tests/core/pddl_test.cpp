@@ -154,8 +154,8 @@ Problem read_problem(const std::string& text, const Domain& domain) {
       EXPECT_TRUE(domain.predicates.count(f->head())) << "unknown predicate " << Problem::render(*f);
     }
     for (std::size_t k = 1; k < f->items.size(); ++k)
-      EXPECT_TRUE(p.objects.count(f->items[k].atom)) << "undeclared " << f->items[k].atom << " in "
-                                                     << Problem::render(fact);
+      EXPECT_TRUE(p.objects.count(f->items[k].atom))
+          << "undeclared " << f->items[k].atom << " in " << Problem::render(fact);
   };
   if (const Sx* init = section(def, ":init"))
     for (std::size_t k = 1; k < init->items.size(); ++k) {
@@ -568,9 +568,9 @@ TEST_F(PddlTest, GoalsForEveryMissionTypeAndStemTargets) {
   const auto prob = read_problem(pp.problem, dom);
   EXPECT_EQ(prob.count("place"), w.leaves().size());
   EXPECT_EQ(prob.count("robot"), 3u);
-  for (auto goal : {"(surveilled area18)", "(met corridor304)", "(guided corridor305)", "(visited corridor2001)",
-                    "(visited corridor2101)", "(located_at robot1 corridor1805)", "(charged robot1)",
-                    "(delivered water area21)"})
+  for (auto goal :
+       {"(surveilled area18)", "(met corridor304)", "(guided corridor305)", "(visited corridor2001)",
+        "(visited corridor2101)", "(located_at robot1 corridor1805)", "(charged robot1)", "(delivered water area21)"})
     EXPECT_TRUE(prob.has_goal(goal)) << goal << "\n" << pp.problem;
   EXPECT_TRUE(prob.has_init("(part_of corridor1803 area18)"));
   EXPECT_TRUE(prob.has_init("(part_of corridor2101 area21)"));
@@ -689,7 +689,8 @@ TEST_F(PddlTest, NoNameIsBothAPredicateAndAnAction) {
     EXPECT_TRUE(d.actions.count("delivery_complete")) << "the paper's plan line stays an action";
     EXPECT_TRUE(d.predicates.count("delivered")) << "Listing 1's goal has its own name";
   }
-  EXPECT_TRUE(read_problem(all.back().problem, read_domain(all.back().domain)).has_goal("(delivered water corridor2101)"));
+  EXPECT_TRUE(
+      read_problem(all.back().problem, read_domain(all.back().domain)).has_goal("(delivered water corridor2101)"));
 }
 
 TEST_F(PddlTest, EveryRobotActionTakesTheRobotsIdleResource) {
@@ -700,8 +701,8 @@ TEST_F(PddlTest, EveryRobotActionTakesTheRobotsIdleResource) {
     for (const auto& [name, a] : actions_of(root)) {
       const Sx* params = after(*a, ":parameters");
       ASSERT_NE(params, nullptr) << name;
-      const bool has_robot = std::any_of(params->items.begin(), params->items.end(),
-                                         [](const Sx& x) { return x.atom == "?r"; });
+      const bool has_robot =
+          std::any_of(params->items.begin(), params->items.end(), [](const Sx& x) { return x.atom == "?r"; });
       // the lifting helpers and the robot-less marker are bookkeeping, not something a robot does
       if (!has_robot || name == "located_in") continue;
       ++robot_actions;
@@ -789,7 +790,8 @@ TEST(PddlPaper, ADeliveryMarkerDuringTheRobotsNextMoveIsValid) {
     if (m.type != ActionType::complete || !m.object.valid()) continue;
     const Action* next = nullptr;  // the robot's next move after the marker
     for (const auto& a : plan.actions)
-      if (a.robot == m.robot && a.type == ActionType::goto_place && a.start >= m.start && (!next || a.start < next->start))
+      if (a.robot == m.robot && a.type == ActionType::goto_place && a.start >= m.start &&
+          (!next || a.start < next->start))
         next = &a;
     if (!next) continue;
     m.start = next->start + 1;
@@ -889,7 +891,8 @@ TEST(PddlPaper, EveryLeafAGroupPlanEntersIsFreeInItsProblemThen) {
         ev.push_back({a.start, 2, w.place(a.place).name, false});
         ev.push_back({a.end(), 0, w.place(a.from).name, true});
       }
-      std::stable_sort(ev.begin(), ev.end(), [](const Event& x, const Event& y) { return std::tie(x.t, x.order) < std::tie(y.t, y.order); });
+      std::stable_sort(ev.begin(), ev.end(),
+                       [](const Event& x, const Event& y) { return std::tie(x.t, x.order) < std::tie(y.t, y.order); });
       for (const auto& e : ev) {
         if (e.order == 2) {
           EXPECT_TRUE(free.count(e.place)) << tag << " " << fine[g].name << ": the group enters " << e.place << " at "
@@ -957,7 +960,8 @@ TEST(PddlPaper, TheCoarsePlanIsTimedLikeTheCoarseProblem) {
     ++occupants[to];
     leaves.emplace_back(a.end(), from);
   }
-  for (const auto& g : prob.goals) EXPECT_TRUE(delivered.count(g.items.at(1).atom + " " + g.items.at(2).atom)) << Problem::render(g);
+  for (const auto& g : prob.goals)
+    EXPECT_TRUE(delivered.count(g.items.at(1).atom + " " + g.items.at(2).atom)) << Problem::render(g);
   EXPECT_EQ(delivered.size(), missions.size());
 }
 

@@ -405,7 +405,8 @@ TEST(PlanQuality, TrueLowerBoundIsBelowEveryAssignmentAndExactOnTinyInstances) {
     Millis best_solo = std::numeric_limits<Millis>::max();
     for (int a = 0; a < 27; ++a) {
       auto given = ms;
-      for (int k = 0, code = a; k < 3; ++k, code /= 3) given[static_cast<std::size_t>(k)].robot = spec.robots[static_cast<std::size_t>(code % 3)].name;
+      for (int k = 0, code = a; k < 3; ++k, code /= 3)
+        given[static_cast<std::size_t>(k)].robot = spec.robots[static_cast<std::size_t>(code % 3)].name;
       const auto p = solve(w, given);
       if (p.status != PlanStatus::complete) continue;
       expect_valid(w, given, p);
@@ -446,7 +447,6 @@ TEST(PlanQuality, TrueLowerBoundOnGreedySizesIsBelowThePlan) {
   }
 }
 
-
 // A delivery whose object already lies at its target (its leaf, or the stem of its leaf) is complete
 // without a trip: no action, no robot; the other deliveries are planned as before, and the plan validates.
 TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
@@ -462,8 +462,8 @@ TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
   ASSERT_EQ(ms.size(), 3u);
   const auto at0 = *w.object_place(*w.find_object(ms[0].object));
   const auto at1 = *w.object_place(*w.find_object(ms[1].object));
-  ms[0].target = w.place(at0).name;              // the leaf it lies on
-  ms[1].target = w.place(w.stem_of(at1)).name;   // the stem of that leaf
+  ms[0].target = w.place(at0).name;             // the leaf it lies on
+  ms[1].target = w.place(w.stem_of(at1)).name;  // the stem of that leaf
   const auto p = solve(w, ms);
   expect_valid(w, ms, p);
   EXPECT_EQ(p.status, PlanStatus::complete);
@@ -478,7 +478,6 @@ TEST(PlanQuality, ADeliveryAlreadyAtItsTargetIsDoneWithoutATrip) {
   EXPECT_EQ(q.status, PlanStatus::complete);
   EXPECT_EQ(q.stats.makespan, 0);
 }
-
 
 // The first plan is bounded by counts, not by the clock: a clock that stands still and one that moves
 // 20 ms at every read (a slow machine) give the same plan as the real one, within a 10 s deadline.
@@ -625,7 +624,8 @@ TEST(PlanQuality, SeedsPickTheNeighbourhoodsAndNeverMakeThePlanLonger) {
       o.seed = seed;
       o.clock = &still;
       const auto p = solve_with(w, ms, o), q = solve_with(w, ms, o);
-      SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance) + " seed " + std::to_string(seed));
+      SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance) + " seed " +
+                   std::to_string(seed));
       expect_valid(w, ms, p);
       EXPECT_LE(p.stats.makespan, f.stats.makespan);
       EXPECT_LE(p.failures.size(), f.failures.size());

@@ -64,7 +64,8 @@ struct Delivery {
     std::vector<Action> started;
     for (const auto& a : plan.actions)
       if (a.start <= now) started.push_back(a);
-    std::stable_sort(started.begin(), started.end(), [](const Action& a, const Action& b) { return a.start < b.start; });
+    std::stable_sort(started.begin(), started.end(),
+                     [](const Action& a, const Action& b) { return a.start < b.start; });
     for (const auto& a : started) {
       auto& rs = s.robots[a.robot.v];
       if (a.type == ActionType::goto_place) rs.place = world.place(a.place).name;
@@ -140,7 +141,8 @@ bool same_steps(const std::vector<Action>& a, const std::vector<Action>& b) {
 }
 
 bool failed(const Plan& p, const std::string& mission) {
-  return std::any_of(p.failures.begin(), p.failures.end(), [&](const MissionFailure& f) { return f.mission == mission; });
+  return std::any_of(p.failures.begin(), p.failures.end(),
+                     [&](const MissionFailure& f) { return f.mission == mission; });
 }
 
 }  // namespace
@@ -337,7 +339,8 @@ TEST_P(CarriedObject, IsLeftWhereTheRobotStoppedAndFetchedFromBesideIt) {
   }));
   EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
   // its mission is re-assigned to a robot that fetches it there, or fails saying why
-  auto m = std::find_if(out.missions.begin(), out.missions.end(), [&](const MissionSpec& x) { return x.object == object; });
+  auto m =
+      std::find_if(out.missions.begin(), out.missions.end(), [&](const MissionSpec& x) { return x.object == object; });
   ASSERT_NE(m, out.missions.end());
   const auto mi = static_cast<std::size_t>(m - out.missions.begin());
   if (failed(out.plan, m->id)) {
@@ -372,7 +375,8 @@ TEST(Replan, TwoReportsAtOnceGiveOneReplan) {
   auto m0 = d.next_move(d.robot(0), now);
   auto m1 = d.next_move(d.robot(1), now);
   ASSERT_TRUE(m0 && m1);
-  auto out = d.replan(now, {blocked_connection(d.world, d.robot(0), *m0), blocked_connection(d.world, d.robot(1), *m1)});
+  auto out =
+      d.replan(now, {blocked_connection(d.world, d.robot(0), *m0), blocked_connection(d.world, d.robot(1), *m1)});
   ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
   EXPECT_EQ(out.scope, ReplanScope::group);
   std::set<std::string> want;
@@ -433,9 +437,9 @@ TEST(Replan, ALostRobotMidMoveBlocksThePlaceItWasEntering) {
   EXPECT_EQ(block->place, dest);
   EXPECT_EQ(block->robot, "robot2");
   EXPECT_EQ(block->expires_in, std::nullopt) << "until an operator unblocks it";
-  EXPECT_TRUE(std::none_of(out.plan.actions.begin(), out.plan.actions.end(), [&](const Action& a) {
-    return a.type == ActionType::goto_place && a.place == move->place;
-  })) << "nobody is sent into " << dest;
+  EXPECT_TRUE(std::none_of(out.plan.actions.begin(), out.plan.actions.end(),
+                           [&](const Action& a) { return a.type == ActionType::goto_place && a.place == move->place; }))
+      << "nobody is sent into " << dest;
   EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
 
   // lost while it stood still (between two actions): nothing more is blocked
@@ -505,7 +509,8 @@ TEST(Replan, CompletedMissionsAreNotReplanned) {
   ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
   ASSERT_FALSE(out.completed_missions.empty());
   for (const auto& id : out.completed_missions)
-    EXPECT_TRUE(std::none_of(out.missions.begin(), out.missions.end(), [&](const MissionSpec& m) { return m.id == id; }));
+    EXPECT_TRUE(
+        std::none_of(out.missions.begin(), out.missions.end(), [&](const MissionSpec& m) { return m.id == id; }));
   EXPECT_EQ(out.missions.size() + out.completed_missions.size(), d.missions.size());
   EXPECT_TRUE(out.check.ok()) << out.check.violation->rule << ": " << out.check.violation->message;
 }

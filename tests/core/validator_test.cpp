@@ -93,7 +93,9 @@ class ValidatorTest : public ::testing::Test {
     EXPECT_FALSE(v.message.empty());
   }
 
-  static std::string why(const ValidationResult& r) { return r.ok() ? "" : r.violation->rule + ": " + r.violation->message; }
+  static std::string why(const ValidationResult& r) {
+    return r.ok() ? "" : r.violation->rule + ": " + r.violation->message;
+  }
 
   WorldSpec spec;
   std::optional<World> built;
@@ -129,8 +131,7 @@ MissionSpec timed(std::string id, MissionType t, std::string robot, std::string 
 // ---------------------------------------------------------------- a valid plan
 
 TEST_F(ValidatorTest, AcceptsAValidPlanWithEveryKindOfAction) {
-  missions = {delivery("d", "box", "p3"), go_to("g", "r2", "q3"),
-              timed("c", MissionType::charging, "r2", "", 10'000),
+  missions = {delivery("d", "box", "p3"), go_to("g", "r2", "q3"), timed("c", MissionType::charging, "r2", "", 10'000),
               timed("s", MissionType::surveillance, "r3", "q4", 10'000)};
   std::vector<Action> plan = {
       go("r1", "p1", "p2", 0),
@@ -180,8 +181,8 @@ TEST_F(ValidatorTest, EnteringAParkedRobotsPlaceIsAnOccupancyConflict) {
 
 TEST_F(ValidatorTest, AParkedRobotKeepsItsFinalPlaceForEver) {
   // r2 drives to q1 and stops; r1 arrives in q1 long after
-  auto res = check({go("r2", "q2", "q1", 0), go("r1", "p1", "p2", 0), go("r1", "p2", "p3", kMove),
-                    go("r1", "p3", "q1", 100'000)});
+  auto res = check(
+      {go("r2", "q2", "q1", 0), go("r1", "p1", "p2", 0), go("r1", "p2", "p3", kMove), go("r1", "p3", "q1", 100'000)});
   expect(res, "occupancy", "r1", 100'000, "q1");
 }
 
@@ -382,8 +383,7 @@ TEST_F(ValidatorTest, AGotoMissionWithoutANamedRobotUsesTheRobotActingForIt) {
 
 TEST_F(ValidatorTest, ASurveillanceTooShortIsNotReached) {
   missions = {timed("s", MissionType::surveillance, "r3", "q4", 10'000)};
-  expect(check({act(ActionType::surveil, "r3", "q4", 0, 9'999, nullptr, 0)}), "goal_not_reached", "r3", 9'999,
-         "q4");
+  expect(check({act(ActionType::surveil, "r3", "q4", 0, 9'999, nullptr, 0)}), "goal_not_reached", "r3", 9'999, "q4");
   EXPECT_TRUE(check({act(ActionType::surveil, "r3", "q4", 0, 10'000, nullptr, 0)}).ok());
 }
 
@@ -391,10 +391,8 @@ TEST_F(ValidatorTest, AChargeTooShortOrByAnotherRobotIsNotReached) {
   missions = {timed("c", MissionType::charging, "r1", "", 10'000)};
   spec.robots[0].place = "q3";
   spec.robots[1].place = "q1";
-  expect(check({act(ActionType::charge, "r1", "q3", 0, 5'000, "charger", 0)}), "goal_not_reached", "r1", 5'000,
-         "");
-  expect(check({act(ActionType::charge, "r2", "q1", 0, 10'000, "charger", 0)}), "goal_not_reached", "r1", 10'000,
-         "");
+  expect(check({act(ActionType::charge, "r1", "q3", 0, 5'000, "charger", 0)}), "goal_not_reached", "r1", 5'000, "");
+  expect(check({act(ActionType::charge, "r2", "q1", 0, 10'000, "charger", 0)}), "goal_not_reached", "r1", 10'000, "");
   EXPECT_TRUE(check({act(ActionType::charge, "r1", "q3", 0, 10'000, "charger", 0)}).ok());
 }
 
@@ -411,12 +409,11 @@ TEST_F(ValidatorTest, APatrolOutOfOrderOrShortOfRoundsIsNotReached) {
   auto again = go("r1", "p1", "p2", 4 * kMove);
   auto home = go("r1", "p2", "p1", 6 * kMove);
   auto v = [&](const char* place, Millis t) { return act(ActionType::visit, "r1", place, t, 1'000, nullptr, 0); };
-  EXPECT_TRUE(check({there, v("p2", kMove), back, v("p1", 3 * kMove), again, v("p2", 5 * kMove), home,
-                     v("p1", 7 * kMove)})
-                  .ok());
+  EXPECT_TRUE(
+      check({there, v("p2", kMove), back, v("p1", 3 * kMove), again, v("p2", 5 * kMove), home, v("p1", 7 * kMove)})
+          .ok());
   // one round only
-  expect(check({there, v("p2", kMove), back, v("p1", 3 * kMove)}), "goal_not_reached", "r1", 3 * kMove + 1'000,
-         "p2");
+  expect(check({there, v("p2", kMove), back, v("p1", 3 * kMove)}), "goal_not_reached", "r1", 3 * kMove + 1'000, "p2");
   // p1 first, then p2: the p1 visit comes before any p2, so only p2 counts and p1 is missing next
   expect(check({v("p1", 0), go("r1", "p1", "p2", 1'000), v("p2", 1'000 + kMove)}), "goal_not_reached", "r1",
          2'000 + kMove, "p1");
@@ -501,8 +498,12 @@ WorldSpec intersection_world() {
   s.places.push_back({"area5", "area", {10, 0}, "", "", false});
   for (int a : {4, 5})
     for (int l = 1; l <= 5; ++l)
-      s.places.push_back({"corridor" + std::to_string(a) + "0" + std::to_string(l), "corridor", {0, 0},
-                          "area" + std::to_string(a), "", false});
+      s.places.push_back({"corridor" + std::to_string(a) + "0" + std::to_string(l),
+                          "corridor",
+                          {0, 0},
+                          "area" + std::to_string(a),
+                          "",
+                          false});
   for (int a : {4, 5})
     for (int arm : {1, 2, 4, 5}) {
       auto c = "corridor" + std::to_string(a) + "0";
@@ -583,8 +584,12 @@ WorldSpec charging_piece() {
   for (int a : {2, 3, 9}) s.places.push_back({"area" + std::to_string(a), "area", {0, 0}, "", "", false});
   for (int a : {2, 3, 9})
     for (int l = 1; l <= 5; ++l)
-      s.places.push_back({"corridor" + std::to_string(a) + "0" + std::to_string(l), "corridor", {0, 0},
-                          "area" + std::to_string(a), "", false});
+      s.places.push_back({"corridor" + std::to_string(a) + "0" + std::to_string(l),
+                          "corridor",
+                          {0, 0},
+                          "area" + std::to_string(a),
+                          "",
+                          false});
   for (int a : {2, 3, 9})
     for (int arm : {1, 2, 4, 5}) {
       auto c = "corridor" + std::to_string(a) + "0";
@@ -623,9 +628,9 @@ TEST(ValidatorPaper, Figure14BothRobotsAtCharger1AtOnceIsObjectInUse) {
     return x;
   };
   Plan plan;
-  plan.actions = {g("robot1", "corridor203", "corridor201", 0),      g("robot2", "corridor904", "corridor903", 0),
-                  g("robot1", "corridor201", "corridor305", 3'341),  g("robot2", "corridor903", "corridor902", 3'341),
-                  charge("robot1", "corridor305", 6'682),            g("robot2", "corridor902", "corridor304", 6'682),
+  plan.actions = {g("robot1", "corridor203", "corridor201", 0),     g("robot2", "corridor904", "corridor903", 0),
+                  g("robot1", "corridor201", "corridor305", 3'341), g("robot2", "corridor903", "corridor902", 3'341),
+                  charge("robot1", "corridor305", 6'682),           g("robot2", "corridor902", "corridor304", 6'682),
                   charge("robot2", "corridor304", 10'023)};
   auto res = validate(w, missions, plan);
   ASSERT_FALSE(res.ok());
@@ -727,7 +732,8 @@ TEST(ValidatorScale, HundredThousandActionsValidate) {
   WorldSpec s;
   s.name = "ring";
   s.places.push_back({"ring", "area", {0, 0}, "", "", false});
-  for (int i = 0; i < kPlaces; ++i) s.places.push_back({"c" + std::to_string(i), "corridor", {0, 0}, "ring", "", false});
+  for (int i = 0; i < kPlaces; ++i)
+    s.places.push_back({"c" + std::to_string(i), "corridor", {0, 0}, "ring", "", false});
   for (int i = 0; i < kPlaces; ++i)
     s.connections.push_back({"c" + std::to_string(i), "c" + std::to_string((i + 1) % kPlaces), 3.34, false});
   for (int r = 0; r < kRobots; ++r)

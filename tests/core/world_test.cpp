@@ -126,7 +126,7 @@ TEST_F(PaperWorld, DeadEndsAreTheBorderArms) {
   std::set<std::string> dead;
   for (auto l : w.leaves())
     if (w.neighbours(l).size() == 1) dead.insert(w.place(l).name);
-  EXPECT_EQ(dead.size(), 24u);  // 6 arms on each of the 4 sides
+  EXPECT_EQ(dead.size(), 24u);              // 6 arms on each of the 4 sides
   EXPECT_TRUE(dead.count("corridor105"));   // west arm of the top-left area
   EXPECT_TRUE(dead.count("corridor102"));   // its north arm
   EXPECT_TRUE(dead.count("corridor601"));   // east arm of the top-right area
@@ -139,9 +139,9 @@ TEST_F(PaperWorld, Submap) {
   const auto sub = w.submap({place("area9"), place("area2"), place("area9")});
   EXPECT_EQ(sub.size(), 10u);
   EXPECT_TRUE(std::is_sorted(sub.begin(), sub.end()));
-  EXPECT_EQ(names(sub), (std::set<std::string>{"corridor201", "corridor202", "corridor203", "corridor204",
-                                               "corridor205", "corridor901", "corridor902", "corridor903",
-                                               "corridor904", "corridor905"}));
+  EXPECT_EQ(names(sub),
+            (std::set<std::string>{"corridor201", "corridor202", "corridor203", "corridor204", "corridor205",
+                                   "corridor901", "corridor902", "corridor903", "corridor904", "corridor905"}));
   EXPECT_TRUE(w.submap({}).empty());
 }
 

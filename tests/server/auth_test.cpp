@@ -113,14 +113,18 @@ TEST(Auth, RolesDecideWhatATokenMayDo) {
   EXPECT_EQ(op->post("/api/v1/missions", R"({"id":"m","type":"goto","place":"corridor401"})").status, 201);
   EXPECT_EQ(op->post("/api/v1/missions/m/cancel").status, 200);
   EXPECT_EQ(op->post("/api/v1/world/places/corridor101/block").status, 200) << "blocks are the operator's";
-  EXPECT_EQ(op->request("PATCH", "/api/v1/world/robots/robot1", R"({"speed":2})").status, 403) << "edits are the admin's";
+  EXPECT_EQ(op->request("PATCH", "/api/v1/world/robots/robot1", R"({"speed":2})").status, 403)
+      << "edits are the admin's";
   EXPECT_EQ(op->get("/api/v1/tokens").status, 403);
   // the world is edited only between plans: the round that m's submission started may still be running
   // (under a sanitizer, on a loaded machine), so wait for fleetd to be idle first
-  EXPECT_TRUE(wait_until([&] {
-    const auto h = body(admin->get("/healthz"));
-    return h["planning"] == false && h["plan_open"] == false && h["replanning"] == false && h["queued"] == 0;
-  }, 60s)) << admin->get("/healthz").body;
+  EXPECT_TRUE(wait_until(
+      [&] {
+        const auto h = body(admin->get("/healthz"));
+        return h["planning"] == false && h["plan_open"] == false && h["replanning"] == false && h["queued"] == 0;
+      },
+      60s))
+      << admin->get("/healthz").body;
   EXPECT_EQ(admin->request("PATCH", "/api/v1/world/robots/robot1", R"({"speed":2})").status, 200);
   EXPECT_EQ(a.upgrade("/ws/events", "dash-not-a-token").find("401") != std::string::npos, true);
   auto events_token = a.issue("wall", "viewer");

@@ -52,82 +52,133 @@ std::vector<Http> http_cases() {
       {"truncated array", "POST", m, "[1,", "operator", "application/json", 400, "bad_json"},
       {"bare word", "POST", m, "nul", "operator", "application/json", 400, "bad_json"},
       {"number overflow", "POST", m, "1e999", "operator", "application/json", 400, "bad_json"},
-      {"overflow in a field", "POST", m, goto_with(R"(,"priority":1e999)"), "operator", "application/json", 400, "bad_json"},
+      {"overflow in a field", "POST", m, goto_with(R"(,"priority":1e999)"), "operator", "application/json", 400,
+       "bad_json"},
       {"open string", "POST", m, "\"abc", "operator", "application/json", 400, "bad_json"},
       {"missing value", "POST", m, R"({"a":})", "operator", "application/json", 400, "bad_json"},
-      {"invalid UTF-8", "POST", m, "{\"type\":\"goto\",\"place\":\"\xff\xfe\"}", "operator", "application/json", 400, "bad_json"},
+      {"invalid UTF-8", "POST", m, "{\"type\":\"goto\",\"place\":\"\xff\xfe\"}", "operator", "application/json", 400,
+       "bad_json"},
       {"33 nested arrays", "POST", m, deep_arrays(33), "operator", "application/json", 400, "too_deep"},
       {"10^5 nested arrays", "POST", m, deep_arrays(100'000), "operator", "application/json", 400, "too_deep"},
       {"10^5 nested objects", "POST", m, deep_objects(100'000), "operator", "application/json", 400, "too_deep"},
-      {"duplicate key", "POST", m, R"({"type":"goto","place":"corridor401","place":"corridor101"})", "operator", "application/json", 400, "duplicate_key"},
-      {"duplicate key in a batch", "POST", m, R"({"missions":[{"type":"goto","type":"goto","place":"corridor401"}]})", "operator", "application/json", 400, "duplicate_key"},
+      {"duplicate key", "POST", m, R"({"type":"goto","place":"corridor401","place":"corridor101"})", "operator",
+       "application/json", 400, "duplicate_key"},
+      {"duplicate key in a batch", "POST", m, R"({"missions":[{"type":"goto","type":"goto","place":"corridor401"}]})",
+       "operator", "application/json", 400, "duplicate_key"},
       // ---- missions
       {"no type", "POST", m, R"({"place":"corridor401"})", "operator", "application/json", 400, "missing_field"},
-      {"unknown type", "POST", m, R"({"type":"fly","place":"corridor401"})", "operator", "application/json", 400, "bad_value"},
+      {"unknown type", "POST", m, R"({"type":"fly","place":"corridor401"})", "operator", "application/json", 400,
+       "bad_value"},
       {"type not a string", "POST", m, R"({"type":5})", "operator", "application/json", 400, "wrong_type"},
-      {"priority a string", "POST", m, goto_with(R"(,"priority":"high")"), "operator", "application/json", 400, "wrong_type"},
-      {"priority fractional", "POST", m, goto_with(R"(,"priority":1.5)"), "operator", "application/json", 400, "wrong_type"},
-      {"priority huge", "POST", m, goto_with(R"(,"priority":99999999999)"), "operator", "application/json", 400, "bad_value"},
-      {"unknown field", "POST", m, goto_with(R"(,"colour":"red")"), "operator", "application/json", 400, "unknown_field"},
+      {"priority a string", "POST", m, goto_with(R"(,"priority":"high")"), "operator", "application/json", 400,
+       "wrong_type"},
+      {"priority fractional", "POST", m, goto_with(R"(,"priority":1.5)"), "operator", "application/json", 400,
+       "wrong_type"},
+      {"priority huge", "POST", m, goto_with(R"(,"priority":99999999999)"), "operator", "application/json", 400,
+       "bad_value"},
+      {"unknown field", "POST", m, goto_with(R"(,"colour":"red")"), "operator", "application/json", 400,
+       "unknown_field"},
       {"goto without place", "POST", m, R"({"type":"goto"})", "operator", "application/json", 400, "missing_field"},
       {"empty place", "POST", m, R"({"type":"goto","place":""})", "operator", "application/json", 400, "bad_value"},
-      {"unknown place", "POST", m, R"({"type":"goto","place":"nowhere"})", "operator", "application/json", 400, "bad_reference"},
-      {"unknown robot", "POST", m, goto_with(R"(,"robot":"robot9")"), "operator", "application/json", 400, "bad_reference"},
-      {"rounds 0", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":0})", "operator", "application/json", 400, "bad_value"},
-      {"rounds 101", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":101})", "operator", "application/json", 400, "bad_value"},
-      {"rounds 10^7", "POST", m, R"({"type":"patrol","places":["corridor401","corridor101"],"rounds":10000000})", "operator", "application/json", 400, "bad_value"},
-      {"rounds 10^8", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":100000000})", "operator", "application/json", 400, "bad_value"},
-      {"rounds 2^40", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":1099511627776})", "operator", "application/json", 400, "bad_value"},
-      {"101 patrol places", "POST", m, R"({"type":"patrol","places":)" + places + "}", "operator", "application/json", 400, "bad_value"},
+      {"unknown place", "POST", m, R"({"type":"goto","place":"nowhere"})", "operator", "application/json", 400,
+       "bad_reference"},
+      {"unknown robot", "POST", m, goto_with(R"(,"robot":"robot9")"), "operator", "application/json", 400,
+       "bad_reference"},
+      {"rounds 0", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":0})", "operator",
+       "application/json", 400, "bad_value"},
+      {"rounds 101", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":101})", "operator",
+       "application/json", 400, "bad_value"},
+      {"rounds 10^7", "POST", m, R"({"type":"patrol","places":["corridor401","corridor101"],"rounds":10000000})",
+       "operator", "application/json", 400, "bad_value"},
+      {"rounds 10^8", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":100000000})", "operator",
+       "application/json", 400, "bad_value"},
+      {"rounds 2^40", "POST", m, R"({"type":"patrol","places":["corridor401"],"rounds":1099511627776})", "operator",
+       "application/json", 400, "bad_value"},
+      {"101 patrol places", "POST", m, R"({"type":"patrol","places":)" + places + "}", "operator", "application/json",
+       400, "bad_value"},
       {"empty patrol", "POST", m, R"({"type":"patrol","places":[]})", "operator", "application/json", 400, "bad_value"},
-      {"patrol places not strings", "POST", m, R"({"type":"patrol","places":[1]})", "operator", "application/json", 400, "wrong_type"},
-      {"negative duration", "POST", m, R"({"type":"charging","duration_s":-1})", "operator", "application/json", 400, "bad_value"},
-      {"huge duration", "POST", m, R"({"type":"charging","duration_s":1e8})", "operator", "application/json", 400, "bad_value"},
-      {"zero duration", "POST", m, R"({"type":"surveillance","place":"corridor401","duration_s":0})", "operator", "application/json", 400, "bad_value"},
+      {"patrol places not strings", "POST", m, R"({"type":"patrol","places":[1]})", "operator", "application/json", 400,
+       "wrong_type"},
+      {"negative duration", "POST", m, R"({"type":"charging","duration_s":-1})", "operator", "application/json", 400,
+       "bad_value"},
+      {"huge duration", "POST", m, R"({"type":"charging","duration_s":1e8})", "operator", "application/json", 400,
+       "bad_value"},
+      {"zero duration", "POST", m, R"({"type":"surveillance","place":"corridor401","duration_s":0})", "operator",
+       "application/json", 400, "bad_value"},
       {"id with slash", "POST", m, goto_with(R"(,"id":"a/b")"), "operator", "application/json", 400, "bad_name"},
       {"id with control", "POST", m, goto_with(R"(,"id":"a\u0007b")"), "operator", "application/json", 400, "bad_name"},
       {"id with NUL", "POST", m, goto_with(R"(,"id":"a\u0000b")"), "operator", "application/json", 400, "bad_name"},
       {"id with space", "POST", m, goto_with(R"(,"id":"a b")"), "operator", "application/json", 400, "bad_name"},
       {"id with percent", "POST", m, goto_with(R"(,"id":"a%2Fb")"), "operator", "application/json", 400, "bad_name"},
-      {"id 200 bytes", "POST", m, goto_with(R"(,"id":")" + std::string(200, 'x') + "\""), "operator", "application/json", 400, "bad_name"},
+      {"id 200 bytes", "POST", m, goto_with(R"(,"id":")" + std::string(200, 'x') + "\""), "operator",
+       "application/json", 400, "bad_name"},
       {"empty id", "POST", m, goto_with(R"(,"id":"")"), "operator", "application/json", 400, "bad_value"},
-      {"duplicate ids", "POST", m, R"([{"id":"d","type":"goto","place":"corridor401"},{"id":"d","type":"goto","place":"corridor401"}])", "operator", "application/json", 400, "duplicate_id"},
+      {"duplicate ids", "POST", m,
+       R"([{"id":"d","type":"goto","place":"corridor401"},{"id":"d","type":"goto","place":"corridor401"}])", "operator",
+       "application/json", 400, "duplicate_id"},
       {"1001 missions", "POST", m, many, "operator", "application/json", 400, "bad_value"},
       {"no missions", "POST", m, "[]", "operator", "application/json", 400, "bad_value"},
       {"a number", "POST", m, "42", "operator", "application/json", 400, "wrong_type"},
       {"missions not a list", "POST", m, R"({"missions":5})", "operator", "application/json", 400, "wrong_type"},
       {"a mission not an object", "POST", m, "[1]", "operator", "application/json", 400, "wrong_type"},
       // ---- the world (core's rules on an element edit are 409: the edit would leave an invalid world)
-      {"speed 1e-300", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":1e-300})", "admin", "application/json", 400, "bad_speed"},
-      {"speed 1e6", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":1e6})", "admin", "application/json", 400, "bad_speed"},
-      {"speed negative", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":-1})", "admin", "application/json", 409, "bad_speed"},
-      {"speed a string", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":"fast"})", "admin", "application/json", 400, "wrong_type"},
-      {"pick_up_s 1e9", "PATCH", "/api/v1/world/robots/robot1", R"({"pick_up_s":1e9})", "admin", "application/json", 400, "bad_value"},
-      {"position 1e300", "PATCH", "/api/v1/world/places/corridor101", R"({"position":{"x":1e300,"y":0}})", "admin", "application/json", 400, "bad_position"},
-      {"distance 1e12", "PATCH", "/api/v1/world/connections/corridor101/corridor103", R"({"distance":1e12})", "admin", "application/json", 400, "bad_distance"},
-      {"distance 0", "PATCH", "/api/v1/world/connections/corridor101/corridor103", R"({"distance":0})", "admin", "application/json", 409, "bad_distance"},
-      {"patch not an object", "PATCH", "/api/v1/world/places/corridor101", "[1]", "admin", "application/json", 400, "wrong_type"},
-      {"patch renames", "PATCH", "/api/v1/world/places/corridor101", R"({"name":"corridor999"})", "admin", "application/json", 400, "bad_value"},
-      {"patch 10^5 deep", "PATCH", "/api/v1/world/places/corridor101", R"({"blocked":)" + deep_objects(100'000) + "}", "admin", "application/json", 400, "too_deep"},
-      {"patch unknown element", "PATCH", "/api/v1/world/places/nowhere", R"({"blocked":true})", "admin", "application/json", 404, "not_found"},
-      {"place with slash", "POST", "/api/v1/world/places", R"({"name":"x/y","type":"corridor","inside":"area1"})", "admin", "application/json", 400, "bad_name"},
-      {"place with space", "POST", "/api/v1/world/places", R"({"name":"x y","type":"corridor","inside":"area1"})", "admin", "application/json", 400, "bad_name"},
-      {"place type with slash", "POST", "/api/v1/world/places", R"({"name":"xy","type":"a/b","inside":"area1"})", "admin", "application/json", 400, "bad_name"},
-      {"place exists", "POST", "/api/v1/world/places", R"({"name":"corridor101","type":"corridor","inside":"area1"})", "admin", "application/json", 409, "duplicate_id"},
-      {"place inside two", "POST", "/api/v1/world/places", R"({"name":"xy","type":"corridor","inside":["area1","area2"]})", "admin", "application/json", 400, "inside_two_stems"},
-      {"place 10^5 nested", "POST", "/api/v1/world/places", R"({"name":"xy","type":"corridor","inside":)" + deep_arrays(100'000) + "}", "admin", "application/json", 400, "too_deep"},
+      {"speed 1e-300", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":1e-300})", "admin", "application/json", 400,
+       "bad_speed"},
+      {"speed 1e6", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":1e6})", "admin", "application/json", 400,
+       "bad_speed"},
+      {"speed negative", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":-1})", "admin", "application/json", 409,
+       "bad_speed"},
+      {"speed a string", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":"fast"})", "admin", "application/json",
+       400, "wrong_type"},
+      {"pick_up_s 1e9", "PATCH", "/api/v1/world/robots/robot1", R"({"pick_up_s":1e9})", "admin", "application/json",
+       400, "bad_value"},
+      {"position 1e300", "PATCH", "/api/v1/world/places/corridor101", R"({"position":{"x":1e300,"y":0}})", "admin",
+       "application/json", 400, "bad_position"},
+      {"distance 1e12", "PATCH", "/api/v1/world/connections/corridor101/corridor103", R"({"distance":1e12})", "admin",
+       "application/json", 400, "bad_distance"},
+      {"distance 0", "PATCH", "/api/v1/world/connections/corridor101/corridor103", R"({"distance":0})", "admin",
+       "application/json", 409, "bad_distance"},
+      {"patch not an object", "PATCH", "/api/v1/world/places/corridor101", "[1]", "admin", "application/json", 400,
+       "wrong_type"},
+      {"patch renames", "PATCH", "/api/v1/world/places/corridor101", R"({"name":"corridor999"})", "admin",
+       "application/json", 400, "bad_value"},
+      {"patch 10^5 deep", "PATCH", "/api/v1/world/places/corridor101", R"({"blocked":)" + deep_objects(100'000) + "}",
+       "admin", "application/json", 400, "too_deep"},
+      {"patch unknown element", "PATCH", "/api/v1/world/places/nowhere", R"({"blocked":true})", "admin",
+       "application/json", 404, "not_found"},
+      {"place with slash", "POST", "/api/v1/world/places", R"({"name":"x/y","type":"corridor","inside":"area1"})",
+       "admin", "application/json", 400, "bad_name"},
+      {"place with space", "POST", "/api/v1/world/places", R"({"name":"x y","type":"corridor","inside":"area1"})",
+       "admin", "application/json", 400, "bad_name"},
+      {"place type with slash", "POST", "/api/v1/world/places", R"({"name":"xy","type":"a/b","inside":"area1"})",
+       "admin", "application/json", 400, "bad_name"},
+      {"place exists", "POST", "/api/v1/world/places", R"({"name":"corridor101","type":"corridor","inside":"area1"})",
+       "admin", "application/json", 409, "duplicate_id"},
+      {"place inside two", "POST", "/api/v1/world/places",
+       R"({"name":"xy","type":"corridor","inside":["area1","area2"]})", "admin", "application/json", 400,
+       "inside_two_stems"},
+      {"place 10^5 nested", "POST", "/api/v1/world/places",
+       R"({"name":"xy","type":"corridor","inside":)" + deep_arrays(100'000) + "}", "admin", "application/json", 400,
+       "too_deep"},
       {"world overflow", "PUT", "/api/v1/world", "1e999", "admin", "application/json", 400, "malformed_json"},
       {"world not an object", "PUT", "/api/v1/world", "[]", "admin", "application/json", 400, "wrong_type"},
-      {"world without places", "PUT", "/api/v1/world", R"({"name":"w"})", "admin", "application/json", 400, "missing_field"},
-      {"world deep with duplicate", "PUT", "/api/v1/world", deep_objects(150'000), "admin", "application/json", 400, "too_deep"},
-      {"block expires negative", "POST", "/api/v1/world/places/corridor101/block", R"({"expires_in_s":-1})", "operator", "application/json", 400, "bad_value"},
-      {"block expires a string", "POST", "/api/v1/world/places/corridor101/block", R"({"expires_in_s":"soon"})", "operator", "application/json", 400, "wrong_type"},
-      {"block unknown field", "POST", "/api/v1/world/places/corridor101/block", R"({"until":5})", "operator", "application/json", 400, "unknown_field"},
-      {"block unknown place", "POST", "/api/v1/world/places/nowhere/block", "", "operator", "application/json", 404, "not_found"},
+      {"world without places", "PUT", "/api/v1/world", R"({"name":"w"})", "admin", "application/json", 400,
+       "missing_field"},
+      {"world deep with duplicate", "PUT", "/api/v1/world", deep_objects(150'000), "admin", "application/json", 400,
+       "too_deep"},
+      {"block expires negative", "POST", "/api/v1/world/places/corridor101/block", R"({"expires_in_s":-1})", "operator",
+       "application/json", 400, "bad_value"},
+      {"block expires a string", "POST", "/api/v1/world/places/corridor101/block", R"({"expires_in_s":"soon"})",
+       "operator", "application/json", 400, "wrong_type"},
+      {"block unknown field", "POST", "/api/v1/world/places/corridor101/block", R"({"until":5})", "operator",
+       "application/json", 400, "unknown_field"},
+      {"block unknown place", "POST", "/api/v1/world/places/nowhere/block", "", "operator", "application/json", 404,
+       "not_found"},
       // ---- routing
       {"unknown route", "GET", "/api/v1/nothing", "", "viewer", "", 404, "not_found"},
       {"wrong method", "DELETE", "/api/v1/missions", "", "operator", "", 405, "method_not_allowed"},
-      {"escaped slash to block", "POST", "/api/v1/world/places/corridor101%2Fblock", "", "operator", "application/json", 405, "method_not_allowed"},
+      {"escaped slash to block", "POST", "/api/v1/world/places/corridor101%2Fblock", "", "operator", "application/json",
+       405, "method_not_allowed"},
       {"escaped slash read", "GET", "/api/v1/world/places/corridor101%2Fblock", "", "viewer", "", 404, "not_found"},
       {"escaped NUL", "GET", "/api/v1/world/places/corridor101%00", "", "viewer", "", 404, "not_found"},
       {"unknown mission", "GET", "/api/v1/missions/nope", "", "viewer", "", 404, "not_found"},
@@ -142,7 +193,8 @@ std::vector<Http> http_cases() {
       {"plain GET on a WebSocket route", "GET", "/ws/events", "", "viewer", "", 426, "upgrade_required"},
       {"unknown robot", "GET", "/api/v1/robots/robot9", "", "viewer", "", 404, "not_found"},
       // ---- content types
-      {"form post pauses", "POST", "/api/v1/fleet/pause", "x=1", "operator", "application/x-www-form-urlencoded", 415, "unsupported_media_type"},
+      {"form post pauses", "POST", "/api/v1/fleet/pause", "x=1", "operator", "application/x-www-form-urlencoded", 415,
+       "unsupported_media_type"},
       {"text/plain pause", "POST", "/api/v1/fleet/pause", "", "operator", "text/plain", 415, "unsupported_media_type"},
       {"text/plain mission", "POST", m, goto_with(""), "operator", "text/plain", 415, "unsupported_media_type"},
       {"body without a type", "POST", m, goto_with(""), "operator", "", 415, "unsupported_media_type"},
@@ -155,23 +207,32 @@ std::vector<Http> http_cases() {
       {"no token replaces the world", "PUT", "/api/v1/world", "{}", "none", "application/json", 401, "unauthorized"},
       {"viewer submits", "POST", m, goto_with(""), "viewer", "application/json", 403, "forbidden"},
       {"viewer pauses", "POST", "/api/v1/fleet/pause", "", "viewer", "application/json", 403, "forbidden"},
-      {"viewer blocks", "POST", "/api/v1/world/places/corridor101/block", "", "viewer", "application/json", 403, "forbidden"},
+      {"viewer blocks", "POST", "/api/v1/world/places/corridor101/block", "", "viewer", "application/json", 403,
+       "forbidden"},
       {"operator replaces the world", "PUT", "/api/v1/world", "{}", "operator", "application/json", 403, "forbidden"},
-      {"operator edits a robot", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":2})", "operator", "application/json", 403, "forbidden"},
+      {"operator edits a robot", "PATCH", "/api/v1/world/robots/robot1", R"({"speed":2})", "operator",
+       "application/json", 403, "forbidden"},
       {"operator deletes a place", "DELETE", "/api/v1/world/places/corridor101", "", "operator", "", 403, "forbidden"},
       {"operator lists tokens", "GET", "/api/v1/tokens", "", "operator", "", 403, "forbidden"},
-      {"operator issues a token", "POST", "/api/v1/tokens", R"({"name":"x","role":"admin"})", "operator", "application/json", 403, "forbidden"},
+      {"operator issues a token", "POST", "/api/v1/tokens", R"({"name":"x","role":"admin"})", "operator",
+       "application/json", 403, "forbidden"},
       {"robot token reads", "GET", m, "", "robot1", "", 403, "forbidden"},
       {"robot token submits", "POST", m, goto_with(""), "robot1", "application/json", 403, "forbidden"},
-      {"token with slash", "POST", "/api/v1/tokens", R"({"name":"a/b","role":"viewer"})", "admin", "application/json", 400, "bad_name"},
-      {"token unknown role", "POST", "/api/v1/tokens", R"({"name":"t","role":"root"})", "admin", "application/json", 400, "bad_value"},
-      {"robot token without robot", "POST", "/api/v1/tokens", R"({"name":"t","role":"robot"})", "admin", "application/json", 400, "bad_value"},
-      {"token exists", "POST", "/api/v1/tokens", R"({"name":"operator","role":"viewer"})", "admin", "application/json", 409, "duplicate_id"},
+      {"token with slash", "POST", "/api/v1/tokens", R"({"name":"a/b","role":"viewer"})", "admin", "application/json",
+       400, "bad_name"},
+      {"token unknown role", "POST", "/api/v1/tokens", R"({"name":"t","role":"root"})", "admin", "application/json",
+       400, "bad_value"},
+      {"robot token without robot", "POST", "/api/v1/tokens", R"({"name":"t","role":"robot"})", "admin",
+       "application/json", 400, "bad_value"},
+      {"token exists", "POST", "/api/v1/tokens", R"({"name":"operator","role":"viewer"})", "admin", "application/json",
+       409, "duplicate_id"},
       {"revoke unknown token", "DELETE", "/api/v1/tokens/nope", "", "admin", "", 404, "not_found"},
       {"revoke the last admin", "DELETE", "/api/v1/tokens/admin", "", "admin", "", 409, "last_admin"},
       // ---- browsers
-      {"other origin pauses", "POST", "/api/v1/fleet/pause", "{}", "operator", "application/json", 403, "origin_not_allowed", "http://evil.example"},
-      {"other origin submits", "POST", m, goto_with(""), "operator", "application/json", 403, "origin_not_allowed", "null"},
+      {"other origin pauses", "POST", "/api/v1/fleet/pause", "{}", "operator", "application/json", 403,
+       "origin_not_allowed", "http://evil.example"},
+      {"other origin submits", "POST", m, goto_with(""), "operator", "application/json", 403, "origin_not_allowed",
+       "null"},
       {"other origin preflight", "OPTIONS", m, "", "none", "", 403, "origin_not_allowed", "http://evil.example"},
   };
 }
@@ -207,11 +268,17 @@ std::vector<Frame> frame_cases() {
       {"failed without reason", R"({"type":"action_failed","action_id":"999.0"})", "bad_field"},
       {"failed bogus reason", R"({"type":"action_failed","action_id":"999.0","reason":"bored"})", "bad_field"},
       {"blocked names nothing", R"({"type":"action_failed","action_id":"999.0","reason":"blocked"})", "bad_field"},
-      {"blocked expires 0", R"({"type":"action_failed","action_id":"9.0","reason":"blocked","place":"corridor101","expires_in_s":0})", "bad_field"},
-      {"blocked expires 1e9", R"({"type":"action_failed","action_id":"9.0","reason":"blocked","place":"corridor101","expires_in_s":1e9})", "bad_field"},
+      {"blocked expires 0",
+       R"({"type":"action_failed","action_id":"9.0","reason":"blocked","place":"corridor101","expires_in_s":0})",
+       "bad_field"},
+      {"blocked expires 1e9",
+       R"({"type":"action_failed","action_id":"9.0","reason":"blocked","place":"corridor101","expires_in_s":1e9})",
+       "bad_field"},
       {"other without message", R"({"type":"action_failed","action_id":"9.0","reason":"other"})", "bad_field"},
-      {"breakdown with expiry", R"({"type":"action_failed","action_id":"9.0","reason":"breakdown","expires_in_s":5})", "bad_field"},
-      {"connection not an object", R"({"type":"action_failed","action_id":"9.0","reason":"blocked","connection":"a-b"})", "bad_field"},
+      {"breakdown with expiry", R"({"type":"action_failed","action_id":"9.0","reason":"breakdown","expires_in_s":5})",
+       "bad_field"},
+      {"connection not an object",
+       R"({"type":"action_failed","action_id":"9.0","reason":"blocked","connection":"a-b"})", "bad_field"},
       {"binary frame", R"({"type":"heartbeat"})", "binary_frame", true},
   };
 }
@@ -230,7 +297,8 @@ struct Live {
     std::ifstream in(cfg.tokens_file + ".admin-token");
     std::getline(in, tokens["admin"]);
     auto admin = client("admin");
-    for (auto [name, role, robot] : {std::tuple{"viewer", "viewer", ""}, {"operator", "operator", ""}, {"robot1", "robot", "robot1"}}) {
+    for (auto [name, role, robot] :
+         {std::tuple{"viewer", "viewer", ""}, {"operator", "operator", ""}, {"robot1", "robot", "robot1"}}) {
       json b = {{"name", name}, {"role", role}};
       if (*robot) b["robot"] = robot;
       tokens[name] = body(admin->post("/api/v1/tokens", b.dump()))["token"];
@@ -245,8 +313,8 @@ struct Live {
   /// What a refused request must not change.
   std::string state() {
     auto c = client("admin");
-    return c->get("/api/v1/world").body + "|" + c->get("/api/v1/missions").body + "|" + body(c->get("/healthz")).dump() +
-           "|" + c->get("/api/v1/tokens").body;
+    return c->get("/api/v1/world").body + "|" + c->get("/api/v1/missions").body + "|" +
+           body(c->get("/healthz")).dump() + "|" + c->get("/api/v1/tokens").body;
   }
 };
 
@@ -273,8 +341,9 @@ TEST(Catalogue, EveryBadRequestAndFrameGetsItsErrorAndChangesNothing) {
     EXPECT_EQ(live.state(), before) << "changed by " << k.name;
   }
   // raw HTTP the parser refuses
-  for (const std::string& raw : {std::string("GARBAGE\r\n\r\n"), std::string("GET / HTTP/1.1\r\nHost: x\r\nContent-Length: -5\r\n\r\n"),
-                                "GET /healthz HTTP/1.1\r\nX: " + std::string(20'000, 'a') + "\r\n\r\n"}) {
+  for (const std::string& raw :
+       {std::string("GARBAGE\r\n\r\n"), std::string("GET / HTTP/1.1\r\nHost: x\r\nContent-Length: -5\r\n\r\n"),
+        "GET /healthz HTTP/1.1\r\nX: " + std::string(20'000, 'a') + "\r\n\r\n"}) {
     auto c = live.client("none");
     auto r = c->raw(raw);
     EXPECT_EQ(r.status, 400) << raw.substr(0, 40);
@@ -286,8 +355,9 @@ TEST(Catalogue, EveryBadRequestAndFrameGetsItsErrorAndChangesNothing) {
     EXPECT_EQ(r.status, 413);
   }
   // robot frames, on robot1's own authenticated session
-  auto ws = std::make_unique<api::WsClient>("127.0.0.1", live.d->port(), "/ws/robots/robot1", 10s,
-                                            std::map<std::string, std::string>{{"Authorization", "Bearer " + live.tokens["robot1"]}});
+  auto ws = std::make_unique<api::WsClient>(
+      "127.0.0.1", live.d->port(), "/ws/robots/robot1", 10s,
+      std::map<std::string, std::string>{{"Authorization", "Bearer " + live.tokens["robot1"]}});
   ws->send(R"({"type":"hello","robot":"robot1","protocol":1})");
   ASSERT_TRUE(next_of(*ws, "welcome"));
   for (const auto& f : frames) {
@@ -321,7 +391,8 @@ TEST(Catalogue, EveryBadRequestAndFrameGetsItsErrorAndChangesNothing) {
   EXPECT_NE(upgrade("/ws/nothing", "viewer").find("404"), std::string::npos);
   EXPECT_EQ(live.client("none")->get("/healthz").status, 200);
   EXPECT_EQ(live.state(), before);
-  std::cout << "catalogue: " << cases.size() << " requests, 4 raw/oversized, " << frames.size() << " frames, 5 upgrades\n";
+  std::cout << "catalogue: " << cases.size() << " requests, 4 raw/oversized, " << frames.size()
+            << " frames, 5 upgrades\n";
 }
 
 }  // namespace

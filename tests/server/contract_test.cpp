@@ -24,7 +24,8 @@ TEST(RobotContract, ARestartedRobotResumesFromTheWelcomeAndMayRepeatActionStarte
   auto w0 = hello(*first, "robot1");
   EXPECT_TRUE(w0["actions"].empty()) << w0.dump();
   auto c = d.client();
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g1","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g1","type":"goto","robot":"robot1","place":"corridor401"})").status,
+            201);
   auto action = next_of(*first, "action", 30s);
   ASSERT_TRUE(action);
   const auto id = (*action)["id"].get<std::string>();

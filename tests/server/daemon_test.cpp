@@ -121,7 +121,8 @@ TEST(Daemon, IntersectionWithADelayedRobotReleasesNothingEarly) {
   auto res = c.post("/api/v1/missions", R"([{"id":"a","type":"goto","robot":"robot1","place":"corridor401"},
                                             {"id":"b","type":"goto","robot":"robot2","place":"corridor504"}])");
   ASSERT_EQ(res.status, 201) << res.body;
-  ASSERT_TRUE(wait_until([&] { return mission_status(c, "a") == "completed" && mission_status(c, "b") == "completed"; }, 30s))
+  ASSERT_TRUE(
+      wait_until([&] { return mission_status(c, "a") == "completed" && mission_status(c, "b") == "completed"; }, 30s))
       << mission_status(c, "a") << " " << mission_status(c, "b");
   std::lock_guard lk(mu);
   EXPECT_TRUE(violations.empty()) << violations.front();
@@ -137,7 +138,8 @@ TEST(Daemon, RestartKeepsMissionsPlansAndInFlightActions) {
   {
     TestDaemon d(cfg);
     auto c = d.client();
-    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m1","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m1","type":"goto","robot":"robot1","place":"corridor401"})").status,
+              201);
     ASSERT_TRUE(wait_until([&] { return mission_status(c, "m1") == "planned"; }));
     // robot1 takes its first action and starts it, then fleetd goes down
     auto ws = d.ws("/ws/robots/robot1");
@@ -148,7 +150,8 @@ TEST(Daemon, RestartKeepsMissionsPlansAndInFlightActions) {
     ws->send(json{{"type", "action_started"}, {"action_id", first_action}}.dump());
     ASSERT_TRUE(wait_until([&] { return mission_status(c, "m1") == "executing"; }));
     // a second mission, queued behind the running plan
-    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m2","type":"goto","robot":"robot2","place":"corridor503"})").status, 201);
+    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"m2","type":"goto","robot":"robot2","place":"corridor503"})").status,
+              201);
     d.stop();
     EXPECT_TRUE(wait_until([&] { return ws->closed(); }, 5s));
     EXPECT_EQ(ws->close_code(), 1001);
@@ -194,7 +197,8 @@ TEST(Daemon, ErrorsAreJsonWithTheRightStatus) {
   cfg.body_limit = 4096;
   TestDaemon d(cfg);
   auto c = d.client();
-  auto expect_error = [](const api::ClientResponse& r, int status, const std::string& code, const std::string& field = {}) {
+  auto expect_error = [](const api::ClientResponse& r, int status, const std::string& code,
+                         const std::string& field = {}) {
     EXPECT_EQ(r.status, status) << r.body;
     auto j = json::parse(r.body, nullptr, false);
     ASSERT_TRUE(j.is_object()) << r.body;
@@ -206,7 +210,8 @@ TEST(Daemon, ErrorsAreJsonWithTheRightStatus) {
   };
   expect_error(c.post("/api/v1/missions", "{not json"), 400, "bad_json");
   expect_error(c.post("/api/v1/missions", R"({"type":"goto","place":42})"), 400, "wrong_type", "place");
-  expect_error(c.post("/api/v1/missions", R"([{"id":"x","type":"goto","place":"corridor401"},{"id":"y","type":"goto","place":"nowhere"}])"),
+  expect_error(c.post("/api/v1/missions",
+                      R"([{"id":"x","type":"goto","place":"corridor401"},{"id":"y","type":"goto","place":"nowhere"}])"),
                400, "bad_reference", "missions[1].place");
   expect_error(c.get("/api/v1/nothing"), 404, "not_found");
   expect_error(c.get("/api/v1/missions/nope"), 404, "not_found");
@@ -220,17 +225,21 @@ TEST(Daemon, ErrorsAreJsonWithTheRightStatus) {
   // a declared body over the limit is refused before it is read
   {
     api::HttpClient raw("127.0.0.1", d.port());
-    auto r = raw.raw("POST /api/v1/missions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100000\r\n\r\n");
+    auto r = raw.raw(
+        "POST /api/v1/missions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: "
+        "100000\r\n\r\n");
     expect_error(r, 413, "payload_too_large");
   }
   // conflicts: a duplicate mission id, a finished mission cancelled, a world edit that breaks a reference
   ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);  // keep the mission queued
   ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"dup","type":"goto","place":"corridor401"})").status, 201);
-  expect_error(c.post("/api/v1/missions", R"({"id":"dup","type":"goto","place":"corridor401"})"), 409, "duplicate_id", "id");
+  expect_error(c.post("/api/v1/missions", R"({"id":"dup","type":"goto","place":"corridor401"})"), 409, "duplicate_id",
+               "id");
   ASSERT_EQ(c.post("/api/v1/missions/dup/cancel").status, 200);
   expect_error(c.post("/api/v1/missions/dup/cancel"), 409, "mission_finished");
   expect_error(c.request("DELETE", "/api/v1/world/places/corridor3003"), 409, "unknown_reference");
-  expect_error(c.request("POST", "/api/v1/world/places", R"({"name":"corridor101","type":"corridor","position":{"x":0,"y":0},"inside":"area1"})"),
+  expect_error(c.request("POST", "/api/v1/world/places",
+                         R"({"name":"corridor101","type":"corridor","position":{"x":0,"y":0},"inside":"area1"})"),
                409, "duplicate_id", "name");
   expect_error(c.get("/api/v1/missions?status=lost"), 400, "bad_value", "status");
   expect_error(c.get("/api/v1/missions?limit=0"), 400, "bad_value", "limit");
@@ -368,8 +377,8 @@ TEST(Daemon, AStalledOrIdleClientIsClosedAfterTheReadTimeout) {
   auto cfg = test_config(dir.file("f.db"), kPaper);
   cfg.read_timeout_ms = 300;
   TestDaemon d(cfg);
-  for (const std::string request : {"POST /api/v1/missions HTTP/1.1\r\nHost: x\r\nContent-Le",
-                                    "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"}) {
+  for (const std::string request :
+       {"POST /api/v1/missions HTTP/1.1\r\nHost: x\r\nContent-Le", "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"}) {
     SCOPED_TRACE(request);
     boost::asio::io_context io;
     boost::asio::ip::tcp::socket s(io);
@@ -388,8 +397,10 @@ TEST(Daemon, AStalledOrIdleClientIsClosedAfterTheReadTimeout) {
       got.append(buf, n);
     }
     EXPECT_GE(std::chrono::steady_clock::now() - sent, std::chrono::milliseconds(300)) << "closed before the timeout";
-    if (request.rfind("GET", 0) == 0) EXPECT_NE(got.find(" 200 "), std::string::npos) << got;  // answered first
-    else EXPECT_TRUE(got.empty()) << got;
+    if (request.rfind("GET", 0) == 0)
+      EXPECT_NE(got.find(" 200 "), std::string::npos) << got;  // answered first
+    else
+      EXPECT_TRUE(got.empty()) << got;
   }
   auto c = d.client();  // and the server goes on serving
   EXPECT_EQ(c.get("/healthz").status, 200);
@@ -444,12 +455,15 @@ TEST(Daemon, RobotProtocolRefusesMalformedAndForeignReports) {
   EXPECT_EQ((*next_of(*r1, "error"))["code"], "bad_field");
 
   ASSERT_EQ(c.post("/api/v1/missions", R"([{"id":"a","type":"goto","robot":"robot1","place":"corridor401"},
-                                            {"id":"b","type":"goto","robot":"robot2","place":"corridor504"}])").status, 201);
+                                            {"id":"b","type":"goto","robot":"robot2","place":"corridor504"}])")
+                .status,
+            201);
   auto a1 = next_of(*r1, "action");
   ASSERT_TRUE(a1);
   // robot2's actions cannot be reported by robot1, and completing out of order is refused
   auto plan = body(c.get("/api/v1/plans/current"));
-  auto id2 = std::to_string(plan["id"].get<int>()) + "." + std::to_string(plan_actions(plan, "robot2")[0]["seq"].get<int>());
+  auto id2 =
+      std::to_string(plan["id"].get<int>()) + "." + std::to_string(plan_actions(plan, "robot2")[0]["seq"].get<int>());
   r1->send(json{{"type", "action_completed"}, {"action_id", id2}}.dump());
   EXPECT_EQ((*next_of(*r1, "error"))["code"], "not_your_action");
   r1->send(json{{"type", "action_completed"}, {"action_id", "999.0"}}.dump());
@@ -461,8 +475,9 @@ TEST(Daemon, RobotProtocolRefusesMalformedAndForeignReports) {
   r1->send(json{{"type", "action_completed"}, {"action_id", (*a1)["id"]}}.dump());
   r1->send(json{{"type", "action_completed"}, {"action_id", (*a1)["id"]}}.dump());
   bool next_action = false;
-  EXPECT_EQ((*next_of(*r1, "error", 10s, [&](const json& m) { next_action |= m.value("type", "") == "action"; }))["code"],
-            "out_of_order");
+  EXPECT_EQ(
+      (*next_of(*r1, "error", 10s, [&](const json& m) { next_action |= m.value("type", "") == "action"; }))["code"],
+      "out_of_order");
   // the session survived all of it
   EXPECT_TRUE(next_action || next_of(*r1, "action"));
   EXPECT_EQ(body(c.get("/healthz"))["status"], "ok");
@@ -475,7 +490,8 @@ TEST(Daemon, PauseStopsReleasesAndResumeContinues) {
   auto r1 = d.ws("/ws/robots/robot1");
   r1->send(R"({"type":"hello","robot":"robot1","protocol":1})");
   ASSERT_TRUE(next_of(*r1, "welcome"));
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"a","type":"goto","robot":"robot1","place":"corridor503"})").status, 201);
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"a","type":"goto","robot":"robot1","place":"corridor503"})").status,
+            201);
   auto a = next_of(*r1, "action");
   ASSERT_TRUE(a);
   ASSERT_EQ(c.post("/api/v1/fleet/pause").status, 200);
@@ -512,9 +528,13 @@ TEST(Daemon, OpenApiDocumentsEveryRouteAndEveryDocumentedRouteIsServed) {
   // every documented operation is served: no 404 "no route" and no 405 for it
   for (const auto& [path, method] : documented) {
     std::string target = path;
-    for (auto [from, to] : {std::pair<std::string, std::string>{"{id}", "x"}, {"{name}", "x"}, {"{from}", "x"},
-                            {"{to}", "y"}, {"{robot_id}", "robot1"}})
-      for (auto p = target.find(from); p != std::string::npos; p = target.find(from)) target.replace(p, from.size(), to);
+    for (auto [from, to] : {std::pair<std::string, std::string>{"{id}", "x"},
+                            {"{name}", "x"},
+                            {"{from}", "x"},
+                            {"{to}", "y"},
+                            {"{robot_id}", "robot1"}})
+      for (auto p = target.find(from); p != std::string::npos; p = target.find(from))
+        target.replace(p, from.size(), to);
     std::string upper = method;
     for (auto& ch : upper) ch = static_cast<char>(std::toupper(ch));
     auto r = c.request(upper, target, upper == "GET" || upper == "DELETE" ? "" : "{}");

@@ -44,12 +44,12 @@ bool has(const std::vector<std::size_t>& v, std::size_t x) { return std::find(v.
 
 TEST(DependencyGraph, OwnPreviousActionMovesOutOfTheTargetAndObjectUsers) {
   std::vector<Action> acts = {
-      move(0, 1, 2, 0),                             // 0: robot0 leaves 1 for 2
-      move(1, 3, 1, 20),                            // 1: robot1 enters 1 once robot0 has left it
-      move(0, 2, 4, 20),                            // 2: robot0's next move
-      use(0, ActionType::charge, 4, 0, 40),         // 3: robot0 charges at charger 0
-      use(1, ActionType::charge, 1, 0, 60),         // 4: robot1 uses the same charger afterwards
-      move(1, 1, 5, 80),                            // 5: robot1 moves on
+      move(0, 1, 2, 0),                      // 0: robot0 leaves 1 for 2
+      move(1, 3, 1, 20),                     // 1: robot1 enters 1 once robot0 has left it
+      move(0, 2, 4, 20),                     // 2: robot0's next move
+      use(0, ActionType::charge, 4, 0, 40),  // 3: robot0 charges at charger 0
+      use(1, ActionType::charge, 1, 0, 60),  // 4: robot1 uses the same charger afterwards
+      move(1, 1, 5, 80),                     // 5: robot1 moves on
   };
   auto g = build_dependency_graph(acts);
   EXPECT_TRUE(g.deps[0].empty());

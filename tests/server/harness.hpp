@@ -120,7 +120,8 @@ class ScriptedRobot {
   /// on_message: every message as it arrives; before_complete: an action, just before its completion is sent.
   ScriptedRobot(const TestDaemon& d, std::string name, std::chrono::milliseconds delay, Hook on_message = {},
                 Hook before_complete = {})
-      : name_(std::move(name)), delay_(delay), on_message_(std::move(on_message)), before_complete_(std::move(before_complete)) {
+      : name_(std::move(name)), delay_(delay), on_message_(std::move(on_message)),
+        before_complete_(std::move(before_complete)) {
     ws_ = d.ws("/ws/robots/" + name_);
     ws_->send(json{{"type", "hello"}, {"robot", name_}, {"protocol", 1}}.dump());
     thread_ = std::thread([this] { run(); });

@@ -169,7 +169,8 @@ TEST(HostileInput, AnActionCannotBeCompletedBeforeItStarted) {
   TestDaemon d(test_config(dir.file("f.db"), kIntersection));
   auto ws = hello(d, "robot1");
   auto c = d.client();
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g","type":"goto","robot":"robot1","place":"corridor401"})").status,
+            201);
   auto a = next_of(*ws, "action", 20s);
   ASSERT_TRUE(a);
   const auto id = (*a)["id"].get<std::string>();
@@ -193,7 +194,8 @@ TEST(HostileInput, ABlockedReportMustNameSomethingOnTheRobotsRoute) {
   TestDaemon d(test_config(dir.file("f.db"), kIntersection));
   auto ws = hello(d, "robot1");
   auto c = d.client();
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g","type":"goto","robot":"robot1","place":"corridor401"})").status,
+            201);
   auto a = next_of(*ws, "action", 20s);
   ASSERT_TRUE(a);
   const auto id = (*a)["id"].get<std::string>();
@@ -219,7 +221,8 @@ TEST(HostileInput, ListenTakesAnAddressWithAPort) {
   auto parse = [](std::vector<std::string> args) {
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
-    return server::parse_command_line(static_cast<int>(argv.size()), argv.data(), [](const char*) -> const char* { return nullptr; });
+    return server::parse_command_line(static_cast<int>(argv.size()), argv.data(),
+                                      [](const char*) -> const char* { return nullptr; });
   };
   auto cl = parse({"fleetd", "--listen", "127.0.0.1:8081"});  // failed with "Invalid argument [system:22]"
   EXPECT_EQ(cl.config.listen_address, "127.0.0.1");

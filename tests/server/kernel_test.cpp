@@ -173,7 +173,7 @@ TEST(KernelLoop, AHeavyUnitRunsAloneAndReadsAnswerFromWhatWasPublishedBeforeIt) 
   KernelLoop loop(clock);
   Recorder r;
   std::atomic<bool> fail{false};
-  int state = 1;                   // the kernel's own state: touched on the loop thread only
+  int state = 1;                  // the kernel's own state: touched on the loop thread only
   std::atomic<int> published{0};  // what before_heavy published for the reads
   auto hooks = recording_hooks(r, fail);
   hooks.before_heavy = [&] {
@@ -207,7 +207,8 @@ TEST(KernelLoop, AHeavyUnitRunsAloneAndReadsAnswerFromWhatWasPublishedBeforeIt) 
   EXPECT_FALSE(loop.heavy());
   EXPECT_EQ(loop.call_unless_heavy([&] { return state; }, [] { return -1; }), 3) << "afterwards, from the kernel";
   auto log = r.get();
-  const std::vector<std::string> first = {"begin", "light", "commit", "flush", "publish", "begin", "heavy", "commit", "flush"};
+  const std::vector<std::string> first = {"begin", "light", "commit", "flush", "publish",
+                                          "begin", "heavy", "commit", "flush"};
   ASSERT_GE(log.size(), first.size());
   EXPECT_EQ(std::vector<std::string>(log.begin(), log.begin() + static_cast<std::ptrdiff_t>(first.size())), first)
       << "the heavy task in a unit of its own, after the light one committed and the reads were published";
@@ -380,8 +381,12 @@ class FailingStore final : public storage::Store {
   std::atomic<bool> fail{false};
   void save_world(const core::WorldSpec& w) override { s_->save_world(w); }
   std::optional<core::WorldSpec> load_world() override { return s_->load_world(); }
-  bool set_robot_state(std::string_view r, std::string_view p, core::RobotStatus st) override { return s_->set_robot_state(r, p, st); }
-  bool set_connection_blocked(std::string_view f, std::string_view t, bool b) override { return s_->set_connection_blocked(f, t, b); }
+  bool set_robot_state(std::string_view r, std::string_view p, core::RobotStatus st) override {
+    return s_->set_robot_state(r, p, st);
+  }
+  bool set_connection_blocked(std::string_view f, std::string_view t, bool b) override {
+    return s_->set_connection_blocked(f, t, b);
+  }
   bool set_place_blocked(std::string_view p, bool b) override { return s_->set_place_blocked(p, b); }
   bool set_object_location(std::string_view o, std::string_view p, std::string_view u) override {
     return s_->set_object_location(o, p, u);
@@ -393,7 +398,9 @@ class FailingStore final : public storage::Store {
   bool update_mission_status(std::string_view id, std::string_view st, std::string_view r) override {
     return s_->update_mission_status(id, st, r);
   }
-  void update_mission_statuses(const std::vector<storage::MissionStatusUpdate>& u) override { s_->update_mission_statuses(u); }
+  void update_mission_statuses(const std::vector<storage::MissionStatusUpdate>& u) override {
+    s_->update_mission_statuses(u);
+  }
   std::optional<storage::MissionRecord> get_mission(std::string_view id) override { return s_->get_mission(id); }
   storage::MissionPage list_missions(const storage::MissionFilter& f, std::int64_t l, std::int64_t o) override {
     return s_->list_missions(f, l, o);
@@ -412,7 +419,9 @@ class FailingStore final : public storage::Store {
   }
   std::int64_t cancel_pending_actions(std::int64_t p) override { return s_->cancel_pending_actions(p); }
   std::int64_t append_event(std::string_view k, std::string_view p) override { return s_->append_event(k, p); }
-  std::vector<storage::EventRecord> events_since(std::int64_t a, std::int64_t l) override { return s_->events_since(a, l); }
+  std::vector<storage::EventRecord> events_since(std::int64_t a, std::int64_t l) override {
+    return s_->events_since(a, l);
+  }
   void begin_batch() override { s_->begin_batch(); }
   void commit_batch() override {
     if (fail) {
@@ -485,9 +494,10 @@ TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsD
   auto r2 = robot("robot2", h2);
   auto op = std::make_shared<FakeConnection>();
   auto hop = fleet->open_operator("replan,mission_status", op);
-  (void)fleet->submit(json{{"missions", {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
-                                         // robot2's way (stem 2 to stem 1) crosses no other robot's
-                                         {{"id", "near2"}, {"type", "goto"}, {"place", "corridor101"}, {"robot", "robot2"}}}}});
+  (void)fleet->submit(json{{"missions",
+                            {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
+                             // robot2's way (stem 2 to stem 1) crosses no other robot's
+                             {{"id", "near2"}, {"type", "goto"}, {"place", "corridor101"}, {"robot", "robot2"}}}}});
   fleet->drain();
   clock.advance(10ms);  // the batch window: the round starts, on the pool
   auto a1 = r1->wait_for(of_type("action"));
@@ -507,7 +517,9 @@ TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsD
   });
   holding.get_future().wait();
   const auto& args = (*a1)["args"];
-  h1.on_message(json{{"type", "action_failed"}, {"action_id", (*a1)["id"]}, {"reason", "blocked"},
+  h1.on_message(json{{"type", "action_failed"},
+                     {"action_id", (*a1)["id"]},
+                     {"reason", "blocked"},
                      {"connection", {{"from", args.value("from", "")}, {"to", args.value("to", "")}}}}
                     .dump());
   fleet->drain();
@@ -539,8 +551,9 @@ TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
   auto r2 = robot("robot2", h2);
   auto op = std::make_shared<FakeConnection>();
   auto hop = fleet->open_operator("replan", op);
-  (void)fleet->submit(json{{"missions", {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
-                                         {{"id", "far2"}, {"type", "goto"}, {"place", "corridor3605"}, {"robot", "robot2"}}}}});
+  (void)fleet->submit(json{{"missions",
+                            {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
+                             {{"id", "far2"}, {"type", "goto"}, {"place", "corridor3605"}, {"robot", "robot2"}}}}});
   fleet->drain();
   clock.advance(10ms);
   auto a1 = r1->wait_for(of_type("action"));
@@ -557,7 +570,9 @@ TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
   });
   holding.get_future().wait();
   const auto& args = (*a1)["args"];
-  h1.on_message(json{{"type", "action_failed"}, {"action_id", (*a1)["id"]}, {"reason", "blocked"},
+  h1.on_message(json{{"type", "action_failed"},
+                     {"action_id", (*a1)["id"]},
+                     {"reason", "blocked"},
                      {"connection", {{"from", args.value("from", "")}, {"to", args.value("to", "")}}}}
                     .dump());
   fleet->drain();

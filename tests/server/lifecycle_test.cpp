@@ -97,7 +97,9 @@ TEST(Lifecycle, BlockedPathIsMarkedAndTheMissionIsReplannedAroundIt) {
   auto from = (*a)["args"]["from"].get<std::string>(), to = (*a)["args"]["to"].get<std::string>();
   auto first_plan = body(c.get("/api/v1/plans/current"))["id"].get<int>();
   r1->send(json{{"type", "action_started"}, {"action_id", (*a)["id"]}}.dump());
-  r1->send(json{{"type", "action_failed"}, {"action_id", (*a)["id"]}, {"reason", "blocked"},
+  r1->send(json{{"type", "action_failed"},
+                {"action_id", (*a)["id"]},
+                {"reason", "blocked"},
                 {"connection", {{"from", from}, {"to", to}}}}
                .dump());
   auto changed = next_of(*events, "event");
@@ -128,9 +130,13 @@ TEST(Lifecycle, TimedBlocksLiftByThemselves) {
   auto from = (*a)["args"]["from"].get<std::string>(), to = (*a)["args"]["to"].get<std::string>();
   const auto conn = "/api/v1/world/connections/" + from + "/" + to;
   r1->send(json{{"type", "action_started"}, {"action_id", (*a)["id"]}}.dump());
-  r1->send(json{{"type", "action_failed"}, {"action_id", (*a)["id"]}, {"reason", "blocked"},
-                {"connection", {{"from", from}, {"to", to}}}, {"expires_in_s", 0.4}}
-               .dump());
+  r1->send(json{
+      {"type", "action_failed"},
+      {"action_id", (*a)["id"]},
+      {"reason", "blocked"},
+      {"connection", {{"from", from}, {"to", to}}},
+      {"expires_in_s",
+       0.4}}.dump());
   auto blocked = next_of(*events, "event");
   ASSERT_TRUE(blocked);
   EXPECT_EQ((*blocked)["data"]["expires_in_s"], 0.4);
@@ -238,19 +244,22 @@ TEST(Lifecycle, MissionsSubmittedDuringExecutionArePlannedWithoutWaitingForThePl
   ScriptedRobot r1(d, "robot1", 60ms), r2(d, "robot2", 60ms);
   ASSERT_TRUE(wait_until([&] { return r1.welcomed() && r2.welcomed(); }));
   auto c = d.client();
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"a","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"a","type":"goto","robot":"robot1","place":"corridor401"})").status,
+            201);
   ASSERT_TRUE(wait_until([&] { return status_of(c, "a") == "executing"; }));
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"b","type":"goto","robot":"robot2","place":"corridor501"})").status, 201);
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"b","type":"goto","robot":"robot2","place":"corridor501"})").status,
+            201);
   std::vector<std::string> order;  // "a:completed", "b:planned", "replan", ...
   auto deadline = std::chrono::steady_clock::now() + 20s;
-  while (std::chrono::steady_clock::now() < deadline &&
-         !(std::count(order.begin(), order.end(), "a:completed") && std::count(order.begin(), order.end(), "b:completed"))) {
+  while (std::chrono::steady_clock::now() < deadline && !(std::count(order.begin(), order.end(), "a:completed") &&
+                                                          std::count(order.begin(), order.end(), "b:completed"))) {
     auto m = events->receive(500ms);
     if (!m) continue;
     auto j = json::parse(*m);
     if (j["kind"] == "replan") order.push_back("replan:" + j["data"].value("mode", std::string("?")));
     if (j["kind"] == "action_cancelled") order.push_back("cancelled");
-    if (j["kind"] == "mission_status") order.push_back(j["data"]["mission"].get<std::string>() + ":" + j["data"]["status"].get<std::string>());
+    if (j["kind"] == "mission_status")
+      order.push_back(j["data"]["mission"].get<std::string>() + ":" + j["data"]["status"].get<std::string>());
   }
   auto at = [&](const std::string& e) { return std::find(order.begin(), order.end(), e) - order.begin(); };
   ASSERT_LT(at("a:completed"), static_cast<long>(order.size()));
@@ -394,7 +403,8 @@ TEST(Lifecycle, Kill9DuringASubmissionBurstKeepsExactlyTheAcknowledgedMissions) 
               std::lock_guard lk(mu);
               sent.insert(id);
             }
-            auto r = c.post("/api/v1/missions", R"({"id":")" + id + R"(","type":"goto","robot":"robot1","place":"corridor503"})");
+            auto r = c.post("/api/v1/missions",
+                            R"({"id":")" + id + R"(","type":"goto","robot":"robot1","place":"corridor503"})");
             if (r.status != 201) return;
             std::lock_guard lk(mu);
             acked.insert(id);
@@ -403,10 +413,12 @@ TEST(Lifecycle, Kill9DuringASubmissionBurstKeepsExactlyTheAcknowledgedMissions) 
           // the connection died with the process
         }
       });
-    ASSERT_TRUE(wait_until([&] {
-      std::lock_guard lk(mu);
-      return acked.size() >= 200;
-    }, 60s));
+    ASSERT_TRUE(wait_until(
+        [&] {
+          std::lock_guard lk(mu);
+          return acked.size() >= 200;
+        },
+        60s));
     EXPECT_NE(b.stop(SIGKILL), -1);
     killed = true;
     for (auto& th : clients) th.join();

@@ -82,7 +82,8 @@ TEST(Logging, RobotSessionsAreLoggedAtInfoWithTheRobotAndPlansWithThePlan) {
     ScriptedRobot r1(d, "robot1", 1ms), r2(d, "robot2", 1ms);
     ASSERT_TRUE(wait_until([&] { return r1.welcomed() && r2.welcomed(); }));
     auto c = d.client();
-    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g1","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
+    ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g1","type":"goto","robot":"robot1","place":"corridor401"})").status,
+              201);
     ASSERT_TRUE(wait_until([&] { return body(c.get("/api/v1/missions/g1"))["status"] == "completed"; }, 30s))
         << c.get("/api/v1/missions/g1").body;
   }
@@ -124,8 +125,10 @@ TEST(Metrics, BuildInfoAndGaugesOfMissionsAndRobotsByStatus) {
   EXPECT_EQ(series_value(m, "fleetd_missions{status=\"completed\"}"), 0.0) << m;
 
   // a mission for a robot that is not connected stays planned: the gauges say so while it does
-  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g1","type":"goto","robot":"robot1","place":"corridor401"})").status, 201);
-  ASSERT_TRUE(wait_until([&] { return series_value(c.get("/metrics").body, "fleetd_missions{status=\"planned\"}") == 1.0; }, 30s))
+  ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"g1","type":"goto","robot":"robot1","place":"corridor401"})").status,
+            201);
+  ASSERT_TRUE(wait_until(
+      [&] { return series_value(c.get("/metrics").body, "fleetd_missions{status=\"planned\"}") == 1.0; }, 30s))
       << c.get("/metrics").body;
   EXPECT_EQ(series_value(c.get("/metrics").body, "fleetd_missions{status=\"queued\"}"), 0.0);
 
@@ -142,8 +145,9 @@ TEST(Metrics, BuildInfoAndGaugesOfMissionsAndRobotsByStatus) {
   // pausing a robot moves it between the robot gauges
   ASSERT_EQ(c.post("/api/v1/robots/robot2/pause", "").status, 200);
   r2.stop();
-  ASSERT_TRUE(wait_until([&] { return series_value(c.get("/metrics").body, "fleetd_robots{status=\"paused\"}") == 1.0; }))
-      << c.get("/metrics").body;
+  ASSERT_TRUE(wait_until([&] {
+    return series_value(c.get("/metrics").body, "fleetd_robots{status=\"paused\"}") == 1.0;
+  })) << c.get("/metrics").body;
 
   // after a restart the mission gauges are counted from the store
   r1.stop();

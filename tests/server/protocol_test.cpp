@@ -29,11 +29,13 @@ std::string check(const json& s, const json& v, const std::string& at = "$") {
     return at + ": not above " + s["exclusiveMinimum"].dump();
   if (v.is_number() && s.contains("maximum") && v.get<double>() > s["maximum"].get<double>())
     return at + ": above " + s["maximum"].dump();
-  if (s.contains("enum") && std::find(s["enum"].begin(), s["enum"].end(), v) == s["enum"].end()) return at + ": not in enum";
+  if (s.contains("enum") && std::find(s["enum"].begin(), s["enum"].end(), v) == s["enum"].end())
+    return at + ": not in enum";
   if (s.contains("type")) {
     auto t = s["type"].get<std::string>();
-    bool ok = (t == "object" && v.is_object()) || (t == "string" && v.is_string()) || (t == "integer" && v.is_number_integer()) ||
-              (t == "number" && v.is_number()) || (t == "boolean" && v.is_boolean()) || (t == "array" && v.is_array());
+    bool ok = (t == "object" && v.is_object()) || (t == "string" && v.is_string()) ||
+              (t == "integer" && v.is_number_integer()) || (t == "number" && v.is_number()) ||
+              (t == "boolean" && v.is_boolean()) || (t == "array" && v.is_array());
     if (!ok) return at + ": expected " + t;
     if (t == "string" && s.contains("minLength") && v.get<std::string>().size() < s["minLength"].get<std::size_t>())
       return at + ": too short";

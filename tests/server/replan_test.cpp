@@ -153,7 +153,9 @@ class Robot {
           blocked_ = {from, to};
         }
         failed_ = true;
-        ws_->send(json{{"type", "action_failed"}, {"action_id", id}, {"reason", "blocked"},
+        ws_->send(json{{"type", "action_failed"},
+                       {"action_id", id},
+                       {"reason", "blocked"},
                        {"connection", {{"from", from}, {"to", to}}}}
                       .dump());
         continue;

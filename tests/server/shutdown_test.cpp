@@ -53,7 +53,11 @@ TEST(Shutdown, StopCancelsALongPlanningRoundAndQueuesItsMissionsAgain) {
   auto r = c.post("/api/v1/missions", long_patrols(spec).dump());
   ASSERT_EQ(r.status / 100, 2) << r.body;
   auto& metrics = d.daemon->metrics();
-  ASSERT_TRUE(wait_until([&] { return metrics.value("fleetd_planning_rounds_total", {{"outcome", "started"}}) >= 1; }, 30s));
+  ASSERT_TRUE(wait_until(
+      [&] {
+        return metrics.value("fleetd_planning_rounds_total", {{"outcome", "started"}}) >= 1;
+      },
+      30s));
   // the round is on the worker pool now; stop() must cancel it rather than wait for it
   auto stopped = std::async(std::launch::async, [&] { d.daemon->stop(); });
   ASSERT_EQ(stopped.wait_for(60s), std::future_status::ready) << "stop() waited for the planning round";

@@ -54,7 +54,8 @@ struct TlsDaemon {
     if (!token.empty()) c->set_header("Authorization", "Bearer " + token);
     return c;
   }
-  [[nodiscard]] std::string issue(const std::string& name, const std::string& role, const std::string& robot = {}) const {
+  [[nodiscard]] std::string issue(const std::string& name, const std::string& role,
+                                  const std::string& robot = {}) const {
     json b = {{"name", name}, {"role", role}};
     if (!robot.empty()) b["robot"] = robot;
     auto r = https(admin)->post("/api/v1/tokens", b.dump());

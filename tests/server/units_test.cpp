@@ -73,7 +73,8 @@ TEST(Config, RejectsTyposBadTypesAndRanges) {
   EXPECT_THROW(apply_json(c, R"({"port": 70000})"), ConfigError);
   EXPECT_THROW(apply_json(c, "{oops"), ConfigError);
   try {
-    apply_env(c, [](const char* n) -> const char* { return std::string(n) == "FLEETD_WORKER_THREADS" ? "many" : nullptr; });
+    apply_env(
+        c, [](const char* n) -> const char* { return std::string(n) == "FLEETD_WORKER_THREADS" ? "many" : nullptr; });
     FAIL();
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "FLEETD_WORKER_THREADS");
@@ -123,7 +124,8 @@ TEST(Config, RelativePathsInAFileAreResolvedFromItsFolder) {
   EXPECT_EQ(d.world_file, "mine.json");
 }
 
-api::Request request(api::Method m, const std::string& path, std::string body = {}, std::string ct = "application/json") {
+api::Request request(api::Method m, const std::string& path, std::string body = {},
+                     std::string ct = "application/json") {
   api::Request r;
   r.method = m;
   r.path = path;
@@ -254,9 +256,11 @@ TEST(HttpServer, AWaitingHandlerHoldsUpNoOtherConnection) {
   api::HttpServer server(opt, router);
   server.start();
   const auto port = server.port();
-  auto slow = std::async(std::launch::async, [port] { return api::HttpClient("127.0.0.1", port, 60s).get("/slow").body; });
+  auto slow =
+      std::async(std::launch::async, [port] { return api::HttpClient("127.0.0.1", port, 60s).get("/slow").body; });
   entered.get_future().wait();  // the slow handler runs and waits
-  auto fast = std::async(std::launch::async, [port] { return api::HttpClient("127.0.0.1", port, 60s).get("/fast").body; });
+  auto fast =
+      std::async(std::launch::async, [port] { return api::HttpClient("127.0.0.1", port, 60s).get("/fast").body; });
   const bool answered = fast.wait_for(60s) == std::future_status::ready;
   release.set_value();
   EXPECT_TRUE(answered) << "the I/O thread waited for the slow handler";

@@ -9,8 +9,8 @@
 namespace fleetd::storage {
 namespace {
 
-ActionRecord action(std::string robot, core::ActionType type, std::string from, std::string place,
-                    core::Millis start, core::Millis duration, std::string mission = "", std::string object = "") {
+ActionRecord action(std::string robot, core::ActionType type, std::string from, std::string place, core::Millis start,
+                    core::Millis duration, std::string mission = "", std::string object = "") {
   ActionRecord a;
   a.robot = std::move(robot);
   a.type = type;
@@ -190,7 +190,8 @@ TEST_P(PlanStoreTest, SaveAppliesMissionStatusUpdatesInTheSameTransaction) {
   d1.status = d2.status = "planning";
   store->insert_missions({d1, d2});
   clock_ms = 77;
-  const auto id = store->save_plan(sample_plan(), {{"d1", "planned", ""}, {"d2", "failed", "robot2 is out of service"}});
+  const auto id =
+      store->save_plan(sample_plan(), {{"d1", "planned", ""}, {"d2", "failed", "robot2 is out of service"}});
   EXPECT_EQ(store->current_plan()->id, id);
   EXPECT_EQ(store->get_mission("d1")->status, "planned");
   auto m2 = store->get_mission("d2");

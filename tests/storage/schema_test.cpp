@@ -23,8 +23,8 @@ TEST(Schema, FreshDatabaseGetsTheLatestVersion) {
   EXPECT_EQ(schema_version(db), 0);
   EXPECT_EQ(migrate(db), latest_schema_version());
   EXPECT_EQ(schema_version(db), latest_schema_version());
-  for (const char* t : {"world_meta", "places", "connections", "robots", "objects", "missions", "plans",
-                        "plan_actions", "events"})
+  for (const char* t :
+       {"world_meta", "places", "connections", "robots", "objects", "missions", "plans", "plan_actions", "events"})
     EXPECT_TRUE(has_table(db, t)) << t;
   EXPECT_EQ(migrate(db), 0);  // again: nothing to do
 }
@@ -106,7 +106,8 @@ TEST(Schema, VersionTwoKeepsItsEventsAndMissionOrder) {
   Database db(path.str());
   EXPECT_EQ(schema_version(db), latest_schema_version());
   // the missions indexes are the slim ones, and events no longer use sqlite_sequence
-  auto st = db.prepare("SELECT COUNT(*) FROM sqlite_master WHERE name IN ('missions_status', 'missions_robot', 'missions_type')");
+  auto st = db.prepare(
+      "SELECT COUNT(*) FROM sqlite_master WHERE name IN ('missions_status', 'missions_robot', 'missions_type')");
   ASSERT_TRUE(st.step());
   EXPECT_EQ(st.int64(0), 3);
   auto created = db.prepare("SELECT COUNT(*) FROM sqlite_master WHERE name = 'missions_created'");
@@ -136,7 +137,9 @@ TEST(Schema, HotWritesBuildNoEphemeralTables) {
   EXPECT_EQ(ephemeral("UPDATE plan_actions SET state = 'started' WHERE plan_id = 1 AND seq = 0"), 0);
   EXPECT_EQ(ephemeral("UPDATE robots SET status = 'busy' WHERE name = 'r'"), 0);
   EXPECT_EQ(ephemeral("UPDATE plans SET status = 'partial' WHERE id = 1"), 0);
-  db.exec("INSERT INTO missions (id, type, spec, status, created_at, updated_at) VALUES ('m', 'goto', '{}', 'queued', 1, 1)");
+  db.exec(
+      "INSERT INTO missions (id, type, spec, status, created_at, updated_at) VALUES ('m', 'goto', '{}', 'queued', 1, "
+      "1)");
   EXPECT_THROW(db.exec("UPDATE missions SET status = 'lost' WHERE id = 'm'"), Error);
   EXPECT_THROW(db.exec("INSERT INTO missions (id, type, spec, status, created_at, updated_at)"
                        " VALUES ('n', 'teleport', '{}', 'queued', 1, 1)"),

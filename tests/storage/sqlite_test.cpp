@@ -83,7 +83,7 @@ TEST_F(SqliteTest, ErrorsCarryMessageAndCode) {
     FAIL() << "duplicate did not throw";
   } catch (const Error& e) {
     EXPECT_TRUE(e.is_constraint());
-    EXPECT_EQ(e.code(), 19);                 // SQLITE_CONSTRAINT
+    EXPECT_EQ(e.code(), 19);                      // SQLITE_CONSTRAINT
     EXPECT_EQ(e.extended_code(), 19 | (8 << 8));  // SQLITE_CONSTRAINT_UNIQUE
     EXPECT_NE(std::string(e.what()).find("UNIQUE"), std::string::npos) << e.what();
   }
@@ -213,9 +213,7 @@ TEST(SqliteFile, OpensInWalWithForeignKeys) {
   EXPECT_EQ(sync2.int64(0), 2);  // FULL, the default
 }
 
-TEST(SqliteFile, OpenFailureThrows) {
-  EXPECT_THROW(Database("/nonexistent-dir-fleetd/x.db"), Error);
-}
+TEST(SqliteFile, OpenFailureThrows) { EXPECT_THROW(Database("/nonexistent-dir-fleetd/x.db"), Error); }
 
 }  // namespace
 

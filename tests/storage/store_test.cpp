@@ -163,8 +163,9 @@ TEST(UnitOfWork, CallsShareOneCommitAndEachStaysAtomic) {
     Store::UnitOfWork batch(*writer);
     writer->insert_missions({numbered(0, 1)});
     EXPECT_THROW(writer->insert_missions({numbered(0, 2), numbered(0, 1)}), Error);  // a duplicate: none of it
-    auto seqs = writer->insert_missions({numbered(0, 3), numbered(0, 4)},
-                                        {{"mission_status", R"({"mission":"t0-3"})"}, {"mission_status", R"({"mission":"t0-4"})"}});
+    auto seqs = writer->insert_missions(
+        {numbered(0, 3), numbered(0, 4)},
+        {{"mission_status", R"({"mission":"t0-3"})"}, {"mission_status", R"({"mission":"t0-4"})"}});
     ASSERT_EQ(seqs.size(), 2u);
     EXPECT_LT(seqs[0], seqs[1]);
     EXPECT_TRUE(writer->update_mission_status("t0-1", "planned", ""));
@@ -200,8 +201,7 @@ TEST(UnitOfWork, LeavingTheScopeWithoutCommitRollsBack) {
     Store::UnitOfWork unit(*store);
     store->insert_missions({numbered(0, 1)});
     throw std::runtime_error("the caller failed after the write");
-  } catch (const std::runtime_error&) {
-  }
+  } catch (const std::runtime_error&) {}
   {
     Store::UnitOfWork unit(*store);
     store->insert_missions({numbered(0, 2)});

@@ -27,9 +27,8 @@ class TempDbPath {
   TempDbPath() {
     static std::atomic<int> counter{0};
     const auto stamp = std::chrono::steady_clock::now().time_since_epoch().count();
-    path_ = (std::filesystem::temp_directory_path() /
-             ("fleetd-storage-" + std::to_string(::getpid()) + "-" + std::to_string(stamp) + "-" +
-              std::to_string(counter++) + ".db"))
+    path_ = (std::filesystem::temp_directory_path() / ("fleetd-storage-" + std::to_string(::getpid()) + "-" +
+                                                       std::to_string(stamp) + "-" + std::to_string(counter++) + ".db"))
                 .string();
   }
   TempDbPath(const TempDbPath&) = delete;

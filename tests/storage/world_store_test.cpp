@@ -51,7 +51,8 @@ TEST_P(WorldStoreTest, SaveReplacesThePreviousWorld) {
   store->save_world(small_world());
   core::WorldSpec other;
   other.name = "other";
-  other.places = {{"a", "room", {1, 2}, "", "", false}, {"a1", "corridor", {1, 3}, "a", "", false},
+  other.places = {{"a", "room", {1, 2}, "", "", false},
+                  {"a1", "corridor", {1, 3}, "a", "", false},
                   {"a2", "corridor", {1, 4}, "a", "", false}};
   other.connections = {{"a1", "a2", 1.0, false}};
   store->save_world(other);
@@ -70,7 +71,9 @@ TEST_P(WorldStoreTest, FailedImportLeavesThePreviousWorld) {
     mutate(w);
     bad.emplace_back(std::move(what), std::move(w));
   };
-  add("connection to an unknown place", [](core::WorldSpec& w) { w.connections.push_back({"corridor101", "nowhere", 1.0, false}); });
+  add("connection to an unknown place", [](core::WorldSpec& w) {
+    w.connections.push_back({"corridor101", "nowhere", 1.0, false});
+  });
   add("zero distance", [](core::WorldSpec& w) { w.connections[0].distance = 0; });
   add("negative distance", [](core::WorldSpec& w) { w.connections[2].distance = -3; });
   add("duplicate place", [](core::WorldSpec& w) { w.places.push_back(w.places[0]); });

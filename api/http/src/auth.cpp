@@ -105,7 +105,8 @@ std::string TokenStore::issue(const std::string& name, Role role, const std::str
 
 std::string TokenStore::random_hex(std::size_t bytes) {
   std::vector<unsigned char> buf(bytes);
-  if (RAND_bytes(buf.data(), static_cast<int>(buf.size())) != 1) throw std::runtime_error("no random bytes from OpenSSL");
+  if (RAND_bytes(buf.data(), static_cast<int>(buf.size())) != 1)
+    throw std::runtime_error("no random bytes from OpenSSL");
   return hex(buf.data(), buf.size());
 }
 
@@ -113,7 +114,8 @@ std::string_view bearer_token(std::string_view authorization) {
   constexpr std::string_view scheme = "Bearer ";
   if (authorization.size() <= scheme.size()) return {};
   for (std::size_t i = 0; i < scheme.size(); ++i)
-    if (std::tolower(static_cast<unsigned char>(authorization[i])) != std::tolower(static_cast<unsigned char>(scheme[i])))
+    if (std::tolower(static_cast<unsigned char>(authorization[i])) !=
+        std::tolower(static_cast<unsigned char>(scheme[i])))
       return {};
   auto t = authorization.substr(scheme.size());
   while (!t.empty() && t.front() == ' ') t.remove_prefix(1);

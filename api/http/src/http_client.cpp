@@ -132,7 +132,8 @@ struct HttpClient::Impl {
     ClientResponse out;
     out.status = static_cast<int>(res.result_int());
     out.body = res.body();
-    for (const auto& f : res) out.headers[lower(std::string_view(f.name_string().data(), f.name_string().size()))] = std::string(f.value());
+    for (const auto& f : res)
+      out.headers[lower(std::string_view(f.name_string().data(), f.name_string().size()))] = std::string(f.value());
     return out;
   }
 };

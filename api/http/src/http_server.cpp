@@ -107,7 +107,7 @@ struct HttpServer::Impl {
   net::io_context ioc;
   // after the io_context: destroyed (joined) before it; stop() joins it before it stops the io_context
   std::optional<net::thread_pool> handlers;
-  Router::Offload offload;  // onto `handlers`; empty when the I/O threads run the handlers
+  Router::Offload offload;               // onto `handlers`; empty when the I/O threads run the handlers
   std::optional<net::ssl::context> ssl;  // set by start() when TLS is configured
   tcp::acceptor acceptor{net::make_strand(ioc)};
   std::vector<std::thread> threads;
@@ -116,15 +116,16 @@ struct HttpServer::Impl {
   std::atomic<std::uint64_t> next_id{1};
 
   Impl(ServerOptions o, const Router& r, RequestObserver obs)
-      : opt(std::move(o)), router(r), observer(std::move(obs)), ioc(static_cast<int>(std::max<std::size_t>(1, opt.threads))) {}
+      : opt(std::move(o)), router(r), observer(std::move(obs)),
+        ioc(static_cast<int>(std::max<std::size_t>(1, opt.threads))) {}
 
   // HTTP sessions keep a deadline instead of arming Beast's per-operation timer on every read and write (a
   // timer queue insert and cancel each, about 7 % of a mission submission's instructions); this sweep closes
   // the ones past it.
   net::steady_timer sweeper{ioc};
   void arm_sweep() {
-    const auto period = std::clamp<std::chrono::steady_clock::duration>(opt.read_timeout / 4, std::chrono::milliseconds(25),
-                                                                        std::chrono::seconds(1));
+    const auto period = std::clamp<std::chrono::steady_clock::duration>(
+        opt.read_timeout / 4, std::chrono::milliseconds(25), std::chrono::seconds(1));
     sweeper.expires_after(period);
     sweeper.async_wait([this](error_code ec) {
       if (ec || stopping) return;
@@ -284,7 +285,8 @@ class WsSession final : public Session, public WsConnection, public std::enable_
     buffer_.consume(buffer_.size());
     if (!ws_.got_text()) {
       // both protocols are JSON text; a binary frame is refused and ignored like any other bad message
-      send(R"({"type":"error","code":"binary_frame","message":"binary frames are not accepted; send JSON in a text frame"})");
+      send(
+          R"({"type":"error","code":"binary_frame","message":"binary frames are not accepted; send JSON in a text frame"})");
     } else if (handlers_.on_message && !closing_) {
       try {
         handlers_.on_message(text);
@@ -356,11 +358,9 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   using std::enable_shared_from_this<HttpSession<Stream>>::shared_from_this;
 
  public:
-  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv)
-    requires(!is_tls<Stream>)
+  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv) requires(!is_tls<Stream>)
       : stream_(std::move(socket)), ex_(stream_.get_executor()), srv_(srv) {}
-  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv)
-    requires(is_tls<Stream>)
+  HttpSession(tcp::socket&& socket, HttpServer::Impl* srv) requires(is_tls<Stream>)
       : stream_(std::move(socket), *srv->ssl), ex_(stream_.get_executor()), srv_(srv) {}
 
   void run() {
@@ -416,9 +416,9 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (ec) return;  // closed, or the sweep closed a client that sent nothing
     if (!tls) {
       // plain HTTP on the TLS port: a plain answer says so, then the connection ends (nothing is routed)
-      auto res = to_beast(error_response(400, "tls_required",
-                                         "this port speaks HTTPS only: use https:// (wss:// for WebSockets)"),
-                          11, false);
+      auto res = to_beast(
+          error_response(400, "tls_required", "this port speaks HTTPS only: use https:// (wss:// for WebSockets)"), 11,
+          false);
       response_ = std::make_shared<http::response<http::string_body>>(std::move(res));
       writing_ = true;
       arm_deadline();
@@ -482,23 +482,27 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     auto r = std::make_shared<Request>(to_request(req, std::move(req.body())));
     r->later = [srv = srv_](std::function<void()> f) { net::post(srv->ioc, std::move(f)); };
     awaiting_ = true;
-    srv_->router.dispatch_async(*r, [self = shared_from_this(), r, started, version = req.version(),
-                                     keep = req.keep_alive()](Router::Result result) mutable {
-      // inline when already on the session's strand (a synchronous route), else queued to it
-      net::dispatch(self->ex_, [self, r, started, version, keep, res = std::move(result)]() mutable {
-        self->awaiting_ = false;
-        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-        if (self->srv_->observer) self->srv_->observer(*r, res.route, res.response.status, secs);
-        self->reply(std::move(res.response), version, keep && !self->srv_->stopping && !self->close_after_write_);
-      });
-    }, srv_->offload);
+    srv_->router.dispatch_async(
+        *r,
+        [self = shared_from_this(), r, started, version = req.version(),
+         keep = req.keep_alive()](Router::Result result) mutable {
+          // inline when already on the session's strand (a synchronous route), else queued to it
+          net::dispatch(self->ex_, [self, r, started, version, keep, res = std::move(result)]() mutable {
+            self->awaiting_ = false;
+            double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+            if (self->srv_->observer) self->srv_->observer(*r, res.route, res.response.status, secs);
+            self->reply(std::move(res.response), version, keep && !self->srv_->stopping && !self->close_after_write_);
+          });
+        },
+        srv_->offload);
   }
 
   void upgrade(http::request<http::string_body> req) {
     Request r = to_request(req, req.body());
     auto m = srv_->router.match_websocket(r);
     if (!m) return reply(error_response(404, "not_found", "no WebSocket route for " + r.path), req.version(), false);
-    if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
+    if (srv_->stopping)
+      return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
     if (auto refused = srv_->router.admit_upgrade(r, m->route)) {
       if (srv_->observer) srv_->observer(r, m->route, refused->status, 0.0);
       return reply(*refused, req.version(), false);
@@ -522,17 +526,19 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
         self->srv_->report_error("unknown exception in a WebSocket route's check");
         refused = error_response(503, "unavailable", "the upgrade could not be checked; try again");
       }
-      net::dispatch(self->ex_, [self, req = std::move(req), r = std::move(r), open, refused = std::move(refused)]() mutable {
-        self->awaiting_ = false;
-        self->upgrade_checked(std::move(req), std::move(r), *open, std::move(refused));
-      });
+      net::dispatch(self->ex_,
+                    [self, req = std::move(req), r = std::move(r), open, refused = std::move(refused)]() mutable {
+                      self->awaiting_ = false;
+                      self->upgrade_checked(std::move(req), std::move(r), *open, std::move(refused));
+                    });
     });
   }
 
   void upgrade_checked(http::request<http::string_body> req, Request r, const WsOpen& open,
                        std::optional<Response> refused) {
     if (refused) return reply(*refused, req.version(), false);
-    if (srv_->stopping) return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
+    if (srv_->stopping)
+      return reply(error_response(503, "shutting_down", "the server is shutting down"), req.version(), false);
     lowest().expires_never();
     upgraded_ = true;  // the stream moves to the WebSocket session; this one only waits to be destroyed
     auto ws = std::make_shared<WsSession<Stream>>(std::move(stream_), srv_, open, std::move(r));

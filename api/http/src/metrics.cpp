@@ -173,7 +173,9 @@ std::string Metrics::render() const {
       std::lock_guard lk(mu_);
       help = families_.at(name).help;
     }
-    out << "# HELP " << name << ' ' << help << '\n' << "# TYPE " << name << " gauge\n" << name << ' ' << number(read()) << '\n';
+    out << "# HELP " << name << ' ' << help << '\n'
+        << "# TYPE " << name << " gauge\n"
+        << name << ' ' << number(read()) << '\n';
   }
   return out.str();
 }

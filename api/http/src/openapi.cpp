@@ -46,21 +46,21 @@ nlohmann::json openapi_document(const Router& router, const std::string& title, 
   auto components = json::parse(openapi_components_text());
   components.erase("$comment");
   auto ref = [](const std::string& name) { return json{{"$ref", "#/components/schemas/" + name}}; };
-  json doc = {
-      {"openapi", "3.1.0"},
-      {"info",
-       {{"title", title},
-        {"version", version},
-        {"description",
-         "fleetd's REST API (docs/rest-api.md) and its WebSocket routes (docs/robot-protocol.md; the robot "
-         "messages' JSON Schemas are docs/schemas/robot.*.schema.json). Generated from fleetd's route table; "
-         "the bodies' schemas are api/openapi/components.json."},
-        {"license", {{"name", "Proprietary"}, {"identifier", "LicenseRef-fleetd"}}}}},
-      {"servers", json::array({{{"url", "http://127.0.0.1:8080"}, {"description", "fleetd's default listen address"}}})},
-      {"security", json::array({{{"bearer", json::array()}}})},
-      {"tags", json::array()},
-      {"paths", json::object()},
-      {"components", components}};
+  json doc = {{"openapi", "3.1.0"},
+              {"info",
+               {{"title", title},
+                {"version", version},
+                {"description",
+                 "fleetd's REST API (docs/rest-api.md) and its WebSocket routes (docs/robot-protocol.md; the robot "
+                 "messages' JSON Schemas are docs/schemas/robot.*.schema.json). Generated from fleetd's route table; "
+                 "the bodies' schemas are api/openapi/components.json."},
+                {"license", {{"name", "Proprietary"}, {"identifier", "LicenseRef-fleetd"}}}}},
+              {"servers",
+               json::array({{{"url", "http://127.0.0.1:8080"}, {"description", "fleetd's default listen address"}}})},
+              {"security", json::array({{{"bearer", json::array()}}})},
+              {"tags", json::array()},
+              {"paths", json::object()},
+              {"components", components}};
   std::vector<std::string> tags;
   for (const auto& r : router.routes()) {
     json op = {{"summary", r.summary}, {"operationId", operation_id(r)}, {"responses", json::object()}};
@@ -74,7 +74,10 @@ nlohmann::json openapi_document(const Router& router, const std::string& title, 
     for (const auto& p : path_params(r.pattern))
       params.push_back({{"name", p}, {"in", "path"}, {"required", true}, {"schema", {{"type", "string"}}}});
     for (const auto& q : r.query)
-      params.push_back({{"name", q.name}, {"in", "query"}, {"required", false}, {"description", q.description},
+      params.push_back({{"name", q.name},
+                        {"in", "query"},
+                        {"required", false},
+                        {"description", q.description},
                         {"schema", {{"type", q.type}}}});
     if (!params.empty()) op["parameters"] = params;
     if (r.json_body) {
@@ -107,7 +110,9 @@ nlohmann::json openapi_document(const Router& router, const std::string& title, 
     std::sort(statuses.begin(), statuses.end());
     for (int s : statuses) {
       json resp = {{"description", std::string(reason_phrase(s))}};
-      if (s == 405) resp["headers"] = {{"Allow", {{"description", "the methods this path takes"}, {"schema", {{"type", "string"}}}}}};
+      if (s == 405)
+        resp["headers"] = {
+            {"Allow", {{"description", "the methods this path takes"}, {"schema", {{"type", "string"}}}}}};
       if (s == 426) resp["headers"] = {{"Upgrade", {{"description", "websocket"}, {"schema", {{"type", "string"}}}}}};
       if (s >= 400) {
         resp["content"] = {{"application/json", {{"schema", ref("Error")}}}};
@@ -117,8 +122,8 @@ nlohmann::json openapi_document(const Router& router, const std::string& title, 
         if (!r.response_schema.empty()) resp["content"] = {{"application/json", {{"schema", ref(r.response_schema)}}}};
       } else if (s != 204) {
         json schema = r.produces != "application/json" ? json{{"type", "string"}}
-                      : r.response_schema.empty()       ? json{{"type", "object"}}
-                                                        : ref(r.response_schema);
+                      : r.response_schema.empty()      ? json{{"type", "object"}}
+                                                       : ref(r.response_schema);
         resp["content"] = {{r.produces, {{"schema", schema}}}};
         for (const auto& q : r.query)
           if (q.name == "format") resp["content"]["text/plain"] = {{"schema", {{"type", "string"}}}};

@@ -53,7 +53,8 @@ Inbound parse(std::string_view text) {
   try {
     j = fleetd::json::parse_document(text);
   } catch (const fleetd::json::JsonError& e) {
-    if (e.code == fleetd::json::code::malformed_json) throw ProtocolError("bad_json", "not valid JSON: " + std::string(e.what()));
+    if (e.code == fleetd::json::code::malformed_json)
+      throw ProtocolError("bad_json", "not valid JSON: " + std::string(e.what()));
     throw ProtocolError(e.code, e.what(), e.field);
   }
   if (!j.is_object()) throw ProtocolError("bad_message", "a message is a JSON object");
@@ -65,8 +66,10 @@ Inbound parse(std::string_view text) {
     if (p == j.end() || !p->is_number_integer())
       throw ProtocolError("bad_field", "'protocol' must be an integer", "protocol");
     // range-checked before narrowing: 4294967297 is not protocol 1
-    const bool fits = p->is_number_unsigned() ? p->get<std::uint64_t>() <= 1000 : p->get<std::int64_t>() >= 0 && p->get<std::int64_t>() <= 1000;
-    if (!fits) throw ProtocolError("bad_field", "'protocol' must be an integer in 0..1000 (this server speaks 1)", "protocol");
+    const bool fits = p->is_number_unsigned() ? p->get<std::uint64_t>() <= 1000
+                                              : p->get<std::int64_t>() >= 0 && p->get<std::int64_t>() <= 1000;
+    if (!fits)
+      throw ProtocolError("bad_field", "'protocol' must be an integer in 0..1000 (this server speaks 1)", "protocol");
     h.protocol = static_cast<int>(p->get<std::int64_t>());
     h.place = opt_string(j, "place");
     return h;
@@ -101,8 +104,9 @@ Inbound parse(std::string_view text) {
         throw ProtocolError("bad_field", "a blocked failure names the 'connection' or the 'place'", "connection");
       f.expires_in_s = opt_number(j, "expires_in_s", "expires_in_s");
       if (f.expires_in_s && !(*f.expires_in_s > 0 && *f.expires_in_s <= kMaxBlockSeconds))
-        throw ProtocolError("bad_field", "'expires_in_s' must be > 0 and at most " + std::to_string(kMaxBlockSeconds) +
-                                             " (a week)", "expires_in_s");
+        throw ProtocolError("bad_field",
+                            "'expires_in_s' must be > 0 and at most " + std::to_string(kMaxBlockSeconds) + " (a week)",
+                            "expires_in_s");
     } else if (reason == "breakdown") {
       f.reason = FailureReason::breakdown;
     } else if (reason == "other") {
@@ -129,7 +133,10 @@ json action_json(const ActionOut& a) {
   if (!a.from.empty()) args["from"] = a.from;
   if (!a.place.empty()) args[a.from.empty() ? "place" : "to"] = a.place;
   if (!a.object.empty()) args["object"] = a.object;
-  json j = {{"id", a.id}, {"action", a.type}, {"args", args}, {"planned_start_ms", a.planned_start_ms},
+  json j = {{"id", a.id},
+            {"action", a.type},
+            {"args", args},
+            {"planned_start_ms", a.planned_start_ms},
             {"duration_ms", a.duration_ms}};
   if (!a.mission.empty()) j["mission"] = a.mission;
   if (!a.state.empty()) j["state"] = a.state;
@@ -140,8 +147,13 @@ std::string welcome(const std::string& robot, const std::string& place, const st
                     std::int64_t heartbeat_timeout_ms, const std::vector<ActionOut>& in_flight, bool paused) {
   json acts = json::array();
   for (const auto& a : in_flight) acts.push_back(action_json(a));
-  return dump({{"type", "welcome"}, {"protocol", kProtocolVersion}, {"robot", robot}, {"place", place},
-               {"status", status}, {"heartbeat_timeout_ms", heartbeat_timeout_ms}, {"paused", paused},
+  return dump({{"type", "welcome"},
+               {"protocol", kProtocolVersion},
+               {"robot", robot},
+               {"place", place},
+               {"status", status},
+               {"heartbeat_timeout_ms", heartbeat_timeout_ms},
+               {"paused", paused},
                {"actions", acts}});
 }
 

@@ -39,7 +39,8 @@ bool mutates(Method m) { return wants_body(m) || m == Method::del; }
 
 Response origin_refused(const Request& req) {
   return error_response(403, "origin_not_allowed",
-                        "requests from pages of origin '" + req.origin + "' are not allowed (allowed_origins)", "Origin");
+                        "requests from pages of origin '" + req.origin + "' are not allowed (allowed_origins)",
+                        "Origin");
 }
 
 }  // namespace
@@ -73,7 +74,9 @@ std::optional<Response> Router::admit_upgrade(const Request& req, const std::str
 
 std::optional<Role> Router::needed_role(Method method, std::string_view pattern) {
   auto starts = [&](std::string_view p) { return pattern.substr(0, p.size()) == p; };
-  auto ends = [&](std::string_view s) { return pattern.size() >= s.size() && pattern.substr(pattern.size() - s.size()) == s; };
+  auto ends = [&](std::string_view s) {
+    return pattern.size() >= s.size() && pattern.substr(pattern.size() - s.size()) == s;
+  };
   if (pattern == "/healthz") return std::nullopt;  // liveness probes carry no secrets
   if (starts("/ws/robots/")) return Role::robot;
   if (starts("/api/v1/tokens")) return Role::admin;
@@ -93,22 +96,27 @@ std::optional<Response> Router::authorize(const Request& req, Method method, con
   };
   const auto token = bearer_token(req.authorization);
   if (token.empty())
-    return unauthorized(std::string(to_string(req.method)) + " " + pattern + " needs a token (Authorization: Bearer ...)");
+    return unauthorized(std::string(to_string(req.method)) + " " + pattern +
+                        " needs a token (Authorization: Bearer ...)");
   const auto who = tokens_->authenticate(token);
   if (!who) return unauthorized("the token is not valid (unknown or revoked)");
   if (*need == Role::robot) {
     const auto& robot = req.param("robot_id");
     if (who->role != Role::robot)
-      return error_response(403, "forbidden", "only a robot's own token opens its session; '" + who->name + "' is not a robot token", "Authorization");
+      return error_response(403, "forbidden",
+                            "only a robot's own token opens its session; '" + who->name + "' is not a robot token",
+                            "Authorization");
     if (who->robot != robot)
-      return error_response(403, "forbidden", "this token is robot '" + who->robot + "''s; it cannot connect as '" + robot + "'",
+      return error_response(403, "forbidden",
+                            "this token is robot '" + who->robot + "''s; it cannot connect as '" + robot + "'",
                             "Authorization");
     return std::nullopt;
   }
   if (!role_covers(who->role, *need))
     return error_response(403, "forbidden",
-                          std::string(who->role == Role::viewer ? "a " : "an ") + std::string(to_string(who->role)) + " token may not " + std::string(to_string(req.method)) +
-                              " " + pattern + " (needs " + std::string(to_string(*need)) + ")",
+                          std::string(who->role == Role::viewer ? "a " : "an ") + std::string(to_string(who->role)) +
+                              " token may not " + std::string(to_string(req.method)) + " " + pattern + " (needs " +
+                              std::string(to_string(*need)) + ")",
                           "Authorization");
   return std::nullopt;
 }
@@ -184,10 +192,12 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
     // a CORS preflight: answered for the allowed origins only
     std::string allowed;
     for (const auto& e : entries_)
-      if (e.info.pattern == *best && !e.info.websocket) allowed += (allowed.empty() ? "" : ", ") + std::string(to_string(e.info.method));
+      if (e.info.pattern == *best && !e.info.websocket)
+        allowed += (allowed.empty() ? "" : ", ") + std::string(to_string(e.info.method));
     if (req.origin.empty() || !origin_allowed(req.origin)) {
-      refused = {req.origin.empty() ? error_response(405, "method_not_allowed", "OPTIONS is a CORS preflight; send an Origin")
-                                    : origin_refused(req),
+      refused = {req.origin.empty()
+                     ? error_response(405, "method_not_allowed", "OPTIONS is a CORS preflight; send an Origin")
+                     : origin_refused(req),
                  *best};
       return nullptr;
     }
@@ -209,7 +219,8 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   for (const auto& e : entries_) {
     if (e.info.pattern != *best) continue;
     allow.insert(std::string(to_string(e.info.method)));
-    if (e.info.method == req.method || (req.method == Method::head && e.info.method == Method::get && !e.info.websocket))
+    if (e.info.method == req.method ||
+        (req.method == Method::head && e.info.method == Method::get && !e.info.websocket))
       if (!entry || e.info.method == req.method) entry = &e;
   }
   if (!entry || (entry->info.websocket)) {
@@ -222,8 +233,9 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
     }
     std::string allowed;
     for (const auto& a : allow) allowed += (allowed.empty() ? "" : ", ") + a;
-    auto r = error_response(405, "method_not_allowed",
-                            std::string(to_string(req.method)) + " is not allowed on " + *best + " (allowed: " + allowed + ")");
+    auto r = error_response(
+        405, "method_not_allowed",
+        std::string(to_string(req.method)) + " is not allowed on " + *best + " (allowed: " + allowed + ")");
     r.headers.emplace_back("Allow", allowed);
     refused = {std::move(r), *best};
     return nullptr;
@@ -280,7 +292,8 @@ void Router::dispatch_async(Request& req, std::function<void(Result)> done, cons
     decorate(req, refused.response);
     return done(std::move(refused));
   }
-  if (offload) return offload([this, &req, entry, done = std::move(done)]() mutable { run(req, *entry, std::move(done)); });
+  if (offload)
+    return offload([this, &req, entry, done = std::move(done)]() mutable { run(req, *entry, std::move(done)); });
   run(req, *entry, std::move(done));
 }
 

@@ -78,10 +78,10 @@ class DuplicateKeys {
  private:
   struct Frame {
     bool object;
-    std::string key;    // object: the current key
-    std::size_t index;  // array: the current element
-    std::vector<std::string> few;              // the keys seen, while there are few of them
-    std::unordered_set<std::string> many;      // and once there are many (an object of 10^5 keys stays linear)
+    std::string key;                       // object: the current key
+    std::size_t index;                     // array: the current element
+    std::vector<std::string> few;          // the keys seen, while there are few of them
+    std::unordered_set<std::string> many;  // and once there are many (an object of 10^5 keys stays linear)
     bool insert(const std::string& k) {
       if (many.empty()) {
         if (std::find(few.begin(), few.end(), k) != few.end()) return false;

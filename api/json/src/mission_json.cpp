@@ -19,13 +19,10 @@ namespace {
 /// The fields each mission type has, beyond id, type, robot and priority.
 const std::vector<std::string_view>& fields_of(core::MissionType t) {
   using core::MissionType;
-  static const std::vector<std::string_view> delivery{"id", "type", "robot", "priority", "object",
-                                                                    "target"};
+  static const std::vector<std::string_view> delivery{"id", "type", "robot", "priority", "object", "target"};
   static const std::vector<std::string_view> guidance{"id", "type", "robot", "priority", "from", "to"};
-  static const std::vector<std::string_view> surveillance{"id",    "type",      "robot",
-                                                                        "priority", "place", "duration_s"};
-  static const std::vector<std::string_view> patrol{"id", "type", "robot", "priority", "places",
-                                                                  "rounds"};
+  static const std::vector<std::string_view> surveillance{"id", "type", "robot", "priority", "place", "duration_s"};
+  static const std::vector<std::string_view> patrol{"id", "type", "robot", "priority", "places", "rounds"};
   static const std::vector<std::string_view> charging{"id", "type", "robot", "priority", "duration_s"};
   static const std::vector<std::string_view> go_to{"id", "type", "robot", "priority", "place"};
   switch (t) {
@@ -58,10 +55,12 @@ std::string non_empty(const Object& o, std::string_view key) {
 
 core::MissionSpec mission_from_json(const json& j, const std::string& path, std::size_t idx) {
   if (!j.is_object())
-    detail::fail(path, code::wrong_type, std::string("expected a mission (a JSON object), got ") + detail::type_name(j));
+    detail::fail(path, code::wrong_type,
+                 std::string("expected a mission (a JSON object), got ") + detail::type_name(j));
   // the type decides which fields are known, so read it before the strict check
   auto type_it = j.find("type");
-  if (type_it == j.end()) detail::fail(detail::join(path, "type"), code::missing_field, "required field 'type' is missing");
+  if (type_it == j.end())
+    detail::fail(detail::join(path, "type"), code::missing_field, "required field 'type' is missing");
   const auto type_name = detail::as_string(*type_it, detail::join(path, "type"));
   const auto type = core::mission_type_from_string(type_name);
   if (!type)
@@ -100,20 +99,18 @@ core::MissionSpec mission_from_json(const json& j, const std::string& path, std:
       if (m.rounds < 1) detail::fail(o.path("rounds"), code::bad_value, "rounds must be at least 1");
       // each round is planned as moves: the rounds bound the planner's work and memory
       if (m.rounds > limits::max_rounds)
-        detail::fail(o.path("rounds"), code::bad_value,
-                     "rounds must be at most " + std::to_string(limits::max_rounds) + ", not " + std::to_string(m.rounds));
+        detail::fail(
+            o.path("rounds"), code::bad_value,
+            "rounds must be at most " + std::to_string(limits::max_rounds) + ", not " + std::to_string(m.rounds));
       if (m.places.size() * static_cast<std::size_t>(m.rounds) > limits::max_patrol_visits)
         detail::fail(o.path("rounds"), code::bad_value,
                      "a patrol makes at most " + std::to_string(limits::max_patrol_visits) +
-                         " visits (places x rounds), not " + std::to_string(m.places.size() * static_cast<std::size_t>(m.rounds)));
+                         " visits (places x rounds), not " +
+                         std::to_string(m.places.size() * static_cast<std::size_t>(m.rounds)));
       break;
     }
-    case core::MissionType::charging:
-      m.duration_ms = positive_duration(o);
-      break;
-    case core::MissionType::go_to:
-      m.place = non_empty(o, "place");
-      break;
+    case core::MissionType::charging: m.duration_ms = positive_duration(o); break;
+    case core::MissionType::go_to: m.place = non_empty(o, "place"); break;
   }
   return m;
 }
@@ -130,9 +127,9 @@ std::vector<core::MissionSpec> missions_from_json(const json& j) {
     out.push_back(mission_from_json(j, "", 0));
     return out;
   } else {
-    detail::fail("", code::wrong_type,
-                 std::string("expected a mission, an array of missions or {\"missions\": [...]}, got ") +
-                     detail::type_name(j));
+    detail::fail(
+        "", code::wrong_type,
+        std::string("expected a mission, an array of missions or {\"missions\": [...]}, got ") + detail::type_name(j));
   }
   if (list->size() > limits::max_missions)
     detail::fail("missions", code::bad_value,
@@ -143,8 +140,9 @@ std::vector<core::MissionSpec> missions_from_json(const json& j) {
     const auto path = index("missions", i);
     out.push_back(mission_from_json((*list)[i], path, i));
     if (auto [it, fresh] = ids.emplace(out.back().id, i); !fresh)
-      detail::fail(path + ".id", code::duplicate_id,
-                   "mission id '" + out.back().id + "' is already used by missions[" + std::to_string(it->second) + "]");
+      detail::fail(
+          path + ".id", code::duplicate_id,
+          "mission id '" + out.back().id + "' is already used by missions[" + std::to_string(it->second) + "]");
   }
   return out;
 }
@@ -178,12 +176,8 @@ J mission_object(const core::MissionSpec& m) {
       j["places"] = m.places;
       j["rounds"] = m.rounds;
       break;
-    case core::MissionType::charging:
-      j["duration_s"] = detail::ms_to_seconds(m.duration_ms);
-      break;
-    case core::MissionType::go_to:
-      j["place"] = m.place;
-      break;
+    case core::MissionType::charging: j["duration_s"] = detail::ms_to_seconds(m.duration_ms); break;
+    case core::MissionType::go_to: j["place"] = m.place; break;
   }
   if (!m.robot.empty()) j["robot"] = m.robot;
   j["priority"] = m.priority;

@@ -71,9 +71,9 @@ ordered_json plan_ordered(const core::World& w, const std::vector<core::MissionS
   stats["assignment_solo_s"] = detail::ms_to_seconds(s.assignment_solo);
   stats["true_lower_bound_s"] = detail::ms_to_seconds(s.true_lower_bound);
   stats["true_lower_bound_exact"] = s.true_lower_bound_exact;
-  stats["times_ms"] = {{"goals", s.times.goals_ms},       {"allocation", s.times.allocation_ms},
-                       {"coarse", s.times.coarse_ms},     {"grouping", s.times.grouping_ms},
-                       {"fine", s.times.fine_ms},         {"merge", s.times.merge_ms},
+  stats["times_ms"] = {{"goals", s.times.goals_ms},   {"allocation", s.times.allocation_ms},
+                       {"coarse", s.times.coarse_ms}, {"grouping", s.times.grouping_ms},
+                       {"fine", s.times.fine_ms},     {"merge", s.times.merge_ms},
                        {"total", s.times.total_ms}};
   stats["fine_expansions"] = s.fine_expansions;
   stats["merge_rounds"] = s.merge_rounds;
@@ -174,10 +174,14 @@ core::Plan plan_from_json(const core::World& world, const std::vector<core::Miss
   const Names names{world, missions};
   core::Plan p;
   const auto status = o.string("status");
-  if (status == "complete") p.status = core::PlanStatus::complete;
-  else if (status == "partial") p.status = core::PlanStatus::partial;
-  else if (status == "failed") p.status = core::PlanStatus::failed;
-  else detail::fail(o.path("status"), code::bad_value, "unknown plan status '" + status + "'");
+  if (status == "complete")
+    p.status = core::PlanStatus::complete;
+  else if (status == "partial")
+    p.status = core::PlanStatus::partial;
+  else if (status == "failed")
+    p.status = core::PlanStatus::failed;
+  else
+    detail::fail(o.path("status"), code::bad_value, "unknown plan status '" + status + "'");
   p.actions = read_actions(names, o.array("actions"), "actions");
   if (const json* c = o.array_or_null("coarse")) p.coarse = read_actions(names, *c, "coarse");
   if (const json* g = o.array_or_null("groups")) {
@@ -199,7 +203,9 @@ core::Plan plan_from_json(const core::World& world, const std::vector<core::Miss
         detail::fail(e.path("mission"), code::bad_value, "assignment lists missions out of order");
       const json& r = e.require("robot");
       p.assignment[static_cast<std::size_t>(m)] =
-          r.is_null() ? -1 : static_cast<std::int32_t>(names.robot(detail::as_string(r, e.path("robot")), e.path("robot")).v);
+          r.is_null()
+              ? -1
+              : static_cast<std::int32_t>(names.robot(detail::as_string(r, e.path("robot")), e.path("robot")).v);
     }
   }
   if (const json* f = o.array_or_null("failures")) {

@@ -36,8 +36,7 @@ void check_name(std::string_view name, const std::string& field);
 /// A JSON object at `path` whose keys must all be in `known`; accessors fail with the field's path.
 class Object {
  public:
-  Object(const json& j, std::string path, const std::vector<std::string_view>& known,
-         std::string_view what = "object");
+  Object(const json& j, std::string path, const std::vector<std::string_view>& known, std::string_view what = "object");
 
   [[nodiscard]] bool has(std::string_view key) const;
   [[nodiscard]] const json* find(std::string_view key) const;
@@ -54,7 +53,7 @@ class Object {
   [[nodiscard]] std::int64_t integer_or(std::string_view key, std::int64_t fallback) const;
   [[nodiscard]] bool boolean_or(std::string_view key, bool fallback) const;
   [[nodiscard]] std::vector<std::string> strings_or(std::string_view key) const;  // absent = empty
-  [[nodiscard]] const json& array(std::string_view key) const;                   // required
+  [[nodiscard]] const json& array(std::string_view key) const;                    // required
   [[nodiscard]] const json* array_or_null(std::string_view key) const;
 
  private:

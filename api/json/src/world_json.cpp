@@ -329,7 +329,8 @@ core::WorldSpec world_spec_from_json(const json& j) {
   core::WorldSpec s;
   s.name = o.string_or("name", "");
   if (s.name.size() > limits::max_text_length)
-    detail::fail("name", code::bad_value, "a world's name has at most " + std::to_string(limits::max_text_length) + " bytes");
+    detail::fail("name", code::bad_value,
+                 "a world's name has at most " + std::to_string(limits::max_text_length) + " bytes");
   for (char c : s.name)
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
       detail::fail("name", code::bad_value, "a world's name has no control characters");

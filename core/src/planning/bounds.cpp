@@ -22,7 +22,8 @@ constexpr Millis kInf = std::numeric_limits<Millis>::max() / 4;
 /// smallest ms per metre any connection takes at the robot's speed (so never above the true time).
 class TravelBound {
  public:
-  TravelBound(const World& w, const std::vector<RobotId>& robots, std::size_t sources) : w_(w), class_of_(w.robot_count(), 0) {
+  TravelBound(const World& w, const std::vector<RobotId>& robots, std::size_t sources)
+      : w_(w), class_of_(w.robot_count(), 0) {
     for (const auto& c : w.connections()) {
       auto a = w.find_place(c.from), b = w.find_place(c.to);
       if (!a || !b) continue;
@@ -207,8 +208,7 @@ class Bounder {
       // (b) work: the task's own legs and actions, and the shortest approach to it from anywhere a robot can
       // come from (a robot's start, or the last spot of another task)
       work_.assign(T, 0);
-      const bool approach =
-          static_cast<double>(T) * static_cast<double>(T) * static_cast<double>(robots.size()) <= 2e6;
+      const bool approach = static_cast<double>(T) * static_cast<double>(T) * static_cast<double>(robots.size()) <= 2e6;
       for (std::size_t t = 0; t < T; ++t) {
         Millis own = kInf, near = approach ? kInf : 0;
         const auto& first = tasks_[t].task->steps.front().spots;
@@ -280,7 +280,8 @@ class Bounder {
         std::vector<double> prev(steps[i - 1].spots.size(), INFINITY);
         for (std::size_t a = 0; a < prev.size(); ++a)
           for (std::size_t c = 0; c < rest.size(); ++c)
-            prev[a] = std::min(prev[a], travel_.line_metres(steps[i - 1].spots[a].place, steps[i].spots[c].place) + rest[c]);
+            prev[a] =
+                std::min(prev[a], travel_.line_metres(steps[i - 1].spots[a].place, steps[i].spots[c].place) + rest[c]);
         rest = std::move(prev);
       }
       const auto& first = steps.front().spots;
@@ -434,7 +435,8 @@ class Bounder {
         f.add(src, t, work[t]);
         for (std::size_t k = 0; k < tasks_[t].capable.size(); ++k) {
           if (solo_[t][k] > M) continue;
-          auto r = static_cast<std::size_t>(std::lower_bound(robots.begin(), robots.end(), tasks_[t].capable[k]) - robots.begin());
+          auto r = static_cast<std::size_t>(std::lower_bound(robots.begin(), robots.end(), tasks_[t].capable[k]) -
+                                            robots.begin());
           f.add(t, T + r, kInf);
         }
       }
@@ -493,8 +495,8 @@ class Bounder {
   const std::vector<BoundTask>& tasks_;
   std::vector<RobotId> robots_;
   TravelBound travel_;
-  std::vector<std::vector<Millis>> solo_;  // per task, per capable robot: its time alone (small problems)
-  std::vector<Millis> work_;               // per task: (b)'s minimal work
+  std::vector<std::vector<Millis>> solo_;                // per task, per capable robot: its time alone (small problems)
+  std::vector<Millis> work_;                             // per task: (b)'s minimal work
   std::vector<std::pair<Millis, std::uint32_t>> cands_;  // line_bounds(): (plain bound, robot)
 };
 

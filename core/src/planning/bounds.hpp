@@ -23,11 +23,11 @@ struct BoundTask {
 /// epsilon and no completion marker, so the bound holds for any plan the validator accepts.
 struct ProblemBound {
   Millis value = 0;
-  Millis lone = 0;    // (a) max over tasks of the fastest capable robot's time alone for it, from its start
-  Millis work = 0;    // (b) total minimal work (approach + the task's own legs and actions) / robots
-  Millis flow = 0;    // (c) smallest M at which that work fits robots of capacity M, each task only on
-                      //     robots that can finish it alone by M (a fractional assignment, by max-flow)
-  bool exact = false; // value is the exact fleet bound: the best assignment and order, robots alone
+  Millis lone = 0;     // (a) max over tasks of the fastest capable robot's time alone for it, from its start
+  Millis work = 0;     // (b) total minimal work (approach + the task's own legs and actions) / robots
+  Millis flow = 0;     // (c) smallest M at which that work fits robots of capacity M, each task only on
+                       //     robots that can finish it alone by M (a fractional assignment, by max-flow)
+  bool exact = false;  // value is the exact fleet bound: the best assignment and order, robots alone
 };
 
 /// `exact_limit`: the exhaustive search runs when tasks! x robots^tasks is at most this.

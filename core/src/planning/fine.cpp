@@ -12,9 +12,9 @@ namespace fleetd::core::planning {
 namespace {
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kCbsMaxRobots = 16;
-constexpr std::int32_t kStartHold = -1000;  // who-tags of start holds: kStartHold - job index
+constexpr std::int32_t kStartHold = -1000;         // who-tags of start holds: kStartHold - job index
 constexpr std::size_t kRepairExpansions = 60'000;  // one local repair, all its searches together
-}
+}  // namespace
 
 FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : places(leaves) {
   local.assign(w.place_count(), -1);
@@ -40,7 +40,8 @@ FineGraph::FineGraph(const World& w, const std::vector<PlaceId>& leaves) : place
 }
 
 void insert_sorted(std::vector<Interval>& v, Interval i) {
-  auto it = std::upper_bound(v.begin(), v.end(), i, [](const Interval& a, const Interval& b) { return a.from < b.from; });
+  auto it =
+      std::upper_bound(v.begin(), v.end(), i, [](const Interval& a, const Interval& b) { return a.from < b.from; });
   v.insert(it, i);
 }
 
@@ -205,8 +206,8 @@ struct Node {
   std::uint32_t interval;
   std::uint32_t stage;
   std::int32_t parent;
-  Millis g;        // when the robot may start its next action here
-  Millis t;        // move: departure; act: action start; start: t0
+  Millis g;            // when the robot may start its next action here
+  Millis t;            // move: departure; act: action start; start: t0
   std::uint32_t spot;  // act: index of the spot in the stage
   enum Kind : std::uint8_t { start, move, act } kind;
 };
@@ -577,7 +578,7 @@ namespace {
 struct Conflict {
   bool found = false;
   bool on_object = false;
-  std::uint32_t index = 0;  // place (local) or object
+  std::uint32_t index = 0;      // place (local) or object
   std::int32_t a = -1, b = -1;  // job indices
   Interval ia, ib;
   Millis when = kInf;
@@ -719,7 +720,8 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     auto l = g.local[jobs[i].start.v];
     if (l < 0) return;
     Millis until = hold_starts || quickest[i] >= kForever ? kForever : jobs[i].t0 + quickest[i];
-    insert_sorted(res.place[static_cast<std::uint32_t>(l)], {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
+    insert_sorted(res.place[static_cast<std::uint32_t>(l)],
+                  {jobs[i].t0, until, kStartHold - static_cast<std::int32_t>(i)});
   };
   auto unhold = [&](Reservations& res, std::size_t i) {
     auto l = g.local[jobs[i].start.v];
@@ -819,8 +821,10 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
   auto roll_back = [&](Reservations& res, std::vector<RobotPath>& paths, std::size_t mark) {
     while (journal.size() > mark) {
       auto& s = journal.back();
-      if (position[s.j] >= 0) unreserve(res, paths[s.j], static_cast<std::int32_t>(s.j));
-      else unhold(res, s.j);
+      if (position[s.j] >= 0)
+        unreserve(res, paths[s.j], static_cast<std::int32_t>(s.j));
+      else
+        unhold(res, s.j);
       paths[s.j] = std::move(s.path);
       out.dropped[s.j] = s.dropped;
       position[s.j] = s.pos;
@@ -958,10 +962,10 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     return true;
   };
   auto deadline_reason = [&] {
-    out.reason = limits.cancelled()
-                     ? "planning was cancelled before a conflict-free plan was found for " + std::to_string(m) + " robots"
-                     : "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) +
-                           " robots";
+    out.reason =
+        limits.cancelled()
+            ? "planning was cancelled before a conflict-free plan was found for " + std::to_string(m) + " robots"
+            : "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m) + " robots";
     return out;
   };
   if (prioritised(false)) return out;

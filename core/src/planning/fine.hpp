@@ -28,12 +28,12 @@ struct Interval {
 
 /// The leaves of a sub-map with local indices and a compact adjacency, built once per fine problem.
 struct FineGraph {
-  std::vector<PlaceId> places;                  // local -> world
-  std::vector<std::int32_t> local;              // world -> local (-1 outside the sub-map)
-  std::vector<std::uint32_t> edge_begin;        // CSR offsets, size n+1
-  std::vector<std::uint32_t> edge_to;           // local target
-  std::vector<double> edge_distance;            // metres
-  double straight_line_scale = 1.0;             // min over edges of distance / straight line (<= 1)
+  std::vector<PlaceId> places;            // local -> world
+  std::vector<std::int32_t> local;        // world -> local (-1 outside the sub-map)
+  std::vector<std::uint32_t> edge_begin;  // CSR offsets, size n+1
+  std::vector<std::uint32_t> edge_to;     // local target
+  std::vector<double> edge_distance;      // metres
+  double straight_line_scale = 1.0;       // min over edges of distance / straight line (<= 1)
   FineGraph(const World& w, const std::vector<PlaceId>& leaves);
   [[nodiscard]] std::size_t size() const { return places.size(); }
 };
@@ -44,9 +44,9 @@ struct Stage {
   ActionType action = ActionType::visit;
   Millis duration = 0;
   std::int32_t mission = -1;
-  bool exclusive_object = false;  // the object (a charger) is used by one robot at a time
-  bool completes_mission = false; // emit the mission-complete marker after it
-  bool park_here = false;         // a goto: when it is the last stage, the robot parks at one of the spots
+  bool exclusive_object = false;   // the object (a charger) is used by one robot at a time
+  bool completes_mission = false;  // emit the mission-complete marker after it
+  bool park_here = false;          // a goto: when it is the last stage, the robot parks at one of the spots
 };
 
 /// What one robot must do in a fine problem.
@@ -54,8 +54,8 @@ struct Job {
   RobotId robot;
   PlaceId start;
   Millis t0 = 0;
-  std::vector<Stage> stages;  // the robot parks afterwards wherever it can stay for ever
-  std::vector<PlaceId> route; // its best route alone (from the coarse level), to keep others from parking on it
+  std::vector<Stage> stages;   // the robot parks afterwards wherever it can stay for ever
+  std::vector<PlaceId> route;  // its best route alone (from the coarse level), to keep others from parking on it
 };
 
 /// Places that other robots of the group must cross: a robot should not park on them for ever.
@@ -92,8 +92,8 @@ struct RobotPath {
   std::vector<Action> actions;
   std::vector<std::pair<std::uint32_t, Interval>> occupancy;  // (local place, interval incl. epsilon)
   std::vector<std::pair<std::uint32_t, Interval>> uses;       // (object index, interval)
-  Millis finish = 0;       // end of its last action
-  Millis alone = 0;        // its best time alone in this sub-map (the heuristic at the start)
+  Millis finish = 0;                                          // end of its last action
+  Millis alone = 0;  // its best time alone in this sub-map (the heuristic at the start)
 };
 
 struct SearchLimits {

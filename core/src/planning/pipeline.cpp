@@ -34,9 +34,9 @@ using planning::Stage;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
 constexpr std::size_t kParallelEffort = 4096;
 constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
-constexpr std::size_t kImproveSize = 40'000;  // robots x leaves up to which the improvement phase runs
-constexpr int kSeedsPerRing = 3;              // shuffled priority orders tried per ring of extra room
-constexpr std::size_t kImproveEffort = 40;    // the improvement's expansions, at most this x the first plan's
+constexpr std::size_t kImproveSize = 40'000;        // robots x leaves up to which the improvement phase runs
+constexpr int kSeedsPerRing = 3;                    // shuffled priority orders tried per ring of extra room
+constexpr std::size_t kImproveEffort = 40;          // the improvement's expansions, at most this x the first plan's
 
 double ms_since(const Clock& clock, std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(clock.steady_now() - t0).count();
@@ -177,18 +177,36 @@ std::vector<Stage> stages_for(const World& w, RobotId r, const Task& t, const st
     st.completes_mission = opt.emit_complete_markers && i + 1 == t.steps.size();
     st.park_here = go_to;
     switch (s.action) {
-      case StepAction::pick_up: st.action = ActionType::pick_up; st.duration = times.pick_up; break;
-      case StepAction::drop_off: st.action = ActionType::drop_off; st.duration = times.drop_off; break;
+      case StepAction::pick_up:
+        st.action = ActionType::pick_up;
+        st.duration = times.pick_up;
+        break;
+      case StepAction::drop_off:
+        st.action = ActionType::drop_off;
+        st.duration = times.drop_off;
+        break;
       case StepAction::charge:
         st.action = ActionType::charge;
         st.duration = s.duration;
         st.exclusive_object = true;
         break;
-      case StepAction::surveil: st.action = ActionType::surveil; st.duration = s.duration; break;
-      case StepAction::meet: st.action = ActionType::meet; st.duration = times.meet; break;
-      case StepAction::guide: st.action = ActionType::guide; st.duration = s.duration; break;
+      case StepAction::surveil:
+        st.action = ActionType::surveil;
+        st.duration = s.duration;
+        break;
+      case StepAction::meet:
+        st.action = ActionType::meet;
+        st.duration = times.meet;
+        break;
+      case StepAction::guide:
+        st.action = ActionType::guide;
+        st.duration = s.duration;
+        break;
       case StepAction::visit:
-      case StepAction::none: st.action = ActionType::visit; st.duration = s.duration; break;
+      case StepAction::none:
+        st.action = ActionType::visit;
+        st.duration = s.duration;
+        break;
     }
     out.push_back(std::move(st));
   }
@@ -235,7 +253,8 @@ class Allocator {
       }
     }
     double combos = 1;
-    for (std::size_t i = 1; i <= open.size(); ++i) combos *= static_cast<double>(i) * static_cast<double>(robots_.size());
+    for (std::size_t i = 1; i <= open.size(); ++i)
+      combos *= static_cast<double>(i) * static_cast<double>(robots_.size());
     if (combos <= 60'000) exhaustive(open, a);
     if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); })) {
       greedy(open, missions, a);
@@ -308,7 +327,8 @@ class Allocator {
   }
 
  private:
-  static std::vector<PlaceId> sources(const World& w, const std::vector<Task>& tasks, const std::vector<RobotId>& robots) {
+  static std::vector<PlaceId> sources(const World& w, const std::vector<Task>& tasks,
+                                      const std::vector<RobotId>& robots) {
     std::vector<PlaceId> s;
     for (auto r : robots) s.push_back(w.robot_place(r));
     for (const auto& t : tasks)
@@ -687,9 +707,9 @@ class CoarsePlanner {
         a.place = stem;
         a.object = best_spot->object;
         a.start = best_start;
-        a.duration = st.action == ActionType::pick_up ? (rs.times.take > 0 ? rs.times.take : st.duration)
+        a.duration = st.action == ActionType::pick_up    ? (rs.times.take > 0 ? rs.times.take : st.duration)
                      : st.action == ActionType::drop_off ? (rs.times.give > 0 ? rs.times.give : st.duration)
-                                                          : st.duration;
+                                                         : st.duration;
         a.mission = st.mission;
         out.actions.push_back(a);
         if (st.action == ActionType::charge) {
@@ -819,8 +839,10 @@ class CoarsePlanner {
             }
         }
       });
-    if (ex) ex->run_all(work);
-    else for (auto& job : work) job();
+    if (ex)
+      ex->run_all(work);
+    else
+      for (auto& job : work) job();
     landmark_.assign(w_.place_count() * kLandmarks, INFINITY);
     for (std::size_t l = 0; l < landmarks_; ++l)
       for (std::size_t p = 0; p < w_.place_count(); ++p) landmark_[p * kLandmarks + l] = dist[l][p];
@@ -948,7 +970,8 @@ class Pipeline {
     t0 = clock_.steady_now();
     // goto tasks last, so that a robot sent somewhere stays there
     std::stable_sort(tasks.begin(), tasks.end(), [&](const Task& a, const Task& b) {
-      return (req_.missions[a.mission].type == MissionType::go_to) < (req_.missions[b.mission].type == MissionType::go_to);
+      return (req_.missions[a.mission].type == MissionType::go_to) <
+             (req_.missions[b.mission].type == MissionType::go_to);
     });
     std::vector<Millis> ready(robots_.size(), 0);
     for (std::size_t r = 0; r < robots_.size(); ++r) ready[r] = ready_at(robots_[r]);
@@ -1163,7 +1186,8 @@ class Pipeline {
     // robot order). On large requests the others are routed in parallel first, each chunk with its own
     // copy of the planner's buffers; the result is the same as in one loop.
     auto exclusive = [&](std::size_t r) {
-      return std::any_of(jobs_[r].stages.begin(), jobs_[r].stages.end(), [](const Stage& st) { return st.exclusive_object; });
+      return std::any_of(jobs_[r].stages.begin(), jobs_[r].stages.end(),
+                         [](const Stage& st) { return st.exclusive_object; });
     };
     const bool parallel = robots_.size() * w_.place_count() >= kParallelCoarse;
     if (parallel) {
@@ -1323,9 +1347,12 @@ class Pipeline {
           for (std::size_t b = a + 1; b < vs.size() && vs[b].first.from < vs[a].first.to; ++b) {
             if (vs[a].second == vs[b].second) continue;
             conflict = true;
-            if (vs[a].second == groups.size()) touches_failed[vs[b].second] = 1;
-            else if (vs[b].second == groups.size()) touches_failed[vs[a].second] = 1;
-            else uf.unite(static_cast<std::uint32_t>(vs[a].second), static_cast<std::uint32_t>(vs[b].second));
+            if (vs[a].second == groups.size())
+              touches_failed[vs[b].second] = 1;
+            else if (vs[b].second == groups.size())
+              touches_failed[vs[a].second] = 1;
+            else
+              uf.unite(static_cast<std::uint32_t>(vs[a].second), static_cast<std::uint32_t>(vs[b].second));
           }
       }
       // chargers shared across groups
@@ -1392,7 +1419,7 @@ class Pipeline {
   std::vector<std::vector<std::size_t>> missions_of_;
   WorldReservations fixed_;
   WorldReservations failed_parked_;
-  std::size_t done_ = 0;  // deliveries already at their target
+  std::size_t done_ = 0;                           // deliveries already at their target
   std::atomic<std::size_t> search_expansions_{0};  // every fine search, failed ones included
   std::vector<std::vector<std::vector<std::size_t>>> alternatives_;
 };
@@ -1443,15 +1470,16 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
   for (const auto& v : candidates) {
     if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
     if (effort > effort_cap) break;
-    if (best.failures.empty() && best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / 1000)
+    if (best.failures.empty() &&
+        best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / 1000)
       break;
     PlanRequest sub = req;
     // each candidate's searches within what is left of the cap
     sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap - effort);
     sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap - effort);
     if (req.options.deadline_ms > 0)
-      sub.options.deadline_ms = std::max<Millis>(
-          1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
+      sub.options.deadline_ms =
+          std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
     auto p = Pipeline(sub, ex, hierarchical, v).run();
     if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
     ++rounds;
@@ -1470,9 +1498,7 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
 class HierarchicalPlanner final : public Planner {
  public:
   [[nodiscard]] std::string_view name() const override { return "hierarchical"; }
-  Plan solve(const PlanRequest& request, Executor& executor) override {
-    return solve_anytime(request, executor, true);
-  }
+  Plan solve(const PlanRequest& request, Executor& executor) override { return solve_anytime(request, executor, true); }
 };
 
 class FlatPlanner final : public Planner {

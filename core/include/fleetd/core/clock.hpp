@@ -31,7 +31,9 @@ class Clock {
 class FakeClock final : public Clock {
  public:
   explicit FakeClock(std::int64_t system_ms = 1'700'000'000'000) : system_ms_(system_ms) {}
-  [[nodiscard]] SteadyTime steady_now() const override { return SteadyTime{} + std::chrono::milliseconds(steady_ms_.load()); }
+  [[nodiscard]] SteadyTime steady_now() const override {
+    return SteadyTime{} + std::chrono::milliseconds(steady_ms_.load());
+  }
   [[nodiscard]] std::int64_t system_ms() const override { return system_ms_.load() + steady_ms_.load(); }
   [[nodiscard]] bool real() const override { return false; }
   void advance(std::chrono::milliseconds d) {

@@ -34,12 +34,12 @@ inline constexpr int kPaperSide = 6;
 /// Parameters of a generated grid world. Each stem is a hub leaf with arms; an arm toward a neighbouring
 /// stem connects to that stem's facing arm (or hub, when the stem has no arm on that side).
 struct GridParams {
-  int stems_x = 6;           // stems per row (>= 1)
-  int stems_y = 6;           // rows (>= 1)
-  int leaves_per_stem = 5;   // 1..99: hub, then arms E, S, W, N, then extra dead-end arms on the diagonals
-  int robots = 2;            // on distinct random leaves (<= leaves)
-  int objects = 3;           // boxes on distinct random leaves
-  int chargers = 1;          // each used from one leaf (distinct leaves), placed in that leaf's stem
+  int stems_x = 6;          // stems per row (>= 1)
+  int stems_y = 6;          // rows (>= 1)
+  int leaves_per_stem = 5;  // 1..99: hub, then arms E, S, W, N, then extra dead-end arms on the diagonals
+  int robots = 2;           // on distinct random leaves (<= leaves)
+  int objects = 3;          // boxes on distinct random leaves
+  int chargers = 1;         // each used from one leaf (distinct leaves), placed in that leaf's stem
   std::uint64_t seed = 1;
   /// Probability that a link between neighbouring stems that is not needed for connectivity is left out,
   /// which turns both arms into dead ends. The stems always stay connected (a random spanning tree is kept).

@@ -17,10 +17,10 @@ enum class MissionType { delivery, guidance, surveillance, patrol, charging, go_
 [[nodiscard]] std::optional<MissionType> mission_type_from_string(std::string_view s);
 
 struct MissionSpec {
-  std::string id;          // unique within a request
+  std::string id;  // unique within a request
   MissionType type = MissionType::delivery;
-  std::string robot;       // optional: the robot that must do it
-  int priority = 0;        // higher is planned first
+  std::string robot;  // optional: the robot that must do it
+  int priority = 0;   // higher is planned first
   // delivery: object -> target
   std::string object;
   std::string target;
@@ -52,7 +52,7 @@ struct Spot {
 struct Step {
   std::vector<Spot> spots;
   StepAction action = StepAction::none;
-  Millis duration = 0;   // for pick_up/drop_off: the robot's action time, filled in per robot
+  Millis duration = 0;  // for pick_up/drop_off: the robot's action time, filled in per robot
   bool operator==(const Step&) const = default;
 };
 

@@ -13,9 +13,19 @@ namespace fleetd::core {
 
 enum class ActionType {
   // fine level (leaf places)
-  goto_place, pick_up, drop_off, charge, surveil, meet, guide, visit,
+  goto_place,
+  pick_up,
+  drop_off,
+  charge,
+  surveil,
+  meet,
+  guide,
+  visit,
   // coarse level (stem places)
-  move, move_same, take, give,
+  move,
+  move_same,
+  take,
+  give,
   // mission-complete marker (the paper's delivery_complete; 1 ms)
   complete,
 };
@@ -25,9 +35,9 @@ enum class ActionType {
 struct Action {
   RobotId robot;
   ActionType type = ActionType::goto_place;
-  PlaceId from;      // moves: where from; others: invalid
-  PlaceId place;     // moves: where to; others: where it happens
-  ObjectId object;   // pick_up/drop_off/charge/take/give; invalid otherwise
+  PlaceId from;     // moves: where from; others: invalid
+  PlaceId place;    // moves: where to; others: where it happens
+  ObjectId object;  // pick_up/drop_off/charge/take/give; invalid otherwise
   Millis start = 0;
   Millis duration = 0;
   std::int32_t mission = -1;  // index into the request's missions, -1 for pure moves
@@ -36,8 +46,7 @@ struct Action {
 };
 
 struct StageTimes {
-  double goals_ms = 0, allocation_ms = 0, coarse_ms = 0, grouping_ms = 0, fine_ms = 0, merge_ms = 0,
-         total_ms = 0;
+  double goals_ms = 0, allocation_ms = 0, coarse_ms = 0, grouping_ms = 0, fine_ms = 0, merge_ms = 0, total_ms = 0;
 };
 
 struct PlanStats {
@@ -53,18 +62,18 @@ struct PlanStats {
   /// be done ends sooner (docs/planner.md, "Bounds"). `true_lower_bound_s` in plan JSON.
   Millis true_lower_bound = 0;
   bool true_lower_bound_exact = false;  // it is the exact fleet bound (best assignment, robots alone)
-  StageTimes times;                 // of the plan kept; total_ms is the whole solve, improvement included
-  double first_plan_ms = 0;         // the first valid plan (deterministic budgets), before any improvement
-  std::size_t improvement_rounds = 0;  // candidate plans tried after the first (anytime improvement)
-  std::size_t fine_expansions = 0;  // search effort, for benchmarks
-  std::size_t search_expansions = 0;  // every fine search of the solve, failed and improvement ones included
-  std::size_t merge_rounds = 0;     // times groups had to be merged and re-planned
+  StageTimes times;                     // of the plan kept; total_ms is the whole solve, improvement included
+  double first_plan_ms = 0;             // the first valid plan (deterministic budgets), before any improvement
+  std::size_t improvement_rounds = 0;   // candidate plans tried after the first (anytime improvement)
+  std::size_t fine_expansions = 0;      // search effort, for benchmarks
+  std::size_t search_expansions = 0;    // every fine search of the solve, failed and improvement ones included
+  std::size_t merge_rounds = 0;         // times groups had to be merged and re-planned
 };
 
 enum class PlanStatus {
-  complete,   // every mission planned
-  partial,    // some missions failed (see failures), the rest are planned
-  failed,     // nothing could be planned
+  complete,  // every mission planned
+  partial,   // some missions failed (see failures), the rest are planned
+  failed,    // nothing could be planned
 };
 [[nodiscard]] std::string_view to_string(PlanStatus s);
 

@@ -41,13 +41,13 @@ struct Commitment {
 /// nodes), never by the machine's speed. The wall-clock deadline stops the improvement after it, and stops
 /// the first plan only as a last guard (then the missions left fail with the reason).
 struct PlanOptions {
-  std::uint64_t seed = 1;          // picks the neighbourhoods of the improvement phase
-  Millis epsilon = 1;              // separation between dependent actions (PDDL2.1's epsilon, as in the paper)
+  std::uint64_t seed = 1;                // picks the neighbourhoods of the improvement phase
+  Millis epsilon = 1;                    // separation between dependent actions (PDDL2.1's epsilon, as in the paper)
   std::size_t max_expansions = 200'000;  // per robot search, a guard against pathological inputs
   /// Per group, the expansions after which prioritised rounds and CBS stop trying (the last-resort round,
   /// in which a robot that finds no route gives up its missions, still runs).
   std::size_t group_expansions = 4'000'000;
-  Millis deadline_ms = 10'000;     // wall-clock end of the improvement phase, and the last guard of the solve
+  Millis deadline_ms = 10'000;        // wall-clock end of the improvement phase, and the last guard of the solve
   bool emit_complete_markers = true;  // the paper's delivery_complete lines
   /// Above the exhaustive size, improve the greedy allocation by local search (relocate, swap). Off: the
   /// allocation of fleetd before issue 13 (for comparisons: `fleet-bench quality`).

@@ -50,7 +50,7 @@ enum class ReportKind {
 
 struct FailureReport {
   ReportKind kind = ReportKind::blocked_connection;
-  std::string robot;  // who reports, or who is lost (empty for operator_request, and for an operator's block)
+  std::string robot;     // who reports, or who is lost (empty for operator_request, and for an operator's block)
   std::string from, to;  // blocked_connection
   std::string place;     // blocked_place: the place; breakdown / lost: where the robot is (optional)
   std::optional<Millis> expires_in;  // blocked_*: the block lifts after this many ms (the caller unblocks)
@@ -93,10 +93,10 @@ struct ExecutionState {
 struct WorldChange {
   enum class Kind { block_connection, block_place, robot_out_of_service, robot_lost, object_left };
   Kind kind = Kind::block_connection;
-  std::string from, to;   // block_connection
-  std::string place;      // block_place; robot_*: where it stays; object_left: where the object now is
-  std::string robot;      // robot_*; object_left: who carried it; block_place: the lost robot that may be there
-  std::string object;     // object_left
+  std::string from, to;  // block_connection
+  std::string place;     // block_place; robot_*: where it stays; object_left: where the object now is
+  std::string robot;     // robot_*; object_left: who carried it; block_place: the lost robot that may be there
+  std::string object;    // object_left
   std::optional<Millis> expires_in;  // block_*
   bool operator==(const WorldChange&) const = default;
 };
@@ -123,9 +123,9 @@ struct ReplanOutcome {
   std::string reason;  // one line for people: why this scope, or why rejected/failed
   Trouble trouble = Trouble::blocked;
   ReplanScope scope = ReplanScope::group;
-  bool escalated = false;                     // a group re-plan was widened to the fleet (see reason)
-  std::vector<std::string> troubled_robots;   // reporters, in world order
-  std::vector<std::string> replanned_robots;  // robots given new actions, in world order
+  bool escalated = false;                       // a group re-plan was widened to the fleet (see reason)
+  std::vector<std::string> troubled_robots;     // reporters, in world order
+  std::vector<std::string> replanned_robots;    // robots given new actions, in world order
   std::vector<std::string> completed_missions;  // ids, done before `now`
   std::vector<WorldChange> changes;
   /// The world the new plan starts from: robots and objects where they are when their running actions end,
@@ -185,7 +185,7 @@ inline PlanOptions first_plan_only() {
 struct ReplanOptions {
   /// options of the planner's solve; no anytime improvement and no true bound by default
   PlanOptions plan = first_plan_only();
-  bool always_fleet = false;   // re-plan every robot whatever the trouble (the paper's "previous method")
+  bool always_fleet = false;  // re-plan every robot whatever the trouble (the paper's "previous method")
   /// When a group re-plan cannot plan a mission the group had planned, or its merged plan does not validate,
   /// re-plan the fleet instead.
   bool escalate = true;
@@ -206,8 +206,8 @@ struct ArrivalOptions {
 
 /// The inputs of one re-plan. The pointers must stay valid for the call.
 struct ReplanInput {
-  const World* world = nullptr;                     // the world the plan was made for (its t = 0)
-  const Plan* plan = nullptr;                       // fine actions on the plan's timeline
+  const World* world = nullptr;                        // the world the plan was made for (its t = 0)
+  const Plan* plan = nullptr;                          // fine actions on the plan's timeline
   const std::vector<MissionSpec>* missions = nullptr;  // the plan's missions (its mission indices)
   ExecutionState state;
   std::vector<FailureReport> reports;

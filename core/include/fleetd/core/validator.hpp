@@ -30,7 +30,7 @@ struct ValidationResult {
 /// Checks `plan.actions` (fine level) against `world` (start state: robot places, object places/holders,
 /// blocked elements) and the missions. Missions listed in plan.failures are not required to be reached.
 /// `fixed` are actions of robots outside the plan (kept groups) that the plan must not conflict with.
-[[nodiscard]] ValidationResult validate(const World& world, const std::vector<MissionSpec>& missions,
-                                        const Plan& plan, const std::vector<Action>& fixed = {});
+[[nodiscard]] ValidationResult validate(const World& world, const std::vector<MissionSpec>& missions, const Plan& plan,
+                                        const std::vector<Action>& fixed = {});
 
 }  // namespace fleetd::core

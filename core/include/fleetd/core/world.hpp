@@ -26,12 +26,12 @@ struct Position {
 };
 
 struct PlaceSpec {
-  std::string name;        // unique id, e.g. "corridor3405"
-  std::string type;        // corridor, room, elevator, crosswalk, door, charging_spot, area, ...
+  std::string name;  // unique id, e.g. "corridor3405"
+  std::string type;  // corridor, room, elevator, crosswalk, door, charging_spot, area, ...
   Position position;
-  std::string inside;      // isInsideOf: the stem place this leaf is in; empty for a stem place
+  std::string inside;          // isInsideOf: the stem place this leaf is in; empty for a stem place
   std::string requires_class;  // a robot must `canUse` this object class to enter (elevator, door); empty = none
-  bool blocked = false;    // operators or re-planning closed it
+  bool blocked = false;        // operators or re-planning closed it
   bool operator==(const PlaceSpec&) const = default;
 };
 
@@ -47,8 +47,8 @@ struct ConnectionSpec {
 struct ActionTimes {
   Millis pick_up = 10'000;
   Millis drop_off = 10'000;
-  Millis take = 0;   // coarse level
-  Millis give = 0;   // coarse level
+  Millis take = 0;      // coarse level
+  Millis give = 0;      // coarse level
   Millis meet = 5'000;  // guidance: greet the person before leading
   bool operator==(const ActionTimes&) const = default;
 };
@@ -59,7 +59,7 @@ enum class RobotStatus { idle, busy, paused, out_of_service, lost };
 
 struct RobotSpec {
   std::string name;
-  double speed = 1.0;  // metres per second, > 0
+  double speed = 1.0;                       // metres per second, > 0
   std::vector<std::string> can_go_through;  // place names or place types; empty = every place
   std::vector<std::string> can_use;         // object classes (box, charger, elevator, ...) or object names
   ActionTimes times;
@@ -145,7 +145,9 @@ class World {
   // ---- connectivity (isConnectedTo). Blocked connections and places are left out of neighbours().
   [[nodiscard]] const std::vector<Neighbour>& neighbours(PlaceId p) const { return topo_->adjacency_[p.v]; }
   /// The stem graph: stems are connected where any of their leaves are; distance between stem positions.
-  [[nodiscard]] const std::vector<Neighbour>& stem_neighbours(PlaceId stem) const { return topo_->stem_adjacency_[stem.v]; }
+  [[nodiscard]] const std::vector<Neighbour>& stem_neighbours(PlaceId stem) const {
+    return topo_->stem_adjacency_[stem.v];
+  }
   [[nodiscard]] std::optional<double> distance(PlaceId a, PlaceId b) const;
 
   /// The on-demand sub-map for fine planning: the leaves inside the chosen stems (sorted by id).

@@ -19,26 +19,26 @@ struct Config {
   std::size_t io_threads = 1;
   /// Threads that run REST handlers, which wait for the kernel loop: the I/O threads never do (0: they do).
   std::size_t handler_threads = 2;
-  std::size_t body_limit = 1 << 20;             // bytes
+  std::size_t body_limit = 1 << 20;  // bytes
   std::int64_t read_timeout_ms = 30'000;
-  std::size_t ws_message_limit = 64 * 1024;     // bytes per WebSocket message
-  std::size_t ws_queue_limit = 4096;            // frames queued per client before it is dropped
+  std::size_t ws_message_limit = 64 * 1024;  // bytes per WebSocket message
+  std::size_t ws_queue_limit = 4096;         // frames queued per client before it is dropped
   // browsers: the origins whose pages may call the API (CORS) and open WebSockets; empty = none
   std::vector<std::string> allowed_origins;
   // TLS (docs/security.md): with both, the one port speaks HTTPS and WSS only. In a config file, relative
   // paths are taken from the file's folder; from the environment or flags, from the working directory.
-  std::string tls_cert_file;                    // PEM: the server's certificate, then any intermediates
-  std::string tls_key_file;                     // PEM: its private key
+  std::string tls_cert_file;  // PEM: the server's certificate, then any intermediates
+  std::string tls_key_file;   // PEM: its private key
   // who may do what (docs/security.md)
-  bool insecure_no_auth = false;                // serve everyone without tokens (loud in the log)
-  std::string tokens_file;                      // token hashes + secret; empty: db_path + ".tokens.json"
-  std::string auth_secret;                      // HMAC secret; empty: the tokens file's (generated once)
+  bool insecure_no_auth = false;  // serve everyone without tokens (loud in the log)
+  std::string tokens_file;        // token hashes + secret; empty: db_path + ".tokens.json"
+  std::string auth_secret;        // HMAC secret; empty: the tokens file's (generated once)
   // storage and world
   std::string db_path = "fleetd.db";
   /// "process_crash": a 201 survives kill -9 (WAL, synchronous=NORMAL: no fsync per commit);
   /// "power_loss": it also survives losing power (synchronous=FULL: an fsync per commit).
   std::string durability = "process_crash";
-  std::string world_file;                       // imported when the database has no world yet
+  std::string world_file;  // imported when the database has no world yet
   // planning
   std::size_t worker_threads = 2;
   /// How much nicer than the daemon the planning threads run (0..19; Linux: nice is per thread). They are
@@ -47,16 +47,16 @@ struct Config {
   std::int64_t planner_nice = 0;
   std::string planner = "hierarchical";
   std::int64_t planning_deadline_ms = 10'000;
-  std::int64_t batch_window_ms = 50;            // missions arriving within this window share a round
+  std::int64_t batch_window_ms = 50;  // missions arriving within this window share a round
   /// Missions that arrive while a plan executes: "incremental" plans them into it (nothing robots were
   /// given is cancelled); "drain" cancels what has not started and re-plans everything with them.
   std::string arrivals = "incremental";
   std::uint64_t seed = 1;
   // robots
-  std::int64_t heartbeat_timeout_ms = 5'000;    // a robot silent for this long is marked lost
+  std::int64_t heartbeat_timeout_ms = 5'000;  // a robot silent for this long is marked lost
   // logging
-  std::string log_level = "info";               // trace, debug, info, warn, error, critical, off
-  std::string log_format = "text";              // text | json
+  std::string log_level = "info";   // trace, debug, info, warn, error, critical, off
+  std::string log_format = "text";  // text | json
 };
 
 class ConfigError : public std::runtime_error {

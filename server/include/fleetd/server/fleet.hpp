@@ -78,7 +78,8 @@ class Fleet {
   /// mission_json(m).dump(), without building the value (the 201 of every submission carries it).
   [[nodiscard]] static std::string mission_text(const storage::MissionRecord& m);
   [[nodiscard]] storage::MissionRecord mission(const std::string& id) const;
-  [[nodiscard]] storage::MissionPage missions(const storage::MissionFilter& f, std::int64_t limit, std::int64_t offset) const;
+  [[nodiscard]] storage::MissionPage missions(const storage::MissionFilter& f, std::int64_t limit,
+                                              std::int64_t offset) const;
   storage::MissionRecord cancel(const std::string& id);
 
   // ---- plans

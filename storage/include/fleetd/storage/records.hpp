@@ -18,18 +18,18 @@
 namespace fleetd::storage {
 
 /// A mission's lifecycle states (the schema's CHECK accepts exactly these).
-inline constexpr std::array<std::string_view, 7> kMissionStatuses{
-    "queued", "planning", "planned", "executing", "completed", "failed", "cancelled"};
+inline constexpr std::array<std::string_view, 7> kMissionStatuses{"queued",    "planning", "planned",  "executing",
+                                                                  "completed", "failed",   "cancelled"};
 /// An action's execution states in plan_actions.
-inline constexpr std::array<std::string_view, 6> kActionStates{
-    "pending", "released", "started", "completed", "failed", "cancelled"};
+inline constexpr std::array<std::string_view, 6> kActionStates{"pending",   "released", "started",
+                                                               "completed", "failed",   "cancelled"};
 [[nodiscard]] bool is_mission_status(std::string_view s);
 [[nodiscard]] bool is_action_state(std::string_view s);
 
 struct MissionRecord {
   core::MissionSpec spec;
   std::string status = "queued";
-  std::string reason;  // why it failed or was cancelled; "" otherwise
+  std::string reason;              // why it failed or was cancelled; "" otherwise
   std::int64_t created_at_ms = 0;  // Unix epoch milliseconds
   std::int64_t updated_at_ms = 0;
   bool operator==(const MissionRecord&) const = default;
@@ -64,7 +64,7 @@ struct ActionRecord {
   std::string object;
   core::Millis start_ms = 0;
   core::Millis duration_ms = 0;
-  std::string mission;          // the mission id this action serves
+  std::string mission;            // the mission id this action serves
   std::string state = "pending";  // kActionStates; coarse actions are never dispatched and stay "pending"
   bool operator==(const ActionRecord&) const = default;
 };
@@ -73,14 +73,14 @@ struct PlanRecord {
   std::int64_t id = 0;  // assigned by Store::save_plan; ignored on input
   std::int64_t created_at_ms = 0;
   core::PlanStatus status = core::PlanStatus::complete;
-  std::vector<ActionRecord> actions;  // leaf level, what the dispatcher releases (seq = index)
-  std::vector<ActionRecord> coarse;   // stem level, for display
+  std::vector<ActionRecord> actions;             // leaf level, what the dispatcher releases (seq = index)
+  std::vector<ActionRecord> coarse;              // stem level, for display
   std::vector<std::vector<std::string>> groups;  // robot names per group
-  std::vector<std::string> missions;    // the request's mission ids, in the order the planner indexed them
-  std::vector<std::string> assignment;  // robot per entry of `missions`; "" if that mission failed
+  std::vector<std::string> missions;             // the request's mission ids, in the order the planner indexed them
+  std::vector<std::string> assignment;           // robot per entry of `missions`; "" if that mission failed
   std::vector<core::MissionFailure> failures;
   core::PlanStats stats;
-  std::optional<std::string> pddl;  // the problem text, when kept for debugging
+  std::optional<std::string> pddl;            // the problem text, when kept for debugging
   std::optional<std::int64_t> superseded_by;  // the plan that replaced this one; none for the current plan
 };
 

@@ -135,17 +135,23 @@ class Statement {
 
   // ---- binding (by 1-based index or by name); every integral type goes in as int64, bool as 0/1
   template <std::integral T>
-  Statement& bind(int index, T value) { return bind_int64(index, static_cast<std::int64_t>(value)); }
+  Statement& bind(int index, T value) {
+    return bind_int64(index, static_cast<std::int64_t>(value));
+  }
   Statement& bind(int index, double value);
   Statement& bind(int index, std::string_view text);
-  Statement& bind(int index, const char* text) { return text ? bind(index, std::string_view(text)) : bind(index, nullptr); }
+  Statement& bind(int index, const char* text) {
+    return text ? bind(index, std::string_view(text)) : bind(index, nullptr);
+  }
   Statement& bind(int index, std::nullptr_t);
   template <class T>
   Statement& bind(int index, const std::optional<T>& value) {
     return value ? bind(index, *value) : bind(index, nullptr);
   }
   template <class T>
-  Statement& bind(const char* name, const T& value) { return bind(index_of(name), value); }
+  Statement& bind(const char* name, const T& value) {
+    return bind(index_of(name), value);
+  }
   /// Empty text becomes NULL: fleetd's specs use "" for "none", the schema uses NULL (so FKs accept it).
   Statement& bind_text_or_null(int index, std::string_view text);
   Statement& bind_text_or_null(const char* name, std::string_view text) {
@@ -203,8 +209,7 @@ class Transaction {
   explicit Transaction(Database& db, TransactionMode mode = TransactionMode::immediate);
   Transaction(const Transaction&) = delete;
   Transaction& operator=(const Transaction&) = delete;
-  Transaction(Transaction&& other) noexcept
-      : db_(std::exchange(other.db_, nullptr)), nested_(other.nested_) {}
+  Transaction(Transaction&& other) noexcept : db_(std::exchange(other.db_, nullptr)), nested_(other.nested_) {}
   Transaction& operator=(Transaction&&) = delete;
   ~Transaction();
 

@@ -18,7 +18,7 @@ enum class Role { viewer, operator_, admin, robot };
 [[nodiscard]] bool role_covers(Role have, Role need);
 
 struct TokenRecord {
-  std::string name;   // unique label ("ops-console", "robot1")
+  std::string name;  // unique label ("ops-console", "robot1")
   Role role = Role::viewer;
   std::string robot;  // Role::robot: the robot id it is bound to
   std::string hash;   // lower-case hex HMAC-SHA256(secret, token)

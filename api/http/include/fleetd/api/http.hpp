@@ -24,14 +24,14 @@ enum class Method { get, head, post, put, patch, del, options, other };
 
 struct Request {
   Method method = Method::get;
-  std::string target;                              // as received: path and query
-  std::string path;                                // path as received, no query (the router decodes parameters)
-  std::map<std::string, std::string> query;        // decoded query parameters
-  std::string content_type;                        // media type only, lower case, parameters stripped
-  std::string origin;                              // the Origin header (browsers send it), empty if none
-  std::string authorization;                       // the Authorization header, empty if none
+  std::string target;                        // as received: path and query
+  std::string path;                          // path as received, no query (the router decodes parameters)
+  std::map<std::string, std::string> query;  // decoded query parameters
+  std::string content_type;                  // media type only, lower case, parameters stripped
+  std::string origin;                        // the Origin header (browsers send it), empty if none
+  std::string authorization;                 // the Authorization header, empty if none
   std::string body;
-  std::map<std::string, std::string> params;       // path parameters, filled in by the router
+  std::map<std::string, std::string> params;  // path parameters, filled in by the router
   /// Runs a function on the server's I/O threads after the work already queued there (the other requests
   /// read in the same turn), for handlers that coalesce work across requests; empty outside a server.
   std::function<void(std::function<void()>)> later;
@@ -47,7 +47,8 @@ struct Response {
 };
 
 [[nodiscard]] Response json_response(int status, const nlohmann::json& body);
-[[nodiscard]] Response text_response(int status, std::string body, std::string content_type = "text/plain; charset=utf-8");
+[[nodiscard]] Response text_response(int status, std::string body,
+                                     std::string content_type = "text/plain; charset=utf-8");
 [[nodiscard]] Response error_response(int status, std::string_view code, std::string_view message,
                                       std::string_view field = {});
 

@@ -16,16 +16,16 @@ namespace fleetd::api {
 
 struct ServerOptions {
   std::string address = "127.0.0.1";
-  std::uint16_t port = 0;                          // 0: an ephemeral port (read it back with port())
-  std::size_t threads = 1;                         // I/O threads
+  std::uint16_t port = 0;   // 0: an ephemeral port (read it back with port())
+  std::size_t threads = 1;  // I/O threads
   /// Threads that run the routes' handlers (0: the I/O threads run them). A handler may wait for shared
   /// state (fleetd's kernel loop); on a handler thread that wait holds up no socket.
   std::size_t handler_threads = 2;
-  std::size_t body_limit = 1 << 20;                // bytes; larger bodies get 413
-  std::chrono::milliseconds read_timeout{30'000};  // a request (headers and body) must arrive within this
-  std::size_t ws_message_limit = 64 * 1024;        // bytes per WebSocket message
-  std::size_t ws_queue_limit = 4096;               // frames queued for one client before it is dropped
-  std::chrono::milliseconds shutdown_grace{3'000}; // time for close handshakes at stop()
+  std::size_t body_limit = 1 << 20;                 // bytes; larger bodies get 413
+  std::chrono::milliseconds read_timeout{30'000};   // a request (headers and body) must arrive within this
+  std::size_t ws_message_limit = 64 * 1024;         // bytes per WebSocket message
+  std::size_t ws_queue_limit = 4096;                // frames queued for one client before it is dropped
+  std::chrono::milliseconds shutdown_grace{3'000};  // time for close handshakes at stop()
   /// TLS: with a certificate (PEM, the server's first, then any intermediates) and its private key (PEM), the
   /// listener speaks HTTPS and WSS only (TLS 1.2 or later); a client that does not start a TLS handshake is
   /// answered 400 `tls_required` in plain text and closed. Empty: plain HTTP and WS. Both or neither.

@@ -15,6 +15,7 @@ namespace fleetd::api {
 /// api/openapi/components.json as compiled in: {"securitySchemes", "schemas"}.
 [[nodiscard]] std::string_view openapi_components_text();
 
-[[nodiscard]] nlohmann::json openapi_document(const Router& router, const std::string& title, const std::string& version);
+[[nodiscard]] nlohmann::json openapi_document(const Router& router, const std::string& title,
+                                              const std::string& version);
 
 }  // namespace fleetd::api

@@ -23,8 +23,8 @@ struct Hello {
   std::string place;  // where the robot says it is (may be empty)
 };
 struct Heartbeat {
-  std::string place;                 // current leaf place (may be empty)
-  std::optional<double> x, y;        // metric position, if the robot knows it
+  std::string place;           // current leaf place (may be empty)
+  std::optional<double> x, y;  // metric position, if the robot knows it
 };
 struct ActionStarted {
   std::string action_id;
@@ -61,13 +61,13 @@ class ProtocolError : public std::runtime_error {
 
 // ---- server -> robot
 struct ActionOut {
-  std::string id;             // "<plan>.<index>", unique per plan
-  std::string type;           // goto_place, pick_up, drop_off, charge, surveil, meet, guide, visit, complete
+  std::string id;    // "<plan>.<index>", unique per plan
+  std::string type;  // goto_place, pick_up, drop_off, charge, surveil, meet, guide, visit, complete
   std::string from, place, object;
   std::int64_t planned_start_ms = 0;  // on the plan's timeline
   std::int64_t duration_ms = 0;
-  std::string mission;        // mission id, empty for pure moves
-  std::string state;          // released | started: in a welcome's actions (empty: not written)
+  std::string mission;  // mission id, empty for pure moves
+  std::string state;    // released | started: in a welcome's actions (empty: not written)
 };
 
 [[nodiscard]] nlohmann::json action_json(const ActionOut& a);

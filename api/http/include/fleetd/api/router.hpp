@@ -26,18 +26,18 @@ struct QueryParam {
 
 struct RouteInfo {
   Method method = Method::get;
-  std::string pattern;            // "/api/v1/missions/{id}"
+  std::string pattern;  // "/api/v1/missions/{id}"
   std::string summary;
   std::string tag;
-  bool json_body = false;         // expects a JSON request body
+  bool json_body = false;             // expects a JSON request body
   std::vector<int> statuses = {200};  // documented responses (errors common to all routes are added)
   std::vector<QueryParam> query;
-  bool websocket = false;         // an upgrade route (GET only)
+  bool websocket = false;  // an upgrade route (GET only)
   std::string produces = "application/json";
   // component schemas (api/openapi/components.json) of the bodies, by name: "" is a bare object
   std::string request_schema;
   std::string response_schema;
-  bool body_optional = false;     // the JSON body may be left out (block's {"expires_in_s"})
+  bool body_optional = false;  // the JSON body may be left out (block's {"expires_in_s"})
 };
 
 using Handler = std::function<Response(const Request&)>;

@@ -24,7 +24,7 @@ class WsConnection {
 
 struct WsHandlers {
   std::function<void(std::string_view text)> on_message;  // on the session's strand, one at a time
-  std::function<void()> on_close;                          // once, after the last message
+  std::function<void()> on_close;                         // once, after the last message
 };
 
 }  // namespace fleetd::api

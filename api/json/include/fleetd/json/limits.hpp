@@ -12,18 +12,18 @@
 namespace fleetd::json {
 
 namespace limits {
-inline constexpr std::size_t max_depth = 32;              // nested arrays/objects in one document
-inline constexpr std::size_t max_name_length = 128;       // bytes of an id (place, robot, object, mission, type)
-inline constexpr std::size_t max_text_length = 1024;      // bytes of free text (a world's name)
-inline constexpr std::size_t max_missions = 1000;         // missions in one document (one POST)
-inline constexpr std::size_t max_patrol_places = 100;     // places one patrol visits per round
-inline constexpr int max_rounds = 100;                    // rounds of one patrol
-inline constexpr std::size_t max_patrol_visits = 1000;    // places x rounds of one patrol
-inline constexpr double max_coordinate = 1e6;             // metres, |x| and |y| of a place
-inline constexpr double max_distance = 1e6;               // metres, a connection's length
-inline constexpr double min_speed = 1e-3;                 // m/s
-inline constexpr double max_speed = 100;                  // m/s
-inline constexpr double max_action_seconds = 1e6;         // a robot's pick_up_s etc., a mission's duration_s
+inline constexpr std::size_t max_depth = 32;            // nested arrays/objects in one document
+inline constexpr std::size_t max_name_length = 128;     // bytes of an id (place, robot, object, mission, type)
+inline constexpr std::size_t max_text_length = 1024;    // bytes of free text (a world's name)
+inline constexpr std::size_t max_missions = 1000;       // missions in one document (one POST)
+inline constexpr std::size_t max_patrol_places = 100;   // places one patrol visits per round
+inline constexpr int max_rounds = 100;                  // rounds of one patrol
+inline constexpr std::size_t max_patrol_visits = 1000;  // places x rounds of one patrol
+inline constexpr double max_coordinate = 1e6;           // metres, |x| and |y| of a place
+inline constexpr double max_distance = 1e6;             // metres, a connection's length
+inline constexpr double min_speed = 1e-3;               // m/s
+inline constexpr double max_speed = 100;                // m/s
+inline constexpr double max_action_seconds = 1e6;       // a robot's pick_up_s etc., a mission's duration_s
 }  // namespace limits
 
 /// Codes of the bounds (the other codes are in error.hpp).

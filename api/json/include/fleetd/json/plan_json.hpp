@@ -19,8 +19,7 @@ namespace fleetd::json {
                                                   const std::vector<core::MissionSpec>& missions,
                                                   const core::Action& action);
 [[nodiscard]] nlohmann::json plan_to_json_value(const core::World& world,
-                                                const std::vector<core::MissionSpec>& missions,
-                                                const core::Plan& plan);
+                                                const std::vector<core::MissionSpec>& missions, const core::Plan& plan);
 [[nodiscard]] std::string plan_to_json(const core::World& world, const std::vector<core::MissionSpec>& missions,
                                        const core::Plan& plan);
 
