@@ -393,18 +393,22 @@ void ReplanCoordinator::apply(Job& job) {
   world_.apply_changes(out.changes);
   // the old plan: what is not carried over is cancelled (robots told of released actions, unless broken)
   const auto old_id = exec_.id();
+  const auto prepared = clock_.steady_now();
   exec_.cancel_except(kept, job.broken, job.trouble);
   std::map<std::string, std::string> before;
   for (const auto& m : exec_.missions()) before[m.id] = ledger_.status(m.id);
   const auto old_missions = exec_.missions();
 
+  const auto cancelled = clock_.steady_now();
   auto id = store_.save_plan(record);
+  const auto saved = clock_.steady_now();
   const auto action_count = next.actions.size();
   const auto makespan = next.stats.makespan;
   const auto groups = next.groups.size();
   const auto plan_status = next.status;
   const auto failures = next.failures;
   exec_.replace(id, next_world, out.missions, std::move(next), carried);
+  const auto installed = clock_.steady_now();
   // missions: done before the re-plan, failed by it, or going on
   std::set<std::string> failed;
   for (const auto& f : failures) failed.insert(f.mission);
@@ -436,9 +440,14 @@ void ReplanCoordinator::apply(Job& job) {
                                          {"groups", groups},
                                          {"replan", core::to_string(out.scope)}});
   LogScope scope(LogFields::of_plan(std::to_string(id)));
-  spdlog::info("plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms, applied in {:.2f} ms",
-               old_id, id, core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
-               out.times.total_ms, std::chrono::duration<double, std::milli>(clock_.steady_now() - started).count());
+  const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
+  const auto now = clock_.steady_now();
+  spdlog::info(
+      "plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms, applied in {:.2f} ms (merged "
+      "{:.1f}, old plan cancelled {:.1f}, stored {:.1f}, dispatcher {:.1f}, missions and events {:.1f})",
+      old_id, id, core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
+      out.times.total_ms, ms(now - started), ms(prepared - started), ms(cancelled - prepared), ms(saved - cancelled),
+      ms(installed - saved), ms(now - installed));
   exec_.pump();
   exec_.settle();
 }
