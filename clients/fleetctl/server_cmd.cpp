@@ -434,7 +434,8 @@ int plan_show(Server& s, const std::string& id, bool pddl, bool as_json, double 
   for (const auto& m : p.value("missions", json::array()))
     std::cout << "  mission " << pad(str(m, "id"), 22) << "robot " << str(m, "robot", "-") << "\n";
   for (const auto& f : p.value("failures", json::array()))
-    std::cout << "  failed  " << pad(str(f, "mission"), 22) << str(f, "reason") << "\n";
+    std::cout << "  failed  " << pad(str(f, "mission"), 22)
+              << (str(f, "cause").empty() ? "" : "[" + str(f, "cause") + "] ") << str(f, "reason") << "\n";
   if (p.contains("groups") && !p["groups"].empty()) std::cout << "  groups: " << p["groups"].dump() << "\n";
   // API 1.2: [{robot, actions}]; a fleetd before it answers an object keyed by robot name
   std::vector<std::pair<std::string, json>> per_robot;

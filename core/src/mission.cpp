@@ -38,11 +38,30 @@ std::string_view to_string(StepAction a) {
   return "none";
 }
 
+std::string_view to_string(FailureCause c) {
+  switch (c) {
+    case FailureCause::invalid: return "invalid";
+    case FailureCause::infeasible: return "infeasible";
+    case FailureCause::no_route: return "no_route";
+    case FailureCause::deadline: return "deadline";
+    case FailureCause::internal: return "internal";
+  }
+  return "internal";
+}
+
+std::optional<FailureCause> failure_cause_from_string(std::string_view s) {
+  for (auto c : {FailureCause::invalid, FailureCause::infeasible, FailureCause::no_route, FailureCause::deadline,
+                 FailureCause::internal})
+    if (to_string(c) == s) return c;
+  return std::nullopt;
+}
+
 namespace {
 
 struct Failure {
   std::string reason;
   std::string field = {};  // set when the mission itself is wrong (MissionFailure::field)
+  bool invalid = false;    // the mission is wrong without a field to name (its id)
 };
 
 /// The leaves a mission can target by naming a place: a leaf itself, or every leaf of a stem.
@@ -180,11 +199,12 @@ Decomposition decompose(const World& world, const std::vector<MissionSpec>& miss
   for (std::size_t i = 0; i < missions.size(); ++i) {
     const auto& m = missions[i];
     try {
-      if (m.id.empty()) throw Failure{"mission #" + std::to_string(i) + " has no id"};
-      if (!ids.emplace(m.id, i).second) throw Failure{"the mission id '" + m.id + "' is used twice"};
+      if (m.id.empty()) throw Failure{"mission #" + std::to_string(i) + " has no id", "", true};
+      if (!ids.emplace(m.id, i).second) throw Failure{"the mission id '" + m.id + "' is used twice", "", true};
       d.tasks.push_back(make_task(world, m, i, claimed));
     } catch (const Failure& f) {
-      d.failures.push_back({m.id, f.reason, f.field});
+      d.failures.push_back(
+          {m.id, f.reason, f.field, f.invalid || !f.field.empty() ? FailureCause::invalid : FailureCause::infeasible});
     }
   }
   return d;

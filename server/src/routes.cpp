@@ -134,11 +134,16 @@ json plan_json(const storage::PlanRecord& p) {
         {{"id", p.missions[i]},
          {"robot", i < p.assignment.size() && !p.assignment[i].empty() ? json(p.assignment[i]) : json(nullptr)}});
   json failures = json::array();
-  for (const auto& f : p.failures) failures.push_back({{"mission", f.mission}, {"reason", f.reason}});
+  bool timed_out = false;
+  for (const auto& f : p.failures) {
+    failures.push_back({{"mission", f.mission}, {"reason", f.reason}, {"cause", core::to_string(f.cause)}});
+    timed_out = timed_out || f.cause == core::FailureCause::deadline;
+  }
   json j = {{"id", p.id},
             {"created_at_ms", p.created_at_ms},
             {"status", core::to_string(p.status)},
             {"execution", plan_execution(p)},
+            {"timed_out", timed_out},
             {"groups", p.groups},
             {"missions", missions},
             {"failures", failures},

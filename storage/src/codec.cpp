@@ -193,7 +193,8 @@ core::PlanStats stats_from_json(std::string_view text) {
 
 std::string failures_to_json(const std::vector<core::MissionFailure>& f) {
   json j = json::array();
-  for (const auto& x : f) j.push_back({{"mission", x.mission}, {"reason", x.reason}});
+  for (const auto& x : f)
+    j.push_back({{"mission", x.mission}, {"reason", x.reason}, {"cause", core::to_string(x.cause)}});
   return j.dump();
 }
 
@@ -201,7 +202,14 @@ std::vector<core::MissionFailure> failures_from_json(std::string_view text) {
   const json j = parse(text, "plan failures");
   return read("plan failures", [&] {
     std::vector<core::MissionFailure> out;
-    for (const auto& x : j) out.push_back({x.at("mission").get<std::string>(), x.at("reason").get<std::string>()});
+    for (const auto& x : j) {
+      // plans stored before the cause was kept: not proven impossible, the weakest claim
+      auto cause = x.contains("cause") ? core::failure_cause_from_string(x.at("cause").get<std::string>())
+                                       : std::optional<core::FailureCause>(core::FailureCause::no_route);
+      if (!cause)
+        throw Error(0, "stored plan failures name an unknown cause '" + x.at("cause").get<std::string>() + "'");
+      out.push_back({x.at("mission").get<std::string>(), x.at("reason").get<std::string>(), "", *cause});
+    }
     return out;
   });
 }

@@ -220,6 +220,15 @@ TEST(Planner, ImpossibleRequestsFailWithReasonsAndTheRestIsPlanned) {
   EXPECT_EQ(p.status, PlanStatus::partial);
   ASSERT_EQ(p.failures.size(), 2u);
   for (const auto& f : p.failures) EXPECT_FALSE(f.reason.empty());
+  // and each says why as a value: the unknown object is the request's fault, the walled-off place the site's
+  for (const auto& f : p.failures) {
+    if (f.mission == "ghost") {
+      EXPECT_EQ(f.cause, FailureCause::invalid) << f.reason;
+    }
+    if (f.mission == "far") {
+      EXPECT_EQ(f.cause, FailureCause::infeasible) << f.reason;
+    }
+  }
   EXPECT_GE(p.assignment[2], 0);
   expect_valid(w, ms, p);
 }
@@ -530,7 +539,11 @@ TEST(PlanQuality, PastTheDeadlineTheMissionsFailWithTheReason) {
   const auto p = solve_with(w, ms, opt);
   expect_valid(w, ms, p);
   EXPECT_NE(p.status, PlanStatus::complete);
-  for (const auto& f : p.failures) EXPECT_NE(f.reason.find("deadline"), std::string::npos) << f.reason;
+  ASSERT_FALSE(p.failures.empty());
+  for (const auto& f : p.failures) {
+    EXPECT_NE(f.reason.find("deadline"), std::string::npos) << f.reason;
+    EXPECT_EQ(f.cause, FailureCause::deadline) << "the plan says it ran out of time, not that it cannot be done";
+  }
 }
 
 // A tiny group budget still gives a valid plan (prioritised rounds and CBS stop, the last resort runs).

@@ -962,6 +962,7 @@ GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job
     return true;
   };
   auto deadline_reason = [&] {
+    out.cause = FailureCause::deadline;
     out.reason =
         limits.cancelled()
             ? "planning was cancelled before a conflict-free plan was found for " + std::to_string(m) + " robots"

@@ -147,6 +147,7 @@ struct GroupResult {
   std::vector<RobotPath> paths;  // same order as jobs
   std::vector<char> dropped;     // per job: it gave up its missions (planned idle) to let the group plan
   std::string reason;
+  FailureCause cause = FailureCause::no_route;  // when !ok: deadline if the deadline (or a cancel) stopped it
   std::size_t expansions = 0;
 };
 

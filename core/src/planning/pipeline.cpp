@@ -1050,10 +1050,12 @@ class Pipeline {
         const auto& p = gw.result.paths[k];
         if (k < gw.result.dropped.size() && gw.result.dropped[k])
           for (auto mi : missions_of_[gw.members[k]]) {
-            plan.failures.push_back({req_.missions[mi].id, "robot " + w_.robot(robots_[gw.members[k]]).name +
-                                                               " found no conflict-free route among the other "
-                                                               "robots' plans; its missions were given up (" +
-                                                               gw.result.reason + ")" + blocked_by(gw, k)});
+            plan.failures.push_back({req_.missions[mi].id,
+                                     "robot " + w_.robot(robots_[gw.members[k]]).name +
+                                         " found no conflict-free route among the other robots' plans; its missions "
+                                         "were given up (" +
+                                         gw.result.reason + ")" + blocked_by(gw, k),
+                                     "", FailureCause::no_route});
             plan.assignment[mi] = -1;
           }
         plan.actions.insert(plan.actions.end(), p.actions.begin(), p.actions.end());
@@ -1083,8 +1085,10 @@ class Pipeline {
       bad.status = PlanStatus::failed;
       bad.assignment.assign(req_.missions.size(), -1);
       for (const auto& m : req_.missions)
-        bad.failures.push_back({m.id, "internal error: the planned result failed validation (" + v.rule + ": " +
-                                          v.message + "); nothing was planned"});
+        bad.failures.push_back({m.id,
+                                "internal error: the planned result failed validation (" + v.rule + ": " + v.message +
+                                    "); nothing was planned",
+                                "", FailureCause::internal});
       bad.stats = plan.stats;
       plan = std::move(bad);
     }
@@ -1324,7 +1328,7 @@ class Pipeline {
           occupancy_of(w_, robots_[m], {}, req_.options.epsilon, parked);
           failed_parked_.place.insert(failed_parked_.place.end(), parked.place.begin(), parked.place.end());
           for (auto mi : missions_of_[m]) {
-            plan.failures.push_back({req_.missions[mi].id, gw.result.reason});
+            plan.failures.push_back({req_.missions[mi].id, gw.result.reason, "", gw.result.cause});
             plan.assignment[mi] = -1;
           }
         }

@@ -64,6 +64,18 @@ struct Task {
   ObjectId carried;              // delivery: the object moved; invalid otherwise
 };
 
+/// Why a mission is not planned, as a value a program can act on (the reason says it in words).
+enum class FailureCause {
+  invalid,     // the mission itself is wrong (an unknown element, a value out of range, an id twice)
+  infeasible,  // the site as it is cannot do it: no available robot can reach or do it (seen without search)
+  no_route,    // the search found no conflict-free route among the other robots' plans within its limits;
+               // not proven impossible (another moment, or fewer robots in the way, may do)
+  deadline,    // the planning deadline passed, or planning was cancelled, before it was planned
+  internal,    // a bug: what was planned failed the validator
+};
+[[nodiscard]] std::string_view to_string(FailureCause c);
+[[nodiscard]] std::optional<FailureCause> failure_cause_from_string(std::string_view s);
+
 /// A mission that cannot be done, and why (shown to operators verbatim).
 struct MissionFailure {
   std::string mission;
@@ -71,6 +83,7 @@ struct MissionFailure {
   /// Set when the mission itself is wrong (names an unknown element, a value out of range): the client's
   /// input, in the mission format's field names. Empty when the site cannot do it now (availability).
   std::string field = {};
+  FailureCause cause = FailureCause::infeasible;
   bool operator==(const MissionFailure&) const = default;
 };
 
