@@ -67,7 +67,8 @@ class KernelLoop {
   bool post(Task task, Done done = {});
   /// Queues a long task: it runs in a unit of work of its own, with heavy() true (see the top of this file).
   bool post_heavy(Task task, Done done = {});
-  /// A heavy task's unit is running (from just before it begins until its callers are told how it ended).
+  /// A heavy task's unit is running and what reads may answer meanwhile was published (from just before the
+  /// unit begins until its callers are told how it ended).
   [[nodiscard]] bool heavy() const { return heavy_.load(std::memory_order_acquire); }
   /// Runs `f` on the loop and waits until its unit of work has committed; returns its result or rethrows.
   /// On the loop's own thread it runs `f` at once (inside the current unit of work).
