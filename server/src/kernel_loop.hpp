@@ -29,6 +29,7 @@
 #include <memory>
 #include <optional>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <type_traits>
 #include <vector>
@@ -107,10 +108,17 @@ class KernelLoop {
     static_assert(!std::is_void_v<R>, "a read returns what it read");
     if (on_loop_thread()) return f();
     if (heavy()) return fallback();
+    // The error is kept as plain strings and thrown anew on this thread: a DomainError's message is a
+    // refcounted string inside libstdc++, and this state may be freed on the loop's thread, where
+    // ThreadSanitizer could not see that refcount order the free after this thread's last read.
+    struct Error {
+      core::ErrorKind kind;
+      std::string code, message, field;
+    };
     struct State {
       bool done = false;
       std::optional<R> result;
-      std::optional<core::DomainError> error;
+      std::optional<Error> error;
     };
     auto st = std::make_shared<State>();
     post(
@@ -121,8 +129,13 @@ class KernelLoop {
         },
         [this, st](std::exception_ptr e) {
           {
+            std::optional<Error> error;
+            if (e) {
+              const auto d = as_domain_error(e);
+              error = Error{d.kind(), d.code(), std::string(d.what()), d.field()};
+            }
             std::lock_guard lk(reads_mu_);
-            if (e) st->error = as_domain_error(e);
+            st->error = std::move(error);
             st->done = true;
           }
           reads_cv_.notify_all();
@@ -133,7 +146,7 @@ class KernelLoop {
       lk.unlock();
       return fallback();
     }
-    if (st->error) throw *st->error;
+    if (st->error) throw core::DomainError(st->error->kind, st->error->code, st->error->message, st->error->field);
     return std::move(*st->result);
   }
   /// What an exception of a task means to its caller: a DomainError as it is, a store failure as unavailable,

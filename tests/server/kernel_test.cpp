@@ -206,6 +206,15 @@ TEST(KernelLoop, AHeavyUnitRunsAloneAndReadsAnswerFromWhatWasPublishedBeforeIt) 
   loop.drain();
   EXPECT_FALSE(loop.heavy());
   EXPECT_EQ(loop.call_unless_heavy([&] { return state; }, [] { return -1; }), 3) << "afterwards, from the kernel";
+  try {  // a read that fails says why, on the caller's thread (ThreadSanitizer watches the error's strings)
+    (void)loop.call_unless_heavy(
+        []() -> int { throw core::DomainError(core::ErrorKind::not_found, "not_found", "no robot 'r9'"); },
+        [] { return -1; });
+    ADD_FAILURE() << "the read's error was lost";
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::not_found);
+    EXPECT_EQ(std::string(e.what()), "no robot 'r9'");
+  }
   auto log = r.get();
   const std::vector<std::string> first = {"begin", "light", "commit", "flush", "publish",
                                           "begin", "heavy", "commit", "flush"};
