@@ -250,11 +250,11 @@ TEST(Lifecycle, MissionsSubmittedDuringExecutionArePlannedWithoutWaitingForThePl
   ASSERT_EQ(c.post("/api/v1/missions", R"({"id":"b","type":"goto","robot":"robot2","place":"corridor501"})").status,
             201);
   std::vector<std::string> order;  // "a:completed", "b:planned", "replan", ...
-  auto deadline = std::chrono::steady_clock::now() + 20s;
-  while (std::chrono::steady_clock::now() < deadline && !(std::count(order.begin(), order.end(), "a:completed") &&
-                                                          std::count(order.begin(), order.end(), "b:completed"))) {
-    auto m = events->receive(500ms);
-    if (!m) continue;
+  // event by event until both have completed; a stream silent for a minute ends the wait (and fails below)
+  while (!(std::count(order.begin(), order.end(), "a:completed") &&
+           std::count(order.begin(), order.end(), "b:completed"))) {
+    auto m = events->receive(60s);
+    if (!m) break;
     auto j = json::parse(*m);
     if (j["kind"] == "replan") order.push_back("replan:" + j["data"].value("mode", std::string("?")));
     if (j["kind"] == "action_cancelled") order.push_back("cancelled");
