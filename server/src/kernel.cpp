@@ -153,6 +153,10 @@ void Fleet::Impl::recover() {
   world.load(*stored_world);
   sessions.sync(world.spec());
 
+  // a re-plan that was being staged when fleetd stopped was never taken: its rows go
+  if (auto n = store.discard_staged_plans(); n > 0)
+    spdlog::info("discarded {} staged plan{} that a stopped fleetd had not put in effect", n, n == 1 ? "" : "s");
+
   // resume the current plan if it has unfinished actions
   std::set<std::string> resumed;
   if (auto rec = store.current_plan()) {

@@ -1,5 +1,7 @@
 #include "plan_execution.hpp"
 
+#include <fleetd/server/worker_pool.hpp>
+
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -9,38 +11,71 @@ namespace fleetd::server {
 
 using nlohmann::json;
 
+std::unique_ptr<PlanExecution::Prepared> PlanExecution::prepare(std::int64_t id,
+                                                                std::shared_ptr<const core::World> world,
+                                                                std::vector<core::MissionSpec> missions,
+                                                                core::Plan plan, std::vector<ActionState> states) {
+  auto p = std::make_unique<Prepared>();
+  p->id = id;
+  p->world = std::move(world);
+  p->missions = std::move(missions);
+  p->dispatcher.load(plan.actions, std::move(states), p->world ? p->world->robot_count() : 0);
+  p->plan = std::move(plan);
+  const auto n = p->dispatcher.actions().size();
+  p->ext_ids.reserve(n);
+  const auto prefix = std::to_string(id) + ".";
+  for (std::size_t i = 0; i < n; ++i) {
+    p->ext_ids.push_back(prefix + std::to_string(i));
+    p->ext_index.emplace(p->ext_ids.back(), i);
+  }
+  p->spans = build_spans(*p);
+  return p;
+}
+
 void PlanExecution::install(std::int64_t id, std::shared_ptr<const core::World> world,
                             std::vector<core::MissionSpec> missions, core::Plan plan, std::vector<ActionState> states) {
-  id_ = id;
-  world_ptr_ = std::move(world);
-  missions_ = std::move(missions);
-  dispatcher_.load(plan.actions, std::move(states), world_ptr_->robot_count());
-  plan_ = std::move(plan);
-  ext_ids_.clear();
-  ext_index_.clear();
-  for (std::size_t i = 0; i < dispatcher_.actions().size(); ++i) {
-    ext_ids_.push_back(std::to_string(id_) + "." + std::to_string(i));
-    ext_index_[ext_ids_.back()] = i;
-  }
+  install(prepare(id, std::move(world), std::move(missions), std::move(plan), std::move(states)));
+}
+
+std::unique_ptr<PlanExecution::Prepared> PlanExecution::install(std::unique_ptr<Prepared> next) {
+  next->dispatcher.set_halted(dispatcher_.halted());
+  auto old = std::make_unique<Prepared>();
+  old->id = std::exchange(id_, next->id);
+  old->world = std::exchange(world_ptr_, std::move(next->world));
+  old->missions = std::exchange(missions_, std::move(next->missions));
+  old->plan = std::exchange(plan_, std::move(next->plan));
+  std::swap(dispatcher_, next->dispatcher);
+  old->dispatcher = std::move(next->dispatcher);
+  old->ext_ids = std::exchange(ext_ids_, std::move(next->ext_ids));
+  old->ext_index = std::exchange(ext_index_, std::move(next->ext_index));
+  old->spans = std::exchange(spans_, std::move(next->spans));
   open_ = true;
   held_ = false;
   ++version_;
-  build_spans();
   update_ready_all();
+  return old;
 }
 
 void PlanExecution::replace(std::int64_t id, std::shared_ptr<const core::World> world,
                             std::vector<core::MissionSpec> missions, core::Plan plan,
                             const std::vector<Carried>& carried) {
-  std::vector<ActionState> states(plan.actions.size(), ActionState::pending);
-  for (std::size_t k = 0; k < carried.size() && k < states.size(); ++k) states[k] = carried[k].state;
-  install(id, std::move(world), std::move(missions), std::move(plan), states);
-  for (std::size_t k = 0; k < carried.size() && k < ext_ids_.size(); ++k) {
-    ext_index_.erase(ext_ids_[k]);
-    ext_ids_[k] = carried[k].ext_id;
-    ext_index_[ext_ids_[k]] = k;
+  replace(prepare(id, std::move(world), std::move(missions), std::move(plan)), carried);
+}
+
+std::unique_ptr<PlanExecution::Prepared> PlanExecution::replace(std::unique_ptr<Prepared> next,
+                                                                const std::vector<Carried>& carried) {
+  const auto n = std::min(carried.size(), next->ext_ids.size());
+  for (std::size_t k = 0; k < n; ++k) {  // the carried actions keep the ids their robots know them by
+    next->ext_index.erase(next->ext_ids[k]);
+    next->ext_ids[k] = carried[k].ext_id;
+    next->ext_index[next->ext_ids[k]] = k;
+  }
+  auto old = install(std::move(next));
+  for (std::size_t k = 0; k < n; ++k) {
+    dispatcher_.restore(k, carried[k].state);
     store_.update_action_state(id_, static_cast<std::int64_t>(k), to_string(carried[k].state));
   }
+  return old;
 }
 
 bool PlanExecution::serves(const std::string& mission) const {
@@ -176,37 +211,39 @@ void PlanExecution::fail_mission_of(std::size_t i, const std::string& reason) {
     ledger_.set(missions_[a.mission].id, status::failed, reason);
 }
 
-void PlanExecution::build_spans() {
-  spans_.clear();
-  const auto& acts = dispatcher_.actions();
+std::vector<PlanExecution::MissionSpan> PlanExecution::build_spans(const Prepared& prep) {
+  std::vector<MissionSpan> spans;
+  const auto& missions = prep.missions;
+  const auto& acts = prep.dispatcher.actions();
   // the robot of each mission: the robot of its tagged actions
-  std::vector<std::optional<core::RobotId>> robot_of(missions_.size());
+  std::vector<std::optional<core::RobotId>> robot_of(missions.size());
   for (const auto& a : acts)
-    if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions_.size()) robot_of[a.mission] = a.robot;
-  std::vector<std::vector<std::size_t>> spans_of(world_ptr_ ? world_ptr_->robot_count() : 0);
-  for (std::size_t m = 0; m < missions_.size(); ++m) {
+    if (a.mission >= 0 && static_cast<std::size_t>(a.mission) < missions.size()) robot_of[a.mission] = a.robot;
+  std::vector<std::vector<std::size_t>> spans_of(prep.world ? prep.world->robot_count() : 0);
+  for (std::size_t m = 0; m < missions.size(); ++m) {
     if (!robot_of[m]) continue;
     if (robot_of[m]->v >= spans_of.size()) spans_of.resize(robot_of[m]->v + 1);
-    spans_of[robot_of[m]->v].push_back(spans_.size());
-    spans_.push_back({missions_[m].id, static_cast<std::int32_t>(m), *robot_of[m], {}});
+    spans_of[robot_of[m]->v].push_back(spans.size());
+    spans.push_back({missions[m].id, static_cast<std::int32_t>(m), *robot_of[m], {}});
   }
   for (std::uint32_t r = 0; r < spans_of.size(); ++r) {
-    const auto& list = dispatcher_.of_robot(core::RobotId{r});  // in start order
+    const auto& list = prep.dispatcher.of_robot(core::RobotId{r});  // in start order
     // each mission spans the robot's actions from after the previous mission's last tagged action to its own
     std::vector<std::pair<std::size_t, std::size_t>> ends;  // (position in list, span)
     for (auto k : spans_of[r]) {
       std::optional<std::size_t> last;
       for (std::size_t p = 0; p < list.size(); ++p)
-        if (acts[list[p]].mission == spans_[k].index) last = p;
+        if (acts[list[p]].mission == spans[k].index) last = p;
       ends.emplace_back(last ? *last : (list.empty() ? 0 : list.size() - 1), k);
     }
     std::sort(ends.begin(), ends.end());
     std::size_t from = 0;
     for (auto& [end, k] : ends) {
-      for (std::size_t p = from; p <= end && p < list.size(); ++p) spans_[k].actions.push_back(list[p]);
+      for (std::size_t p = from; p <= end && p < list.size(); ++p) spans[k].actions.push_back(list[p]);
       from = std::max(from, end + 1);
     }
   }
+  return spans;
 }
 
 void PlanExecution::track_missions() {
@@ -280,8 +317,15 @@ void PlanExecution::cancel_except(const std::set<std::size_t>& kept, const std::
     bus_.publish(EventKind::action_cancelled, action_event(i));
     set_state(i, ActionState::cancelled);
   }
-  store_.cancel_pending_actions(id_);
+  // the rest stay pending in the store: a superseded plan's pending actions read as cancelled (its ~30,000
+  // rows are not rewritten while robots wait for the kernel)
   ++version_;
+}
+
+void free_on(WorkerPool& pool, std::unique_ptr<PlanExecution::Prepared> p) {
+  if (!p) return;
+  std::shared_ptr<PlanExecution::Prepared> shared(std::move(p));
+  (void)pool.submit([shared]() mutable { shared.reset(); });
 }
 
 }  // namespace fleetd::server

@@ -26,6 +26,7 @@
 #include <vector>
 
 namespace fleetd::server {
+class WorkerPool;
 
 class PlanExecution {
  public:
@@ -40,9 +41,35 @@ class PlanExecution {
   /// Called when a mission of the open plan completed (a mission that waits for its object may go now).
   std::function<void()> progressed;
 
+  struct MissionSpan {
+    std::string id;
+    std::int32_t index = -1;  // in missions
+    core::RobotId robot;
+    std::vector<std::size_t> actions;
+  };
+  /// A stored plan made ready to execute: its dependency graph, the ids robots will know its actions by, the
+  /// actions each mission spans. Built by prepare() on any thread (for ~30,000 actions it takes the better
+  /// part of a second: a re-plan builds it on the worker pool), taken by install() in a moment.
+  struct Prepared {
+    std::int64_t id = 0;
+    std::shared_ptr<const core::World> world;
+    std::vector<core::MissionSpec> missions;
+    core::Plan plan;
+    Dispatcher dispatcher;
+    std::vector<std::string> ext_ids;
+    std::map<std::string, std::size_t> ext_index;
+    std::vector<MissionSpan> spans;
+  };
+  /// Pure: touches no state of a PlanExecution.
+  [[nodiscard]] static std::unique_ptr<Prepared> prepare(std::int64_t id, std::shared_ptr<const core::World> world,
+                                                         std::vector<core::MissionSpec> missions, core::Plan plan,
+                                                         std::vector<ActionState> states = {});
   /// Makes `actions` (with `states`, or all pending) of stored plan `id` the plan in execution.
   void install(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
                core::Plan plan, std::vector<ActionState> states = {});
+  /// Makes a prepared plan the plan in execution (a pause carries over); returns the one it replaces (the
+  /// caller may free it elsewhere: ~30,000 actions' graph and ids take a while to free too).
+  std::unique_ptr<Prepared> install(std::unique_ptr<Prepared> next);
   [[nodiscard]] bool open() const { return open_; }
   [[nodiscard]] std::int64_t id() const { return id_; }
   [[nodiscard]] const std::shared_ptr<const core::World>& world() const { return world_ptr_; }
@@ -103,19 +130,17 @@ class PlanExecution {
   };
   void replace(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
                core::Plan plan, const std::vector<Carried>& carried);
-  /// Cancels the old plan's actions that are not carried (robots told of released ones, unless broken).
+  /// The same for a prepared plan whose first carried.size() actions are the carried ones (prepared pending);
+  /// returns the plan it replaces, as install() does.
+  std::unique_ptr<Prepared> replace(std::unique_ptr<Prepared> next, const std::vector<Carried>& carried);
+  /// Cancels the old plan's actions that are not carried (robots told of released ones, unless broken). Its
+  /// pending ones are cancelled in memory only: the store reads them as cancelled once the plan is superseded.
   void cancel_except(const std::set<std::size_t>& kept, const std::set<std::string>& silent, const std::string& why);
   void set_state(std::size_t i, ActionState s);
   [[nodiscard]] std::uint64_t version() const { return version_; }
 
  private:
-  struct MissionSpan {
-    std::string id;
-    std::int32_t index = -1;  // in missions_
-    core::RobotId robot;
-    std::vector<std::size_t> actions;
-  };
-  void build_spans();
+  static std::vector<MissionSpan> build_spans(const Prepared& p);
   void track_missions();
 
   storage::Store& store_;
@@ -138,5 +163,8 @@ class PlanExecution {
   std::string drain_reason_;
   std::uint64_t version_ = 0;  // changes with every state change of an action
 };
+
+/// Frees a replaced plan's execution state on the pool (on this thread if the pool is stopping).
+void free_on(WorkerPool& pool, std::unique_ptr<PlanExecution::Prepared> p);
 
 }  // namespace fleetd::server

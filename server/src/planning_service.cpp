@@ -115,8 +115,10 @@ void PlanningService::start_round() {
   const Config& cfg = cfg_;
   WorkerPool& pool = pool_;
   const core::Clock& clock = clock_;
-  auto job = [this, shared, &cfg, &pool, &clock] {
+  storage::Store& store = store_;
+  auto job = [this, shared, &cfg, &pool, &clock, &store] {
     auto outcome = run_round(cfg, pool, clock, *shared, &cancel_);
+    if (outcome.plan && !cancel_) stage(outcome, *shared, store, clock);
     auto out = std::make_shared<Outcome>(std::move(outcome));
     // back to the kernel; if it is stopping, the round's missions stay "planning" in the store and are
     // queued again at the next start (the start-up recovery does that)
@@ -154,6 +156,37 @@ PlanningService::Outcome PlanningService::run_round(const Config& cfg, WorkerPoo
   return out;
 }
 
+void PlanningService::stage(Outcome& out, const Round& round, storage::Store& store, const core::Clock& clock) {
+  try {
+    out.record = storage::to_record(*round.world, *out.plan, round.missions);
+    out.record.created_at_ms = clock.system_ms();
+    out.staged = store.stage_plan(out.record);
+    out.prepared = PlanExecution::prepare(out.staged, round.world, round.missions, *out.plan);
+  } catch (const std::exception& e) {  // finish_round stores it on the kernel, as without staging
+    spdlog::warn("plan not staged off the kernel: {}", e.what());
+    if (out.staged != 0) {
+      try {
+        store.discard_staged_plan(std::exchange(out.staged, 0));
+      } catch (const std::exception&) {  // the next start discards it
+      }
+    }
+    out.prepared.reset();
+  }
+}
+
+void PlanningService::discard_staged(Outcome& out) {
+  if (out.staged == 0) return;
+  auto discard = [&store = store_, id = std::exchange(out.staged, 0)] {
+    try {
+      store.discard_staged_plan(id);
+    } catch (const std::exception& e) {
+      spdlog::warn("staged plan {} not discarded ({}); the next start discards it", id, e.what());
+    }
+  };
+  if (!pool_.submit(discard)) discard();
+  free_on(pool_, std::move(out.prepared));
+}
+
 namespace {
 /// The planner saw PlanOptions::cancel: the missions it had not planned failed with "planning was cancelled".
 bool was_cancelled(const auto& outcome) {
@@ -179,6 +212,7 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
     // plan the rest again later
     for (const auto& m : round.missions)
       if (!cancelled_in_round_.count(m.id)) requeue(m.id, stopping_ ? "fleetd stopped while planning" : "");
+    if (!stopping_) discard_staged(outcome);  // at a stop the next start discards it
     round_missions_.clear();
     cancelled_in_round_.clear();
     request();
@@ -202,9 +236,22 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
                            {"merge", t.merge_ms},
                            {"total", t.total_ms}})
     metrics_.planning_seconds(stage, ms / 1000.0);
-  auto record = storage::to_record(*round.world, plan, round.missions);
-  record.created_at_ms = clock_.system_ms();
-  auto id = store_.save_plan(record);
+  std::int64_t id = 0;
+  if (outcome.staged != 0) {
+    try {
+      store_.activate_plan(outcome.staged, clock_.system_ms());
+      id = std::exchange(outcome.staged, 0);
+    } catch (const std::exception& e) {
+      spdlog::warn("staged plan {} not put in effect ({}): stored again", outcome.staged, e.what());
+      discard_staged(outcome);
+    }
+  }
+  if (id == 0) {
+    auto record = outcome.prepared ? std::move(outcome.record) : storage::to_record(*round.world, plan, round.missions);
+    record.created_at_ms = clock_.system_ms();
+    id = store_.save_plan(record);
+    outcome.prepared.reset();
+  }
   metrics_.round(core::to_string(plan.status));
   std::set<std::string> failed;
   for (const auto& f : plan.failures) {
@@ -215,7 +262,11 @@ void PlanningService::finish_round(const Round& round, Outcome outcome) {
   const auto makespan = plan.stats.makespan;
   const auto groups = plan.groups.size();
   const auto plan_status = plan.status;
-  exec_.install(id, round.world, round.missions, std::move(plan));
+  if (outcome.prepared) {
+    free_on(pool_, exec_.install(std::move(outcome.prepared)));
+  } else {
+    exec_.install(id, round.world, round.missions, std::move(plan));
+  }
   for (const auto& m : round.missions)
     if (!failed.count(m.id)) ledger_.set(m.id, status::planned);
   bus_.publish(EventKind::plan_created, {{"plan", id},

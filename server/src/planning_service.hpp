@@ -67,6 +67,11 @@ class PlanningService {
     std::optional<core::Plan> plan;
     std::string error;  // the planner threw, or the plan broke a rule
     double seconds = 0;
+    // the plan stored (staged) and prepared for execution on the pool; record: to store it on the kernel
+    // instead, should activating the staged one fail
+    std::int64_t staged = 0;
+    std::unique_ptr<PlanExecution::Prepared> prepared;
+    storage::PlanRecord record;
   };
   struct Round {
     std::shared_ptr<const core::World> world;
@@ -75,6 +80,10 @@ class PlanningService {
   };
   void start_round();
   void finish_round(const Round& round, Outcome outcome);
+  /// On the pool: stores the round's plan staged and prepares it for execution (on failure, neither).
+  static void stage(Outcome& out, const Round& round, storage::Store& store, const core::Clock& clock);
+  /// A staged plan that will not be put in effect is deleted on the pool.
+  void discard_staged(Outcome& out);
   static Outcome run_round(const Config& cfg, WorkerPool& pool, const core::Clock& clock, const Round& round,
                            const std::atomic<bool>* cancel);
 

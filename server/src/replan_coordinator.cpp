@@ -29,6 +29,14 @@ struct ReplanCoordinator::Job {
   bool arrival = false;
   std::vector<core::MissionSpec> arrivals;
   core::ArrivalOptions arrival_options;
+  // built on the pool from a replanned outcome (merge): the merged plan, staged in the store and made ready
+  // to execute; per carried action (the merged plan's first ones) its index in the plan it replaces
+  std::unique_ptr<PlanExecution::Prepared> prepared;
+  std::vector<std::size_t> carried_from;
+  std::set<std::size_t> kept;
+  std::int64_t staged = 0;  // the staged plan's id, 0: none
+  std::string merge_error;  // why the outcome could not be merged or staged
+  double merged_ms = 0, staged_ms = 0, prepared_ms = 0;
 };
 
 namespace {
@@ -267,6 +275,7 @@ void ReplanCoordinator::run(const std::shared_ptr<Job>& job) {
       job->outcome.status = core::ReplanStatus::rejected;
       job->outcome.reason = std::string("re-planning error: ") + e.what();
     }
+    if (job->outcome.status == core::ReplanStatus::replanned && !cancel_) merge(*job, store_, clock_);
     loop_.post_heavy([this, job] { finish(job); });
   };
   if (!pool_.submit(work)) work();
@@ -307,11 +316,12 @@ void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
       }
     }
   } clear{*this, *job};
-  if (stopping_) {  // the plan stays as it is; the next start resumes it
+  if (stopping_) {  // the plan stays as it is; the next start resumes it (and discards what was staged)
     give_back("fleetd stopped while planning");
     return;
   }
   if (auto why = stale(*job); !why.empty()) {
+    discard_staged(*job);
     ++reruns_;
     LogScope scope(LogFields::of_plan(std::to_string(job->plan_id)));
     spdlog::info("re-plan of plan {} is stale ({}): planned again from the state now", job->plan_id, why);
@@ -337,43 +347,34 @@ void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
   schedule();  // reports that arrived meanwhile
 }
 
-void ReplanCoordinator::apply(Job& job) {
-  const auto started = clock_.steady_now();
-  auto& out = job.outcome;
+void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock& clock) {
+  const auto t0 = clock.steady_now();
+  const auto& out = job.outcome;
   const auto& w = *job.world;
   const auto n = w.robot_count();
-  if (out.status != core::ReplanStatus::replanned) {
-    exec_.pump();
-    return fallback(job.reports, job.trouble, out.reason.empty() ? "no plan" : out.reason, core::to_string(out.status));
-  }
-  const auto& d = exec_.dispatcher();
-
   // the new plan on a timeline from the earliest running action (starts >= 0), and the world then
   core::Millis base = 0;
   for (const auto& a : out.running) base = std::min(base, a.start);
   std::vector<core::Action> actions;
-  std::vector<PlanExecution::Carried> carried;
-  std::set<std::size_t> kept;
+  actions.reserve(out.running.size() + out.plan.actions.size());
   for (auto a : out.running) {
     std::optional<std::size_t> old;
     if (a.robot.valid() && a.robot.v < n) old = job.carried[a.robot.v];
     if (!old) {
-      exec_.pump();
-      return fallback(job.reports, job.trouble, "running action of robot " + w.robot(a.robot).name + " not in flight",
-                      "replanned");
+      job.merge_error = "running action of robot " + w.robot(a.robot).name + " not in flight";
+      return;
     }
     a.start -= base;
     actions.push_back(a);
-    // reconciled: the state it has now (the robot may have finished it while the policy ran)
-    carried.push_back({*old, d.state(*old), exec_.action_id(*old)});
-    kept.insert(*old);
+    job.carried_from.push_back(*old);
+    job.kept.insert(*old);
   }
   for (auto a : out.plan.actions) {
     a.start -= base;
     actions.push_back(a);
   }
   core::Plan next = out.plan;
-  next.actions = actions;
+  next.actions = std::move(actions);
   for (auto& a : next.coarse) a.start -= base;
   next.stats.makespan -= base;
   auto start_spec = out.world;
@@ -384,11 +385,73 @@ void ReplanCoordinator::apply(Job& job) {
     next_world = std::make_shared<const core::World>(w, start_spec);
     record = storage::to_record(*next_world, next, out.missions);
   } catch (const std::exception& e) {
+    job.merge_error = std::string("the merged plan cannot be stored: ") + e.what();
+    return;
+  }
+  record.created_at_ms = clock.system_ms();
+  const auto t1 = clock.steady_now();
+  try {
+    job.staged = store.stage_plan(record);
+  } catch (const std::exception& e) {
+    job.merge_error = std::string("the merged plan cannot be stored: ") + e.what();
+    return;
+  }
+  const auto t2 = clock.steady_now();
+  job.prepared = PlanExecution::prepare(job.staged, next_world, out.missions, std::move(next));
+  const auto t3 = clock.steady_now();
+  const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
+  job.merged_ms = ms(t1 - t0);
+  job.staged_ms = ms(t2 - t1);
+  job.prepared_ms = ms(t3 - t2);
+}
+
+void ReplanCoordinator::discard_staged(Job& job) {
+  if (job.staged == 0) return;
+  // off the kernel: its ~30,000 rows take a while to delete (a restart would discard it too)
+  auto discard = [&store = store_, id = std::exchange(job.staged, 0)] {
+    try {
+      store.discard_staged_plan(id);
+    } catch (const std::exception& e) {
+      spdlog::warn("staged plan {} not discarded ({}); the next start discards it", id, e.what());
+    }
+  };
+  if (!pool_.submit(discard)) discard();
+  release_later(std::move(job.prepared));
+}
+
+void ReplanCoordinator::release_later(std::unique_ptr<PlanExecution::Prepared> p) { free_on(pool_, std::move(p)); }
+
+void ReplanCoordinator::apply(Job& job) {
+  const auto started = clock_.steady_now();
+  auto& out = job.outcome;
+  if (out.status != core::ReplanStatus::replanned) {
+    exec_.pump();
+    return fallback(job.reports, job.trouble, out.reason.empty() ? "no plan" : out.reason, core::to_string(out.status));
+  }
+  if (!job.merge_error.empty() || !job.prepared) {
+    discard_staged(job);
+    exec_.pump();
+    return fallback(job.reports, job.trouble, job.merge_error.empty() ? "the merge was cancelled" : job.merge_error,
+                    "replanned");
+  }
+  const auto& d = exec_.dispatcher();
+  // reconciled: each carried action takes the state it has now (its robot may have finished it meanwhile)
+  std::vector<PlanExecution::Carried> carried;
+  carried.reserve(job.carried_from.size());
+  for (auto old : job.carried_from) carried.push_back({old, d.state(old), exec_.action_id(old)});
+  const auto& kept = job.kept;
+  const auto& next = job.prepared->plan;  // until it is installed
+  const auto id = std::exchange(job.staged, 0);
+  try {  // first: if it cannot be put in effect, nothing else has changed
+    store_.activate_plan(id, clock_.system_ms());
+  } catch (const std::exception& e) {
+    job.staged = id;
+    discard_staged(job);
     exec_.pump();
     return fallback(job.reports, job.trouble, std::string("the merged plan cannot be stored: ") + e.what(),
                     "replanned");
   }
-  record.created_at_ms = clock_.system_ms();
+  const auto activated = clock_.steady_now();
 
   world_.apply_changes(out.changes);
   // the old plan: what is not carried over is cancelled (robots told of released actions, unless broken)
@@ -400,14 +463,13 @@ void ReplanCoordinator::apply(Job& job) {
   const auto old_missions = exec_.missions();
 
   const auto cancelled = clock_.steady_now();
-  auto id = store_.save_plan(record);
-  const auto saved = clock_.steady_now();
   const auto action_count = next.actions.size();
   const auto makespan = next.stats.makespan;
   const auto groups = next.groups.size();
   const auto plan_status = next.status;
   const auto failures = next.failures;
-  exec_.replace(id, next_world, out.missions, std::move(next), carried);
+  const auto saved = clock_.steady_now();
+  release_later(exec_.replace(std::move(job.prepared), carried));
   const auto installed = clock_.steady_now();
   // missions: done before the re-plan, failed by it, or going on
   std::set<std::string> failed;
@@ -443,11 +505,12 @@ void ReplanCoordinator::apply(Job& job) {
   const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
   const auto now = clock_.steady_now();
   spdlog::info(
-      "plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms, applied in {:.2f} ms (merged "
-      "{:.1f}, old plan cancelled {:.1f}, stored {:.1f}, dispatcher {:.1f}, missions and events {:.1f})",
+      "plan {} re-planned as plan {} ({} {}; robots re-planned: {}) in {:.2f} ms; off the kernel merged in {:.1f} "
+      "ms, staged {:.1f}, dispatcher built {:.1f}; applied in {:.2f} ms (old plan cancelled {:.1f}, activated "
+      "{:.1f}, installed {:.1f}, missions and events {:.1f})",
       old_id, id, core::to_string(out.trouble), core::to_string(out.scope), out.replanned_robots.size(),
-      out.times.total_ms, ms(now - started), ms(prepared - started), ms(cancelled - prepared), ms(saved - cancelled),
-      ms(installed - saved), ms(now - installed));
+      out.times.total_ms, job.merged_ms, job.staged_ms, job.prepared_ms, ms(now - started), ms(cancelled - prepared),
+      ms(activated - started), ms(installed - saved), ms(now - installed));
   exec_.pump();
   exec_.settle();
 }

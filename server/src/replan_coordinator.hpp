@@ -1,7 +1,8 @@
 // The re-plan coordinator: failure reports (blocked paths, breakdowns, lost robots, an operator's request)
 // are coalesced for a short window, then core::ReplanPolicy plans from a snapshot of the execution state on
 // the worker pool -- never on the kernel thread -- and its outcome comes back to the kernel to be applied in
-// one unit of work.
+// one unit of work. The merged plan is also built, stored (staged: Store::stage_plan) and prepared for the
+// dispatcher on the pool; the kernel only puts it in effect.
 //
 // While the policy runs, the plan in execution keeps going: robots finish what they were given and their
 // reports are taken, but nothing new is released (PlanExecution::hold), so the outcome's "running" actions
@@ -87,6 +88,13 @@ class ReplanCoordinator {
   /// Why the outcome no longer fits the state, or empty.
   [[nodiscard]] std::string stale(const Job& job) const;
   void apply(Job& job);
+  /// On the pool, after the policy: merges a replanned outcome with the carried actions, stages it in the
+  /// store and prepares it for execution (reads only the job, never the kernel's state).
+  static void merge(Job& job, storage::Store& store, const core::Clock& clock);
+  /// A staged plan that will not be put in effect is deleted on the pool.
+  void discard_staged(Job& job);
+  /// Frees a plan's execution state on the pool (its graph and ids take a while to free).
+  void release_later(std::unique_ptr<PlanExecution::Prepared> p);
   void fallback(const std::vector<core::FailureReport>& reports, const std::string& trouble, const std::string& why,
                 std::string_view status);
 

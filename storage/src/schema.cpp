@@ -219,7 +219,16 @@ void rewrite_in_list_checks(Database& db) {
   if (verdict != "ok") throw Error(0, "schema 3: integrity check after rewriting the CHECKs: " + verdict);
 }
 
-constexpr std::array<Migration, 3> kMigrations{{{kV1, nullptr}, {kV2, nullptr}, {kV3, rewrite_in_list_checks}}};
+// Schema 4: a staged plan. A re-plan of a large fleet writes its ~30,000 action rows while the plan it
+// replaces still runs, in short transactions of its own (Store::stage_plan), and the kernel makes it current
+// in one small write (activate_plan). Until then it is not listed, read or current; a restart deletes it.
+constexpr std::string_view kV4 = R"sql(
+ALTER TABLE plans ADD COLUMN staged INTEGER NOT NULL DEFAULT 0 CHECK (staged = 0 OR staged = 1);
+CREATE INDEX plans_staged ON plans(id) WHERE staged = 1;
+)sql";
+
+constexpr std::array<Migration, 4> kMigrations{
+    {{kV1, nullptr}, {kV2, nullptr}, {kV3, rewrite_in_list_checks}, {kV4, nullptr}}};
 
 int read_version(Database& db) {
   auto st = db.prepare("PRAGMA user_version");

@@ -4,8 +4,11 @@
 
 #include "codec.hpp"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <mutex>
+#include <thread>
 #include <type_traits>
 
 namespace fleetd::storage {
@@ -329,47 +332,80 @@ class SqliteStore final : public Store {
     std::lock_guard lock(mu_);
     open_batch();
     Transaction tx(db_);
-    auto ins = db_.cached(
-        "INSERT INTO plans (created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl)"
-        " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
-    auto coarse = plan.coarse;
-    for (std::size_t i = 0; i < coarse.size(); ++i) coarse[i].seq = static_cast<std::int64_t>(i);
-    ins.bind(1, plan.created_at_ms != 0 ? plan.created_at_ms : now_()).bind(2, core::to_string(plan.status));
-    ins.bind(3, codec::stats_to_json(plan.stats)).bind(4, codec::groups_to_json(plan.groups));
-    ins.bind(5, codec::strings_to_json(plan.missions)).bind(6, codec::strings_to_json(plan.assignment));
-    ins.bind(7, codec::failures_to_json(plan.failures)).bind(8, codec::actions_to_json(coarse));
-    ins.bind(9, plan.pddl);
-    ins.run();
-    const auto id = db_.last_insert_rowid();
-
-    auto supersede = db_.cached("UPDATE plans SET superseded_by = :id WHERE superseded_by IS NULL AND id <> :id");
-    supersede.bind(":id", id).run();
-
-    auto act = db_.cached(
-        "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, object, start_ms, duration_ms,"
-        " mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
-    for (std::size_t i = 0; i < plan.actions.size(); ++i) {
-      const auto& a = plan.actions[i];
-      with_context(
-          "save_plan: action " + std::to_string(i) + " (" + a.robot + " " + std::string(core::to_string(a.type)) + ")",
-          [&] {
-            act.reset();
-            act.bind(1, id).bind(2, i).bind(3, a.robot).bind(4, core::to_string(a.type));
-            act.bind_text_or_null(5, a.from_place).bind_text_or_null(6, a.place);
-            act.bind_text_or_null(7, a.object).bind(8, a.start_ms).bind(9, a.duration_ms);
-            act.bind_text_or_null(10, a.mission).bind(11, a.state);
-            act.run();
-          });
-    }
+    const auto id = insert_plan_row(plan, false);
+    supersede_all_but(id);
+    insert_action_rows(id, plan.actions, 0, plan.actions.size());
     apply_status_updates(mission_updates);
     tx.commit();
     return id;
   }
 
+  std::int64_t stage_plan(const PlanRecord& plan) override {
+    std::int64_t id = 0;
+    {
+      std::lock_guard lock(mu_);
+      if (batch_depth_ > 0)
+        throw Error(0, "stage_plan inside a batch: a staged plan is written in its own transactions");
+      Transaction tx(db_);
+      id = insert_plan_row(plan, true);
+      tx.commit();
+    }
+    // short transactions, and between them a batch that waits for the connection goes first
+    constexpr std::size_t kRowsPerTransaction = 256;
+    for (std::size_t from = 0; from < plan.actions.size(); from += kRowsPerTransaction) {
+      while (batches_waiting_.load(std::memory_order_acquire) > 0) std::this_thread::yield();
+      std::lock_guard lock(mu_);
+      Transaction tx(db_);
+      insert_action_rows(id, plan.actions, from, std::min(plan.actions.size(), from + kRowsPerTransaction));
+      tx.commit();
+    }
+    return id;
+  }
+
+  void activate_plan(std::int64_t id, std::int64_t created_at_ms) override {
+    std::lock_guard lock(mu_);
+    open_batch();
+    Transaction tx(db_);
+    auto st = db_.cached("UPDATE plans SET staged = 0, created_at = ? WHERE id = ? AND staged = 1");
+    st.bind(1, created_at_ms != 0 ? created_at_ms : now_()).bind(2, id);
+    if (st.run() == 0) throw Error(0, "activate_plan: no staged plan " + std::to_string(id));
+    auto newer = db_.cached("SELECT id FROM plans WHERE id > ? AND staged = 0 AND superseded_by IS NULL LIMIT 1");
+    newer.bind(1, id);
+    if (newer.step())
+      throw Error(0, "activate_plan: plan " + std::to_string(id) + " is older than the current plan " +
+                         std::to_string(newer.int64(0)));
+    supersede_all_but(id);
+    tx.commit();
+  }
+
+  bool discard_staged_plan(std::int64_t id) override {
+    std::lock_guard lock(mu_);
+    open_batch();
+    Transaction tx(db_);
+    auto is_staged = db_.cached("SELECT 1 FROM plans WHERE id = ? AND staged = 1");
+    is_staged.bind(1, id);
+    if (!is_staged.step()) return false;
+    is_staged.reset();
+    db_.cached("DELETE FROM plan_actions WHERE plan_id = ?").bind(1, id).run();
+    db_.cached("DELETE FROM plans WHERE id = ?").bind(1, id).run();
+    tx.commit();
+    return true;
+  }
+
+  std::int64_t discard_staged_plans() override {
+    std::lock_guard lock(mu_);
+    open_batch();
+    Transaction tx(db_);
+    db_.cached("DELETE FROM plan_actions WHERE plan_id IN (SELECT id FROM plans WHERE staged = 1)").run();
+    const auto n = db_.cached("DELETE FROM plans WHERE staged = 1").run();
+    tx.commit();
+    return n;
+  }
+
   std::optional<PlanRecord> current_plan() override {
     std::lock_guard lock(mu_);
     Transaction snapshot(db_, TransactionMode::deferred);
-    auto st = db_.cached("SELECT id FROM plans WHERE superseded_by IS NULL ORDER BY id DESC LIMIT 1");
+    auto st = db_.cached("SELECT id FROM plans WHERE superseded_by IS NULL AND staged = 0 ORDER BY id DESC LIMIT 1");
     if (!st.step()) return std::nullopt;
     auto plan = read_plan(st.int64(0));
     snapshot.commit();
@@ -389,13 +425,13 @@ class SqliteStore final : public Store {
     Transaction snapshot(db_, TransactionMode::deferred);
     PlanPage page;
     {
-      auto st = db_.cached("SELECT COUNT(*) FROM plans");
+      auto st = db_.cached("SELECT COUNT(*) FROM plans WHERE staged = 0");
       if (st.step()) page.total = st.int64(0);
     }
     auto st = db_.cached(
         "SELECT p.id, p.created_at, p.status, p.stats, p.superseded_by,"
         " (SELECT COUNT(*) FROM plan_actions a WHERE a.plan_id = p.id)"
-        " FROM plans p ORDER BY p.id DESC LIMIT ? OFFSET ?");
+        " FROM plans p WHERE p.staged = 0 ORDER BY p.id DESC LIMIT ? OFFSET ?");
     st.bind(1, limit).bind(2, offset < 0 ? 0 : offset);
     while (st.step()) {
       PlanSummary s;
@@ -438,7 +474,9 @@ class SqliteStore final : public Store {
   }
 
   void begin_batch() override {
+    batches_waiting_.fetch_add(1, std::memory_order_acq_rel);
     mu_.lock();
+    batches_waiting_.fetch_sub(1, std::memory_order_acq_rel);
     ++batch_depth_;  // the transaction begins with the batch's first write (a batch of reads costs nothing)
   }
 
@@ -515,6 +553,53 @@ class SqliteStore final : public Store {
   }
 
   // Caller holds mu_ and a write transaction.
+  std::int64_t insert_plan_row(const PlanRecord& plan, bool staged) {
+    auto ins = db_.cached(
+        "INSERT INTO plans (created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl,"
+        " staged) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    auto coarse = plan.coarse;
+    for (std::size_t i = 0; i < coarse.size(); ++i) coarse[i].seq = static_cast<std::int64_t>(i);
+    ins.bind(1, plan.created_at_ms != 0 ? plan.created_at_ms : now_()).bind(2, core::to_string(plan.status));
+    ins.bind(3, codec::stats_to_json(plan.stats)).bind(4, codec::groups_to_json(plan.groups));
+    ins.bind(5, codec::strings_to_json(plan.missions)).bind(6, codec::strings_to_json(plan.assignment));
+    ins.bind(7, codec::failures_to_json(plan.failures)).bind(8, codec::actions_to_json(coarse));
+    ins.bind(9, plan.pddl).bind(10, staged ? 1 : 0);
+    ins.run();
+    return db_.last_insert_rowid();
+  }
+
+  // Caller holds mu_ and a write transaction: every other current plan is superseded by `id` (older ones;
+  // a staged plan is no one's successor yet).
+  void supersede_all_but(std::int64_t id) {
+    auto supersede =
+        db_.cached("UPDATE plans SET superseded_by = :id WHERE superseded_by IS NULL AND id < :id AND staged = 0");
+    supersede.bind(":id", id).run();
+  }
+
+  // Caller holds mu_ and a write transaction: actions [from, to) of plan `id`.
+  void insert_action_rows(std::int64_t id, const std::vector<ActionRecord>& actions, std::size_t from, std::size_t to) {
+    auto act = db_.cached(
+        "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, object, start_ms, duration_ms,"
+        " mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    for (std::size_t i = from; i < to; ++i) {
+      const auto& a = actions[i];
+      with_context(
+          [&] {
+            return "save_plan: action " + std::to_string(i) + " (" + a.robot + " " +
+                   std::string(core::to_string(a.type)) + ")";
+          },
+          [&] {
+            act.reset();
+            act.bind(1, id).bind(2, i).bind(3, a.robot).bind(4, core::to_string(a.type));
+            act.bind_text_or_null(5, a.from_place).bind_text_or_null(6, a.place);
+            act.bind_text_or_null(7, a.object).bind(8, a.start_ms).bind(9, a.duration_ms);
+            act.bind_text_or_null(10, a.mission).bind(11, a.state);
+            act.run();
+          });
+    }
+  }
+
+  // Caller holds mu_ and a write transaction.
   void apply_status_updates(const std::vector<MissionStatusUpdate>& updates) {
     if (updates.empty()) return;
     const auto now = now_();
@@ -531,7 +616,7 @@ class SqliteStore final : public Store {
   std::optional<PlanRecord> read_plan(std::int64_t id) {
     auto st = db_.cached(
         "SELECT id, created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl,"
-        " superseded_by FROM plans WHERE id = ?");
+        " superseded_by FROM plans WHERE id = ? AND staged = 0");
     st.bind(1, id);
     if (!st.step()) return std::nullopt;
     PlanRecord p;
@@ -566,6 +651,8 @@ class SqliteStore final : public Store {
       a.duration_ms = acts.int64(7);
       a.mission = acts.text(8);
       a.state = acts.text(9);
+      // a superseded plan's actions that never left the store were cancelled with it (nothing rewrote them)
+      if (p.superseded_by && a.state == "pending") a.state = "cancelled";
       p.actions.push_back(std::move(a));
     }
     return p;
@@ -575,8 +662,9 @@ class SqliteStore final : public Store {
   // holds it from begin_batch() to commit_batch() while the calls in between take it again
   std::recursive_mutex mu_;
   int batch_depth_ = 0;
-  bool batch_open_ = false;    // the batch's transaction has begun
-  bool batch_doomed_ = false;  // a nested unit rolled back: the outermost rolls back too
+  std::atomic<int> batches_waiting_{0};  // threads in begin_batch waiting for mu_ (stage_plan lets them first)
+  bool batch_open_ = false;              // the batch's transaction has begun
+  bool batch_doomed_ = false;            // a nested unit rolled back: the outermost rolls back too
   Database db_;
   std::function<std::int64_t()> now_;
 };

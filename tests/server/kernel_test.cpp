@@ -420,6 +420,10 @@ class FailingStore final : public storage::Store {
   std::int64_t save_plan(const storage::PlanRecord& p, const std::vector<storage::MissionStatusUpdate>& u) override {
     return s_->save_plan(p, u);
   }
+  std::int64_t stage_plan(const storage::PlanRecord& p) override { return s_->stage_plan(p); }
+  void activate_plan(std::int64_t id, std::int64_t at) override { s_->activate_plan(id, at); }
+  bool discard_staged_plan(std::int64_t id) override { return s_->discard_staged_plan(id); }
+  std::int64_t discard_staged_plans() override { return s_->discard_staged_plans(); }
   std::optional<storage::PlanRecord> current_plan() override { return s_->current_plan(); }
   std::optional<storage::PlanRecord> get_plan(std::int64_t id) override { return s_->get_plan(id); }
   storage::PlanPage list_plans(std::int64_t l, std::int64_t o) override { return s_->list_plans(l, o); }
@@ -601,6 +605,40 @@ TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
   std::size_t replans = 0;
   for (const auto& f : op->frames()) replans += f.value("kind", "") == "replan";
   EXPECT_EQ(replans, 1u) << "the stale outcome was dropped, not applied";
+  // the stale outcome's plan had been staged in the store: it is deleted on the pool (FIFO, one worker)
+  std::promise<void> flushed;
+  pool.submit([&flushed] { flushed.set_value(); });
+  flushed.get_future().wait();
+  EXPECT_EQ(store.discard_staged_plans(), 0) << "nothing is left staged";
+  const auto plans = store.list_plans(10, 0);
+  ASSERT_EQ(plans.total, 2) << "the first plan and the re-plan that replaced it";
+  const auto first = store.get_plan(plans.plans.back().id);
+  ASSERT_TRUE(first && first->superseded_by);
+  for (const auto& a : first->actions) EXPECT_NE(a.state, "pending") << "a replaced plan has nothing pending";
+}
+
+TEST(FleetStart, APlanLeftStagedByAStoppedFleetdIsDiscardedAndTheCurrentOneKept) {
+  core::FakeClock clock;
+  auto store = storage::open_sqlite_store(":memory:");
+  WorkerPool pool{1};
+  api::Metrics metrics;
+  Config cfg;
+  cfg.world_file = source_path("config/worlds/paper-6x6.json");
+  storage::PlanRecord current;
+  current.status = core::PlanStatus::complete;
+  const auto current_id = store->save_plan(current);
+  storage::PlanRecord left;
+  left.status = core::PlanStatus::complete;
+  const auto staged = store->stage_plan(left);
+  {
+    Fleet fleet(cfg, *store, pool, metrics, clock);
+    fleet.start();
+    fleet.stop();
+  }
+  EXPECT_FALSE(store->discard_staged_plan(staged)) << "the start discarded it";
+  EXPECT_EQ(store->current_plan()->id, current_id);
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+  pool.stop();
 }
 
 }  // namespace

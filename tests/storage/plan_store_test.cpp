@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <thread>
+
 namespace fleetd::storage {
 namespace {
 
@@ -132,8 +135,10 @@ TEST_P(PlanStoreTest, NewPlanSupersedesTheCurrentOneAndKeepsHistory) {
   EXPECT_EQ(store->get_plan(a)->superseded_by, b);
   EXPECT_EQ(store->get_plan(b)->superseded_by, c);
   EXPECT_EQ(store->get_plan(c)->superseded_by, std::nullopt);
-  // Old plans keep their own actions.
-  expect_same_content(*store->get_plan(a), sample_plan(0));
+  // Old plans keep their own actions; what never left the store reads as cancelled with its plan.
+  auto was = sample_plan(0);
+  for (auto& act : was.actions) act.state = "cancelled";
+  expect_same_content(*store->get_plan(a), was);
 
   auto page = store->list_plans(2, 0);
   EXPECT_EQ(page.total, 3);
@@ -177,10 +182,132 @@ TEST_P(PlanStoreTest, ActionStateUpdates) {
   EXPECT_EQ(got->actions[0].state, "started");
   EXPECT_EQ(got->actions[1].state, "failed");
   EXPECT_EQ(got->actions[2].state, "pending");
-  // The other plan's actions are untouched.
+  // The other plan's actions are untouched: the superseded plan's pending ones read as cancelled, the one
+  // that left the store keeps its state.
+  EXPECT_TRUE(store->update_action_state(a, 0, "completed"));
   const auto other = store->get_plan(a);  // held: a range-for over a temporary's member would dangle
   ASSERT_TRUE(other);
-  for (const auto& act : other->actions) EXPECT_EQ(act.state, "pending");
+  EXPECT_EQ(other->actions[0].state, "completed");
+  for (std::size_t i = 1; i < other->actions.size(); ++i) EXPECT_EQ(other->actions[i].state, "cancelled");
+}
+
+PlanRecord many_actions(std::size_t n) {
+  PlanRecord p = sample_plan(0);
+  p.actions.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    p.actions.push_back(action("robot" + std::to_string(i % 7), core::ActionType::goto_place, "corridor101",
+                               "corridor102", static_cast<core::Millis>(i), 10));
+    p.actions.back().seq = static_cast<std::int64_t>(i);
+  }
+  return p;
+}
+
+TEST_P(PlanStoreTest, AStagedPlanIsNotCurrentListedOrReadUntilActivated) {
+  const auto a = store->save_plan(sample_plan(0));
+  const auto want = many_actions(1000);  // several of stage_plan's transactions
+  const auto s = store->stage_plan(want);
+  EXPECT_GT(s, a);
+  EXPECT_EQ(store->current_plan()->id, a);
+  EXPECT_EQ(store->get_plan(s), std::nullopt);
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+  EXPECT_EQ(store->list_plans(10, 0).plans.size(), 1u);
+  EXPECT_EQ(store->get_plan(a)->superseded_by, std::nullopt);
+
+  store->activate_plan(s, 1'800'000'000'000);
+  EXPECT_EQ(store->current_plan()->id, s);
+  EXPECT_EQ(store->get_plan(a)->superseded_by, s);
+  auto got = store->get_plan(s);
+  ASSERT_TRUE(got);
+  auto expected = want;
+  expected.created_at_ms = 1'800'000'000'000;
+  expect_same_content(*got, expected);
+  EXPECT_EQ(store->list_plans(10, 0).total, 2);
+  EXPECT_THROW(store->activate_plan(s, 0), Error);  // no longer staged
+  EXPECT_FALSE(store->discard_staged_plan(s));      // nor discarded: it is the current plan
+  EXPECT_EQ(store->current_plan()->id, s);
+}
+
+TEST_P(PlanStoreTest, AStagedPlanIsActivatedInTheCallersUnitOfWorkOrNotAtAll) {
+  const auto a = store->save_plan(sample_plan(0));
+  const auto s = store->stage_plan(sample_plan(100));
+  {
+    Store::UnitOfWork unit(*store);
+    store->activate_plan(s, 0);
+    EXPECT_TRUE(store->update_action_state(s, 0, "started"));
+  }  // rolled back
+  EXPECT_EQ(store->current_plan()->id, a);
+  EXPECT_EQ(store->get_plan(s), std::nullopt);
+  {
+    Store::UnitOfWork unit(*store);
+    store->activate_plan(s, 0);
+    EXPECT_TRUE(store->update_action_state(s, 0, "started"));
+    unit.commit();
+  }
+  EXPECT_EQ(store->current_plan()->id, s);
+  EXPECT_EQ(store->get_plan(s)->created_at_ms, 42);  // 0: the store's clock
+  EXPECT_EQ(store->get_plan(s)->actions[0].state, "started");
+}
+
+TEST_P(PlanStoreTest, StagingInsideABatchIsRefusedAndWritesNothing) {
+  Store::UnitOfWork unit(*store);
+  EXPECT_THROW(store->stage_plan(sample_plan(0)), Error);
+  unit.commit();
+  EXPECT_EQ(store->discard_staged_plans(), 0);
+}
+
+TEST_P(PlanStoreTest, AStagedPlanOlderThanTheCurrentOneIsNotActivated) {
+  const auto s = store->stage_plan(sample_plan(0));
+  const auto b = store->save_plan(sample_plan(100));  // the plan was replaced while s was being staged
+  EXPECT_EQ(store->current_plan()->id, b);
+  EXPECT_THROW(store->activate_plan(s, 0), Error);
+  EXPECT_EQ(store->current_plan()->id, b);
+  EXPECT_EQ(store->get_plan(b)->superseded_by, std::nullopt);
+  EXPECT_TRUE(store->discard_staged_plan(s));
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+}
+
+TEST_P(PlanStoreTest, DiscardedStagedPlansLeaveNothing) {
+  const auto a = store->save_plan(sample_plan(0));
+  const auto s1 = store->stage_plan(many_actions(300));
+  const auto s2 = store->stage_plan(sample_plan(5));
+  EXPECT_TRUE(store->discard_staged_plan(s1));
+  EXPECT_FALSE(store->discard_staged_plan(s1));
+  EXPECT_FALSE(store->discard_staged_plan(a));  // not staged: kept
+  EXPECT_EQ(store->discard_staged_plans(), 1);  // s2, as at a restart
+  EXPECT_THROW(store->activate_plan(s2, 0), Error);
+  EXPECT_EQ(store->current_plan()->id, a);
+  EXPECT_EQ(store->list_plans(10, 0).total, 1);
+  expect_same_content(*store->get_plan(a), sample_plan(0));
+  // the ids of discarded plans may be given again; the plan saved next is current
+  const auto c = store->save_plan(sample_plan(9));
+  EXPECT_EQ(store->current_plan()->id, c);
+  EXPECT_EQ(store->get_plan(a)->superseded_by, c);
+}
+
+// Staging runs on a planning thread while the kernel's units of work go on: each waits for one of the
+// staging's short transactions at most, and both end whole (run under ThreadSanitizer too).
+TEST_P(PlanStoreTest, UnitsOfWorkOnAnotherThreadGoOnWhileAPlanIsStaged) {
+  const auto a = store->save_plan(sample_plan(0));
+  std::atomic<bool> staged{false};
+  std::int64_t s = 0;
+  std::thread stager([&] {
+    s = store->stage_plan(many_actions(3000));
+    staged = true;
+  });
+  int units = 0;
+  for (; units < 2000 && !staged; ++units) {
+    Store::UnitOfWork unit(*store);
+    store->update_action_state(a, units % 3, units % 2 ? "released" : "started");
+    unit.commit();
+  }
+  stager.join();
+  EXPECT_GT(units, 0);
+  EXPECT_EQ(store->current_plan()->id, a);
+  store->activate_plan(s, 0);
+  auto got = store->get_plan(s);
+  ASSERT_TRUE(got);
+  ASSERT_EQ(got->actions.size(), 3000u);
+  for (std::size_t i = 0; i < got->actions.size(); ++i) ASSERT_EQ(got->actions[i].seq, static_cast<std::int64_t>(i));
 }
 
 TEST_P(PlanStoreTest, SaveAppliesMissionStatusUpdatesInTheSameTransaction) {

@@ -79,13 +79,26 @@ class Store {
   /// if the record's is 0. Returns the new id.
   virtual std::int64_t save_plan(const PlanRecord& plan, const std::vector<MissionStatusUpdate>& mission_updates) = 0;
   std::int64_t save_plan(const PlanRecord& plan) { return save_plan(plan, {}); }
+  /// Writes a plan that is not yet in effect: a re-plan's result, written while the plan it replaces still
+  /// runs. Its action rows go in several short transactions of their own, outside any batch (call it from a
+  /// thread that holds none), so that another thread's batch waits for one of them at most. A staged plan is
+  /// not current, listed or read until activate_plan; a restart discards it (discard_staged_plans). Returns its id.
+  virtual std::int64_t stage_plan(const PlanRecord& plan) = 0;
+  /// Makes staged plan `id` the current one: it supersedes the current plan, its created_at becomes
+  /// `created_at_ms` (0: the store's clock). Joins the caller's batch. Throws if `id` is not a staged plan.
+  virtual void activate_plan(std::int64_t id, std::int64_t created_at_ms) = 0;
+  /// Deletes staged plan `id` and its actions (its re-plan was not taken). Returns false if there is none.
+  virtual bool discard_staged_plan(std::int64_t id) = 0;
+  /// Deletes every staged plan (at start-up: what a stopped fleetd was staging); returns how many.
+  virtual std::int64_t discard_staged_plans() = 0;
   /// The newest plan that nothing supersedes.
   [[nodiscard]] virtual std::optional<PlanRecord> current_plan() = 0;
   [[nodiscard]] virtual std::optional<PlanRecord> get_plan(std::int64_t id) = 0;
   [[nodiscard]] virtual PlanPage list_plans(std::int64_t limit, std::int64_t offset) = 0;
   /// The execution state of leaf action `seq` of plan `plan_id`.
   virtual bool update_action_state(std::int64_t plan_id, std::int64_t seq, std::string_view state) = 0;
-  /// Every action of plan `plan_id` still pending becomes cancelled (the plan is replaced); returns how many.
+  /// Every action of plan `plan_id` still pending becomes cancelled (the plan is drained); returns how many.
+  /// A superseded plan's actions that are still pending read as cancelled without it (get_plan).
   virtual std::int64_t cancel_pending_actions(std::int64_t plan_id) = 0;
 
   // ---- events
