@@ -160,7 +160,10 @@ void PlanningService::stage(Outcome& out, const Round& round, storage::Store& st
   try {
     out.record = storage::to_record(*round.world, *out.plan, round.missions);
     out.record.created_at_ms = clock.system_ms();
-    out.staged = store.stage_plan(out.record);
+    {
+      NormalSchedulingScope normal;  // the kernel waits for each of its transactions
+      out.staged = store.stage_plan(out.record);
+    }
     out.prepared = PlanExecution::prepare(out.staged, round.world, round.missions, *out.plan);
   } catch (const std::exception& e) {  // finish_round stores it on the kernel, as without staging
     spdlog::warn("plan not staged off the kernel: {}", e.what());

@@ -147,15 +147,10 @@ bool ReplanCoordinator::snapshot(Job& job) {
   job.missions = exec_.missions();
   const auto& w = *job.world;
   const auto n = w.robot_count();
-  // per robot: its actions in start order (as the policy and the dependency graph order them)
-  std::vector<std::vector<std::size_t>> by_robot(n);
-  {
-    std::vector<std::size_t> order(acts.size());
-    for (std::size_t i = 0; i < acts.size(); ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(), [&](auto a, auto b) { return acts[a].start < acts[b].start; });
-    for (auto i : order)
-      if (acts[i].robot.valid() && acts[i].robot.v < n) by_robot[acts[i].robot.v].push_back(i);
-  }
+  // per robot: its actions in start order (as the policy orders them: the dispatcher keeps that order)
+  const auto by_robot = [&](std::uint32_t r) -> const std::vector<std::size_t>& {
+    return d.of_robot(core::RobotId{r});
+  };
   std::set<std::string> blocked_reporters, cancelled;
   for (const auto& r : job.reports) {
     if (r.kind == core::ReportKind::mission_cancelled) cancelled.insert(r.mission);
@@ -167,7 +162,7 @@ bool ReplanCoordinator::snapshot(Job& job) {
   job.state = {};
   core::Millis now = 0;
   for (std::uint32_t r = 0; r < n; ++r) {
-    const auto& list = by_robot[r];
+    const auto& list = by_robot(r);
     const auto& name = w.robot(core::RobotId{r}).name;
     core::RobotProgress p;
     p.robot = name;
@@ -391,6 +386,7 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
   record.created_at_ms = clock.system_ms();
   const auto t1 = clock.steady_now();
   try {
+    NormalSchedulingScope normal;  // the kernel waits for each of its transactions
     job.staged = store.stage_plan(record);
   } catch (const std::exception& e) {
     job.merge_error = std::string("the merged plan cannot be stored: ") + e.what();

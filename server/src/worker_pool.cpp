@@ -46,6 +46,21 @@ void set_up_thread(const std::string& name, const ThreadPriority& prio) {
 
 }  // namespace
 
+NormalSchedulingScope::NormalSchedulingScope() {
+  int policy = 0;
+  sched_param param{};
+  if (pthread_getschedparam(pthread_self(), &policy, &param) != 0 || policy != SCHED_BATCH) return;
+  param.sched_priority = 0;
+  if (pthread_setschedparam(pthread_self(), SCHED_OTHER, &param) == 0) policy_ = policy;
+}
+
+NormalSchedulingScope::~NormalSchedulingScope() {
+  if (policy_ < 0) return;
+  sched_param param{};
+  param.sched_priority = 0;
+  (void)pthread_setschedparam(pthread_self(), policy_, &param);
+}
+
 WorkerPool::WorkerPool(std::size_t threads, ThreadPriority priority, const char* name) : priority_(priority) {
   if (threads == 0) threads = 1;
   threads_.reserve(threads);

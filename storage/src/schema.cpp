@@ -219,10 +219,53 @@ void rewrite_in_list_checks(Database& db) {
   if (verdict != "ok") throw Error(0, "schema 3: integrity check after rewriting the CHECKs: " + verdict);
 }
 
-// Schema 4: a staged plan. A re-plan of a large fleet writes its ~30,000 action rows while the plan it
-// replaces still runs, in short transactions of its own (Store::stage_plan), and the kernel makes it current
-// in one small write (activate_plan). Until then it is not listed, read or current; a restart deletes it.
+// Schema 4: a staged plan, and a plans row that stays small. A re-plan of a large fleet writes its ~120,000
+// action rows while the plan it replaces still runs, in short transactions of its own (Store::stage_plan),
+// and the kernel makes it current in one small write (activate_plan). Until then it is not listed, read or
+// current; a restart deletes it. That write (and superseding the old plan) rewrites a plans row: with the
+// coarse actions in it as JSON (6 MB at 1,000 robots) each took ~80 ms, and staging could not split it. So
+// the coarse actions become rows like the leaf ones (plan_coarse), and the other JSON parts move to
+// plan_bodies, written once and never updated.
 constexpr std::string_view kV4 = R"sql(
+CREATE TABLE plan_bodies (
+  plan_id      INTEGER PRIMARY KEY REFERENCES plans(id),
+  robot_groups TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(robot_groups)),
+  missions     TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(missions)),
+  assignment   TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(assignment)),
+  failures     TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(failures)),
+  pddl         TEXT
+);
+INSERT INTO plan_bodies (plan_id, robot_groups, missions, assignment, failures, pddl)
+  SELECT id, robot_groups, missions, assignment, failures, pddl FROM plans ORDER BY id;
+
+CREATE TABLE plan_coarse (
+  plan_id     INTEGER NOT NULL REFERENCES plans(id),
+  seq         INTEGER NOT NULL CHECK (seq >= 0),
+  robot       TEXT NOT NULL,
+  type        TEXT NOT NULL,
+  from_place  TEXT,
+  place       TEXT,
+  object      TEXT,
+  start_ms    INTEGER NOT NULL,
+  duration_ms INTEGER NOT NULL,
+  mission     TEXT,
+  state       TEXT NOT NULL DEFAULT 'pending',
+  PRIMARY KEY (plan_id, seq)
+) WITHOUT ROWID;
+INSERT INTO plan_coarse (plan_id, seq, robot, type, from_place, place, object, start_ms, duration_ms, mission, state)
+  SELECT p.id, CAST(j.key AS INTEGER), json_extract(j.value, '$.robot'), json_extract(j.value, '$.type'),
+         NULLIF(json_extract(j.value, '$.from'), ''), NULLIF(json_extract(j.value, '$.place'), ''),
+         NULLIF(json_extract(j.value, '$.object'), ''), json_extract(j.value, '$.start_ms'),
+         json_extract(j.value, '$.duration_ms'), NULLIF(json_extract(j.value, '$.mission'), ''),
+         COALESCE(json_extract(j.value, '$.state'), 'pending')
+  FROM plans p, json_each(p.coarse) j ORDER BY p.id, CAST(j.key AS INTEGER);
+
+ALTER TABLE plans DROP COLUMN robot_groups;
+ALTER TABLE plans DROP COLUMN missions;
+ALTER TABLE plans DROP COLUMN assignment;
+ALTER TABLE plans DROP COLUMN failures;
+ALTER TABLE plans DROP COLUMN coarse;
+ALTER TABLE plans DROP COLUMN pddl;
 ALTER TABLE plans ADD COLUMN staged INTEGER NOT NULL DEFAULT 0 CHECK (staged = 0 OR staged = 1);
 CREATE INDEX plans_staged ON plans(id) WHERE staged = 1;
 )sql";

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <type_traits>
@@ -56,14 +57,15 @@ core::PlanStatus read_plan_status(const std::string& s) {
 class SqliteStore final : public Store {
  public:
   SqliteStore(const std::string& path, StoreOptions options)
-      : db_(path, options.database), now_(options.now_ms ? std::move(options.now_ms) : system_now_ms) {
+      : db_(path, options.database), now_(options.now_ms ? std::move(options.now_ms) : system_now_ms),
+        database_options_(options.database) {
     migrate(db_);
   }
 
   // ------------------------------------------------------------------ world
 
   void save_world(const core::WorldSpec& w) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     Transaction tx(db_);
     // Children before parents; leaves' `inside` is cleared first so deleting places never trips the self-FK.
@@ -135,7 +137,7 @@ class SqliteStore final : public Store {
   }
 
   std::optional<core::WorldSpec> load_world() override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     Transaction snapshot(db_, TransactionMode::deferred);
     core::WorldSpec w;
     {
@@ -182,7 +184,7 @@ class SqliteStore final : public Store {
   }
 
   bool set_robot_state(std::string_view robot, std::string_view place, core::RobotStatus status) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached("UPDATE robots SET place = ?, status = ? WHERE name = ?");
     st.bind(1, place).bind(2, core::to_string(status)).bind(3, robot);
@@ -190,7 +192,7 @@ class SqliteStore final : public Store {
   }
 
   bool set_connection_blocked(std::string_view from, std::string_view to, bool blocked) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached(
         "UPDATE connections SET blocked = :blocked"
@@ -200,7 +202,7 @@ class SqliteStore final : public Store {
   }
 
   bool set_place_blocked(std::string_view place, bool blocked) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached("UPDATE places SET blocked = ? WHERE name = ?");
     st.bind(1, blocked).bind(2, place);
@@ -208,7 +210,7 @@ class SqliteStore final : public Store {
   }
 
   bool set_object_location(std::string_view object, std::string_view place, std::string_view used_by) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached("UPDATE objects SET place = ?, used_by = ? WHERE name = ?");
     st.bind_text_or_null(1, place).bind_text_or_null(2, used_by).bind(3, object);
@@ -220,7 +222,7 @@ class SqliteStore final : public Store {
   using Store::insert_missions;
   std::vector<std::int64_t> insert_missions(const std::vector<MissionRecord>& missions,
                                             const std::vector<NewEvent>& events) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     const auto now = now_();
     Transaction tx(db_);
@@ -246,7 +248,7 @@ class SqliteStore final : public Store {
   }
 
   bool update_mission_status(std::string_view id, std::string_view status, std::string_view reason) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached("UPDATE missions SET status = ?, reason = ?, updated_at = ? WHERE id = ?");
     st.bind(1, status).bind(2, reason).bind(3, now_()).bind(4, id);
@@ -254,7 +256,7 @@ class SqliteStore final : public Store {
   }
 
   void update_mission_statuses(const std::vector<MissionStatusUpdate>& updates) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     Transaction tx(db_);
     apply_status_updates(updates);
@@ -262,7 +264,7 @@ class SqliteStore final : public Store {
   }
 
   std::optional<MissionRecord> get_mission(std::string_view id) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     auto st = db_.cached("SELECT " + std::string(kMissionColumns) + " FROM missions WHERE id = ?");
     st.bind(1, id);
     if (!st.step()) return std::nullopt;
@@ -270,7 +272,7 @@ class SqliteStore final : public Store {
   }
 
   std::vector<bool> missions_exist(const std::vector<std::string>& ids) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     std::vector<bool> out;
     out.reserve(ids.size());
     auto st = db_.cached("SELECT 1 FROM missions WHERE id = ?");
@@ -283,7 +285,7 @@ class SqliteStore final : public Store {
   }
 
   MissionPage list_missions(const MissionFilter& filter, std::int64_t limit, std::int64_t offset) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     // Only the set filters go into the WHERE clause, so each query can use its index.
     std::string where = " WHERE 1 = 1";
     if (filter.status) where += " AND status = :status";
@@ -313,7 +315,7 @@ class SqliteStore final : public Store {
   }
 
   std::vector<MissionRecord> missions_with_status(const std::vector<std::string>& statuses) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     std::vector<MissionRecord> out;
     if (statuses.empty()) return out;
     std::string in;
@@ -329,12 +331,13 @@ class SqliteStore final : public Store {
 
   using Store::save_plan;
   std::int64_t save_plan(const PlanRecord& plan, const std::vector<MissionStatusUpdate>& mission_updates) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     Transaction tx(db_);
     const auto id = insert_plan_row(plan, false);
     supersede_all_but(id);
     insert_action_rows(id, plan.actions, 0, plan.actions.size());
+    insert_action_rows(id, plan.coarse, 0, plan.coarse.size(), Level::coarse);
     apply_status_updates(mission_updates);
     tx.commit();
     return id;
@@ -342,28 +345,54 @@ class SqliteStore final : public Store {
 
   std::int64_t stage_plan(const PlanRecord& plan) override {
     std::int64_t id = 0;
+    if (owns_batch() || pending().depth > 0)
+      throw Error(0, "stage_plan inside a batch: a staged plan is written in its own transactions");
     {
-      std::lock_guard lock(mu_);
-      if (batch_depth_ > 0)
-        throw Error(0, "stage_plan inside a batch: a staged plan is written in its own transactions");
+      auto lock = guard();
       Transaction tx(db_);
       id = insert_plan_row(plan, true);
       tx.commit();
     }
     // short transactions, and between them a batch that waits for the connection goes first
-    constexpr std::size_t kRowsPerTransaction = 256;
-    for (std::size_t from = 0; from < plan.actions.size(); from += kRowsPerTransaction) {
+    constexpr std::size_t kRowsPerTransaction = 64;  // about a millisecond each
+    // SQLite checkpoints the WAL in the commit that fills it (every ~1,000 pages): the stager's commits,
+    // with the connection held, would then copy pages and sync the file while the kernel waits. So while it
+    // stages, the connection does not checkpoint, and every few hundred rows a second connection does, a
+    // PASSIVE checkpoint, which lets writers go on meanwhile.
+    const bool aside = checkpoint_aside_possible();
+    if (aside) {
+      auto lock = guard();
+      db_.exec("PRAGMA wal_autocheckpoint = 0");
+    }
+    struct Restore {
+      SqliteStore& s;
+      bool on;
+      ~Restore() {
+        if (!on) return;
+        try {
+          auto lock = s.guard();
+          s.db_.exec("PRAGMA wal_autocheckpoint = 1000");
+        } catch (...) {  // NOLINT(bugprone-empty-catch): the connection checkpoints at its next commit anyway
+        }
+      }
+    } restore{*this, aside};
+    const auto leaf = plan.actions.size(), all = leaf + plan.coarse.size();
+    for (std::size_t from = 0; from < all; from += kRowsPerTransaction) {
+      if (aside && from > 0 && from % (16 * kRowsPerTransaction) == 0) checkpoint_aside();
       while (batches_waiting_.load(std::memory_order_acquire) > 0) std::this_thread::yield();
-      std::lock_guard lock(mu_);
+      auto lock = guard();
       Transaction tx(db_);
-      insert_action_rows(id, plan.actions, from, std::min(plan.actions.size(), from + kRowsPerTransaction));
+      const auto to = std::min(all, from + kRowsPerTransaction);
+      if (from < leaf) insert_action_rows(id, plan.actions, from, std::min(to, leaf));
+      if (to > leaf) insert_action_rows(id, plan.coarse, std::max(from, leaf) - leaf, to - leaf, Level::coarse);
       tx.commit();
     }
+    if (aside) checkpoint_aside();
     return id;
   }
 
   void activate_plan(std::int64_t id, std::int64_t created_at_ms) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     Transaction tx(db_);
     auto st = db_.cached("UPDATE plans SET staged = 0, created_at = ? WHERE id = ? AND staged = 1");
@@ -379,7 +408,7 @@ class SqliteStore final : public Store {
   }
 
   bool discard_staged_plan(std::int64_t id) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     Transaction tx(db_);
     auto is_staged = db_.cached("SELECT 1 FROM plans WHERE id = ? AND staged = 1");
@@ -387,23 +416,27 @@ class SqliteStore final : public Store {
     if (!is_staged.step()) return false;
     is_staged.reset();
     db_.cached("DELETE FROM plan_actions WHERE plan_id = ?").bind(1, id).run();
+    db_.cached("DELETE FROM plan_coarse WHERE plan_id = ?").bind(1, id).run();
+    db_.cached("DELETE FROM plan_bodies WHERE plan_id = ?").bind(1, id).run();
     db_.cached("DELETE FROM plans WHERE id = ?").bind(1, id).run();
     tx.commit();
     return true;
   }
 
   std::int64_t discard_staged_plans() override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     Transaction tx(db_);
     db_.cached("DELETE FROM plan_actions WHERE plan_id IN (SELECT id FROM plans WHERE staged = 1)").run();
+    db_.cached("DELETE FROM plan_coarse WHERE plan_id IN (SELECT id FROM plans WHERE staged = 1)").run();
+    db_.cached("DELETE FROM plan_bodies WHERE plan_id IN (SELECT id FROM plans WHERE staged = 1)").run();
     const auto n = db_.cached("DELETE FROM plans WHERE staged = 1").run();
     tx.commit();
     return n;
   }
 
   std::optional<PlanRecord> current_plan() override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     Transaction snapshot(db_, TransactionMode::deferred);
     auto st = db_.cached("SELECT id FROM plans WHERE superseded_by IS NULL AND staged = 0 ORDER BY id DESC LIMIT 1");
     if (!st.step()) return std::nullopt;
@@ -413,7 +446,7 @@ class SqliteStore final : public Store {
   }
 
   std::optional<PlanRecord> get_plan(std::int64_t id) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     Transaction snapshot(db_, TransactionMode::deferred);
     auto plan = read_plan(id);
     snapshot.commit();
@@ -421,7 +454,7 @@ class SqliteStore final : public Store {
   }
 
   PlanPage list_plans(std::int64_t limit, std::int64_t offset) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     Transaction snapshot(db_, TransactionMode::deferred);
     PlanPage page;
     {
@@ -448,7 +481,7 @@ class SqliteStore final : public Store {
   }
 
   bool update_action_state(std::int64_t plan_id, std::int64_t seq, std::string_view state) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached("UPDATE plan_actions SET state = ? WHERE plan_id = ? AND seq = ?");
     st.bind(1, state).bind(2, plan_id).bind(3, seq);
@@ -458,7 +491,7 @@ class SqliteStore final : public Store {
   }
 
   std::int64_t cancel_pending_actions(std::int64_t plan_id) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     auto st = db_.cached("UPDATE plan_actions SET state = 'cancelled' WHERE plan_id = ? AND state = 'pending'");
     st.bind(1, plan_id);
@@ -468,25 +501,34 @@ class SqliteStore final : public Store {
   // ------------------------------------------------------------------ events
 
   std::int64_t append_event(std::string_view kind, std::string_view json_payload) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     open_batch();
     return insert_event(kind, json_payload);
   }
 
+  // A batch holds the connection from its first call, not from begin_batch(): a unit of work that never
+  // touches the store (a robot's heartbeat) never waits for another thread's transaction (stage_plan's).
   void begin_batch() override {
-    batches_waiting_.fetch_add(1, std::memory_order_acq_rel);
-    mu_.lock();
-    batches_waiting_.fetch_sub(1, std::memory_order_acq_rel);
-    ++batch_depth_;  // the transaction begins with the batch's first write (a batch of reads costs nothing)
+    if (owns_batch()) {
+      ++batch_depth_;  // nested in the batch that holds the connection
+      return;
+    }
+    ++pending().depth;  // the transaction begins with the batch's first write (a batch of reads costs nothing)
   }
 
   void commit_batch() override {
-    struct Unlock {
-      std::recursive_mutex& m;
-      ~Unlock() { m.unlock(); }
-    } unlock{mu_};
-    if (batch_depth_ == 0) throw Error(0, "commit_batch without begin_batch");
+    if (auto& p = pending(); p.depth > 0) {  // the batch never touched the store
+      if (--p.depth > 0) return;
+      if (std::exchange(p.doomed, false))
+        throw Error(0, "a nested unit of work was rolled back: nothing of the batch is stored");
+      return;
+    }
+    if (!owns_batch()) throw Error(0, "commit_batch without begin_batch");
     if (--batch_depth_ > 0) return;
+    struct Release {
+      SqliteStore& s;
+      ~Release() { s.release_batch(); }
+    } release{*this};
     const bool doomed = std::exchange(batch_doomed_, false);
     if (!batch_open_) {
       if (doomed) throw Error(0, "a nested unit of work was rolled back: nothing of the batch is stored");
@@ -506,22 +548,30 @@ class SqliteStore final : public Store {
   }
 
   void rollback_batch() override {
-    struct Unlock {
-      std::recursive_mutex& m;
-      ~Unlock() { m.unlock(); }
-    } unlock{mu_};
-    if (batch_depth_ == 0) throw Error(0, "rollback_batch without begin_batch");
+    if (auto& p = pending(); p.depth > 0) {
+      if (--p.depth > 0) {
+        p.doomed = true;
+        return;
+      }
+      p.doomed = false;
+      return;
+    }
+    if (!owns_batch()) throw Error(0, "rollback_batch without begin_batch");
     if (--batch_depth_ > 0) {
       batch_doomed_ = true;
       return;
     }
+    struct Release {
+      SqliteStore& s;
+      ~Release() { s.release_batch(); }
+    } release{*this};
     batch_doomed_ = false;
     if (!std::exchange(batch_open_, false)) return;
     Transaction::rollback_open(db_);
   }
 
   std::vector<EventRecord> events_since(std::int64_t after, std::int64_t limit) override {
-    std::lock_guard lock(mu_);
+    auto lock = guard();
     auto st = db_.cached("SELECT seq, at, kind, payload FROM events WHERE seq > ? ORDER BY seq LIMIT ?");
     st.bind(1, after).bind(2, limit);
     std::vector<EventRecord> out;
@@ -530,6 +580,65 @@ class SqliteStore final : public Store {
   }
 
  private:
+  // A file database in WAL mode can be checkpointed from a second connection (not ":memory:").
+  bool checkpoint_aside_possible() {
+    auto lock = guard();
+    return db_.path() != ":memory:" && !db_.path().empty() && db_.journal_mode() == "wal";
+  }
+
+  // A PASSIVE checkpoint on a connection of its own: it copies what it can without waiting for the writer.
+  void checkpoint_aside() {
+    try {
+      std::lock_guard lk(checkpoint_mu_);
+      if (!checkpointer_) checkpointer_ = std::make_unique<Database>(db_.path(), database_options_);
+      checkpointer_->exec("PRAGMA wal_checkpoint(PASSIVE)");
+    } catch (const Error&) {  // NOLINT(bugprone-empty-catch): a checkpoint is an optimisation; the next one retries
+    }
+  }
+
+  // A batch begun on this thread that has not touched the store yet (per store: a thread may use two).
+  struct PendingBatch {
+    const SqliteStore* store = nullptr;
+    int depth = 0;
+    bool doomed = false;
+  };
+  PendingBatch& pending() {
+    thread_local std::vector<PendingBatch> batches;
+    for (auto& b : batches)
+      if (b.store == this) return b;
+    for (auto& b : batches)
+      if (b.depth == 0) {
+        b = {this, 0, false};
+        return b;
+      }
+    batches.push_back({this, 0, false});
+    return batches.back();
+  }
+
+  [[nodiscard]] bool owns_batch() const {
+    return batch_owner_.load(std::memory_order_acquire) == std::this_thread::get_id();
+  }
+
+  // Every call takes the connection through here. A batch of this thread that has not touched the store
+  // yet takes it now, and holds it (one lock level of its own) until its commit or rollback.
+  std::unique_lock<std::recursive_mutex> guard() {
+    if (auto& p = pending(); p.depth > 0) {
+      batches_waiting_.fetch_add(1, std::memory_order_acq_rel);
+      mu_.lock();
+      batches_waiting_.fetch_sub(1, std::memory_order_acq_rel);
+      batch_owner_.store(std::this_thread::get_id(), std::memory_order_release);
+      batch_depth_ = std::exchange(p.depth, 0);
+      batch_doomed_ = std::exchange(p.doomed, false);
+    }
+    return std::unique_lock(mu_);
+  }
+
+  // The outermost batch ended: the connection is free for other threads.
+  void release_batch() {
+    batch_owner_.store(std::thread::id{}, std::memory_order_release);
+    mu_.unlock();
+  }
+
   // Caller holds mu_ (and, inside a batch, has opened it).
   std::int64_t insert_event(std::string_view kind, std::string_view json_payload) {
     auto st = db_.cached("INSERT INTO events (at, kind, payload) VALUES (?, ?, ?)");
@@ -554,18 +663,19 @@ class SqliteStore final : public Store {
 
   // Caller holds mu_ and a write transaction.
   std::int64_t insert_plan_row(const PlanRecord& plan, bool staged) {
-    auto ins = db_.cached(
-        "INSERT INTO plans (created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl,"
-        " staged) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
-    auto coarse = plan.coarse;
-    for (std::size_t i = 0; i < coarse.size(); ++i) coarse[i].seq = static_cast<std::int64_t>(i);
+    auto ins = db_.cached("INSERT INTO plans (created_at, status, stats, staged) VALUES (?, ?, ?, ?)");
     ins.bind(1, plan.created_at_ms != 0 ? plan.created_at_ms : now_()).bind(2, core::to_string(plan.status));
-    ins.bind(3, codec::stats_to_json(plan.stats)).bind(4, codec::groups_to_json(plan.groups));
-    ins.bind(5, codec::strings_to_json(plan.missions)).bind(6, codec::strings_to_json(plan.assignment));
-    ins.bind(7, codec::failures_to_json(plan.failures)).bind(8, codec::actions_to_json(coarse));
-    ins.bind(9, plan.pddl).bind(10, staged ? 1 : 0);
+    ins.bind(3, codec::stats_to_json(plan.stats)).bind(4, staged ? 1 : 0);
     ins.run();
-    return db_.last_insert_rowid();
+    const auto id = db_.last_insert_rowid();
+    auto body = db_.cached(
+        "INSERT INTO plan_bodies (plan_id, robot_groups, missions, assignment, failures, pddl)"
+        " VALUES (?, ?, ?, ?, ?, ?)");
+    body.bind(1, id).bind(2, codec::groups_to_json(plan.groups));
+    body.bind(3, codec::strings_to_json(plan.missions)).bind(4, codec::strings_to_json(plan.assignment));
+    body.bind(5, codec::failures_to_json(plan.failures)).bind(6, plan.pddl);
+    body.run();
+    return id;
   }
 
   // Caller holds mu_ and a write transaction: every other current plan is superseded by `id` (older ones;
@@ -576,17 +686,22 @@ class SqliteStore final : public Store {
     supersede.bind(":id", id).run();
   }
 
-  // Caller holds mu_ and a write transaction: actions [from, to) of plan `id`.
-  void insert_action_rows(std::int64_t id, const std::vector<ActionRecord>& actions, std::size_t from, std::size_t to) {
-    auto act = db_.cached(
-        "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, object, start_ms, duration_ms,"
-        " mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  enum class Level { leaf, coarse };
+  // Caller holds mu_ and a write transaction: actions [from, to) of plan `id`, leaf (plan_actions) or coarse
+  // (plan_coarse; seq is the position).
+  void insert_action_rows(std::int64_t id, const std::vector<ActionRecord>& actions, std::size_t from, std::size_t to,
+                          Level level = Level::leaf) {
+    auto act = db_.cached(level == Level::leaf
+                              ? "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, object,"
+                                " start_ms, duration_ms, mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+                              : "INSERT INTO plan_coarse (plan_id, seq, robot, type, from_place, place, object,"
+                                " start_ms, duration_ms, mission, state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     for (std::size_t i = from; i < to; ++i) {
       const auto& a = actions[i];
       with_context(
           [&] {
-            return "save_plan: action " + std::to_string(i) + " (" + a.robot + " " +
-                   std::string(core::to_string(a.type)) + ")";
+            return std::string(level == Level::leaf ? "save_plan: action " : "save_plan: coarse action ") +
+                   std::to_string(i) + " (" + a.robot + " " + std::string(core::to_string(a.type)) + ")";
           },
           [&] {
             act.reset();
@@ -615,8 +730,9 @@ class SqliteStore final : public Store {
   // Caller holds mu_ and a snapshot.
   std::optional<PlanRecord> read_plan(std::int64_t id) {
     auto st = db_.cached(
-        "SELECT id, created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl,"
-        " superseded_by FROM plans WHERE id = ? AND staged = 0");
+        "SELECT p.id, p.created_at, p.status, p.stats, b.robot_groups, b.missions, b.assignment, b.failures,"
+        " b.pddl, p.superseded_by FROM plans p JOIN plan_bodies b ON b.plan_id = p.id"
+        " WHERE p.id = ? AND p.staged = 0");
     st.bind(1, id);
     if (!st.step()) return std::nullopt;
     PlanRecord p;
@@ -628,32 +744,36 @@ class SqliteStore final : public Store {
     p.missions = codec::strings_from_json(st.text(5));
     p.assignment = codec::strings_from_json(st.text(6));
     p.failures = codec::failures_from_json(st.text(7));
-    p.coarse = codec::actions_from_json(st.text(8));
-    p.pddl = st.optional_text(9);
-    p.superseded_by = st.optional_int64(10);
+    p.pddl = st.optional_text(8);
+    p.superseded_by = st.optional_int64(9);
 
-    auto acts = db_.cached(
-        "SELECT seq, robot, type, from_place, place, object, start_ms, duration_ms, mission, state"
-        " FROM plan_actions WHERE plan_id = ? ORDER BY seq");
-    acts.bind(1, id);
-    while (acts.step()) {
-      ActionRecord a;
-      a.seq = acts.int64(0);
-      a.robot = acts.text(1);
-      const auto type = acts.text(2);
-      auto t = action_type_from_string(type);
-      if (!t) throw Error(0, "stored action has unknown type '" + type + "'");
-      a.type = *t;
-      a.from_place = acts.text(3);
-      a.place = acts.text(4);
-      a.object = acts.text(5);
-      a.start_ms = acts.int64(6);
-      a.duration_ms = acts.int64(7);
-      a.mission = acts.text(8);
-      a.state = acts.text(9);
-      // a superseded plan's actions that never left the store were cancelled with it (nothing rewrote them)
-      if (p.superseded_by && a.state == "pending") a.state = "cancelled";
-      p.actions.push_back(std::move(a));
+    for (auto level : {Level::coarse, Level::leaf}) {
+      auto acts = db_.cached(level == Level::leaf
+                                 ? "SELECT seq, robot, type, from_place, place, object, start_ms, duration_ms, mission,"
+                                   " state FROM plan_actions WHERE plan_id = ? ORDER BY seq"
+                                 : "SELECT seq, robot, type, from_place, place, object, start_ms, duration_ms, mission,"
+                                   " state FROM plan_coarse WHERE plan_id = ? ORDER BY seq");
+      acts.bind(1, id);
+      auto& into = level == Level::leaf ? p.actions : p.coarse;
+      while (acts.step()) {
+        ActionRecord a;
+        a.seq = acts.int64(0);
+        a.robot = acts.text(1);
+        const auto type = acts.text(2);
+        auto t = action_type_from_string(type);
+        if (!t) throw Error(0, "stored action has unknown type '" + type + "'");
+        a.type = *t;
+        a.from_place = acts.text(3);
+        a.place = acts.text(4);
+        a.object = acts.text(5);
+        a.start_ms = acts.int64(6);
+        a.duration_ms = acts.int64(7);
+        a.mission = acts.text(8);
+        a.state = acts.text(9);
+        // a superseded plan's actions that never left the store were cancelled with it (nothing rewrote them)
+        if (level == Level::leaf && p.superseded_by && a.state == "pending") a.state = "cancelled";
+        into.push_back(std::move(a));
+      }
     }
     return p;
   }
@@ -662,11 +782,15 @@ class SqliteStore final : public Store {
   // holds it from begin_batch() to commit_batch() while the calls in between take it again
   std::recursive_mutex mu_;
   int batch_depth_ = 0;
-  std::atomic<int> batches_waiting_{0};  // threads in begin_batch waiting for mu_ (stage_plan lets them first)
-  bool batch_open_ = false;              // the batch's transaction has begun
-  bool batch_doomed_ = false;            // a nested unit rolled back: the outermost rolls back too
+  std::atomic<int> batches_waiting_{0};         // batches waiting to take mu_ (stage_plan lets them go first)
+  std::atomic<std::thread::id> batch_owner_{};  // the thread whose batch holds mu_, if any
+  bool batch_open_ = false;                     // the batch's transaction has begun
+  bool batch_doomed_ = false;                   // a nested unit rolled back: the outermost rolls back too
   Database db_;
   std::function<std::int64_t()> now_;
+  DatabaseOptions database_options_;
+  std::mutex checkpoint_mu_;                // guards checkpointer_
+  std::unique_ptr<Database> checkpointer_;  // stage_plan's checkpoints, off db_ (opened when first needed)
 };
 
 }  // namespace

@@ -118,6 +118,51 @@ TEST(Schema, VersionTwoKeepsItsEventsAndMissionOrder) {
   EXPECT_EQ(seqs.int64(0), 0);
 }
 
+// Schema 4 moves a plan's JSON parts to plan_bodies (the plans row is rewritten when a plan is superseded or
+// activated, and should be small) and adds `staged`: a version-3 plan keeps every part and is not staged.
+TEST(Schema, VersionThreeKeepsItsPlansWhole) {
+  testing::TempDbPath path;
+  {
+    Database db(path.str());
+    EXPECT_EQ(migrate(db, 3), 3);
+    db.exec(
+        "INSERT INTO plans (id, created_at, status, stats, robot_groups, missions, assignment, failures, coarse, pddl)"
+        " VALUES (1, 5, 'partial', '{}', '[[\"robot1\"]]', '[\"d1\"]', '[\"robot1\"]',"
+        " '[{\"mission\":\"d2\",\"reason\":\"no way\"}]',"
+        " '[{\"seq\":0,\"robot\":\"robot1\",\"type\":\"take\",\"place\":\"corridor1\",\"start_ms\":0,"
+        "\"duration_ms\":0}]', '(define (problem p))'),"
+        " (2, 6, 'complete', '{}', '[]', '[]', '[]', '[]', '[]', NULL)");
+    db.exec("UPDATE plans SET superseded_by = 2 WHERE id = 1");
+    db.exec(
+        "INSERT INTO plan_actions (plan_id, seq, robot, type, from_place, place, start_ms, duration_ms, mission)"
+        " VALUES (1, 0, 'robot1', 'goto_place', 'corridor101', 'corridor102', 0, 10, 'd1')");
+  }
+  auto store = open_sqlite_store(path.str());
+  EXPECT_EQ(store->current_plan()->id, 2);
+  auto p = store->get_plan(1);
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->created_at_ms, 5);
+  EXPECT_EQ(p->superseded_by, 2);
+  EXPECT_EQ(p->groups, (std::vector<std::vector<std::string>>{{"robot1"}}));
+  EXPECT_EQ(p->missions, (std::vector<std::string>{"d1"}));
+  EXPECT_EQ(p->assignment, (std::vector<std::string>{"robot1"}));
+  ASSERT_EQ(p->failures.size(), 1u);
+  EXPECT_EQ(p->failures[0].reason, "no way");
+  ASSERT_EQ(p->coarse.size(), 1u);
+  EXPECT_EQ(p->coarse[0].place, "corridor1");
+  EXPECT_EQ(p->pddl, "(define (problem p))");
+  ASSERT_EQ(p->actions.size(), 1u);
+  EXPECT_EQ(p->actions[0].state, "cancelled") << "pending in a superseded plan";
+  EXPECT_EQ(store->discard_staged_plans(), 0);
+  EXPECT_EQ(store->list_plans(10, 0).total, 2);
+  store.reset();
+  Database db(path.str());
+  auto cols = db.prepare("SELECT COUNT(*) FROM pragma_table_info('plans') WHERE name IN ('coarse', 'missions')");
+  ASSERT_TRUE(cols.step());
+  EXPECT_EQ(cols.int64(0), 0) << "the large parts left the plans row";
+  EXPECT_TRUE(has_table(db, "plan_bodies"));
+}
+
 // SQLite builds an ephemeral table for a CHECK's IN list on every write of that column: schema 3 spells the
 // lists as comparisons, and the checks still refuse what they refused.
 TEST(Schema, HotWritesBuildNoEphemeralTables) {

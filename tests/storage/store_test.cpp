@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <future>
 #include <set>
 #include <thread>
 
@@ -231,6 +233,60 @@ TEST(UnitOfWork, ANestedRollbackDoomsTheOutermost) {
   // the store is usable afterwards
   store->insert_missions({numbered(0, 3)});
   EXPECT_TRUE(store->get_mission("t0-3"));
+}
+
+// A nested unit that rolls back before the batch touched the store dooms the outermost just the same.
+TEST(UnitOfWork, ANestedRollbackBeforeAnyCallDoomsTheOutermostToo) {
+  auto store = open_sqlite_store(":memory:");
+  store->save_world(testing::small_world());
+  {
+    Store::UnitOfWork outer(*store);
+    { Store::UnitOfWork inner(*store); }  // rolled back, nothing written yet
+    store->insert_missions({numbered(0, 1)});
+    EXPECT_THROW(outer.commit(), StoreError);
+  }
+  EXPECT_EQ(store->list_missions({}, 10, 0).total, 0);
+}
+
+// A batch takes the connection at its first call: a unit of work that never touches the store does not wait
+// for another thread's call (here one held inside the store by its clock), and one that does waits for it.
+TEST(UnitOfWork, AUnitThatTouchesNothingDoesNotWaitForAnotherThreadsCall) {
+  std::promise<void> inside, release;
+  auto released = release.get_future().share();
+  std::atomic<bool> hold{false};
+  StoreOptions o;
+  o.now_ms = [&] {
+    if (hold.exchange(false)) {
+      inside.set_value();
+      released.wait();
+    }
+    return std::int64_t{7};
+  };
+  auto store = open_sqlite_store(":memory:", std::move(o));
+  hold = true;
+  std::thread other([&] { store->append_event("held", "{}"); });  // holds the connection in now_ms
+  inside.get_future().wait();
+  auto empty_unit = std::async(std::launch::async, [&] {
+    Store::UnitOfWork unit(*store);
+    unit.commit();
+  });
+  const bool done = empty_unit.wait_for(std::chrono::seconds(60)) == std::future_status::ready;
+  EXPECT_TRUE(done) << "an empty unit of work waited for the connection";
+  auto writing_unit = std::async(std::launch::async, [&] {
+    Store::UnitOfWork unit(*store);
+    store->append_event("after", "{}");
+    unit.commit();
+  });
+  EXPECT_EQ(writing_unit.wait_for(std::chrono::milliseconds(50)), std::future_status::timeout)
+      << "a unit that writes waits for the call that holds the connection";
+  release.set_value();
+  other.join();
+  empty_unit.wait();
+  writing_unit.get();
+  const auto events = store->events_since(0, 10);
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_EQ(events[0].kind, "held");
+  EXPECT_EQ(events[1].kind, "after");
 }
 
 // open_store() is the one door the daemon uses; the error for an unknown backend names it.

@@ -23,6 +23,20 @@ struct ThreadPriority {
   bool batch = false;
 };
 
+/// While it lives, the calling thread is scheduled as the I/O and kernel threads are (SCHED_OTHER), then as
+/// before. For a pool job that takes a lock the kernel waits for (staging a plan: Store::stage_plan): held by
+/// a SCHED_BATCH thread that other threads push off the core, the lock would keep the kernel waiting.
+class NormalSchedulingScope {
+ public:
+  NormalSchedulingScope();
+  ~NormalSchedulingScope();
+  NormalSchedulingScope(const NormalSchedulingScope&) = delete;
+  NormalSchedulingScope& operator=(const NormalSchedulingScope&) = delete;
+
+ private:
+  int policy_ = -1;  // the thread's policy before, if it was changed
+};
+
 class WorkerPool {
  public:
   /// Threads are named "<name>-<i>" (top -H, gdb, perf).
