@@ -75,13 +75,24 @@ void Fleet::Impl::after_unit() {
     gauges_missions_version = ledger.version();
     metrics.missions_by_status(ledger.counts());
   }
-  // a robot's status changes only with an event (its connection, status, actions, the world's robots)
-  if (bus.published() != gauges_events) {
-    gauges_events = bus.published();
-    std::map<std::string, std::int64_t, std::less<>> robots;
-    for (auto s : {"idle", "busy", "paused", "lost", "out_of_service"}) robots[s] = 0;
-    for (const auto& r : world.spec().robots) ++robots[robot_status(r.name)];
-    metrics.robots_by_status(robots);
+  // a robot's status changes only with an event (its connection, status, actions, the world's robots).
+  // Counting looks at every robot (1,000 at a time, after nearly every unit while a fleet executes): at most
+  // every kRobotGaugesEvery, and a change within that is counted when it has passed.
+  if (bus.published() != gauges_events && !gauges_robots_due) {
+    const auto now = clock.steady_now();
+    if (gauges_robots_at && now - *gauges_robots_at < kRobotGaugesEvery) {
+      // the timer's own unit counts them: after_unit runs after it
+      gauges_robots_due = true;
+      loop.after(std::chrono::ceil<std::chrono::milliseconds>(kRobotGaugesEvery - (now - *gauges_robots_at)),
+                 [this] { gauges_robots_due = false; });
+    } else {
+      gauges_robots_at = now;
+      gauges_events = bus.published();
+      std::map<std::string, std::int64_t, std::less<>> robots;
+      for (auto s : {"idle", "busy", "paused", "lost", "out_of_service"}) robots[s] = 0;
+      for (const auto& r : world.spec().robots) ++robots[robot_status(r.name)];
+      metrics.robots_by_status(robots);
+    }
   }
 }
 

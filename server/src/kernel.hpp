@@ -52,6 +52,10 @@ struct Fleet::Impl {
   bool busy_round = false, busy_replan = false;  // under idle_mu
   // what the status gauges were last set from (after_unit)
   std::uint64_t gauges_missions_version = ~std::uint64_t{0}, gauges_events = ~std::uint64_t{0};
+  // the robots' gauges look at every robot: counted at most every kRobotGaugesEvery, the last change after it
+  static constexpr std::chrono::milliseconds kRobotGaugesEvery{250};
+  std::optional<core::Clock::SteadyTime> gauges_robots_at;
+  bool gauges_robots_due = false;  // a timer will count them again
 
   // ---- kernel-thread work (kernel.cpp)
   void recover();

@@ -501,6 +501,26 @@ TEST_F(FleetFixture, AFailedCommitIsReportedAndNothingOfItIsAnnounced) {
       << "the next committed unit is announced";
 }
 
+// The robots' gauges look at every robot: counted at most every 250 ms, and a change within that is counted
+// once it has passed (a timer on the injected clock), not lost.
+TEST_F(FleetFixture, TheRobotGaugesAreCountedAtMostEveryQuarterSecondAndMissNoChange) {
+  api::WsHandlers h1;
+  auto r1 = robot("robot1", h1);
+  fleet->drain();
+  clock.advance(300ms);  // a count the hello's unit put off is made
+  fleet->drain();
+  fleet->drain();
+  const auto paused = [&] { return metrics.value("fleetd_robots", {{"status", "paused"}}); };
+  EXPECT_EQ(paused(), 0.0);
+  (void)fleet->pause_robot("robot1", true);
+  fleet->drain();
+  EXPECT_EQ(paused(), 0.0) << "counted again within 250 ms of the last count";
+  clock.advance(250ms);
+  fleet->drain();
+  fleet->drain();  // the timer's unit, then its after_unit
+  EXPECT_EQ(paused(), 1.0) << "the change is counted once the 250 ms have passed";
+}
+
 TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsDidMeanwhile) {
   api::WsHandlers h1, h2;
   auto r1 = robot("robot1", h1);
