@@ -109,14 +109,22 @@ void Dispatcher::set_ready(core::RobotId r, bool ready) {
   ready_[r.v] = ready ? 1 : 0;
 }
 
-std::vector<std::size_t> Dispatcher::release() {
+bool Dispatcher::releasable() const {
+  if (halted_) return false;
+  return std::any_of(candidates_.begin(), candidates_.end(), [&](auto i) {
+    return states_[i] == ActionState::pending && waiting_[i] == 0 && ready(actions_[i].robot);
+  });
+}
+
+std::vector<std::size_t> Dispatcher::release(std::size_t limit) {
   std::vector<std::size_t> out;
   if (halted_) return out;
-  // candidates stay while their robot is not ready; released, cancelled or stale ones leave the list
+  // candidates stay while their robot is not ready (or the limit is reached); released, cancelled or stale
+  // ones leave the list
   std::vector<std::size_t> keep;
   for (auto i : candidates_) {
     if (states_[i] != ActionState::pending || waiting_[i] != 0) continue;
-    if (!ready(actions_[i].robot)) {
+    if (!ready(actions_[i].robot) || out.size() >= limit) {
       keep.push_back(i);
       continue;
     }

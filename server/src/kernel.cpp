@@ -35,6 +35,13 @@ Fleet::Impl::Impl(const Config& c, storage::Store& s, WorkerPool& p, api::Metric
             loop.post([this, shared] { stored(std::move(shared->first), std::move(shared->second)); });
           }) {
   exec.requeue = [this](const std::string& id, const std::string& reason) { planning.requeue(id, reason); };
+  exec.pump_later = [this] {
+    if (std::exchange(pump_posted, true)) return;
+    loop.post([this] {
+      pump_posted = false;
+      exec.pump();
+    });
+  };
   exec.closed = [this] { planning.request(); };
   replans.plan_instead = [this] { planning.request(); };
   replans.take_queued = [this] { return planning.take_queue(); };

@@ -56,6 +56,7 @@ struct Fleet::Impl {
   static constexpr std::chrono::milliseconds kRobotGaugesEvery{250};
   std::optional<core::Clock::SteadyTime> gauges_robots_at;
   bool gauges_robots_due = false;  // a timer will count them again
+  bool pump_posted = false;        // a unit that releases what the last one could not is queued
 
   // ---- kernel-thread work (kernel.cpp)
   void recover();

@@ -73,7 +73,8 @@ std::unique_ptr<PlanExecution::Prepared> PlanExecution::replace(std::unique_ptr<
   auto old = install(std::move(next));
   for (std::size_t k = 0; k < n; ++k) {
     dispatcher_.restore(k, carried[k].state);
-    store_.update_action_state(id_, static_cast<std::int64_t>(k), to_string(carried[k].state));
+    if (carried[k].state != carried[k].stored)
+      store_.update_action_state(id_, static_cast<std::int64_t>(k), to_string(carried[k].state));
   }
   return old;
 }
@@ -146,7 +147,9 @@ void PlanExecution::set_state(std::size_t i, ActionState s) {
 
 void PlanExecution::pump() {
   if (!open_ || held_) return;
-  for (auto i : dispatcher_.release()) {
+  const auto released = dispatcher_.release(pump_later ? kReleasesPerUnit : SIZE_MAX);
+  if (pump_later && released.size() == kReleasesPerUnit && dispatcher_.releasable()) pump_later();
+  for (auto i : released) {
     set_state(i, ActionState::released);
     const auto& robot = world_ptr_->robot(dispatcher_.actions()[i].robot).name;
     sessions_.send(robot, api::robot::action(action_out(i)));
@@ -311,7 +314,7 @@ void PlanExecution::cancel_except(const std::set<std::size_t>& kept, const std::
   const auto& acts = dispatcher_.actions();
   for (std::size_t i = 0; i < acts.size(); ++i) {
     const auto st = dispatcher_.state(i);
-    if (kept.count(i) || (st != ActionState::released && st != ActionState::started)) continue;
+    if ((st != ActionState::released && st != ActionState::started) || kept.count(i)) continue;
     const auto& robot = world_ptr_->robot(acts[i].robot).name;
     if (!silent.count(robot)) sessions_.send(robot, api::robot::cancel(action_id(i), "re-planned: " + why));
     bus_.publish(EventKind::action_cancelled, action_event(i));

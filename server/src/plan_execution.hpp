@@ -92,8 +92,12 @@ class PlanExecution {
   void update_ready_all();
 
   // ---- releasing and reports
-  /// Releases whatever the graph allows (nothing while held) and sends it.
+  /// Releases whatever the graph allows (nothing while held) and sends it: at most kReleasesPerUnit in one
+  /// unit of work; if more could go, pump_later is asked to call pump() again in a unit of its own (a fleet
+  /// re-plan releases an action to each of 1,000 robots at once: frames of others go in between).
   void pump();
+  static constexpr std::size_t kReleasesPerUnit = 128;
+  std::function<void()> pump_later;
   /// While held (a re-plan is being computed from this state), nothing new is released.
   void hold(bool held) { held_ = held; }
   [[nodiscard]] bool held() const { return held_; }
@@ -127,6 +131,7 @@ class PlanExecution {
     std::size_t old_index;
     ActionState state;
     std::string ext_id;
+    ActionState stored = ActionState::pending;  // its state in the stored plan (written only if different)
   };
   void replace(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
                core::Plan plan, const std::vector<Carried>& carried);

@@ -22,6 +22,7 @@ struct ReplanCoordinator::Job {
   std::vector<core::MissionSpec> missions;
   core::ExecutionState state;
   std::vector<std::optional<std::size_t>> carried;  // per robot: its in-flight action that keeps running
+  std::vector<ActionState> carried_state;           // per robot: that action's state in the snapshot
   std::set<std::string> broken;
   core::ReplanOutcome outcome;
   std::shared_ptr<core::ReplanPolicy> policy;
@@ -33,6 +34,7 @@ struct ReplanCoordinator::Job {
   // to execute; per carried action (the merged plan's first ones) its index in the plan it replaces
   std::unique_ptr<PlanExecution::Prepared> prepared;
   std::vector<std::size_t> carried_from;
+  std::vector<ActionState> carried_stored;  // the state each carried action was staged with
   std::set<std::size_t> kept;
   std::int64_t staged = 0;  // the staged plan's id, 0: none
   std::string merge_error;  // why the outcome could not be merged or staged
@@ -159,6 +161,7 @@ bool ReplanCoordinator::snapshot(Job& job) {
       blocked_reporters.insert(r.robot);
   }
   job.carried.assign(n, std::nullopt);
+  job.carried_state.assign(n, ActionState::pending);
   job.state = {};
   core::Millis now = 0;
   for (std::uint32_t r = 0; r < n; ++r) {
@@ -181,7 +184,10 @@ bool ReplanCoordinator::snapshot(Job& job) {
         // and the robot is planned from where it stands
       } else if (st == ActionState::released || st == ActionState::started) {
         p.in_progress = true;
-        if (!job.broken.count(name)) job.carried[r] = i;
+        if (!job.broken.count(name)) {
+          job.carried[r] = i;
+          job.carried_state[r] = st;
+        }
       } else if (st == ActionState::failed) {
         // a blocked move never happened (the robot is planned from where it started); a broken robot's
         // action is abandoned where it stopped
@@ -362,6 +368,7 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
     a.start -= base;
     actions.push_back(a);
     job.carried_from.push_back(*old);
+    job.carried_stored.push_back(job.carried_state[a.robot.v]);
     job.kept.insert(*old);
   }
   for (auto a : out.plan.actions) {
@@ -384,6 +391,9 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
     return;
   }
   record.created_at_ms = clock.system_ms();
+  // the carried actions are staged in their state as of the snapshot: applying writes only what changed since
+  for (std::size_t k = 0; k < job.carried_stored.size() && k < record.actions.size(); ++k)
+    record.actions[k].state = std::string(to_string(job.carried_stored[k]));
   const auto t1 = clock.steady_now();
   try {
     NormalSchedulingScope normal;  // the kernel waits for each of its transactions
@@ -434,7 +444,10 @@ void ReplanCoordinator::apply(Job& job) {
   // reconciled: each carried action takes the state it has now (its robot may have finished it meanwhile)
   std::vector<PlanExecution::Carried> carried;
   carried.reserve(job.carried_from.size());
-  for (auto old : job.carried_from) carried.push_back({old, d.state(old), exec_.action_id(old)});
+  for (std::size_t k = 0; k < job.carried_from.size(); ++k) {
+    const auto old = job.carried_from[k];
+    carried.push_back({old, d.state(old), exec_.action_id(old), job.carried_stored[k]});
+  }
   const auto& kept = job.kept;
   const auto& next = job.prepared->plan;  // until it is installed
   const auto id = std::exchange(job.staged, 0);

@@ -225,7 +225,8 @@ void rewrite_in_list_checks(Database& db) {
 // current; a restart deletes it. That write (and superseding the old plan) rewrites a plans row: with the
 // coarse actions in it as JSON (6 MB at 1,000 robots) each took ~80 ms, and staging could not split it. So
 // the coarse actions become rows like the leaf ones (plan_coarse), and the other JSON parts move to
-// plan_bodies, written once and never updated.
+// plan_bodies, written once and never updated. No query reads plan_actions by robot: its index goes (every
+// staged row wrote it).
 constexpr std::string_view kV4 = R"sql(
 CREATE TABLE plan_bodies (
   plan_id      INTEGER PRIMARY KEY REFERENCES plans(id),
@@ -268,6 +269,7 @@ ALTER TABLE plans DROP COLUMN coarse;
 ALTER TABLE plans DROP COLUMN pddl;
 ALTER TABLE plans ADD COLUMN staged INTEGER NOT NULL DEFAULT 0 CHECK (staged = 0 OR staged = 1);
 CREATE INDEX plans_staged ON plans(id) WHERE staged = 1;
+DROP INDEX plan_actions_robot;
 )sql";
 
 constexpr std::array<Migration, 4> kMigrations{

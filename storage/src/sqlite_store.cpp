@@ -4,9 +4,13 @@
 
 #include "codec.hpp"
 
+#include <pthread.h>
+#include <sqlite3.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -60,7 +64,25 @@ class SqliteStore final : public Store {
       : db_(path, options.database), now_(options.now_ms ? std::move(options.now_ms) : system_now_ms),
         database_options_(options.database) {
     migrate(db_);
+    // SQLite checkpoints the WAL in the commit that fills it (~1,000 pages), on the committing thread with
+    // the connection held: the kernel's units (and anyone waiting for the connection) would wait while it
+    // copies pages and syncs the file. Instead the commit only says so, and a thread of the store's own
+    // checkpoints from a second connection (PASSIVE: writers go on meanwhile). Not for ":memory:".
+    if (db_.path() != ":memory:" && !db_.path().empty() && db_.journal_mode() == "wal")
+      sqlite3_wal_hook(db_.handle(), &SqliteStore::on_wal_commit, this);
   }
+
+  ~SqliteStore() override {
+    {
+      std::lock_guard lk(checkpoint_mu_);
+      checkpoint_stop_ = true;
+    }
+    checkpoint_cv_.notify_all();
+    if (checkpoint_thread_.joinable()) checkpoint_thread_.join();
+    sqlite3_wal_hook(db_.handle(), nullptr, nullptr);
+  }
+  SqliteStore(const SqliteStore&) = delete;
+  SqliteStore& operator=(const SqliteStore&) = delete;
 
   // ------------------------------------------------------------------ world
 
@@ -355,30 +377,8 @@ class SqliteStore final : public Store {
     }
     // short transactions, and between them a batch that waits for the connection goes first
     constexpr std::size_t kRowsPerTransaction = 64;  // about a millisecond each
-    // SQLite checkpoints the WAL in the commit that fills it (every ~1,000 pages): the stager's commits,
-    // with the connection held, would then copy pages and sync the file while the kernel waits. So while it
-    // stages, the connection does not checkpoint, and every few hundred rows a second connection does, a
-    // PASSIVE checkpoint, which lets writers go on meanwhile.
-    const bool aside = checkpoint_aside_possible();
-    if (aside) {
-      auto lock = guard();
-      db_.exec("PRAGMA wal_autocheckpoint = 0");
-    }
-    struct Restore {
-      SqliteStore& s;
-      bool on;
-      ~Restore() {
-        if (!on) return;
-        try {
-          auto lock = s.guard();
-          s.db_.exec("PRAGMA wal_autocheckpoint = 1000");
-        } catch (...) {  // NOLINT(bugprone-empty-catch): the connection checkpoints at its next commit anyway
-        }
-      }
-    } restore{*this, aside};
     const auto leaf = plan.actions.size(), all = leaf + plan.coarse.size();
     for (std::size_t from = 0; from < all; from += kRowsPerTransaction) {
-      if (aside && from > 0 && from % (16 * kRowsPerTransaction) == 0) checkpoint_aside();
       while (batches_waiting_.load(std::memory_order_acquire) > 0) std::this_thread::yield();
       auto lock = guard();
       Transaction tx(db_);
@@ -387,7 +387,6 @@ class SqliteStore final : public Store {
       if (to > leaf) insert_action_rows(id, plan.coarse, std::max(from, leaf) - leaf, to - leaf, Level::coarse);
       tx.commit();
     }
-    if (aside) checkpoint_aside();
     return id;
   }
 
@@ -580,19 +579,39 @@ class SqliteStore final : public Store {
   }
 
  private:
-  // A file database in WAL mode can be checkpointed from a second connection (not ":memory:").
-  bool checkpoint_aside_possible() {
-    auto lock = guard();
-    return db_.path() != ":memory:" && !db_.path().empty() && db_.journal_mode() == "wal";
+  static constexpr int kCheckpointFrames = 1000;  // SQLite's own autocheckpoint threshold
+
+  // After each commit of db_, on the committing thread: past the threshold, wake the checkpoint thread.
+  static int on_wal_commit(void* self, sqlite3*, const char*, int frames) {
+    if (frames >= kCheckpointFrames) static_cast<SqliteStore*>(self)->want_checkpoint();
+    return SQLITE_OK;
   }
 
-  // A PASSIVE checkpoint on a connection of its own: it copies what it can without waiting for the writer.
-  void checkpoint_aside() {
-    try {
+  void want_checkpoint() {
+    {
       std::lock_guard lk(checkpoint_mu_);
-      if (!checkpointer_) checkpointer_ = std::make_unique<Database>(db_.path(), database_options_);
-      checkpointer_->exec("PRAGMA wal_checkpoint(PASSIVE)");
-    } catch (const Error&) {  // NOLINT(bugprone-empty-catch): a checkpoint is an optimisation; the next one retries
+      if (checkpoint_stop_) return;
+      checkpoint_wanted_ = true;
+      if (!checkpoint_thread_.joinable()) checkpoint_thread_ = std::thread([this] { checkpoint_loop(); });
+    }
+    checkpoint_cv_.notify_one();
+  }
+
+  void checkpoint_loop() {
+    pthread_setname_np(pthread_self(), "fleetd-ckpt");
+    std::unique_ptr<Database> conn;
+    std::unique_lock lk(checkpoint_mu_);
+    while (true) {
+      checkpoint_cv_.wait(lk, [this] { return checkpoint_stop_ || checkpoint_wanted_; });
+      if (checkpoint_stop_) return;
+      checkpoint_wanted_ = false;
+      lk.unlock();
+      try {
+        if (!conn) conn = std::make_unique<Database>(db_.path(), database_options_);
+        conn->exec("PRAGMA wal_checkpoint(PASSIVE)");
+      } catch (const Error&) {  // NOLINT(bugprone-empty-catch): the next commit past the threshold asks again
+      }
+      lk.lock();
     }
   }
 
@@ -789,8 +808,11 @@ class SqliteStore final : public Store {
   Database db_;
   std::function<std::int64_t()> now_;
   DatabaseOptions database_options_;
-  std::mutex checkpoint_mu_;                // guards checkpointer_
-  std::unique_ptr<Database> checkpointer_;  // stage_plan's checkpoints, off db_ (opened when first needed)
+  // the checkpoint thread (started by the first commit that wants one) and what it is told
+  std::mutex checkpoint_mu_;
+  std::condition_variable checkpoint_cv_;
+  bool checkpoint_wanted_ = false, checkpoint_stop_ = false;
+  std::thread checkpoint_thread_;
 };
 
 }  // namespace

@@ -86,6 +86,26 @@ TEST(Dispatcher, ReleasesOnlyWhenDependenciesCompleteAndRobotIsReady) {
   EXPECT_TRUE(d.finished());
 }
 
+TEST(Dispatcher, ReleasesAtMostTheLimitAndKeepsTheRestForTheNextCall) {
+  Dispatcher d;
+  std::vector<Action> plan;
+  for (std::uint32_t r = 0; r < 5; ++r) plan.push_back(move(r, 10 + r, 20 + r, 0));  // five robots, apart
+  d.load(plan, {}, 5);
+  d.set_ready(RobotId{2}, true);
+  d.set_ready(RobotId{3}, true);
+  d.set_ready(RobotId{4}, true);
+  EXPECT_TRUE(d.releasable());
+  EXPECT_EQ(d.release(2), (std::vector<std::size_t>{2, 3}));
+  EXPECT_TRUE(d.releasable()) << "robot4's action is still to go";
+  EXPECT_EQ(d.release(2), (std::vector<std::size_t>{4}));
+  EXPECT_FALSE(d.releasable()) << "robots 0 and 1 are not ready";
+  d.set_ready(RobotId{0}, true);
+  d.set_halted(true);
+  EXPECT_FALSE(d.releasable()) << "halted";
+  d.set_halted(false);
+  EXPECT_EQ(d.release(), (std::vector<std::size_t>{0}));
+}
+
 TEST(Dispatcher, RefusesForeignOutOfOrderAndUnknownReports) {
   Dispatcher d;
   d.load({move(0, 1, 2, 0), move(0, 2, 4, 20)}, {}, 2);

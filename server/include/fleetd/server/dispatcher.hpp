@@ -52,8 +52,11 @@ class Dispatcher {
   void set_halted(bool halted) { halted_ = halted; }
   [[nodiscard]] bool halted() const { return halted_; }
 
-  /// Marks every action whose dependencies are complete, and whose robot is ready, released; returns them.
-  [[nodiscard]] std::vector<std::size_t> release();
+  /// Marks every action whose dependencies are complete, and whose robot is ready, released (at most `limit`
+  /// of them; the others stay candidates for the next call); returns them in plan order.
+  [[nodiscard]] std::vector<std::size_t> release(std::size_t limit = SIZE_MAX);
+  /// Some action could be released now (a candidate whose robot is ready).
+  [[nodiscard]] bool releasable() const;
 
   Refusal started(core::RobotId r, std::size_t action);
   Refusal completed(core::RobotId r, std::size_t action);
