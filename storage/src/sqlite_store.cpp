@@ -581,9 +581,16 @@ class SqliteStore final : public Store {
  private:
   static constexpr int kCheckpointFrames = 1000;  // SQLite's own autocheckpoint threshold
 
-  // After each commit of db_, on the committing thread: past the threshold, wake the checkpoint thread.
+  // After each commit of db_, on the committing thread (which holds mu_): once per kCheckpointFrames new
+  // frames, as SQLite's own autocheckpoint, wake the checkpoint thread.
   static int on_wal_commit(void* self, sqlite3*, const char*, int frames) {
-    if (frames >= kCheckpointFrames) static_cast<SqliteStore*>(self)->want_checkpoint();
+    auto& s = *static_cast<SqliteStore*>(self);
+    if (frames < s.wal_frames_seen_) s.next_checkpoint_at_ = kCheckpointFrames;  // the WAL started over
+    s.wal_frames_seen_ = frames;
+    if (frames >= s.next_checkpoint_at_) {
+      s.next_checkpoint_at_ = frames + kCheckpointFrames;
+      s.want_checkpoint();
+    }
     return SQLITE_OK;
   }
 
@@ -812,6 +819,7 @@ class SqliteStore final : public Store {
   std::mutex checkpoint_mu_;
   std::condition_variable checkpoint_cv_;
   bool checkpoint_wanted_ = false, checkpoint_stop_ = false;
+  int wal_frames_seen_ = 0, next_checkpoint_at_ = kCheckpointFrames;  // on_wal_commit's, under mu_
   std::thread checkpoint_thread_;
 };
 
