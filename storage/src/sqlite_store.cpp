@@ -580,13 +580,21 @@ class SqliteStore final : public Store {
 
  private:
   static constexpr int kCheckpointFrames = 1000;  // SQLite's own autocheckpoint threshold
+  // SQLite starts the WAL over only once a checkpoint has caught up with the writer. Under writes that never
+  // pause, one on another connection may never catch up, and the WAL would grow without bound: past this,
+  // the committing thread checkpoints inline as SQLite would (the thread did most of the copying already).
+  static constexpr int kInlineCheckpointFrames = 8 * kCheckpointFrames;
 
   // After each commit of db_, on the committing thread (which holds mu_): once per kCheckpointFrames new
   // frames, as SQLite's own autocheckpoint, wake the checkpoint thread.
-  static int on_wal_commit(void* self, sqlite3*, const char*, int frames) {
+  static int on_wal_commit(void* self, sqlite3* db, const char* name, int frames) {
     auto& s = *static_cast<SqliteStore*>(self);
     if (frames < s.wal_frames_seen_) s.next_checkpoint_at_ = kCheckpointFrames;  // the WAL started over
     s.wal_frames_seen_ = frames;
+    if (frames >= kInlineCheckpointFrames) {
+      (void)sqlite3_wal_checkpoint_v2(db, name, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+      return SQLITE_OK;
+    }
     if (frames >= s.next_checkpoint_at_) {
       s.next_checkpoint_at_ = frames + kCheckpointFrames;
       s.want_checkpoint();

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
 #include <future>
 #include <set>
 #include <thread>
@@ -287,6 +288,22 @@ TEST(UnitOfWork, AUnitThatTouchesNothingDoesNotWaitForAnotherThreadsCall) {
   ASSERT_EQ(events.size(), 2u);
   EXPECT_EQ(events[0].kind, "held");
   EXPECT_EQ(events[1].kind, "after");
+}
+
+// The store checkpoints its WAL on a thread of its own; under commits that never pause, the WAL still stays
+// bounded (past ~8,000 frames the committing thread checkpoints, as SQLite itself would).
+TEST(Checkpoints, TheWalStaysBoundedUnderCommitsThatNeverPause) {
+  testing::TempDbPath path;
+  StoreOptions o;
+  o.database.durability = Durability::process_crash;  // no fsync per commit: the test writes many
+  auto store = open_sqlite_store(path.str(), std::move(o));
+  const std::string payload = "{\"pad\":\"" + std::string(600, 'x') + "\"}";
+  for (int i = 0; i < 30000; ++i) store->append_event("e", payload);  // ~3 frames each: ~90 MB unbounded
+  std::error_code ec;
+  const auto wal = std::filesystem::file_size(path.str() + "-wal", ec);
+  ASSERT_FALSE(ec) << "a WAL file exists while the store is open";
+  EXPECT_LT(wal, 24u << 20) << "the WAL grew to " << wal << " bytes";
+  EXPECT_EQ(store->events_since(29990, 100).size(), 10u);
 }
 
 // open_store() is the one door the daemon uses; the error for an unknown backend names it.
