@@ -1386,6 +1386,7 @@ struct LiveOptions {
   int ws_robots = 1000;  // all of them: a robot that never connects is lost after the heartbeat timeout
   double rate = 1;
   double duration_s = 10;
+  int load_threads = 1;
   bool keep = false;
   bool as_json = false;
 };
@@ -1476,11 +1477,11 @@ int live_bench(const LiveOptions& o) {
   auto handling_before = histogram_buckets(fd.port, "fleetd_robot_message_seconds");
   json load;
   try {
-    load = run_helper({"_robots-load", "--port", std::to_string(fd.port), "--world", world_file.string(), "--robots",
-                       std::to_string(o.ws_robots), "--rate", std::to_string(o.rate), "--duration",
-                       std::to_string(o.duration_s), "--report-every", "2", "--threads", "1"},
-                      tmp.path() / "load.log",
-                      std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
+    load = run_helper(
+        {"_robots-load", "--port", std::to_string(fd.port), "--world", world_file.string(), "--robots",
+         std::to_string(o.ws_robots), "--rate", std::to_string(o.rate), "--duration", std::to_string(o.duration_s),
+         "--report-every", "2", "--threads", std::to_string(o.load_threads)},
+        tmp.path() / "load.log", std::chrono::milliseconds(static_cast<long>(o.duration_s * 1000) + 120'000));
   } catch (...) {
     stop = true;
     reader.join();
@@ -1550,6 +1551,11 @@ std::function<std::optional<int>()> add_server_benches(CLI::App& app) {
   lv->add_option("--rate", lo->rate, "messages per second per sending robot")
       ->capture_default_str()
       ->check(CLI::Range(0.1, 1000.0));
+  lv->add_option("--load-threads", lo->load_threads,
+                 "threads of the robots' load process (one reads every robot's frames: a re-plan's burst of "
+                 "new actions delays the answers it times)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 16));
   lv->add_option("-d,--duration", lo->duration_s, "seconds of load")
       ->capture_default_str()
       ->check(CLI::Range(0.5, 600.0));
