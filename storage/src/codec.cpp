@@ -214,45 +214,4 @@ std::vector<core::MissionFailure> failures_from_json(std::string_view text) {
   });
 }
 
-std::string actions_to_json(const std::vector<ActionRecord>& actions) {
-  json j = json::array();
-  for (const auto& a : actions)
-    j.push_back({{"seq", a.seq},
-                 {"robot", a.robot},
-                 {"type", std::string(core::to_string(a.type))},
-                 {"from", a.from_place},
-                 {"place", a.place},
-                 {"object", a.object},
-                 {"start_ms", a.start_ms},
-                 {"duration_ms", a.duration_ms},
-                 {"mission", a.mission},
-                 {"state", a.state}});
-  return j.dump();
-}
-
-std::vector<ActionRecord> actions_from_json(std::string_view text) {
-  const json j = parse(text, "coarse actions");
-  return read("coarse actions", [&] {
-    std::vector<ActionRecord> out;
-    for (const auto& x : j) {
-      ActionRecord a;
-      a.seq = x.at("seq").get<std::int64_t>();
-      a.robot = x.at("robot").get<std::string>();
-      const auto type = x.at("type").get<std::string>();
-      auto t = action_type_from_string(type);
-      if (!t) throw Error(0, "stored coarse action has unknown type '" + type + "'");
-      a.type = *t;
-      a.from_place = x.value("from", "");
-      a.place = x.value("place", "");
-      a.object = x.value("object", "");
-      a.start_ms = x.at("start_ms").get<core::Millis>();
-      a.duration_ms = x.at("duration_ms").get<core::Millis>();
-      a.mission = x.value("mission", "");
-      a.state = x.value("state", "pending");
-      out.push_back(std::move(a));
-    }
-    return out;
-  });
-}
-
 }  // namespace fleetd::storage::codec

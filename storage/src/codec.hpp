@@ -27,7 +27,4 @@ namespace fleetd::storage::codec {
 [[nodiscard]] std::string failures_to_json(const std::vector<core::MissionFailure>& f);
 [[nodiscard]] std::vector<core::MissionFailure> failures_from_json(std::string_view text);
 
-[[nodiscard]] std::string actions_to_json(const std::vector<ActionRecord>& actions);
-[[nodiscard]] std::vector<ActionRecord> actions_from_json(std::string_view text);
-
 }  // namespace fleetd::storage::codec
