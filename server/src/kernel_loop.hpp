@@ -10,8 +10,8 @@
 //
 // Timers run on the same thread, from the injected clock: with a FakeClock they fire when a test moves it.
 //
-// A long task (applying a 1,000-robot plan takes seconds: its ~30,000 action rows, the dispatcher's graph)
-// is posted with post_heavy: it runs in a unit of its own, after the tasks before it have committed, and
+// A long task (putting a 1,000-robot plan in effect: its ~120,000 rows and its graph are made on the pool
+// first, and the unit still takes 10-20 ms) is posted with post_heavy: it runs in a unit of its own, after the tasks before it have committed, and
 // before it starts the before_heavy hook publishes what reads may answer meanwhile (the state as of then,
 // all of it committed). call_unless_heavy answers from that instead of waiting for such a unit.
 #pragma once

@@ -320,7 +320,7 @@ void PlanExecution::cancel_except(const std::set<std::size_t>& kept, const std::
     bus_.publish(EventKind::action_cancelled, action_event(i));
     set_state(i, ActionState::cancelled);
   }
-  // the rest stay pending in the store: a superseded plan's pending actions read as cancelled (its ~30,000
+  // the rest stay pending in the store: a superseded plan's pending actions read as cancelled (its ~120,000
   // rows are not rewritten while robots wait for the kernel)
   ++version_;
 }

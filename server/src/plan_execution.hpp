@@ -48,7 +48,7 @@ class PlanExecution {
     std::vector<std::size_t> actions;
   };
   /// A stored plan made ready to execute: its dependency graph, the ids robots will know its actions by, the
-  /// actions each mission spans. Built by prepare() on any thread (for ~30,000 actions it takes the better
+  /// actions each mission spans. Built by prepare() on any thread (for ~120,000 actions it takes the better
   /// part of a second: a re-plan builds it on the worker pool), taken by install() in a moment.
   struct Prepared {
     std::int64_t id = 0;
@@ -68,7 +68,7 @@ class PlanExecution {
   void install(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
                core::Plan plan, std::vector<ActionState> states = {});
   /// Makes a prepared plan the plan in execution (a pause carries over); returns the one it replaces (the
-  /// caller may free it elsewhere: ~30,000 actions' graph and ids take a while to free too).
+  /// caller may free it elsewhere: ~120,000 actions' graph and ids take a while to free too).
   std::unique_ptr<Prepared> install(std::unique_ptr<Prepared> next);
   [[nodiscard]] bool open() const { return open_; }
   [[nodiscard]] std::int64_t id() const { return id_; }

@@ -413,7 +413,7 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
 
 void ReplanCoordinator::discard_staged(Job& job) {
   if (job.staged == 0) return;
-  // off the kernel: its ~30,000 rows take a while to delete (a restart would discard it too)
+  // off the kernel: its ~160,000 rows take a while to delete (a restart would discard it too)
   auto discard = [&store = store_, id = std::exchange(job.staged, 0)] {
     try {
       store.discard_staged_plan(id);
