@@ -325,6 +325,18 @@ void PlanExecution::cancel_except(const std::set<std::size_t>& kept, const std::
   ++version_;
 }
 
+void discard_staged_on(WorkerPool& pool, storage::Store& store, std::int64_t id) {
+  if (id == 0) return;
+  auto discard = [&store, id] {
+    try {
+      store.discard_staged_plan(id);
+    } catch (const std::exception& e) {
+      spdlog::warn("staged plan {} not discarded ({}); the next start discards it", id, e.what());
+    }
+  };
+  if (!pool.submit(discard)) discard();
+}
+
 void free_on(WorkerPool& pool, std::unique_ptr<PlanExecution::Prepared> p) {
   if (!p) return;
   std::shared_ptr<PlanExecution::Prepared> shared(std::move(p));

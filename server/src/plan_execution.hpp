@@ -171,5 +171,8 @@ class PlanExecution {
 
 /// Frees a replaced plan's execution state on the pool (on this thread if the pool is stopping).
 void free_on(WorkerPool& pool, std::unique_ptr<PlanExecution::Prepared> p);
+/// Deletes staged plan `id` (0: none) on the pool (on this thread if the pool is stopping): its ~160,000 rows
+/// take a while. A failure is logged; the next start discards it anyway.
+void discard_staged_on(WorkerPool& pool, storage::Store& store, std::int64_t id);
 
 }  // namespace fleetd::server

@@ -178,15 +178,7 @@ void PlanningService::stage(Outcome& out, const Round& round, storage::Store& st
 }
 
 void PlanningService::discard_staged(Outcome& out) {
-  if (out.staged == 0) return;
-  auto discard = [&store = store_, id = std::exchange(out.staged, 0)] {
-    try {
-      store.discard_staged_plan(id);
-    } catch (const std::exception& e) {
-      spdlog::warn("staged plan {} not discarded ({}); the next start discards it", id, e.what());
-    }
-  };
-  if (!pool_.submit(discard)) discard();
+  discard_staged_on(pool_, store_, std::exchange(out.staged, 0));
   free_on(pool_, std::move(out.prepared));
 }
 

@@ -412,16 +412,7 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
 }
 
 void ReplanCoordinator::discard_staged(Job& job) {
-  if (job.staged == 0) return;
-  // off the kernel: its ~160,000 rows take a while to delete (a restart would discard it too)
-  auto discard = [&store = store_, id = std::exchange(job.staged, 0)] {
-    try {
-      store.discard_staged_plan(id);
-    } catch (const std::exception& e) {
-      spdlog::warn("staged plan {} not discarded ({}); the next start discards it", id, e.what());
-    }
-  };
-  if (!pool_.submit(discard)) discard();
+  discard_staged_on(pool_, store_, std::exchange(job.staged, 0));
   release_later(std::move(job.prepared));
 }
 
