@@ -56,12 +56,6 @@ std::unique_ptr<PlanExecution::Prepared> PlanExecution::install(std::unique_ptr<
   return old;
 }
 
-void PlanExecution::replace(std::int64_t id, std::shared_ptr<const core::World> world,
-                            std::vector<core::MissionSpec> missions, core::Plan plan,
-                            const std::vector<Carried>& carried) {
-  replace(prepare(id, std::move(world), std::move(missions), std::move(plan)), carried);
-}
-
 std::unique_ptr<PlanExecution::Prepared> PlanExecution::replace(std::unique_ptr<Prepared> next,
                                                                 const std::vector<Carried>& carried) {
   const auto n = std::min(carried.size(), next->ext_ids.size());

@@ -133,10 +133,8 @@ class PlanExecution {
     std::string ext_id;
     ActionState stored = ActionState::pending;  // its state in the stored plan (written only if different)
   };
-  void replace(std::int64_t id, std::shared_ptr<const core::World> world, std::vector<core::MissionSpec> missions,
-               core::Plan plan, const std::vector<Carried>& carried);
-  /// The same for a prepared plan whose first carried.size() actions are the carried ones (prepared pending);
-  /// returns the plan it replaces, as install() does.
+  /// `next`'s first carried.size() actions are the carried ones (prepared pending). Returns the plan it
+  /// replaces, as install() does.
   std::unique_ptr<Prepared> replace(std::unique_ptr<Prepared> next, const std::vector<Carried>& carried);
   /// Cancels the old plan's actions that are not carried (robots told of released ones, unless broken). Its
   /// pending ones are cancelled in memory only: the store reads them as cancelled once the plan is superseded.

@@ -35,9 +35,8 @@ struct ReplanCoordinator::Job {
   std::unique_ptr<PlanExecution::Prepared> prepared;
   std::vector<std::size_t> carried_from;
   std::vector<ActionState> carried_stored;  // the state each carried action was staged with
-  std::set<std::size_t> kept;
-  std::int64_t staged = 0;  // the staged plan's id, 0: none
-  std::string merge_error;  // why the outcome could not be merged or staged
+  std::int64_t staged = 0;                  // the staged plan's id, 0: none
+  std::string merge_error;                  // why the outcome could not be merged or staged
   double merged_ms = 0, staged_ms = 0, prepared_ms = 0;
 };
 
@@ -369,7 +368,6 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
     actions.push_back(a);
     job.carried_from.push_back(*old);
     job.carried_stored.push_back(job.carried_state[a.robot.v]);
-    job.kept.insert(*old);
   }
   for (auto a : out.plan.actions) {
     a.start -= base;
@@ -413,10 +411,8 @@ void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock
 
 void ReplanCoordinator::discard_staged(Job& job) {
   discard_staged_on(pool_, store_, std::exchange(job.staged, 0));
-  release_later(std::move(job.prepared));
+  free_on(pool_, std::move(job.prepared));
 }
-
-void ReplanCoordinator::release_later(std::unique_ptr<PlanExecution::Prepared> p) { free_on(pool_, std::move(p)); }
 
 void ReplanCoordinator::apply(Job& job) {
   const auto started = clock_.steady_now();
@@ -439,7 +435,7 @@ void ReplanCoordinator::apply(Job& job) {
     const auto old = job.carried_from[k];
     carried.push_back({old, d.state(old), exec_.action_id(old), job.carried_stored[k]});
   }
-  const auto& kept = job.kept;
+  const std::set<std::size_t> kept(job.carried_from.begin(), job.carried_from.end());
   const auto& next = job.prepared->plan;  // until it is installed
   const auto id = std::exchange(job.staged, 0);
   try {  // first: if it cannot be put in effect, nothing else has changed
@@ -469,7 +465,7 @@ void ReplanCoordinator::apply(Job& job) {
   const auto plan_status = next.status;
   const auto failures = next.failures;
   const auto saved = clock_.steady_now();
-  release_later(exec_.replace(std::move(job.prepared), carried));
+  free_on(pool_, exec_.replace(std::move(job.prepared), carried));
   const auto installed = clock_.steady_now();
   // missions: done before the re-plan, failed by it, or going on
   std::set<std::string> failed;

@@ -93,8 +93,7 @@ class ReplanCoordinator {
   static void merge(Job& job, storage::Store& store, const core::Clock& clock);
   /// A staged plan that will not be put in effect is deleted on the pool.
   void discard_staged(Job& job);
-  /// Frees a plan's execution state on the pool (its graph and ids take a while to free).
-  void release_later(std::unique_ptr<PlanExecution::Prepared> p);
+
   void fallback(const std::vector<core::FailureReport>& reports, const std::string& trouble, const std::string& why,
                 std::string_view status);
 
