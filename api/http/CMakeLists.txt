@@ -8,6 +8,7 @@ add_library(fleetd_api
   src/metrics.cpp
   src/openapi.cpp
   src/robot_protocol.cpp
+  src/views.cpp
   src/http_server.cpp
   src/http_client.cpp
 )

@@ -256,7 +256,6 @@ void Fleet::start() {
     im.after_unit();
   };
   hooks.discard = [&im] { im.outbox.clear(); };
-  hooks.before_heavy = [&im] { im.publish_reads(); };
   hooks.checkpoint = [&im] {
     auto mark = im.outbox.mark();
     return std::function<void()>([&im, mark] { im.outbox.rollback_to(mark); });
@@ -302,8 +301,9 @@ void Fleet::stop() {
 
 // ---- world
 json Fleet::world_json() const {
-  return impl_->loop.call_unless_heavy([this] { return fleetd::json::world_to_json_value(impl_->world.spec()); },
-                                       [this] { return fleetd::json::world_to_json_value(impl_->reads.get()->world); });
+  // copied on the kernel, made JSON off it (a 50x50 site's is tens of milliseconds of JSON)
+  const auto spec = impl_->loop.call([this] { return impl_->world.spec(); });
+  return fleetd::json::world_to_json_value(spec);
 }
 
 void Fleet::replace_world(core::WorldSpec spec) {
@@ -315,13 +315,11 @@ void Fleet::replace_world(core::WorldSpec spec) {
 }
 
 json Fleet::element_json(const std::string& kind, const std::string& name) const {
-  return impl_->loop.call_unless_heavy([this, kind, name] { return impl_->world.element(kind, name); },
-                                       [&] { return WorldService::element_of(impl_->reads.get()->world, kind, name); });
+  return impl_->loop.call([&] { return impl_->world.element(kind, name); });
 }
 
 json Fleet::elements_json(const std::string& kind) const {
-  return impl_->loop.call_unless_heavy([this, kind] { return impl_->world.elements(kind); },
-                                       [&] { return WorldService::elements_of(impl_->reads.get()->world, kind); });
+  return impl_->loop.call([&] { return impl_->world.elements(kind); });
 }
 
 json Fleet::add_element(const std::string& kind, const json& body) {

@@ -1,6 +1,8 @@
 // Fleet::Impl: the kernel's components wired together (fleet.hpp lists them). Internal to server/.
 #pragma once
 
+#include <fleetd/api/views.hpp>
+
 #include "events.hpp"
 #include "fleet_metrics.hpp"
 #include "kernel_loop.hpp"
@@ -8,7 +10,6 @@
 #include "mission_ledger.hpp"
 #include "plan_execution.hpp"
 #include "planning_service.hpp"
-#include "read_snapshot.hpp"
 #include "replan_coordinator.hpp"
 #include "robot_sessions.hpp"
 #include "world_service.hpp"
@@ -39,7 +40,6 @@ struct Fleet::Impl {
   PlanningService planning;
   ReplanCoordinator replans;
   MissionIntake intake;
-  ReadSnapshots reads;  // what reads answer while a heavy unit runs (publish_reads, before it)
 
   bool started = false;   // under life_mu
   bool stopping = false;  // kernel thread only
@@ -66,8 +66,6 @@ struct Fleet::Impl {
   void arm_expiry();
   void after_unit();
   void set_busy(bool replan, bool busy);
-  /// Publishes the robots' views and the world for the reads that come during the heavy unit about to run.
-  void publish_reads();
   /// arrivals: incremental (missions that arrive during execution are planned into the plan).
   [[nodiscard]] bool incremental() const { return cfg.arrivals == "incremental"; }
 
@@ -81,7 +79,7 @@ struct Fleet::Impl {
   void arm_heartbeat();
   void back_from_lost(const std::string& name);
   [[nodiscard]] std::string robot_status(const std::string& name) const;
-  [[nodiscard]] nlohmann::json robot_view(const core::RobotSpec& r) const;
+  [[nodiscard]] api::RobotView robot_view(const core::RobotSpec& r) const;
   [[nodiscard]] nlohmann::json snapshot() const;
 };
 

@@ -166,27 +166,9 @@ void KernelLoop::run_items(std::vector<Item>& items) {
     }
     if (!light.empty()) run_batch(light);
     light.clear();
-    // only what was published can be answered from: without it (no hook, or it failed) reads wait as usual
-    bool published = false;
-    try {
-      if (hooks_.before_heavy) {
-        hooks_.before_heavy();
-        published = true;
-      }
-    } catch (const std::exception& e) {
-      spdlog::error("publishing the reads before a long unit of work failed (reads wait for it): {}", e.what());
-    }
-    if (published) {
-      {
-        std::lock_guard lk(reads_mu_);
-        heavy_.store(true, std::memory_order_release);
-      }
-      reads_cv_.notify_all();  // reads waiting in call_unless_heavy answer from what was just published
-    }
     std::vector<Item> one;
     one.push_back(std::move(item));
     run_batch(one);
-    heavy_.store(false, std::memory_order_release);
   }
   if (!light.empty()) run_batch(light);
 }

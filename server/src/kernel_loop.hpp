@@ -10,10 +10,11 @@
 //
 // Timers run on the same thread, from the injected clock: with a FakeClock they fire when a test moves it.
 //
-// A long task (putting a 1,000-robot plan in effect: its ~120,000 rows and its graph are made on the pool
-// first, and the unit still takes 10-20 ms) is posted with post_heavy: it runs in a unit of its own, after the tasks before it have committed, and
-// before it starts the before_heavy hook publishes what reads may answer meanwhile (the state as of then,
-// all of it committed). call_unless_heavy answers from that instead of waiting for such a unit.
+// A long task (putting a round's or a re-plan's plan in effect: its rows and its graph are made on the pool
+// first, and the unit still takes 5-20 ms at 1,000 robots) is posted with post_heavy: it runs in a unit of
+// its own, after the tasks before it have committed, so that it neither delays their commit nor takes them
+// down with it if it fails. Reads wait for it like for any unit: publishing a copy of the state for them
+// beforehand cost more than the unit (docs/architecture.md, "Long units").
 #pragma once
 
 #include <fleetd/core/clock.hpp>
@@ -49,8 +50,6 @@ class KernelLoop {
     std::function<void()> discard;   // after a failed one: forget what was to be told
     /// Before each task: returns what undoes what the task will have queued for the outside (it failed).
     std::function<std::function<void()>()> checkpoint;
-    /// Before a heavy task's unit begins, every earlier unit committed: publish what reads answer meanwhile.
-    std::function<void()> before_heavy;
   };
   using TimerId = std::uint64_t;
 
@@ -66,11 +65,8 @@ class KernelLoop {
 
   /// Queues a task. Returns false (and calls `done` with an error) once the loop has stopped.
   bool post(Task task, Done done = {});
-  /// Queues a long task: it runs in a unit of work of its own, with heavy() true (see the top of this file).
+  /// Queues a long task: it runs in a unit of work of its own (see the top of this file).
   bool post_heavy(Task task, Done done = {});
-  /// A heavy task's unit is running and what reads may answer meanwhile was published (from just before the
-  /// unit begins until its callers are told how it ended).
-  [[nodiscard]] bool heavy() const { return heavy_.load(std::memory_order_acquire); }
   /// Runs `f` on the loop and waits until its unit of work has committed; returns its result or rethrows.
   /// On the loop's own thread it runs `f` at once (inside the current unit of work).
   template <class F>
@@ -99,56 +95,6 @@ class KernelLoop {
     if (error) throw *error;
     if constexpr (!std::is_void_v<R>) return std::move(**result);
   }
-  /// As call(), for a read: while a heavy unit runs (or once one starts while this waits), returns
-  /// `fallback()` (an answer from what before_heavy published) instead of waiting for it. `f` is copied
-  /// into the task: if the caller is answered by the fallback, the task still runs later, for nobody.
-  template <class F, class G>
-  auto call_unless_heavy(F f, G fallback) -> std::invoke_result_t<F&> {
-    using R = std::invoke_result_t<F&>;
-    static_assert(!std::is_void_v<R>, "a read returns what it read");
-    if (on_loop_thread()) return f();
-    if (heavy()) return fallback();
-    // The error is kept as plain strings and thrown anew on this thread: a DomainError's message is a
-    // refcounted string inside libstdc++, and this state may be freed on the loop's thread, where
-    // ThreadSanitizer could not see that refcount order the free after this thread's last read.
-    struct Error {
-      core::ErrorKind kind;
-      std::string code, message, field;
-    };
-    struct State {
-      bool done = false;
-      std::optional<R> result;
-      std::optional<Error> error;
-    };
-    auto st = std::make_shared<State>();
-    post(
-        [this, st, f = std::move(f)]() mutable {
-          auto r = f();
-          std::lock_guard lk(reads_mu_);
-          st->result.emplace(std::move(r));
-        },
-        [this, st](std::exception_ptr e) {
-          {
-            std::optional<Error> error;
-            if (e) {
-              const auto d = as_domain_error(e);
-              error = Error{d.kind(), d.code(), std::string(d.what()), d.field()};
-            }
-            std::lock_guard lk(reads_mu_);
-            st->error = std::move(error);
-            st->done = true;
-          }
-          reads_cv_.notify_all();
-        });
-    std::unique_lock lk(reads_mu_);
-    reads_cv_.wait(lk, [&] { return st->done || heavy(); });
-    if (!st->done) {
-      lk.unlock();
-      return fallback();
-    }
-    if (st->error) throw core::DomainError(st->error->kind, st->error->code, st->error->message, st->error->field);
-    return std::move(*st->result);
-  }
   /// What an exception of a task means to its caller: a DomainError as it is, a store failure as unavailable,
   /// a JSON type error as bad input, anything else as internal.
   static core::DomainError as_domain_error(const std::exception_ptr& e);
@@ -174,7 +120,7 @@ class KernelLoop {
   };
   bool enqueue(Item item);
   void run();
-  /// Runs a batch, a heavy item in a unit of its own (before_heavy first).
+  /// Runs a batch, a heavy item in a unit of its own.
   void run_items(std::vector<Item>& items);
   void run_batch(std::vector<Item>& items);
 
@@ -190,10 +136,6 @@ class KernelLoop {
   bool started_ = false, stopping_ = false;
   std::thread thread_;
   std::atomic<std::thread::id> thread_id_{};  // written by the loop thread as it starts, read by every caller
-  std::atomic<bool> heavy_{false};
-  // call_unless_heavy's callers wait here for their answer or for a heavy unit to start
-  std::mutex reads_mu_;
-  std::condition_variable reads_cv_;
 };
 
 }  // namespace fleetd::server

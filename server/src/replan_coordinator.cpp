@@ -470,8 +470,10 @@ void ReplanCoordinator::apply(Job& job) {
   // missions: done before the re-plan, failed by it, or going on
   std::set<std::string> failed;
   for (const auto& f : failures) failed.insert(f.mission);
+  std::set<std::string_view> going_on;  // (a set: 1,000 missions against 1,000 took milliseconds of the unit)
+  for (const auto& m : out.missions) going_on.insert(m.id);
   for (const auto& m : old_missions) {
-    if (std::any_of(out.missions.begin(), out.missions.end(), [&](auto& x) { return x.id == m.id; })) continue;
+    if (going_on.count(m.id)) continue;
     if (!is_terminal(before[m.id])) ledger_.set(m.id, status::completed);
   }
   for (const auto& m : out.missions) {

@@ -32,6 +32,7 @@
 #include <functional>
 #include <memory>
 #include <set>
+#include <string_view>
 #include <string>
 #include <vector>
 

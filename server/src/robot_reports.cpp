@@ -26,26 +26,27 @@ std::string Fleet::Impl::robot_status(const std::string& name) const {
   return "idle";
 }
 
-json Fleet::Impl::robot_view(const core::RobotSpec& r) const {
-  json j = {{"name", r.name}, {"place", r.place}, {"status", robot_status(r.name)}};
-  const auto* live = sessions.find(r.name);
-  j["connected"] = live && live->conn;
-  j["paused"] = live && live->paused;
-  // always there: null until the robot has said
-  j["position"] = live && live->position ? json{{"x", live->position->x}, {"y", live->position->y}} : json(nullptr);
-  j["reported_place"] = live && !live->reported_place.empty() ? json(live->reported_place) : json(nullptr);
-  j["current_action"] = nullptr;
-  if (auto cur = exec.current(r.name)) {
-    auto a = api::robot::action_json(exec.action_out(*cur));
-    a["state"] = to_string(exec.dispatcher().state(*cur));
-    j["current_action"] = a;
+api::RobotView Fleet::Impl::robot_view(const core::RobotSpec& r) const {
+  api::RobotView v;
+  v.name = r.name;
+  v.place = r.place;
+  v.status = robot_status(r.name);
+  if (const auto* live = sessions.find(r.name)) {
+    v.connected = static_cast<bool>(live->conn);
+    v.paused = live->paused;
+    v.position = live->position;
+    v.reported_place = live->reported_place;
   }
-  return j;
+  if (auto cur = exec.current(r.name)) {
+    v.current_action = exec.action_out(*cur);
+    v.current_action->state = to_string(exec.dispatcher().state(*cur));
+  }
+  return v;
 }
 
 json Fleet::Impl::snapshot() const {
   json robots = json::array();
-  for (const auto& r : world.spec().robots) robots.push_back(robot_view(r));
+  for (const auto& r : world.spec().robots) robots.push_back(api::to_json(robot_view(r)));
   json missions = json::array();
   for (const auto& m : store.missions_with_status({"queued", "planning", "planned", "executing"}))
     missions.push_back({{"id", m.spec.id}, {"type", core::to_string(m.spec.type)}, {"status", m.status}});
@@ -273,44 +274,23 @@ void Fleet::Impl::robot_closed(const std::string& name, const std::shared_ptr<ap
 }
 
 // ============================================================================ Fleet: robots and sessions
-void Fleet::Impl::publish_reads() {
-  auto s = std::make_shared<ReadSnapshot>();
-  for (const auto& r : world.spec().robots) {
-    s->robot_index.emplace(r.name, s->robots.size());
-    s->robots.push_back(robot_view(r));
-  }
-  s->paused = halted;
-  s->world = world.spec();
-  reads.publish(std::move(s));
+api::FleetView Fleet::robots() const {
+  // the views are copied on the kernel, and made JSON by the caller, off the kernel
+  return impl_->loop.call([this] {
+    api::FleetView out;
+    out.robots.reserve(impl_->world.spec().robots.size());
+    for (const auto& r : impl_->world.spec().robots) out.robots.push_back(impl_->robot_view(r));
+    out.paused = impl_->halted;
+    return out;
+  });
 }
 
-json Fleet::robots_json() const {
-  return impl_->loop.call_unless_heavy(
-      [this] {
-        json out = json::array();
-        for (const auto& r : impl_->world.spec().robots) out.push_back(impl_->robot_view(r));
-        return json{{"robots", out}, {"paused", impl_->halted}};
-      },
-      [this] {
-        auto s = impl_->reads.get();
-        return json{{"robots", s->robots}, {"paused", s->paused}};
-      });
-}
-
-json Fleet::robot_json(const std::string& name) const {
-  auto unknown = [name] { return DomainError(ErrorKind::not_found, "not_found", "no robot '" + name + "'"); };
-  return impl_->loop.call_unless_heavy(
-      [this, name, unknown] {
-        const auto* r = impl_->world.robot(name);
-        if (!r) throw unknown();
-        return impl_->robot_view(*r);
-      },
-      [&] {
-        auto s = impl_->reads.get();
-        auto it = s->robot_index.find(name);
-        if (it == s->robot_index.end()) throw unknown();
-        return s->robots[it->second];
-      });
+api::RobotView Fleet::robot(const std::string& name) const {
+  return impl_->loop.call([this, &name] {
+    const auto* r = impl_->world.robot(name);
+    if (!r) throw DomainError(ErrorKind::not_found, "not_found", "no robot '" + name + "'");
+    return impl_->robot_view(*r);
+  });
 }
 
 json Fleet::pause_robot(const std::string& name, bool paused) {
@@ -332,7 +312,7 @@ json Fleet::pause_robot(const std::string& name, bool paused) {
         im.planning.request();
       }
     }
-    return im.robot_view(*im.world.robot(name));
+    return api::to_json(im.robot_view(*im.world.robot(name)));
   });
 }
 
@@ -357,8 +337,7 @@ json Fleet::pause_fleet(bool paused) {
 }
 
 bool Fleet::has_robot(const std::string& name) const {
-  return impl_->loop.call_unless_heavy([this, name] { return impl_->world.robot(name) != nullptr; },
-                                       [&] { return impl_->reads.get()->robot_index.count(name) > 0; });
+  return impl_->loop.call([this, &name] { return impl_->world.robot(name) != nullptr; });
 }
 
 api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::WsConnection> conn) {

@@ -433,9 +433,9 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
   // ---- robots (runtime) and the fleet
   add(bodies(info(Method::get, v1 + "/robots", "Robots with status, place, current action, connection", "robots"), "",
              "RobotStateList"),
-      [&fleet, ok](const Request&) { return ok(fleet.robots_json()); });
+      [&fleet, ok](const Request&) { return ok(api::to_json(fleet.robots())); });
   add(bodies(info(Method::get, v1 + "/robots/{id}", "One robot", "robots"), "", "RobotState"),
-      [&fleet, ok](const Request& req) { return ok(fleet.robot_json(req.param("id"))); });
+      [&fleet, ok](const Request& req) { return ok(api::to_json(fleet.robot(req.param("id")))); });
   add(bodies(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
              "", "RobotState"),
       [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });

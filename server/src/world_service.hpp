@@ -42,7 +42,7 @@ class WorldService {
     return element_of(spec_, kind, name);
   }
   [[nodiscard]] nlohmann::json elements(const std::string& kind) const { return elements_of(spec_, kind); }
-  /// The same of a given world (a ReadSnapshot's).
+  /// The same of a given world.
   [[nodiscard]] static nlohmann::json element_of(const core::WorldSpec& spec, const std::string& kind,
                                                  const std::string& name);
   [[nodiscard]] static nlohmann::json elements_of(const core::WorldSpec& spec, const std::string& kind);

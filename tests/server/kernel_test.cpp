@@ -168,19 +168,13 @@ TEST(KernelLoop, ATaskThatThrowsHasWhatItQueuedForgottenAndTheOthersGoOn) {
   EXPECT_EQ(loop.call([] { return 7; }), 7);
 }
 
-TEST(KernelLoop, AHeavyUnitRunsAloneAndReadsAnswerFromWhatWasPublishedBeforeIt) {
+TEST(KernelLoop, AHeavyUnitRunsAloneAfterTheLightOnesBeforeItCommittedAndReadsSeeItsResult) {
   core::FakeClock clock;
   KernelLoop loop(clock);
   Recorder r;
   std::atomic<bool> fail{false};
-  int state = 1;                  // the kernel's own state: touched on the loop thread only
-  std::atomic<int> published{0};  // what before_heavy published for the reads
-  auto hooks = recording_hooks(r, fail);
-  hooks.before_heavy = [&] {
-    r.add("publish");
-    published = state;
-  };
-  loop.start(std::move(hooks));
+  int state = 1;  // the kernel's own state: touched on the loop thread only
+  loop.start(recording_hooks(r, fail));
   std::promise<void> entered, release;
   auto released = release.get_future().share();
   loop.post([&] {
@@ -194,33 +188,22 @@ TEST(KernelLoop, AHeavyUnitRunsAloneAndReadsAnswerFromWhatWasPublishedBeforeIt) 
     state = 3;
   });
   entered.get_future().wait();
-  EXPECT_TRUE(loop.heavy());
-  // a read, from another thread, while the heavy unit runs: answered from what was published, not queued
-  // behind it (whether it asks before or after the unit began)
+  // a read from another thread while the heavy unit runs: queued behind it, it sees what the unit committed
   auto read = std::async(std::launch::async, [&] {
-    return loop.call_unless_heavy([&] { return state; }, [&] { return published.load(); });
+    return loop.call([&] {
+      r.add("read");
+      return state;
+    });
   });
-  ASSERT_EQ(read.wait_for(60s), std::future_status::ready) << "the read waited for the heavy unit";
-  EXPECT_EQ(read.get(), 2) << "the state the light task had committed";
   release.set_value();
+  EXPECT_EQ(read.get(), 3) << "the read ran after the heavy unit";
   loop.drain();
-  EXPECT_FALSE(loop.heavy());
-  EXPECT_EQ(loop.call_unless_heavy([&] { return state; }, [] { return -1; }), 3) << "afterwards, from the kernel";
-  try {  // a read that fails says why, on the caller's thread (ThreadSanitizer watches the error's strings)
-    (void)loop.call_unless_heavy(
-        []() -> int { throw core::DomainError(core::ErrorKind::not_found, "not_found", "no robot 'r9'"); },
-        [] { return -1; });
-    ADD_FAILURE() << "the read's error was lost";
-  } catch (const core::DomainError& e) {
-    EXPECT_EQ(e.kind(), core::ErrorKind::not_found);
-    EXPECT_EQ(std::string(e.what()), "no robot 'r9'");
-  }
   auto log = r.get();
-  const std::vector<std::string> first = {"begin", "light", "commit", "flush", "publish",
-                                          "begin", "heavy", "commit", "flush"};
+  const std::vector<std::string> first = {"begin",  "light", "commit", "flush", "begin",  "heavy",
+                                          "commit", "flush", "begin",  "read",  "commit", "flush"};
   ASSERT_GE(log.size(), first.size());
   EXPECT_EQ(std::vector<std::string>(log.begin(), log.begin() + static_cast<std::ptrdiff_t>(first.size())), first)
-      << "the heavy task in a unit of its own, after the light one committed and the reads were published";
+      << "the heavy task in a unit of its own, after the light one committed, and the read in the next unit";
 }
 
 TEST(KernelLoop, TimersFireWhenTheFakeClockReachesThem) {

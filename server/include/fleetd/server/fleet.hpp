@@ -15,6 +15,7 @@
 #pragma once
 
 #include <fleetd/api/metrics.hpp>
+#include <fleetd/api/views.hpp>
 #include <fleetd/api/websocket.hpp>
 #include <fleetd/core/clock.hpp>
 #include <fleetd/core/world.hpp>
@@ -90,8 +91,10 @@ class Fleet {
   nlohmann::json request_replan();
 
   // ---- robots (runtime)
-  [[nodiscard]] nlohmann::json robots_json() const;
-  [[nodiscard]] nlohmann::json robot_json(const std::string& name) const;
+  /// Every robot's view, and whether the fleet is paused (api::to_json makes GET /robots of it).
+  [[nodiscard]] api::FleetView robots() const;
+  /// Throws DomainError not_found for a robot the world does not have.
+  [[nodiscard]] api::RobotView robot(const std::string& name) const;
   nlohmann::json pause_robot(const std::string& name, bool paused);
   nlohmann::json pause_fleet(bool paused);
 
