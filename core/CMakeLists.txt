@@ -5,6 +5,7 @@ add_library(fleetd_core
   src/plan.cpp
   src/planning/bounds.cpp
   src/planning/fine.cpp
+  src/planning/group_search.cpp
   src/planning/pipeline.cpp
   src/paper_cases.cpp
   src/validator.cpp

@@ -1,6 +1,7 @@
 // The problem's own lower bound (PlanStats::true_lower_bound): robots alone, over shortest routes, with the
 // best assignment they could have. See bounds.hpp for the parts and docs/planner.md for what each one means.
 #include "bounds.hpp"
+#include "tuning.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -32,7 +33,7 @@ class TravelBound {
       const double line = std::hypot(pa.x - pb.x, pa.y - pb.y);
       if (line > 0) line_scale_ = std::min(line_scale_, c.distance / line);
     }
-    exact_ = robots.size() * w.place_count() <= 1'000'000;
+    exact_ = robots.size() * w.place_count() <= tuning::kBoundExactRobotsPlaces;
     if (exact_) {
       for (auto r : robots) {
         std::vector<char> row(w.place_count());
@@ -46,7 +47,7 @@ class TravelBound {
         }
         class_of_[r.v] = static_cast<std::uint32_t>(c);
       }
-      exact_ = sources * w.place_count() * rows_.size() <= 2'000'000;
+      exact_ = sources * w.place_count() * rows_.size() <= tuning::kBoundExactSources;
       cache_.resize(rows_.size());
     }
     if (!exact_) build_landmarks();
@@ -233,7 +234,7 @@ class Bounder {
     for (auto x : work_) sum += x;
     b.work = robots.empty() ? 0 : (sum + static_cast<Millis>(robots.size()) - 1) / static_cast<Millis>(robots.size());
     // (c) the work on robots of capacity M, each task only where its robot finishes it alone by M
-    if (travel_.exact() && T >= 2 && T * robots.size() <= 20'000)
+    if (travel_.exact() && T >= 2 && T * robots.size() <= tuning::kBoundFlowPairs)
       b.flow = flow_bound(work_, robots, std::max(b.lone, b.work));
     b.value = std::max({b.lone, b.work, b.flow});
     // exact: every assignment and order (robots alone), on tiny problems

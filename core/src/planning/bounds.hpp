@@ -2,6 +2,8 @@
 // no valid plan of these tasks by these robots ends sooner. Internal to core (PlanStats reports it).
 #pragma once
 
+#include "tuning.hpp"
+
 #include <fleetd/core/mission.hpp>
 #include <fleetd/core/world.hpp>
 
@@ -32,6 +34,6 @@ struct ProblemBound {
 
 /// `exact_limit`: the exhaustive search runs when tasks! x robots^tasks is at most this.
 [[nodiscard]] ProblemBound problem_bound(const World& w, const std::vector<BoundTask>& tasks,
-                                         double exact_limit = 60'000);
+                                         double exact_limit = tuning::kBoundExhaustiveCombos);
 
 }  // namespace fleetd::core::planning

@@ -1,7 +1,8 @@
 // Fine planning over leaf places: safe-interval path planning (SIPP, Phillips & Likhachev 2011) for one
-// robot through a sequence of stages, with the occupancy semantics of DESIGN.md; prioritised planning over
-// a group with priority repair, and conflict-based search (CBS, Sharon et al. 2015) with SIPP as its low
-// level as the complete-in-practice fallback. Internal to core.
+// robot through a sequence of stages, with the occupancy semantics of DESIGN.md (plan_robot, fine.cpp);
+// prioritised planning over a group with priority repair, and conflict-based search (CBS, Sharon et al.
+// 2015) with SIPP as its low level as the complete-in-practice fallback (plan_group, group_search.cpp).
+// The fixed budgets and size rules are in tuning.hpp. Internal to core.
 #pragma once
 
 #include <fleetd/core/clock.hpp>
@@ -152,7 +153,7 @@ struct GroupResult {
 };
 
 /// Plans every job of a group conflict-free against `fixed`: prioritised planning with priority repair,
-/// then CBS. Deterministic for given inputs.
+/// then CBS (the order of strategies: GroupSearch::search in group_search.cpp). Deterministic for given inputs.
 /// `estimate` (one per job, may be empty) orders the robots: the longest work is planned first.
 [[nodiscard]] GroupResult plan_group(const World& w, const FineGraph& g, const std::vector<Job>& jobs,
                                      const std::vector<Millis>& estimate, const Reservations& fixed,

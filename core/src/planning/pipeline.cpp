@@ -4,6 +4,7 @@
 // baseline (the paper's "previous method") skips the coarse level and plans one group over every leaf.
 #include "bounds.hpp"
 #include "fine.hpp"
+#include "tuning.hpp"
 
 #include <fleetd/core/planner.hpp>
 #include <fleetd/core/validator.hpp>
@@ -31,12 +32,8 @@ using planning::Job;
 using planning::Reservations;
 using planning::RobotPath;
 using planning::Stage;
+namespace tuning = planning::tuning;
 constexpr Millis kInf = std::numeric_limits<Millis>::max() / 2;
-constexpr std::size_t kParallelEffort = 4096;
-constexpr std::size_t kParallelCoarse = 1'000'000;  // robots x places: coarse routes worth a thread hand-off
-constexpr std::size_t kImproveSize = 40'000;        // robots x leaves up to which the improvement phase runs
-constexpr int kSeedsPerRing = 3;                    // shuffled priority orders tried per ring of extra room
-constexpr std::size_t kImproveEffort = 40;          // the improvement's expansions, at most this x the first plan's
 
 double ms_since(const Clock& clock, std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(clock.steady_now() - t0).count();
@@ -81,7 +78,7 @@ class DistanceOracle {
         double line = std::hypot(pa.x - pb.x, pa.y - pb.y);
         if (line > 0) line_scale_ = std::min(line_scale_, nb.distance / line);
       }
-    exact_ = sources.size() * w.place_count() * rows_.size() <= 400'000;
+    exact_ = sources.size() * w.place_count() * rows_.size() <= tuning::kAllocationExactDistances;
     comp_.resize(rows_.size());
     for (std::size_t c = 0; c < rows_.size(); ++c) {
       UnionFind uf(w.place_count());
@@ -255,7 +252,7 @@ class Allocator {
     double combos = 1;
     for (std::size_t i = 1; i <= open.size(); ++i)
       combos *= static_cast<double>(i) * static_cast<double>(robots_.size());
-    if (combos <= 60'000) exhaustive(open, a);
+    if (combos <= tuning::kAllocationExhaustiveCombos) exhaustive(open, a);
     if (std::all_of(a.sequence.begin(), a.sequence.end(), [](const auto& s) { return s.empty(); })) {
       greedy(open, missions, a);
       if (local_search_) improve(a);
@@ -369,7 +366,7 @@ class Allocator {
     };
     std::vector<Found> best;
     auto worse_than_kth = [&](Millis make, Millis total) {
-      if (best.size() < kBest) return false;
+      if (best.size() < tuning::kBest) return false;
       const auto& k = best.back();
       return make > k.make || (make == k.make && total >= k.total);
     };
@@ -388,7 +385,7 @@ class Allocator {
         auto at = std::find_if(best.begin(), best.end(),
                                [&](const Found& f) { return make < f.make || (make == f.make && total < f.total); });
         best.insert(at, {make, total, seq});
-        if (best.size() > kBest) best.pop_back();
+        if (best.size() > tuning::kBest) best.pop_back();
         return;
       }
       for (auto t : open) {
@@ -454,7 +451,7 @@ class Allocator {
       for (auto r : capable_[t]) can[t][r] = 1;
     }
     std::vector<std::size_t> scratch_a, scratch_b;
-    while (evaluated_ < kMoveBudget) {
+    while (evaluated_ < tuning::kMoveBudget) {
       std::size_t A = 0;
       for (std::size_t r = 1; r < R; ++r)
         if (fin[r] > fin[A]) A = r;
@@ -465,7 +462,7 @@ class Allocator {
       std::vector<std::size_t> best_a, best_b;
       std::size_t best_B = R;
       const auto& seqA = a.sequence[A];
-      for (std::size_t i = 0; i < seqA.size() && evaluated_ < kMoveBudget; ++i) {
+      for (std::size_t i = 0; i < seqA.size() && evaluated_ < tuning::kMoveBudget; ++i) {
         const auto t = seqA[i];
         scratch_a = seqA;
         scratch_a.erase(scratch_a.begin() + static_cast<std::ptrdiff_t>(i));
@@ -482,7 +479,7 @@ class Allocator {
         }
         if (without >= best_max) continue;  // A without t is still no better than the best move
         for (auto B : capable_[t]) {
-          if (B == A || evaluated_ >= kMoveBudget) continue;
+          if (B == A || evaluated_ >= tuning::kMoveBudget) continue;
           const auto& seqB = a.sequence[B];
           if (fin[B] >= best_max) continue;  // B only gets longer
           for (std::size_t k = 0; k <= seqB.size(); ++k) {
@@ -498,7 +495,7 @@ class Allocator {
         }
         // swap t with a task u of another robot, each in the other's place
         for (auto B : capable_[t]) {
-          if (B == A || evaluated_ >= kMoveBudget) continue;
+          if (B == A || evaluated_ >= tuning::kMoveBudget) continue;
           const auto& seqB = a.sequence[B];
           for (std::size_t j = 0; j < seqB.size(); ++j) {
             const auto u = seqB[j];
@@ -610,8 +607,6 @@ class Allocator {
   std::vector<std::vector<std::size_t>> capable_;
   bool local_search_ = true;
   std::size_t evaluated_ = 0;
-  static constexpr std::size_t kMoveBudget = 3'000'000;  // task timings in the local search
-  static constexpr std::size_t kBest = 8;                // allocations kept by the exhaustive search
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -643,7 +638,7 @@ class CoarsePlanner {
       double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
       if (e > 0) h_scale_ = std::min(h_scale_, c.distance / e);
     }
-    if (w.place_count() > kLandmarkPlaces) build_landmarks(ex);
+    if (w.place_count() > tuning::kLandmarkPlaces) build_landmarks(ex);
   }
 
   /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
@@ -739,8 +734,8 @@ class CoarsePlanner {
     if (from == to) return {from};
     ++generation_;
     const auto& goal = w_.place(to).position;
-    std::array<double, kLandmarks> to_goal{};
-    for (std::size_t l = 0; l < landmarks_; ++l) to_goal[l] = landmark_[to.v * kLandmarks + l];
+    std::array<double, tuning::kLandmarks> to_goal{};
+    for (std::size_t l = 0; l < landmarks_; ++l) to_goal[l] = landmark_[to.v * tuning::kLandmarks + l];
     auto hfun = [&](PlaceId p) {
       if (landmarks_ == 0) {
         const auto& q = w_.place(p).position;
@@ -749,7 +744,7 @@ class CoarsePlanner {
       // ALT (Goldberg & Harrelson 2005): |d(L, goal) - d(L, p)| <= d(p, goal) on the whole graph, and a
       // robot's own graph is a part of it, so this is admissible and consistent for every robot
       double h = 0;
-      const double* at = &landmark_[p.v * kLandmarks];
+      const double* at = &landmark_[p.v * tuning::kLandmarks];
       for (std::size_t l = 0; l < landmarks_; ++l)
         if (std::isfinite(at[l]) && std::isfinite(to_goal[l])) h = std::max(h, std::abs(to_goal[l] - at[l]));
       return h;
@@ -804,7 +799,7 @@ class CoarsePlanner {
       x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
     }
     const double xm = (x0 + x1) / 2, ym = (y0 + y1) / 2;
-    const std::array<std::array<double, 2>, kLandmarks> targets{
+    const std::array<std::array<double, 2>, tuning::kLandmarks> targets{
         {{x0, y0}, {x1, y1}, {x1, y0}, {x0, y1}, {xm, y0}, {xm, y1}, {x0, ym}, {x1, ym}}};
     std::vector<PlaceId> picked;
     for (const auto& t : targets) {
@@ -843,13 +838,11 @@ class CoarsePlanner {
       ex->run_all(work);
     else
       for (auto& job : work) job();
-    landmark_.assign(w_.place_count() * kLandmarks, INFINITY);
+    landmark_.assign(w_.place_count() * tuning::kLandmarks, INFINITY);
     for (std::size_t l = 0; l < landmarks_; ++l)
-      for (std::size_t p = 0; p < w_.place_count(); ++p) landmark_[p * kLandmarks + l] = dist[l][p];
+      for (std::size_t p = 0; p < w_.place_count(); ++p) landmark_[p * tuning::kLandmarks + l] = dist[l][p];
   }
 
-  static constexpr std::size_t kLandmarks = 8;
-  static constexpr std::size_t kLandmarkPlaces = 3000;
   const World& w_;
   double h_scale_ = 1.0;
   std::size_t landmarks_ = 0;
@@ -1181,7 +1174,7 @@ class Pipeline {
   }
 
   std::vector<CoarseRoute> coarse(Plan& plan) {
-    CoarsePlanner cp(w_, robots_.size() * w_.place_count() >= kParallelCoarse ? &ex_ : nullptr);
+    CoarsePlanner cp(w_, robots_.size() * w_.place_count() >= tuning::kParallelCoarse ? &ex_ : nullptr);
     std::unordered_map<std::uint32_t, std::vector<Interval>> object_use;
     for (const auto& [o, iv] : fixed_.object) object_use[o].push_back(iv);
     std::vector<CoarseRoute> routes(robots_.size());
@@ -1193,15 +1186,14 @@ class Pipeline {
       return std::any_of(jobs_[r].stages.begin(), jobs_[r].stages.end(),
                          [](const Stage& st) { return st.exclusive_object; });
     };
-    const bool parallel = robots_.size() * w_.place_count() >= kParallelCoarse;
+    const bool parallel = robots_.size() * w_.place_count() >= tuning::kParallelCoarse;
     if (parallel) {
-      constexpr std::size_t kChunks = 4;
       std::vector<std::function<void()>> work;
-      for (std::size_t c = 0; c < kChunks; ++c)
+      for (std::size_t c = 0; c < tuning::kChunks; ++c)
         work.emplace_back([&, c] {
           CoarsePlanner mine(cp);
           std::unordered_map<std::uint32_t, std::vector<Interval>> unused;  // never read without a charger
-          for (std::size_t r = c; r < robots_.size(); r += kChunks)
+          for (std::size_t r = c; r < robots_.size(); r += tuning::kChunks)
             if (!exclusive(r)) routes[r] = mine.route(robots_[r], jobs_[r].stages, unused, jobs_[r].t0);
         });
       ex_.run_all(work);
@@ -1310,7 +1302,7 @@ class Pipeline {
           effort += w_.submap(groups[i].stems).size() * groups[i].members.size();
         }
       // Handing sub-millisecond searches to other threads costs more than it saves on a loaded machine.
-      if (work.size() > 1 && effort >= kParallelEffort) {
+      if (work.size() > 1 && effort >= tuning::kParallelEffort) {
         ex_.run_all(work);
       } else {
         for (auto& job : work) job();
@@ -1447,8 +1439,9 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
   best.stats.first_plan_ms = best.stats.times.total_ms;
   const auto& st = best.stats;
   // improvement only where a round is cheap (a deterministic size rule) and the plan is not at the bound
-  const bool small = req.world->robot_count() * req.world->leaves().size() <= kImproveSize;
-  const bool at_bound = best.failures.empty() && st.makespan <= st.true_lower_bound + st.true_lower_bound / 1000;
+  const bool small = req.world->robot_count() * req.world->leaves().size() <= tuning::kImproveSize;
+  const bool at_bound =
+      best.failures.empty() && st.makespan <= st.true_lower_bound + st.true_lower_bound / tuning::kNearBound;
   if (!req.options.improve || !small || at_bound || best.actions.empty()) return best;
   const auto end = req.options.deadline_ms > 0 ? t0 + std::chrono::milliseconds(req.options.deadline_ms)
                                                : std::chrono::steady_clock::time_point::max();
@@ -1463,19 +1456,20 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
     for (int widen = 0; widen <= (hierarchical ? 2 : 0); ++widen) {
       if (widen > 0) candidates.push_back({nullptr, 0, widen, true});
       for (const auto& a : alternatives) candidates.push_back({&a, 0, widen, true});
-      for (int k = 0; k < kSeedsPerRing; ++k) candidates.push_back({nullptr, rng() | 1, widen, true});
+      for (int k = 0; k < tuning::kSeedsPerRing; ++k) candidates.push_back({nullptr, rng() | 1, widen, true});
     }
   }
   // a deterministic effort cap besides the deadline: the candidates' searches together at most
   // kImproveEffort times the first plan's
-  const std::size_t effort_cap = kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, 2'000);
+  const std::size_t effort_cap =
+      tuning::kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, tuning::kImproveEffortFloor);
   const std::size_t first_effort = best.stats.search_expansions;
   std::size_t rounds = 0, effort = 0;
   for (const auto& v : candidates) {
     if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
     if (effort > effort_cap) break;
     if (best.failures.empty() &&
-        best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / 1000)
+        best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound)
       break;
     PlanRequest sub = req;
     // each candidate's searches within what is left of the cap
