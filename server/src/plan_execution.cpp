@@ -20,7 +20,7 @@ std::unique_ptr<PlanExecution::Prepared> PlanExecution::prepare(std::int64_t id,
   p->world = std::move(world);
   p->missions = std::move(missions);
   p->dispatcher.load(plan.actions, std::move(states), p->world ? p->world->robot_count() : 0);
-  p->plan = std::move(plan);
+  p->plan = std::make_shared<const core::Plan>(std::move(plan));
   const auto n = p->dispatcher.actions().size();
   p->ext_ids.reserve(n);
   const auto prefix = std::to_string(id) + ".";

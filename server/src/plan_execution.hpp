@@ -54,7 +54,7 @@ class PlanExecution {
     std::int64_t id = 0;
     std::shared_ptr<const core::World> world;
     std::vector<core::MissionSpec> missions;
-    core::Plan plan;
+    std::shared_ptr<const core::Plan> plan;  // never changed once made: a re-plan's snapshot shares it
     Dispatcher dispatcher;
     std::vector<std::string> ext_ids;
     std::map<std::string, std::size_t> ext_index;
@@ -74,7 +74,9 @@ class PlanExecution {
   [[nodiscard]] std::int64_t id() const { return id_; }
   [[nodiscard]] const std::shared_ptr<const core::World>& world() const { return world_ptr_; }
   [[nodiscard]] const std::vector<core::MissionSpec>& missions() const { return missions_; }
-  [[nodiscard]] const core::Plan& plan() const { return plan_; }
+  [[nodiscard]] const core::Plan& plan() const { return *plan_; }
+  /// The same, shared (a re-plan's snapshot reads it on the pool instead of copying 120,000 actions).
+  [[nodiscard]] std::shared_ptr<const core::Plan> shared_plan() const { return plan_; }
   [[nodiscard]] const Dispatcher& dispatcher() const { return dispatcher_; }
   [[nodiscard]] bool serves(const std::string& mission) const;
 
@@ -157,7 +159,7 @@ class PlanExecution {
   std::shared_ptr<const core::World> world_ptr_;
   std::vector<core::MissionSpec> missions_;
   std::vector<MissionSpan> spans_;
-  core::Plan plan_;
+  std::shared_ptr<const core::Plan> plan_ = std::make_shared<const core::Plan>();
   Dispatcher dispatcher_;
   std::vector<std::string> ext_ids_;
   std::map<std::string, std::size_t> ext_index_;

@@ -18,7 +18,7 @@ struct ReplanCoordinator::Job {
   std::string trouble;  // the reports, for people
   std::int64_t plan_id = 0;
   std::shared_ptr<const core::World> world;
-  core::Plan plan;
+  std::shared_ptr<const core::Plan> plan;  // the plan in execution's, shared
   std::vector<core::MissionSpec> missions;
   core::ExecutionState state;
   std::vector<std::optional<std::size_t>> carried;  // per robot: its in-flight action that keeps running
@@ -144,7 +144,7 @@ bool ReplanCoordinator::snapshot(Job& job) {
   if (exec_.plan().actions.size() != acts.size()) return false;
   job.plan_id = exec_.id();
   job.world = exec_.world();
-  job.plan = exec_.plan();
+  job.plan = exec_.shared_plan();
   job.missions = exec_.missions();
   const auto& w = *job.world;
   const auto n = w.robot_count();
@@ -262,7 +262,7 @@ void ReplanCoordinator::run(const std::shared_ptr<Job>& job) {
   auto work = [this, job] {
     core::ReplanInput in;
     in.world = job->world.get();
-    in.plan = &job->plan;
+    in.plan = job->plan.get();
     in.missions = &job->missions;
     in.state = job->state;
     in.reports = job->reports;
@@ -436,7 +436,7 @@ void ReplanCoordinator::apply(Job& job) {
     carried.push_back({old, d.state(old), exec_.action_id(old), job.carried_stored[k]});
   }
   const std::set<std::size_t> kept(job.carried_from.begin(), job.carried_from.end());
-  const auto& next = job.prepared->plan;  // until it is installed
+  const auto& next = *job.prepared->plan;  // until it is installed
   const auto id = std::exchange(job.staged, 0);
   try {  // first: if it cannot be put in effect, nothing else has changed
     store_.activate_plan(id, clock_.system_ms());

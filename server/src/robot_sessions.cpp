@@ -3,6 +3,8 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <set>
+#include <string_view>
 
 namespace fleetd::server {
 
@@ -14,10 +16,15 @@ void RobotSessions::sync(const core::WorldSpec& spec) {
       it->second.last_seen = clock_.steady_now();
     }
   }
+  std::set<std::string_view> known;
+  for (const auto& r : spec.robots) known.insert(r.name);
   for (auto it = live_.begin(); it != live_.end();) {
-    const bool known =
-        std::any_of(spec.robots.begin(), spec.robots.end(), [&](auto& r) { return r.name == it->first; });
-    it = known ? std::next(it) : live_.erase(it);
+    if (known.count(it->first)) {
+      ++it;
+      continue;
+    }
+    if (it->second.conn) --connected_;
+    it = live_.erase(it);
   }
 }
 
@@ -42,6 +49,7 @@ void RobotSessions::attach(const std::string& name, std::shared_ptr<api::WsConne
     spdlog::warn("robot {}: a second session from {} replaces the one from {}", name, conn->remote(), r.conn->remote());
     r.conn->close(1008, "replaced by a new connection");
   }
+  if (!r.conn && conn) ++connected_;
   r.conn = std::move(conn);
   r.ever_connected = true;
   r.last_seen = clock_.steady_now();
@@ -50,6 +58,7 @@ void RobotSessions::attach(const std::string& name, std::shared_ptr<api::WsConne
 bool RobotSessions::detach(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) {
   auto it = live_.find(name);
   if (it == live_.end() || it->second.conn != conn) return false;
+  if (it->second.conn) --connected_;
   it->second.conn.reset();
   it->second.last_seen = clock_.steady_now();
   return true;
@@ -95,10 +104,7 @@ core::Clock::SteadyTime RobotSessions::next_deadline() const {
   return next;
 }
 
-std::size_t RobotSessions::connected() const {
-  return static_cast<std::size_t>(
-      std::count_if(live_.begin(), live_.end(), [](auto& r) { return r.second.conn != nullptr; }));
-}
+std::size_t RobotSessions::connected() const { return connected_; }
 
 void RobotSessions::close_all(std::uint16_t code, const std::string& reason) {
   for (auto& [name, r] : live_)
@@ -106,6 +112,7 @@ void RobotSessions::close_all(std::uint16_t code, const std::string& reason) {
       r.conn->close(code, reason);
       r.conn.reset();
     }
+  connected_ = 0;
 }
 
 }  // namespace fleetd::server

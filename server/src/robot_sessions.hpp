@@ -40,6 +40,7 @@ class RobotSessions {
 
   /// One entry per robot of the world (paused as stored); entries of robots that are gone are dropped.
   void sync(const core::WorldSpec& spec);
+  /// (Its `conn` is changed by attach and detach only: they keep the count of connected robots.)
   [[nodiscard]] RobotLive& at(const std::string& name) { return live_[name]; }
   [[nodiscard]] const RobotLive* find(const std::string& name) const;
   /// Connected, not paused, not lost: may be given actions.
@@ -73,6 +74,7 @@ class RobotSessions {
   std::chrono::milliseconds timeout_;
   Outbox& outbox_;
   std::map<std::string, RobotLive> live_;
+  std::size_t connected_ = 0;  // entries with a session: the gauge asks after every unit of work
 };
 
 }  // namespace fleetd::server

@@ -265,6 +265,41 @@ TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
   EXPECT_EQ(outbox.take_frames().size(), 1u);
 }
 
+// The connected-robots gauge is read after every unit of work: a count kept as sessions come and go, which
+// must agree with the sessions themselves through replacements, stale closes, world edits and shutdown.
+TEST(RobotSessions, TheConnectedCountFollowsTheSessions) {
+  core::FakeClock clock;
+  Outbox outbox;
+  RobotSessions sessions(clock, 1000ms, outbox);
+  core::WorldSpec spec;
+  spec.robots.resize(3);
+  spec.robots[0].name = "a";
+  spec.robots[1].name = "b";
+  spec.robots[2].name = "c";
+  sessions.sync(spec);
+  auto first = std::make_shared<FakeConnection>(), second = std::make_shared<FakeConnection>();
+  auto other = std::make_shared<FakeConnection>();
+  EXPECT_EQ(sessions.connected(), 0u);
+  sessions.attach("a", first);
+  sessions.attach("b", other);
+  EXPECT_EQ(sessions.connected(), 2u);
+  sessions.attach("a", second);  // replaces a's session: still one robot
+  EXPECT_EQ(sessions.connected(), 2u);
+  EXPECT_FALSE(sessions.detach("a", first)) << "the replaced session's close";
+  EXPECT_EQ(sessions.connected(), 2u);
+  EXPECT_TRUE(sessions.detach("a", second));
+  EXPECT_EQ(sessions.connected(), 1u);
+  EXPECT_FALSE(sessions.detach("a", second)) << "closed twice";
+  EXPECT_EQ(sessions.connected(), 1u);
+  spec.robots.erase(spec.robots.begin() + 1);  // b leaves the world while connected
+  sessions.sync(spec);
+  EXPECT_EQ(sessions.connected(), 0u);
+  sessions.attach("c", other);
+  EXPECT_EQ(sessions.connected(), 1u);
+  sessions.close_all(1001, "bye");
+  EXPECT_EQ(sessions.connected(), 0u);
+}
+
 // The kernel's heartbeat timer is armed at next_deadline(): a deadline that is never in the past, whoever is
 // away, or the timer fires again at once for ever (an idle fleetd with an offline robot spun its kernel).
 TEST(RobotSessions, TheNextDeadlineIsNeverInThePast) {
