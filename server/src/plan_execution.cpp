@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <charconv>
 #include <set>
 
 namespace fleetd::server {
@@ -26,7 +27,6 @@ std::unique_ptr<PlanExecution::Prepared> PlanExecution::prepare(std::int64_t id,
   const auto prefix = std::to_string(id) + ".";
   for (std::size_t i = 0; i < n; ++i) {
     p->ext_ids.push_back(prefix + std::to_string(i));
-    p->ext_index.emplace(p->ext_ids.back(), i);
   }
   p->spans = build_spans(*p);
   return p;
@@ -60,7 +60,6 @@ std::unique_ptr<PlanExecution::Prepared> PlanExecution::replace(std::unique_ptr<
                                                                 const std::vector<Carried>& carried) {
   const auto n = std::min(carried.size(), next->ext_ids.size());
   for (std::size_t k = 0; k < n; ++k) {  // the carried actions keep the ids their robots know them by
-    next->ext_index.erase(next->ext_ids[k]);
     next->ext_ids[k] = carried[k].ext_id;
     next->ext_index[next->ext_ids[k]] = k;
   }
@@ -152,11 +151,25 @@ void PlanExecution::pump() {
   }
 }
 
+std::optional<std::size_t> PlanExecution::index_of(const std::string& id) const {
+  if (auto it = ext_index_.find(id); it != ext_index_.end()) return it->second;
+  // "<plan>.<index>" is parsed: a map of the plan's own ids would be 120,000 strings at 1,000 robots, and
+  // re-keying it for the carried actions took milliseconds of the unit that puts a re-plan in effect
+  const auto prefix = std::to_string(id_) + ".";
+  if (id.size() <= prefix.size() || id.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
+  std::size_t i = 0;
+  const char* end = id.data() + id.size();
+  auto [p, ec] = std::from_chars(id.data() + prefix.size(), end, i);
+  // exactly the id it was given (no leading zeros, not an index whose action kept its carried id)
+  if (ec != std::errc{} || p != end || i >= ext_ids_.size() || ext_ids_[i] != id) return std::nullopt;
+  return i;
+}
+
 PlanExecution::Lookup PlanExecution::resolve(const std::string& robot, const std::string& id) const {
-  auto it = ext_index_.find(id);
-  if (it == ext_index_.end() || !world_ptr_ || it->second >= dispatcher_.actions().size())
+  const auto found = index_of(id);
+  if (!found || !world_ptr_ || *found >= dispatcher_.actions().size())
     return {std::nullopt, "unknown_action", "no action '" + id + "' in the current plan"};
-  const auto i = it->second;
+  const auto i = *found;
   if (world_ptr_->robot(dispatcher_.actions()[i].robot).name != robot)
     return {std::nullopt, "not_your_action", "action '" + id + "' belongs to another robot"};
   return {i, {}, {}};

@@ -56,8 +56,8 @@ class PlanExecution {
     std::vector<core::MissionSpec> missions;
     std::shared_ptr<const core::Plan> plan;  // never changed once made: a re-plan's snapshot shares it
     Dispatcher dispatcher;
-    std::vector<std::string> ext_ids;
-    std::map<std::string, std::size_t> ext_index;
+    std::vector<std::string> ext_ids;  // per action, the id robots know it by: "<plan>.<index>" or a carried one
+    std::map<std::string, std::size_t> ext_index;  // the carried ids only (the others are parsed)
     std::vector<MissionSpan> spans;
   };
   /// Pure: touches no state of a PlanExecution.
@@ -162,7 +162,8 @@ class PlanExecution {
   std::shared_ptr<const core::Plan> plan_ = std::make_shared<const core::Plan>();
   Dispatcher dispatcher_;
   std::vector<std::string> ext_ids_;
-  std::map<std::string, std::size_t> ext_index_;
+  std::map<std::string, std::size_t> ext_index_;  // carried ids; "<plan>.<index>" ones are parsed
+  [[nodiscard]] std::optional<std::size_t> index_of(const std::string& action_id) const;
   bool open_ = false;
   bool held_ = false;
   std::string drain_reason_;

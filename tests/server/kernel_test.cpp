@@ -655,6 +655,57 @@ TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
   for (const auto& a : first->actions) EXPECT_NE(a.state, "pending") << "a replaced plan has nothing pending";
 }
 
+// After a re-plan a carried action keeps the id its robot knows it by; the new plan's own ids are
+// "<plan>.<index>", parsed rather than kept in a map. Neither the carried action's index under the new plan's
+// prefix nor a spelling with a leading zero names an action.
+TEST_F(FleetFixture, ACarriedActionKeepsItsIdAndOnlyTheIdsGivenNameActions) {
+  api::WsHandlers h1, h2;
+  auto r1 = robot("robot1", h1);
+  auto r2 = robot("robot2", h2);
+  auto op = std::make_shared<FakeConnection>();
+  auto hop = fleet->open_operator("replan", op);
+  (void)fleet->submit(json{{"missions",
+                            {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
+                             {{"id", "far2"}, {"type", "goto"}, {"place", "corridor3605"}, {"robot", "robot2"}}}}});
+  fleet->drain();
+  clock.advance(10ms);
+  auto a1 = r1->wait_for(of_type("action"));
+  auto a2 = r2->wait_for(of_type("action"));
+  ASSERT_TRUE(a1 && a2);
+  h1.on_message(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
+  h2.on_message(json{{"type", "action_started"}, {"action_id", (*a2)["id"]}}.dump());
+  fleet->drain();
+  (void)fleet->request_replan();
+  fleet->drain();
+  clock.advance(60ms);  // the report window
+  auto replan = op->wait_for([](const json& j) { return j.value("kind", "") == "replan"; });
+  ASSERT_TRUE(replan);
+  fleet->drain();
+  const auto plan = (*replan)["data"]["plan"].get<std::int64_t>();
+  const auto old_id = (*a2)["id"].get<std::string>();
+  ASSERT_NE(old_id.rfind(std::to_string(plan) + ".", 0), 0u) << "the carried id is the old plan's";
+  auto error_for = [&](const std::string& id) -> std::string {
+    const auto before = r2->size();
+    h2.on_message(json{{"type", "action_completed"}, {"action_id", id}}.dump());
+    fleet->drain();
+    for (std::size_t k = before; k < r2->size(); ++k)
+      if (const auto f = r2->frames()[k]; f.value("type", "") == "error") return f.value("code", "");
+    return "";
+  };
+  // the carried actions are the new plan's first ones: index 0 and 1 are robot1's and robot2's
+  EXPECT_EQ(error_for(std::to_string(plan) + ".0"), "unknown_action");
+  EXPECT_EQ(error_for(std::to_string(plan) + ".1"), "unknown_action");
+  EXPECT_EQ(error_for(std::to_string(plan) + ".01"), "unknown_action");
+  EXPECT_EQ(error_for(std::to_string(plan) + "."), "unknown_action");
+  EXPECT_EQ(error_for(old_id), "") << "the carried action completes by the id robot2 was given";
+  auto next = r2->wait_for([&](const json& f) { return f.value("type", "") == "action" && f["id"] != old_id; });
+  ASSERT_TRUE(next) << json(r2->frames()).dump();
+  const auto next_id = (*next)["id"].get<std::string>();
+  EXPECT_EQ(next_id.rfind(std::to_string(plan) + ".", 0), 0u) << next_id;
+  EXPECT_EQ(error_for(std::to_string(plan) + ".999999"), "unknown_action") << "an index past the plan's";
+  EXPECT_EQ(error_for((*a1)["id"].get<std::string>()), "not_your_action");
+}
+
 TEST(FleetStart, APlanLeftStagedByAStoppedFleetdIsDiscardedAndTheCurrentOneKept) {
   core::FakeClock clock;
   auto store = storage::open_sqlite_store(":memory:");
