@@ -17,8 +17,8 @@ namespace fleetd::api {
 struct RobotView {
   std::string name, place, status;
   bool connected = false, paused = false;
-  std::optional<core::Position> position;  // null until the robot has said
-  std::string reported_place;              // empty: null
+  std::optional<core::Position> position;          // null until the robot has said
+  std::string reported_place;                      // empty: null
   std::optional<robot::ActionOut> current_action;  // with its state
 };
 
