@@ -1507,6 +1507,8 @@ int live_bench(const LiveOptions& o) {
                   }())},
                  {"rest_get", latency_summary(get_ms)},
                  {"robot_round_trip", load.at("latency")},
+                 {"robot_ping_pong", load.at("pong_latency")},
+                 {"robot_reports_over_5ms", load.at("slow_reports")},
                  {"fleetd_handling_p99_ms_at_most", quantile_bound_ms(handling_before, handling_after, 0.99)},
                  {"fleetd_exit_code", rc},
                  {"loadavg", loadavg()}};
@@ -1526,6 +1528,9 @@ int live_bench(const LiveOptions& o) {
     row("fleet re-plan", result["replan_s"]);
     row("GET /robots/{id}", result["rest_get"]);
     row("robot msg round trip", load.at("latency"));
+    row("robot ping/pong", load.at("pong_latency"));  // the transport and the machine alone, no fleetd handler
+    std::printf("robot reports answered in over 5 ms: %ld of %ld\n", load.at("slow_reports").get<long>(),
+                load.at("replies").get<long>());
     std::printf("fleetd's own handling p99 <= %.3f ms; target (p99 <= 5 ms while re-plans run): %s; loadavg %s\n",
                 result["fleetd_handling_p99_ms_at_most"].get<double>(),
                 result["target_p99_5ms_met"].get<bool>() ? "met" : "NOT met",
