@@ -495,6 +495,30 @@ struct FleetFixture : ::testing::Test {
     EXPECT_TRUE(conn->wait_for(of_type("welcome")));
     return conn;
   }
+  /// robot1 and robot2 connected, robot1 sent far (corridor3601) and robot2 to `place2`, both started on their
+  /// first action.
+  struct UnderWay {
+    api::WsHandlers h1, h2;
+    std::shared_ptr<FakeConnection> r1, r2;
+    json a1, a2;  // their first actions
+  };
+  void under_way(UnderWay& u, const std::string& place2 = "corridor3605") {
+    u.r1 = robot("robot1", u.h1);
+    u.r2 = robot("robot2", u.h2);
+    (void)fleet->submit(json{{"missions",
+                              {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
+                               {{"id", "far2"}, {"type", "goto"}, {"place", place2}, {"robot", "robot2"}}}}});
+    fleet->drain();
+    clock.advance(10ms);  // the batch window: the round starts, on the pool
+    auto a1 = u.r1->wait_for(of_type("action"));
+    auto a2 = u.r2->wait_for(of_type("action"));
+    ASSERT_TRUE(a1 && a2) << "both robots were given their first action";
+    u.a1 = *a1;
+    u.a2 = *a2;
+    u.h1.on_message(json{{"type", "action_started"}, {"action_id", u.a1["id"]}}.dump());
+    u.h2.on_message(json{{"type", "action_started"}, {"action_id", u.a2["id"]}}.dump());
+    fleet->drain();
+  }
 };
 
 TEST_F(FleetFixture, AFailedCommitIsReportedAndNothingOfItIsAnnounced) {
@@ -540,23 +564,13 @@ TEST_F(FleetFixture, TheRobotGaugesAreCountedAtMostEveryQuarterSecondAndMissNoCh
 }
 
 TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsDidMeanwhile) {
-  api::WsHandlers h1, h2;
-  auto r1 = robot("robot1", h1);
-  auto r2 = robot("robot2", h2);
   auto op = std::make_shared<FakeConnection>();
   auto hop = fleet->open_operator("replan,mission_status", op);
-  (void)fleet->submit(json{{"missions",
-                            {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
-                             // robot2's way (stem 2 to stem 1) crosses no other robot's
-                             {{"id", "near2"}, {"type", "goto"}, {"place", "corridor101"}, {"robot", "robot2"}}}}});
-  fleet->drain();
-  clock.advance(10ms);  // the batch window: the round starts, on the pool
-  auto a1 = r1->wait_for(of_type("action"));
-  auto a2 = r2->wait_for(of_type("action"));
-  ASSERT_TRUE(a1 && a2) << "both robots were given their first action";
-  h1.on_message(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
-  h2.on_message(json{{"type", "action_started"}, {"action_id", (*a2)["id"]}}.dump());
-  fleet->drain();
+  UnderWay u;
+  under_way(u, "corridor101");  // robot2's way (stem 2 to stem 1) crosses no other robot's
+  if (HasFatalFailure()) return;
+  auto& [h1, h2, r1, r2, a1v, a2v] = u;
+  const auto a1 = &a1v, a2 = &a2v;
 
   // hold the pool's only worker: the re-plan will wait for it
   std::promise<void> gate;
@@ -597,21 +611,13 @@ TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsD
 }
 
 TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
-  api::WsHandlers h1, h2;
-  auto r1 = robot("robot1", h1);
-  auto r2 = robot("robot2", h2);
   auto op = std::make_shared<FakeConnection>();
   auto hop = fleet->open_operator("replan", op);
-  (void)fleet->submit(json{{"missions",
-                            {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
-                             {{"id", "far2"}, {"type", "goto"}, {"place", "corridor3605"}, {"robot", "robot2"}}}}});
-  fleet->drain();
-  clock.advance(10ms);
-  auto a1 = r1->wait_for(of_type("action"));
-  auto a2 = r2->wait_for(of_type("action"));
-  ASSERT_TRUE(a1 && a2);
-  h1.on_message(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
-  h2.on_message(json{{"type", "action_started"}, {"action_id", (*a2)["id"]}}.dump());
+  UnderWay u;
+  under_way(u);
+  if (HasFatalFailure()) return;
+  auto& [h1, h2, r1, r2, a1v, a2v] = u;
+  const auto a1 = &a1v, a2 = &a2v;
   std::promise<void> gate;
   auto gate_open = gate.get_future().share();
   std::promise<void> holding;
@@ -659,22 +665,13 @@ TEST_F(FleetFixture, AnOutcomeMadeStaleMeanwhileIsPlannedAgainFromTheStateNow) {
 // "<plan>.<index>", parsed rather than kept in a map. Neither the carried action's index under the new plan's
 // prefix nor a spelling with a leading zero names an action.
 TEST_F(FleetFixture, ACarriedActionKeepsItsIdAndOnlyTheIdsGivenNameActions) {
-  api::WsHandlers h1, h2;
-  auto r1 = robot("robot1", h1);
-  auto r2 = robot("robot2", h2);
   auto op = std::make_shared<FakeConnection>();
   auto hop = fleet->open_operator("replan", op);
-  (void)fleet->submit(json{{"missions",
-                            {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
-                             {{"id", "far2"}, {"type", "goto"}, {"place", "corridor3605"}, {"robot", "robot2"}}}}});
-  fleet->drain();
-  clock.advance(10ms);
-  auto a1 = r1->wait_for(of_type("action"));
-  auto a2 = r2->wait_for(of_type("action"));
-  ASSERT_TRUE(a1 && a2);
-  h1.on_message(json{{"type", "action_started"}, {"action_id", (*a1)["id"]}}.dump());
-  h2.on_message(json{{"type", "action_started"}, {"action_id", (*a2)["id"]}}.dump());
-  fleet->drain();
+  UnderWay u;
+  under_way(u);
+  if (HasFatalFailure()) return;
+  auto& [h1, h2, r1, r2, a1v, a2v] = u;
+  const auto a1 = &a1v, a2 = &a2v;
   (void)fleet->request_replan();
   fleet->drain();
   clock.advance(60ms);  // the report window
