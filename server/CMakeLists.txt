@@ -1,13 +1,13 @@
-# server: fleetd_server (config, logging, worker pool, dispatcher, the kernel's components behind Fleet, the
-# routes, the daemon's wiring) and
-# the fleetd executable. Its link interface carries everything the integration tests need (api, json,
-# storage, core), so tests/server links fleetd_server alone.
+# server: fleetd_kernel (config, logging, worker pool, dispatcher, the kernel's components behind Fleet: no
+# HTTP statuses, no routes), fleetd_server (the daemon's wiring: store, kernel, api/rest's routes, HTTP server) and
+# the fleetd executable. fleetd_server's link interface carries everything the integration tests need (rest,
+# kernel, api, json, storage, core), so tests/server links fleetd_server alone.
 # the dispatcher is pure logic over core's plans: fleet-bench lifelong drives it without the server
 add_library(fleetd_dispatch STATIC src/dispatcher.cpp)
 target_include_directories(fleetd_dispatch PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetd_dispatch PUBLIC fleetd_core PRIVATE fleetd_warnings)
 
-add_library(fleetd_server
+add_library(fleetd_kernel
   src/config.cpp
   src/logging.cpp
   src/worker_pool.cpp
@@ -26,14 +26,15 @@ add_library(fleetd_server
   src/report_checks.cpp
   src/tokens.cpp
   src/mission_assignments.cpp
-  src/routes.cpp
-  src/daemon.cpp
 )
-target_include_directories(fleetd_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(fleetd_server
+target_include_directories(fleetd_kernel PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(fleetd_kernel
   PUBLIC fleetd_dispatch fleetd_api fleetd_json fleetd_storage fleetd_core nlohmann_json::nlohmann_json spdlog::spdlog
          Threads::Threads
   PRIVATE CLI11::CLI11 fleetd_warnings)
+
+add_library(fleetd_server src/daemon.cpp)
+target_link_libraries(fleetd_server PUBLIC fleetd_rest fleetd_kernel PRIVATE fleetd_warnings)
 
 # fleetd_build_info's labels (only this file sees them, so a new version recompiles one file)
 set_source_files_properties(src/fleet_metrics.cpp PROPERTIES COMPILE_DEFINITIONS

@@ -1,5 +1,7 @@
 #include <fleetd/server/daemon.hpp>
 
+#include <fleetd/rest/routes.hpp>
+
 #include <fleetd/api/http_server.hpp>
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/router.hpp>
@@ -51,7 +53,7 @@ void Daemon::start() {
                       "HTTP requests by route, method and status");
   im.metrics.describe("fleetd_http_request_duration_seconds", api::Metrics::Kind::histogram,
                       "HTTP handling time by route");
-  add_routes(im.router, *im.fleet, im.metrics);
+  rest::add_routes(im.router, *im.fleet, im.metrics);
   im.router.set_allowed_origins(im.cfg.allowed_origins);
   im.metrics.describe("fleetd_auth_refusals_total", api::Metrics::Kind::counter,
                       "Requests and upgrades refused for want of a valid token (401) or of a role (403)");
@@ -69,7 +71,7 @@ void Daemon::start() {
           "(fleetctl token create, docs/security.md) and keep it safe",
           admin);
     im.router.set_tokens(&im.tokens->store());
-    add_token_routes(im.router, *im.tokens);
+    rest::add_token_routes(im.router, *im.tokens);
     spdlog::info("authentication on: {} token(s) from {}", im.tokens->store().records().size(), file);
   }
   im.router.on_internal_error([](const api::Request& req, std::string_view what) {

@@ -300,10 +300,8 @@ void Fleet::stop() {
 }
 
 // ---- world
-json Fleet::world_json() const {
-  // copied on the kernel, made JSON off it (a 50x50 site's is tens of milliseconds of JSON)
-  const auto spec = impl_->loop.call([this] { return impl_->world.spec(); });
-  return fleetd::json::world_to_json_value(spec);
+core::WorldSpec Fleet::world() const {
+  return impl_->loop.call([this] { return impl_->world.spec(); });
 }
 
 void Fleet::replace_world(core::WorldSpec spec) {
@@ -462,35 +460,38 @@ std::string Fleet::plan_text(const storage::PlanRecord& record) const {
   }
 }
 
-json Fleet::request_replan() {
+api::ReplanRequestView Fleet::request_replan() {
   return impl_->loop.call([this] {
     auto& im = *impl_;
+    api::ReplanRequestView out;
+    if (im.exec.id()) out.plan = im.exec.id();
     if (!im.exec.open()) {
       // nothing in execution: queued missions are planned in the next round anyway
       im.planning.request();
-      return json{{"requested", false},
-                  {"reason", "no plan is executing"},
-                  {"plan", im.exec.id() ? json(im.exec.id()) : json(nullptr)}};
+      out.reason = "no plan is executing";
+      return out;
     }
     core::FailureReport rep;
     rep.kind = core::ReportKind::operator_request;
     im.replans.report(std::move(rep));
-    return json{{"requested", true}, {"scope", "fleet"}, {"plan", im.exec.id()}};
+    out.requested = true;
+    return out;
   });
 }
 
 // ---- health and tests
-json Fleet::health() const {
+api::HealthView Fleet::health() const {
   return impl_->loop.call([this] {
     auto& im = *impl_;
-    return json{{"status", "ok"},
-                {"world", im.world.spec().name},
-                {"queued", im.planning.queue_size()},
-                {"planning", im.planning.planning()},
-                {"replanning", im.replans.in_flight()},
-                {"plan", im.exec.id() ? json(im.exec.id()) : json(nullptr)},
-                {"plan_open", im.exec.open()},
-                {"paused", im.halted}};
+    api::HealthView h;
+    h.world = im.world.spec().name;
+    h.queued = im.planning.queue_size();
+    h.planning = im.planning.planning();
+    h.replanning = im.replans.in_flight();
+    if (im.exec.id()) h.plan = im.exec.id();
+    h.plan_open = im.exec.open();
+    h.paused = im.halted;
+    return h;
   });
 }
 

@@ -293,7 +293,7 @@ api::RobotView Fleet::robot(const std::string& name) const {
   });
 }
 
-json Fleet::pause_robot(const std::string& name, bool paused) {
+api::RobotView Fleet::pause_robot(const std::string& name, bool paused) {
   return impl_->loop.call([&] {
     auto& im = *impl_;
     const auto* rs = im.world.robot(name);
@@ -312,11 +312,11 @@ json Fleet::pause_robot(const std::string& name, bool paused) {
         im.planning.request();
       }
     }
-    return api::to_json(im.robot_view(*im.world.robot(name)));
+    return im.robot_view(*im.world.robot(name));
   });
 }
 
-json Fleet::pause_fleet(bool paused) {
+bool Fleet::pause_fleet(bool paused) {
   return impl_->loop.call([&] {
     auto& im = *impl_;
     if (im.halted != paused) {
@@ -332,7 +332,7 @@ json Fleet::pause_fleet(bool paused) {
         im.planning.request();
       }
     }
-    return json{{"paused", im.halted}};
+    return im.halted;
   });
 }
 

@@ -593,7 +593,7 @@ TEST_F(FleetFixture, AReplanRunsOnThePoolWhileTheKernelServesAndKeepsWhatRobotsD
   // the kernel answers while the re-plan waits for the pool
   auto health = std::async(std::launch::async, [this] { return fleet->health(); });
   ASSERT_EQ(health.wait_for(30s), std::future_status::ready) << "the kernel waited for the re-plan";
-  EXPECT_TRUE(health.get()["replanning"].get<bool>());
+  EXPECT_TRUE(health.get().replanning);
   // robot2 finishes its carried action meanwhile; nothing new is released while the re-plan runs
   const auto r2_frames = r2->size();
   h2.on_message(json{{"type", "action_completed"}, {"action_id", (*a2)["id"]}}.dump());

@@ -23,4 +23,20 @@ json to_json(const FleetView& f) {
   return {{"robots", std::move(robots)}, {"paused", f.paused}};
 }
 
+json to_json(const HealthView& h) {
+  return {{"status", "ok"},           {"world", h.world},           {"queued", h.queued},
+          {"planning", h.planning},   {"replanning", h.replanning}, {"plan", h.plan ? json(*h.plan) : json(nullptr)},
+          {"plan_open", h.plan_open}, {"paused", h.paused}};
+}
+
+json to_json(const ReplanRequestView& r) {
+  json j = {{"requested", r.requested}, {"plan", r.plan ? json(*r.plan) : json(nullptr)}};
+  if (r.requested) {
+    j["scope"] = "fleet";
+  } else {
+    j["reason"] = r.reason;
+  }
+  return j;
+}
+
 }  // namespace fleetd::api

@@ -40,7 +40,4 @@ class Daemon {
   std::unique_ptr<Impl> impl_;
 };
 
-/// The REST and WebSocket routes of fleetd over a Fleet (exposed for the OpenAPI test).
-void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics);
-
 }  // namespace fleetd::server

@@ -54,7 +54,8 @@ class Fleet {
   void stop();
 
   // ---- world (REST)
-  [[nodiscard]] nlohmann::json world_json() const;
+  /// A copy of the world as it is (the caller makes JSON of it, off the kernel).
+  [[nodiscard]] core::WorldSpec world() const;
   void replace_world(core::WorldSpec spec);
   [[nodiscard]] nlohmann::json element_json(const std::string& kind, const std::string& name) const;
   [[nodiscard]] nlohmann::json elements_json(const std::string& kind) const;
@@ -88,15 +89,17 @@ class Fleet {
   [[nodiscard]] storage::PlanPage plans(std::int64_t limit, std::int64_t offset) const;
   [[nodiscard]] std::string plan_text(const storage::PlanRecord& record) const;
   /// An operator's fleet re-plan of the plan in execution; coalesced with failure reports.
-  nlohmann::json request_replan();
+  api::ReplanRequestView request_replan();
 
   // ---- robots (runtime)
   /// Every robot's view, and whether the fleet is paused (api::to_json makes GET /robots of it).
   [[nodiscard]] api::FleetView robots() const;
   /// Throws DomainError not_found for a robot the world does not have.
   [[nodiscard]] api::RobotView robot(const std::string& name) const;
-  nlohmann::json pause_robot(const std::string& name, bool paused);
-  nlohmann::json pause_fleet(bool paused);
+  /// Returns the robot's view after the change.
+  api::RobotView pause_robot(const std::string& name, bool paused);
+  /// Returns whether the fleet is paused now.
+  bool pause_fleet(bool paused);
 
   // ---- sessions
   [[nodiscard]] bool has_robot(const std::string& name) const;
@@ -107,7 +110,7 @@ class Fleet {
   static void check_kinds(const std::string& kinds_csv);
 
   // ---- health and test support
-  [[nodiscard]] nlohmann::json health() const;
+  [[nodiscard]] api::HealthView health() const;
   /// No round running or wanted, no re-plan pending or running, nothing released or started.
   [[nodiscard]] bool quiescent() const;
   /// Waits until everything handed to the kernel so far has run and committed.

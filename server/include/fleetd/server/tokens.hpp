@@ -32,6 +32,5 @@ class TokenRegistry {
 };
 
 /// GET/POST /api/v1/tokens, DELETE /api/v1/tokens/{name} (admin only: Router::needed_role).
-void add_token_routes(api::Router& router, TokenRegistry& tokens);
 
 }  // namespace fleetd::server

@@ -7,6 +7,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -28,7 +30,27 @@ struct FleetView {
   bool paused = false;
 };
 
+/// GET /healthz: what the kernel is doing.
+struct HealthView {
+  std::string world;
+  std::size_t queued = 0;            // missions waiting for a planning round
+  bool planning = false;             // a round runs
+  bool replanning = false;           // a re-plan is in flight
+  std::optional<std::int64_t> plan;  // the plan in execution (or the last one)
+  bool plan_open = false;            // ... and it still executes
+  bool paused = false;               // the fleet (emergency stop)
+};
+
+/// POST /plans/replan's 202: whether an operator's fleet re-plan was taken, and of which plan.
+struct ReplanRequestView {
+  bool requested = false;
+  std::string reason;  // why not (nothing executes: the queued missions are planned anyway)
+  std::optional<std::int64_t> plan;
+};
+
 [[nodiscard]] nlohmann::json to_json(const RobotView& r);
 [[nodiscard]] nlohmann::json to_json(const FleetView& f);
+[[nodiscard]] nlohmann::json to_json(const HealthView& h);
+[[nodiscard]] nlohmann::json to_json(const ReplanRequestView& r);
 
 }  // namespace fleetd::api

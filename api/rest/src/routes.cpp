@@ -3,9 +3,9 @@
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/openapi.hpp>
 #include <fleetd/api/router.hpp>
+#include <fleetd/rest/routes.hpp>
 #include <fleetd/json/error.hpp>
 #include <fleetd/json/world_json.hpp>
-#include <fleetd/server/daemon.hpp>
 #include <fleetd/server/fleet.hpp>
 #include <fleetd/server/logging.hpp>
 #include <fleetd/storage/records.hpp>
@@ -23,7 +23,11 @@
 #include <cstdio>
 #include <random>
 
-namespace fleetd::server {
+namespace fleetd::rest {
+
+using server::Fleet;
+using server::LogFields;
+using server::LogScope;
 
 using api::ApiError;
 using api::Method;
@@ -264,7 +268,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
 
   // ---- operations
   add(bodies(info(Method::get, "/healthz", "Liveness and a short status", "operations"), "", "Health"),
-      [&fleet, ok](const Request&) { return ok(fleet.health()); });
+      [&fleet, ok](const Request&) { return ok(api::to_json(fleet.health())); });
   {
     auto r = info(Method::get, "/metrics", "Prometheus metrics (text exposition format)", "operations");
     r.produces = "text/plain";
@@ -277,7 +281,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
 
   // ---- world
   add(bodies(info(Method::get, v1 + "/world", "The whole world (docs/world-format.md)", "world"), "", "World"),
-      [&fleet, ok](const Request&) { return ok(fleet.world_json()); });
+      [&fleet, ok](const Request&) { return ok(fleetd::json::world_to_json_value(fleet.world())); });
   add(bodies(info(Method::put, v1 + "/world", "Replace the world (import)", "world", {200, 409}, true), "World",
              "World"),
       [&fleet, ok](const Request& req) {
@@ -288,7 +292,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
           throw ApiError(400, e.code, e.what(), e.field);
         }
         fleet.replace_world(std::move(spec));
-        return ok(fleet.world_json());
+        return ok(fleetd::json::world_to_json_value(fleet.world()));
       });
   for (std::string kind : {"places", "connections", "robots", "objects"}) {
     const std::string base = v1 + "/world/" + kind;
@@ -424,7 +428,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                   "Re-plan the fleet from the current state (docs/replanning.md); 202, coalesced with failures",
                   "plans", {202}),
              "", "ReplanRequested"),
-      [&fleet](const Request&) { return api::json_response(202, fleet.request_replan()); });
+      [&fleet](const Request&) { return api::json_response(202, api::to_json(fleet.request_replan())); });
   add(bodies(info(Method::get, v1 + "/plans/{id}", "One plan: groups, per-robot actions, statistics", "plans",
                   {200, 409}, false, fmt),
              "", "Plan"),
@@ -438,16 +442,20 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
       [&fleet, ok](const Request& req) { return ok(api::to_json(fleet.robot(req.param("id")))); });
   add(bodies(info(Method::post, v1 + "/robots/{id}/pause", "Pause a robot: nothing more is released to it", "robots"),
              "", "RobotState"),
-      [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), true)); });
+      [&fleet, ok](const Request& req) { return ok(api::to_json(fleet.pause_robot(req.param("id"), true))); });
   add(bodies(info(Method::post, v1 + "/robots/{id}/resume", "Resume a paused robot", "robots"), "", "RobotState"),
-      [&fleet, ok](const Request& req) { return ok(fleet.pause_robot(req.param("id"), false)); });
+      [&fleet, ok](const Request& req) { return ok(api::to_json(fleet.pause_robot(req.param("id"), false))); });
   add(bodies(info(Method::post, v1 + "/fleet/pause", "Emergency stop: robots are told to stop, nothing is released",
                   "robots"),
              "", "FleetPaused"),
-      [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(true)); });
+      [&fleet, ok](const Request&) {
+        return ok(json{{"paused", fleet.pause_fleet(true)}});
+      });
   add(bodies(info(Method::post, v1 + "/fleet/resume", "Resume the fleet after an emergency stop", "robots"), "",
              "FleetPaused"),
-      [&fleet, ok](const Request&) { return ok(fleet.pause_fleet(false)); });
+      [&fleet, ok](const Request&) {
+        return ok(json{{"paused", fleet.pause_fleet(false)}});
+      });
 
   // ---- WebSockets
   router.add_websocket(
@@ -477,4 +485,4 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
       });
 }
 
-}  // namespace fleetd::server
+}  // namespace fleetd::rest

@@ -4,9 +4,9 @@
 
 #include <fleetd/api/router.hpp>
 
-namespace fleetd::server {
+namespace fleetd::rest {
 
 api::Handler with_request_id(api::Handler h);
 api::AsyncHandler with_request_id(api::AsyncHandler h);
 
-}  // namespace fleetd::server
+}  // namespace fleetd::rest
