@@ -5,7 +5,6 @@
 
 #include <fleetd/core/error.hpp>
 #include <fleetd/core/pddl.hpp>
-#include <fleetd/json/mission_json.hpp>
 #include <fleetd/json/world_json.hpp>
 #include <fleetd/server/logging.hpp>
 #include <fleetd/server/worker_pool.hpp>
@@ -381,20 +380,10 @@ std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
   return future.get();
 }
 
-json Fleet::mission_json(const storage::MissionRecord& m) const {
-  auto j = fleetd::json::mission_to_json_value(m.spec);
-  j["status"] = m.status;
-  // the record's keys are always there, null when unknown (mission_text writes the same)
-  j["robot"] = m.spec.robot.empty() ? json(nullptr) : json(m.spec.robot);
-  j["reason"] = m.reason.empty() ? json(nullptr) : json(m.reason);
-  auto given = m.status == "queued" ? std::nullopt : assignments_->robot_of(m.spec.id);
-  j["assigned_robot"] = given ? json(*given) : json(nullptr);
-  j["created_at_ms"] = m.created_at_ms;
-  j["updated_at_ms"] = m.updated_at_ms;
-  return j;
+std::optional<std::string> Fleet::assigned_robot(const storage::MissionRecord& m) const {
+  if (m.status == "queued") return std::nullopt;
+  return assignments_->robot_of(m.spec.id);
 }
-
-std::string Fleet::mission_text(const storage::MissionRecord& m) { return MissionIntake::mission_text(m); }
 
 storage::MissionRecord Fleet::mission(const std::string& id) const {
   auto m = impl_->store.get_mission(id);

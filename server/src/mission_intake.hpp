@@ -61,7 +61,6 @@ class MissionIntake {
   /// Submissions are taken (from start until stop).
   void open(bool taking);
   /// The 201's mission object, written as text (every submission's answer carries it).
-  [[nodiscard]] static std::string mission_text(const storage::MissionRecord& m);
 
  private:
   struct Submission {

@@ -5,6 +5,7 @@
 #include <fleetd/api/http_server.hpp>
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/router.hpp>
+#include <fleetd/rest/mission_views.hpp>
 #include <fleetd/server/config.hpp>
 #include <fleetd/server/fleet.hpp>
 #include <fleetd/server/worker_pool.hpp>
@@ -375,11 +376,6 @@ TEST(Metrics, RendersPrometheusText) {
 // The 201's mission text is written by hand for speed; it must be exactly what the json value dumps to, for
 // every mission type, with strings that need escaping, a reason, negative priority and fractional durations.
 TEST(MissionText, IsWhatTheJsonValueDumpsTo) {
-  auto store = storage::open_sqlite_store(":memory:");
-  WorkerPool pool(1);
-  api::Metrics metrics;
-  Config cfg;
-  Fleet fleet(cfg, *store, pool, metrics);
   std::vector<core::MissionSpec> specs(6);
   specs[0].type = core::MissionType::delivery;
   specs[0].object = "box \"1\"";
@@ -408,7 +404,7 @@ TEST(MissionText, IsWhatTheJsonValueDumpsTo) {
     r.created_at_ms = 1'700'000'000'000 + static_cast<std::int64_t>(i);
     r.updated_at_ms = r.created_at_ms + 5;
     SCOPED_TRACE(r.spec.id);
-    EXPECT_EQ(fleet.mission_text(r), fleet.mission_json(r).dump());
+    EXPECT_EQ(rest::mission_text(r), rest::mission_json(r, std::nullopt).dump());
   }
 }
 

@@ -3,6 +3,7 @@
 #include <fleetd/api/metrics.hpp>
 #include <fleetd/api/openapi.hpp>
 #include <fleetd/api/router.hpp>
+#include <fleetd/rest/mission_views.hpp>
 #include <fleetd/rest/routes.hpp>
 #include <fleetd/json/error.hpp>
 #include <fleetd/json/world_json.hpp>
@@ -367,7 +368,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                 created.body = "{\"missions\":[";
                 for (std::size_t i = 0; i < records.size(); ++i) {
                   if (i) created.body += ',';
-                  created.body += fleet.mission_text(records[i]);
+                  created.body += mission_text(records[i]);
                 }
                 created.body += "]}";
                 respond(std::move(created));
@@ -397,15 +398,21 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
         auto offset = int_param(req, "offset", 0, 0, std::numeric_limits<std::int32_t>::max());
         auto page = fleet.missions(f, limit, offset);
         json out = json::array();
-        for (const auto& m : page.missions) out.push_back(fleet.mission_json(m));
+        for (const auto& m : page.missions) out.push_back(mission_json(m, fleet.assigned_robot(m)));
         return ok({{"missions", out}, {"total", page.total}, {"limit", limit}, {"offset", offset}});
       });
   add(bodies(info(Method::get, v1 + "/missions/{id}", "One mission with its status", "missions"), "", "Mission"),
-      [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.mission(req.param("id")))); });
+      [&fleet, ok](const Request& req) {
+        const auto m = fleet.mission(req.param("id"));
+        return ok(mission_json(m, fleet.assigned_robot(m)));
+      });
   add(bodies(info(Method::post, v1 + "/missions/{id}/cancel", "Cancel a mission (re-plans the fleet if it was planned)",
                   "missions", {200, 409}),
              "", "Mission"),
-      [&fleet, ok](const Request& req) { return ok(fleet.mission_json(fleet.cancel(req.param("id")))); });
+      [&fleet, ok](const Request& req) {
+        const auto m = fleet.cancel(req.param("id"));
+        return ok(mission_json(m, fleet.assigned_robot(m)));
+      });
 
   // ---- plans
   const std::vector<api::QueryParam> fmt = {{"format", "json (default) or pddl (the plan text)"}};

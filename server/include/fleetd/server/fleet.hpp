@@ -76,9 +76,9 @@ class Fleet {
   void submit_async(nlohmann::json body, SubmitDone done, const std::function<void(std::function<void()>)>& later = {});
   /// The same, waiting for the commit. Returns the stored records.
   std::vector<storage::MissionRecord> submit(const nlohmann::json& body);
-  [[nodiscard]] nlohmann::json mission_json(const storage::MissionRecord& m) const;
-  /// mission_json(m).dump(), without building the value (the 201 of every submission carries it).
-  [[nodiscard]] static std::string mission_text(const storage::MissionRecord& m);
+  /// The robot the newest plan gave the mission (none while it is queued, or when no plan of this run of
+  /// fleetd has it).
+  [[nodiscard]] std::optional<std::string> assigned_robot(const storage::MissionRecord& m) const;
   [[nodiscard]] storage::MissionRecord mission(const std::string& id) const;
   [[nodiscard]] storage::MissionPage missions(const storage::MissionFilter& f, std::int64_t limit,
                                               std::int64_t offset) const;
@@ -120,7 +120,7 @@ class Fleet {
 
  private:
   std::unique_ptr<Impl> impl_;
-  std::unique_ptr<MissionAssignments> assignments_;  // mission_json's assigned_robot
+  std::unique_ptr<MissionAssignments> assignments_;  // assigned_robot()
 };
 
 }  // namespace fleetd::server
