@@ -147,16 +147,16 @@ void WorldService::replace(core::WorldSpec next) {
   save(std::move(next));
 }
 
-json WorldService::element_of(const core::WorldSpec& spec, const std::string& kind, const std::string& name) {
+json WorldService::element(const std::string& kind, const std::string& name) const {
   const auto& array = kind_of(kind);
-  auto i = find_element(spec, array, name);
+  auto i = find_element(spec_, array, name);
   if (!i) throw unknown(kind, name);
-  return element_value(spec, array, *i);
+  return element_value(spec_, array, *i);
 }
 
-json WorldService::elements_of(const core::WorldSpec& spec, const std::string& kind) {
+json WorldService::elements(const std::string& kind) const {
   const auto& array = kind_of(kind);
-  auto all = fleetd::json::world_to_json_value(spec);
+  auto all = fleetd::json::world_to_json_value(spec_);
   return {{array, all.contains(array) ? all[array] : json::array()}};
 }
 

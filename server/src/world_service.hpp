@@ -38,14 +38,8 @@ class WorldService {
 
   // ---- edits (refused while a plan executes: the caller checks). Throw core::DomainError.
   void replace(core::WorldSpec next);
-  [[nodiscard]] nlohmann::json element(const std::string& kind, const std::string& name) const {
-    return element_of(spec_, kind, name);
-  }
-  [[nodiscard]] nlohmann::json elements(const std::string& kind) const { return elements_of(spec_, kind); }
-  /// The same of a given world.
-  [[nodiscard]] static nlohmann::json element_of(const core::WorldSpec& spec, const std::string& kind,
-                                                 const std::string& name);
-  [[nodiscard]] static nlohmann::json elements_of(const core::WorldSpec& spec, const std::string& kind);
+  [[nodiscard]] nlohmann::json element(const std::string& kind, const std::string& name) const;
+  [[nodiscard]] nlohmann::json elements(const std::string& kind) const;
   nlohmann::json add(const std::string& kind, const nlohmann::json& body);
   nlohmann::json patch(const std::string& kind, const std::string& name, const nlohmann::json& patch);
   void remove(const std::string& kind, const std::string& name);

@@ -232,16 +232,25 @@ TEST(KernelLoop, TimersFireWhenTheFakeClockReachesThem) {
 
 // ---------------------------------------------------------------- sessions, world, ids
 
-TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
+/// Sessions of robots a, b and c (a heartbeat timeout of 1 s), none connected yet.
+struct SessionsOfThree {
   core::FakeClock clock;
   Outbox outbox;
-  RobotSessions sessions(clock, 1000ms, outbox);
-  core::WorldSpec spec;
-  spec.robots.resize(3);
-  spec.robots[0].name = "a";
-  spec.robots[1].name = "b";
-  spec.robots[2].name = "c";
-  sessions.sync(spec);
+  RobotSessions sessions{clock, 1000ms, outbox};
+  core::WorldSpec spec = [] {
+    core::WorldSpec w;
+    w.robots.resize(3);
+    w.robots[0].name = "a";
+    w.robots[1].name = "b";
+    w.robots[2].name = "c";
+    return w;
+  }();
+  SessionsOfThree() { sessions.sync(spec); }
+};
+
+TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
+  SessionsOfThree three;
+  auto& [clock, outbox, sessions, spec] = three;
   auto conn = std::make_shared<FakeConnection>();
   sessions.attach("a", conn);
   const std::set<std::string> with_work = {"b"};
@@ -268,15 +277,8 @@ TEST(RobotSessions, ASilentSessionIsLostAndAnOfflineRobotOnlyWithWork) {
 // The connected-robots gauge is read after every unit of work: a count kept as sessions come and go, which
 // must agree with the sessions themselves through replacements, stale closes, world edits and shutdown.
 TEST(RobotSessions, TheConnectedCountFollowsTheSessions) {
-  core::FakeClock clock;
-  Outbox outbox;
-  RobotSessions sessions(clock, 1000ms, outbox);
-  core::WorldSpec spec;
-  spec.robots.resize(3);
-  spec.robots[0].name = "a";
-  spec.robots[1].name = "b";
-  spec.robots[2].name = "c";
-  sessions.sync(spec);
+  SessionsOfThree three;
+  auto& [clock, outbox, sessions, spec] = three;
   auto first = std::make_shared<FakeConnection>(), second = std::make_shared<FakeConnection>();
   auto other = std::make_shared<FakeConnection>();
   EXPECT_EQ(sessions.connected(), 0u);
