@@ -1,6 +1,7 @@
 # core: the library. Pure C++20, standard library only: no sockets, no SQLite, no threads of its own.
 add_library(fleetd_core
   src/world.cpp
+  src/world_element.cpp
   src/mission.cpp
   src/plan.cpp
   src/planning/bounds.cpp

@@ -311,45 +311,42 @@ void Fleet::replace_world(core::WorldSpec spec) {
   });
 }
 
-json Fleet::element_json(const std::string& kind, const std::string& name) const {
+core::WorldElement Fleet::element(core::ElementKind kind, const std::string& name) const {
   return impl_->loop.call([&] { return impl_->world.element(kind, name); });
 }
 
-json Fleet::elements_json(const std::string& kind) const {
+core::WorldSpec Fleet::elements(core::ElementKind kind) const {
   return impl_->loop.call([&] { return impl_->world.elements(kind); });
 }
 
-json Fleet::add_element(const std::string& kind, const json& body) {
+core::WorldElement Fleet::add_element(core::WorldElement e) {
   return impl_->loop.call([&] {
-    (void)WorldService::kind_of(kind);
     impl_->ensure_not_executing("change the world");
-    auto out = impl_->world.add(kind, body);
+    auto out = impl_->world.add(std::move(e));
     impl_->after_world_edit();
     return out;
   });
 }
 
-json Fleet::patch_element(const std::string& kind, const std::string& name, const json& patch) {
+core::WorldElement Fleet::edit_element(core::ElementKind kind, const std::string& name, const ElementEdit& edit) {
   return impl_->loop.call([&] {
-    (void)WorldService::kind_of(kind);
     impl_->ensure_not_executing("change the world");
-    auto out = impl_->world.patch(kind, name, patch);
+    auto out = impl_->world.edit(kind, name, edit);
     impl_->after_world_edit();
     return out;
   });
 }
 
-void Fleet::remove_element(const std::string& kind, const std::string& name) {
+void Fleet::remove_element(core::ElementKind kind, const std::string& name) {
   impl_->loop.call([&] {
-    (void)WorldService::kind_of(kind);
     impl_->ensure_not_executing("change the world");
     impl_->world.remove(kind, name);
     impl_->after_world_edit();
   });
 }
 
-json Fleet::set_blocked(const std::string& kind, const std::string& name, bool blocked,
-                        std::optional<double> expires_in_s) {
+core::WorldElement Fleet::set_blocked(core::ElementKind kind, const std::string& name, bool blocked,
+                                      std::optional<double> expires_in_s) {
   return impl_->loop.call([&] {
     auto& im = *impl_;
     auto out = im.world.set_blocked(kind, name, blocked, expires_in_s);
@@ -363,14 +360,15 @@ json Fleet::set_blocked(const std::string& kind, const std::string& name, bool b
 }
 
 // ---- missions
-void Fleet::submit_async(json body, SubmitDone done, const std::function<void(std::function<void()>)>& later) {
-  impl_->intake.submit(std::move(body), std::move(done), later);
+void Fleet::submit_async(core::MissionSubmission submission, SubmitDone done,
+                         const std::function<void(std::function<void()>)>& later) {
+  impl_->intake.submit(std::move(submission), std::move(done), later);
 }
 
-std::vector<storage::MissionRecord> Fleet::submit(const json& body) {
+std::vector<storage::MissionRecord> Fleet::submit(core::MissionSubmission submission) {
   std::promise<std::vector<storage::MissionRecord>> answer;
   auto future = answer.get_future();
-  submit_async(body, [&answer](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
+  submit_async(std::move(submission), [&answer](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
     if (error) {
       answer.set_exception(error);
     } else {

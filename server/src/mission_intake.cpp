@@ -1,8 +1,6 @@
 #include "mission_intake.hpp"
 
 #include <fleetd/core/error.hpp>
-#include <fleetd/json/error.hpp>
-#include <fleetd/json/mission_json.hpp>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -37,32 +35,18 @@ void MissionIntake::open(bool taking) {
   taking_ = taking;
 }
 
-void MissionIntake::submit(json doc, Done done, const std::function<void(std::function<void()>)>& later) {
-  // ids are the server's when the client gives none (the format's default m1, m2... would collide)
-  std::set<std::string> ours;  // ids given here: new, so the store need not be asked
-  auto give_id = [&](json& m) {
-    if (!m.is_object() || m.contains("id")) return;
-    m["id"] = *ours.insert(ids_.next()).first;
-  };
-  if (doc.is_object() && doc.contains("missions")) {
-    if (doc["missions"].is_array())
-      for (auto& m : doc["missions"]) give_id(m);
-  } else if (doc.is_array()) {
-    for (auto& m : doc) give_id(m);
-  } else {
-    give_id(doc);
-  }
-  std::vector<core::MissionSpec> specs;
-  try {
-    specs = fleetd::json::missions_from_json(doc);
-  } catch (const fleetd::json::JsonError& e) {
-    throw DomainError(ErrorKind::bad_input, e.code, e.what(), e.field);
-  }
+void MissionIntake::submit(core::MissionSubmission submission, Done done,
+                           const std::function<void(std::function<void()>)>& later) {
+  auto& specs = submission.missions;
   if (specs.empty()) throw DomainError(ErrorKind::bad_input, "bad_value", "no mission in the request", "missions");
-  const bool batch = !(doc.is_object() && !doc.contains("missions"));
+  const bool batch = submission.listed;
   auto path = [&](std::size_t i, const std::string& f) {
     return batch ? "missions[" + std::to_string(i) + "]." + f : f;
   };
+  // ids are the server's when the client gives none (the format's default m1, m2... would collide)
+  std::set<std::string> ours;  // ids given here: new, so the store need not be asked
+  for (auto& m : specs)
+    if (m.id.empty()) m.id = *ours.insert(ids_.next()).first;
 
   // names that do not exist in the world are the client's mistake: refuse them now, field by field
   // (availability -- a robot out of service, no charger -- is for planning to weigh)

@@ -11,8 +11,6 @@
 #include <fleetd/storage/records.hpp>
 #include <fleetd/storage/store.hpp>
 
-#include <nlohmann/json_fwd.hpp>
-
 #include <cstdint>
 #include <exception>
 #include <functional>
@@ -54,13 +52,13 @@ class MissionIntake {
   /// Checks now (throws core::DomainError bad_input / conflict / unavailable before queueing anything), then
   /// queues the submission for the group commit: `done` is called once it is durable. With `later`, the
   /// commit runs there, shared with the submissions that arrive before it runs; without, at once.
-  void submit(nlohmann::json body, Done done, const std::function<void(std::function<void()>)>& later = {});
+  void submit(core::MissionSubmission submission, Done done,
+              const std::function<void(std::function<void()>)>& later = {});
   /// Stores everything queued in one commit and answers each submission.
   void flush();
 
   /// Submissions are taken (from start until stop).
   void open(bool taking);
-  /// The 201's mission object, written as text (every submission's answer carries it).
 
  private:
   struct Submission {

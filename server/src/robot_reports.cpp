@@ -239,7 +239,10 @@ void Fleet::Impl::hello(const std::string& name, const std::shared_ptr<api::WsCo
     const auto had = rs->place;
     if (exec.in_flight(name).empty() && !exec.has_work(name)) {
       try {
-        world.patch("robots", name, json{{"place", h.place}});
+        world.edit(core::ElementKind::robot, name, [&](core::WorldElement e) {
+          std::get<core::RobotSpec>(e).place = h.place;
+          return e;
+        });
         after_world_edit();
         spdlog::info("robot {} says it is in {}: fleetd moves it there from {}", name, h.place, had);
       } catch (const std::exception& e) {

@@ -16,80 +16,16 @@ using nlohmann::json;
 
 namespace {
 
-/// "robots[0].speed" -> "speed": element bodies are parsed inside a wrapper document.
-std::string strip_wrapper(const std::string& field, const std::string& array) {
-  auto prefix = array + "[0]";
-  if (field.rfind(prefix, 0) != 0) return field;
-  auto rest = field.substr(prefix.size());
-  return rest.empty() ? std::string{} : rest.substr(1);
+[[noreturn]] void throw_json_error(const fleetd::json::JsonError& e, ErrorKind kind) {
+  throw DomainError(kind, e.code, e.what(), e.field);
 }
 
-[[noreturn]] void throw_json_error(const fleetd::json::JsonError& e, ErrorKind kind, const std::string& array = {}) {
-  throw DomainError(kind, e.code, e.what(), array.empty() ? e.field : strip_wrapper(e.field, array));
-}
-
-std::pair<std::string, std::string> split_connection(const std::string& name) {
-  auto slash = name.find('/');
-  if (slash == std::string::npos) throw DomainError(ErrorKind::not_found, "not_found", "a connection is named from/to");
-  return {name.substr(0, slash), name.substr(slash + 1)};
-}
-
-/// Index of the element `name` in spec's `array`, or nullopt.
-std::optional<std::size_t> find_element(const core::WorldSpec& s, const std::string& array, const std::string& name) {
-  auto by_name = [&](const auto& v) -> std::optional<std::size_t> {
-    for (std::size_t i = 0; i < v.size(); ++i)
-      if (v[i].name == name) return i;
-    return std::nullopt;
-  };
-  if (array == "places") return by_name(s.places);
-  if (array == "robots") return by_name(s.robots);
-  if (array == "objects") return by_name(s.objects);
-  auto [from, to] = split_connection(name);
-  for (std::size_t i = 0; i < s.connections.size(); ++i) {
-    const auto& c = s.connections[i];
-    if ((c.from == from && c.to == to) || (c.from == to && c.to == from)) return i;
-  }
-  return std::nullopt;
-}
-
-json element_value(const core::WorldSpec& s, const std::string& array, std::size_t i) {
-  core::WorldSpec one;
-  if (array == "places") one.places.push_back(s.places[i]);
-  if (array == "robots") one.robots.push_back(s.robots[i]);
-  if (array == "objects") one.objects.push_back(s.objects[i]);
-  if (array == "connections") one.connections.push_back(s.connections[i]);
-  return fleetd::json::world_to_json_value(one)[array][0];
-}
-
-/// Parses one element body with the world format's own reader (strict fields, JSON paths).
-core::WorldSpec parse_element(const std::string& array, const json& body) {
-  if (!body.is_object()) throw DomainError(ErrorKind::bad_input, "wrong_type", "the body must be a JSON object");
-  json doc = {{"places", json::array()}};
-  doc[array] = json::array({body});
-  try {
-    return fleetd::json::world_spec_from_json(doc);
-  } catch (const fleetd::json::JsonError& e) {
-    throw_json_error(e, ErrorKind::bad_input, array);
-  }
-}
-
-std::string element_name(const core::WorldSpec& one, const std::string& array) {
-  if (array == "places") return one.places[0].name;
-  if (array == "robots") return one.robots[0].name;
-  if (array == "objects") return one.objects[0].name;
-  return one.connections[0].from + "/" + one.connections[0].to;
-}
-
-DomainError unknown(const std::string& kind, const std::string& name) {
-  return DomainError(ErrorKind::not_found, "not_found", "no " + kind + " element '" + name + "'");
+DomainError unknown(core::ElementKind kind, const std::string& name) {
+  return DomainError(ErrorKind::not_found, "not_found",
+                     "no " + std::string(core::plural(kind)) + " element '" + name + "'");
 }
 
 }  // namespace
-
-const std::string& WorldService::kind_of(const std::string& kind) {
-  if (kind == "places" || kind == "robots" || kind == "objects" || kind == "connections") return kind;
-  throw DomainError(ErrorKind::not_found, "not_found", "no element kind '" + kind + "'");
-}
 
 void WorldService::load(core::WorldSpec spec) {
   spec_ = std::move(spec);
@@ -147,66 +83,47 @@ void WorldService::replace(core::WorldSpec next) {
   save(std::move(next));
 }
 
-json WorldService::element(const std::string& kind, const std::string& name) const {
-  const auto& array = kind_of(kind);
-  auto i = find_element(spec_, array, name);
+std::size_t WorldService::index_of(core::ElementKind kind, const std::string& name) const {
+  auto i = core::find_element(spec_, kind, name);
   if (!i) throw unknown(kind, name);
-  return element_value(spec_, array, *i);
+  return *i;
 }
 
-json WorldService::elements(const std::string& kind) const {
-  const auto& array = kind_of(kind);
-  auto all = fleetd::json::world_to_json_value(spec_);
-  return {{array, all.contains(array) ? all[array] : json::array()}};
+core::WorldElement WorldService::element(core::ElementKind kind, const std::string& name) const {
+  return core::element_at(spec_, kind, index_of(kind, name));
 }
 
-json WorldService::add(const std::string& kind, const json& body) {
-  const auto& array = kind_of(kind);
-  auto one = parse_element(array, body);
-  auto name = element_name(one, array);
-  if (find_element(spec_, array, name))
-    throw DomainError(ErrorKind::conflict, "duplicate_id", "the " + kind + " element '" + name + "' exists already",
-                      "name");
+core::WorldSpec WorldService::elements(core::ElementKind kind) const { return core::elements_of(spec_, kind); }
+
+core::WorldElement WorldService::add(core::WorldElement e) {
+  const auto kind = core::kind_of(e);
+  const auto name = core::name_of(e);
+  if (core::find_element(spec_, kind, name))
+    throw DomainError(ErrorKind::conflict, "duplicate_id",
+                      "the " + std::string(core::plural(kind)) + " element '" + name + "' exists already", "name");
   auto next = spec_;
-  if (array == "places") next.places.push_back(one.places[0]);
-  if (array == "robots") next.robots.push_back(one.robots[0]);
-  if (array == "objects") next.objects.push_back(one.objects[0]);
-  if (array == "connections") next.connections.push_back(one.connections[0]);
+  core::add_element(next, std::move(e));
   save(std::move(next));
-  return element_value(spec_, array, *find_element(spec_, array, name));
+  return element(kind, name);
 }
 
-json WorldService::patch(const std::string& kind, const std::string& name, const json& patch) {
-  const auto& array = kind_of(kind);
-  if (!patch.is_object())
-    throw DomainError(ErrorKind::bad_input, "wrong_type", "a patch is a JSON object (RFC 7386 merge patch)");
-  auto i = find_element(spec_, array, name);
-  if (!i) throw unknown(kind, name);
-  auto merged = element_value(spec_, array, *i);
-  merged.merge_patch(patch);
-  auto one = parse_element(array, merged);
-  if (element_name(one, array) != element_name(parse_element(array, element_value(spec_, array, *i)), array))
+core::WorldElement WorldService::edit(core::ElementKind kind, const std::string& name, const Edit& change) {
+  const auto i = index_of(kind, name);
+  const auto before = core::element_at(spec_, kind, i);
+  auto after = change(before);
+  if (core::kind_of(after) != kind || core::name_of(after) != core::name_of(before))
     throw DomainError(ErrorKind::bad_input, "bad_value",
                       "an element's name cannot be changed; remove it and add a new one", "name");
   auto next = spec_;
-  if (array == "places") next.places[*i] = one.places[0];
-  if (array == "robots") next.robots[*i] = one.robots[0];
-  if (array == "objects") next.objects[*i] = one.objects[0];
-  if (array == "connections") next.connections[*i] = one.connections[0];
+  core::set_element(next, i, std::move(after));
   save(std::move(next));
-  return element_value(spec_, array, *i);
+  return core::element_at(spec_, kind, i);
 }
 
-void WorldService::remove(const std::string& kind, const std::string& name) {
-  const auto& array = kind_of(kind);
-  auto i = find_element(spec_, array, name);
-  if (!i) throw unknown(kind, name);
+void WorldService::remove(core::ElementKind kind, const std::string& name) {
+  const auto i = index_of(kind, name);
   auto next = spec_;
-  auto at = [&](auto& v) { v.erase(v.begin() + static_cast<std::ptrdiff_t>(*i)); };
-  if (array == "places") at(next.places);
-  if (array == "robots") at(next.robots);
-  if (array == "objects") at(next.objects);
-  if (array == "connections") at(next.connections);
+  core::erase_element(next, kind, i);
   save(std::move(next));  // conflict when something still refers to it
 }
 
@@ -226,18 +143,16 @@ std::optional<core::Millis> WorldService::set_expiry(const BlockKey& key, std::o
   return ms;
 }
 
-WorldService::BlockResult WorldService::set_blocked(const std::string& kind, const std::string& name, bool blocked,
+WorldService::BlockResult WorldService::set_blocked(core::ElementKind kind, const std::string& name, bool blocked,
                                                     std::optional<double> expires_in_s) {
   return set_blocked(kind, name, blocked, expires_in_s, " by an operator");
 }
 
-WorldService::BlockResult WorldService::set_blocked(const std::string& kind, const std::string& name, bool blocked,
+WorldService::BlockResult WorldService::set_blocked(core::ElementKind kind, const std::string& name, bool blocked,
                                                     std::optional<double> expires_in_s, const std::string& why) {
-  const auto& array = kind_of(kind);
-  if (array != "places" && array != "connections")
+  if (kind != core::ElementKind::place && kind != core::ElementKind::connection)
     throw DomainError(ErrorKind::not_found, "not_found", "only places and connections can be blocked");
-  auto i = find_element(spec_, array, name);
-  if (!i) throw unknown(kind, name);
+  const auto i = index_of(kind, name);
   if (expires_in_s && !blocked)
     throw DomainError(ErrorKind::bad_input, "bad_value", "only a block can expire", "expires_in_s");
   if (expires_in_s && !(*expires_in_s > 0 && *expires_in_s <= 7 * 24 * 3600))
@@ -246,8 +161,8 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
   BlockResult out;
   std::optional<core::Millis> expires;
   core::FailureReport rep;
-  if (array == "places") {
-    auto& p = spec_.places[*i];
+  if (kind == core::ElementKind::place) {
+    auto& p = spec_.places[i];
     p.blocked = blocked;
     store_.set_place_blocked(p.name, blocked);
     // whoever blocks or unblocks it now decides: a lost robot's hello no longer lifts it
@@ -256,7 +171,7 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
     rep.kind = core::ReportKind::blocked_place;
     rep.place = p.name;
   } else {
-    auto& c = spec_.connections[*i];
+    auto& c = spec_.connections[i];
     c.blocked = blocked;
     store_.set_connection_blocked(c.from, c.to, blocked);
     expires = set_expiry({{}, c.from, c.to}, blocked ? expires_in_s : std::nullopt);
@@ -264,7 +179,8 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
     rep.from = c.from;
     rep.to = c.to;
   }
-  std::string what = (array == "places" ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
+  std::string what =
+      (kind == core::ElementKind::place ? "place " : "connection ") + name + (blocked ? " blocked" : " unblocked");
   json changed = {{"reason", what + why}};
   if (expires) changed["expires_in_s"] = static_cast<double>(*expires) / 1000.0;
   bus_.publish(EventKind::world_changed, changed);
@@ -272,7 +188,7 @@ WorldService::BlockResult WorldService::set_blocked(const std::string& kind, con
     rep.expires_in = expires;
     out.report = std::move(rep);
   }
-  out.element = element_value(spec_, array, *i);
+  out.element = core::element_at(spec_, kind, i);
   return out;
 }
 
@@ -370,9 +286,10 @@ bool WorldService::release_lost_hold(const std::string& robot) {
   if (it == lost_holds_.end()) return false;
   const auto place = it->second;
   lost_holds_.erase(it);
-  if (!find_element(spec_, "places", place)) return false;  // the place is gone (the world was edited)
+  if (!core::find_element(spec_, core::ElementKind::place, place))
+    return false;  // the place is gone (the world was edited)
   spdlog::info("robot {} says where it is: the place held for it, {}, is unblocked", robot, place);
-  (void)set_blocked("places", place, false, std::nullopt,
+  (void)set_blocked(core::ElementKind::place, place, false, std::nullopt,
                     ": robot " + robot + ", lost while entering it, says where it is");
   return true;
 }

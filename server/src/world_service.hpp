@@ -10,10 +10,10 @@
 #include <fleetd/core/plan.hpp>
 #include <fleetd/core/replan.hpp>
 #include <fleetd/core/world.hpp>
+#include <fleetd/core/world_element.hpp>
 #include <fleetd/storage/store.hpp>
 
-#include <nlohmann/json.hpp>
-
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -38,21 +38,25 @@ class WorldService {
 
   // ---- edits (refused while a plan executes: the caller checks). Throw core::DomainError.
   void replace(core::WorldSpec next);
-  [[nodiscard]] nlohmann::json element(const std::string& kind, const std::string& name) const;
-  [[nodiscard]] nlohmann::json elements(const std::string& kind) const;
-  nlohmann::json add(const std::string& kind, const nlohmann::json& body);
-  nlohmann::json patch(const std::string& kind, const std::string& name, const nlohmann::json& patch);
-  void remove(const std::string& kind, const std::string& name);
-  /// Validates an element kind ("places" | "robots" | "objects" | "connections"); throws not_found.
-  static const std::string& kind_of(const std::string& kind);
+  /// Throws DomainError not_found for an element the world does not have.
+  [[nodiscard]] core::WorldElement element(core::ElementKind kind, const std::string& name) const;
+  /// A world holding only the elements of `kind`.
+  [[nodiscard]] core::WorldSpec elements(core::ElementKind kind) const;
+  /// Returns the element as stored. conflict when one of that name exists, or the world it makes is invalid.
+  core::WorldElement add(core::WorldElement e);
+  /// Gets the element as it is and returns it changed (it may throw); its name cannot change.
+  using Edit = std::function<core::WorldElement(const core::WorldElement&)>;
+  core::WorldElement edit(core::ElementKind kind, const std::string& name, const Edit& change);
+  /// conflict while something still refers to it.
+  void remove(core::ElementKind kind, const std::string& name);
 
   // ---- blocks
   struct BlockResult {
-    nlohmann::json element;
+    core::WorldElement element;
     std::optional<core::FailureReport> report;  // set for a block: what the plan in execution must avoid
   };
   /// An operator's block or unblock; a block with `expires_in_s` lifts by itself then.
-  BlockResult set_blocked(const std::string& kind, const std::string& name, bool blocked,
+  BlockResult set_blocked(core::ElementKind kind, const std::string& name, bool blocked,
                           std::optional<double> expires_in_s);
   /// A robot's report of a blocked connection (from, to) or place; returns the expiry in ms if it has one.
   std::optional<core::Millis> block_reported(const std::string& from, const std::string& to, const std::string& place,
@@ -76,8 +80,10 @@ class WorldService {
  private:
   std::map<std::string, std::string> lost_holds_;  // robot -> the place blocked while it may be there
   /// set_blocked, with the event's reason after "place X unblocked" (" by an operator" for set_blocked).
-  BlockResult set_blocked(const std::string& kind, const std::string& name, bool blocked,
+  BlockResult set_blocked(core::ElementKind kind, const std::string& name, bool blocked,
                           std::optional<double> expires_in_s, const std::string& why);
+  /// Index of the element in its array; throws not_found.
+  [[nodiscard]] std::size_t index_of(core::ElementKind kind, const std::string& name) const;
   struct BlockKey {
     std::string place, from, to;  // place set, or from and to (in the world's order)
     auto operator<=>(const BlockKey&) const = default;

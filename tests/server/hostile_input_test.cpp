@@ -125,6 +125,10 @@ TEST(HostileInput, AbsurdNumbersInTheWorldAndInMissionsAreRefused) {
   EXPECT_EQ(r.status, 400) << r.body;
   EXPECT_EQ(error_code(r), "bad_speed");
   EXPECT_EQ(body(c.get("/api/v1/world/robots/robot1"))["speed"], 1.0);
+  r = c.request("PATCH", "/api/v1/world/robots/robot1", R"({"speed":"fast"})");
+  EXPECT_EQ(r.status, 400) << r.body;
+  EXPECT_EQ(body(r)["error"]["field"], "speed") << "named within the element, not within a wrapper document";
+  EXPECT_EQ(body(r)["error"]["message"].get<std::string>().find("robots[0]"), std::string::npos) << r.body;
   auto start = std::chrono::steady_clock::now();
   r = c.post("/api/v1/missions", R"({"type":"patrol","places":["corridor401","corridor101"],"rounds":10000000})");
   EXPECT_EQ(r.status, 400);
@@ -132,6 +136,12 @@ TEST(HostileInput, AbsurdNumbersInTheWorldAndInMissionsAreRefused) {
   EXPECT_EQ(body(r)["error"]["field"], "rounds");
   EXPECT_LT(std::chrono::steady_clock::now() - start, 5s) << "refused without planning it";
   EXPECT_EQ(body(c.get("/api/v1/missions"))["total"], 0);
+  // a mission without an id gets the server's, which cannot meet a client's m1 (the file format's default)
+  r = c.post("/api/v1/missions",
+             R"({"missions":[{"type":"goto","place":"corridor101"},{"id":"m1","type":"goto","place":"corridor401"}]})");
+  ASSERT_EQ(r.status, 201) << r.body;
+  EXPECT_EQ(body(r)["missions"][0]["id"].get<std::string>().rfind("m-", 0), 0U) << r.body;
+  EXPECT_EQ(body(r)["missions"][1]["id"], "m1");
 }
 
 TEST(HostileInput, HelloProtocolNumbersAreRangeCheckedNotTruncated) {

@@ -344,7 +344,7 @@ struct WorldFixture : ::testing::Test {
 };
 
 TEST_F(WorldFixture, ABlockWithAnExpiryLiftsWhenTheClockReachesIt) {
-  auto r = world.set_blocked("places", "corridor103", true, 2.5);
+  auto r = world.set_blocked(core::ElementKind::place, "corridor103", true, 2.5);
   ASSERT_TRUE(r.report);
   EXPECT_EQ(r.report->place, "corridor103");
   EXPECT_EQ(r.report->expires_in, 2500);
@@ -370,19 +370,63 @@ TEST_F(WorldFixture, ABlockWithAnExpiryLiftsWhenTheClockReachesIt) {
 
 TEST_F(WorldFixture, EditsAreRefusedWithTypedErrors) {
   try {
-    (void)world.element("robots", "nobody");
+    (void)world.element(core::ElementKind::robot, "nobody");
     ADD_FAILURE();
   } catch (const core::DomainError& e) {
     EXPECT_EQ(e.kind(), core::ErrorKind::not_found);
   }
   try {
-    (void)world.add("robots", json{{"name", "robot1"}, {"place", "corridor101"}});
+    core::RobotSpec twin;
+    twin.name = "robot1";
+    twin.place = "corridor101";
+    (void)world.add(twin);
     ADD_FAILURE();
   } catch (const core::DomainError& e) {
     EXPECT_EQ(e.kind(), core::ErrorKind::conflict);
     EXPECT_EQ(e.code(), "duplicate_id");
   }
+  try {
+    (void)world.edit(core::ElementKind::robot, "robot1", [](core::WorldElement e) {
+      std::get<core::RobotSpec>(e).name = "robot9";
+      return e;
+    });
+    ADD_FAILURE();
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.kind(), core::ErrorKind::bad_input);
+    EXPECT_EQ(e.field(), "name");
+  }
+  try {
+    (void)world.edit(core::ElementKind::robot, "robot1", [](const core::WorldElement&) -> core::WorldElement {
+      throw core::DomainError(core::ErrorKind::bad_input, "bad_value", "the edit itself says no", "speed");
+    });
+    ADD_FAILURE();
+  } catch (const core::DomainError& e) {
+    EXPECT_EQ(e.field(), "speed");
+  }
   EXPECT_TRUE(outbox.take_events().empty()) << "nothing refused is announced";
+  EXPECT_EQ(store->load_world()->robots, world.spec().robots) << "and nothing of it is stored";
+}
+
+TEST_F(WorldFixture, AnEditChangesTheElementItGetsAndIsStoredAndAnnounced) {
+  const auto before = std::get<core::RobotSpec>(world.element(core::ElementKind::robot, "robot1"));
+  auto after = world.edit(core::ElementKind::robot, "robot1", [&](core::WorldElement e) {
+    EXPECT_EQ(std::get<core::RobotSpec>(e), before) << "the edit gets the element as it is";
+    std::get<core::RobotSpec>(e).speed = before.speed * 2;
+    return e;
+  });
+  EXPECT_EQ(std::get<core::RobotSpec>(after).speed, before.speed * 2);
+  const auto stored = store->load_world();
+  ASSERT_TRUE(stored);
+  EXPECT_EQ(stored->robots, world.spec().robots);
+  EXPECT_EQ(world.spec().robots.front().speed, before.speed * 2);
+  auto events = outbox.take_events();
+  ASSERT_EQ(events.size(), 1U);
+  EXPECT_EQ(events[0].kind, EventKind::world_changed);
+  // a connection is found either way round, by "from/to"
+  const auto& c = world.spec().connections.front();
+  EXPECT_EQ(core::name_of(world.element(core::ElementKind::connection, c.to + "/" + c.from)), c.from + "/" + c.to);
+  EXPECT_EQ(world.elements(core::ElementKind::object).objects, world.spec().objects);
+  EXPECT_TRUE(world.elements(core::ElementKind::object).places.empty());
 }
 
 TEST(MissionIds, UniqueAndIncreasingOnAFakeClockEvenWhenItStandsStill) {
@@ -507,9 +551,15 @@ struct FleetFixture : ::testing::Test {
   void under_way(UnderWay& u, const std::string& place2 = "corridor3605") {
     u.r1 = robot("robot1", u.h1);
     u.r2 = robot("robot2", u.h2);
-    (void)fleet->submit(json{{"missions",
-                              {{{"id", "far1"}, {"type", "goto"}, {"place", "corridor3601"}, {"robot", "robot1"}},
-                               {{"id", "far2"}, {"type", "goto"}, {"place", place2}, {"robot", "robot2"}}}}});
+    auto go = [](std::string id, std::string place, std::string robot) {
+      core::MissionSpec m;
+      m.id = std::move(id);
+      m.type = core::MissionType::go_to;
+      m.place = std::move(place);
+      m.robot = std::move(robot);
+      return m;
+    };
+    (void)fleet->submit({{go("far1", "corridor3601", "robot1"), go("far2", place2, "robot2")}});
     fleet->drain();
     clock.advance(10ms);  // the batch window: the round starts, on the pool
     auto a1 = u.r1->wait_for(of_type("action"));

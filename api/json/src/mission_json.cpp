@@ -53,7 +53,27 @@ std::string non_empty(const Object& o, std::string_view key) {
 
 }  // namespace
 
+namespace {
+
+/// A mission without "id" gets m<idx+1> with `default_id`, an empty id without.
+core::MissionSpec read_mission(const json& j, const std::string& path, std::size_t idx, bool default_id);
+
+/// Any of the three document forms; ids given are unique (a default id counts as given).
+core::MissionSubmission read_document(const json& j, bool default_ids);
+
+}  // namespace
+
 core::MissionSpec mission_from_json(const json& j, const std::string& path, std::size_t idx) {
+  return read_mission(j, path, idx, true);
+}
+
+std::vector<core::MissionSpec> missions_from_json(const json& j) { return read_document(j, true).missions; }
+
+core::MissionSubmission submission_from_json(const json& j) { return read_document(j, false); }
+
+namespace {
+
+core::MissionSpec read_mission(const json& j, const std::string& path, std::size_t idx, bool default_id) {
   if (!j.is_object())
     detail::fail(path, code::wrong_type,
                  std::string("expected a mission (a JSON object), got ") + detail::type_name(j));
@@ -70,8 +90,12 @@ core::MissionSpec mission_from_json(const json& j, const std::string& path, std:
 
   core::MissionSpec m;
   m.type = *type;
-  m.id = o.has("id") ? non_empty(o, "id") : "m" + std::to_string(idx + 1);
-  detail::check_name(m.id, o.path("id"));
+  if (o.has("id")) {
+    m.id = non_empty(o, "id");
+    detail::check_name(m.id, o.path("id"));
+  } else if (default_id) {
+    m.id = "m" + std::to_string(idx + 1);
+  }
   m.robot = o.string_or("robot", "");
   m.priority = static_cast<int>(o.integer_or("priority", 0));
   switch (*type) {
@@ -115,8 +139,9 @@ core::MissionSpec mission_from_json(const json& j, const std::string& path, std:
   return m;
 }
 
-std::vector<core::MissionSpec> missions_from_json(const json& j) {
-  std::vector<core::MissionSpec> out;
+core::MissionSubmission read_document(const json& j, bool default_ids) {
+  core::MissionSubmission sub;
+  auto& out = sub.missions;
   const json* list = nullptr;
   if (j.is_array()) {
     list = &j;
@@ -124,8 +149,9 @@ std::vector<core::MissionSpec> missions_from_json(const json& j) {
     Object o(j, "", {"missions"}, "a mission list");
     list = &o.array("missions");
   } else if (j.is_object()) {
-    out.push_back(mission_from_json(j, "", 0));
-    return out;
+    out.push_back(read_mission(j, "", 0, default_ids));
+    sub.listed = false;
+    return sub;
   } else {
     detail::fail(
         "", code::wrong_type,
@@ -138,14 +164,17 @@ std::vector<core::MissionSpec> missions_from_json(const json& j) {
   std::unordered_map<std::string, std::size_t> ids;
   for (std::size_t i = 0; i < list->size(); ++i) {
     const auto path = index("missions", i);
-    out.push_back(mission_from_json((*list)[i], path, i));
+    out.push_back(read_mission((*list)[i], path, i, default_ids));
+    if (out.back().id.empty()) continue;
     if (auto [it, fresh] = ids.emplace(out.back().id, i); !fresh)
       detail::fail(
           path + ".id", code::duplicate_id,
           "mission id '" + out.back().id + "' is already used by missions[" + std::to_string(it->second) + "]");
   }
-  return out;
+  return sub;
 }
+
+}  // namespace
 
 std::vector<core::MissionSpec> missions_from_json(std::string_view text) {
   return missions_from_json(detail::parse(text));

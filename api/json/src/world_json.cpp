@@ -367,6 +367,34 @@ core::WorldSpec world_from_json(std::string_view text) {
 
 json world_to_json_value(const core::WorldSpec& spec) { return json::parse(world_to_json(spec)); }
 
+json element_to_json_value(const core::WorldElement& e) {
+  core::WorldSpec one;
+  core::add_element(one, e);
+  return world_to_json_value(one)[std::string(core::plural(core::kind_of(e)))][0];
+}
+
+core::WorldElement element_from_json(core::ElementKind kind, const json& j) {
+  if (!j.is_object())
+    detail::fail("", code::wrong_type, std::string("expected an object, got ") + detail::type_name(j));
+  const std::string array(core::plural(kind));
+  json doc = {{"places", json::array()}};
+  doc[array] = json::array({j});
+  try {
+    return core::element_at(world_spec_from_json(doc), kind, 0);
+  } catch (const JsonError& e) {
+    // "robots[0].speed" -> "speed": the element was read inside a wrapper document
+    const auto prefix = array + "[0]";
+    if (e.field.rfind(prefix, 0) != 0) throw;
+    auto field = e.field.substr(prefix.size());
+    if (!field.empty()) field.erase(0, 1);
+    // what() is "<field>: <message> [<code>]" (JsonError's constructor): the message again, under the new field
+    const std::string what = e.what();
+    const auto head = e.field.size() + 2, tail = e.code.size() + 3;
+    const auto message = what.size() >= head + tail ? what.substr(head, what.size() - head - tail) : what;
+    throw JsonError(field, e.code, message, e.element);
+  }
+}
+
 std::string world_to_json(const core::WorldSpec& spec) {
   std::string out = "{\n  \"name\": " + json(spec.name).dump() + ",\n";
   write_array(out, "places", spec.places, place_json, false);

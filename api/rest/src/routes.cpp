@@ -5,7 +5,9 @@
 #include <fleetd/api/router.hpp>
 #include <fleetd/rest/mission_views.hpp>
 #include <fleetd/rest/routes.hpp>
+#include <fleetd/core/error.hpp>
 #include <fleetd/json/error.hpp>
+#include <fleetd/json/mission_json.hpp>
 #include <fleetd/json/world_json.hpp>
 #include <fleetd/server/fleet.hpp>
 #include <fleetd/server/logging.hpp>
@@ -38,6 +40,16 @@ using api::RouteInfo;
 using nlohmann::json;
 
 namespace {
+
+/// A world element from a request body (or a merged patch). Thrown as a DomainError: a patch is merged on
+/// the kernel, which answers only domain errors in kind.
+core::WorldElement element_from_body(core::ElementKind kind, const json& body) {
+  try {
+    return fleetd::json::element_from_json(kind, body);
+  } catch (const fleetd::json::JsonError& e) {
+    throw core::DomainError(core::ErrorKind::bad_input, e.code, e.what(), e.field);
+  }
+}
 
 std::int64_t int_param(const Request& req, const std::string& name, std::int64_t def, std::int64_t lo,
                        std::int64_t hi) {
@@ -295,7 +307,9 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
         fleet.replace_world(std::move(spec));
         return ok(fleetd::json::world_to_json_value(fleet.world()));
       });
-  for (std::string kind : {"places", "connections", "robots", "objects"}) {
+  for (auto element_kind :
+       {core::ElementKind::place, core::ElementKind::connection, core::ElementKind::robot, core::ElementKind::object}) {
+    const std::string kind(core::plural(element_kind));
     const std::string base = v1 + "/world/" + kind;
     const std::string item = kind == "connections" ? base + "/{from}/{to}" : base + "/{name}";
     const std::string schema = kind == "places"        ? "Place"
@@ -310,22 +324,37 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
       return kind == "connections" ? req.param("from") + "/" + req.param("to") : req.param("name");
     };
     add(bodies(info(Method::get, base, "List the world's " + kind, "world"), "", list_schema),
-        [&fleet, ok, kind](const Request&) { return ok(fleet.elements_json(kind)); });
+        [&fleet, ok, kind, element_kind](const Request&) {
+          auto all = fleetd::json::world_to_json_value(fleet.elements(element_kind));
+          return ok(json{{kind, all.contains(kind) ? all[kind] : json::array()}});
+        });
     add(bodies(info(Method::post, base, "Add one of the world's " + kind, "world", {201, 409}, true), schema, schema),
-        [&fleet, kind](const Request& req) {
-          return api::json_response(201, fleet.add_element(kind, api::parse_json_body(req)));
+        [&fleet, element_kind](const Request& req) {
+          auto added = fleet.add_element(element_from_body(element_kind, api::parse_json_body(req)));
+          return api::json_response(201, fleetd::json::element_to_json_value(added));
         });
     add(bodies(info(Method::get, item, "One of the world's " + kind, "world"), "", schema),
-        [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.element_json(kind, name_of(req))); });
+        [&fleet, ok, element_kind, name_of](const Request& req) {
+          return ok(fleetd::json::element_to_json_value(fleet.element(element_kind, name_of(req))));
+        });
     add(bodies(info(Method::patch, item, "Change one of the world's " + kind + " (JSON merge patch)", "world",
                     {200, 409}, true),
                schema + "Patch", schema),
-        [&fleet, ok, kind, name_of](const Request& req) {
-          return ok(fleet.patch_element(kind, name_of(req), api::parse_json_body(req)));
+        [&fleet, ok, element_kind, name_of](const Request& req) {
+          auto patch = api::parse_json_body(req);
+          if (!patch.is_object())
+            throw ApiError(400, "wrong_type", "a patch is a JSON object (RFC 7386 merge patch)", "");
+          // merged on the kernel, so that no other edit of the element comes between reading and writing it
+          auto edited = fleet.edit_element(element_kind, name_of(req), [&](const core::WorldElement& now) {
+            auto merged = fleetd::json::element_to_json_value(now);
+            merged.merge_patch(patch);
+            return element_from_body(element_kind, merged);
+          });
+          return ok(fleetd::json::element_to_json_value(edited));
         });
     add(info(Method::del, item, "Remove one of the world's " + kind, "world", {204, 409}),
-        [&fleet, kind, name_of](const Request& req) {
-          fleet.remove_element(kind, name_of(req));
+        [&fleet, element_kind, name_of](const Request& req) {
+          fleet.remove_element(element_kind, name_of(req));
           return api::text_response(204, "", "application/json");
         });
     if (kind == "places" || kind == "connections") {
@@ -335,7 +364,7 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                                "world", {200}, true),
                           "BlockRequest", schema);
       block.body_optional = true;
-      add(block, [&fleet, ok, kind, name_of](const Request& req) {
+      add(block, [&fleet, ok, element_kind, name_of](const Request& req) {
         std::optional<double> expires;
         if (!req.body.empty()) {
           auto b = api::parse_json_body(req);
@@ -348,10 +377,12 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
             expires = b["expires_in_s"].get<double>();
           }
         }
-        return ok(fleet.set_blocked(kind, name_of(req), true, expires));
+        return ok(fleetd::json::element_to_json_value(fleet.set_blocked(element_kind, name_of(req), true, expires)));
       });
       add(bodies(info(Method::post, item + "/unblock", "Unblock it", "world"), "", schema),
-          [&fleet, ok, kind, name_of](const Request& req) { return ok(fleet.set_blocked(kind, name_of(req), false)); });
+          [&fleet, ok, element_kind, name_of](const Request& req) {
+            return ok(fleetd::json::element_to_json_value(fleet.set_blocked(element_kind, name_of(req), false)));
+          });
     }
   }
 
@@ -373,7 +404,13 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                 created.body += "]}";
                 respond(std::move(created));
               };
-              fleet.submit_async(api::parse_json_body(req), std::move(done), req.later);
+              core::MissionSubmission submission;
+              try {
+                submission = fleetd::json::submission_from_json(api::parse_json_body(req));
+              } catch (const fleetd::json::JsonError& e) {
+                throw ApiError(400, e.code, e.what(), e.field);
+              }
+              fleet.submit_async(std::move(submission), std::move(done), req.later);
             });
   add(bodies(info(Method::get, v1 + "/missions", "List missions, oldest first", "missions", {200}, false,
                   {{"status", "queued|planning|planned|executing|completed|failed|cancelled"},

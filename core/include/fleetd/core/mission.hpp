@@ -36,6 +36,13 @@ struct MissionSpec {
   bool operator==(const MissionSpec&) const = default;
 };
 
+/// Missions submitted together. A mission with an empty id is given one by the server. `listed`: they came
+/// as a list, and errors name a mission's fields as missions[i].field; one bare mission's fields are named bare.
+struct MissionSubmission {
+  std::vector<MissionSpec> missions;
+  bool listed = true;
+};
+
 /// What a robot does at the end of a step (fine-level action types, plus the mission-complete markers).
 enum class StepAction { none, pick_up, drop_off, charge, surveil, meet, guide, visit };
 [[nodiscard]] std::string_view to_string(StepAction a);

@@ -18,11 +18,11 @@
 #include <fleetd/api/views.hpp>
 #include <fleetd/api/websocket.hpp>
 #include <fleetd/core/clock.hpp>
+#include <fleetd/core/mission.hpp>
 #include <fleetd/core/world.hpp>
+#include <fleetd/core/world_element.hpp>
 #include <fleetd/server/config.hpp>
 #include <fleetd/storage/store.hpp>
-
-#include <nlohmann/json.hpp>
 
 #include <exception>
 #include <functional>
@@ -57,15 +57,21 @@ class Fleet {
   /// A copy of the world as it is (the caller makes JSON of it, off the kernel).
   [[nodiscard]] core::WorldSpec world() const;
   void replace_world(core::WorldSpec spec);
-  [[nodiscard]] nlohmann::json element_json(const std::string& kind, const std::string& name) const;
-  [[nodiscard]] nlohmann::json elements_json(const std::string& kind) const;
-  /// kind: places | robots | objects | connections; name for connections is "from/to".
-  nlohmann::json add_element(const std::string& kind, const nlohmann::json& body);
-  nlohmann::json patch_element(const std::string& kind, const std::string& name, const nlohmann::json& patch);
-  void remove_element(const std::string& kind, const std::string& name);
+  /// One element; throws DomainError not_found. A connection is named "from/to", either way round.
+  [[nodiscard]] core::WorldElement element(core::ElementKind kind, const std::string& name) const;
+  /// A world holding only the elements of `kind`.
+  [[nodiscard]] core::WorldSpec elements(core::ElementKind kind) const;
+  /// Adds an element and returns it as stored. conflict when one of that name exists, when the world it
+  /// makes breaks a rule, or while a plan executes.
+  core::WorldElement add_element(core::WorldElement e);
+  /// Changes an element: `edit` gets it as it is and returns it changed, on the kernel, so that no other
+  /// change comes between (a JSON merge patch, in the REST API). It may throw DomainError; the name stays.
+  using ElementEdit = std::function<core::WorldElement(const core::WorldElement&)>;
+  core::WorldElement edit_element(core::ElementKind kind, const std::string& name, const ElementEdit& edit);
+  void remove_element(core::ElementKind kind, const std::string& name);
   /// Blocks or unblocks a place or connection; a block with `expires_in_s` lifts by itself then.
-  nlohmann::json set_blocked(const std::string& kind, const std::string& name, bool blocked,
-                             std::optional<double> expires_in_s = std::nullopt);
+  core::WorldElement set_blocked(core::ElementKind kind, const std::string& name, bool blocked,
+                                 std::optional<double> expires_in_s = std::nullopt);
 
   // ---- missions
   /// Called once per submission with the stored records (status queued), or with the error that refused it.
@@ -73,9 +79,10 @@ class Fleet {
   /// Checks now (throws before queueing anything), then hands the submission to the group commit: `done` is
   /// called once it is durable. With `later` (api::Request::later) the commit runs there, shared with the
   /// submissions that arrive before it runs; without, at once.
-  void submit_async(nlohmann::json body, SubmitDone done, const std::function<void(std::function<void()>)>& later = {});
+  void submit_async(core::MissionSubmission submission, SubmitDone done,
+                    const std::function<void(std::function<void()>)>& later = {});
   /// The same, waiting for the commit. Returns the stored records.
-  std::vector<storage::MissionRecord> submit(const nlohmann::json& body);
+  std::vector<storage::MissionRecord> submit(core::MissionSubmission submission);
   /// The robot the newest plan gave the mission (none while it is queued, or when no plan of this run of
   /// fleetd has it).
   [[nodiscard]] std::optional<std::string> assigned_robot(const storage::MissionRecord& m) const;

@@ -21,6 +21,9 @@ namespace fleetd::json {
 /// Any of the three document forms. Ids are unique (duplicate_id otherwise).
 [[nodiscard]] std::vector<core::MissionSpec> missions_from_json(const nlohmann::json& j);
 [[nodiscard]] std::vector<core::MissionSpec> missions_from_json(std::string_view text);
+/// A submission (POST /missions): any of the three forms; a mission without "id" keeps an empty one, for
+/// the server to give.
+[[nodiscard]] core::MissionSubmission submission_from_json(const nlohmann::json& j);
 
 [[nodiscard]] nlohmann::json mission_to_json_value(const core::MissionSpec& m);
 /// {"missions": [...]}, one mission per line.

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <fleetd/core/world.hpp>
+#include <fleetd/core/world_element.hpp>
 #include <fleetd/json/error.hpp>
 
 #include <nlohmann/json_fwd.hpp>
@@ -24,6 +25,12 @@ namespace fleetd::json {
 [[nodiscard]] nlohmann::json world_to_json_value(const core::WorldSpec& spec);
 /// One element per line, fields at their defaults left out; world_from_json(world_to_json(s)) == s.
 [[nodiscard]] std::string world_to_json(const core::WorldSpec& spec);
+
+/// One element as it appears in its array of a world file (the REST world resources' bodies).
+[[nodiscard]] nlohmann::json element_to_json_value(const core::WorldElement& e);
+/// Parses one element of `kind` with the world format's own reader: strict fields, and error fields named
+/// within the element ("speed", not "robots[0].speed").
+[[nodiscard]] core::WorldElement element_from_json(core::ElementKind kind, const nlohmann::json& j);
 
 /// Reads, parses and validates a world file. JsonError code io_error when it cannot be read.
 [[nodiscard]] core::World load_world_file(const std::filesystem::path& path);
