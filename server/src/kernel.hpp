@@ -80,7 +80,7 @@ struct Fleet::Impl {
   void back_from_lost(const std::string& name);
   [[nodiscard]] std::string robot_status(const std::string& name) const;
   [[nodiscard]] api::RobotView robot_view(const core::RobotSpec& r) const;
-  [[nodiscard]] nlohmann::json snapshot() const;
+  [[nodiscard]] api::OperatorSnapshotView snapshot() const;
 };
 
 }  // namespace fleetd::server

@@ -44,16 +44,15 @@ api::RobotView Fleet::Impl::robot_view(const core::RobotSpec& r) const {
   return v;
 }
 
-json Fleet::Impl::snapshot() const {
-  json robots = json::array();
-  for (const auto& r : world.spec().robots) robots.push_back(api::to_json(robot_view(r)));
-  json missions = json::array();
+api::OperatorSnapshotView Fleet::Impl::snapshot() const {
+  api::OperatorSnapshotView v;
+  for (const auto& r : world.spec().robots) v.robots.push_back(robot_view(r));
   for (const auto& m : store.missions_with_status({"queued", "planning", "planned", "executing"}))
-    missions.push_back({{"id", m.spec.id}, {"type", core::to_string(m.spec.type)}, {"status", m.status}});
-  json plan = nullptr;
-  if (exec.id()) plan = {{"id", exec.id()}, {"open", exec.open()}, {"actions", exec.dispatcher().actions().size()}};
-  return {{"type", "snapshot"}, {"robots", robots}, {"missions", missions},
-          {"plan", plan},       {"paused", halted}, {"world", world.spec().name}};
+    v.missions.push_back({m.spec.id, std::string(core::to_string(m.spec.type)), m.status});
+  if (exec.id()) v.plan = api::OperatorSnapshotView::Plan{exec.id(), exec.open(), exec.dispatcher().actions().size()};
+  v.paused = halted;
+  v.world = world.spec().name;
+  return v;
 }
 
 void Fleet::Impl::arm_heartbeat() {
@@ -343,7 +342,7 @@ bool Fleet::has_robot(const std::string& name) const {
   return impl_->loop.call([this, &name] { return impl_->world.robot(name) != nullptr; });
 }
 
-api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::WsConnection> conn) {
+api::WsHandlers Fleet::open_robot(const std::string& name, const std::shared_ptr<api::WsConnection>& conn) {
   auto* im = impl_.get();
   api::WsHandlers h;
   h.on_message = [im, name, conn](std::string_view text) {
@@ -351,7 +350,7 @@ api::WsHandlers Fleet::open_robot(const std::string& name, std::shared_ptr<api::
     // handled on the kernel; the frame's handling time, queueing and commit included, once it committed
     im->loop.post(
         [im, name, conn, text = std::string(text), received] { im->robot_message(name, conn, text, received); },
-        [im, received](std::exception_ptr) {
+        [im, received](const std::exception_ptr&) {
           im->metrics.robot_message(std::chrono::duration<double>(im->clock.steady_now() - received).count());
         });
   };
@@ -366,11 +365,10 @@ api::WsHandlers Fleet::open_operator(const std::string& kinds_csv, std::shared_p
   auto* im = impl_.get();
   im->loop.call([&] {
     auto snap = im->snapshot();
-    json names = json::array();
     for (auto k : kinds.empty() ? std::set<EventKind>(all_event_kinds().begin(), all_event_kinds().end()) : kinds)
-      names.push_back(to_string(k));
-    snap["kinds"] = names;
-    conn->send(snap.dump(-1, ' ', false, json::error_handler_t::replace));
+      snap.kinds.emplace_back(to_string(k));
+    // sent here, before the stream is added: no event can come ahead of it
+    conn->send(api::to_json(snap).dump(-1, ' ', false, json::error_handler_t::replace));
     if (!im->stopping) im->bus.add_operator(conn, std::move(kinds));
   });
   api::WsHandlers h;

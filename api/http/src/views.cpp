@@ -23,6 +23,17 @@ json to_json(const FleetView& f) {
   return {{"robots", std::move(robots)}, {"paused", f.paused}};
 }
 
+json to_json(const OperatorSnapshotView& s) {
+  json robots = json::array();
+  for (const auto& r : s.robots) robots.push_back(to_json(r));
+  json missions = json::array();
+  for (const auto& m : s.missions) missions.push_back({{"id", m.id}, {"type", m.type}, {"status", m.status}});
+  json plan = nullptr;
+  if (s.plan) plan = {{"id", s.plan->id}, {"open", s.plan->open}, {"actions", s.plan->actions}};
+  return {{"type", "snapshot"}, {"robots", robots}, {"missions", missions}, {"plan", plan},
+          {"paused", s.paused}, {"world", s.world}, {"kinds", s.kinds}};
+}
+
 json to_json(const HealthView& h) {
   return {{"status", "ok"},           {"world", h.world},           {"queued", h.queued},
           {"planning", h.planning},   {"replanning", h.replanning}, {"plan", h.plan ? json(*h.plan) : json(nullptr)},

@@ -48,7 +48,27 @@ struct ReplanRequestView {
   std::optional<std::int64_t> plan;
 };
 
+/// The first frame of an operator's event stream: the fleet as it is when the stream starts (every event
+/// after it is one the operator hears). docs/rest-api.md, "Event stream".
+struct OperatorSnapshotView {
+  struct Mission {
+    std::string id, type, status;
+  };
+  struct Plan {
+    std::int64_t id = 0;
+    bool open = false;
+    std::size_t actions = 0;
+  };
+  std::vector<RobotView> robots;
+  std::vector<Mission> missions;  // the ones not ended
+  std::optional<Plan> plan;       // the plan in execution (or the last one)
+  bool paused = false;
+  std::string world;
+  std::vector<std::string> kinds;  // the event kinds the stream carries
+};
+
 [[nodiscard]] nlohmann::json to_json(const RobotView& r);
+[[nodiscard]] nlohmann::json to_json(const OperatorSnapshotView& s);
 [[nodiscard]] nlohmann::json to_json(const FleetView& f);
 [[nodiscard]] nlohmann::json to_json(const HealthView& h);
 [[nodiscard]] nlohmann::json to_json(const ReplanRequestView& r);
