@@ -5,7 +5,8 @@ set -euo pipefail
 packages=(g++ cmake ninja-build ccache libboost1.81-dev nlohmann-json3-dev libsqlite3-dev sqlite3 libspdlog-dev
           libmimalloc-dev libcli11-dev libssl-dev openssl googletest libgtest-dev libgmock-dev curl python3
           clang-14 libclang-rt-14-dev  # clang and libFuzzer for fuzz/
-          clang-format)                # scripts/format.sh --check
+          clang-format                 # scripts/format.sh --check
+          clang-tidy)                  # scripts/tidy.sh
 # Node.js and npm run tools/openapi (redocly, openapi-typescript, tsc, ajv): Debian's, unless the machine has them
 command -v node >/dev/null || packages+=(nodejs)
 command -v npm >/dev/null || packages+=(npm)

@@ -15,6 +15,9 @@ echo "== release build (warnings are errors; the configuration scripts/demo.sh s
 scripts/build.sh release
 ctest --test-dir build --output-on-failure -j 2 --timeout 600
 
+echo "== clang-tidy (.clang-tidy's checks over the product's sources, as the release build compiles them)"
+scripts/tidy.sh build
+
 echo "== AddressSanitizer + UndefinedBehaviorSanitizer"
 scripts/build.sh build-asan -DCMAKE_BUILD_TYPE=Debug -DFLEETD_SANITIZE=ON -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

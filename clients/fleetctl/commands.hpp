@@ -25,12 +25,12 @@ struct Result {
   int code = ok;
 };
 
-void add_world_commands(CLI::App& app, std::shared_ptr<Result> result);
+void add_world_commands(CLI::App& app, const std::shared_ptr<Result>& result);
 /// plan, validate, pddl; compiled only when core has the planners (see clients/CMakeLists.txt).
-void add_plan_commands(CLI::App& app, std::shared_ptr<Result> result);
+void add_plan_commands(CLI::App& app, const std::shared_ptr<Result>& result);
 
 /// world export/import, mission, plan show, robots, block/unblock, replan, events: against a running fleetd.
-void add_server_commands(CLI::App& app, std::shared_ptr<Result> result);
+void add_server_commands(CLI::App& app, const std::shared_ptr<Result>& result);
 
 /// Prints a fleetd::json::JsonError (or any exception) to stderr in the "what, where, rule" form.
 int report_input_error(const std::exception& e);

@@ -198,7 +198,7 @@ int pddl(const Inputs& in, const std::string& out_dir) {
 
 }  // namespace
 
-void add_plan_commands(CLI::App& app, std::shared_ptr<Result> result) {
+void add_plan_commands(CLI::App& app, const std::shared_ptr<Result>& result) {
   {
     auto in = std::make_shared<Inputs>();
     auto as_json = std::make_shared<bool>(false);

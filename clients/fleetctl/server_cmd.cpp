@@ -660,7 +660,7 @@ int events(Server& s, const std::string& kinds, int count, double timeout_s, boo
 
 }  // namespace
 
-void add_server_commands(CLI::App& app, std::shared_ptr<Result> result) {
+void add_server_commands(CLI::App& app, const std::shared_ptr<Result>& result) {
   auto server = std::make_shared<std::string>();
   auto token = std::make_shared<std::string>();
   auto cacert = std::make_shared<std::string>();

@@ -72,7 +72,7 @@ int check(const std::string& file) {
 
 }  // namespace
 
-void add_world_commands(CLI::App& app, std::shared_ptr<Result> result) {
+void add_world_commands(CLI::App& app, const std::shared_ptr<Result>& result) {
   auto* world = app.add_subcommand("world", "Generate or check world files (docs/world-format.md)");
   world->require_subcommand(1);
 

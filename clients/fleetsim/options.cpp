@@ -67,8 +67,8 @@ namespace {
 
 void only_keys(const std::string& path, const std::string& where, const json& j,
                std::initializer_list<const char*> keys) {
-  for (const auto& [k, v] : j.items()) {
-    (void)v;
+  for (const auto& item : j.items()) {
+    const std::string& k = item.key();
     if (!k.empty() && k[0] == '$') continue;
     if (std::none_of(keys.begin(), keys.end(), [&](const char* x) { return k == x; }))
       bad(path, where.empty() ? k : where + "." + k, "unknown field");

@@ -276,8 +276,8 @@ class Robot {
   awaitable<void> resolve_percent(const ActionMsg& a);
   void handle(const std::string& text);
   void enqueue(const ActionMsg& a);
-  void send(json j);
-  void send_final(const std::string& action_id, json j);
+  void send(const json& j);
+  void send_final(const std::string& action_id, const json& j);
   void changed_now() { changed_.cancel(); }
 
   Sim& sim_;
@@ -550,7 +550,7 @@ awaitable<void> Robot::heartbeat(std::shared_ptr<Conn> c) {
   }
 }
 
-void Robot::send(json j) {
+void Robot::send(const json& j) {
   if (outbox_.size() >= kOutboxLimit) {
     // fleetd is not reading: drop the session (the queue is kept bounded), reconnect later
     sim_.note(name + ": " + std::to_string(kOutboxLimit) + " messages unsent; dropping the session");
@@ -565,14 +565,14 @@ void Robot::send(json j) {
   writer_wake_.cancel();
 }
 
-void Robot::send_final(const std::string& action_id, json j) {
+void Robot::send_final(const std::string& action_id, const json& j) {
   auto text = dump(j);
   if (final_reports_.emplace(action_id, text).second) final_order_.push_back(action_id);
   while (final_order_.size() > kFinalKept) {
     final_reports_.erase(final_order_.front());
     final_order_.pop_front();
   }
-  send(std::move(j));
+  send(j);
 }
 
 void Robot::handle(const std::string& text) {
@@ -993,7 +993,7 @@ awaitable<void> Sim::start() {
   }
   live_robots_ = static_cast<int>(robots_.size());
   for (auto& r : robots_) {
-    auto report = [this, name = r->name](std::exception_ptr e) {
+    auto report = [this, name = r->name](const std::exception_ptr& e) {
       if (!e) return;
       try {
         std::rethrow_exception(e);
@@ -1174,7 +1174,7 @@ int Sim::run() {
                  (opt.until_complete ? " before every mission was completed" : ""));
     });
   }
-  net::co_spawn(main_, start(), [this](std::exception_ptr e) {
+  net::co_spawn(main_, start(), [this](const std::exception_ptr& e) {
     if (!e) return;
     try {
       std::rethrow_exception(e);

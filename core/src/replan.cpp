@@ -1190,7 +1190,7 @@ ReplanEvent to_event(const ReplanOutcome& o) {
 }
 
 ReplanPolicy::ReplanPolicy(std::unique_ptr<Planner> planner, ReplanOptions options)
-    : planner_(std::move(planner)), options_(std::move(options)) {
+    : planner_(std::move(planner)), options_(options) {
   if (!planner_) throw std::invalid_argument("ReplanPolicy needs a planner");
 }
 

@@ -72,10 +72,10 @@ void add_element(WorldSpec& spec, WorldElement e) {
   std::visit(
       [&](auto&& x) {
         using T = std::decay_t<decltype(x)>;
-        if constexpr (std::is_same_v<T, PlaceSpec>) spec.places.push_back(std::move(x));
-        if constexpr (std::is_same_v<T, ConnectionSpec>) spec.connections.push_back(std::move(x));
-        if constexpr (std::is_same_v<T, RobotSpec>) spec.robots.push_back(std::move(x));
-        if constexpr (std::is_same_v<T, ObjectSpec>) spec.objects.push_back(std::move(x));
+        if constexpr (std::is_same_v<T, PlaceSpec>) spec.places.push_back(std::forward<decltype(x)>(x));
+        if constexpr (std::is_same_v<T, ConnectionSpec>) spec.connections.push_back(std::forward<decltype(x)>(x));
+        if constexpr (std::is_same_v<T, RobotSpec>) spec.robots.push_back(std::forward<decltype(x)>(x));
+        if constexpr (std::is_same_v<T, ObjectSpec>) spec.objects.push_back(std::forward<decltype(x)>(x));
       },
       std::move(e));
 }
@@ -84,10 +84,10 @@ void set_element(WorldSpec& spec, std::size_t i, WorldElement e) {
   std::visit(
       [&](auto&& x) {
         using T = std::decay_t<decltype(x)>;
-        if constexpr (std::is_same_v<T, PlaceSpec>) spec.places.at(i) = std::move(x);
-        if constexpr (std::is_same_v<T, ConnectionSpec>) spec.connections.at(i) = std::move(x);
-        if constexpr (std::is_same_v<T, RobotSpec>) spec.robots.at(i) = std::move(x);
-        if constexpr (std::is_same_v<T, ObjectSpec>) spec.objects.at(i) = std::move(x);
+        if constexpr (std::is_same_v<T, PlaceSpec>) spec.places.at(i) = std::forward<decltype(x)>(x);
+        if constexpr (std::is_same_v<T, ConnectionSpec>) spec.connections.at(i) = std::forward<decltype(x)>(x);
+        if constexpr (std::is_same_v<T, RobotSpec>) spec.robots.at(i) = std::forward<decltype(x)>(x);
+        if constexpr (std::is_same_v<T, ObjectSpec>) spec.objects.at(i) = std::forward<decltype(x)>(x);
       },
       std::move(e));
 }

@@ -105,7 +105,7 @@ void Daemon::start() {
         std::pair<api::Metrics::SeriesRef, api::Metrics::SeriesRef> refs;
         {
           std::lock_guard lk(series->mu);
-          auto it = series->refs.find(std::make_tuple(std::string_view(route), req.method, status));
+          auto it = series->refs.find(std::forward_as_tuple(route, req.method, status));
           if (it == series->refs.end()) {
             auto count = metrics->series("fleetd_http_requests_total", api::Metrics::Kind::counter,
                                          {{"route", route},

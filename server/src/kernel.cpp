@@ -368,13 +368,14 @@ void Fleet::submit_async(core::MissionSubmission submission, SubmitDone done,
 std::vector<storage::MissionRecord> Fleet::submit(core::MissionSubmission submission) {
   std::promise<std::vector<storage::MissionRecord>> answer;
   auto future = answer.get_future();
-  submit_async(std::move(submission), [&answer](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
-    if (error) {
-      answer.set_exception(error);
-    } else {
-      answer.set_value(std::move(records));
-    }
-  });
+  submit_async(std::move(submission),
+               [&answer](std::vector<storage::MissionRecord> records, const std::exception_ptr& error) {
+                 if (error) {
+                   answer.set_exception(error);
+                 } else {
+                   answer.set_value(std::move(records));
+                 }
+               });
   return future.get();
 }
 

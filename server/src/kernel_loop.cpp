@@ -119,7 +119,7 @@ void KernelLoop::drain() {
   if (on_loop_thread()) return;
   std::promise<void> p;
   auto f = p.get_future();
-  if (!post([] {}, [&p](std::exception_ptr) { p.set_value(); })) return;
+  if (!post([] {}, [&p](const std::exception_ptr&) { p.set_value(); })) return;
   f.wait();
 }
 

@@ -87,7 +87,7 @@ class KernelLoop {
             result->emplace(f());
           }
         },
-        [&finished, &error](std::exception_ptr e) {
+        [&finished, &error](const std::exception_ptr& e) {
           if (e) error = as_domain_error(e);
           finished.set_value();
         });

@@ -473,7 +473,7 @@ class SqliteStore final : public Store {
       s.stats = codec::stats_from_json(st.text(3));
       s.superseded_by = st.optional_int64(4);
       s.action_count = static_cast<std::size_t>(st.int64(5));
-      page.plans.push_back(std::move(s));
+      page.plans.push_back(s);
     }
     snapshot.commit();
     return page;

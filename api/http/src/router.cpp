@@ -89,7 +89,7 @@ std::optional<Response> Router::authorize(const Request& req, Method method, con
   if (!tokens_) return std::nullopt;
   const auto need = needed_role(method, pattern);
   if (!need) return std::nullopt;
-  auto unauthorized = [](std::string message) {
+  auto unauthorized = [](const std::string& message) {
     auto r = error_response(401, "unauthorized", message, "Authorization");
     r.headers.emplace_back("WWW-Authenticate", "Bearer");
     return r;
@@ -261,7 +261,7 @@ const Router::Entry* Router::resolve(Request& req, Result& refused) const {
   return entry;
 }
 
-Response Router::error_for(const Request& req, std::exception_ptr e) const {
+Response Router::error_for(const Request& req, const std::exception_ptr& e) const {
   if (internal_error_) {
     try {
       std::rethrow_exception(e);

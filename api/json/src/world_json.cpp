@@ -346,7 +346,7 @@ core::WorldSpec world_spec_from_json(const json& j) {
   return s;
 }
 
-core::World checked_world(core::WorldSpec spec) {
+core::World checked_world(const core::WorldSpec& spec) {
   try {
     return core::World(spec);
   } catch (const core::WorldError& e) {

@@ -391,8 +391,8 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
                         "missions", {201, 409}, true),
                    "MissionSubmission", "MissionsCreated"),
             // answered after the group commit that makes it durable (fleet.hpp, submit_async)
-            [&fleet](const Request& req, api::Respond respond) {
-              auto done = [&fleet, respond](std::vector<storage::MissionRecord> records, std::exception_ptr error) {
+            [&fleet](const Request& req, const api::Respond& respond) {
+              auto done = [respond](std::vector<storage::MissionRecord> records, const std::exception_ptr& error) {
                 if (error) return respond(api::response_for(error));
                 api::Response created;
                 created.status = 201;
@@ -509,8 +509,8 @@ void add_routes(api::Router& router, Fleet& fleet, api::Metrics& metrics) {
         if (!fleet.has_robot(name)) return api::error_response(404, "not_found", "no robot '" + name + "'");
         return std::nullopt;
       },
-      [&fleet](const Request& req, std::shared_ptr<api::WsConnection> c) {
-        return fleet.open_robot(req.param("robot_id"), std::move(c));
+      [&fleet](const Request& req, const std::shared_ptr<api::WsConnection>& c) {
+        return fleet.open_robot(req.param("robot_id"), c);
       });
   router.add_websocket(
       bodies(info(Method::get, "/ws/events", "Operator event stream: a snapshot, then events", "websocket", {101, 400},

@@ -110,7 +110,7 @@ class Fleet {
 
   // ---- sessions
   [[nodiscard]] bool has_robot(const std::string& name) const;
-  api::WsHandlers open_robot(const std::string& name, std::shared_ptr<api::WsConnection> conn);
+  api::WsHandlers open_robot(const std::string& name, const std::shared_ptr<api::WsConnection>& conn);
   /// kinds: the event kinds wanted (empty = all). Throws DomainError bad_input on an unknown kind.
   api::WsHandlers open_operator(const std::string& kinds_csv, std::shared_ptr<api::WsConnection> conn);
   /// Throws DomainError bad_input on an unknown event kind in the list.

@@ -122,7 +122,7 @@ class Router {
   void run(Request& req, const Entry& entry, std::function<void(Result)> done) const;
   /// The entry for req (params filled in), or none with the error result in `refused`.
   const Entry* resolve(Request& req, Result& refused) const;
-  [[nodiscard]] Response error_for(const Request& req, std::exception_ptr e) const;
+  [[nodiscard]] Response error_for(const Request& req, const std::exception_ptr& e) const;
   /// 401 without a valid token, 403 when its role does not cover the route's; none when admitted.
   [[nodiscard]] std::optional<Response> authorize(const Request& req, Method method, const std::string& pattern) const;
   /// CORS headers for an allowed Origin (none otherwise).

@@ -20,7 +20,7 @@ namespace fleetd::json {
 /// Parses, checks the format and the core::World rules (the spec is returned only if a World can be built).
 [[nodiscard]] core::WorldSpec world_from_json(std::string_view text);
 /// Builds the World from a spec, turning core::WorldError into a JsonError with the spec's JSON path.
-[[nodiscard]] core::World checked_world(core::WorldSpec spec);
+[[nodiscard]] core::World checked_world(const core::WorldSpec& spec);
 
 [[nodiscard]] nlohmann::json world_to_json_value(const core::WorldSpec& spec);
 /// One element per line, fields at their defaults left out; world_from_json(world_to_json(s)) == s.
