@@ -10,9 +10,10 @@ FleetMetrics::FleetMetrics(api::Metrics& m) : m_(m) {
   m.describe("fleetd_missions_total", K::counter, "Mission status changes");
   m.describe("fleetd_planning_rounds_total", K::counter, "Planning rounds by outcome");
   m.describe("fleetd_robot_messages_total", K::counter, "Messages received from robots");
-  m.describe("fleetd_robot_message_seconds", K::histogram,
-             "Handling time of a robot message on the kernel, from its arrival to its unit of work committed",
-             {25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 25e-3, 50e-3, 0.1, 0.25, 1});
+  m.describe(
+      "fleetd_robot_message_seconds", K::histogram,
+      "Handling time of a robot message on the kernel, from its arrival to its unit of work committed",
+      {25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 7.5e-3, 10e-3, 25e-3, 50e-3, 0.1, 0.25, 1});
   m.describe("fleetd_replans_total", K::counter,
              "Re-plans by scope (group, fleet: the policy; drain: the whole fleet after the plan drained)");
   m.gauge_fn("fleetd_planning_queue_depth", "Missions queued for the next planning round",

@@ -19,6 +19,8 @@
 
 #include <condition_variable>
 #include <mutex>
+#include <string_view>
+#include <variant>
 
 namespace fleetd::server {
 
@@ -70,8 +72,10 @@ struct Fleet::Impl {
   [[nodiscard]] bool incremental() const { return cfg.arrivals == "incremental"; }
 
   // ---- robots (robot_reports.cpp)
-  void robot_message(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const std::string& text,
-                     core::Clock::SteadyTime received);
+  /// A robot's frame as read on the I/O thread: the message, or the error frame that answers it.
+  using RobotFrame = std::variant<api::robot::Inbound, std::string>;
+  static RobotFrame parse_robot_frame(std::string_view text);
+  void robot_message(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const RobotFrame& frame);
   void hello(const std::string& name, const std::shared_ptr<api::WsConnection>& conn, const api::robot::Hello& h);
   void robot_closed(const std::string& name, const std::shared_ptr<api::WsConnection>& conn);
   void action_failed(const std::string& robot, std::size_t index, const api::robot::ActionFailed& f);

@@ -346,8 +346,9 @@ void discard_staged_on(WorkerPool& pool, storage::Store& store, std::int64_t id)
 
 void free_on(WorkerPool& pool, std::unique_ptr<PlanExecution::Prepared> p) {
   if (!p) return;
-  std::shared_ptr<PlanExecution::Prepared> shared(std::move(p));
-  (void)pool.submit([shared]() mutable { shared.reset(); });
+  // moved into the job, not copied: a copy left here would be the last one whenever the pool ran the job
+  // first, and the plan would be freed on this thread after all
+  (void)pool.submit([shared = std::shared_ptr<PlanExecution::Prepared>(std::move(p))]() mutable { shared.reset(); });
 }
 
 }  // namespace fleetd::server

@@ -92,21 +92,25 @@ void Fleet::Impl::back_from_lost(const std::string& name) {
   exec.pump();
 }
 
+Fleet::Impl::RobotFrame Fleet::Impl::parse_robot_frame(std::string_view text) {
+  try {
+    return api::robot::parse(text);
+  } catch (const api::robot::ProtocolError& e) {
+    return api::robot::error(e.code(), e.what(), e.field());
+  } catch (const std::exception& e) {
+    return api::robot::error("bad_message", std::string("the message cannot be read: ") + e.what());
+  }
+}
+
 void Fleet::Impl::robot_message(const std::string& name, const std::shared_ptr<api::WsConnection>& conn,
-                                const std::string& text, core::Clock::SteadyTime received) {
-  (void)received;
+                                const RobotFrame& frame) {
   if (stopping) return;
   LogScope scope(LogFields::of_robot(name));
-  api::robot::Inbound msg;
-  try {
-    msg = api::robot::parse(text);
-  } catch (const api::robot::ProtocolError& e) {
-    outbox.send(conn, api::robot::error(e.code(), e.what(), e.field()));
-    return;
-  } catch (const std::exception& e) {
-    outbox.send(conn, api::robot::error("bad_message", std::string("the message cannot be read: ") + e.what()));
+  if (const auto* refused = std::get_if<std::string>(&frame)) {
+    outbox.send(conn, *refused);  // in turn with what the kernel sends it
     return;
   }
+  const auto& msg = std::get<api::robot::Inbound>(frame);
   if (auto* h = std::get_if<api::robot::Hello>(&msg)) return hello(name, conn, *h);
   if (!sessions.active(name, conn)) {
     outbox.send(conn, api::robot::error("hello_first", "say hello before anything else"));
@@ -347,12 +351,12 @@ api::WsHandlers Fleet::open_robot(const std::string& name, const std::shared_ptr
   api::WsHandlers h;
   h.on_message = [im, name, conn](std::string_view text) {
     const auto received = im->clock.steady_now();
-    // handled on the kernel; the frame's handling time, queueing and commit included, once it committed
-    im->loop.post(
-        [im, name, conn, text = std::string(text), received] { im->robot_message(name, conn, text, received); },
-        [im, received](const std::exception_ptr&) {
-          im->metrics.robot_message(std::chrono::duration<double>(im->clock.steady_now() - received).count());
-        });
+    // read here, on the I/O thread; handled on the kernel. The frame's handling time, queueing and commit
+    // included, once it committed
+    im->loop.post([im, name, conn, frame = Impl::parse_robot_frame(text)] { im->robot_message(name, conn, frame); },
+                  [im, received](const std::exception_ptr&) {
+                    im->metrics.robot_message(std::chrono::duration<double>(im->clock.steady_now() - received).count());
+                  });
   };
   h.on_close = [im, name, conn] { im->loop.post([im, name, conn] { im->robot_closed(name, conn); }); };
   return h;

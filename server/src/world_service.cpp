@@ -33,15 +33,13 @@ void WorldService::load(core::WorldSpec spec) {
 }
 
 const core::RobotSpec* WorldService::robot(const std::string& name) const {
-  for (const auto& r : spec_.robots)
-    if (r.name == name) return &r;
-  return nullptr;
+  auto it = robot_index_.find(name);
+  return it == robot_index_.end() ? nullptr : &spec_.robots[it->second];
 }
 
 core::RobotSpec* WorldService::robot(const std::string& name) {
-  for (auto& r : spec_.robots)
-    if (r.name == name) return &r;
-  return nullptr;
+  auto it = robot_index_.find(name);
+  return it == robot_index_.end() ? nullptr : &spec_.robots[it->second];
 }
 
 std::shared_ptr<const core::World> WorldService::names() const {
@@ -50,6 +48,8 @@ std::shared_ptr<const core::World> WorldService::names() const {
 }
 
 void WorldService::names_changed() {
+  robot_index_.clear();
+  for (std::size_t i = 0; i < spec_.robots.size(); ++i) robot_index_.emplace(spec_.robots[i].name, i);
   std::shared_ptr<const core::World> next;
   try {
     next = std::make_shared<const core::World>(spec_);

@@ -19,6 +19,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 namespace fleetd::server {
@@ -97,6 +98,8 @@ class WorldService {
   EventBus& bus_;
   const core::Clock& clock_;
   core::WorldSpec spec_;
+  // robot name -> index in spec_.robots: a robot's frame looks its robot up; rebuilt with the names
+  std::unordered_map<std::string, std::size_t> robot_index_;
   // Kept in memory only: after a restart such a block stays until someone unblocks it (the safe side).
   std::map<BlockKey, core::Clock::SteadyTime> expiry_;
   mutable std::mutex names_mu_;
