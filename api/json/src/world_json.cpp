@@ -387,11 +387,7 @@ core::WorldElement element_from_json(core::ElementKind kind, const json& j) {
     if (e.field.rfind(prefix, 0) != 0) throw;
     auto field = e.field.substr(prefix.size());
     if (!field.empty()) field.erase(0, 1);
-    // what() is "<field>: <message> [<code>]" (JsonError's constructor): the message again, under the new field
-    const std::string what = e.what();
-    const auto head = e.field.size() + 2, tail = e.code.size() + 3;
-    const auto message = what.size() >= head + tail ? what.substr(head, what.size() - head - tail) : what;
-    throw JsonError(field, e.code, message, e.element);
+    throw JsonError(field, e.code, e.message, e.element);
   }
 }
 

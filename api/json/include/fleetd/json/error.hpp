@@ -25,10 +25,11 @@ inline constexpr const char* io_error = "io_error";                  // a file c
 struct JsonError : std::runtime_error {
   JsonError(std::string field_, std::string code_, const std::string& message, std::string element_ = {})
       : std::runtime_error((field_.empty() ? std::string("(document)") : field_) + ": " + message + " [" + code_ + "]"),
-        field(std::move(field_)), code(std::move(code_)), element(std::move(element_)) {}
+        field(std::move(field_)), code(std::move(code_)), message(message), element(std::move(element_)) {}
 
   std::string field;            // JSON path of the offending value; empty = the whole document
   std::string code;             // stable rule code (see `code` above, or core::WorldError::rule())
+  std::string message;          // what() without the field and the code
   std::string element;          // the world element core names ("place corridor101"), when core found the problem
   std::size_t byte_offset = 0;  // malformed_json: where parsing stopped (0-based byte offset)
   std::size_t line = 0;         // malformed_json: 1-based line of byte_offset; 0 otherwise
