@@ -153,14 +153,24 @@ done
 contains "$T/out" "breakdown" "the scenario's breakdown happened"
 
 # ---- fleetsim's own check catches what fleetd cannot see: robot3 parked on robot1's way (fleetsim's world
-# file has it there, fleetd's has it elsewhere; robot3 is not simulated, so it stays put)
+# file has it there, fleetd's has it elsewhere; robot3 is not simulated, so it stays put). The place is where
+# the plan fleetd made sends robot1 (or robot2) first, so the check does not depend on the route chosen.
 start_fleetd violation "$PAPER"
 expect 0 "submit case 2-1 (violation run)" -- "$CTL" mission submit "$CASE"
-sed 's/"place":"corridor802","status"/"place":"corridor2901","status"/' "$PAPER" >"$T/shifted.json"
+expect 0 "the violation run's plan" -- "$CTL" plan show --json --wait 30
+cp "$T/out" "$T/violation-plan.json"
+WAY=$(python3 -c '
+import json, sys
+plan = json.load(open(sys.argv[1]))
+moves = {r["robot"]: [a["args"]["to"] for a in r["actions"] if a.get("action") == "goto_place"] for r in plan["robots"]}
+print((moves.get("robot1") or moves.get("robot2") or ["none"])[0])' "$T/violation-plan.json")
+say "robot3 parked on $WAY in fleetsim's world"
+sed "s/\"place\":\"corridor802\",\"status\"/\"place\":\"$WAY\",\"status\"/" "$PAPER" >"$T/shifted.json"
+grep -q "\"place\":\"$WAY\",\"status\"" "$T/shifted.json" || fail "robot3 could not be moved to '$WAY' in fleetsim's world"
 expect 4 "a robot driven into a parked one is a safety violation (exit 4)" -- \
   "$SIM" --speedup 50 --robots robot1,robot2 --world "$T/shifted.json" --timeout 5
 contains "$T/out" "SAFETY VIOLATION" "violation printed"
-contains "$T/out" "robot[12] moves into corridor2901 .* while robot3 is there" "violation names the robot, the place and the parked robot"
+contains "$T/out" "robot[12] moves into $WAY .* while robot3 is there" "violation names the robot, the place and the parked robot"
 
 # ---- fleetd restarted mid-mission on the same port and database: the robots reconnect, get their state
 # back, and the missions complete
