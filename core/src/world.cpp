@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <set>
 #include <unordered_set>
 
@@ -37,8 +38,28 @@ bool finite_positive(double v) { return std::isfinite(v) && v > 0; }
 
 }  // namespace
 
+/// site_memo()'s values. Bounded only by what the planners put in (a few tables per site).
+struct World::SiteMemo {
+  std::mutex mutex;
+  std::unordered_map<std::string, std::shared_ptr<const void>> values;
+};
+
+std::shared_ptr<const void> World::memo_find(const std::string& key) const {
+  auto& m = *topo_->memo_;
+  const std::lock_guard lock(m.mutex);
+  auto it = m.values.find(key);
+  return it == m.values.end() ? nullptr : it->second;
+}
+
+std::shared_ptr<const void> World::memo_put(const std::string& key, const std::shared_ptr<const void>& value) const {
+  auto& m = *topo_->memo_;
+  const std::lock_guard lock(m.mutex);
+  return m.values.try_emplace(key, value).first->second;
+}
+
 World::World(WorldSpec spec) : spec_(std::move(spec)) {
   auto t = std::make_shared<Topology>();
+  t->memo_ = std::make_shared<SiteMemo>();
   build_topology(*t);
   topo_ = std::move(t);
   place_state();
@@ -68,6 +89,7 @@ World::World(const World& base, WorldSpec spec) : spec_(std::move(spec)) {
     topo_ = base.topo_;
   } else {
     auto t = std::make_shared<Topology>();
+    t->memo_ = std::make_shared<SiteMemo>();
     build_topology(*t);
     topo_ = std::move(t);
   }

@@ -563,6 +563,46 @@ TEST(PlanQuality, ATinySearchBudgetStillPlansValid) {
 
 // Above the exhaustive size the greedy allocation is improved by local search for the makespan: never worse
 // than greedy alone (on the robots' solo times), shorter on most of these instances, and the plans validate.
+TEST(PlanQuality, AllocationGoesByPathNotByStraightLine) {
+  // robot ra stands 10 m from the box as the crow flies but 30 m round the U of corridors; rb stands 15 m
+  // from it by both. Straight lines would send ra (20 m to the target against 25); paths send rb (25 m
+  // against 40), and the distance searches from the box and the target must reach both robots' places
+  WorldSpec s;
+  s.name = "u-turn";
+  s.places = {{"A", "area", {0, 5}, "", "", false},         {"a0", "corridor", {-15, 0}, "A", "", false},
+              {"a1", "corridor", {0, 0}, "A", "", false},   {"a2", "corridor", {0, 10}, "A", "", false},
+              {"a3", "corridor", {10, 10}, "A", "", false}, {"a4", "corridor", {10, 0}, "A", "", false}};
+  s.connections = {{"a0", "a1", 15, false}, {"a1", "a2", 10, false}, {"a2", "a3", 10, false}, {"a3", "a4", 10, false}};
+  RobotSpec r;
+  r.can_use = {"box"};
+  r.name = "ra";
+  r.place = "a4";
+  s.robots.push_back(r);
+  r.name = "rb";
+  r.place = "a0";
+  s.robots.push_back(r);
+  s.objects = {{"box", "box", "a1", "", {}}};
+  const World w(s);
+  MissionSpec m;
+  m.id = "fetch";
+  m.type = MissionType::delivery;
+  m.object = "box";
+  m.target = "a2";
+  const auto p = solve(w, {m});
+  ASSERT_EQ(p.status, PlanStatus::complete);
+  ASSERT_EQ(p.assignment.size(), 1u);
+  EXPECT_EQ(p.assignment[0], static_cast<std::int32_t>(w.find_robot("rb")->v));
+  EXPECT_TRUE(validate(w, {m}, p).ok());
+  // without rb, ra (the place those searches reach last) does it
+  s.robots.pop_back();
+  const World alone(s);
+  const auto q = solve(alone, {m});
+  ASSERT_EQ(q.status, PlanStatus::complete) << (q.failures.empty() ? "" : q.failures.front().reason);
+  EXPECT_EQ(q.assignment[0], 0);
+  // ra drives 40 m, rb 25 m; the same pick-up and drop-off (and a few ms of the planner's margins)
+  EXPECT_NEAR(static_cast<double>(q.stats.makespan - p.stats.makespan), 15'000.0, 10.0);
+}
+
 TEST(PlanQuality, LocalSearchAllocationIsNeverWorseThanGreedy) {
   std::mt19937_64 rng(41);
   int shorter = 0, n = 0;

@@ -7,7 +7,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <atomic>
 #include <set>
+#include <thread>
+#include <vector>
 
 namespace fleetd::core {
 namespace {
@@ -452,6 +455,54 @@ TEST(WorldRules, BadPosition) {
   auto t = small();
   t.places[3].position.x = std::nan("");
   expect_rejected(t, "bad_position", "place a2");
+}
+
+TEST_F(PaperWorld, ASiteMemoIsMadeOnceAndSharedByEveryStateOfTheSite) {
+  int made = 0;
+  auto make = [&made] {
+    ++made;
+    return std::make_shared<const int>(42);
+  };
+  const auto a = w.site_memo<int>("test.answer", make);
+  EXPECT_EQ(*a, 42);
+  // the same world, and the same site in another state (a robot moved), answer from the memo
+  auto moved = w.spec();
+  moved.robots[0].place = "corridor3405";
+  const World later(w, moved);
+  EXPECT_EQ(later.site_memo<int>("test.answer", make).get(), a.get());
+  EXPECT_EQ(w.site_memo<int>("test.answer", make).get(), a.get());
+  EXPECT_EQ(made, 1);
+  // another key is another value
+  EXPECT_EQ(*w.site_memo<int>("test.other", [] { return std::make_shared<const int>(7); }), 7);
+  // another site (a connection blocked: the paths change) and a world built on its own start afresh
+  auto blocked = w.spec();
+  blocked.connections[0].blocked = true;
+  const World other(w, blocked);
+  EXPECT_EQ(*other.site_memo<int>("test.answer", make), 42);
+  EXPECT_EQ(made, 2);
+  const World fresh(w.spec());
+  (void)fresh.site_memo<int>("test.answer", make);
+  EXPECT_EQ(made, 3);
+}
+
+TEST_F(PaperWorld, ThreadsAskingASiteMemoAtOnceAllGetTheOneValueKept) {
+  std::atomic<int> made{0};
+  std::vector<const int*> got(4, nullptr);
+  std::vector<std::thread> threads;
+  const World later(w, w.spec());
+  for (std::size_t i = 0; i < got.size(); ++i)
+    threads.emplace_back([&, i] {
+      const World& mine = i % 2 ? later : w;
+      auto v = mine.site_memo<int>("test.shared", [&made, i] {
+        ++made;
+        return std::make_shared<const int>(static_cast<int>(i));
+      });
+      got[i] = v.get();
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_GE(made.load(), 1);
+  for (const auto* p : got) EXPECT_EQ(p, got.front());
+  EXPECT_EQ(w.site_memo<int>("test.shared", [] { return std::make_shared<const int>(-1); }).get(), got.front());
 }
 
 }  // namespace

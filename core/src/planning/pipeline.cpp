@@ -57,51 +57,81 @@ struct UnionFind {
 // Distances for allocation: robots with the same canGoThrough row share a class; per class either exact
 // leaf distances from the places that matter (small sites) or straight-line estimates with connected
 // components for reachability (large sites).
-class DistanceOracle {
- public:
-  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& sources)
-      : w_(w), class_of_(w.robot_count(), 0) {
-    for (auto r : robots) {
+/// What the oracle needs of the site, which does not change while robots work: computed once per site
+/// (World::site_memo) instead of per plan, since continuous operation plans once per arrival.
+struct ReachClasses {
+  std::vector<std::vector<char>> rows;           // per class: the places its robots may enter
+  std::vector<std::uint32_t> class_of;           // by robot id
+  std::vector<std::vector<std::uint32_t>> comp;  // per class, per place: its connected component
+  double line_scale = 1.0;  // smallest ratio of a connection's length to the straight line between its ends
+};
+
+std::shared_ptr<const ReachClasses> reach_classes(const World& w) {
+  return w.site_memo<ReachClasses>("planner.reach-classes", [&w] {
+    auto rc = std::make_shared<ReachClasses>();
+    rc->class_of.assign(w.robot_count(), 0);
+    for (std::uint32_t r = 0; r < w.robot_count(); ++r) {
       std::vector<char> row(w.place_count());
-      for (std::uint32_t p = 0; p < w.place_count(); ++p) row[p] = w.can_go_through(r, PlaceId{p}) ? 1 : 0;
-      auto it = std::find(rows_.begin(), rows_.end(), row);
-      if (it == rows_.end()) {
-        rows_.push_back(std::move(row));
-        it = rows_.end() - 1;
+      for (std::uint32_t p = 0; p < w.place_count(); ++p) row[p] = w.can_go_through(RobotId{r}, PlaceId{p}) ? 1 : 0;
+      auto it = std::find(rc->rows.begin(), rc->rows.end(), row);
+      if (it == rc->rows.end()) {
+        rc->rows.push_back(std::move(row));
+        it = rc->rows.end() - 1;
       }
-      class_of_[r.v] = static_cast<std::uint32_t>(it - rows_.begin());
+      rc->class_of[r] = static_cast<std::uint32_t>(it - rc->rows.begin());
     }
     for (std::uint32_t p = 0; p < w.place_count(); ++p)
       for (const auto& nb : w.neighbours(PlaceId{p})) {
         const auto& pa = w.place(PlaceId{p}).position;
         const auto& pb = w.place(nb.place).position;
         double line = std::hypot(pa.x - pb.x, pa.y - pb.y);
-        if (line > 0) line_scale_ = std::min(line_scale_, nb.distance / line);
+        if (line > 0) rc->line_scale = std::min(rc->line_scale, nb.distance / line);
       }
-    exact_ = sources.size() * w.place_count() * rows_.size() <= tuning::kAllocationExactDistances;
-    comp_.resize(rows_.size());
-    for (std::size_t c = 0; c < rows_.size(); ++c) {
+    rc->comp.resize(rc->rows.size());
+    for (std::size_t c = 0; c < rc->rows.size(); ++c) {
       UnionFind uf(w.place_count());
       for (auto p : w.leaves())
-        if (rows_[c][p.v])
+        if (rc->rows[c][p.v])
           for (const auto& nb : w.neighbours(p))
-            if (rows_[c][nb.place.v]) uf.unite(p.v, nb.place.v);
-      comp_[c].resize(w.place_count());
-      for (std::uint32_t p = 0; p < w.place_count(); ++p) comp_[c][p] = uf.find(p);
+            if (rc->rows[c][nb.place.v]) uf.unite(p.v, nb.place.v);
+      rc->comp[c].resize(w.place_count());
+      for (std::uint32_t p = 0; p < w.place_count(); ++p) rc->comp[c][p] = uf.find(p);
     }
-    if (exact_) {
-      dist_.resize(rows_.size());
-      for (std::size_t c = 0; c < rows_.size(); ++c)
-        for (auto s : sources)
-          if (!dist_[c].count(s.v)) dist_[c][s.v] = dijkstra(c, s);
-    }
+    return rc;
+  });
+}
+
+class DistanceOracle {
+ public:
+  /// `spots`: the places every distance asked of metres() ends at (the tasks' spots); it starts at one of
+  /// them or at a place of one of `robots`. Connections are traversable both ways, so one search from each
+  /// spot answers every distance to it, and it stops once it has reached all those places.
+  DistanceOracle(const World& w, const std::vector<RobotId>& robots, const std::vector<PlaceId>& spots)
+      : w_(w), rc_(reach_classes(w)) {
+    std::vector<std::uint32_t> classes;
+    for (auto r : robots) classes.push_back(rc_->class_of[r.v]);
+    std::sort(classes.begin(), classes.end());
+    classes.erase(std::unique(classes.begin(), classes.end()), classes.end());
+    exact_ = spots.size() * w.place_count() * classes.size() <= tuning::kAllocationExactDistances;
+    if (!exact_) return;
+    std::vector<PlaceId> from = spots;
+    for (auto r : robots) from.push_back(w.robot_place(r));
+    std::sort(from.begin(), from.end());
+    from.erase(std::unique(from.begin(), from.end()), from.end());
+    std::vector<char> wanted(w.place_count(), 0);
+    for (auto p : from) wanted[p.v] = 1;
+    dist_.resize(rc_->rows.size());
+    for (auto c : classes)
+      for (auto s : spots)
+        if (!dist_[c].count(s.v)) {
+          std::size_t reachable_from_s = 0;
+          for (auto p : from) reachable_from_s += reachable_in(c, s, p) ? 1 : 0;
+          dist_[c][s.v] = dijkstra(c, s, wanted, reachable_from_s);
+        }
   }
 
   /// Can robot r get from a to b at all? (metres() is finite exactly then.)
-  [[nodiscard]] bool reachable(RobotId r, PlaceId a, PlaceId b) const {
-    auto c = class_of_[r.v];
-    return rows_[c][a.v] && rows_[c][b.v] && comp_[c][a.v] == comp_[c][b.v];
-  }
+  [[nodiscard]] bool reachable(RobotId r, PlaceId a, PlaceId b) const { return reachable_in(rc_->class_of[r.v], a, b); }
 
   /// A lower bound of metres(r, a, b) for any robot: the straight line, scaled by the smallest ratio of a
   /// connection's length to the straight line between its ends (a path is never shorter than that).
@@ -109,18 +139,17 @@ class DistanceOracle {
     const auto& pa = w_.place(a).position;
     const auto& pb = w_.place(b).position;
     const double dx = pa.x - pb.x, dy = pa.y - pb.y;
-    return std::sqrt(dx * dx + dy * dy) * line_scale_ * (1 - 1e-9);  // below hypot() by any rounding
+    return std::sqrt(dx * dx + dy * dy) * rc_->line_scale * (1 - 1e-9);  // below hypot() by any rounding
   }
 
-  /// Metres from a to b for robot r, or infinity when b cannot be reached.
+  /// Metres from a to the spot b for robot r, or infinity when b cannot be reached. `a` is one of the
+  /// places the constructor names (a spot, or where a robot of the request stands).
   [[nodiscard]] double metres(RobotId r, PlaceId a, PlaceId b) const {
-    auto c = class_of_[r.v];
-    if (!rows_[c][a.v] || !rows_[c][b.v] || comp_[c][a.v] != comp_[c][b.v]) return INFINITY;
+    if (!reachable(r, a, b)) return INFINITY;
     if (exact_) {
-      auto it = dist_[c].find(a.v);
-      if (it != dist_[c].end()) return it->second[b.v];
-      it = dist_[c].find(b.v);
-      if (it != dist_[c].end()) return it->second[a.v];
+      const auto c = rc_->class_of[r.v];
+      if (auto it = dist_[c].find(b.v); it != dist_[c].end()) return it->second[a.v];
+      if (auto it = dist_[c].find(a.v); it != dist_[c].end()) return it->second[b.v];
     }
     const auto& pa = w_.place(a).position;
     const auto& pb = w_.place(b).position;
@@ -128,18 +157,28 @@ class DistanceOracle {
   }
 
  private:
-  std::vector<double> dijkstra(std::size_t c, PlaceId s) const {
+  [[nodiscard]] bool reachable_in(std::uint32_t c, PlaceId a, PlaceId b) const {
+    return rc_->rows[c][a.v] && rc_->rows[c][b.v] && rc_->comp[c][a.v] == rc_->comp[c][b.v];
+  }
+
+  /// Distances from s for class c, final for every place it settles; it stops once it has settled the
+  /// `count` wanted places that are reachable from s (the others' entries are then bounds from above, or
+  /// infinity, and metres() never reads them).
+  std::vector<double> dijkstra(std::uint32_t c, PlaceId s, const std::vector<char>& wanted, std::size_t count) const {
+    const auto& row = rc_->rows[c];
     std::vector<double> d(w_.place_count(), INFINITY);
     using QE = std::pair<double, std::uint32_t>;
     std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
     d[s.v] = 0;
+    if (count == 0) return d;  // metres() answers infinity for every place before it reads these
     pq.push({0, s.v});
     while (!pq.empty()) {
       auto [du, u] = pq.top();
       pq.pop();
-      if (du != d[u]) continue;
+      if (du != d[u]) continue;  // each place is settled once, with its final distance
+      if (wanted[u] && reachable_in(c, s, PlaceId{u}) && --count == 0) break;
       for (const auto& nb : w_.neighbours(PlaceId{u})) {
-        if (!rows_[c][nb.place.v]) continue;
+        if (!row[nb.place.v]) continue;
         double nd = du + nb.distance;
         if (nd < d[nb.place.v]) {
           d[nb.place.v] = nd;
@@ -151,12 +190,9 @@ class DistanceOracle {
   }
 
   const World& w_;
-  std::vector<std::vector<char>> rows_;
-  std::vector<std::uint32_t> class_of_;  // by robot id
-  std::vector<std::vector<std::uint32_t>> comp_;
+  std::shared_ptr<const ReachClasses> rc_;
   std::vector<std::unordered_map<std::uint32_t, std::vector<double>>> dist_;
   bool exact_ = false;
-  double line_scale_ = 1.0;
 };
 
 /// A task's steps for one robot, with the robot's own action times filled in.
@@ -226,8 +262,8 @@ class Allocator {
   /// `ready` (by index into `robots`, or empty): when each robot is free to start.
   Allocator(const World& w, const std::vector<Task>& tasks, const std::vector<RobotId>& robots,
             const std::vector<MissionSpec>& missions, const PlanOptions& opt, std::vector<Millis> ready = {})
-      : w_(w), tasks_(tasks), robots_(robots), missions_(missions), opt_(opt),
-        oracle_(w, robots, sources(w, tasks, robots)), ready_(std::move(ready)) {
+      : w_(w), tasks_(tasks), robots_(robots), missions_(missions), opt_(opt), oracle_(w, robots, spots(tasks)),
+        ready_(std::move(ready)) {
     ready_.resize(robots_.size(), 0);
     for (const auto& t : tasks_) is_goto_.push_back(missions_[t.mission].type == MissionType::go_to);
   }
@@ -324,10 +360,8 @@ class Allocator {
   }
 
  private:
-  static std::vector<PlaceId> sources(const World& w, const std::vector<Task>& tasks,
-                                      const std::vector<RobotId>& robots) {
+  static std::vector<PlaceId> spots(const std::vector<Task>& tasks) {
     std::vector<PlaceId> s;
-    for (auto r : robots) s.push_back(w.robot_place(r));
     for (const auto& t : tasks)
       for (const auto& st : t.steps)
         for (const auto& sp : st.spots) s.push_back(sp.place);
@@ -342,7 +376,7 @@ class Allocator {
       bool any = false;
       for (auto r : task.capable)
         for (const auto& sp : st.spots)
-          if (std::isfinite(oracle_.metres(r, w_.robot_place(r), sp.place))) any = true;
+          if (oracle_.reachable(r, w_.robot_place(r), sp.place)) any = true;
       if (!any)
         return "no available robot can reach " + w_.place(st.spots.front().place).name +
                " (disconnected, blocked, or not allowed to go through)";
@@ -629,16 +663,9 @@ class CoarsePlanner {
   /// `ex` (may be null) runs the landmark searches of a large world in parallel.
   explicit CoarsePlanner(const World& w, Executor* ex = nullptr)
       : w_(w), g_(w.place_count()), parent_(w.place_count()), stamp_(w.place_count(), 0) {
-    // straight-line distance is a lower bound only where no connection is shorter than it
-    for (const auto& c : w.connections()) {
-      auto a = w.find_place(c.from), b = w.find_place(c.to);
-      if (!a || !b) continue;
-      const auto& pa = w.place(*a).position;
-      const auto& pb = w.place(*b).position;
-      double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
-      if (e > 0) h_scale_ = std::min(h_scale_, c.distance / e);
-    }
-    if (w.place_count() > tuning::kLandmarkPlaces) build_landmarks(ex);
+    // the heuristic's tables depend on the site only: made once per site (continuous operation plans once
+    // per arrival)
+    h_ = w.site_memo<Heuristic>("planner.coarse-heuristic", [&] { return make_heuristic(w, ex); });
   }
 
   /// The robot's route through stems for its stages. The stem sequence and its timing are read off the
@@ -734,18 +761,21 @@ class CoarsePlanner {
     if (from == to) return {from};
     ++generation_;
     const auto& goal = w_.place(to).position;
+    const std::size_t landmarks = h_->landmarks;
+    const auto& landmark = h_->landmark;
+    const double h_scale = h_->h_scale;
     std::array<double, tuning::kLandmarks> to_goal{};
-    for (std::size_t l = 0; l < landmarks_; ++l) to_goal[l] = landmark_[to.v * tuning::kLandmarks + l];
+    for (std::size_t l = 0; l < landmarks; ++l) to_goal[l] = landmark[to.v * tuning::kLandmarks + l];
     auto hfun = [&](PlaceId p) {
-      if (landmarks_ == 0) {
+      if (landmarks == 0) {
         const auto& q = w_.place(p).position;
-        return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale_;
+        return std::hypot(q.x - goal.x, q.y - goal.y) * h_scale;
       }
       // ALT (Goldberg & Harrelson 2005): |d(L, goal) - d(L, p)| <= d(p, goal) on the whole graph, and a
       // robot's own graph is a part of it, so this is admissible and consistent for every robot
       double h = 0;
-      const double* at = &landmark_[p.v * tuning::kLandmarks];
-      for (std::size_t l = 0; l < landmarks_; ++l)
+      const double* at = &landmark[p.v * tuning::kLandmarks];
+      for (std::size_t l = 0; l < landmarks; ++l)
         if (std::isfinite(at[l]) && std::isfinite(to_goal[l])) h = std::max(h, std::abs(to_goal[l] - at[l]));
       return h;
     };
@@ -787,15 +817,31 @@ class CoarsePlanner {
     return path;
   }
 
-  /// Large worlds: the straight line is a poor bound on grids (A* opens the whole rectangle between start
-  /// and goal), so distances from a few landmarks at the corners and edge midpoints of the map are
-  /// computed once (one Dijkstra each) for the ALT bound.
-  void build_landmarks(Executor* ex) {
-    const auto& leaves = w_.leaves();
-    if (leaves.empty()) return;
+  /// A* heuristic's tables. Large worlds: the straight line is a poor bound on grids (A* opens the whole
+  /// rectangle between start and goal), so distances from a few landmarks at the corners and edge midpoints
+  /// of the map are computed (one Dijkstra each) for the ALT bound.
+  struct Heuristic {
+    double h_scale = 1.0;  // straight-line distance is a lower bound only where no connection is shorter
+    std::size_t landmarks = 0;
+    std::vector<double> landmark;  // [place * kLandmarks + landmark]: metres, infinity when unreachable
+  };
+
+  static std::shared_ptr<const Heuristic> make_heuristic(const World& w, Executor* ex) {
+    auto h = std::make_shared<Heuristic>();
+    for (const auto& c : w.connections()) {
+      auto a = w.find_place(c.from), b = w.find_place(c.to);
+      if (!a || !b) continue;
+      const auto& pa = w.place(*a).position;
+      const auto& pb = w.place(*b).position;
+      double e = std::hypot(pa.x - pb.x, pa.y - pb.y);
+      if (e > 0) h->h_scale = std::min(h->h_scale, c.distance / e);
+    }
+    if (w.place_count() <= tuning::kLandmarkPlaces) return h;
+    const auto& leaves = w.leaves();
+    if (leaves.empty()) return h;
     double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
     for (auto l : leaves) {
-      const auto& q = w_.place(l).position;
+      const auto& q = w.place(l).position;
       x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
     }
     const double xm = (x0 + x1) / 2, ym = (y0 + y1) / 2;
@@ -806,20 +852,20 @@ class CoarsePlanner {
       PlaceId best = leaves.front();
       double bd = INFINITY;
       for (auto l : leaves) {
-        const auto& q = w_.place(l).position;
+        const auto& q = w.place(l).position;
         double d = (q.x - t[0]) * (q.x - t[0]) + (q.y - t[1]) * (q.y - t[1]);
         if (d < bd) bd = d, best = l;
       }
       if (std::find(picked.begin(), picked.end(), best) == picked.end()) picked.push_back(best);
     }
-    landmarks_ = picked.size();
-    std::vector<std::vector<double>> dist(landmarks_);
+    h->landmarks = picked.size();
+    std::vector<std::vector<double>> dist(h->landmarks);
     std::vector<std::function<void()>> work;
-    for (std::size_t l = 0; l < landmarks_; ++l)
-      work.emplace_back([this, &dist, &picked, l] {
+    for (std::size_t l = 0; l < h->landmarks; ++l)
+      work.emplace_back([&w, &dist, &picked, l] {
         using QE = std::pair<double, std::uint32_t>;
         auto& d = dist[l];
-        d.assign(w_.place_count(), INFINITY);
+        d.assign(w.place_count(), INFINITY);
         std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
         d[picked[l].v] = 0;
         pq.push({0, picked[l].v});
@@ -827,7 +873,7 @@ class CoarsePlanner {
           auto [du, u] = pq.top();
           pq.pop();
           if (du != d[u]) continue;
-          for (const auto& nb : w_.neighbours(PlaceId{u}))
+          for (const auto& nb : w.neighbours(PlaceId{u}))
             if (du + nb.distance < d[nb.place.v]) {
               d[nb.place.v] = du + nb.distance;
               pq.push({d[nb.place.v], nb.place.v});
@@ -838,15 +884,14 @@ class CoarsePlanner {
       ex->run_all(work);
     else
       for (auto& job : work) job();
-    landmark_.assign(w_.place_count() * tuning::kLandmarks, INFINITY);
-    for (std::size_t l = 0; l < landmarks_; ++l)
-      for (std::size_t p = 0; p < w_.place_count(); ++p) landmark_[p * tuning::kLandmarks + l] = dist[l][p];
+    h->landmark.assign(w.place_count() * tuning::kLandmarks, INFINITY);
+    for (std::size_t l = 0; l < h->landmarks; ++l)
+      for (std::size_t p = 0; p < w.place_count(); ++p) h->landmark[p * tuning::kLandmarks + l] = dist[l][p];
+    return h;
   }
 
   const World& w_;
-  double h_scale_ = 1.0;
-  std::size_t landmarks_ = 0;
-  std::vector<double> landmark_;  // [place * kLandmarks + landmark]: metres, infinity when unreachable
+  std::shared_ptr<const Heuristic> h_;
   std::vector<double> g_;
   std::vector<std::uint32_t> parent_;
   std::vector<std::uint32_t> stamp_;
@@ -1161,13 +1206,23 @@ class Pipeline {
   [[nodiscard]] bool has_commitments() const { return !req_.ready_at.empty() && !req_.fixed.empty(); }
 
   void build_fixed() {
-    std::map<std::uint32_t, std::vector<Action>> by_robot;
-    for (const auto& a : req_.fixed) by_robot[a.robot.v].push_back(a);
+    // each robot's fixed actions in start order (continuous operation: every kept robot's committed work)
+    std::vector<std::uint32_t> order(req_.fixed.size());
+    std::iota(order.begin(), order.end(), 0u);
+    std::stable_sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) {
+      const auto& a = req_.fixed[x];
+      const auto& b = req_.fixed[y];
+      return a.robot.v != b.robot.v ? a.robot.v < b.robot.v : a.start < b.start;
+    });
+    fixed_.place.reserve(fixed_.place.size() + req_.fixed.size() + w_.robot_count());
+    std::vector<Action> acts;
+    std::size_t k = 0;
     for (std::uint32_t r = 0; r < w_.robot_count(); ++r) {
+      acts.clear();
+      for (; k < order.size() && req_.fixed[order[k]].robot.v <= r; ++k)
+        if (req_.fixed[order[k]].robot.v == r) acts.push_back(req_.fixed[order[k]]);
       const bool planned = std::binary_search(robots_.begin(), robots_.end(), RobotId{r});
-      auto& acts = by_robot[r];
       if (planned && acts.empty()) continue;
-      std::stable_sort(acts.begin(), acts.end(), [](const Action& a, const Action& b) { return a.start < b.start; });
       // a planned robot's committed work: it holds its places until it is free, then its new plan takes over
       occupancy_of(w_, RobotId{r}, acts, req_.options.epsilon, fixed_, planned ? ready_at(RobotId{r}) : kForever);
     }

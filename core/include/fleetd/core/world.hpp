@@ -172,7 +172,26 @@ class World {
   [[nodiscard]] const std::vector<PlaceId>& use_places(ObjectId o) const { return use_places_[o.v]; }
   [[nodiscard]] std::vector<ObjectId> objects_of_class(std::string_view cls) const;
 
+  // ---- values derived from the site alone
+  /// A value computed from the site (places, connections, robots' abilities), never from where robots and
+  /// objects are, kept as long as the site: every world of it, in any state (World(base, spec)), shares
+  /// it. `make` runs on the first call for `key` (or again if two threads ask at once: one result is kept).
+  /// The planners keep their ability classes and landmark tables here instead of building them per plan.
+  /// Thread-safe. A key names one type: site_memo<T>(key, ...) must always be asked with the same T.
+  template <class T, class Make>
+  [[nodiscard]] std::shared_ptr<const T> site_memo(const std::string& key, Make&& make) const {
+    if (auto v = memo_find(key)) return std::static_pointer_cast<const T>(v);
+    std::shared_ptr<const T> made = make();
+    return std::static_pointer_cast<const T>(memo_put(key, made));
+  }
+
  private:
+  struct SiteMemo;
+  [[nodiscard]] std::shared_ptr<const void> memo_find(const std::string& key) const;
+  /// Keeps `value` unless another is kept already; returns the one kept.
+  [[nodiscard]] std::shared_ptr<const void> memo_put(const std::string& key,
+                                                     const std::shared_ptr<const void>& value) const;
+
   /// What does not change while robots work: indexes, hierarchy, connectivity, abilities. Shared by the
   /// worlds of one site in different states (World(const World&, WorldSpec)).
   struct Topology {
@@ -188,6 +207,7 @@ class World {
     std::vector<std::uint32_t> object_class_;
     std::vector<std::vector<char>> can_use_class_;
     std::vector<std::vector<std::uint32_t>> can_use_named_;
+    std::shared_ptr<SiteMemo> memo_;  // site_memo(): set when the topology is built, shared with it
   };
   void build_topology(Topology& t);
   /// Robots' places and objects' places, checked against the topology.
