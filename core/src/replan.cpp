@@ -155,6 +155,9 @@ std::vector<std::vector<std::uint32_t>> actions_by_robot(const World& w, const P
 /// validate_with_running() on a plain world; `names` is any World with the same places, robots and objects.
 ValidationResult validate_running(const WorldSpec& start, const World& names, const std::vector<MissionSpec>& missions,
                                   const Plan& plan, const std::vector<Action>& running);
+/// validate_running() given the world before the running actions began.
+ValidationResult validate_from(const World& before, const std::vector<MissionSpec>& missions, const Plan& plan,
+                               const std::vector<Action>& running);
 
 bool by_start_then_robot(const Action& a, const Action& b) {
   if (a.start != b.start) return a.start < b.start;
@@ -895,12 +898,19 @@ class Replanner {
       ready[c.robot.v] = std::max(ready[c.robot.v], c.end() + eps);
       fixed.push_back(c);
     }
-    std::optional<World> frame_world;
+    std::optional<World> frame_world, before;
     try {
-      frame_world.emplace(w_, frame);
+      frame_world.emplace(w_, std::move(frame));
     } catch (const WorldError& e) {
       out.status = ReplanStatus::failed;
       out.reason = "the state after the plan in execution is not a valid world (" + e.element() + ": " + e.rule() + ")";
+      return out;
+    }
+    try {  // the world the merged plan is checked from: the state at now, before the running actions' effects
+      before.emplace(w_, std::move(spec_now_));
+    } catch (const WorldError& e) {
+      out.status = ReplanStatus::failed;
+      out.reason = "the state at now is not a valid world (" + e.element() + ": " + e.rule() + ")";
       return out;
     }
     const World& fw = *frame_world;
@@ -935,6 +945,19 @@ class Replanner {
         std::sort(soonest.begin(), soonest.end());
         const auto k = aopt.candidates == 0 ? soonest.size() : std::min(soonest.size(), aopt.candidates);
         for (std::size_t i = 0; i < k; ++i) chosen.insert(soonest[i].second);
+        // a robot parked on one of the mission's places or next to it would stand in the way as a fixed
+        // reservation: in the request, the planner can move it aside
+        for (const auto& step : t.steps)
+          for (const auto& sp : step.spots)
+            for (auto r : free_robots) {
+              const auto at = fw.robot_place(r);
+              if (at == sp.place) {
+                chosen.insert(r.v);
+                continue;
+              }
+              for (const auto& nb : fw.neighbours(sp.place))
+                if (nb.place == at) chosen.insert(r.v);
+            }
       }
       for (auto r : chosen) candidates.push_back(RobotId{r});
     }
@@ -967,7 +990,7 @@ class Replanner {
       auto t2 = std::chrono::steady_clock::now();
       ReplanOutcome o = out;
       merge_arrivals(o, kept, accepted, refused, part);
-      o.check = validate_running(spec_start_, w_, o.missions, o.plan, o.running);
+      o.check = validate_from(*before, o.missions, o.plan, o.running);
       o.times.merge_ms = ms_since(t2);
       return o;
     };
@@ -979,6 +1002,7 @@ class Replanner {
       widened = true;
     }
     result.world = std::move(spec_start_);
+    result.escalated = widened;
     result.times.planner_ms = ms_since(t1) - result.times.merge_ms;
     const auto& st = sub.stats.times;
     result.times.coarse_ms = st.goals_ms + st.allocation_ms + st.coarse_ms + st.grouping_ms;
@@ -1152,8 +1176,18 @@ ValidationResult validate_running(const WorldSpec& start, const World& names, co
                   "the world before the running actions is not valid (" + e.element() + ": " + e.what() + ")"};
     return r;
   }
-  Plan shifted = plan;
-  shifted.actions.clear();
+  return validate_from(*w, missions, plan, running);
+}
+
+ValidationResult validate_from(const World& before, const std::vector<MissionSpec>& missions, const Plan& plan,
+                               const std::vector<Action>& running) {
+  Millis origin = 0;
+  for (const auto& a : running)
+    if (a.robot.valid() && a.robot.v < before.robot_count()) origin = std::min(origin, a.start);
+  Plan shifted;  // what the validator reads of a plan: its actions, failures and assignment
+  shifted.assignment = plan.assignment;
+  shifted.failures = plan.failures;
+  shifted.actions.reserve(running.size() + plan.actions.size());
   for (auto a : running) {
     a.start -= origin;
     shifted.actions.push_back(a);
@@ -1162,7 +1196,7 @@ ValidationResult validate_running(const WorldSpec& start, const World& names, co
     a.start -= origin;
     shifted.actions.push_back(a);
   }
-  auto r = validate(*w, missions, shifted);
+  auto r = validate(before, missions, shifted);
   if (r.violation) r.violation->time += origin;
   return r;
 }

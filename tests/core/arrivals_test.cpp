@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <set>
 
 using namespace fleetd::core;
@@ -41,10 +42,10 @@ MissionSpec delivery(const std::string& object, int target, const std::string& r
 }
 
 struct Running {
-  World world{world_with_boxes()};
+  World world;
   std::vector<MissionSpec> missions = paper_case_missions(kCase);
   Plan plan;
-  Running() {
+  explicit Running(WorldSpec spec = world_with_boxes()) : world(std::move(spec)) {
     PlanRequest req;
     req.world = &world;
     req.missions = missions;
@@ -199,6 +200,41 @@ TEST(Arrivals, ArrivalsAtEveryTwentiethOfThePlanValidateWithEveryCandidateCount)
       EXPECT_TRUE(out.check.ok()) << "k " << k << " at " << i;
       EXPECT_TRUE(keeps_all(not_started(r.plan, now), out.plan)) << "k " << k << " at " << i;
     }
+}
+
+TEST(Arrivals, ARobotParkedWhereTheMissionGoesIsMovedAsideWithoutTryingEveryRobot) {
+  // robot4 can carry nothing, so it has no work, and it stands on the new delivery's target. It is in
+  // the request anyway, so the planner can move it aside: the arrival is planned at the first try, not
+  // after a failed try with robot4 as a wall (one that costs a search's whole budget) and then one with
+  // every robot
+  auto spec = world_with_boxes();
+  RobotSpec idle = spec.robots.front();
+  idle.name = "robot4";
+  idle.can_use.clear();
+  idle.place = paper_corridor(1001);
+  spec.robots.push_back(idle);
+  Running r(spec);
+  ASSERT_EQ(r.plan.status, PlanStatus::complete);
+  const auto robot4 = *r.world.find_robot("robot4");
+  for (const auto& a : r.plan.actions) ASSERT_NE(a.robot, robot4) << "robot4 was given work";
+  const auto now = r.at(0.3);
+  ArrivalOptions opt;
+  opt.candidates = 1;
+  auto out = r.add(now, {delivery("box1", 1001)}, opt);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(out.check.ok()) << out.check.violation->message;
+  EXPECT_TRUE(out.plan.failures.empty()) << out.plan.failures.front().reason;
+  EXPECT_FALSE(out.escalated) << out.reason;
+  EXPECT_TRUE(keeps_all(not_started(r.plan, now), out.plan));
+  const auto m = static_cast<std::int32_t>(index_of(out.missions, "deliver-box1-late"));
+  bool delivered = false, moved = false;
+  for (const auto& a : out.plan.actions) {
+    if (a.mission == m && a.type == ActionType::drop_off)
+      delivered = a.place == *r.world.find_place(paper_corridor(1001));
+    if (a.robot == robot4 && a.type == ActionType::goto_place) moved = true;
+  }
+  EXPECT_TRUE(delivered);
+  EXPECT_TRUE(moved) << "robot4 steps aside";
 }
 
 TEST(Arrivals, TheSameInputGivesTheSamePlan) {

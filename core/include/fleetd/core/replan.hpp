@@ -123,7 +123,7 @@ struct ReplanOutcome {
   std::string reason;  // one line for people: why this scope, or why rejected/failed
   Trouble trouble = Trouble::blocked;
   ReplanScope scope = ReplanScope::group;
-  bool escalated = false;                       // a group re-plan was widened to the fleet (see reason)
+  bool escalated = false;  // a group re-plan was widened to the fleet, or arrivals to every robot (see reason)
   std::vector<std::string> troubled_robots;     // reporters, in world order
   std::vector<std::string> replanned_robots;    // robots given new actions, in world order
   std::vector<std::string> completed_missions;  // ids, done before `now`
