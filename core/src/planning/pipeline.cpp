@@ -112,12 +112,14 @@ class DistanceOracle {
     for (auto r : robots) classes.push_back(rc_->class_of[r.v]);
     std::sort(classes.begin(), classes.end());
     classes.erase(std::unique(classes.begin(), classes.end()), classes.end());
-    exact_ = spots.size() * w.place_count() * classes.size() <= tuning::kAllocationExactDistances;
-    if (!exact_) return;
     std::vector<PlaceId> from = spots;
     for (auto r : robots) from.push_back(w.robot_place(r));
     std::sort(from.begin(), from.end());
     from.erase(std::unique(from.begin(), from.end()), from.end());
+    // exact where a table per place a query starts from would fit the budget (searches from the robots'
+    // places were made before; the same choice keeps the same plans)
+    exact_ = from.size() * w.place_count() * classes.size() <= tuning::kAllocationExactDistances;
+    if (!exact_) return;
     std::vector<char> wanted(w.place_count(), 0);
     for (auto p : from) wanted[p.v] = 1;
     dist_.resize(rc_->rows.size());
