@@ -3,6 +3,11 @@ add_executable(fleet-bench fleet_bench.cpp replan_bench.cpp lifelong_bench.cpp)
 target_link_libraries(fleet-bench PRIVATE fleetd_core fleetd_dispatch nlohmann_json::nlohmann_json CLI11::CLI11
   Threads::Threads fleetd_warnings)
 target_compile_definitions(fleet-bench PRIVATE FLEETD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# the planning benches measure the code fleetd runs, so with the allocator fleetd runs it with
+if(TARGET mimalloc)
+  target_link_libraries(fleet-bench PRIVATE mimalloc)
+  target_compile_definitions(fleet-bench PRIVATE FLEETD_MIMALLOC=1)
+endif()
 
 # http / robots (server_bench.cpp) run the real fleetd as a child process and load it from another process;
 # they need the HTTP layer's small client, Beast for the load and the ceiling server, and SQLite to count rows.

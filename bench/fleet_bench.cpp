@@ -35,6 +35,10 @@
 #include <iostream>
 #include <thread>
 
+#ifdef FLEETD_MIMALLOC
+#include <mimalloc.h>
+#endif
+
 using namespace fleetd::core;
 using nlohmann::json;
 
@@ -419,6 +423,9 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
 }  // namespace
 
 int main(int argc, char** argv) {
+#ifdef FLEETD_MIMALLOC
+  mi_option_set(mi_option_decommit_delay, 10'000);  // as fleetd (server/main.cpp): what fleetd runs is measured
+#endif
   CLI::App app{"fleet-bench: fleetd's planner benchmarks, side by side with their baselines"};
   app.require_subcommand(1);
   bool as_json = false;
@@ -466,6 +473,7 @@ int main(int argc, char** argv) {
   lf->add_option("--policies", ll.policies, "both | incremental | drain")
       ->check(CLI::IsMember({"both", "incremental", "drain"}));
   lf->add_flag("--json", ll.as_json, "print JSON instead of a table");
+  lf->add_flag("--parts", ll.parts, "print where an incremental arrival's planning time goes, under each row");
 #ifdef FLEETD_SERVER_BENCH
   auto server_bench = fleetd::bench::add_server_benches(app);
   auto stall_bench = fleetd::bench::add_stall_bench(app);

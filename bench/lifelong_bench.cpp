@@ -125,12 +125,16 @@ double pct(std::vector<double> v, double p) {
 
 struct Result {
   std::string policy;
-  std::size_t submitted = 0, completed = 0, failed = 0, invalid = 0, drains = 0, fallbacks = 0;
+  std::size_t submitted = 0, completed = 0, failed = 0, invalid = 0, drains = 0, fallbacks = 0, widened = 0;
   double throughput_h = 0, bound_h = 0;
   double lat_p50 = 0, lat_p95 = 0, lat_max = 0, lone_p95 = 0, lone_p50 = 0;
   double busy = 0;
   std::size_t moves = 0, reversed = 0, extra_pickups = 0, extra_dropoffs = 0;
   double plan_p50 = 0, plan_p99 = 0, plan_max = 0;
+  // where an incremental arrival's planning time goes (ReplanOutcome::times), p50 and p99 of each part:
+  // reading the plan in execution and the state at now (other), the frame and the candidates (state), the
+  // planner's coarse and fine parts, and the merge with the validator's pass over the merged plan
+  std::vector<std::pair<std::string, std::pair<double, double>>> parts;
 };
 
 class Sim {
@@ -296,6 +300,13 @@ class Sim {
     auto out = policy_.add_missions(in, arrivals, {}, ex);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     timed(ms, arrivals);
+    if (out.escalated) ++widened_;
+    const auto& tm = out.times;
+    parts_["other"].push_back(tm.total_ms - tm.state_ms - tm.planner_ms - tm.merge_ms);
+    parts_["state"].push_back(tm.state_ms);
+    parts_["coarse"].push_back(tm.coarse_ms);
+    parts_["fine"].push_back(tm.fine_ms);
+    parts_["merge+check"].push_back(tm.merge_ms);
     if (out.status != ReplanStatus::replanned) {
       if (out.status == ReplanStatus::failed) ++invalid_;
       ++fallbacks_;
@@ -455,6 +466,10 @@ class Sim {
     out.invalid = invalid_;
     out.drains = drains_;
     out.fallbacks = fallbacks_;
+    out.widened = widened_;
+    for (const char* k : {"other", "state", "coarse", "fine", "merge+check"})
+      if (auto it = parts_.find(k); it != parts_.end())
+        out.parts.push_back({k, {pct(it->second, 50), pct(it->second, 99)}});
     return out;
   }
 
@@ -486,9 +501,11 @@ class Sim {
   std::map<std::string, Info> missions_;
   std::vector<std::string> queue_;
   std::set<std::string> busy_objects_, fresh_;
-  std::size_t ids_ = 0, submitted_ = 0, moves_ = 0, reversed_ = 0, invalid_ = 0, drains_ = 0, fallbacks_ = 0;
+  std::size_t ids_ = 0, submitted_ = 0, moves_ = 0, reversed_ = 0, invalid_ = 0, drains_ = 0, fallbacks_ = 0,
+              widened_ = 0;
   double busy_ms_ = 0;
   std::vector<double> plan_ms_;
+  std::map<std::string, std::vector<double>> parts_;
 };
 
 /// Mean of pick-up + loaded travel + drop-off over random deliveries of the world's boxes (ms).
@@ -568,7 +585,10 @@ int lifelong(const LifelongOptions& opt) {
                           {"planning_ms_per_arrival", {{"p50", x.plan_p50}, {"p99", x.plan_p99}, {"max", x.plan_max}}},
                           {"invalid_plans", x.invalid},
                           {"drains", x.drains},
-                          {"fallbacks_to_drain", x.fallbacks}});
+                          {"fallbacks_to_drain", x.fallbacks},
+                          {"arrivals_widened_to_every_robot", x.widened}});
+          auto& parts = rows.back()["planning_parts_ms"] = nlohmann::json::object();
+          for (const auto& [k, v] : x.parts) parts[k] = {{"p50", v.first}, {"p99", v.second}};
         } else {
           char lat[64], plan[64], rev[32], extra[32];
           std::snprintf(lat, sizeof lat, "%.0f/%.0f/%.0f", x.lat_p50, x.lat_p95, x.lat_max);
@@ -579,6 +599,11 @@ int lifelong(const LifelongOptions& opt) {
                       sc->name.c_str(), load, x.policy.c_str(), x.submitted, x.completed, x.throughput_h, ratio, lat,
                       x.lone_p95 > 0 ? x.lat_p95 / x.lone_p95 : 0.0, 100 * x.busy, rev, extra, plan, x.invalid,
                       x.drains);
+          if (opt.parts && !x.parts.empty()) {
+            std::printf("%-24s %17s planning parts p50/p99 ms:", "", "");
+            for (const auto& [k, v] : x.parts) std::printf("  %s %.2f/%.2f", k.c_str(), v.first, v.second);
+            std::printf("  (widened to every robot: %zu, fell back to a drain: %zu)\n", x.widened, x.fallbacks);
+          }
         }
       }
       std::fflush(stdout);

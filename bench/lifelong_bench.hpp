@@ -19,6 +19,7 @@ struct LifelongOptions {
   std::uint64_t seed = 1;
   std::string policies = "both";  // both | incremental | drain
   bool as_json = false;
+  bool parts = false;  // print where an incremental arrival's planning time goes (always in the JSON)
 };
 
 /// Prints a table (or JSON) of every world x load x policy. Returns the exit code (1 if a merged plan failed

@@ -44,5 +44,6 @@ add_executable(fleetd main.cpp)
 target_link_libraries(fleetd PRIVATE fleetd_server fleetd_warnings)
 if(TARGET mimalloc)
   target_link_libraries(fleetd PRIVATE mimalloc)  # as a needed library it replaces malloc for the whole process
+  target_compile_definitions(fleetd PRIVATE FLEETD_MIMALLOC=1)  # main.cpp sets its options
 endif()
 install(TARGETS fleetd RUNTIME DESTINATION bin)

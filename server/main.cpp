@@ -10,7 +10,19 @@
 #include <cstdlib>
 #include <iostream>
 
+#ifdef FLEETD_MIMALLOC
+#include <mimalloc.h>
+#endif
+
 int main(int argc, char** argv) {
+#ifdef FLEETD_MIMALLOC
+  // Keep freed memory committed for 10 s instead of mimalloc's 0.1 s: a plan of a large site (a world of
+  // 15,000 places is a few MB per copy) allocates the same large blocks at every arrival, and on virtual
+  // machines each page given back and touched again is a costly fault (p99 of planning an arrival on a
+  // 500-robot site 86-115 ms with the default, 34-39 ms with this: docs/benchmarks.md). The memory is held
+  // for a while after a peak, never more than the peak.
+  mi_option_set(mi_option_decommit_delay, 10'000);
+#endif
   using namespace fleetd::server;
   CommandLine cl;
   try {
