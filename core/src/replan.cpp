@@ -9,8 +9,9 @@
 #include <fleetd/core/replan.hpp>
 
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
+#include <iterator>
 #include <map>
 #include <numeric>
 #include <set>
@@ -164,17 +165,33 @@ bool by_start_then_robot(const Action& a, const Action& b) {
   return a.robot < b.robot;
 }
 
+/// `a` then `b`, in (start, robot) order, as a stable sort of the two one after the other would give.
+/// Each is usually sorted already (a plan's actions are): then it is a merge, not a sort.
+std::vector<Action> merged_in_order(std::vector<Action> a, const std::vector<Action>& b) {
+  if (std::is_sorted(a.begin(), a.end(), by_start_then_robot) &&
+      std::is_sorted(b.begin(), b.end(), by_start_then_robot)) {
+    std::vector<Action> out;
+    out.reserve(a.size() + b.size());
+    std::merge(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(out), by_start_then_robot);
+    return out;
+  }
+  a.insert(a.end(), b.begin(), b.end());
+  std::stable_sort(a.begin(), a.end(), by_start_then_robot);
+  return a;
+}
+
 /// A merged plan's stats (the sub-plan's, with makespan and total duration of the whole) and status.
 void summarise_merged(Plan& p, const PlanStats& sub) {
   p.stats = sub;
   p.stats.makespan = 0;
   p.stats.total_duration = 0;
-  std::map<std::uint32_t, Millis> finish;
+  std::vector<Millis> finish;  // by robot id (0 for a robot with no action)
   for (const auto& a : p.actions) {
     p.stats.makespan = std::max(p.stats.makespan, a.end());
+    if (a.robot.v >= finish.size()) finish.resize(a.robot.v + 1, 0);
     finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
   }
-  for (const auto& [r, t] : finish) p.stats.total_duration += t;
+  for (auto t : finish) p.stats.total_duration += t;
   std::size_t planned_missions = 0;
   for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
   p.status = p.failures.empty()     ? PlanStatus::complete
@@ -857,6 +874,9 @@ class Replanner {
       }
     }
 
+    // in (start, robot) order, so that every merge below is a merge, not a sort
+    std::stable_sort(kept.begin(), kept.end(), by_start_then_robot);
+
     // which arrivals can be planned now: not already in the plan, and their object not moved by it any more
     std::set<std::string> known;
     for (const auto& m : missions_) known.insert(m.id);
@@ -1033,27 +1053,29 @@ class Replanner {
         p.assignment[static_cast<std::size_t>(remaining_index_[m])] = plan_.assignment[m];
     for (std::size_t i = 0; i < sub.assignment.size() && i < accepted.size(); ++i)
       p.assignment[static_cast<std::size_t>(base) + i] = sub.assignment[i];
-    p.actions = kept;
-    std::set<std::string> given;
+    std::vector<char> given(w_.robot_count(), 0);
+    std::vector<Action> fresh;
+    fresh.reserve(sub.actions.size());
     for (auto a : sub.actions) {
       if (a.mission >= 0) a.mission += base;
-      given.insert(w_.robot(a.robot).name);
-      p.actions.push_back(a);
+      if (a.robot.v < given.size()) given[a.robot.v] = 1;
+      fresh.push_back(a);
     }
+    p.actions = merged_in_order(kept, fresh);
+    std::vector<Action> coarse_kept, coarse_new;
     for (const auto& a : plan_.coarse) {
       if (a.start < now_) continue;
       Action c = a;
       c.start -= now_;
       const bool tagged = c.mission >= 0 && static_cast<std::size_t>(c.mission) < missions_.size();
       c.mission = tagged ? remaining_index_[c.mission] : -1;
-      p.coarse.push_back(c);
+      coarse_kept.push_back(c);
     }
     for (auto a : sub.coarse) {
       if (a.mission >= 0) a.mission += base;
-      p.coarse.push_back(a);
+      coarse_new.push_back(a);
     }
-    std::stable_sort(p.actions.begin(), p.actions.end(), by_start_then_robot);
-    std::stable_sort(p.coarse.begin(), p.coarse.end(), by_start_then_robot);
+    p.coarse = merged_in_order(std::move(coarse_kept), coarse_new);
     // groups: robots planned together in either plan stay together (a later group re-plan takes them all)
     {
       const auto n = w_.robot_count();
@@ -1092,7 +1114,7 @@ class Replanner {
     std::stable_sort(out.running.begin(), out.running.end(), by_start_then_robot);
     out.replanned_robots.clear();
     for (std::uint32_t r = 0; r < w_.robot_count(); ++r)
-      if (given.count(w_.robot(RobotId{r}).name)) out.replanned_robots.push_back(w_.robot(RobotId{r}).name);
+      if (given[r]) out.replanned_robots.push_back(w_.robot(RobotId{r}).name);
   }
 
   const ReplanInput& in_;
