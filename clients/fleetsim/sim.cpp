@@ -595,8 +595,10 @@ void Robot::handle(const std::string& text) {
       auto m = parse_action(a);
       if (!m) continue;
       if (auto done = final_reports_.find(m->id); done != final_reports_.end()) {
-        // finished here, but fleetd still has it in flight: its report was lost (fleetd restarted)
+        // finished here, but fleetd still has it in flight: its report was lost (fleetd restarted). If
+        // fleetd has it as released, the start was lost too: a completion before it would be out of order
         sim_.note(name + ": fleetd still has " + m->id + " in flight; reporting its end again");
+        if (a.value("state", std::string{}) == "released") send({{"type", "action_started"}, {"action_id", m->id}});
         send(json::parse(done->second));
         continue;
       }
