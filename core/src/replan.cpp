@@ -903,9 +903,7 @@ class Replanner {
 
     // the frame: t = 0 is now; the world as the committed work leaves it; that work as fixed reservations
     WorldSpec frame = spec_now_;
-    std::vector<Action> committed = running_new_;
-    committed.insert(committed.end(), kept.begin(), kept.end());
-    std::stable_sort(committed.begin(), committed.end(), by_start_then_robot);
+    const std::vector<Action> committed = merged_in_order(running_new_, kept);
     for (const auto& a : committed) apply_effect(frame, w_, a);
     std::vector<Millis> ready(n, 0);
     std::vector<Action> fixed;
