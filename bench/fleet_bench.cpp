@@ -338,12 +338,14 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
   const char* variants[] = {"before", "today", "given"};
   json rows = json::array();
   if (!as_json)
-    std::printf("%-24s %-7s %4s | %7s %7s %7s %6s | %8s %6s | %9s %9s | %s\n", "class", "variant", "n", "median", "p90",
-                "max", "exact", "given_up", "unsafe", "first_ms", "total_ms", "(makespan / true lower bound)");
+    std::printf("%-24s %-7s %4s | %7s %7s %7s %6s | %7s %7s | %8s %6s | %9s %9s | %s\n", "class", "variant", "n",
+                "median", "p90", "max", "exact", "ex_p90", "ex_max", "given_up", "unsafe", "first_ms", "total_ms",
+                "(makespan / true lower bound; ex_: instances with the exact bound)");
   std::uint64_t inst_seed = seed;
   for (const auto& c : classes) {
     struct Acc {
       std::vector<double> ratio, first, total;
+      std::vector<double> exact_ratio;  // over the instances whose bound is the brute-force fleet bound
       std::size_t exact = 0, given_up = 0, unsafe = 0, planned = 0;
     };
     Acc acc[3];
@@ -388,8 +390,10 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
         a.first.push_back(p.stats.first_plan_ms > 0 ? p.stats.first_plan_ms : p.stats.times.total_ms);
         a.total.push_back(ms_total);
         // over the free problem's bound (the given assignment's own bound is higher: it is a restriction)
-        if (p.failures.empty() && bound > 0)
+        if (p.failures.empty() && bound > 0) {
           a.ratio.push_back(static_cast<double>(p.stats.makespan) / static_cast<double>(bound));
+          if (exact) a.exact_ratio.push_back(a.ratio.back());
+        }
         if (v == 1 && exact) ++a.exact;
       }
     }
@@ -403,16 +407,22 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
                   {"ratio_p90", percentile(a.ratio, 0.9)},
                   {"ratio_max", a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end())},
                   {"exact_bounds", acc[1].exact},
+                  {"exact_ratio_median", median(a.exact_ratio)},
+                  {"exact_ratio_p90", percentile(a.exact_ratio, 0.9)},
+                  {"exact_ratio_max",
+                   a.exact_ratio.empty() ? 0.0 : *std::max_element(a.exact_ratio.begin(), a.exact_ratio.end())},
                   {"missions_given_up", a.given_up},
                   {"unsafe_plans", a.unsafe},
                   {"first_plan_ms_median", median(a.first)},
                   {"total_ms_median", median(a.total)}};
       rows.push_back(row);
       if (!as_json)
-        std::printf("%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %8zu %6zu | %9.2f %9.2f |\n", c.name.c_str(),
-                    variants[v], a.planned, median(a.ratio), percentile(a.ratio, 0.9),
-                    a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact, a.given_up,
-                    a.unsafe, median(a.first), median(a.total));
+        std::printf("%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %7.3f %7.3f | %8zu %6zu | %9.2f %9.2f |\n",
+                    c.name.c_str(), variants[v], a.planned, median(a.ratio), percentile(a.ratio, 0.9),
+                    a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact,
+                    percentile(a.exact_ratio, 0.9),
+                    a.exact_ratio.empty() ? 0.0 : *std::max_element(a.exact_ratio.begin(), a.exact_ratio.end()),
+                    a.given_up, a.unsafe, median(a.first), median(a.total));
     }
     std::fflush(stdout);
   }
