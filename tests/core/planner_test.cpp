@@ -146,17 +146,32 @@ TEST(Planner, ShortChargeWaitsForCharger1) {
   }
 }
 
+// The first plan is the paper's (Figure 15): the choice is made at the coarse level, robot1 takes the near
+// charger1 and robot2 drives to the free charger2 instead of waiting. The anytime improvement then finds the
+// plan 3.3 s shorter in which the two trade chargers: both still charge at once, nobody waits.
 TEST(Planner, LongChargeSendsRobot2ToCharger2) {
   World w(charging_world());
   std::vector<MissionSpec> ms{charge("c1", "robot1", 150'000), charge("c2", "robot2", 150'000)};
-  auto p = solve(w, ms);
-  ASSERT_EQ(p.status, PlanStatus::complete);
-  expect_valid(w, ms, p);
-  for (const auto& a : p.actions) {
+  PlanOptions first_only;
+  first_only.improve = false;
+  auto first = solve_with(w, ms, first_only);
+  ASSERT_EQ(first.status, PlanStatus::complete);
+  expect_valid(w, ms, first);
+  for (const auto& a : first.actions) {
     if (a.type == ActionType::charge) {
       EXPECT_EQ(w.object(a.object).name, w.robot(a.robot).name == "robot1" ? "charger1" : "charger2");
     }
   }
+  auto p = solve(w, ms);
+  ASSERT_EQ(p.status, PlanStatus::complete);
+  expect_valid(w, ms, p);
+  EXPECT_LE(p.stats.makespan, first.stats.makespan);
+  std::vector<const Action*> charges;
+  for (const auto& a : p.actions)
+    if (a.type == ActionType::charge) charges.push_back(&a);
+  ASSERT_EQ(charges.size(), 2u);
+  EXPECT_NE(charges[0]->object, charges[1]->object);
+  EXPECT_LT(std::max(charges[0]->start, charges[1]->start), std::min(charges[0]->end(), charges[1]->end()));
 }
 
 TEST(Planner, PaperCasesBothPlannersValidate) {
@@ -659,6 +674,74 @@ TEST(PlanQuality, AnytimeImprovementFindsTheShortPlanOfCase37) {
     EXPECT_LT(a.stats.places_fine, 180u);
     EXPECT_EQ(a.status, PlanStatus::complete);
   }
+}
+
+// Small dense instances (3 x 3 stems, 4 robots, 3 boxes, dead ends): the first plan's prioritised round
+// makes robots wait for the ones planned before them (83.4 s against a bound of 55.5 s). The improvement's
+// CBS candidates (CBS first in each group, then every group in one over their stems) find the plan within
+// 1.05 x the bound; before them the improvement stopped at 1.255 x.
+TEST(PlanQuality, ConflictBasedSearchCandidatesShortenASmallDensePlan) {
+  const auto gp = random_grid_params(185, 3, 4, 4, 4);  // fleet-bench quality's smallest class
+  World w(grid_world(gp));
+  const auto ms = grid_deliveries(w, gp.seed + 1);
+  PlanOptions first_only;
+  first_only.improve = false;
+  FakeClock still;
+  PlanOptions anytime;
+  anytime.clock = &still;
+  const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+  expect_valid(w, ms, f);
+  expect_valid(w, ms, a);
+  ASSERT_EQ(f.status, PlanStatus::complete);
+  ASSERT_EQ(a.status, PlanStatus::complete);
+  ASSERT_TRUE(a.stats.true_lower_bound_exact);
+  EXPECT_GT(static_cast<double>(f.stats.makespan), 1.2 * static_cast<double>(f.stats.true_lower_bound));
+  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.05 * static_cast<double>(a.stats.true_lower_bound));
+}
+
+// Issue 13, item 5: a mission the first plan gave up (3 x 4 stems, 6 robots, dead ends) is planned by the
+// improvement's last candidate for such plans: every robot in one group over every leaf, CBS first, where
+// idle robots step aside. The rings of stems around the groups alone (before it) did not plan it.
+TEST(PlanQuality, AMissionGivenUpByTheGroupsIsPlannedWithEveryRobotInOneGroup) {
+  const auto gp = random_grid_params(325, 3, 5, 8, 8);
+  World w(grid_world(gp));
+  const auto ms = grid_deliveries(w, gp.seed + 1);
+  PlanOptions first_only;
+  first_only.improve = false;
+  FakeClock still;
+  PlanOptions anytime;
+  anytime.clock = &still;
+  const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+  expect_valid(w, ms, f);
+  expect_valid(w, ms, a);
+  ASSERT_EQ(f.failures.size(), 1u);
+  EXPECT_EQ(f.failures[0].cause, FailureCause::no_route);
+  EXPECT_TRUE(a.failures.empty());
+  EXPECT_EQ(a.status, PlanStatus::complete);
+}
+
+// Cases 1.5 and 1.7: the groups planned in their own stems end 3.4 s over the bound; the candidate that
+// plans every group as one over their stems reaches it, still with fewer places than the flat planner.
+TEST(PlanQuality, OneGroupOverTheGroupsStemsReachesTheBoundOfCases15And17) {
+  int seen = 0;
+  for (const auto& c : paper_cases()) {
+    if (!(c.case_no == 1 && (c.instance == 5 || c.instance == 7))) continue;
+    ++seen;
+    World w(paper_case_world(c));
+    const auto ms = paper_case_missions(c);
+    PlanOptions first_only;
+    first_only.improve = false;
+    FakeClock still;
+    PlanOptions anytime;
+    anytime.clock = &still;
+    const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+    SCOPED_TRACE("case 1." + std::to_string(c.instance));
+    expect_valid(w, ms, a);
+    EXPECT_GT(static_cast<double>(f.stats.makespan), 1.01 * static_cast<double>(f.stats.true_lower_bound));
+    EXPECT_LE(static_cast<double>(a.stats.makespan), 1.001 * static_cast<double>(a.stats.true_lower_bound));
+    EXPECT_LT(a.stats.places_fine, 180u);
+  }
+  EXPECT_EQ(seen, 2);
 }
 
 // --seed picks the shuffled priority orders the improvement tries: every seed's plan is valid and no longer

@@ -183,6 +183,14 @@ GroupSearch::GroupSearch(const World& w, const FineGraph& g, const std::vector<J
 // The strategies in the order they are tried: each one runs only when those before it found no plan, and
 // past the deadline (or a cancel) none runs any more and the reason says so. Giving up missions comes last.
 void GroupSearch::search() {
+  // An improvement candidate's CBS first (small groups): if it finds nothing within its node budget, the
+  // candidate's quick rounds below still run.
+  if (limits_.cbs_first && !large_group_) {
+    auto alone = each_alone();
+    if (!alone) return;
+    if (conflict_based_search(std::move(*alone))) return;
+    if (limits_.expired()) return stopped_by_deadline();
+  }
   // Prioritised planning with priority repair: plain rounds first (robots pass each other).
   if (prioritised(false)) return;
   if (limits_.expired()) return stopped_by_deadline();

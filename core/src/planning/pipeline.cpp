@@ -952,7 +952,10 @@ struct PipelineVariant {
   const std::vector<std::vector<std::size_t>>* allocation = nullptr;
   std::uint64_t order_seed = 0;
   int widen = 0;
-  bool quick = false;  // only cheap searches (SearchLimits::quick): improvement candidates
+  bool quick = false;        // only cheap searches (SearchLimits::quick): improvement candidates
+  bool cbs_first = false;    // small groups: CBS before the prioritised rounds (SearchLimits::cbs_first)
+  bool hierarchical = true;  // false: one group of every robot over every leaf (the flat planner's way)
+  bool one_group = false;    // hierarchical: every group merged into one over their stems (and `widen` rings)
 };
 
 class Pipeline {
@@ -969,6 +972,7 @@ class Pipeline {
     limits_.cancel = req.options.cancel;
     limits_.order_seed = variant.order_seed;
     limits_.quick = variant.quick;
+    limits_.cbs_first = variant.cbs_first;
     if (req.options.deadline_ms > 0)
       limits_.deadline = clock_.steady_now() + std::chrono::milliseconds(req.options.deadline_ms);
   }
@@ -1062,6 +1066,16 @@ class Pipeline {
       plan.stats.times.coarse_ms = ms_since(clock_, t0);
       t0 = clock_.steady_now();
       groups = group(routes);
+      if (variant_.one_group && groups.size() > 1) {
+        for (std::size_t i = 1; i < groups.size(); ++i) {
+          groups[0].members.insert(groups[0].members.end(), groups[i].members.begin(), groups[i].members.end());
+          groups[0].stems.insert(groups[0].stems.end(), groups[i].stems.begin(), groups[i].stems.end());
+        }
+        groups.resize(1);
+        std::sort(groups[0].members.begin(), groups[0].members.end());
+        std::sort(groups[0].stems.begin(), groups[0].stems.end());
+        groups[0].stems.erase(std::unique(groups[0].stems.begin(), groups[0].stems.end()), groups[0].stems.end());
+      }
       plan.stats.times.grouping_ms = ms_since(clock_, t0);
       plan.stats.places_coarse = w_.stems().size();
     } else {
@@ -1506,15 +1520,26 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
   const auto alternatives = first.alternatives();  // stays alive for the candidates' pointers
   std::mt19937_64 rng(req.options.seed);
   if (!best.failures.empty()) {
-    // missions given up (or impossible): only more room for the groups, which is what can change that
+    // missions given up (or impossible): more room, which is what can change that: rings of stems around
+    // each group, then every robot in one group over every leaf with CBS first (idle robots step aside
+    // there, out of dead ends too, where the groups' own stems or a prioritised order left no way)
     if (hierarchical)
       for (int widen = 1; widen <= 2; ++widen) candidates.push_back({nullptr, 0, widen, true});
+    candidates.push_back({nullptr, 0, 0, true, true, false});
   } else {
     for (int widen = 0; widen <= (hierarchical ? 2 : 0); ++widen) {
       if (widen > 0) candidates.push_back({nullptr, 0, widen, true});
       for (const auto& a : alternatives) candidates.push_back({&a, 0, widen, true});
       for (int k = 0; k < tuning::kSeedsPerRing; ++k) candidates.push_back({nullptr, rng() | 1, widen, true});
     }
+    // last (cheap candidates first: on large requests the effort cap may end the phase before these),
+    // CBS first on the first plan's allocation, where a prioritised round made a robot wait long for one
+    // planned before it (groups of up to kCbsMaxRobots; larger groups run their quick rounds again); and
+    // when every robot fits in one CBS group, CBS over every leaf, where a group's own stems left no room
+    // to pass
+    candidates.push_back({nullptr, 0, 0, true, true, true});
+    if (hierarchical && req.world->robot_count() <= tuning::kCbsMaxRobots)
+      for (int widen = 0; widen <= 1; ++widen) candidates.push_back({nullptr, 0, widen, true, true, true, true});
   }
   // a deterministic effort cap besides the deadline: the candidates' searches together at most
   // kImproveEffort times the first plan's
@@ -1535,7 +1560,7 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
     if (req.options.deadline_ms > 0)
       sub.options.deadline_ms =
           std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
-    auto p = Pipeline(sub, ex, hierarchical, v).run();
+    auto p = Pipeline(sub, ex, hierarchical && v.hierarchical, v).run();
     if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
     ++rounds;
     effort += p.stats.search_expansions;
