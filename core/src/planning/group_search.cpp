@@ -63,6 +63,12 @@ Millis cost_of(const std::vector<RobotPath>& paths) {
   return c;
 }
 
+Millis span_of(const std::vector<RobotPath>& paths) {
+  Millis c = 0;
+  for (const auto& p : paths) c = std::max(c, p.finish);
+  return c;
+}
+
 struct Constraint {
   std::int32_t robot;
   bool on_object;
@@ -74,6 +80,7 @@ struct CtNode {
   std::vector<Constraint> constraints;
   std::vector<RobotPath> paths;
   Millis cost = 0;
+  Millis span = 0;  // the latest finish
 };
 
 Reservations constraints_for(std::int32_t robot, const std::vector<Constraint>& cs, std::size_t places,
@@ -279,14 +286,18 @@ std::optional<std::vector<RobotPath>> GroupSearch::each_alone() {
 // CBS over the group, SIPP as the low level, best-first by total finish time.
 bool GroupSearch::conflict_based_search(std::vector<RobotPath> alone) {
   const auto P = g_.size(), O = w_.object_count();
+  // the CBS candidates of the improvement phase (which is judged by the makespan) order the tree by the
+  // latest finish first; the first plan's CBS by the total finish time alone, as before
+  const bool by_span = limits_.cbs_first;
   std::vector<CtNode> tree;
   auto cmp = [&](std::size_t a, std::size_t b) {
+    if (by_span && tree[a].span != tree[b].span) return tree[a].span > tree[b].span;
     if (tree[a].cost != tree[b].cost) return tree[a].cost > tree[b].cost;
     return a > b;
   };
   std::priority_queue<std::size_t, std::vector<std::size_t>, decltype(cmp)> open(cmp);
-  const Millis root_cost = cost_of(alone);
-  tree.push_back({{}, std::move(alone), root_cost});
+  const Millis root_cost = cost_of(alone), root_span = span_of(alone);
+  tree.push_back({{}, std::move(alone), root_cost, root_span});
   open.push(0);
   while (!open.empty() && tree.size() < tuning::kCbsMaxNodes && !stop()) {
     auto id = open.top();
@@ -309,6 +320,7 @@ bool GroupSearch::conflict_based_search(std::vector<RobotPath> alone) {
       child.paths = tree[id].paths;
       child.paths[static_cast<std::size_t>(robot)] = std::move(*p);
       child.cost = cost_of(child.paths);
+      child.span = span_of(child.paths);
       tree.push_back(std::move(child));
       open.push(tree.size() - 1);
     }
