@@ -699,25 +699,24 @@ TEST(PlanQuality, ConflictBasedSearchCandidatesShortenASmallDensePlan) {
   EXPECT_LE(static_cast<double>(a.stats.makespan), 1.05 * static_cast<double>(a.stats.true_lower_bound));
 }
 
-// Issue 13, item 5: a mission the first plan gave up (3 x 4 stems, 6 robots, dead ends) is planned by the
-// improvement's last candidate for such plans: every robot in one group over every leaf, CBS first, where
-// idle robots step aside. The rings of stems around the groups alone (before it) did not plan it.
-TEST(PlanQuality, AMissionGivenUpByTheGroupsIsPlannedWithEveryRobotInOneGroup) {
-  const auto gp = random_grid_params(325, 3, 5, 8, 8);
-  World w(grid_world(gp));
-  const auto ms = grid_deliveries(w, gp.seed + 1);
-  PlanOptions first_only;
-  first_only.improve = false;
-  FakeClock still;
-  PlanOptions anytime;
-  anytime.clock = &still;
-  const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
-  expect_valid(w, ms, f);
-  expect_valid(w, ms, a);
-  ASSERT_EQ(f.failures.size(), 1u);
-  EXPECT_EQ(f.failures[0].cause, FailureCause::no_route);
-  EXPECT_TRUE(a.failures.empty());
-  EXPECT_EQ(a.status, PlanStatus::complete);
+// Issue 13, item 5: robots in the way are taken back and planned again before anyone gives up. In 787 robot1
+// stands on box1, in a corner whose two ways out robot2 and robot3 stand on, and 8 robots share 36 leaves;
+// every round failed and all three deliveries were given up. In 325 one delivery was. The local repair, which
+// large groups already had, now runs in small groups' rounds too: the first plan makes every delivery.
+TEST(PlanQuality, RobotsInTheWayArePlannedAgainBeforeAnyoneGivesUp) {
+  for (std::uint64_t seed : {325u, 787u}) {
+    const auto gp = random_grid_params(seed, 3, 5, 8, 8);
+    World w(grid_world(gp));
+    const auto ms = grid_deliveries(w, gp.seed + 1);
+    PlanOptions first_only;
+    first_only.improve = false;
+    const auto f = solve_with(w, ms, first_only);
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    expect_valid(w, ms, f);
+    EXPECT_TRUE(f.failures.empty());
+    EXPECT_EQ(f.status, PlanStatus::complete);
+    EXPECT_GE(f.stats.makespan, f.stats.true_lower_bound);
+  }
 }
 
 // Cases 1.5 and 1.7: the groups planned in their own stems end 3.4 s over the bound; the candidate that

@@ -145,7 +145,7 @@ class GroupSearch {
   const std::size_t m_;
   // above exact_heuristic_leaves: the large-map search (SearchLimits), parking advice with goals
   const bool large_map_;
-  // above kCbsMaxRobots: the local repair inside a round, and rounds with drops instead of CBS
+  // above kCbsMaxRobots: rounds with drops instead of CBS
   const bool large_group_;
   SearchLimits round_limits_;   // a prioritised round's searches (tighter on large sub-maps)
   SearchLimits repair_limits_;  // each search of a local repair
@@ -482,7 +482,7 @@ std::size_t GroupSearch::round(bool hold_starts, bool drop) {
     }
     journal_.clear();
     repair_stop_ = out_.expansions + tuning::kRepairExpansions;
-    bool ok = large_group_ && repair(i, static_cast<std::int32_t>(k), hold_starts, drop, tuning::kRepairDepth);
+    bool ok = repair(i, static_cast<std::int32_t>(k), hold_starts, drop, tuning::kRepairDepth);
     if (!ok) return k;
   }
   return m_;
@@ -493,7 +493,8 @@ void GroupSearch::succeed() {
   out_.paths = std::move(paths_);
 }
 
-// Local repair (large groups, where restarting a round costs a whole round): the robots already planned
+// Local repair (made for large groups, where restarting a round costs a whole round; small groups use it
+// too, where a robot boxed in by others that stand still fails every round otherwise): the robots already planned
 // whose reservations box the failing robot in near its start early on, or who park for ever on its route,
 // give up their paths; the failing robot is planned, then they are planned again after it, in their order.
 // All of it against the same reservations, so the paths stay conflict-free whatever happens; if any of
