@@ -479,6 +479,10 @@ int main(int argc, char** argv) {
   lf->add_option("--loads", ll.loads, "loads in % of the capacity bound")->check(CLI::Range(1, 1000));
   lf->add_option("--minutes", ll.minutes, "simulated minutes per run (default: 60, 30, 10 by world)");
   lf->add_option("--noise", ll.noise, "moves take up to this fraction longer")->check(CLI::Range(0.0, 5.0));
+  lf->add_option("--horizon-ms", ll.horizon_ms,
+                 "incremental: a robot takes new work only when its committed work ends within this (fleetd's "
+                 "planning.arrival_horizon_ms); 0: the whole remaining plan is committed")
+      ->check(CLI::Range(std::int64_t{0}, std::int64_t{3'600'000}));
   lf->add_option("--seed", ll.seed, "seed of the worlds and the arrivals");
   lf->add_option("--policies", ll.policies, "both | incremental | drain")
       ->check(CLI::IsMember({"both", "incremental", "drain"}));

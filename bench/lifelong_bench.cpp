@@ -140,9 +140,9 @@ struct Result {
 class Sim {
  public:
   Sim(const WorldSpec& start, bool incremental, double load, double mean_service_ms, double minutes, double noise,
-      std::uint64_t seed)
+      std::uint64_t seed, Millis commitment_ms)
       : names_(std::make_shared<const World>(start)), live_(start), incremental_(incremental),
-        horizon_(static_cast<Millis>(minutes * 60'000)), noise_(noise), rng_(seed),
+        horizon_(static_cast<Millis>(minutes * 60'000)), noise_(noise), commitment_ms_(commitment_ms), rng_(seed),
         rate_per_ms_(load / 100.0 * static_cast<double>(start.robots.size()) / mean_service_ms),
         policy_(make_hierarchical_planner()), planner_(make_hierarchical_planner()) {
     inflight_.assign(start.robots.size(), std::nullopt);
@@ -297,7 +297,10 @@ class Sim {
     }
     InlineExecutor ex;
     const auto t0 = std::chrono::steady_clock::now();
-    auto out = policy_.add_missions(in, arrivals, {}, ex);
+    ArrivalOptions aopt;
+    aopt.horizon_ms = commitment_ms_;
+    for (const auto& m : arrivals) aopt.waited_ms.push_back(now_ - missions_[m.id].submitted);
+    auto out = policy_.add_missions(in, arrivals, aopt, ex);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     timed(ms, arrivals);
     if (out.escalated) ++widened_;
@@ -332,11 +335,13 @@ class Sim {
     for (auto it = out.running.rbegin(); it != out.running.rend(); ++it) undo_effect(start_spec, *plan_world_, *it);
     for (const auto& f : out.plan.failures) finish_mission(f.mission, true);
     std::set<std::string> deferred(out.deferred.begin(), out.deferred.end());
+    deferred.insert(out.waiting.begin(), out.waiting.end());
     const auto first_new = out.missions.size() - (arrivals.size() - deferred.size());
     for (std::size_t i = first_new; i < out.missions.size(); ++i)
       if (out.plan.assignment[i] < 0 && !missions_[out.missions[i].id].failed)
         finish_mission(out.missions[i].id, false);
     for (const auto& id : out.deferred) queue_.push_back(id);
+    for (const auto& id : out.waiting) queue_.push_back(id);
     Plan next = out.plan;
     next.actions = actions;
     install(std::make_shared<const World>(*plan_world_, start_spec), std::move(next), out.missions, now_ + base,
@@ -479,6 +484,7 @@ class Sim {
   bool incremental_;
   Millis horizon_;
   double noise_;
+  Millis commitment_ms_;  // ArrivalOptions::horizon_ms
   std::mt19937_64 rng_;
   double rate_per_ms_;
   ReplanPolicy policy_;
@@ -553,8 +559,8 @@ int lifelong(const LifelongOptions& opt) {
       Result r[2];
       for (int k = 0; k < 2; ++k) {
         if ((k == 0 && opt.policies == "drain") || (k == 1 && opt.policies == "incremental")) continue;
-        Sim sim(sc->spec, k == 0, load, service, minutes, opt.noise,
-                opt.seed * 1000 + static_cast<std::uint64_t>(load));
+        Sim sim(sc->spec, k == 0, load, service, minutes, opt.noise, opt.seed * 1000 + static_cast<std::uint64_t>(load),
+                opt.horizon_ms);
         r[k] = sim.run();
         r[k].bound_h = bound_h;
         bad = bad || r[k].invalid > 0;

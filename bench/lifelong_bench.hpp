@@ -17,6 +17,9 @@ struct LifelongOptions {
   double minutes = 0;  // simulated time per run; 0: the world's default (60, 30, 10 minutes)
   double noise = 0;    // moves take up to this fraction longer (uniform), as fleetsim's --noise
   std::uint64_t seed = 1;
+  /// incremental: the commitment horizon (core::ArrivalOptions::horizon_ms; fleetd's
+  /// planning.arrival_horizon_ms, whose default this is); 0: the whole remaining plan is committed
+  std::int64_t horizon_ms = 10'000;
   std::string policies = "both";  // both | incremental | drain
   bool as_json = false;
   bool parts = false;  // print where an incremental arrival's planning time goes (always in the JSON)

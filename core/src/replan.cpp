@@ -140,6 +140,11 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 /// action cut at the epoch must not look too fast to the planner's validator. Their own plan is not changed.
 constexpr double kObstacleSpeed = 1e9;
 
+/// Under the commitment horizon (ArrivalOptions::horizon_ms) missions go to the robots free within it by the
+/// soonest arrival at the pick-up, less this share of how long the mission has waited: nearest first, which
+/// saves empty travel, while a mission that has waited a long time is not passed over for ever.
+constexpr double kHorizonAgeWeight = 0.1;
+
 /// Each robot's fine actions (indices into plan.actions) in start order.
 std::vector<std::vector<std::uint32_t>> actions_by_robot(const World& w, const Plan& plan) {
   std::vector<std::vector<std::uint32_t>> out(w.robot_count());
@@ -886,6 +891,7 @@ class Replanner {
         if (a.object.valid() && (a.type == ActionType::pick_up || a.type == ActionType::drop_off))
           moving.insert(a.object.v);
     std::vector<MissionSpec> accepted;
+    std::vector<double> accepted_waited;  // ms since submission, per accepted mission (ArrivalOptions::waited_ms)
     std::vector<MissionFailure> refused;
     for (const auto& m : arrivals) {
       if (known.count(m.id)) {
@@ -899,6 +905,8 @@ class Replanner {
         }
       known.insert(m.id);
       accepted.push_back(m);
+      const auto k = static_cast<std::size_t>(&m - arrivals.data());
+      accepted_waited.push_back(k < aopt.waited_ms.size() ? static_cast<double>(aopt.waited_ms[k]) : 0.0);
     }
 
     // the frame: t = 0 is now; the world as the committed work leaves it; that work as fixed reservations
@@ -937,6 +945,54 @@ class Replanner {
     for (std::uint32_t r = 0; r < n; ++r)
       if (fw.robot_available(RobotId{r}) && !unavailable.count(fw.robot(RobotId{r}).name))
         free_robots.push_back(RobotId{r});
+
+    // the commitment horizon: a robot takes new work only when its committed work ends within it, one new
+    // mission each, the nearest first; the missions no such robot takes wait (deferred) for the next round
+    if (aopt.horizon_ms > 0 && !accepted.empty()) {
+      const auto dec = decompose(fw, accepted);
+      std::vector<std::tuple<double, std::size_t, std::uint32_t>> pairs;
+      std::vector<char> take(accepted.size(), 0);
+      for (const auto& t : dec.tasks) {
+        const auto& m = accepted[t.mission];
+        if (!m.robot.empty() || t.steps.empty()) {
+          take[t.mission] = 1;
+          continue;
+        }
+        for (auto r : t.capable) {
+          if (std::find(free_robots.begin(), free_robots.end(), r) == free_robots.end()) continue;
+          if (ready[r.v] > aopt.horizon_ms) continue;
+          const auto& at = fw.place(fw.robot_place(r)).position;
+          double metres = INFINITY;
+          for (const auto& sp : t.steps.front().spots) {
+            const auto& q = fw.place(sp.place).position;
+            metres = std::min(metres, std::hypot(q.x - at.x, q.y - at.y));
+          }
+          const double waited = accepted_waited[t.mission];
+          pairs.emplace_back(
+              static_cast<double>(ready[r.v]) + metres / fw.robot(r).speed * 1000.0 - kHorizonAgeWeight * waited,
+              t.mission, r.v);
+        }
+      }
+      std::sort(pairs.begin(), pairs.end());
+      std::set<std::uint32_t> busy;
+      for (const auto& [cost, mi, r] : pairs) {
+        if (take[mi] || busy.count(r)) continue;
+        take[mi] = 1;
+        busy.insert(r);
+      }
+      // missions decompose refused stay accepted: the planner reports their failure
+      std::vector<char> in_dec(accepted.size(), 0);
+      for (const auto& t : dec.tasks) in_dec[t.mission] = 1;
+      std::vector<MissionSpec> now_taken;
+      for (std::size_t i = 0; i < accepted.size(); ++i) {
+        if (take[i] || !in_dec[i]) {
+          now_taken.push_back(accepted[i]);
+        } else {
+          out.waiting.push_back(accepted[i].id);
+        }
+      }
+      accepted = std::move(now_taken);
+    }
 
     // candidates: per mission, the robots that can be at its first place soonest (straight line), and the
     // robot it names

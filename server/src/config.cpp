@@ -205,6 +205,10 @@ const std::vector<Field>& fields() {
                    "incremental | drain: missions arriving during execution are planned into the running plan, or the "
                    "fleet is drained",
                    &Config::arrivals),
+      int_field("arrival_horizon_ms", "FLEETD_ARRIVAL_HORIZON_MS", "--arrival-horizon-ms",
+                "arrivals: incremental: a robot takes new work only when its committed work ends within this (0: "
+                "the whole remaining plan is committed)",
+                &Config::arrival_horizon_ms),
       int_field("seed", "FLEETD_SEED", "--seed", "planner seed", &Config::seed),
       int_field("heartbeat_timeout_ms", "FLEETD_HEARTBEAT_TIMEOUT_MS", "--heartbeat-timeout-ms",
                 "a silent robot is lost after this", &Config::heartbeat_timeout_ms),
@@ -293,6 +297,7 @@ void validate(const Config& c) {
   if (c.heartbeat_timeout_ms < 100) throw ConfigError("heartbeat_timeout_ms", "must be at least 100");
   if (c.planning_deadline_ms < 1) throw ConfigError("planning_deadline_ms", "must be positive");
   if (c.batch_window_ms < 0) throw ConfigError("batch_window_ms", "must not be negative");
+  if (c.arrival_horizon_ms < 0) throw ConfigError("arrival_horizon_ms", "must not be negative");
   if (c.db_path.empty()) throw ConfigError("db_path", "must not be empty");
   if (c.tls_cert_file.empty() != c.tls_key_file.empty())
     throw ConfigError(c.tls_cert_file.empty() ? "tls_cert_file" : "tls_key_file",

@@ -237,7 +237,10 @@ void ReplanCoordinator::start_arrivals() {
   if (records.empty()) return;
   auto job = std::make_shared<Job>();
   job->arrival = true;
+  job->arrival_options.horizon_ms = cfg_.arrival_horizon_ms;
+  const auto now_ms = clock_.system_ms();
   for (auto& r : records) {
+    job->arrival_options.waited_ms.push_back(std::max<std::int64_t>(0, now_ms - r.created_at_ms));
     job->arrivals.push_back(r.spec);
     in_flight_arrivals_.insert(r.spec.id);
     ledger_.set(r.spec.id, status::planning);
@@ -275,7 +278,8 @@ void ReplanCoordinator::run(const std::shared_ptr<Job>& job) {
       job->outcome.status = core::ReplanStatus::rejected;
       job->outcome.reason = std::string("re-planning error: ") + e.what();
     }
-    if (job->outcome.status == core::ReplanStatus::replanned && !cancel_) merge(*job, store_, clock_);
+    if (job->outcome.status == core::ReplanStatus::replanned && !cancel_ && !nothing_new(*job))
+      merge(*job, store_, clock_);
     loop_.post_heavy([this, job] { finish(job); });
   };
   if (!pool_.submit(work)) work();
@@ -343,8 +347,29 @@ void ReplanCoordinator::finish(const std::shared_ptr<Job>& job) {
     exec_.drain("new missions submitted (" + job->outcome.reason + ")");
     return;
   }
+  if (nothing_new(*job)) {
+    // every arrival waits (its object still moves, or no robot is free within the horizon): the plan in
+    // execution stays as it is, no new plan version
+    exec_.pump();
+    requeue_waiting(job->outcome);
+    schedule();
+    return;
+  }
   apply(*job);
   schedule();  // reports that arrived meanwhile
+}
+
+bool ReplanCoordinator::nothing_new(const Job& job) {
+  const auto& out = job.outcome;
+  return job.arrival && out.status == core::ReplanStatus::replanned && out.plan.actions.empty() &&
+         out.deferred.size() + out.waiting.size() == job.arrivals.size();
+}
+
+void ReplanCoordinator::requeue_waiting(const core::ReplanOutcome& out) {
+  if (!requeue) return;
+  for (const auto& d : out.deferred) requeue(d, "waits until the plan in execution has delivered its object");
+  for (const auto& d : out.waiting)
+    requeue(d, "waits for a robot whose work ends within the commitment horizon (arrival_horizon_ms)");
 }
 
 void ReplanCoordinator::merge(Job& job, storage::Store& store, const core::Clock& clock) {
@@ -485,8 +510,7 @@ void ReplanCoordinator::apply(Job& job) {
       ledger_.set(m.id, status::planned, job.arrival ? "" : "re-planned: " + job.trouble);
     }
   }
-  for (const auto& d : out.deferred)
-    if (requeue) requeue(d, "waits until the plan in execution has delivered its object");
+  requeue_waiting(out);
   auto ev = replan_event_json(out);
   ev["plan"] = id;
   ev["previous_plan"] = old_id;

@@ -92,6 +92,9 @@ class ReplanCoordinator {
   /// On the pool, after the policy: merges a replanned outcome with the carried actions, stages it in the
   /// store and prepares it for execution (reads only the job, never the kernel's state).
   static void merge(Job& job, storage::Store& store, const core::Clock& clock);
+  /// An arrival whose every mission waits (deferred, or beyond the commitment horizon): nothing to apply.
+  static bool nothing_new(const Job& job);
+  void requeue_waiting(const core::ReplanOutcome& out);
   /// A staged plan that will not be put in effect is deleted on the pool.
   void discard_staged(Job& job);
 

@@ -275,3 +275,78 @@ TEST(Cancel, ACancelledMissionReplansOnlyItsRobotsGroup) {
   in.reports = {rep};
   EXPECT_EQ(policy.replan(in, ex).status, ReplanStatus::rejected);
 }
+
+// The commitment horizon (ArrivalOptions::horizon_ms): a robot takes new work only when its committed work
+// ends within it. Early in the plan every robot is busy for longer, so a new mission waits (it is not
+// planned, nothing of the plan changes); one that names its robot is planned at once; without the horizon
+// the same mission is planned into a busy robot's queue.
+TEST(Arrivals, UnderTheCommitmentHorizonAMissionWaitsUntilARobotIsNearlyFree) {
+  Running r;
+  ASSERT_EQ(r.plan.status, PlanStatus::complete);
+  const auto now = r.at(0.1);
+  ArrivalOptions horizon;
+  horizon.horizon_ms = 5'000;
+  auto out = r.add(now, {delivery("box1", 1001)}, horizon);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_EQ(out.waiting, std::vector<std::string>{"deliver-box1-late"});
+  EXPECT_EQ(index_of(out.missions, "deliver-box1-late"), out.missions.size());
+  EXPECT_TRUE(keeps_all(not_started(r.plan, now), out.plan));
+  EXPECT_TRUE(out.check.ok());
+
+  auto named = delivery("box1", 1001, "robot2");
+  out = r.add(now, {named}, horizon);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(out.waiting.empty());
+  const auto m = index_of(out.missions, named.id);
+  ASSERT_LT(m, out.missions.size());
+  EXPECT_GE(out.plan.assignment[m], 0);
+
+  out = r.add(now, {delivery("box1", 1001)});
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(out.waiting.empty());
+  EXPECT_GE(out.plan.assignment[index_of(out.missions, "deliver-box1-late")], 0);
+
+  // after the plan every robot is free: both missions are planned, one robot each
+  out = r.add(r.plan.stats.makespan + 1, {delivery("box1", 1001), delivery("box3", 3605)}, horizon);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_TRUE(out.waiting.empty());
+  EXPECT_TRUE(out.plan.failures.empty());
+}
+
+// Under the horizon a free robot takes the waiting mission it reaches soonest: robot1 (in area30, with no
+// work) takes box3's delivery (area34, near) and box1's (area15, far) waits, because robot2 and robot3 are
+// busy beyond the horizon. A mission that has waited long enough goes first even so.
+TEST(Arrivals, UnderTheCommitmentHorizonTheNearestMissionGoesFirstAndALongWaitWins) {
+  auto missions = paper_case_missions(kCase);
+  missions.resize(2);
+  missions[0].robot = "robot2";
+  missions[1].robot = "robot3";
+  World world(world_with_boxes());
+  PlanRequest req;
+  req.world = &world;
+  req.missions = missions;
+  InlineExecutor ex;
+  const auto plan = make_hierarchical_planner()->solve(req, ex);
+  ASSERT_EQ(plan.status, PlanStatus::complete);
+  ReplanInput in;
+  in.world = &world;
+  in.plan = &plan;
+  in.missions = &missions;
+  in.state = nominal_state(world, plan, plan.stats.makespan / 10);
+  ArrivalOptions horizon;
+  horizon.horizon_ms = 5'000;
+  const auto far = delivery("box1", 1001), near = delivery("box3", 3605);
+  ReplanPolicy policy(make_hierarchical_planner());
+  auto out = policy.add_missions(in, {far, near}, horizon, ex);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_EQ(out.waiting, std::vector<std::string>{far.id});
+  const auto m = index_of(out.missions, near.id);
+  ASSERT_LT(m, out.missions.size());
+  EXPECT_EQ(world.robot(RobotId{static_cast<std::uint32_t>(out.plan.assignment[m])}).name, "robot1");
+  EXPECT_TRUE(out.check.ok());
+
+  horizon.waited_ms = {600'000, 0};  // the far one has waited ten minutes
+  out = policy.add_missions(in, {far, near}, horizon, ex);
+  ASSERT_EQ(out.status, ReplanStatus::replanned) << out.reason;
+  EXPECT_EQ(out.waiting, std::vector<std::string>{near.id});
+}

@@ -91,6 +91,13 @@ TEST(Config, RejectsTyposBadTypesAndRanges) {
   EXPECT_THROW(validate(bad), ConfigError);
   bad.planner_nice = -1;  // raising priority would need privileges fleetd should not have
   EXPECT_THROW(validate(bad), ConfigError);
+  bad = Config{};
+  bad.arrival_horizon_ms = -1;
+  EXPECT_THROW(validate(bad), ConfigError);
+  Config horizon;
+  apply_json(horizon, R"({"arrival_horizon_ms": 0})");
+  EXPECT_EQ(horizon.arrival_horizon_ms, 0);
+  EXPECT_EQ(Config{}.arrival_horizon_ms, 10'000);
   EXPECT_NO_THROW(validate(Config{}));
   // the example configuration shipped with fleetd is valid
   Config example;

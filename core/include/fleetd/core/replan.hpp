@@ -146,6 +146,9 @@ struct ReplanOutcome {
   /// add_missions: new missions left out of this plan because the plan in execution still moves their
   /// object (they can be planned once that delivery is done); ids, in arrival order.
   std::vector<std::string> deferred;
+  /// add_missions under the commitment horizon (ArrivalOptions::horizon_ms): new missions that no robot free
+  /// within it took this time; planned again when work completes. Ids, in arrival order.
+  std::vector<std::string> waiting;
 };
 
 /// Checks a plan that starts while some actions are still running: `start` is the world when the running
@@ -200,6 +203,14 @@ struct ArrivalOptions {
   /// work ends, plus the straight-line drive from where it leaves them). When the missions cannot all be
   /// planned with these, every available robot is tried. 0: every available robot at once.
   std::size_t candidates = 6;
+  /// The commitment horizon (ms, 0: none, every robot's whole remaining plan is committed and a new mission
+  /// goes to the robot that can start it soonest): a robot takes new work only when its committed work ends
+  /// within it, one new mission per robot per call, the nearest first; the others come back in `waiting`.
+  /// A mission that names its robot is planned at once.
+  Millis horizon_ms = 0;
+  /// Per arrival (same order; may be empty): how long it has waited since it was submitted, in ms. Under the
+  /// horizon a mission that has waited goes before a nearer one (ReplanPolicy: kHorizonAgeWeight).
+  std::vector<Millis> waited_ms;
   /// Robots that may not take new work (not connected, lost), unless a mission names them.
   std::vector<std::string> unavailable;
 };

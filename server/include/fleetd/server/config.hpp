@@ -51,6 +51,9 @@ struct Config {
   /// Missions that arrive while a plan executes: "incremental" plans them into it (nothing robots were
   /// given is cancelled); "drain" cancels what has not started and re-plans everything with them.
   std::string arrivals = "incremental";
+  /// incremental: a robot takes new work only when its committed work ends within this many ms, the
+  /// nearest waiting mission first (core::ArrivalOptions::horizon_ms); 0: the whole remaining plan.
+  std::int64_t arrival_horizon_ms = 10'000;
   std::uint64_t seed = 1;
   // robots
   std::int64_t heartbeat_timeout_ms = 5'000;  // a robot silent for this long is marked lost
