@@ -947,7 +947,7 @@ class Replanner {
         free_robots.push_back(RobotId{r});
 
     // the commitment horizon: a robot takes new work only when its committed work ends within it, one new
-    // mission each, the nearest first; the missions no such robot takes wait (deferred) for the next round
+    // mission each, the nearest first; the missions no such robot takes wait (`waiting`) for the next round
     if (aopt.horizon_ms > 0 && !accepted.empty()) {
       const auto dec = decompose(fw, accepted);
       std::vector<std::tuple<double, std::size_t, std::uint32_t>> pairs;

@@ -60,6 +60,7 @@ json replan_event_json(const core::ReplanOutcome& out) {
           {"mode", incremental ? "incremental" : "policy"},
           {"reason", e.reason},
           {"deferred_missions", out.deferred},
+          {"waiting_missions", out.waiting},
           {"escalated", e.escalated},
           {"valid", e.valid},
           {"troubled_robots", e.troubled_robots},
