@@ -118,9 +118,9 @@ struct SearchLimits {
   /// An improvement candidate: two prioritised rounds at most, no CBS, no drops (a candidate that is hard
   /// to plan is dropped, the kept plan stays).
   bool quick = false;
-  /// An improvement candidate: on groups of up to tuning::kCbsMaxRobots, conflict-based search (which keeps
-  /// the least total finish time) before any prioritised round (which keeps the first plan its order gives,
-  /// where a robot may wait long for one planned before it).
+  /// An improvement candidate: on groups of up to tuning::kCbsMaxRobots, conflict-based search (its tree
+  /// ordered by the latest finish, then the total) before any prioritised round (which keeps the first plan
+  /// its order gives, where a robot may wait long for one planned before it).
   bool cbs_first = false;
   /// Non-zero: the priority order (longest work first) is shuffled with this seed (improvement phase).
   std::uint64_t order_seed = 0;

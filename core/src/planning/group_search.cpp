@@ -283,7 +283,8 @@ std::optional<std::vector<RobotPath>> GroupSearch::each_alone() {
   return alone;
 }
 
-// CBS over the group, SIPP as the low level, best-first by total finish time.
+// CBS over the group, SIPP as the low level, best-first by total finish time (the improvement's CBS
+// candidates: by the latest finish, then the total).
 bool GroupSearch::conflict_based_search(std::vector<RobotPath> alone) {
   const auto P = g_.size(), O = w_.object_count();
   // the CBS candidates of the improvement phase (which is judged by the makespan) order the tree by the

@@ -1535,8 +1535,8 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
     // last (cheap candidates first: on large requests the effort cap may end the phase before these),
     // CBS first on the first plan's allocation, where a prioritised round made a robot wait long for one
     // planned before it (groups of up to kCbsMaxRobots; larger groups run their quick rounds again); and
-    // when every robot fits in one CBS group, CBS over every leaf, where a group's own stems left no room
-    // to pass
+    // when every robot fits in one CBS group, every group as one over their stems, then with a ring more,
+    // where a group's own stems left no room to pass (still hierarchical: fewer places than flat)
     candidates.push_back({nullptr, 0, 0, true, true, true});
     if (hierarchical && req.world->robot_count() <= tuning::kCbsMaxRobots)
       for (int widen = 0; widen <= 1; ++widen) candidates.push_back({nullptr, 0, widen, true, true, true, true});
