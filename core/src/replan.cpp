@@ -946,6 +946,17 @@ class Replanner {
       if (fw.robot_available(RobotId{r}) && !unavailable.count(fw.robot(RobotId{r}).name))
         free_robots.push_back(RobotId{r});
 
+    // when robot r can be at task t's first place: free time + straight line / speed (ms)
+    auto soonest_at = [&](const Task& t, RobotId r) {
+      const auto& at = fw.place(fw.robot_place(r)).position;
+      double metres = INFINITY;
+      for (const auto& sp : t.steps.front().spots) {
+        const auto& q = fw.place(sp.place).position;
+        metres = std::min(metres, std::hypot(q.x - at.x, q.y - at.y));
+      }
+      return static_cast<double>(ready[r.v]) + metres / fw.robot(r).speed * 1000.0;
+    };
+
     // the commitment horizon: a robot takes new work only when its committed work ends within it, one new
     // mission each, the nearest first; the missions no such robot takes wait (`waiting`) for the next round
     if (aopt.horizon_ms > 0 && !accepted.empty()) {
@@ -961,16 +972,7 @@ class Replanner {
         for (auto r : t.capable) {
           if (std::find(free_robots.begin(), free_robots.end(), r) == free_robots.end()) continue;
           if (ready[r.v] > aopt.horizon_ms) continue;
-          const auto& at = fw.place(fw.robot_place(r)).position;
-          double metres = INFINITY;
-          for (const auto& sp : t.steps.front().spots) {
-            const auto& q = fw.place(sp.place).position;
-            metres = std::min(metres, std::hypot(q.x - at.x, q.y - at.y));
-          }
-          const double waited = accepted_waited[t.mission];
-          pairs.emplace_back(
-              static_cast<double>(ready[r.v]) + metres / fw.robot(r).speed * 1000.0 - kHorizonAgeWeight * waited,
-              t.mission, r.v);
+          pairs.emplace_back(soonest_at(t, r) - kHorizonAgeWeight * accepted_waited[t.mission], t.mission, r.v);
         }
       }
       std::sort(pairs.begin(), pairs.end());
@@ -1008,13 +1010,7 @@ class Replanner {
         std::vector<std::pair<double, std::uint32_t>> soonest;
         for (auto r : t.capable) {
           if (std::find(free_robots.begin(), free_robots.end(), r) == free_robots.end()) continue;
-          const auto& at = fw.place(fw.robot_place(r)).position;
-          double metres = INFINITY;
-          for (const auto& sp : t.steps.front().spots) {
-            const auto& p = fw.place(sp.place).position;
-            metres = std::min(metres, std::hypot(p.x - at.x, p.y - at.y));
-          }
-          soonest.push_back({static_cast<double>(ready[r.v]) + metres / fw.robot(r).speed * 1000.0, r.v});
+          soonest.push_back({soonest_at(t, r), r.v});
         }
         std::sort(soonest.begin(), soonest.end());
         const auto k = aopt.candidates == 0 ? soonest.size() : std::min(soonest.size(), aopt.candidates);

@@ -58,6 +58,21 @@ Plan solve_with(const World& w, const std::vector<MissionSpec>& ms, const PlanOp
   return make_planner(planner)->solve(req, ex);
 }
 
+/// The first plan only (no anytime improvement).
+Plan first_plan(const World& w, const std::vector<MissionSpec>& ms) {
+  PlanOptions o;
+  o.improve = false;
+  return solve_with(w, ms, o);
+}
+
+/// The plan after the whole improvement: a clock that stands still, so only the budgets end it.
+Plan improved_plan(const World& w, const std::vector<MissionSpec>& ms) {
+  FakeClock still;
+  PlanOptions o;
+  o.clock = &still;
+  return solve_with(w, ms, o);
+}
+
 MissionSpec go(const std::string& id, const std::string& robot, const std::string& place) {
   MissionSpec m;
   m.id = id;
@@ -659,12 +674,8 @@ TEST(PlanQuality, AnytimeImprovementFindsTheShortPlanOfCase37) {
     if (!(c.case_no == 3 && c.instance == 7)) continue;
     World w(paper_case_world(c));
     const auto ms = paper_case_missions(c);
-    PlanOptions first_only;
-    first_only.improve = false;
-    FakeClock still;  // the deadline never passes: every candidate is tried until the bound is reached
-    PlanOptions anytime;
-    anytime.clock = &still;
-    const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+    // (the deadline never passes: every candidate is tried until the bound is reached)
+    const auto f = first_plan(w, ms), a = improved_plan(w, ms);
     expect_valid(w, ms, f);
     expect_valid(w, ms, a);
     EXPECT_EQ(f.stats.improvement_rounds, 0u);
@@ -684,12 +695,7 @@ TEST(PlanQuality, ConflictBasedSearchCandidatesShortenASmallDensePlan) {
   const auto gp = random_grid_params(185, 3, 4, 4, 4);  // fleet-bench quality's smallest class
   World w(grid_world(gp));
   const auto ms = grid_deliveries(w, gp.seed + 1);
-  PlanOptions first_only;
-  first_only.improve = false;
-  FakeClock still;
-  PlanOptions anytime;
-  anytime.clock = &still;
-  const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+  const auto f = first_plan(w, ms), a = improved_plan(w, ms);
   expect_valid(w, ms, f);
   expect_valid(w, ms, a);
   ASSERT_EQ(f.status, PlanStatus::complete);
@@ -708,9 +714,7 @@ TEST(PlanQuality, RobotsInTheWayArePlannedAgainBeforeAnyoneGivesUp) {
     const auto gp = random_grid_params(seed, 3, 5, 8, 8);
     World w(grid_world(gp));
     const auto ms = grid_deliveries(w, gp.seed + 1);
-    PlanOptions first_only;
-    first_only.improve = false;
-    const auto f = solve_with(w, ms, first_only);
+    const auto f = first_plan(w, ms);
     SCOPED_TRACE("seed " + std::to_string(seed));
     expect_valid(w, ms, f);
     EXPECT_TRUE(f.failures.empty());
@@ -728,12 +732,7 @@ TEST(PlanQuality, OneGroupOverTheGroupsStemsReachesTheBoundOfCases15And17) {
     ++seen;
     World w(paper_case_world(c));
     const auto ms = paper_case_missions(c);
-    PlanOptions first_only;
-    first_only.improve = false;
-    FakeClock still;
-    PlanOptions anytime;
-    anytime.clock = &still;
-    const auto f = solve_with(w, ms, first_only), a = solve_with(w, ms, anytime);
+    const auto f = first_plan(w, ms), a = improved_plan(w, ms);
     SCOPED_TRACE("case 1." + std::to_string(c.instance));
     expect_valid(w, ms, a);
     EXPECT_GT(static_cast<double>(f.stats.makespan), 1.01 * static_cast<double>(f.stats.true_lower_bound));
