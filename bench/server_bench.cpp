@@ -1188,6 +1188,9 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
   const auto slow_reports = static_cast<long>(slow.size());
   std::sort(slow.begin(), slow.end());
   const auto slow_windows = static_cast<long>(std::unique(slow.begin(), slow.end()) - slow.begin());
+  slow.resize(static_cast<std::size_t>(slow_windows));
+  json slow_at = json::array();  // when the slow reports were sent: 10 ms windows, ms since the start (at most 1,000)
+  for (std::size_t i = 0; i < slow.size() && i < 1000; ++i) slow_at.push_back(slow[i] * 10);
   json out = {{"robots", n},
               {"welcomed", load.welcomed.load()},
               {"failed", load.failed.load()},
@@ -1203,6 +1206,10 @@ int robots_load_main(std::uint16_t port, const std::string& world_file, int robo
               {"load_cpu_s", self_cpu_s()},
               {"slow_reports", slow_reports},
               {"slow_windows", slow_windows},
+              {"slow_windows_at_ms", std::move(slow_at)},
+              {"start_unix_ms", std::chrono::duration_cast<std::chrono::milliseconds>(
+                                    (load.start - Clock::now()) + std::chrono::system_clock::now().time_since_epoch())
+                                    .count()},
               {"first_error", first_error},
               {"latency", latency_summary(std::move(all))},
               {"pong_latency", latency_summary(std::move(pongs))}};
@@ -1509,6 +1516,8 @@ int live_bench(const LiveOptions& o) {
                  {"robot_round_trip", load.at("latency")},
                  {"robot_ping_pong", load.at("pong_latency")},
                  {"robot_reports_over_5ms", load.at("slow_reports")},
+                 {"robot_slow_windows_at_ms", load.at("slow_windows_at_ms")},
+                 {"load_start_unix_ms", load.at("start_unix_ms")},
                  {"fleetd_handling_p99_ms_at_most", quantile_bound_ms(handling_before, handling_after, 0.99)},
                  {"fleetd_exit_code", rc},
                  {"loadavg", loadavg()}};

@@ -402,6 +402,9 @@ awaitable<std::string> Robot::connect(Conn& c, bool& fatal) {
   auto [cec, ep] = co_await layer.async_connect(results, tuple_awaitable);
   (void)ep;
   if (cec) co_return lower_first(cec.message());
+  // a robot's reports are small frames, often two in a row (started, completed): none waits for an ACK
+  beast::error_code nd;
+  layer.socket().set_option(tcp::no_delay(true), nd);
   if (c.tls) {  // wss: the TLS handshake within the connect timeout
     set_sni(c.tls->next_layer(), url.host);
     auto [tec] = co_await c.tls->next_layer().async_handshake(net::ssl::stream_base::client, tuple_awaitable);

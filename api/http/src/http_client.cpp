@@ -281,6 +281,9 @@ WsClient::WsClient(const std::string& host, std::uint16_t port, const std::strin
   auto& tcp_layer = im.lowest();
   tcp_layer.expires_after(timeout);
   tcp_layer.connect(results);
+  // small frames go out at once, not behind the last one's ACK (Nagle)
+  beast::error_code nd;
+  tcp_layer.socket().set_option(tcp::no_delay(true), nd);
   if (im.tls) {
     beast::error_code hs = net::error::would_block;
     im.tls->next_layer().async_handshake(net::ssl::stream_base::client, [&](beast::error_code ec) { hs = ec; });

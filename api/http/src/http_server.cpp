@@ -607,6 +607,10 @@ void HttpServer::Impl::do_accept() {
 void HttpServer::Impl::on_accept(error_code ec, tcp::socket socket) {
   if (stopping || !acceptor.is_open()) return;
   if (!ec) {
+    // Small frames go out at once. With Nagle's algorithm a frame sent while the last one is unacknowledged
+    // waits for that ACK, which the peer may delay 40 ms (a robot's reply right behind a re-plan's actions)
+    error_code nd;
+    socket.set_option(tcp::no_delay(true), nd);
     if (ssl) {
       std::make_shared<HttpSession<TlsStream>>(std::move(socket), this)->run();
     } else {
