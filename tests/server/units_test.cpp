@@ -35,6 +35,9 @@
 #include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 namespace fleetd::server {
@@ -276,6 +279,68 @@ TEST(HttpServer, AWaitingHandlerHoldsUpNoOtherConnection) {
   if (answered) {
     EXPECT_EQ(fast.get(), "fast");
   }
+  server.stop();
+}
+
+// This process holds both ends of its connections to its own server. The TCP sockets whose local or peer
+// port is `port`, other than the listener, with their TCP_NODELAY option: {is the server's end, no_delay}.
+std::vector<std::pair<bool, bool>> connections_on(std::uint16_t port) {
+  std::vector<std::pair<bool, bool>> found;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd")) {
+    std::error_code ec;
+    const auto target = std::filesystem::read_symlink(entry.path(), ec).string();
+    if (ec || target.rfind("socket:", 0) != 0) continue;
+    const int fd = std::stoi(entry.path().filename().string());
+    sockaddr_in local{}, peer{};
+    socklen_t ll = sizeof local, pl = sizeof peer;
+    if (::getsockname(fd, reinterpret_cast<sockaddr*>(&local), &ll) != 0 || local.sin_family != AF_INET) continue;
+    if (::getpeername(fd, reinterpret_cast<sockaddr*>(&peer), &pl) != 0) continue;  // the listener
+    const bool server_end = ntohs(local.sin_port) == port;
+    if (!server_end && ntohs(peer.sin_port) != port) continue;
+    int on = 0;
+    socklen_t len = sizeof on;
+    if (::getsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &on, &len) != 0) continue;
+    found.emplace_back(server_end, on != 0);
+  }
+  return found;
+}
+
+// A robot's reply right behind a frame of actions must not wait for the ACK of that frame (Nagle's
+// algorithm), which the robot may delay by 40 ms: the server's end of every connection it accepts, and the
+// WebSocket client's end, send small frames at once.
+TEST(HttpServer, ConnectionsSendSmallFramesWithoutWaitingForAnAck) {
+  api::Router router;
+  api::RouteInfo route;
+  route.pattern = "/ping";
+  router.add(route, [](const api::Request&) { return api::text_response(200, "pong"); });
+  api::RouteInfo ws_route;
+  ws_route.pattern = "/ws/x";
+  router.add_websocket(
+      ws_route, [](const api::Request&) { return std::optional<api::Response>{}; },
+      [](const api::Request&, const std::shared_ptr<api::WsConnection>& conn) {
+        conn->send("hello");
+        return api::WsHandlers{};
+      });
+  api::ServerOptions opt;
+  opt.threads = 1;
+  opt.handler_threads = 0;
+  api::HttpServer server(opt, router);
+  server.start();
+  api::HttpClient http("127.0.0.1", server.port(), 60s);
+  ASSERT_EQ(http.get("/ping").body, "pong");  // the connection stays open (keep-alive)
+  api::WsClient ws("127.0.0.1", server.port(), "/ws/x", 60s);
+  ASSERT_EQ(ws.receive(60s).value_or(""), "hello");
+  const auto found = connections_on(server.port());
+  const auto servers = std::count_if(found.begin(), found.end(), [](auto c) { return c.first; });
+  EXPECT_EQ(servers, 2) << "the server's ends of the HTTP and the WebSocket connection";
+  for (const auto& [server_end, no_delay] : found) {
+    if (server_end) {
+      EXPECT_TRUE(no_delay) << "a connection the server accepted waits for ACKs (Nagle)";
+    }
+  }
+  const auto ws_clients = std::count_if(found.begin(), found.end(), [](auto c) { return !c.first && c.second; });
+  EXPECT_GE(ws_clients, 1) << "the WebSocket client's end waits for ACKs (Nagle)";
+  ws.close();
   server.stop();
 }
 
