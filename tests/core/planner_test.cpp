@@ -723,6 +723,32 @@ TEST(PlanQuality, RobotsInTheWayArePlannedAgainBeforeAnyoneGivesUp) {
   }
 }
 
+// Seed 912 of the 5-8 stems class: the search gives up three deliveries (robots box each other in), though
+// one robot at a time can do every one of them (two robots step aside first). Those missions are planned
+// again after the plan, one per solve from where it leaves everything: nothing is given up, by either
+// planner, and the one plan is valid as a whole.
+TEST(PlanQuality, WhatTheSearchGivesUpIsPlannedOneMissionAtATimeAfterThePlan) {
+  const auto gp = random_grid_params(912, 5, 8, 10, 12);
+  World w(grid_world(gp));
+  const auto ms = grid_deliveries(w, gp.seed + 1);
+  for (const char* planner : {"hierarchical", "flat"}) {
+    SCOPED_TRACE(planner);
+    FakeClock still;
+    PlanOptions o;
+    o.clock = &still;
+    const auto p = solve_with(w, ms, o, planner);
+    expect_valid(w, ms, p);
+    EXPECT_TRUE(p.failures.empty()) << p.failures.front().reason;
+    EXPECT_EQ(p.status, PlanStatus::complete);
+    for (std::size_t i = 0; i < ms.size(); ++i) {
+      const bool already_there = w.object(*w.find_object(ms[i].object)).place == ms[i].target;
+      if (!already_there) {
+        EXPECT_GE(p.assignment[i], 0) << ms[i].id;
+      }
+    }
+  }
+}
+
 // Cases 1.5 and 1.7: the groups planned in their own stems end 3.4 s over the bound; the candidate that
 // plans every group as one over their stems reaches it, still with fewer places than the flat planner.
 TEST(PlanQuality, OneGroupOverTheGroupsStemsReachesTheBoundOfCases15And17) {

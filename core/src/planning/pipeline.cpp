@@ -7,6 +7,7 @@
 #include "tuning.hpp"
 
 #include <fleetd/core/planner.hpp>
+#include <fleetd/core/replan.hpp>
 #include <fleetd/core/validator.hpp>
 
 #include <algorithm>
@@ -1498,11 +1499,99 @@ bool better(const Plan& a, const Plan& b) {
   return a.stats.total_duration < b.stats.total_duration;
 }
 
+Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool one_by_one = true);
+
+/// Nothing given up that can be done one robot at a time: the missions the search gave up (no conflict-free
+/// route among the others' plans) are planned again after the plan ends, one mission per solve, from where
+/// the plan leaves robots and objects, while every other robot stands still (or steps aside, in the
+/// improvement's one-group candidate). Each one that is planned so is appended after the last action, and
+/// the whole plan is validated again. A slow plan for those missions, where the other was none; the plan
+/// before is kept if nothing more is planned or the merge does not validate. Only for a plan of its own
+/// (no fixed actions of others, no committed work) with deliveries and moves only: the effects replayed are
+/// those of goto, pick-up and drop-off (apply_effect).
+Plan complete_one_by_one(const PlanRequest& req, Executor& ex, bool hierarchical, Plan best,
+                         std::chrono::steady_clock::time_point end, const Clock& clock) {
+  if (best.failures.empty() || !req.fixed.empty() || !req.ready_at.empty() || best.actions.empty()) return best;
+  const auto replayable = [](const Action& a) {
+    return a.type == ActionType::goto_place || a.type == ActionType::pick_up || a.type == ActionType::drop_off ||
+           a.type == ActionType::complete;
+  };
+  if (!std::all_of(best.actions.begin(), best.actions.end(), replayable)) return best;
+  std::vector<std::size_t> todo;
+  for (const auto& f : best.failures) {
+    if (f.cause != FailureCause::no_route) continue;
+    for (std::size_t i = 0; i < req.missions.size(); ++i)
+      if (req.missions[i].id == f.mission) todo.push_back(i);
+  }
+  if (todo.empty()) return best;
+  WorldSpec spec = req.world->spec();
+  for (const auto& a : best.actions) apply_effect(spec, *req.world, a);
+  Plan merged = best;
+  Millis t = best.stats.makespan;
+  bool changed = false;
+  for (auto mi : todo) {
+    if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
+    std::optional<World> w;
+    try {
+      w.emplace(*req.world, spec);
+    } catch (const std::exception&) {
+      break;  // the replayed state is not a world (cannot happen with valid effects): keep what there is
+    }
+    PlanRequest sub;
+    sub.world = &*w;
+    sub.missions = {req.missions[mi]};
+    sub.robots = req.robots;
+    sub.options = req.options;
+    if (req.options.deadline_ms > 0)
+      sub.options.deadline_ms =
+          std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
+    Plan p = solve_anytime(sub, ex, hierarchical, false);
+    if (!p.failures.empty() || p.actions.empty() || !std::all_of(p.actions.begin(), p.actions.end(), replayable))
+      continue;
+    const Millis shift = t + req.options.epsilon;
+    for (auto a : p.actions) {
+      a.start += shift;
+      if (a.mission == 0) a.mission = static_cast<std::int32_t>(mi);
+      apply_effect(spec, *w, a);
+      merged.actions.push_back(a);
+    }
+    for (auto a : p.coarse) {
+      a.start += shift;
+      if (a.mission == 0) a.mission = static_cast<std::int32_t>(mi);
+      merged.coarse.push_back(a);
+    }
+    if (!p.assignment.empty()) merged.assignment[mi] = p.assignment[0];
+    std::erase_if(merged.failures, [&](const MissionFailure& f) { return f.mission == req.missions[mi].id; });
+    t = shift + p.stats.makespan;
+    changed = true;
+  }
+  if (!changed) return best;
+  auto by_time = [](const Action& a, const Action& b) {
+    if (a.start != b.start) return a.start < b.start;
+    return a.robot < b.robot;
+  };
+  std::stable_sort(merged.actions.begin(), merged.actions.end(), by_time);
+  std::stable_sort(merged.coarse.begin(), merged.coarse.end(), by_time);
+  std::vector<Millis> last(req.world->robot_count(), -1);
+  merged.stats.makespan = 0;
+  for (const auto& a : merged.actions) {
+    merged.stats.makespan = std::max(merged.stats.makespan, a.end());
+    if (a.robot.valid() && a.robot.v < last.size()) last[a.robot.v] = std::max(last[a.robot.v], a.end());
+  }
+  merged.stats.total_duration = 0;
+  for (auto e : last) merged.stats.total_duration += std::max<Millis>(0, e);
+  if (!validate(*req.world, req.missions, merged).ok()) return best;
+  merged.status = merged.failures.empty() ? PlanStatus::complete : PlanStatus::partial;
+  return merged;
+}
+
 /// The first plan (deterministic budgets), then anytime improvement while the deadline allows: other
 /// allocations (the exhaustive search's next best), the fine planner's priority order shuffled by seeds
 /// drawn from PlanOptions::seed, and groups given more room from the start. Each candidate is a whole
-/// validated plan; a better one replaces the kept one, so the first valid plan is never lost.
-Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
+/// validated plan; a better one replaces the kept one, so the first valid plan is never lost. Missions
+/// still given up then are tried one at a time after the plan (complete_one_by_one), unless `one_by_one`
+/// is off (that is such a solve).
+Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool one_by_one) {
   const Clock& clock = req.options.clock ? *req.options.clock : system_clock();
   const auto t0 = clock.steady_now();
   Pipeline first(req, ex, hierarchical, PipelineVariant{nullptr, 0, 0, false});
@@ -1513,9 +1602,16 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
   const bool small = req.world->robot_count() * req.world->leaves().size() <= tuning::kImproveSize;
   const bool at_bound =
       best.failures.empty() && st.makespan <= st.true_lower_bound + st.true_lower_bound / tuning::kNearBound;
-  if (!req.options.improve || !small || at_bound || best.actions.empty()) return best;
   const auto end = req.options.deadline_ms > 0 ? t0 + std::chrono::milliseconds(req.options.deadline_ms)
                                                : std::chrono::steady_clock::time_point::max();
+  const auto finish = [&](Plan p) {
+    if (!one_by_one || p.failures.empty()) return p;
+    const auto before = p.failures.size();
+    p = complete_one_by_one(req, ex, hierarchical, std::move(p), end, clock);
+    if (p.failures.size() < before) p.stats.times.total_ms = ms_since(clock, t0);
+    return p;
+  };
+  if (!req.options.improve || !small || at_bound || best.actions.empty()) return finish(std::move(best));
   std::vector<Pipeline::Variant> candidates;
   const auto alternatives = first.alternatives();  // stays alive for the candidates' pointers
   std::mt19937_64 rng(req.options.seed);
@@ -1572,7 +1668,7 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical) {
   best.stats.improvement_rounds = rounds;
   best.stats.search_expansions = first_effort + effort;
   best.stats.times.total_ms = ms_since(clock, t0);
-  return best;
+  return finish(std::move(best));
 }
 
 class HierarchicalPlanner final : public Planner {
