@@ -726,13 +726,16 @@ TEST(PlanQuality, RobotsInTheWayArePlannedAgainBeforeAnyoneGivesUp) {
 // Seed 912 of the 5-8 stems class: the search gives up three deliveries (robots box each other in), though
 // one robot at a time can do every one of them (two robots step aside first). Those missions are planned
 // again after the plan, one per solve from where it leaves everything: nothing is given up, by either
-// planner, and the one plan is valid as a whole.
+// planner, and the one plan is valid as a whole. Seed 253 of the 3-4 stems class, flat: after the plan two
+// robots stand on the one way from box2 to its target, one of them on the target; they are sent aside
+// (to dead ends) in the same solve as the delivery.
 TEST(PlanQuality, WhatTheSearchGivesUpIsPlannedOneMissionAtATimeAfterThePlan) {
-  const auto gp = random_grid_params(912, 5, 8, 10, 12);
-  World w(grid_world(gp));
-  const auto ms = grid_deliveries(w, gp.seed + 1);
-  for (const char* planner : {"hierarchical", "flat"}) {
-    SCOPED_TRACE(planner);
+  for (const auto& [seed, sides, planner] :
+       {std::tuple{912u, 5, "hierarchical"}, std::tuple{912u, 5, "flat"}, std::tuple{253u, 3, "flat"}}) {
+    const auto gp = sides == 5 ? random_grid_params(seed, 5, 8, 10, 12) : random_grid_params(seed, 3, 4, 4, 4);
+    World w(grid_world(gp));
+    const auto ms = grid_deliveries(w, gp.seed + 1);
+    SCOPED_TRACE(std::string(planner) + " seed " + std::to_string(seed));
     FakeClock still;
     PlanOptions o;
     o.clock = &still;

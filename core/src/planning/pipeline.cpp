@@ -1501,6 +1501,70 @@ bool better(const Plan& a, const Plan& b) {
 
 Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool one_by_one = true);
 
+/// For a delivery that could not be planned after the plan: a go_to mission for each robot that stands
+/// where the delivery picks up its object or drops it off, or on the fewest-moves way between the two, to
+/// the nearest free place it can reach that is none of these (a dead end first: there it stands in no one's
+/// way). Empty when no robot stands there.
+std::vector<MissionSpec> step_aside_missions(const World& w, const MissionSpec& m) {
+  std::vector<MissionSpec> out;
+  if (m.type != MissionType::delivery) return out;
+  const auto o = w.find_object(m.object);
+  const auto target = w.find_place(m.target);
+  if (!o || !target) return out;
+  std::set<std::uint32_t> needed{target->v};
+  for (auto p : w.use_places(*o)) needed.insert(p.v);
+  if (auto at = w.object_place(*o)) {
+    needed.insert(at->v);
+    // and the loaded leg's fewest-moves way (any robot's: the places themselves, not who may pass)
+    std::vector<std::int64_t> parent(w.place_count(), -1);
+    std::vector<PlaceId> queue{*at};
+    parent[at->v] = at->v;
+    for (std::size_t k = 0; k < queue.size() && parent[target->v] < 0; ++k)
+      for (const auto& n : w.neighbours(queue[k]))
+        if (parent[n.place.v] < 0) {
+          parent[n.place.v] = queue[k].v;
+          queue.push_back(n.place);
+        }
+    if (parent[target->v] >= 0)
+      for (auto v = static_cast<std::int64_t>(target->v); v != static_cast<std::int64_t>(at->v); v = parent[v])
+        needed.insert(static_cast<std::uint32_t>(v));
+  }
+  std::set<std::uint32_t> occupied;
+  for (std::uint32_t r = 0; r < w.robot_count(); ++r) occupied.insert(w.robot_place(RobotId{r}).v);
+  for (std::uint32_t r = 0; r < w.robot_count(); ++r) {
+    const RobotId rid{r};
+    const auto start = w.robot_place(rid);
+    if (!needed.contains(start.v) || !w.robot_available(rid)) continue;
+    // breadth first over places it may go through and no other robot stands on
+    std::vector<PlaceId> order{start};
+    std::set<std::uint32_t> seen{start.v};
+    for (std::size_t k = 0; k < order.size(); ++k)
+      for (const auto& n : w.neighbours(order[k]))
+        if (!seen.contains(n.place.v) && !occupied.contains(n.place.v) && w.can_go_through(rid, n.place)) {
+          seen.insert(n.place.v);
+          order.push_back(n.place);
+        }
+    std::optional<PlaceId> dest;
+    for (auto p : order)
+      if (!needed.contains(p.v) && w.neighbours(p).size() == 1) {
+        dest = p;
+        break;
+      }
+    for (std::size_t k = 1; !dest && k < order.size(); ++k)
+      if (!needed.contains(order[k].v)) dest = order[k];
+    if (!dest) continue;
+    MissionSpec g;
+    g.id = m.id + "~aside~" + w.robot(rid).name;
+    g.type = MissionType::go_to;
+    g.robot = w.robot(rid).name;
+    g.place = w.place(*dest).name;
+    out.push_back(std::move(g));
+    occupied.erase(start.v);
+    occupied.insert(dest->v);
+  }
+  return out;
+}
+
 /// Nothing given up that can be done one robot at a time: the missions the search gave up (no conflict-free
 /// route among the others' plans) are planned again after the plan ends, one mission per solve, from where
 /// the plan leaves robots and objects, while every other robot stands still (or steps aside, in the
@@ -1514,7 +1578,7 @@ Plan complete_one_by_one(const PlanRequest& req, Executor& ex, bool hierarchical
   if (best.failures.empty() || !req.fixed.empty() || !req.ready_at.empty() || best.actions.empty()) return best;
   const auto replayable = [](const Action& a) {
     return a.type == ActionType::goto_place || a.type == ActionType::pick_up || a.type == ActionType::drop_off ||
-           a.type == ActionType::complete;
+           a.type == ActionType::complete || a.type == ActionType::visit;  // a visit changes nothing
   };
   if (!std::all_of(best.actions.begin(), best.actions.end(), replayable)) return best;
   std::vector<std::size_t> todo;
@@ -1546,20 +1610,30 @@ Plan complete_one_by_one(const PlanRequest& req, Executor& ex, bool hierarchical
       sub.options.deadline_ms =
           std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
     Plan p = solve_anytime(sub, ex, hierarchical, false);
+    if (!p.failures.empty()) {
+      // robots standing where the delivery has to pick up or drop off go aside first, in the same solve
+      auto aside = step_aside_missions(*w, req.missions[mi]);
+      if (aside.empty()) continue;
+      sub.missions.insert(sub.missions.end(), aside.begin(), aside.end());
+      p = solve_anytime(sub, ex, hierarchical, false);
+    }
     if (!p.failures.empty() || p.actions.empty() || !std::all_of(p.actions.begin(), p.actions.end(), replayable))
       continue;
     const Millis shift = t + req.options.epsilon;
-    for (auto a : p.actions) {
+    // the mission's actions take its index; a step-aside's moves are pure moves, its visit and marker dropped
+    const auto own = [&](Action& a) {
+      if (a.mission > 0 && (a.type == ActionType::complete || a.type == ActionType::visit)) return false;
       a.start += shift;
-      if (a.mission == 0) a.mission = static_cast<std::int32_t>(mi);
+      a.mission = a.mission == 0 ? static_cast<std::int32_t>(mi) : -1;
+      return true;
+    };
+    for (auto a : p.actions) {
+      if (!own(a)) continue;
       apply_effect(spec, *w, a);
       merged.actions.push_back(a);
     }
-    for (auto a : p.coarse) {
-      a.start += shift;
-      if (a.mission == 0) a.mission = static_cast<std::int32_t>(mi);
-      merged.coarse.push_back(a);
-    }
+    for (auto a : p.coarse)
+      if (own(a)) merged.coarse.push_back(a);
     if (!p.assignment.empty()) merged.assignment[mi] = p.assignment[0];
     std::erase_if(merged.failures, [&](const MissionFailure& f) { return f.mission == req.missions[mi].id; });
     t = shift + p.stats.makespan;
