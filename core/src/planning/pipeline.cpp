@@ -1567,8 +1567,9 @@ std::vector<MissionSpec> step_aside_missions(const World& w, const MissionSpec& 
 
 /// Nothing given up that can be done one robot at a time: the missions the search gave up (no conflict-free
 /// route among the others' plans) are planned again after the plan ends, one mission per solve, from where
-/// the plan leaves robots and objects, while every other robot stands still (or steps aside, in the
-/// improvement's one-group candidate). Each one that is planned so is appended after the last action, and
+/// the plan leaves robots and objects, while every other robot stands still (or steps aside: in the
+/// improvement's one-group candidate, or sent by step_aside_missions when the delivery alone finds no way).
+/// Each one that is planned so is appended after the last action, and
 /// the whole plan is validated again. A slow plan for those missions, where the other was none; the plan
 /// before is kept if nothing more is planned or the merge does not validate. Only for a plan of its own
 /// (no fixed actions of others, no committed work) with deliveries and moves only: the effects replayed are
@@ -1680,9 +1681,8 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
                                                : std::chrono::steady_clock::time_point::max();
   const auto finish = [&](Plan p) {
     if (!one_by_one || p.failures.empty()) return p;
-    const auto before = p.failures.size();
     p = complete_one_by_one(req, ex, hierarchical, std::move(p), end, clock);
-    if (p.failures.size() < before) p.stats.times.total_ms = ms_since(clock, t0);
+    p.stats.times.total_ms = ms_since(clock, t0);  // the whole solve, the one-at-a-time part included
     return p;
   };
   if (!req.options.improve || !small || at_bound || best.actions.empty()) return finish(std::move(best));
