@@ -165,11 +165,6 @@ ValidationResult validate_running(const WorldSpec& start, const World& names, co
 ValidationResult validate_from(const World& before, const std::vector<MissionSpec>& missions, const Plan& plan,
                                const std::vector<Action>& running);
 
-bool by_start_then_robot(const Action& a, const Action& b) {
-  if (a.start != b.start) return a.start < b.start;
-  return a.robot < b.robot;
-}
-
 /// `a` then `b`, in (start, robot) order, as a stable sort of the two one after the other would give.
 /// Each is usually sorted already (a plan's actions are): then it is a merge, not a sort.
 std::vector<Action> merged_in_order(std::vector<Action> a, const std::vector<Action>& b) {
@@ -183,25 +178,6 @@ std::vector<Action> merged_in_order(std::vector<Action> a, const std::vector<Act
   a.insert(a.end(), b.begin(), b.end());
   std::stable_sort(a.begin(), a.end(), by_start_then_robot);
   return a;
-}
-
-/// A merged plan's stats (the sub-plan's, with makespan and total duration of the whole) and status.
-void summarise_merged(Plan& p, const PlanStats& sub) {
-  p.stats = sub;
-  p.stats.makespan = 0;
-  p.stats.total_duration = 0;
-  std::vector<Millis> finish;  // by robot id (0 for a robot with no action)
-  for (const auto& a : p.actions) {
-    p.stats.makespan = std::max(p.stats.makespan, a.end());
-    if (a.robot.v >= finish.size()) finish.resize(a.robot.v + 1, 0);
-    finish[a.robot.v] = std::max(finish[a.robot.v], a.end());
-  }
-  for (auto t : finish) p.stats.total_duration += t;
-  std::size_t planned_missions = 0;
-  for (auto a : p.assignment) planned_missions += a >= 0 ? 1 : 0;
-  p.status = p.failures.empty()     ? PlanStatus::complete
-             : planned_missions > 0 ? PlanStatus::partial
-                                    : PlanStatus::failed;
 }
 
 /// A rejected outcome: nothing changes.

@@ -1124,12 +1124,8 @@ class Pipeline {
     }
     std::sort(plan.groups.begin(), plan.groups.end());
     plan.stats.places_fine = leaves_used.size();
-    auto by_time = [](const Action& a, const Action& b) {
-      if (a.start != b.start) return a.start < b.start;
-      return a.robot < b.robot;
-    };
-    std::stable_sort(plan.actions.begin(), plan.actions.end(), by_time);
-    std::stable_sort(plan.coarse.begin(), plan.coarse.end(), by_time);
+    std::stable_sort(plan.actions.begin(), plan.actions.end(), by_start_then_robot);
+    std::stable_sort(plan.coarse.begin(), plan.coarse.end(), by_start_then_robot);
 
     // the last gate: the independent validator (with committed work of planned robots, the caller checks
     // the merge: the world here is the one after that work, which the fixed actions start before)
@@ -1641,22 +1637,10 @@ Plan complete_one_by_one(const PlanRequest& req, Executor& ex, bool hierarchical
     changed = true;
   }
   if (!changed) return best;
-  auto by_time = [](const Action& a, const Action& b) {
-    if (a.start != b.start) return a.start < b.start;
-    return a.robot < b.robot;
-  };
-  std::stable_sort(merged.actions.begin(), merged.actions.end(), by_time);
-  std::stable_sort(merged.coarse.begin(), merged.coarse.end(), by_time);
-  std::vector<Millis> last(req.world->robot_count(), -1);
-  merged.stats.makespan = 0;
-  for (const auto& a : merged.actions) {
-    merged.stats.makespan = std::max(merged.stats.makespan, a.end());
-    if (a.robot.valid() && a.robot.v < last.size()) last[a.robot.v] = std::max(last[a.robot.v], a.end());
-  }
-  merged.stats.total_duration = 0;
-  for (auto e : last) merged.stats.total_duration += std::max<Millis>(0, e);
+  std::stable_sort(merged.actions.begin(), merged.actions.end(), by_start_then_robot);
+  std::stable_sort(merged.coarse.begin(), merged.coarse.end(), by_start_then_robot);
+  summarise_merged(merged, best.stats);
   if (!validate(*req.world, req.missions, merged).ok()) return best;
-  merged.status = merged.failures.empty() ? PlanStatus::complete : PlanStatus::partial;
   return merged;
 }
 

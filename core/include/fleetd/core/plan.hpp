@@ -87,4 +87,10 @@ struct Plan {
   PlanStats stats;
 };
 
+/// The order a plan lists its actions in: by start, then by robot.
+[[nodiscard]] bool by_start_then_robot(const Action& a, const Action& b);
+/// A plan put together from several (merged, or with actions appended): `base`'s stats, with the makespan
+/// and total duration of the whole actions, and the status its failures and assignment give.
+void summarise_merged(Plan& p, const PlanStats& base);
+
 }  // namespace fleetd::core
