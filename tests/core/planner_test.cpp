@@ -2,6 +2,7 @@
 // determinism across executors, and a seeded property test. The validator is the oracle throughout.
 #include <fleetd/core/generators.hpp>
 #include <fleetd/core/paper_cases.hpp>
+#include <fleetd/core/pddl.hpp>
 #include <fleetd/core/planner.hpp>
 #include <fleetd/core/validator.hpp>
 
@@ -12,6 +13,7 @@
 #include <map>
 #include <random>
 #include <thread>
+#include <tuple>
 
 using namespace fleetd::core;
 
@@ -703,6 +705,22 @@ TEST(PlanQuality, ConflictBasedSearchCandidatesShortenASmallDensePlan) {
   ASSERT_TRUE(a.stats.true_lower_bound_exact);
   EXPECT_GT(static_cast<double>(f.stats.makespan), 1.2 * static_cast<double>(f.stats.true_lower_bound));
   EXPECT_LE(static_cast<double>(a.stats.makespan), 1.05 * static_cast<double>(a.stats.true_lower_bound));
+}
+
+// Seed 194 of the smallest class: robot1 and robot2 deliver to one place, robot2 first. The CBS candidate
+// has robot1 wait early, at corridor803, for a drop-off it only reaches later (61.8 s). The large-
+// neighbourhood rounds on the kept candidate plan robot1 again among the others' paths: it goes on and waits
+// where it has to, at corridor402 (59.2 s). Deterministic:
+// the same request gives the same plan.
+TEST(PlanQuality, LargeNeighbourhoodRoundsMoveAWaitToWhereItCostsNothing) {
+  const auto gp = random_grid_params(194, 3, 4, 4, 4);
+  World w(grid_world(gp));
+  const auto ms = grid_deliveries(w, gp.seed + 1);
+  const auto a = improved_plan(w, ms), b = improved_plan(w, ms);
+  expect_valid(w, ms, a);
+  ASSERT_EQ(a.status, PlanStatus::complete);
+  EXPECT_LT(a.stats.makespan, 60'000);
+  EXPECT_EQ(plan_to_text(w, a.actions), plan_to_text(w, b.actions));
 }
 
 // Issue 13, item 5: robots in the way are taken back and planned again before anyone gives up. In 787 robot1

@@ -124,6 +124,11 @@ struct SearchLimits {
   bool cbs_first = false;
   /// Non-zero: the priority order (longest work first) is shuffled with this seed (improvement phase).
   std::uint64_t order_seed = 0;
+  /// An improvement candidate: after the group has a plan, this many large-neighbourhood rounds (MAPF-LNS
+  /// style: the robot that finishes last and those in its way are planned again, in another order, against
+  /// the others' paths; a round is kept when the group ends sooner, or as soon with less total time).
+  std::size_t neighbourhood_rounds = 0;
+  std::uint64_t neighbourhood_seed = 1;  // picks the neighbourhoods and their orders
   /// May a robot give up its missions so that the rest of the group plans (the last resort)?
   bool allow_drops = true;
   /// Per group: past this many expansions, prioritised rounds and CBS stop (PlanOptions::group_expansions).

@@ -102,6 +102,7 @@ class GroupSearch {
               const Reservations& fixed, const SearchLimits& limits);
   GroupResult run() && {
     search();
+    if (out_.ok && limits_.neighbourhood_rounds > 0) improve_by_neighbourhoods();
     return std::move(out_);
   }
 
@@ -113,6 +114,10 @@ class GroupSearch {
   std::optional<std::vector<RobotPath>> each_alone();
   bool conflict_based_search(std::vector<RobotPath> alone);
   void stopped_by_deadline();
+
+  // After a plan (improvement candidates): large-neighbourhood rounds.
+  void improve_by_neighbourhoods();
+  [[nodiscard]] std::vector<std::size_t> in_the_way(std::size_t r, const RobotPath& alone) const;
 
   // Before the first round: where routes and goals are, the priority order, the quickest moves out.
   void count_routes_and_goals();
@@ -335,6 +340,123 @@ void GroupSearch::stopped_by_deadline() {
       limits_.cancelled()
           ? "planning was cancelled before a conflict-free plan was found for " + std::to_string(m_) + " robots"
           : "the planning deadline passed before a conflict-free plan was found for " + std::to_string(m_) + " robots";
+}
+
+// MAPF-LNS (Li et al. 2021) with the makespan as the objective. A round takes the robot that finishes last
+// (every other round: one that ends later than it would alone), and up to kNeighbourhoodMaxOthers robots in
+// its way; they give up their paths and are planned again one by one, in a shuffled order (the target first
+// every other time), against everyone else's paths. The round is kept when the group ends sooner, or as soon
+// with less total time; else every path is put back. Each path is planned against the reservations of all
+// the others, so the plan stays conflict-free whatever happens. A prioritised round or a CBS node keeps the
+// first route its order gives, in which a robot may wait early for one that a later route would follow; this
+// is what moves the wait. Deterministic: the rounds, the seed and the group's expansion budget bound it.
+void GroupSearch::improve_by_neighbourhoods() {
+  if (m_ < 2) return;
+  out_.dropped.resize(m_, 0);
+  if (std::any_of(out_.dropped.begin(), out_.dropped.end(), [](char d) { return d != 0; })) return;
+  paths_ = out_.paths;
+  res_ = fixed_;
+  for (auto& v : res_.place)
+    for (auto& iv : v) iv.who = -1;
+  for (auto& v : res_.object)
+    for (auto& iv : v) iv.who = -1;
+  for (std::size_t i = 0; i < m_; ++i) reserve(res_, paths_[i], static_cast<std::int32_t>(i));
+  // each robot's route alone (against the fixed reservations only), planned when first needed
+  std::vector<std::optional<RobotPath>> alone(m_);
+  std::vector<char> alone_tried(m_, 0);
+  auto alone_of = [&](std::size_t i) -> const RobotPath* {
+    if (!alone_tried[i]) {
+      alone_tried[i] = 1;
+      alone[i] = plan_robot(w_, g_, jobs_[i], fixed_, nullptr, limits_, out_.expansions);
+    }
+    return alone[i] ? &*alone[i] : nullptr;
+  };
+  Millis span = span_of(paths_), cost = cost_of(paths_);
+  std::mt19937_64 rng(limits_.neighbourhood_seed);
+  std::vector<RobotPath> old;
+  std::vector<char> planned;
+  for (std::size_t round = 0; round < limits_.neighbourhood_rounds && !stop(); ++round) {
+    std::size_t r = 0;
+    for (std::size_t i = 1; i < m_; ++i)
+      if (paths_[i].finish > paths_[r].finish) r = i;
+    const RobotPath* a = alone_of(r);
+    // the last robot ends as it would alone: the group cannot end sooner
+    if (!a || paths_[r].finish <= a->finish) break;
+    if (round % 2 == 1) {
+      std::vector<std::size_t> late;
+      for (std::size_t i = 0; i < m_; ++i)
+        if (const RobotPath* ai = alone_of(i); ai && paths_[i].finish > ai->finish) late.push_back(i);
+      if (!late.empty()) r = late[rng() % late.size()];
+      a = alone_of(r);
+    }
+    std::vector<std::size_t> hood{r};
+    // mostly the robots in its way; every third round any others (a robot parked on a way it does not
+    // take now may be what keeps it from a shorter one)
+    auto way = in_the_way(r, *a);
+    if (round % 3 == 2) {
+      way.clear();
+      for (std::size_t i = 0; i < m_; ++i)
+        if (i != r) way.push_back(i);
+    }
+    std::shuffle(way.begin(), way.end(), rng);
+    const std::size_t others = std::min(way.size(), (round / 2) % (tuning::kNeighbourhoodMaxOthers + 1));
+    hood.insert(hood.end(), way.begin(), way.begin() + static_cast<std::ptrdiff_t>(others));
+    std::shuffle(hood.begin(), hood.end(), rng);
+    if (rng() & 1) std::iter_swap(hood.begin(), std::find(hood.begin(), hood.end(), r));
+    // take the neighbourhood back (each holds its start until it could first leave), then plan it again
+    old.clear();
+    planned.assign(hood.size(), 0);
+    for (auto j : hood) {
+      old.push_back(paths_[j]);
+      unreserve(res_, paths_[j], static_cast<std::int32_t>(j));
+      hold(j, false);
+    }
+    bool ok = true;
+    for (std::size_t k = 0; k < hood.size() && ok; ++k) {
+      const auto j = hood[k];
+      unhold(j);
+      // the last one is planned against everyone's whole plan: no parking advice (it would only park it
+      // further away); the others with it, as in a round, then without
+      auto p = k + 1 < hood.size() ? plan_one(j, false, false, round_limits_)
+                                   : plan_robot(w_, g_, jobs_[j], res_, nullptr, round_limits_, out_.expansions);
+      if (!p) {
+        ok = false;
+        break;
+      }
+      reserve(res_, *p, static_cast<std::int32_t>(j));
+      paths_[j] = std::move(*p);
+      planned[k] = 1;
+    }
+    const Millis new_span = ok ? span_of(paths_) : kInf, new_cost = ok ? cost_of(paths_) : kInf;
+    if (ok && (new_span < span || (new_span == span && new_cost < cost))) {
+      span = new_span;
+      cost = new_cost;
+      continue;
+    }
+    for (std::size_t k = 0; k < hood.size(); ++k) {
+      const auto j = hood[k];
+      if (planned[k])
+        unreserve(res_, paths_[j], static_cast<std::int32_t>(j));
+      else
+        unhold(j);
+      paths_[j] = std::move(old[k]);
+      reserve(res_, paths_[j], static_cast<std::int32_t>(j));
+    }
+  }
+  out_.paths = std::move(paths_);
+}
+
+// The robots whose planned intervals overlap robot r's route alone (on a place, in time), by index.
+std::vector<std::size_t> GroupSearch::in_the_way(std::size_t r, const RobotPath& alone) const {
+  std::vector<char> hit(m_, 0);
+  for (const auto& [place, iv] : alone.occupancy)
+    for (const auto& other : res_.place[place])
+      if (other.who >= 0 && static_cast<std::size_t>(other.who) < m_ && other.from < iv.to && other.to > iv.from)
+        hit[static_cast<std::size_t>(other.who)] = 1;
+  std::vector<std::size_t> out;
+  for (std::size_t i = 0; i < m_; ++i)
+    if (hit[i] && i != r) out.push_back(i);
+  return out;
 }
 
 void GroupSearch::count_routes_and_goals() {

@@ -957,6 +957,9 @@ struct PipelineVariant {
   bool cbs_first = false;    // small groups: CBS before the prioritised rounds (SearchLimits::cbs_first)
   bool hierarchical = true;  // false: one group of every robot over every leaf (the flat planner's way)
   bool one_group = false;    // hierarchical: every group merged into one over their stems (and `widen` rings)
+  /// Large-neighbourhood rounds after each group's plan (SearchLimits::neighbourhood_rounds), with this seed;
+  /// 0: none.
+  std::uint64_t neighbourhood_seed = 0;
 };
 
 class Pipeline {
@@ -974,6 +977,10 @@ class Pipeline {
     limits_.order_seed = variant.order_seed;
     limits_.quick = variant.quick;
     limits_.cbs_first = variant.cbs_first;
+    if (variant.neighbourhood_seed != 0) {
+      limits_.neighbourhood_rounds = tuning::kNeighbourhoodRounds;
+      limits_.neighbourhood_seed = variant.neighbourhood_seed;
+    }
     if (req.options.deadline_ms > 0)
       limits_.deadline = clock_.steady_now() + std::chrono::milliseconds(req.options.deadline_ms);
   }
@@ -1701,6 +1708,7 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
       tuning::kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, tuning::kImproveEffortFloor);
   const std::size_t first_effort = best.stats.search_expansions;
   std::size_t rounds = 0, effort = 0;
+  Pipeline::Variant kept_variant{};  // the candidate whose plan is kept (at first the first plan's)
   for (const auto& v : candidates) {
     if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
     if (effort > effort_cap) break;
@@ -1721,6 +1729,30 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
     if (better(p, best)) {
       p.stats.first_plan_ms = best.stats.first_plan_ms;
       best = std::move(p);
+      kept_variant = v;
+    }
+  }
+  // Last, the kept plan's candidate again with large-neighbourhood rounds after each group's plan (the same
+  // plan first, the searches being deterministic; then the robots that end last planned again among the
+  // others). Its own effort cap: the candidates above may have used theirs up.
+  if (best.failures.empty() && clock.steady_now() < end && !(req.options.cancel && req.options.cancel->load()) &&
+      best.stats.makespan > best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound) {
+    PlanRequest sub = req;
+    sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap);
+    sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap);
+    if (req.options.deadline_ms > 0)
+      sub.options.deadline_ms =
+          std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
+    auto v = kept_variant;
+    v.neighbourhood_seed = rng() | 1;
+    auto p = Pipeline(sub, ex, hierarchical && v.hierarchical, v).run();
+    if (p.status != PlanStatus::failed || req.missions.empty()) {
+      ++rounds;
+      effort += p.stats.search_expansions;
+      if (better(p, best)) {
+        p.stats.first_plan_ms = best.stats.first_plan_ms;
+        best = std::move(p);
+      }
     }
   }
   best.stats.improvement_rounds = rounds;

@@ -84,6 +84,10 @@ inline constexpr int kSeedsPerRing = 3;
 inline constexpr std::size_t kImproveEffort = 40;
 /// ... counted as at least this many, so a cheap first plan still leaves the candidates some room.
 inline constexpr std::size_t kImproveEffortFloor = 2'000;
+/// The large-neighbourhood search on the kept plan's candidate (SearchLimits::neighbourhood_rounds): rounds
+/// per group, and the most robots planned again in one round besides the one that finishes last.
+inline constexpr std::size_t kNeighbourhoodRounds = 96;
+inline constexpr std::size_t kNeighbourhoodMaxOthers = 3;
 /// A plan within 1 / kNearBound of the true lower bound is at the bound: the improvement stops there.
 inline constexpr int kNearBound = 1000;
 
