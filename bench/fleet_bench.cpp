@@ -338,14 +338,17 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
   const char* variants[] = {"before", "today", "given"};
   json rows = json::array();
   if (!as_json)
-    std::printf("%-24s %-7s %4s | %7s %7s %7s %6s | %7s %7s | %8s %6s | %9s %9s | %s\n", "class", "variant", "n",
-                "median", "p90", "max", "exact", "ex_p90", "ex_max", "given_up", "unsafe", "first_ms", "total_ms",
-                "(makespan / true lower bound; ex_: instances with the exact bound)");
+    std::printf("%-24s %-7s %4s | %7s %7s %7s %6s | %7s %7s | %7s %7s | %8s %6s | %9s %9s | %s\n", "class", "variant",
+                "n", "median", "p90", "max", "exact", "ex_p90", "ex_max", "fb_p90", "fb_max", "given_up", "unsafe",
+                "first_ms", "total_ms",
+                "(makespan / true lower bound; ex_: instances with the exhaustive search; fb_: those over the "
+                "plain fleet bound, robots alone)");
   std::uint64_t inst_seed = seed;
   for (const auto& c : classes) {
     struct Acc {
       std::vector<double> ratio, first, total;
-      std::vector<double> exact_ratio;  // over the instances whose bound is the brute-force fleet bound
+      std::vector<double> exact_ratio;  // over the instances whose bound includes the exhaustive search
+      std::vector<double> fleet_ratio;  // those, over the plain brute-force fleet bound (robots alone)
       std::size_t exact = 0, given_up = 0, unsafe = 0, planned = 0;
     };
     Acc acc[3];
@@ -364,7 +367,7 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
       ++inst_seed;
       World w(grid_world(gp));
       const auto ms = grid_deliveries(w, gp.seed + 1);
-      Millis bound = 0;
+      Millis bound = 0, fleet = 0;
       bool exact = false;
       for (int v : {1, 0, 2}) {  // today first: its plan carries the free problem's true lower bound
         PlanRequest req;
@@ -382,6 +385,7 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
         if (v == 1) {
           bound = p.stats.true_lower_bound;
           exact = p.stats.true_lower_bound_exact;
+          fleet = p.stats.fleet_bound;
         }
         auto& a = acc[v];
         ++a.planned;
@@ -393,6 +397,8 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
         if (p.failures.empty() && bound > 0) {
           a.ratio.push_back(static_cast<double>(p.stats.makespan) / static_cast<double>(bound));
           if (exact) a.exact_ratio.push_back(a.ratio.back());
+          if (exact && fleet > 0)
+            a.fleet_ratio.push_back(static_cast<double>(p.stats.makespan) / static_cast<double>(fleet));
         }
         if (v == 1 && exact) ++a.exact;
       }
@@ -411,18 +417,24 @@ int quality(int instances, unsigned threads, bool as_json, int max_side, std::ui
                   {"exact_ratio_p90", percentile(a.exact_ratio, 0.9)},
                   {"exact_ratio_max",
                    a.exact_ratio.empty() ? 0.0 : *std::max_element(a.exact_ratio.begin(), a.exact_ratio.end())},
+                  {"fleet_ratio_p90", percentile(a.fleet_ratio, 0.9)},
+                  {"fleet_ratio_max",
+                   a.fleet_ratio.empty() ? 0.0 : *std::max_element(a.fleet_ratio.begin(), a.fleet_ratio.end())},
                   {"missions_given_up", a.given_up},
                   {"unsafe_plans", a.unsafe},
                   {"first_plan_ms_median", median(a.first)},
                   {"total_ms_median", median(a.total)}};
       rows.push_back(row);
       if (!as_json)
-        std::printf("%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %7.3f %7.3f | %8zu %6zu | %9.2f %9.2f |\n",
-                    c.name.c_str(), variants[v], a.planned, median(a.ratio), percentile(a.ratio, 0.9),
-                    a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact,
-                    percentile(a.exact_ratio, 0.9),
-                    a.exact_ratio.empty() ? 0.0 : *std::max_element(a.exact_ratio.begin(), a.exact_ratio.end()),
-                    a.given_up, a.unsafe, median(a.first), median(a.total));
+        std::printf(
+            "%-24s %-7s %4zu | %7.3f %7.3f %7.3f %6zu | %7.3f %7.3f | %7.3f %7.3f | %8zu %6zu | %9.2f %9.2f |\n",
+            c.name.c_str(), variants[v], a.planned, median(a.ratio), percentile(a.ratio, 0.9),
+            a.ratio.empty() ? 0.0 : *std::max_element(a.ratio.begin(), a.ratio.end()), acc[1].exact,
+            percentile(a.exact_ratio, 0.9),
+            a.exact_ratio.empty() ? 0.0 : *std::max_element(a.exact_ratio.begin(), a.exact_ratio.end()),
+            percentile(a.fleet_ratio, 0.9),
+            a.fleet_ratio.empty() ? 0.0 : *std::max_element(a.fleet_ratio.begin(), a.fleet_ratio.end()), a.given_up,
+            a.unsafe, median(a.first), median(a.total));
     }
     std::fflush(stdout);
   }

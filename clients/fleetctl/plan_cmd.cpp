@@ -63,7 +63,8 @@ std::string seconds(core::Millis ms) {
 void print_bounds(const core::Plan& plan) {
   const auto& s = plan.stats;
   std::cerr << "makespan " << seconds(s.makespan) << " s; true lower bound " << seconds(s.true_lower_bound) << " s"
-            << (s.true_lower_bound_exact ? " (exact fleet bound)" : "");
+            << (s.true_lower_bound_exact ? " (by exhaustive search; robots alone " + seconds(s.fleet_bound) + " s)"
+                                         : "");
   if (s.true_lower_bound > 0) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.3f", static_cast<double>(s.makespan) / static_cast<double>(s.true_lower_bound));

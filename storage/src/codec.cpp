@@ -151,6 +151,7 @@ std::string stats_to_json(const core::PlanStats& s) {
          {"assignment_solo_ms", s.assignment_solo},
          {"true_lower_bound_ms", s.true_lower_bound},
          {"true_lower_bound_exact", s.true_lower_bound_exact},
+         {"fleet_bound_ms", s.fleet_bound},
          {"fine_expansions", s.fine_expansions},
          {"merge_rounds", s.merge_rounds},
          {"times_ms",
@@ -175,6 +176,7 @@ core::PlanStats stats_from_json(std::string_view text) {
     s.assignment_solo = j.value("assignment_solo_ms", j.value("lower_bound_ms", core::Millis{0}));
     s.true_lower_bound = j.value("true_lower_bound_ms", core::Millis{0});
     s.true_lower_bound_exact = j.value("true_lower_bound_exact", false);
+    s.fleet_bound = j.value("fleet_bound_ms", core::Millis{0});
     s.fine_expansions = j.value("fine_expansions", std::size_t{0});
     s.merge_rounds = j.value("merge_rounds", std::size_t{0});
     if (auto it = j.find("times_ms"); it != j.end()) {

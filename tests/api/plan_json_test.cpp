@@ -50,6 +50,7 @@ struct Fixture {
     plan.stats.assignment_solo = 40'000;
     plan.stats.true_lower_bound = 38'500;
     plan.stats.true_lower_bound_exact = true;
+    plan.stats.fleet_bound = 36'250;
     plan.stats.times = {0.25, 0.5, 12.0, 0.125, 80.5, 1.0, 94.375};
     plan.stats.fine_expansions = 1234;
     plan.stats.merge_rounds = 1;
@@ -90,6 +91,7 @@ TEST(PlanJson, FieldsByNameInSeconds) {
   EXPECT_EQ(s["assignment_solo_s"], 40.0);
   EXPECT_EQ(s["true_lower_bound_s"], 38.5);
   EXPECT_EQ(s["true_lower_bound_exact"], true);
+  EXPECT_EQ(s["fleet_bound_s"], 36.25);
   EXPECT_EQ(s["times_ms"]["fine"], 80.5);
   EXPECT_EQ(s["times_ms"]["total"], 94.375);
   EXPECT_EQ(j, plan_to_json_value(f.world, f.missions, f.plan));
@@ -110,6 +112,7 @@ TEST(PlanJson, RoundTrip) {
   EXPECT_EQ(back.stats.assignment_solo, 40'000);
   EXPECT_EQ(back.stats.true_lower_bound, 38'500);
   EXPECT_TRUE(back.stats.true_lower_bound_exact);
+  EXPECT_EQ(back.stats.fleet_bound, 36'250);
   EXPECT_EQ(back.stats.times.coarse_ms, 12.0);
   EXPECT_EQ(back.stats.fine_expansions, 1234u);
   EXPECT_EQ(back.stats.merge_rounds, 1u);

@@ -418,8 +418,9 @@ std::vector<MissionSpec> random_deliveries(const World& w, const WorldSpec& spec
 }  // namespace
 
 // The true lower bound is the problem's, not fleetd's choice: every explicit assignment plans no shorter,
-// and on these tiny instances it is exact: the best assignment's solo time reaches it (up to the epsilons
-// and completion markers the bound leaves out).
+// and on these tiny instances its exhaustive part is exact: the best assignment's solo time reaches the fleet
+// bound (up to the epsilons and completion markers the bound leaves out), and the true bound (which adds
+// the turns at shared places) is at least that.
 TEST(PlanQuality, TrueLowerBoundIsBelowEveryAssignmentAndExactOnTinyInstances) {
   std::mt19937_64 rng(13);
   int checked = 0;
@@ -455,8 +456,10 @@ TEST(PlanQuality, TrueLowerBoundIsBelowEveryAssignmentAndExactOnTinyInstances) {
       EXPECT_GE(p.stats.true_lower_bound, free.stats.true_lower_bound);  // a restriction never lowers it
       best_solo = std::min(best_solo, p.stats.assignment_solo);
     }
-    EXPECT_GE(best_solo, free.stats.true_lower_bound);
-    EXPECT_LE(static_cast<double>(best_solo), 1.01 * static_cast<double>(free.stats.true_lower_bound));
+    ASSERT_GT(free.stats.fleet_bound, 0);
+    EXPECT_GE(free.stats.true_lower_bound, free.stats.fleet_bound);
+    EXPECT_GE(best_solo, free.stats.fleet_bound);
+    EXPECT_LE(static_cast<double>(best_solo), 1.01 * static_cast<double>(free.stats.fleet_bound));
     ++checked;
   }
   EXPECT_GE(checked, 6);
@@ -707,10 +710,63 @@ TEST(PlanQuality, ConflictBasedSearchCandidatesShortenASmallDensePlan) {
   EXPECT_LE(static_cast<double>(a.stats.makespan), 1.05 * static_cast<double>(a.stats.true_lower_bound));
 }
 
+// The true bound adds what no assignment escapes. Seed 25 of the smallest class sends two boxes to one place:
+// their drop-offs take turns there, with a move out and a move in between (52.4 s, where the robots alone
+// give 40.0 s). Seed 69 of the 5-8 stem class has its one box on a robot's start in a dead end: whoever
+// fetches it waits for that robot to leave the dead end and the place before it (63.2 s, alone 49.7 s).
+// Both plans are within 1.01 and 1.04 x the bound, so they are near the best. And the bound stays a bound:
+// no plan of any explicit assignment of seed 25 (256), or of the class's first 30 instances, ends sooner.
+TEST(PlanQuality, TheTrueBoundCountsTurnsAtOnePlaceAndRobotsStandingInTheWay) {
+  for (const auto& [seed, small, ratio, near] :
+       {std::tuple{25u, true, 1.25, 1.01}, std::tuple{69u, false, 1.2, 1.04}}) {
+    const auto gp = small ? random_grid_params(seed, 3, 4, 4, 4) : random_grid_params(seed, 5, 8, 10, 12);
+    World w(grid_world(gp));
+    const auto ms = grid_deliveries(w, gp.seed + 1);
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const auto p = improved_plan(w, ms);
+    expect_valid(w, ms, p);
+    ASSERT_EQ(p.status, PlanStatus::complete);
+    ASSERT_TRUE(p.stats.true_lower_bound_exact);
+    EXPECT_GT(static_cast<double>(p.stats.true_lower_bound), ratio * static_cast<double>(p.stats.fleet_bound));
+    EXPECT_GE(p.stats.makespan, p.stats.true_lower_bound);
+    EXPECT_LE(static_cast<double>(p.stats.makespan), near * static_cast<double>(p.stats.true_lower_bound));
+  }
+  const auto gp = random_grid_params(25, 3, 4, 4, 4);
+  World w(grid_world(gp));
+  const auto ms = grid_deliveries(w, gp.seed + 1);
+  const auto bound = first_plan(w, ms).stats.true_lower_bound;
+  ASSERT_EQ(ms.size(), 4u);
+  ASSERT_EQ(w.robot_count(), 4u);
+  int complete = 0;
+  for (int a = 0; a < 256; ++a) {
+    auto given = ms;
+    for (int k = 0, code = a; k < 4; ++k, code /= 4)
+      given[static_cast<std::size_t>(k)].robot = w.robot(RobotId{static_cast<std::uint32_t>(code % 4)}).name;
+    const auto p = first_plan(w, given);
+    if (p.status != PlanStatus::complete) continue;
+    ++complete;
+    EXPECT_GE(p.stats.makespan, bound) << "assignment " << a;
+  }
+  EXPECT_GT(complete, 100);
+  for (std::uint64_t seed = 1; seed <= 30; ++seed) {
+    const auto g = random_grid_params(seed, 3, 4, 4, 4);
+    World wi(grid_world(g));
+    const auto mi = grid_deliveries(wi, g.seed + 1);
+    for (const char* planner : {"hierarchical", "flat"}) {
+      PlanOptions o;
+      o.improve = false;
+      const auto p = solve_with(wi, mi, o, planner);
+      if (p.status == PlanStatus::complete) {
+        EXPECT_GE(p.stats.makespan, p.stats.true_lower_bound) << planner << " seed " << seed;
+      }
+    }
+  }
+}
+
 // Seed 194 of the smallest class: robot1 and robot2 deliver to one place, robot2 first. The CBS candidate
 // has robot1 wait early, at corridor803, for a drop-off it only reaches later (61.8 s). The large-
 // neighbourhood rounds on the kept candidate plan robot1 again among the others' paths: it goes on and waits
-// where it has to, at corridor402 (59.2 s). Deterministic:
+// where it has to, at corridor402 (59.2 s, the bound with the turn at the target is 59.15 s). Deterministic:
 // the same request gives the same plan.
 TEST(PlanQuality, LargeNeighbourhoodRoundsMoveAWaitToWhereItCostsNothing) {
   const auto gp = random_grid_params(194, 3, 4, 4, 4);
@@ -719,7 +775,8 @@ TEST(PlanQuality, LargeNeighbourhoodRoundsMoveAWaitToWhereItCostsNothing) {
   const auto a = improved_plan(w, ms), b = improved_plan(w, ms);
   expect_valid(w, ms, a);
   ASSERT_EQ(a.status, PlanStatus::complete);
-  EXPECT_LT(a.stats.makespan, 60'000);
+  EXPECT_LE(static_cast<double>(a.stats.makespan), 1.005 * static_cast<double>(a.stats.true_lower_bound));
+  EXPECT_LT(a.stats.makespan, 61'760);
   EXPECT_EQ(plan_to_text(w, a.actions), plan_to_text(w, b.actions));
 }
 

@@ -49,6 +49,7 @@ PlanRecord sample_plan(core::Millis offset = 0) {
   p.stats.assignment_solo = 15000;
   p.stats.true_lower_bound = 14000;
   p.stats.true_lower_bound_exact = true;
+  p.stats.fleet_bound = 12500;
   p.stats.times = {0.1, 0.2, 1.0 / 3.0, 4e-7, 12.5, 0.0, 17.25};
   p.stats.fine_expansions = 12345678901;
   p.stats.merge_rounds = 1;
@@ -74,6 +75,7 @@ void expect_same_content(const PlanRecord& got, const PlanRecord& want) {
   EXPECT_EQ(a.assignment_solo, b.assignment_solo);
   EXPECT_EQ(a.true_lower_bound, b.true_lower_bound);
   EXPECT_EQ(a.true_lower_bound_exact, b.true_lower_bound_exact);
+  EXPECT_EQ(a.fleet_bound, b.fleet_bound);
   EXPECT_EQ(a.fine_expansions, b.fine_expansions);
   EXPECT_EQ(a.merge_rounds, b.merge_rounds);
   EXPECT_EQ(a.times.goals_ms, b.times.goals_ms);

@@ -71,6 +71,7 @@ ordered_json plan_ordered(const core::World& w, const std::vector<core::MissionS
   stats["assignment_solo_s"] = detail::ms_to_seconds(s.assignment_solo);
   stats["true_lower_bound_s"] = detail::ms_to_seconds(s.true_lower_bound);
   stats["true_lower_bound_exact"] = s.true_lower_bound_exact;
+  stats["fleet_bound_s"] = detail::ms_to_seconds(s.fleet_bound);
   stats["times_ms"] = {{"goals", s.times.goals_ms},   {"allocation", s.times.allocation_ms},
                        {"coarse", s.times.coarse_ms}, {"grouping", s.times.grouping_ms},
                        {"fine", s.times.fine_ms},     {"merge", s.times.merge_ms},
@@ -217,7 +218,8 @@ core::Plan plan_from_json(const core::World& world, const std::vector<core::Miss
   if (const json* s = o.find("stats")) {
     Object so(*s, "stats",
               {"places_coarse", "places_fine", "makespan_s", "total_duration_s", "lower_bound_s", "assignment_solo_s",
-               "true_lower_bound_s", "true_lower_bound_exact", "times_ms", "fine_expansions", "merge_rounds"},
+               "true_lower_bound_s", "true_lower_bound_exact", "fleet_bound_s", "times_ms", "fine_expansions",
+               "merge_rounds"},
               "plan statistics");
     auto& st = p.stats;
     st.places_coarse = count(so, "places_coarse");
@@ -230,6 +232,8 @@ core::Plan plan_from_json(const core::World& world, const std::vector<core::Miss
     if (so.has("true_lower_bound_s"))
       st.true_lower_bound = detail::seconds_to_ms(so.number("true_lower_bound_s"), so.path("true_lower_bound_s"));
     st.true_lower_bound_exact = so.boolean_or("true_lower_bound_exact", false);
+    if (so.has("fleet_bound_s"))
+      st.fleet_bound = detail::seconds_to_ms(so.number("fleet_bound_s"), so.path("fleet_bound_s"));
     st.fine_expansions = so.has("fine_expansions") ? count(so, "fine_expansions") : 0;
     st.merge_rounds = so.has("merge_rounds") ? count(so, "merge_rounds") : 0;
     if (const json* t = so.find("times_ms")) {

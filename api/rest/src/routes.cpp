@@ -115,6 +115,7 @@ json stats_json(const core::PlanStats& s) {
           {"assignment_solo_ms", s.assignment_solo},
           {"true_lower_bound_ms", s.true_lower_bound},
           {"true_lower_bound_exact", s.true_lower_bound_exact},
+          {"fleet_bound_ms", s.fleet_bound},
           {"fine_expansions", s.fine_expansions},
           {"merge_rounds", s.merge_rounds},
           {"times_ms",

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <queue>
 #include <unordered_map>
 #include <utility>
@@ -184,8 +185,10 @@ using States = std::vector<std::pair<PlaceId, Millis>>;  // where a robot may st
 
 class Bounder {
  public:
-  Bounder(const World& w, const std::vector<BoundTask>& tasks)
-      : w_(w), tasks_(tasks), robots_(robots_of(w, tasks)), travel_(w, robots_, sources(tasks, robots_.size())) {}
+  Bounder(const World& w, const std::vector<BoundTask>& tasks, bool from_rest)
+      : w_(w), tasks_(tasks), robots_(robots_of(w, tasks)), travel_(w, robots_, sources(tasks, robots_.size())) {
+    if (from_rest && travel_.exact()) find_occupants();
+  }
 
   ProblemBound run(double exact_limit) {
     ProblemBound b;
@@ -236,13 +239,27 @@ class Bounder {
     // (c) the work on robots of capacity M, each task only where its robot finishes it alone by M
     if (travel_.exact() && T >= 2 && T * robots.size() <= tuning::kBoundFlowPairs)
       b.flow = flow_bound(work_, robots, std::max(b.lone, b.work));
-    b.value = std::max({b.lone, b.work, b.flow});
-    // exact: every assignment and order (robots alone), on tiny problems
+    // (d) deliveries to one place take turns
+    find_turn_sites();
+    for (const auto& site : sites_) {
+      std::vector<std::pair<Millis, Millis>> drops;
+      for (auto t : site.tasks)
+        if (auto d = earliest_drop(t)) drops.push_back(*d);
+      if (drops.size() >= 2) b.turns = std::max(b.turns, in_turns(drops, site.gap));
+    }
+    b.value = std::max({b.lone, b.work, b.flow, b.turns});
+    // exact: every assignment and order (robots alone, drop-offs at one place in turns), on tiny problems
     double combos = 1;
     for (std::size_t i = 1; i <= T; ++i) combos *= static_cast<double>(i) * static_cast<double>(robots.size());
     if (travel_.exact() && combos <= exact_limit) {
-      const Millis e = exhaustive(robots);
+      // the plain fleet bound first (robots alone, nobody in their way), then with the robots standing in
+      // places at the start and the turns
+      entry_on_ = false;
+      auto [fleet, e] = exhaustive(robots);
+      entry_on_ = true;
+      if (!occupant_.empty()) e = exhaustive(robots).second;
       if (e < kInf) {
+        b.fleet = fleet;
         b.value = std::max(b.value, e);
         b.exact = true;
       }
@@ -274,6 +291,7 @@ class Bounder {
   void line_bounds(ProblemBound& b) {
     const std::size_t T = tasks_.size();
     work_.assign(T, 0);
+    lone_task_.assign(T, kInf);
     for (std::size_t t = 0; t < T; ++t) {
       const auto& steps = tasks_[t].task->steps;
       std::vector<double> rest(steps.back().spots.size(), 0.0);
@@ -315,6 +333,7 @@ class Bounder {
         best = std::min(best, travel_.metres_ms(w_.robot(r).speed, m) + act);
       }
       if (best < kInf) b.lone = std::max(b.lone, best);
+      lone_task_[t] = best;
       work_[t] = own < kInf ? own : 0;
     }
   }
@@ -357,6 +376,8 @@ class Bounder {
             const Millis d = travel_.ms(r, p, sp.place);
             if (d < kInf) best = std::min(best, at + d);
           }
+          // another robot stands there at the start: not before it has made room
+          if (best < kInf && !own_only) best = std::max(best, entry(r, sp.place));
         }
         if (best < kInf) next.emplace_back(sp.place, best + act);
       }
@@ -453,20 +474,33 @@ class Bounder {
     return hi;
   }
 
-  Millis exhaustive(const std::vector<RobotId>& robots) {
+  /// Every assignment and order, robots alone: the best makespan (the exact fleet bound), and the best once
+  /// the drop-offs at each turn site take turns (each one's earliest start as its robot's chain has it).
+  std::pair<Millis, Millis> exhaustive(const std::vector<RobotId>& robots) {
     const std::size_t T = tasks_.size(), R = robots.size();
     std::vector<States> st(R);
     std::vector<char> ended(R, 0);
     for (std::size_t r = 0; r < R; ++r) st[r] = {{w_.robot_place(robots[r]), 0}};
     std::vector<char> used(T, 0);
-    Millis best = kInf;
+    std::vector<std::pair<Millis, Millis>> drop(T, {0, 0});  // per task: its drop-off's start and duration
+    std::vector<std::pair<Millis, Millis>> site_drops;
+    Millis best = kInf, best_alone = kInf;
     std::size_t left = T;
     auto recurse = [&](auto&& self) -> void {
       Millis make = 0;
       for (const auto& s : st) make = std::max(make, finish(s));
+      // (pruning by the turns value hides no better value alone: below here every makespan alone is at
+      // least make >= best, and best is at least the makespan alone of the leaf that set it)
       if (make >= best) return;
       if (left == 0) {
-        best = make;
+        best_alone = std::min(best_alone, make);
+        Millis turns = make;
+        for (const auto& site : sites_) {
+          site_drops.clear();
+          for (auto t : site.tasks) site_drops.push_back(drop[t]);
+          turns = std::max(turns, in_turns(site_drops, site.gap));
+        }
+        best = std::min(best, turns);
         return;
       }
       for (std::size_t t = 0; t < T; ++t) {
@@ -476,6 +510,10 @@ class Bounder {
           if (ended[r]) continue;
           auto next = chain(rid, st[r], t, false);
           if (next.empty()) continue;
+          if (site_of_[t] >= 0) {
+            const Millis act = action_ms(rid, tasks_[t].task->steps.back());
+            drop[t] = {finish(next) - act, act};
+          }
           std::swap(st[r], next);
           used[t] = 1;
           ended[r] = tasks_[t].go_to ? 1 : 0;
@@ -489,7 +527,124 @@ class Bounder {
       }
     };
     recurse(recurse);
-    return best;
+    return {best_alone, best};
+  }
+
+  /// Where robots stand at the start (every robot of the world: one that is not planned stands for ever,
+  /// which only makes the bound below weaker than the truth), and who enters each place from where.
+  void find_occupants() {
+    occupant_.assign(w_.place_count(), -1);
+    for (std::uint32_t r = 0; r < w_.robot_count(); ++r)
+      if (auto p = w_.robot_place(RobotId{r}); p.valid() && p.v < w_.place_count())
+        occupant_[p.v] = static_cast<std::int32_t>(r);
+    into_.assign(w_.place_count(), {});
+    for (std::uint32_t u = 0; u < w_.place_count(); ++u)
+      for (const auto& nb : w_.neighbours(PlaceId{u})) into_[nb.place.v].emplace_back(PlaceId{u}, nb.distance);
+  }
+
+  /// The earliest time robot k can arrive in place p when another robot q stands there at the start (0 if
+  /// nobody else does). q's stay there ends with its move out, and k's stay begins with its move in, so k
+  /// arrives no sooner than q's quickest move out and then k's quickest move in. In a dead end (p is
+  /// entered and left only through n) q's way out is through n, which it has to leave too, to anywhere but
+  /// p, before k can be in n: q's move to n, its quickest move on from n, k's quickest move into n (not
+  /// from p), and k's move from n to p.
+  Millis entry(RobotId k, PlaceId p) {
+    if (!entry_on_ || occupant_.empty() || occupant_[p.v] < 0 || static_cast<std::uint32_t>(occupant_[p.v]) == k.v)
+      return 0;
+    const auto key = (static_cast<std::uint64_t>(p.v) << 32) | k.v;
+    if (auto it = entry_.find(key); it != entry_.end()) return it->second;
+    const double vq = w_.robot(RobotId{static_cast<std::uint32_t>(occupant_[p.v])}).speed;
+    const double vk = w_.robot(k).speed;
+    auto quickest = [](const auto& edges, double speed, PlaceId skip) {
+      Millis m = kInf;
+      for (const auto& e : edges) {
+        const auto [place, distance] = edge_of(e);
+        if (place != skip) m = std::min(m, travel_ms(distance, speed));
+      }
+      return m;
+    };
+    const auto& out = w_.neighbours(p);
+    const auto& in = into_[p.v];
+    Millis e = 0;
+    const Millis q_out = quickest(out, vq, PlaceId{}), k_in = quickest(in, vk, PlaceId{});
+    if (q_out < kInf && k_in < kInf) e = q_out + k_in;
+    const bool dead_end = out.size() == 1 && !in.empty() && std::all_of(in.begin(), in.end(), [&](const auto& x) {
+                            return x.first == out.front().place;
+                          });
+    if (dead_end) {
+      const PlaceId n = out.front().place;
+      const Millis q_on = quickest(w_.neighbours(n), vq, p), k_into_n = quickest(into_[n.v], vk, p);
+      if (q_on < kInf && k_into_n < kInf) e = std::max(e, travel_ms(out.front().distance, vq) + q_on + k_into_n + k_in);
+    }
+    entry_.emplace(key, e);
+    return e;
+  }
+  static std::pair<PlaceId, double> edge_of(const Neighbour& nb) { return {nb.place, nb.distance}; }
+  static std::pair<PlaceId, double> edge_of(const std::pair<PlaceId, double>& e) { return e; }
+
+  /// Places where two or more deliveries end (a drop-off as the task's last step, at one spot).
+  void find_turn_sites() {
+    site_of_.assign(tasks_.size(), -1);
+    sites_.clear();
+    std::unordered_map<std::uint32_t, std::size_t> at;
+    for (std::size_t t = 0; t < tasks_.size(); ++t) {
+      const auto& last = tasks_[t].task->steps.back();
+      if (last.action != StepAction::drop_off || last.spots.size() != 1) continue;
+      auto [it, fresh] = at.emplace(last.spots.front().place.v, sites_.size());
+      if (fresh) sites_.push_back({last.spots.front().place, 0, {}});
+      sites_[it->second].tasks.push_back(t);
+    }
+    std::erase_if(sites_, [](const TurnSite& s) { return s.tasks.size() < 2; });
+    if (sites_.empty()) return;
+    double fastest = 0;
+    for (auto r : robots_) fastest = std::max(fastest, w_.robot(r).speed);
+    std::unordered_map<std::uint32_t, std::size_t> index;
+    for (std::size_t i = 0; i < sites_.size(); ++i) {
+      index.emplace(sites_[i].place.v, i);
+      for (auto t : sites_[i].tasks) site_of_[t] = static_cast<std::int32_t>(i);
+    }
+    // the quickest move out of each site and the quickest move in, at the fastest robot's speed
+    std::vector<Millis> out(sites_.size(), kInf), in(sites_.size(), kInf);
+    for (std::uint32_t u = 0; u < w_.place_count(); ++u) {
+      auto from = index.find(u);
+      for (const auto& nb : w_.neighbours(PlaceId{u})) {
+        const Millis m = travel_ms(nb.distance, fastest);
+        if (from != index.end()) out[from->second] = std::min(out[from->second], m);
+        if (auto to = index.find(nb.place.v); to != index.end()) in[to->second] = std::min(in[to->second], m);
+      }
+    }
+    for (std::size_t i = 0; i < sites_.size(); ++i) sites_[i].gap = out[i] < kInf && in[i] < kInf ? out[i] + in[i] : 0;
+  }
+
+  /// Task t's drop-off (at a turn site): its earliest start by any capable robot alone, and the shortest
+  /// drop-off time among them.
+  std::optional<std::pair<Millis, Millis>> earliest_drop(std::size_t t) const {
+    const auto& last = tasks_[t].task->steps.back();
+    Millis start = kInf, dur = kInf;
+    for (std::size_t k = 0; k < tasks_[t].capable.size(); ++k) {
+      const Millis act = action_ms(tasks_[t].capable[k], last);
+      const Millis alone = travel_.exact() ? solo_[t][k] : lone_task_[t];
+      if (alone >= kInf) continue;
+      // large problems have the fastest robot's time alone only: less the longest drop-off of any of them
+      Millis longest = act;
+      if (!travel_.exact())
+        for (auto r : tasks_[t].capable) longest = std::max(longest, action_ms(r, last));
+      start = std::min(start, std::max<Millis>(0, alone - longest));
+      dur = std::min(dur, act);
+    }
+    if (start >= kInf) return std::nullopt;
+    return std::pair{start, dur};
+  }
+
+  /// Drop-offs at one place, each (earliest start, duration), one after another with `gap` between: the
+  /// earliest end of the last. In order of earliest start, which is the best order (one machine, release
+  /// dates, the same set-up before every job but the first).
+  static Millis in_turns(std::vector<std::pair<Millis, Millis>>& drops, Millis gap) {
+    std::sort(drops.begin(), drops.end());
+    Millis end = 0;
+    for (std::size_t i = 0; i < drops.size(); ++i)
+      end = (i == 0 ? drops[i].first : std::max(drops[i].first, end + gap)) + drops[i].second;
+    return end;
   }
 
   const World& w_;
@@ -499,12 +654,24 @@ class Bounder {
   std::vector<std::vector<Millis>> solo_;                // per task, per capable robot: its time alone (small problems)
   std::vector<Millis> work_;                             // per task: (b)'s minimal work
   std::vector<std::pair<Millis, std::uint32_t>> cands_;  // line_bounds(): (plain bound, robot)
+  std::vector<Millis> lone_task_;                        // line_bounds(): per task, its fastest robot alone
+  struct TurnSite {
+    PlaceId place;
+    Millis gap = 0;  // the quickest move out of it and the quickest move in, at the fastest robot's speed
+    std::vector<std::size_t> tasks;
+  };
+  std::vector<TurnSite> sites_;
+  std::vector<std::int32_t> site_of_;                          // per task: its turn site, or -1
+  std::vector<std::int32_t> occupant_;                         // per place: the robot there at the start
+  std::vector<std::vector<std::pair<PlaceId, double>>> into_;  // per place: (from, metres) of moves into it
+  std::unordered_map<std::uint64_t, Millis> entry_;            // entry(), by (place, robot)
+  bool entry_on_ = true;                                       // off: entry() is 0 (the plain fleet bound)
 };
 
 }  // namespace
 
-ProblemBound problem_bound(const World& w, const std::vector<BoundTask>& tasks, double exact_limit) {
-  return Bounder(w, tasks).run(exact_limit);
+ProblemBound problem_bound(const World& w, const std::vector<BoundTask>& tasks, bool from_rest, double exact_limit) {
+  return Bounder(w, tasks, from_rest).run(exact_limit);
 }
 
 }  // namespace fleetd::core::planning

@@ -29,11 +29,18 @@ struct ProblemBound {
   Millis work = 0;     // (b) total minimal work (approach + the task's own legs and actions) / robots
   Millis flow = 0;     // (c) smallest M at which that work fits robots of capacity M, each task only on
                        //     robots that can finish it alone by M (a fractional assignment, by max-flow)
-  bool exact = false;  // value is the exact fleet bound: the best assignment and order, robots alone
+  Millis turns = 0;    // (d) deliveries to one place take turns: their drop-offs one after another, with a
+                       //     robot's move out and the next one's move in between (each drop-off's earliest
+                       //     start by its fastest robot alone)
+  Millis fleet = 0;    // the exact fleet bound: the best assignment and order, robots alone (0: not computed)
+  bool exact = false;  // the exhaustive search ran: value includes the best assignment and order, robots
+                       // alone except that drop-offs at one place take turns as in (d)
 };
 
+/// `from_rest`: every robot stands in its world place from t = 0 (no committed work before the plan); then
+/// a robot's arrival in a place another robot stands in waits for that robot to make room (small problems).
 /// `exact_limit`: the exhaustive search runs when tasks! x robots^tasks is at most this.
-[[nodiscard]] ProblemBound problem_bound(const World& w, const std::vector<BoundTask>& tasks,
+[[nodiscard]] ProblemBound problem_bound(const World& w, const std::vector<BoundTask>& tasks, bool from_rest = true,
                                          double exact_limit = tuning::kBoundExhaustiveCombos);
 
 }  // namespace fleetd::core::planning

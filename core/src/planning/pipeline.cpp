@@ -1058,9 +1058,10 @@ class Pipeline {
         b.go_to = req_.missions[tasks[t].mission].type == MissionType::go_to;
         bt.push_back(std::move(b));
       }
-      const auto bound = planning::problem_bound(w_, bt);
+      const auto bound = planning::problem_bound(w_, bt, req_.fixed.empty() && req_.ready_at.empty());
       plan.stats.true_lower_bound = bound.value;
       plan.stats.true_lower_bound_exact = bound.exact;
+      plan.stats.fleet_bound = bound.fleet;
     }
 
     // fixed reservations: robots outside the plan

@@ -61,13 +61,18 @@ struct PlanStats {
   /// A lower bound of the problem, independent of fleetd's choices: no valid plan of the missions that can
   /// be done ends sooner (docs/planner.md, "Bounds"). `true_lower_bound_s` in plan JSON.
   Millis true_lower_bound = 0;
-  bool true_lower_bound_exact = false;  // it is the exact fleet bound (best assignment, robots alone)
-  StageTimes times;                     // of the plan kept; total_ms is the whole solve, improvement included
-  double first_plan_ms = 0;             // the first valid plan (deterministic budgets), before any improvement
-  std::size_t improvement_rounds = 0;   // candidate plans tried after the first (anytime improvement)
-  std::size_t fine_expansions = 0;      // search effort, for benchmarks
-  std::size_t search_expansions = 0;    // every fine search of the solve, failed and improvement ones included
-  std::size_t merge_rounds = 0;         // times groups had to be merged and re-planned
+  /// The exhaustive search over every assignment and order ran: the bound includes the best of them, robots
+  /// alone, with drop-offs at one place taking turns (docs/planner.md, "Bounds").
+  bool true_lower_bound_exact = false;
+  /// That search's best makespan with the robots alone and no turns (the plain brute-force fleet bound);
+  /// 0 where it did not run. `fleet_bound_s` in plan JSON.
+  Millis fleet_bound = 0;
+  StageTimes times;                    // of the plan kept; total_ms is the whole solve, improvement included
+  double first_plan_ms = 0;            // the first valid plan (deterministic budgets), before any improvement
+  std::size_t improvement_rounds = 0;  // candidate plans tried after the first (anytime improvement)
+  std::size_t fine_expansions = 0;     // search effort, for benchmarks
+  std::size_t search_expansions = 0;   // every fine search of the solve, failed and improvement ones included
+  std::size_t merge_rounds = 0;        // times groups had to be merged and re-planned
 };
 
 enum class PlanStatus {
