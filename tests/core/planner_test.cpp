@@ -539,10 +539,17 @@ TEST(PlanQuality, TheFirstPlanDoesNotDependOnTheClock) {
     const auto p = solve_with(w, ms, real), q = solve_with(w, ms, a), r = solve_with(w, ms, b);
     SCOPED_TRACE("case " + std::to_string(c.case_no) + "." + std::to_string(c.instance));
     EXPECT_EQ(p.actions, q.actions);
-    EXPECT_EQ(p.actions, r.actions);
     EXPECT_EQ(q.stats.times.total_ms, 0.0);  // every stage time is read off the injected clock
     EXPECT_GT(slow.reads_.load(), 0);
     EXPECT_EQ(r.status, PlanStatus::complete);
+    // the first plan alone is the same whatever the clock; on the slow one the deadline may cut the
+    // improvement (500 reads), and what it keeps is never worse than the first plan
+    PlanOptions first = real, first_slow = b;
+    first.improve = first_slow.improve = false;
+    const auto pf = solve_with(w, ms, first), rf = solve_with(w, ms, first_slow);
+    EXPECT_EQ(pf.actions, rf.actions);
+    EXPECT_LE(r.stats.makespan, pf.stats.makespan);
+    EXPECT_GE(r.stats.makespan, p.stats.makespan);
   }
 }
 
@@ -690,6 +697,26 @@ TEST(PlanQuality, AnytimeImprovementFindsTheShortPlanOfCase37) {
     EXPECT_LT(a.stats.places_fine, 180u);
     EXPECT_EQ(a.status, PlanStatus::complete);
   }
+}
+
+// Case 2.4: the best allocation (86.8 s alone) has robots that meet, and every candidate on it ends at
+// 93.5 s. The second-best allocation's candidates end at 96.8 s, but large-neighbourhood rounds on it reach
+// 90.2 s, within 1.05 x the bound: the rounds run on the best candidate of each of the best allocations,
+// not only on the kept plan's.
+TEST(PlanQuality, NeighbourhoodRoundsOnAnotherAllocationShortenCase24) {
+  int seen = 0;
+  for (const auto& c : paper_cases()) {
+    if (!(c.case_no == 2 && c.instance == 4)) continue;
+    ++seen;
+    World w(paper_case_world(c));
+    const auto ms = paper_case_missions(c);
+    const auto a = improved_plan(w, ms);
+    expect_valid(w, ms, a);
+    ASSERT_EQ(a.status, PlanStatus::complete);
+    EXPECT_LT(a.stats.makespan, 93'505);
+    EXPECT_LE(static_cast<double>(a.stats.makespan), 1.05 * static_cast<double>(a.stats.true_lower_bound));
+  }
+  EXPECT_EQ(seen, 1);
 }
 
 // Small dense instances (3 x 3 stems, 4 robots, 3 boxes, dead ends): the first plan's prioritised round

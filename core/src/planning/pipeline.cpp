@@ -1709,7 +1709,14 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
       tuning::kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, tuning::kImproveEffortFloor);
   const std::size_t first_effort = best.stats.search_expansions;
   std::size_t rounds = 0, effort = 0;
-  Pipeline::Variant kept_variant{};  // the candidate whose plan is kept (at first the first plan's)
+  // every complete candidate (the first plan's too), by makespan then total: the best few get the
+  // large-neighbourhood rounds below
+  struct Tried {
+    Millis makespan, total;
+    Pipeline::Variant variant;
+  };
+  std::vector<Tried> tried;
+  if (best.failures.empty()) tried.push_back({best.stats.makespan, best.stats.total_duration, {}});
   for (const auto& v : candidates) {
     if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
     if (effort > effort_cap) break;
@@ -1727,33 +1734,46 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
     if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
     ++rounds;
     effort += p.stats.search_expansions;
+    if (p.failures.empty()) tried.push_back({p.stats.makespan, p.stats.total_duration, v});
     if (better(p, best)) {
       p.stats.first_plan_ms = best.stats.first_plan_ms;
       best = std::move(p);
-      kept_variant = v;
     }
   }
-  // Last, the kept plan's candidate again with large-neighbourhood rounds after each group's plan (the same
+  // Last, the best few candidates again with large-neighbourhood rounds after each group's plan (the same
   // plan first, the searches being deterministic; then the robots that end last planned again among the
-  // others). Its own effort cap: the candidates above may have used theirs up.
-  if (best.failures.empty() && clock.steady_now() < end && !(req.options.cancel && req.options.cancel->load()) &&
-      best.stats.makespan > best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound) {
+  // others): the kept plan's, and the next ones, whose allocation or order may be the better start (case
+  // 2.4: the second-best allocation's candidate ends at 96.8 s, its rounds at 90.2 s). Each has the whole
+  // effort cap (the candidates above may have used theirs up), the phase at most kNeighbourhoodCandidates.
+  std::stable_sort(tried.begin(), tried.end(), [](const Tried& a, const Tried& b) {
+    return a.makespan != b.makespan ? a.makespan < b.makespan : a.total < b.total;
+  });
+  // one a different allocation each (the first plan's is the allocator's: a null one)
+  std::vector<const std::vector<std::vector<std::size_t>>*> seen;
+  std::erase_if(tried, [&](const Tried& t) {
+    if (std::find(seen.begin(), seen.end(), t.variant.allocation) != seen.end()) return true;
+    seen.push_back(t.variant.allocation);
+    return false;
+  });
+  if (tried.size() > tuning::kNeighbourhoodCandidates) tried.resize(tuning::kNeighbourhoodCandidates);
+  for (const auto& t : tried) {
+    if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
+    if (best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound) break;
     PlanRequest sub = req;
     sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap);
     sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap);
     if (req.options.deadline_ms > 0)
       sub.options.deadline_ms =
           std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
-    auto v = kept_variant;
+    auto v = t.variant;
     v.neighbourhood_seed = rng() | 1;
     auto p = Pipeline(sub, ex, hierarchical && v.hierarchical, v).run();
-    if (p.status != PlanStatus::failed || req.missions.empty()) {
-      ++rounds;
-      effort += p.stats.search_expansions;
-      if (better(p, best)) {
-        p.stats.first_plan_ms = best.stats.first_plan_ms;
-        best = std::move(p);
-      }
+    if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
+    ++rounds;
+    effort += p.stats.search_expansions;
+    if (better(p, best)) {
+      p.stats.first_plan_ms = best.stats.first_plan_ms;
+      best = std::move(p);
     }
   }
   best.stats.improvement_rounds = rounds;

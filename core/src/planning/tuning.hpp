@@ -88,6 +88,8 @@ inline constexpr std::size_t kImproveEffortFloor = 2'000;
 /// per group, and the most robots planned again in one round besides the one that finishes last.
 inline constexpr std::size_t kNeighbourhoodRounds = 96;
 inline constexpr std::size_t kNeighbourhoodMaxOthers = 3;
+/// The best candidates (by makespan, then total) that get them, the kept plan's first.
+inline constexpr std::size_t kNeighbourhoodCandidates = 3;
 /// A plan within 1 / kNearBound of the true lower bound is at the bound: the improvement stops there.
 inline constexpr int kNearBound = 1000;
 
