@@ -1717,21 +1717,18 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
   };
   std::vector<Tried> tried;
   if (best.failures.empty()) tried.push_back({best.stats.makespan, best.stats.total_duration, {}});
-  for (const auto& v : candidates) {
-    if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
-    if (effort > effort_cap) break;
-    if (best.failures.empty() &&
-        best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound)
-      break;
+  const auto stopped = [&] { return clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load()); };
+  // one candidate: its searches within `cap`, its deadline what is left of the phase's; its plan replaces the
+  // kept one if it is better (one that planned nothing is not counted)
+  const auto try_candidate = [&](const Pipeline::Variant& v, std::size_t cap) {
     PlanRequest sub = req;
-    // each candidate's searches within what is left of the cap
-    sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap - effort);
-    sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap - effort);
+    sub.options.group_expansions = std::min(req.options.group_expansions, cap);
+    sub.options.max_expansions = std::min(req.options.max_expansions, cap);
     if (req.options.deadline_ms > 0)
       sub.options.deadline_ms =
           std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
     auto p = Pipeline(sub, ex, hierarchical && v.hierarchical, v).run();
-    if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
+    if (p.status == PlanStatus::failed && !req.missions.empty()) return;
     ++rounds;
     effort += p.stats.search_expansions;
     if (p.failures.empty()) tried.push_back({p.stats.makespan, p.stats.total_duration, v});
@@ -1739,6 +1736,13 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
       p.stats.first_plan_ms = best.stats.first_plan_ms;
       best = std::move(p);
     }
+  };
+  for (const auto& v : candidates) {
+    if (stopped() || effort > effort_cap) break;
+    if (best.failures.empty() &&
+        best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound)
+      break;
+    try_candidate(v, effort_cap - effort);  // each candidate within what is left of the cap
   }
   // Last, the best few candidates again with large-neighbourhood rounds after each group's plan (the same
   // plan first, the searches being deterministic; then the robots that end last planned again among the
@@ -1756,25 +1760,13 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
     return false;
   });
   if (tried.size() > tuning::kNeighbourhoodCandidates) tried.resize(tuning::kNeighbourhoodCandidates);
-  for (const auto& t : tried) {
-    if (clock.steady_now() >= end || (req.options.cancel && req.options.cancel->load())) break;
+  const auto starts = std::move(tried);
+  for (const auto& t : starts) {
+    if (stopped()) break;
     if (best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound) break;
-    PlanRequest sub = req;
-    sub.options.group_expansions = std::min(req.options.group_expansions, effort_cap);
-    sub.options.max_expansions = std::min(req.options.max_expansions, effort_cap);
-    if (req.options.deadline_ms > 0)
-      sub.options.deadline_ms =
-          std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
     auto v = t.variant;
     v.neighbourhood_seed = rng() | 1;
-    auto p = Pipeline(sub, ex, hierarchical && v.hierarchical, v).run();
-    if (p.status == PlanStatus::failed && !req.missions.empty()) continue;
-    ++rounds;
-    effort += p.stats.search_expansions;
-    if (better(p, best)) {
-      p.stats.first_plan_ms = best.stats.first_plan_ms;
-      best = std::move(p);
-    }
+    try_candidate(v, effort_cap);
   }
   best.stats.improvement_rounds = rounds;
   best.stats.search_expansions = first_effort + effort;
