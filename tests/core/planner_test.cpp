@@ -741,11 +741,13 @@ TEST(PlanQuality, ConflictBasedSearchCandidatesShortenASmallDensePlan) {
 // their drop-offs take turns there, with a move out and a move in between (52.4 s, where the robots alone
 // give 40.0 s). Seed 69 of the 5-8 stem class has its one box on a robot's start in a dead end: whoever
 // fetches it waits for that robot to leave the dead end and the place before it (63.2 s, alone 49.7 s).
-// Both plans are within 1.01 and 1.04 x the bound, so they are near the best. And the bound stays a bound:
-// no plan of any explicit assignment of seed 25 (256), or of the class's first 30 instances, ends sooner.
+// In seed 940 the short way to box1 passes the place a slow robot starts in: the fast robot reaches that
+// place no sooner than the slow one can have left it (62.4 s, alone 55.9 s; the plan is 72.5 s).
+// The plans are within 1.01, 1.04 and 1.17 x the bound. And the bound stays a bound: no plan of any
+// explicit assignment of seed 25 (256), or of the class's first 30 instances, ends sooner.
 TEST(PlanQuality, TheTrueBoundCountsTurnsAtOnePlaceAndRobotsStandingInTheWay) {
   for (const auto& [seed, small, ratio, near] :
-       {std::tuple{25u, true, 1.25, 1.01}, std::tuple{69u, false, 1.2, 1.04}}) {
+       {std::tuple{25u, true, 1.25, 1.01}, std::tuple{69u, false, 1.2, 1.04}, std::tuple{940u, true, 1.1, 1.17}}) {
     const auto gp = small ? random_grid_params(seed, 3, 4, 4, 4) : random_grid_params(seed, 5, 8, 10, 12);
     World w(grid_world(gp));
     const auto ms = grid_deliveries(w, gp.seed + 1);

@@ -377,7 +377,7 @@ class Bounder {
             if (d < kInf) best = std::min(best, at + d);
           }
           // another robot stands there at the start: not before it has made room
-          if (best < kInf && !own_only) best = std::max(best, entry(r, sp.place));
+          if (best < kInf && !own_only) best = std::max(best, earliest_arrival(r, sp.place));
         }
         if (best < kInf) next.emplace_back(sp.place, best + act);
       }
@@ -579,6 +579,53 @@ class Bounder {
     entry_.emplace(key, e);
     return e;
   }
+  /// The earliest robot k can be in place p at all, from its start at t = 0: a Dijkstra over its places in
+  /// which a place another robot stands in is entered no sooner than entry() (waiting is allowed anywhere,
+  /// so arrival times only grow along a route and the labels stay exact). Every arrival of k in p, at any
+  /// point of its work, is at least this.
+  Millis earliest_arrival(RobotId k, PlaceId p) {
+    if (!entry_on_ || occupant_.empty()) return 0;
+    if (arrival_.empty()) {
+      arrival_.resize(w_.robot_count());
+      delayed_.assign(w_.robot_count(), -1);
+    }
+    auto& d = arrival_[k.v];
+    if (delayed_[k.v] < 0) {
+      // nobody in its way early enough (its quickest way to every place another robot stands in arrives
+      // after that one can have made room): the routes alone already are the bound
+      const PlaceId s = w_.robot_place(k);
+      delayed_[k.v] = 0;
+      for (std::uint32_t q = 0; q < w_.robot_count() && s.valid() && !delayed_[k.v]; ++q) {
+        const PlaceId at = w_.robot_place(RobotId{q});
+        if (q != k.v && at.valid() && at.v < w_.place_count() && travel_.ms(k, s, at) < entry(k, at)) delayed_[k.v] = 1;
+      }
+      if (!delayed_[k.v]) return 0;
+      d.assign(w_.place_count(), kInf);
+      using QE = std::pair<Millis, std::uint32_t>;
+      std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+      if (s.v < w_.place_count()) {
+        d[s.v] = 0;
+        pq.push({0, s.v});
+      }
+      const double speed = w_.robot(k).speed;
+      while (!pq.empty()) {
+        auto [du, u] = pq.top();
+        pq.pop();
+        if (du != d[u]) continue;
+        for (const auto& nb : w_.neighbours(PlaceId{u})) {
+          if (!w_.can_go_through(k, nb.place)) continue;
+          const Millis nd = std::max(du + travel_ms(nb.distance, speed), entry(k, nb.place));
+          if (nd < d[nb.place.v]) {
+            d[nb.place.v] = nd;
+            pq.push({nd, nb.place.v});
+          }
+        }
+      }
+    }
+    if (!delayed_[k.v]) return 0;
+    const Millis a = d[p.v];
+    return a < kInf ? a : 0;  // unreachable: left to the travel bound
+  }
   static std::pair<PlaceId, double> edge_of(const Neighbour& nb) { return {nb.place, nb.distance}; }
   static std::pair<PlaceId, double> edge_of(const std::pair<PlaceId, double>& e) { return e; }
 
@@ -665,7 +712,9 @@ class Bounder {
   std::vector<std::int32_t> occupant_;                         // per place: the robot there at the start
   std::vector<std::vector<std::pair<PlaceId, double>>> into_;  // per place: (from, metres) of moves into it
   std::unordered_map<std::uint64_t, Millis> entry_;            // entry(), by (place, robot)
-  bool entry_on_ = true;                                       // off: entry() is 0 (the plain fleet bound)
+  bool entry_on_ = true;                      // off: entry() and earliest_arrival() are 0 (the plain fleet bound)
+  std::vector<std::vector<Millis>> arrival_;  // earliest_arrival(), by robot
+  std::vector<signed char> delayed_;          // per robot: -1 not yet known, 0 nobody in its way, 1 arrival_ set
 };
 
 }  // namespace
