@@ -126,6 +126,7 @@ class GroupSearch {
   void find_quickest_moves_out();
 
   // The steps of a prioritised round.
+  void reserve_fixed_only();
   [[nodiscard]] bool stop() const;
   void hold(std::size_t i, bool hold_starts);
   void unhold(std::size_t i);
@@ -344,8 +345,8 @@ void GroupSearch::stopped_by_deadline() {
 
 // MAPF-LNS (Li et al. 2021) with the makespan as the objective. A round takes the robot that finishes last
 // (every other round: one that ends later than it would alone), and up to kNeighbourhoodMaxOthers robots in
-// its way; they give up their paths and are planned again one by one, in a shuffled order (the target first
-// every other time), against everyone else's paths. The round is kept when the group ends sooner, or as soon
+// its way (every third round: any others); they give up their paths and are planned again one by one, in a
+// shuffled order (the target first half the time), against everyone else's paths. The round is kept when the group ends sooner, or as soon
 // with less total time; else every path is put back. Each path is planned against the reservations of all
 // the others, so the plan stays conflict-free whatever happens. A prioritised round or a CBS node keeps the
 // first route its order gives, in which a robot may wait early for one that a later route would follow; this
@@ -355,11 +356,7 @@ void GroupSearch::improve_by_neighbourhoods() {
   out_.dropped.resize(m_, 0);
   if (std::any_of(out_.dropped.begin(), out_.dropped.end(), [](char d) { return d != 0; })) return;
   paths_ = out_.paths;
-  res_ = fixed_;
-  for (auto& v : res_.place)
-    for (auto& iv : v) iv.who = -1;
-  for (auto& v : res_.object)
-    for (auto& iv : v) iv.who = -1;
+  reserve_fixed_only();
   for (std::size_t i = 0; i < m_; ++i) reserve(res_, paths_[i], static_cast<std::int32_t>(i));
   // each robot's route alone (against the fixed reservations only), planned when first needed
   std::vector<std::optional<RobotPath>> alone(m_);
@@ -524,6 +521,16 @@ void GroupSearch::find_quickest_moves_out() {
   }
 }
 
+// The round's reservations are the fixed ones alone; tags >= 0 name the group's robots from here on (the
+// fixed ones may carry world robot ids).
+void GroupSearch::reserve_fixed_only() {
+  res_ = fixed_;
+  for (auto& v : res_.place)
+    for (auto& iv : v) iv.who = -1;
+  for (auto& v : res_.object)
+    for (auto& iv : v) iv.who = -1;
+}
+
 // The group's search budget (deterministic), then the deadline and cancellation (the last guard).
 bool GroupSearch::stop() const { return out_.expansions > limits_.group_expansions || limits_.expired(); }
 
@@ -583,12 +590,7 @@ std::optional<RobotPath> GroupSearch::plan_one(std::size_t i, bool hold_starts, 
 // missions and is planned as an idle robot (it still has to get out of the way), so that one hard robot
 // does not fail a large group. Returns the position that failed, or m_ on success (then paths_ is the plan).
 std::size_t GroupSearch::round(bool hold_starts, bool drop) {
-  res_ = fixed_;
-  // tags >= 0 name the group's robots from here on (the fixed ones may carry world robot ids)
-  for (auto& v : res_.place)
-    for (auto& iv : v) iv.who = -1;
-  for (auto& v : res_.object)
-    for (auto& iv : v) iv.who = -1;
+  reserve_fixed_only();
   for (std::size_t i = 0; i < m_; ++i) hold(i, hold_starts);
   paths_.assign(m_, {});
   out_.dropped.assign(m_, 0);
