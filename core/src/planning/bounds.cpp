@@ -531,15 +531,31 @@ class Bounder {
   }
 
   /// Where robots stand at the start (every robot of the world: one that is not planned stands for ever,
-  /// which only makes the bound below weaker than the truth), and who enters each place from where.
+  /// which only makes the bound below weaker than the truth).
   void find_occupants() {
     occupant_.assign(w_.place_count(), -1);
     for (std::uint32_t r = 0; r < w_.robot_count(); ++r)
       if (auto p = w_.robot_place(RobotId{r}); p.valid() && p.v < w_.place_count())
         occupant_[p.v] = static_cast<std::int32_t>(r);
-    into_.assign(w_.place_count(), {});
-    for (std::uint32_t u = 0; u < w_.place_count(); ++u)
-      for (const auto& nb : w_.neighbours(PlaceId{u})) into_[nb.place.v].emplace_back(PlaceId{u}, nb.distance);
+  }
+
+  /// The moves into place p (each as a Neighbour naming where it comes from); built on first use.
+  const std::vector<Neighbour>& into(PlaceId p) {
+    if (into_.empty()) {
+      into_.assign(w_.place_count(), {});
+      for (std::uint32_t u = 0; u < w_.place_count(); ++u)
+        for (const auto& nb : w_.neighbours(PlaceId{u}))
+          into_[nb.place.v].push_back({PlaceId{u}, nb.distance, nb.connection});
+    }
+    return into_[p.v];
+  }
+
+  /// The quickest of these moves at this speed, leaving out the one to or from `skip` (kInf: none).
+  static Millis quickest(const std::vector<Neighbour>& moves, double speed, PlaceId skip) {
+    Millis m = kInf;
+    for (const auto& nb : moves)
+      if (nb.place != skip) m = std::min(m, travel_ms(nb.distance, speed));
+    return m;
   }
 
   /// The earliest time robot k can arrive in place p when another robot q stands there at the start (0 if
@@ -555,25 +571,17 @@ class Bounder {
     if (auto it = entry_.find(key); it != entry_.end()) return it->second;
     const double vq = w_.robot(RobotId{static_cast<std::uint32_t>(occupant_[p.v])}).speed;
     const double vk = w_.robot(k).speed;
-    auto quickest = [](const auto& edges, double speed, PlaceId skip) {
-      Millis m = kInf;
-      for (const auto& e : edges) {
-        const auto [place, distance] = edge_of(e);
-        if (place != skip) m = std::min(m, travel_ms(distance, speed));
-      }
-      return m;
-    };
     const auto& out = w_.neighbours(p);
-    const auto& in = into_[p.v];
+    const auto& in = into(p);
     Millis e = 0;
     const Millis q_out = quickest(out, vq, PlaceId{}), k_in = quickest(in, vk, PlaceId{});
     if (q_out < kInf && k_in < kInf) e = q_out + k_in;
     const bool dead_end = out.size() == 1 && !in.empty() && std::all_of(in.begin(), in.end(), [&](const auto& x) {
-                            return x.first == out.front().place;
+                            return x.place == out.front().place;
                           });
     if (dead_end) {
       const PlaceId n = out.front().place;
-      const Millis q_on = quickest(w_.neighbours(n), vq, p), k_into_n = quickest(into_[n.v], vk, p);
+      const Millis q_on = quickest(w_.neighbours(n), vq, p), k_into_n = quickest(into(n), vk, p);
       if (q_on < kInf && k_into_n < kInf) e = std::max(e, travel_ms(out.front().distance, vq) + q_on + k_into_n + k_in);
     }
     entry_.emplace(key, e);
@@ -626,8 +634,6 @@ class Bounder {
     const Millis a = d[p.v];
     return a < kInf ? a : 0;  // unreachable: left to the travel bound
   }
-  static std::pair<PlaceId, double> edge_of(const Neighbour& nb) { return {nb.place, nb.distance}; }
-  static std::pair<PlaceId, double> edge_of(const std::pair<PlaceId, double>& e) { return e; }
 
   /// Places where two or more deliveries end (a drop-off as the task's last step, at one spot).
   void find_turn_sites() {
@@ -645,38 +651,30 @@ class Bounder {
     if (sites_.empty()) return;
     double fastest = 0;
     for (auto r : robots_) fastest = std::max(fastest, w_.robot(r).speed);
-    std::unordered_map<std::uint32_t, std::size_t> index;
     for (std::size_t i = 0; i < sites_.size(); ++i) {
-      index.emplace(sites_[i].place.v, i);
-      for (auto t : sites_[i].tasks) site_of_[t] = static_cast<std::int32_t>(i);
+      auto& site = sites_[i];
+      for (auto t : site.tasks) site_of_[t] = static_cast<std::int32_t>(i);
+      // the quickest move out of the site and the quickest move in, at the fastest robot's speed
+      const Millis out = quickest(w_.neighbours(site.place), fastest, PlaceId{});
+      const Millis in = quickest(into(site.place), fastest, PlaceId{});
+      site.gap = out < kInf && in < kInf ? out + in : 0;
     }
-    // the quickest move out of each site and the quickest move in, at the fastest robot's speed
-    std::vector<Millis> out(sites_.size(), kInf), in(sites_.size(), kInf);
-    for (std::uint32_t u = 0; u < w_.place_count(); ++u) {
-      auto from = index.find(u);
-      for (const auto& nb : w_.neighbours(PlaceId{u})) {
-        const Millis m = travel_ms(nb.distance, fastest);
-        if (from != index.end()) out[from->second] = std::min(out[from->second], m);
-        if (auto to = index.find(nb.place.v); to != index.end()) in[to->second] = std::min(in[to->second], m);
-      }
-    }
-    for (std::size_t i = 0; i < sites_.size(); ++i) sites_[i].gap = out[i] < kInf && in[i] < kInf ? out[i] + in[i] : 0;
   }
 
   /// Task t's drop-off (at a turn site): its earliest start by any capable robot alone, and the shortest
   /// drop-off time among them.
   std::optional<std::pair<Millis, Millis>> earliest_drop(std::size_t t) const {
     const auto& last = tasks_[t].task->steps.back();
+    // large problems have the fastest robot's time alone only: less the longest drop-off of any of them
+    Millis longest = 0;
+    if (!travel_.exact())
+      for (auto r : tasks_[t].capable) longest = std::max(longest, action_ms(r, last));
     Millis start = kInf, dur = kInf;
     for (std::size_t k = 0; k < tasks_[t].capable.size(); ++k) {
       const Millis act = action_ms(tasks_[t].capable[k], last);
       const Millis alone = travel_.exact() ? solo_[t][k] : lone_task_[t];
       if (alone >= kInf) continue;
-      // large problems have the fastest robot's time alone only: less the longest drop-off of any of them
-      Millis longest = act;
-      if (!travel_.exact())
-        for (auto r : tasks_[t].capable) longest = std::max(longest, action_ms(r, last));
-      start = std::min(start, std::max<Millis>(0, alone - longest));
+      start = std::min(start, std::max<Millis>(0, alone - (travel_.exact() ? act : longest)));
       dur = std::min(dur, act);
     }
     if (start >= kInf) return std::nullopt;
@@ -708,10 +706,10 @@ class Bounder {
     std::vector<std::size_t> tasks;
   };
   std::vector<TurnSite> sites_;
-  std::vector<std::int32_t> site_of_;                          // per task: its turn site, or -1
-  std::vector<std::int32_t> occupant_;                         // per place: the robot there at the start
-  std::vector<std::vector<std::pair<PlaceId, double>>> into_;  // per place: (from, metres) of moves into it
-  std::unordered_map<std::uint64_t, Millis> entry_;            // entry(), by (place, robot)
+  std::vector<std::int32_t> site_of_;                // per task: its turn site, or -1
+  std::vector<std::int32_t> occupant_;               // per place: the robot there at the start
+  std::vector<std::vector<Neighbour>> into_;         // into(): per place, the moves into it (place = where from)
+  std::unordered_map<std::uint64_t, Millis> entry_;  // entry(), by (place, robot)
   bool entry_on_ = true;                      // off: entry() and earliest_arrival() are 0 (the plain fleet bound)
   std::vector<std::vector<Millis>> arrival_;  // earliest_arrival(), by robot
   std::vector<signed char> delayed_;          // per robot: -1 not yet known, 0 nobody in its way, 1 arrival_ set
