@@ -809,6 +809,28 @@ TEST(PlanQuality, LargeNeighbourhoodRoundsMoveAWaitToWhereItCostsNothing) {
   EXPECT_EQ(plan_to_text(w, a.actions), plan_to_text(w, b.actions));
 }
 
+// Alone the allocations that plan shortest are often not the first few: their robots take longer alone and
+// meet less. Every allocation the exhaustive search keeps gets the whole program of candidates and the
+// large-neighbourhood rounds, not only the first plan's. In seed 1078 of the smallest class eight
+// assignments are faster alone than one that plans with no wait at all (94.9 s; before, 119.3 s); in 1506
+// the second by time alone plans in 49.1 s (before, 56.6 s), in 253 another in 88.6 s (before, 108.6 s).
+TEST(PlanQuality, EveryAllocationKeptGetsTheCandidatesNotOnlyTheFirst) {
+  for (const auto& [seed, was] : {std::pair<std::uint64_t, Millis>{1078, 119'278}, {1506, 56'561}, {253, 108'577}}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const auto gp = random_grid_params(seed, 3, 4, 4, 4);
+    World w(grid_world(gp));
+    const auto ms = grid_deliveries(w, gp.seed + 1);
+    const auto f = first_plan(w, ms), a = improved_plan(w, ms);
+    expect_valid(w, ms, a);
+    ASSERT_EQ(a.status, PlanStatus::complete);
+    ASSERT_TRUE(a.stats.true_lower_bound_exact);
+    EXPECT_LT(a.stats.makespan, was);
+    EXPECT_LE(static_cast<double>(a.stats.makespan), 1.2 * static_cast<double>(a.stats.true_lower_bound));
+    // the plan's allocation is slower alone than the first plan's
+    EXPECT_GT(a.stats.assignment_solo, f.stats.assignment_solo);
+  }
+}
+
 // Issue 13, item 5: robots in the way are taken back and planned again before anyone gives up. In 787 robot1
 // stands on box1, in a corner whose two ways out robot2 and robot3 stand on, and 8 robots share 36 leaves;
 // every round failed and all three deliveries were given up. In 325 one delivery was. The local repair, which

@@ -1678,37 +1678,46 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
     return p;
   };
   if (!req.options.improve || !small || at_bound || best.actions.empty()) return finish(std::move(best));
-  std::vector<Pipeline::Variant> candidates;
+  // the candidates, a program per allocation tried
+  std::vector<std::vector<Pipeline::Variant>> programs;
   const auto alternatives = first.alternatives();  // stays alive for the candidates' pointers
   std::mt19937_64 rng(req.options.seed);
   if (!best.failures.empty()) {
     // missions given up (or impossible): more room, which is what can change that: rings of stems around
     // each group, then every robot in one group over every leaf with CBS first (idle robots step aside
     // there, out of dead ends too, where the groups' own stems or a prioritised order left no way)
+    programs.emplace_back();
     if (hierarchical)
-      for (int widen = 1; widen <= 2; ++widen) candidates.push_back({nullptr, 0, widen, true});
-    candidates.push_back({nullptr, 0, 0, true, true, false});
+      for (int widen = 1; widen <= 2; ++widen) programs.back().push_back({nullptr, 0, widen, true});
+    programs.back().push_back({nullptr, 0, 0, true, true, false});
   } else {
-    for (int widen = 0; widen <= (hierarchical ? 2 : 0); ++widen) {
-      if (widen > 0) candidates.push_back({nullptr, 0, widen, true});
-      for (const auto& a : alternatives) candidates.push_back({&a, 0, widen, true});
-      for (int k = 0; k < tuning::kSeedsPerRing; ++k) candidates.push_back({nullptr, rng() | 1, widen, true});
+    // Every allocation gets the same program: the first plan's, then the exhaustive search's next best
+    // (alone, an allocation's robots may take longer than the first's, and still meet less): its
+    // priority order shuffled, with more room, and last (the dearest) CBS first, then every group as one.
+    std::vector<const std::vector<std::vector<std::size_t>>*> allocations{nullptr};
+    for (const auto& a : alternatives) allocations.push_back(&a);
+    for (const auto* a : allocations) {
+      programs.emplace_back();
+      auto& c = programs.back();
+      for (int widen = 0; widen <= (hierarchical ? 2 : 0); ++widen) {
+        if (widen > 0 || a) c.push_back({a, 0, widen, true});
+        for (int k = 0; k < tuning::kSeedsPerRing; ++k) c.push_back({a, rng() | 1, widen, true});
+      }
+      // CBS first where a prioritised round made a robot wait long for one planned before it (groups of
+      // up to kCbsMaxRobots; larger groups run their quick rounds again); and when every robot fits in one
+      // CBS group, every group as one over their stems, then with a ring more, where a group's own stems
+      // left no room to pass (still hierarchical: fewer places than flat)
+      c.push_back({a, 0, 0, true, true, true});
+      if (hierarchical && req.world->robot_count() <= tuning::kCbsMaxRobots)
+        for (int widen = 0; widen <= 1; ++widen) c.push_back({a, 0, widen, true, true, true, true});
     }
-    // last (cheap candidates first: on large requests the effort cap may end the phase before these),
-    // CBS first on the first plan's allocation, where a prioritised round made a robot wait long for one
-    // planned before it (groups of up to kCbsMaxRobots; larger groups run their quick rounds again); and
-    // when every robot fits in one CBS group, every group as one over their stems, then with a ring more,
-    // where a group's own stems left no room to pass (still hierarchical: fewer places than flat)
-    candidates.push_back({nullptr, 0, 0, true, true, true});
-    if (hierarchical && req.world->robot_count() <= tuning::kCbsMaxRobots)
-      for (int widen = 0; widen <= 1; ++widen) candidates.push_back({nullptr, 0, widen, true, true, true, true});
   }
-  // a deterministic effort cap besides the deadline: the candidates' searches together at most
+  // a deterministic effort cap besides the deadline: each program's searches together at most
   // kImproveEffort times the first plan's
   const std::size_t effort_cap =
       tuning::kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, tuning::kImproveEffortFloor);
   const std::size_t first_effort = best.stats.search_expansions;
-  std::size_t rounds = 0, effort = 0;
+  std::size_t rounds = 0, effort = 0;  // effort: every candidate's searches
   // every complete candidate (the first plan's too), by makespan then total: the best few get the
   // large-neighbourhood rounds below
   struct Tried {
@@ -1737,18 +1746,23 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
       best = std::move(p);
     }
   };
-  for (const auto& v : candidates) {
-    if (stopped() || effort > effort_cap) break;
-    if (best.failures.empty() &&
-        best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound)
-      break;
-    try_candidate(v, effort_cap - effort);  // each candidate within what is left of the cap
+  const auto near_bound = [&] {
+    return best.failures.empty() &&
+           best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound;
+  };
+  for (const auto& program : programs) {
+    const std::size_t before = effort;
+    for (const auto& v : program) {
+      if (stopped() || near_bound() || effort - before > effort_cap) break;
+      try_candidate(v, effort_cap - (effort - before));  // each candidate within what is left of the cap
+    }
   }
-  // Last, the best few candidates again with large-neighbourhood rounds after each group's plan (the same
-  // plan first, the searches being deterministic; then the robots that end last planned again among the
-  // others): the kept plan's, and the next ones, whose allocation or order may be the better start (case
-  // 2.4: the second-best allocation's candidate ends at 96.8 s, its rounds at 90.2 s). Each has the whole
-  // effort cap (the candidates above may have used theirs up), the phase at most kNeighbourhoodCandidates.
+  // Last, the best candidate of each allocation again with large-neighbourhood rounds after each group's
+  // plan (the same plan first, the searches being deterministic; then the robots that end last planned
+  // again among the others): the kept plan's first, then the others by makespan, since another allocation
+  // or order may be the better start (case 2.4: the second-best allocation's candidate ends at 96.8 s, its
+  // rounds at 90.2 s). Each has the whole effort cap (the candidates above may have used theirs up), the
+  // phase at most kNeighbourhoodCandidates.
   std::stable_sort(tried.begin(), tried.end(), [](const Tried& a, const Tried& b) {
     return a.makespan != b.makespan ? a.makespan < b.makespan : a.total < b.total;
   });
@@ -1762,8 +1776,7 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
   if (tried.size() > tuning::kNeighbourhoodCandidates) tried.resize(tuning::kNeighbourhoodCandidates);
   const auto starts = std::move(tried);
   for (const auto& t : starts) {
-    if (stopped()) break;
-    if (best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound) break;
+    if (stopped() || near_bound()) break;
     auto v = t.variant;
     v.neighbourhood_seed = rng() | 1;
     try_candidate(v, effort_cap);

@@ -19,7 +19,9 @@ inline constexpr std::size_t kAllocationExactDistances = 400'000;
 /// The exhaustive allocation (every assignment and order) runs when tasks! x robots^tasks is at most this.
 inline constexpr double kAllocationExhaustiveCombos = 60'000;
 /// Allocations kept by the exhaustive search, best first: the others are the improvement phase's alternatives.
-inline constexpr std::size_t kBest = 8;
+/// Sixteen, not eight: alone the best plans' allocations often rank past the eighth (robots that meet less
+/// take longer alone; seed 1078 of the smallest quality class: the twelfth, 94.9 s against 118.4 s).
+inline constexpr std::size_t kBest = 16;
 /// Task timings the local search after the greedy allocation may make: its deterministic budget.
 inline constexpr std::size_t kMoveBudget = 3'000'000;
 
@@ -80,7 +82,8 @@ inline constexpr std::size_t kParallelEffort = 4096;
 inline constexpr std::size_t kImproveSize = 40'000;
 /// Shuffled priority orders tried per ring of extra room.
 inline constexpr int kSeedsPerRing = 3;
-/// The candidates' expansions together, at most this x the first plan's fine expansions ...
+/// Each allocation's candidates together (and each large-neighbourhood start), at most this x the first
+/// plan's fine expansions ...
 inline constexpr std::size_t kImproveEffort = 40;
 /// ... counted as at least this many, so a cheap first plan still leaves the candidates some room.
 inline constexpr std::size_t kImproveEffortFloor = 2'000;
@@ -88,8 +91,10 @@ inline constexpr std::size_t kImproveEffortFloor = 2'000;
 /// per group, and the most robots planned again in one round besides the one that finishes last.
 inline constexpr std::size_t kNeighbourhoodRounds = 96;
 inline constexpr std::size_t kNeighbourhoodMaxOthers = 3;
-/// The best candidates (by makespan, then total) that get them, the kept plan's first.
-inline constexpr std::size_t kNeighbourhoodCandidates = 3;
+/// The candidates that get them: the best (by makespan, then total) of each allocation tried, the kept
+/// plan's first. Every allocation's, since where the rounds end is not where they start (seed 1938 of the
+/// smallest quality class: the rounds on the three best candidates end at 84.6 s, on another's at 73.0 s).
+inline constexpr std::size_t kNeighbourhoodCandidates = kBest;
 /// A plan within 1 / kNearBound of the true lower bound is at the bound: the improvement stops there.
 inline constexpr int kNearBound = 1000;
 
