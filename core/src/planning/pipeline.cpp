@@ -1027,9 +1027,16 @@ class Pipeline {
     });
     std::vector<Millis> ready(robots_.size(), 0);
     for (std::size_t r = 0; r < robots_.size(); ++r) ready[r] = ready_at(robots_[r]);
-    Allocator alloc(w_, tasks, robots_, req_.missions, req_.options, ready);
-    alloc.set_local_search(req_.options.allocation_local_search);
-    auto allocation = alloc.run(req_.missions);
+    if (!first_) {
+      Allocator alloc(w_, tasks, robots_, req_.missions, req_.options, ready);
+      alloc.set_local_search(req_.options.allocation_local_search);
+      allocation_ = alloc.run(req_.missions);
+      capable_ = alloc.capable();
+    }
+    // a candidate of the improvement: the same request, so the first plan's allocation (and its distance
+    // tables, local search and exhaustive search are not made again)
+    auto allocation = first_ ? first_->allocation_ : allocation_;
+    const auto& capable = first_ ? first_->capable_ : capable_;
     if (variant_.allocation) allocation.sequence = *variant_.allocation;
     alternatives_ = std::move(allocation.alternatives);
     plan.failures.insert(plan.failures.end(), allocation.failures.begin(), allocation.failures.end());
@@ -1047,18 +1054,22 @@ class Pipeline {
     }
     plan.stats.times.allocation_ms = ms_since(clock_, t0);
 
-    // the problem's own lower bound, over the tasks some robot can do (not fleetd's assignment)
+    // the problem's own lower bound, over the tasks some robot can do (not fleetd's assignment); a
+    // candidate's is the first plan's
     if (req_.options.true_bound) {
-      std::vector<planning::BoundTask> bt;
-      for (std::size_t t = 0; t < tasks.size(); ++t) {
-        if (alloc.capable()[t].empty()) continue;
-        planning::BoundTask b;
-        b.task = &tasks[t];
-        for (auto r : alloc.capable()[t]) b.capable.push_back(robots_[r]);
-        b.go_to = req_.missions[tasks[t].mission].type == MissionType::go_to;
-        bt.push_back(std::move(b));
+      if (!first_) {
+        std::vector<planning::BoundTask> bt;
+        for (std::size_t t = 0; t < tasks.size(); ++t) {
+          if (capable[t].empty()) continue;
+          planning::BoundTask b;
+          b.task = &tasks[t];
+          for (auto r : capable[t]) b.capable.push_back(robots_[r]);
+          b.go_to = req_.missions[tasks[t].mission].type == MissionType::go_to;
+          bt.push_back(std::move(b));
+        }
+        bound_ = planning::problem_bound(w_, bt, req_.fixed.empty() && req_.ready_at.empty());
       }
-      const auto bound = planning::problem_bound(w_, bt, req_.fixed.empty() && req_.ready_at.empty());
+      const auto& bound = first_ ? first_->bound_ : bound_;
       plan.stats.true_lower_bound = bound.value;
       plan.stats.true_lower_bound_exact = bound.exact;
       plan.stats.fleet_bound = bound.fleet;
@@ -1164,6 +1175,8 @@ class Pipeline {
  public:
   /// The exhaustive search's next best allocations (after run()), for the improvement phase.
   [[nodiscard]] const std::vector<std::vector<std::vector<std::size_t>>>& alternatives() const { return alternatives_; }
+  /// Plan as a candidate of `first`'s request (which has run): its allocation and bound are taken from there.
+  void reuse(const Pipeline& first) { first_ = &first; }
 
  private:
   /// What blocks a robot that gave up: a stage of its job whose every spot another robot of the group
@@ -1494,6 +1507,10 @@ class Pipeline {
   std::size_t done_ = 0;                           // deliveries already at their target
   std::atomic<std::size_t> search_expansions_{0};  // every fine search, failed ones included
   std::vector<std::vector<std::vector<std::size_t>>> alternatives_;
+  const Pipeline* first_ = nullptr;  // reuse(): the allocation and bound below are first_'s
+  Allocation allocation_;            // the allocator's, before a variant's allocation replaces the sequence
+  std::vector<std::vector<std::size_t>> capable_;  // per task: the robots (indices) that can do it
+  planning::ProblemBound bound_;
 };
 
 /// Is plan a better than plan b? Fewer missions given up, then a shorter makespan, then a smaller total.
@@ -1736,13 +1753,16 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
     if (req.options.deadline_ms > 0)
       sub.options.deadline_ms =
           std::max<Millis>(1, std::chrono::duration_cast<std::chrono::milliseconds>(end - clock.steady_now()).count());
-    auto p = Pipeline(sub, ex, hierarchical && v.hierarchical, v).run();
+    Pipeline candidate(sub, ex, hierarchical && v.hierarchical, v);
+    candidate.reuse(first);
+    auto p = candidate.run();
     if (p.status == PlanStatus::failed && !req.missions.empty()) return;
     ++rounds;
     effort += p.stats.search_expansions;
     if (p.failures.empty()) tried.push_back({p.stats.makespan, p.stats.total_duration, v});
     if (better(p, best)) {
       p.stats.first_plan_ms = best.stats.first_plan_ms;
+      p.stats.times.allocation_ms = best.stats.times.allocation_ms;  // the first plan's, which it reused
       best = std::move(p);
     }
   };
