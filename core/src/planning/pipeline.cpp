@@ -1770,11 +1770,14 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
     return best.failures.empty() &&
            best.stats.makespan <= best.stats.true_lower_bound + best.stats.true_lower_bound / tuning::kNearBound;
   };
-  for (const auto& program : programs) {
+  for (std::size_t pi = 0; pi < programs.size(); ++pi) {
+    const auto& program = programs[pi];
     const std::size_t before = effort;
+    // the first allocation's program has the whole cap, each other a quarter (kAlternativeEffort)
+    const std::size_t cap = pi == 0 ? effort_cap : effort_cap / tuning::kImproveEffort * tuning::kAlternativeEffort;
     for (const auto& v : program) {
-      if (stopped() || near_bound() || effort - before > effort_cap) break;
-      try_candidate(v, effort_cap - (effort - before));  // each candidate within what is left of the cap
+      if (stopped() || near_bound() || effort - before > cap) break;
+      try_candidate(v, cap - (effort - before));  // each candidate within what is left of the cap
     }
   }
   // Last, the best candidate of each allocation again with large-neighbourhood rounds after each group's

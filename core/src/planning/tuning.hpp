@@ -82,11 +82,15 @@ inline constexpr std::size_t kParallelEffort = 4096;
 inline constexpr std::size_t kImproveSize = 40'000;
 /// Shuffled priority orders tried per ring of extra room.
 inline constexpr int kSeedsPerRing = 3;
-/// Each allocation's candidates together (and each large-neighbourhood start), at most this x the first
+/// The first allocation's candidates together (and each large-neighbourhood start), at most this x the first
 /// plan's fine expansions ...
 inline constexpr std::size_t kImproveEffort = 40;
 /// ... counted as at least this many, so a cheap first plan still leaves the candidates some room.
 inline constexpr std::size_t kImproveEffortFloor = 2'000;
+/// The other allocations' candidates, each allocation's together at most this x the same (their CBS
+/// candidates are what spends it; 40 or 10 give the same p90, max and count over 1.25 x the bound on 2,287
+/// instances of the smallest quality class, 2.5 does not: seed 253 at 1.302 x its bound, not 1.170 x).
+inline constexpr std::size_t kAlternativeEffort = 10;
 /// The large-neighbourhood search on the kept plan's candidate (SearchLimits::neighbourhood_rounds): rounds
 /// per group, and the most robots planned again in one round besides the one that finishes last.
 inline constexpr std::size_t kNeighbourhoodRounds = 96;
