@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <limits>
+#include <memory>
 #include <queue>
 #include <random>
+#include <type_traits>
 
 namespace fleetd::core::planning {
 
@@ -26,8 +28,17 @@ struct Conflict {
   Millis when = kInf;
 };
 
-/// The earliest overlap of two different robots' intervals on one place or one exclusive object.
-Conflict first_conflict(const std::vector<RobotPath>& paths, std::size_t places, std::size_t objects) {
+/// The earliest overlap of two different robots' intervals on one place or one exclusive object. `paths`:
+/// RobotPaths, or pointers to them (a CBS node's).
+template <class Paths>
+Conflict first_conflict(const Paths& paths, std::size_t places, std::size_t objects) {
+  const auto path = [&](std::size_t r) -> const RobotPath& {
+    if constexpr (std::is_same_v<typename Paths::value_type, RobotPath>) {
+      return paths[r];
+    } else {
+      return *paths[r];
+    }
+  };
   Conflict best;
   auto scan = [&](std::vector<std::vector<Interval>>& lists, bool obj) {
     for (std::uint32_t i = 0; i < lists.size(); ++i) {
@@ -49,8 +60,8 @@ Conflict first_conflict(const std::vector<RobotPath>& paths, std::size_t places,
   };
   std::vector<std::vector<Interval>> pl(places), ob(objects);
   for (std::size_t r = 0; r < paths.size(); ++r) {
-    for (auto [p, iv] : paths[r].occupancy) pl[p].push_back({iv.from, iv.to, static_cast<std::int32_t>(r)});
-    for (auto [o, iv] : paths[r].uses) ob[o].push_back({iv.from, iv.to, static_cast<std::int32_t>(r)});
+    for (auto [p, iv] : path(r).occupancy) pl[p].push_back({iv.from, iv.to, static_cast<std::int32_t>(r)});
+    for (auto [o, iv] : path(r).uses) ob[o].push_back({iv.from, iv.to, static_cast<std::int32_t>(r)});
   }
   scan(pl, false);
   scan(ob, true);
@@ -76,19 +87,29 @@ struct Constraint {
   Interval iv;
 };
 
+/// A node of the constraint tree. It keeps only what it adds to its parent (one constraint, one robot's
+/// path); the rest is its ancestors'. On a corridor where two robots must pass, CBS goes thousands of nodes
+/// deep, one constraint a level: copying every constraint and path into every node made that quadratic in
+/// memory (a 2-robot, 6-place world took 1.9 s, most of it page faults).
 struct CtNode {
-  std::vector<Constraint> constraints;
-  std::vector<RobotPath> paths;
+  std::int64_t parent = -1;  // the root has none, and no constraint
+  Constraint constraint{};
+  std::vector<std::shared_ptr<const RobotPath>> paths;  // shared with the parent but for the robot planned again
   Millis cost = 0;
   Millis span = 0;  // the latest finish
 };
 
-Reservations constraints_for(std::int32_t robot, const std::vector<Constraint>& cs, std::size_t places,
-                             std::size_t objects) {
+/// Robot `robot`'s constraints at a new child of tree[parent] that adds `added`, in the order they were
+/// added from the root.
+Reservations constraints_for(std::int32_t robot, const std::vector<CtNode>& tree, std::int64_t parent,
+                             const Constraint& added, std::size_t places, std::size_t objects) {
+  std::vector<const Constraint*> chain{&added};
+  for (auto n = parent; n > 0; n = tree[static_cast<std::size_t>(n)].parent)
+    chain.push_back(&tree[static_cast<std::size_t>(n)].constraint);
   Reservations r;
   r.reset(places, objects);
-  for (const auto& c : cs)
-    if (c.robot == robot) insert_sorted(c.on_object ? r.object[c.index] : r.place[c.index], c.iv);
+  for (auto it = chain.rbegin(); it != chain.rend(); ++it)
+    if (const auto& c = **it; c.robot == robot) insert_sorted(c.on_object ? r.object[c.index] : r.place[c.index], c.iv);
   return r;
 }
 
@@ -303,8 +324,11 @@ bool GroupSearch::conflict_based_search(std::vector<RobotPath> alone) {
     return a > b;
   };
   std::priority_queue<std::size_t, std::vector<std::size_t>, decltype(cmp)> open(cmp);
-  const Millis root_cost = cost_of(alone), root_span = span_of(alone);
-  tree.push_back({{}, std::move(alone), root_cost, root_span});
+  CtNode root;
+  root.cost = cost_of(alone);
+  root.span = span_of(alone);
+  for (auto& p : alone) root.paths.push_back(std::make_shared<const RobotPath>(std::move(p)));
+  tree.push_back(std::move(root));
   open.push(0);
   while (!open.empty() && tree.size() < tuning::kCbsMaxNodes && !stop()) {
     auto id = open.top();
@@ -312,22 +336,24 @@ bool GroupSearch::conflict_based_search(std::vector<RobotPath> alone) {
     auto conflict = first_conflict(tree[id].paths, P, O);
     if (!conflict.found) {
       out_.ok = true;
-      out_.paths = tree[id].paths;
+      out_.paths.clear();
+      for (const auto& p : tree[id].paths) out_.paths.push_back(*p);
       return true;
     }
     for (int side = 0; side < 2; ++side) {
       auto robot = side == 0 ? conflict.a : conflict.b;
       auto other = side == 0 ? conflict.ib : conflict.ia;
       CtNode child;
-      child.constraints = tree[id].constraints;
-      child.constraints.push_back({robot, conflict.on_object, conflict.index, {other.from, other.to, -1}});
-      auto extra = constraints_for(robot, child.constraints, P, O);
+      child.parent = static_cast<std::int64_t>(id);
+      child.constraint = {robot, conflict.on_object, conflict.index, {other.from, other.to, -1}};
+      auto extra = constraints_for(robot, tree, child.parent, child.constraint, P, O);
       auto p = plan_robot(w_, g_, jobs_[static_cast<std::size_t>(robot)], fixed_, &extra, limits_, out_.expansions);
       if (!p) continue;
+      const auto ri = static_cast<std::size_t>(robot);
       child.paths = tree[id].paths;
-      child.paths[static_cast<std::size_t>(robot)] = std::move(*p);
-      child.cost = cost_of(child.paths);
-      child.span = span_of(child.paths);
+      child.cost = tree[id].cost - child.paths[ri]->finish + p->finish;  // cost_of: the sum of the finishes
+      child.paths[ri] = std::make_shared<const RobotPath>(std::move(*p));
+      for (const auto& q : child.paths) child.span = std::max(child.span, q->finish);
       tree.push_back(std::move(child));
       open.push(tree.size() - 1);
     }
