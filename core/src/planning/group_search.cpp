@@ -90,7 +90,7 @@ struct Constraint {
 /// A node of the constraint tree. It keeps only what it adds to its parent (one constraint, one robot's
 /// path); the rest is its ancestors'. On a corridor where two robots must pass, CBS goes thousands of nodes
 /// deep, one constraint a level: copying every constraint and path into every node made that quadratic in
-/// memory (a 2-robot, 6-place world took 1.9 s, most of it page faults).
+/// memory (2 robots on 4 x 3 stems of one leaf each took 4.4 s, most of it page faults).
 struct CtNode {
   std::int64_t parent = -1;  // the root has none, and no constraint
   Constraint constraint{};

@@ -1729,10 +1729,11 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
         for (int widen = 0; widen <= 1; ++widen) c.push_back({a, 0, widen, true, true, true, true});
     }
   }
-  // a deterministic effort cap besides the deadline: each program's searches together at most
-  // kImproveEffort times the first plan's
-  const std::size_t effort_cap =
-      tuning::kImproveEffort * std::max<std::size_t>(best.stats.fine_expansions, tuning::kImproveEffortFloor);
+  // a deterministic effort cap besides the deadline: the first allocation's program's searches together at
+  // most kImproveEffort times the first plan's, each other allocation's kAlternativeEffort times
+  const std::size_t first_fine = std::max<std::size_t>(best.stats.fine_expansions, tuning::kImproveEffortFloor);
+  const std::size_t effort_cap = tuning::kImproveEffort * first_fine;
+  const std::size_t alternative_cap = tuning::kAlternativeEffort * first_fine;
   const std::size_t first_effort = best.stats.search_expansions;
   std::size_t rounds = 0, effort = 0;  // effort: every candidate's searches
   // every complete candidate (the first plan's too), by makespan then total: the best few get the
@@ -1773,8 +1774,7 @@ Plan solve_anytime(const PlanRequest& req, Executor& ex, bool hierarchical, bool
   for (std::size_t pi = 0; pi < programs.size(); ++pi) {
     const auto& program = programs[pi];
     const std::size_t before = effort;
-    // the first allocation's program has the whole cap, each other a quarter (kAlternativeEffort)
-    const std::size_t cap = pi == 0 ? effort_cap : effort_cap / tuning::kImproveEffort * tuning::kAlternativeEffort;
+    const std::size_t cap = pi == 0 ? effort_cap : alternative_cap;
     for (const auto& v : program) {
       if (stopped() || near_bound() || effort - before > cap) break;
       try_candidate(v, cap - (effort - before));  // each candidate within what is left of the cap

@@ -19,8 +19,9 @@ inline constexpr std::size_t kAllocationExactDistances = 400'000;
 /// The exhaustive allocation (every assignment and order) runs when tasks! x robots^tasks is at most this.
 inline constexpr double kAllocationExhaustiveCombos = 60'000;
 /// Allocations kept by the exhaustive search, best first: the others are the improvement phase's alternatives.
-/// Sixteen, not eight: alone the best plans' allocations often rank past the eighth (robots that meet less
-/// take longer alone; seed 1078 of the smallest quality class: the twelfth, 94.9 s against 118.4 s).
+/// Sixteen, not eight: the best plans' allocations often rank past the eighth by time alone (robots that
+/// meet less take longer alone; seed 1078 of the smallest quality class: eight assignments are faster alone
+/// than one that plans with no wait, 94.9 s, where the eight kept gave 119.3 s).
 inline constexpr std::size_t kBest = 16;
 /// Task timings the local search after the greedy allocation may make: its deterministic budget.
 inline constexpr std::size_t kMoveBudget = 3'000'000;
